@@ -1,0 +1,113 @@
+"""Timing and accuracy of every solver on the seeded instance set of :mod:`solvers.instances`.
+
+For each solver and instance the solve is repeated and the fastest repetition kept (the least
+disturbed by a shared machine). Time is the solver's own ``build_time_s + solve_time_s``: from a
+validated :class:`~solvers.problem.Problem` to the answer, excluding the common post-processing
+(objective and violation). ``call_us`` is the wall time of the whole ``solve()`` call.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+
+import numpy as np
+import pandas as pd
+
+from solvers.instances import instance_set
+from solvers.problem import Status
+from solvers.registry import available_solvers, make_solver
+
+__all__ = ["BENCH_VARIANTS", "run_benchmark", "summarise"]
+
+# Rows of the benchmark beyond the registry defaults: (label, registry name, settings).
+BENCH_VARIANTS: tuple[tuple[str, str, dict], ...] = (
+    ("pnn-unscaled", "pnn", {"scaling": False, "max_iter": 20_000}),
+)
+
+# The reference integrator costs milliseconds to seconds a solve: it runs on a subset.
+_SLOW = {"pnn-reference": 8}
+
+
+def run_benchmark(
+    n_per_case: int = 100, seed: int = 0, repeat: int = 3, solvers: Iterable[str] | None = None,
+    progress: Callable[[Iterable], Iterable] | None = None,
+) -> pd.DataFrame:  # fmt: skip
+    """Solve the instance set with every solver; one long-format row per (solver, instance).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``solver, case, instance, status, objective, exact_objective, objective_gap,
+        max_violation, iterations, time_us, call_us``. ``objective_gap`` is
+        ``|J - J_exact| / max(1, |J_exact|)`` where both are optimal.
+    """
+    instances = instance_set(n_per_case, seed)
+    labels = list(solvers) if solvers is not None else available_solvers()
+    plan = [(name, name, {}) for name in labels]
+    if solvers is None:
+        plan += [v for v in BENCH_VARIANTS if v[1] in labels]
+    exact = make_solver("exact")
+    reference = [exact.solve(p) for _, p in instances]
+    rows = []
+    steps = progress(plan) if progress is not None else plan
+    for label, name, settings in steps:
+        solver = make_solver(name, **settings)
+        solver.solve(instances[0][1])  # compile / canonicalise outside the timing
+        keep = _SLOW.get(label)
+        for k, (case, p) in enumerate(instances):
+            if keep is not None and k % n_per_case >= keep:
+                continue
+            best, best_call, sol = np.inf, np.inf, None
+            for _ in range(1 if keep else repeat):
+                t0 = time.perf_counter()
+                sol = solver.solve(p)
+                best_call = min(best_call, time.perf_counter() - t0)
+                best = min(best, sol.build_time_s + sol.solve_time_s)
+            ref = reference[k]
+            gap = np.nan
+            if sol.status is Status.OPTIMAL and ref.ok:
+                gap = abs(sol.objective - ref.objective) / max(1.0, abs(ref.objective))
+            rows.append((label, case, k, sol.status.value, sol.objective, ref.objective, gap,
+                         sol.max_violation, sol.iterations, best * 1e6, best_call * 1e6))
+    return pd.DataFrame(rows, columns=[
+        "solver", "case", "instance", "status", "objective", "exact_objective", "objective_gap",
+        "max_violation", "iterations", "time_us", "call_us"])  # fmt: skip
+
+
+def summarise(results: pd.DataFrame) -> pd.DataFrame:
+    """One row per solver: timing percentiles, accuracy, status correctness, ratio to cvxpy.
+
+    ``ratio_to_cvxpy_clarabel`` is the solver's median time over cvxpy-clarabel's (below 1 is
+    faster); ``speedup`` is its inverse. ``status_right`` is the fraction of instances whose
+    status is right: ``infeasible`` on infeasible ones, ``optimal`` with gap <= 1e-6 otherwise.
+    """
+    feasible = results["exact_objective"].notna()
+    out = []
+    for label, g in results.groupby("solver", sort=False):
+        f = g[feasible.loc[g.index]]
+        inf = g[~feasible.loc[g.index]]
+        opt = g[g["status"] == "optimal"]
+        right = ((inf["status"] == "infeasible").sum()
+                 + ((f["status"] == "optimal") & (f["objective_gap"] <= 1e-6)).sum())  # fmt: skip
+        out.append({
+            "solver": label,
+            "instances": len(g),
+            "median_us": g["time_us"].median(),
+            "p95_us": g["time_us"].quantile(0.95),
+            "max_us": g["time_us"].max(),
+            "call_median_us": g["call_us"].median(),
+            "iterations_median": g["iterations"].median(),
+            "iterations_max": int(g["iterations"].max()),
+            "optimal_rate": (f["status"] == "optimal").mean() if len(f) else np.nan,
+            "infeasible_detected": (inf["status"] == "infeasible").mean() if len(inf) else np.nan,
+            "status_right": right / len(g),
+            "max_objective_gap": opt["objective_gap"].max() if len(opt) else np.nan,
+            "max_violation": opt["max_violation"].max() if len(opt) else np.nan,
+        })
+    table = pd.DataFrame(out)
+    base = table.loc[table["solver"] == "cvxpy-clarabel", "median_us"]
+    ref = float(base.iloc[0]) if len(base) else np.nan
+    table.insert(5, "ratio_to_cvxpy_clarabel", table["median_us"] / ref)
+    table.insert(6, "speedup", ref / table["median_us"])
+    return table

@@ -1,0 +1,274 @@
+"""The projection neural network (23) for problem (22), with its sign corrected.
+
+The network of Xia and Wang, as the paper intends it (the printed sign of (23) is unstable; see
+``NOTES.md``), in fast time ``tau = t / eps``::
+
+    d rho / d tau = -rho + P(rho - D (grad J(rho) + s grad g(rho) yh))               (23)
+    d yh  / d tau = -yh  + (yh + s g(rho))^+
+
+with ``P`` the clip to the box (21) (the "middle of three numbers" of the paper) and the energy
+multiplier ``y = s * yh``. Its equilibria are exactly the KKT points of (22) for any positive
+diagonal ``D`` and positive ``s``: ``rho_i = clip(rho_i - d_i r_i)`` holds for one ``d_i > 0`` iff
+it holds for all, and scaling ``g`` by ``s`` only rescales its multiplier.
+
+**Scaling.** ``D = I, s = 1`` is the paper's network. Its linearisation has rates
+``L_i + y m_i`` in rho and a coupling ``m_i rho_i`` to y, so when weights, masses and energies
+differ by orders of magnitude the network is stiff: forward Euler needs a step below
+``2 / max(L + y m)`` and then needs ``~ 1 / min(rate)`` steps, i.e. it converges slowly or, with a
+fixed step, not at all. ``scaling=True`` uses ``D = diag(1 / L)`` (every channel's rate becomes 1)
+and ``s = 1 / sqrt(sum_i 2 e_ref m_i / L_i)`` with ``e_ref = max(e_max, tiny)``, which makes the
+coupling between rho and yh of order one on the ellipse ``g = 0``. It changes the trajectory and
+the fast time to converge, not the answer.
+
+Two integrators of the same vector field (:func:`field`):
+
+* :class:`PNNReferenceSolver`, faithful: SciPy's adaptive ``solve_ivp`` in fast time, tight
+  tolerances, until the network's own residual falls below ``tol`` (the paper's continuous
+  network; slow, for checking);
+* :class:`PNNSolver`, production: fixed-step forward Euler in fast time, compiled by numba,
+  with step ``h``, an iteration budget, a tolerance on the residual and a warm start.
+
+The network cannot tell an infeasible problem (y just grows); both wrappers first check the exact
+infeasibility certificate of :meth:`Problem.infeasibility` and report ``infeasible`` from it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numba
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from solvers.base import failed, finish, infeasible
+from solvers.errors import InvalidSettings
+from solvers.exact import infeasible_kernel
+from solvers.problem import Problem, Solution, Status
+
+__all__ = ["PNNReferenceSolver", "PNNSolver", "euler_kernel", "field"]
+
+
+# Floor of the multiplier gain's denominator, as a fraction of its value on the ellipse: keeps
+# the y-step finite when every channel is clamped (then g does not depend on y locally).
+_KAPPA_FLOOR = 1e-2
+# Absolute energy violation under which a converged state counts as feasible.
+ENERGY_TOL = 1e-9
+
+
+@numba.njit(cache=True)
+def field(
+    d: np.ndarray, scaled: bool, r0: float, r1: float, y: float
+) -> tuple[float, float, float]:
+    """The right-hand side of (23) in fast time for packed data ``d``: (drho0, drho1, dy).
+
+    ``scaled=False`` is the paper's network; ``scaled=True`` the variable-metric one of the
+    module docstring.
+    """
+    L0, L1, a0, a1 = d[0], d[1], d[2], d[3]
+    m0, m1, e = d[8], d[9], d[10]
+    g = 0.5 * (m0 * r0 * r0 + m1 * r1 * r1) - e
+    if scaled:
+        D0 = 1.0 / (L0 + y * m0)
+        D1 = 1.0 / (L1 + y * m1)
+    else:
+        D0 = 1.0
+        D1 = 1.0
+    v0 = r0 - D0 * (L0 * r0 - a0 + y * m0 * r0)
+    v1 = r1 - D1 * (L1 * r1 - a1 + y * m1 * r1)
+    p0 = min(max(v0, d[4]), d[6])
+    p1 = min(max(v1, d[5]), d[7])
+    kappa = 1.0
+    if scaled:
+        # 1 / |d g(rho*(y)) / dy| over the channels the projection leaves free
+        slope = _KAPPA_FLOOR * 2.0 * max(e, 1e-300) * (m0 * D0 + m1 * D1)
+        if d[4] < v0 < d[6]:
+            slope += m0 * m0 * p0 * p0 * D0
+        if d[5] < v1 < d[7]:
+            slope += m1 * m1 * p1 * p1 * D1
+        kappa = 0.5 / slope
+    return p0 - r0, p1 - r1, max(y + kappa * g, 0.0) - y
+
+
+@numba.njit(cache=True)
+def _residual(d, scaled, r0, r1, y, f0, f1, fy) -> float:
+    """Relative size of the field, and +inf while the energy constraint is violated by > 1e-9.
+
+    Relative (``|f_i| / (1 + |x_i|)``) so that the test means the same for any scale of the data;
+    the energy clause keeps ``optimal`` answers feasible in absolute terms (1e-9 < 1e-7).
+    """
+    res = max(abs(f0) / (1.0 + abs(r0)), abs(f1) / (1.0 + abs(r1)), abs(fy) / (1.0 + abs(y)))
+    if 0.5 * (d[8] * r0 * r0 + d[9] * r1 * r1) - d[10] > ENERGY_TOL:
+        return math.inf
+    return res
+
+
+@numba.njit(cache=True)
+def euler_kernel(
+    d: np.ndarray, r0: float, r1: float, y0: float, h: float, max_iter: int, tol: float,
+    scaled: bool,
+) -> tuple[float, float, float, int, float]:  # fmt: skip
+    """Forward Euler on (23) from (r0, r1, y0) with step ``h`` in fast time.
+
+    Stops when the relative residual of the field (zero exactly at a KKT point) is at most
+    ``tol`` with the energy constraint met to ``ENERGY_TOL``, or after ``max_iter`` steps.
+
+    Returns
+    -------
+    (u_o, q_o, y, iterations, residual)
+        ``residual`` is the relative field size at the returned state (``inf`` while g > 1e-9);
+        ``iterations`` is -1 when the problem is infeasible (checked first, exactly).
+    """
+    if infeasible_kernel(d):
+        return math.nan, math.nan, math.nan, -1, math.inf
+    y = y0
+    k = 0
+    while True:
+        f0, f1, fy = field(d, scaled, r0, r1, y)
+        res = _residual(d, scaled, r0, r1, y, f0, f1, fy)
+        if res <= tol or k == max_iter:
+            return r0, r1, y, k, res
+        r0 += h * f0
+        r1 += h * f1
+        y += h * fy
+        k += 1
+
+
+def _initial_state(problem: Problem, warm_start) -> tuple[float, float, float]:
+    if warm_start is None:  # the box point nearest the origin (NaN-free even for an empty box)
+        return (min(max(0.0, problem.lo_u), problem.hi_u),
+                min(max(0.0, problem.lo_q), problem.hi_q), 0.0)  # fmt: skip
+    rho0, y0 = warm_start
+    return float(rho0[0]), float(rho0[1]), max(float(y0), 0.0)
+
+
+class PNNSolver:
+    """Production PNN: compiled fixed-step forward Euler on (23).
+
+    Parameters
+    ----------
+    step : float
+        Euler step ``h`` in fast time (units of ``eps``). With ``scaling=True`` every rate of the
+        linearised network is about one, and ``h = 0.5`` is safe; unscaled, ``h`` must stay below
+        ``2 / max_i (L_i + y m_i)``.
+    max_iter : int
+        Iteration budget. The fast time used is ``iterations * step`` (network time
+        ``iterations * step * eps``); a governor with control period ``dt`` gives the network
+        ``dt / eps`` of fast time.
+    tol : float
+        Stop when the network's residual ``max |d(rho, yh)/d tau|`` is at most ``tol``.
+    scaling : bool
+        Diagonal scaling of the network (module docstring). Without it the network converges
+        slowly or not at all on badly scaled problems.
+
+    Raises
+    ------
+    InvalidSettings
+        If ``step`` is not in (0, 1], ``max_iter < 1`` or ``tol <= 0``.
+
+    Notes
+    -----
+    The status is ``optimal`` when the residual reached ``tol`` and the answer is feasible to
+    ``1e-7``, ``max_iterations`` when the budget ran out, ``infeasible`` from the exact
+    certificate. ``extras`` holds ``fast_time`` and ``residual``.
+    """
+
+    name = "pnn"
+
+    def __init__(
+        self, step: float = 0.5, max_iter: int = 20_000, tol: float = 1e-12, scaling: bool = True
+    ) -> None:
+        if not (0.0 < step <= 1.0):
+            raise InvalidSettings(f"pnn step must be in (0, 1], got {step}")
+        if int(max_iter) < 1:
+            raise InvalidSettings(f"pnn max_iter must be >= 1, got {max_iter}")
+        if not (tol > 0.0):
+            raise InvalidSettings(f"pnn tol must be > 0, got {tol}")
+        self.step, self.max_iter, self.tol, self.scaling = (
+            float(step), int(max_iter), float(tol), bool(scaling)
+        )
+
+    def solve(self, problem: Problem, warm_start=None, max_iter: int | None = None) -> Solution:
+        """Run the network on ``problem`` from ``warm_start = (rho0, y0)`` or from clip(0).
+
+        ``max_iter`` overrides the budget for this call (the governor's per-period budget).
+        """
+        t0 = time.perf_counter()
+        r0, r1, y0 = _initial_state(problem, warm_start)
+        budget = self.max_iter if max_iter is None else int(max_iter)
+        t1 = time.perf_counter()
+        u_o, q_o, y, it, res = euler_kernel(
+            problem.packed, r0, r1, y0, self.step, budget, self.tol, self.scaling
+        )
+        t2 = time.perf_counter()
+        if it < 0:
+            return infeasible(self.name, problem.infeasibility() or "", build_time_s=t1 - t0,
+                              solve_time_s=t2 - t1)  # fmt: skip
+        status = Status.OPTIMAL if res <= self.tol else Status.MAX_ITERATIONS
+        return finish(self.name, problem, (u_o, q_o), y, status, iterations=it,
+                      build_time_s=t1 - t0, solve_time_s=t2 - t1,
+                      extras={"fast_time": it * self.step, "residual": res})  # fmt: skip
+
+
+class PNNReferenceSolver:
+    """Faithful PNN: the continuous network (23) integrated by SciPy's adaptive ``solve_ivp``.
+
+    Parameters
+    ----------
+    method : str
+        A ``solve_ivp`` method (default ``"LSODA"``, which switches to a stiff method when the
+        unscaled network is stiff).
+    rtol, atol : float
+        Integrator tolerances.
+    tol : float
+        Stop when the network's residual ``max |d(rho, yh)/d tau|`` is at most ``tol``.
+    horizon : float
+        Largest fast time to integrate; ``max_iterations`` beyond it.
+    scaling : bool
+        As for :class:`PNNSolver`; the default (scaled) makes it the same network as the
+        production path, ``False`` gives the paper's literal network (stiff on badly scaled data:
+        one such instance took 30 s here).
+    """
+
+    name = "pnn-reference"
+
+    def __init__(
+        self, method: str = "LSODA", rtol: float = 1e-12, atol: float = 1e-14,
+        tol: float = 1e-10, horizon: float = 1e4, scaling: bool = True,
+    ) -> None:  # fmt: skip
+        if not (tol > 0.0 and horizon > 0.0 and rtol > 0.0 and atol > 0.0):
+            raise InvalidSettings("pnn-reference tolerances and horizon must be > 0")
+        self.method, self.rtol, self.atol = method, float(rtol), float(atol)
+        self.tol, self.horizon, self.scaling = float(tol), float(horizon), bool(scaling)
+
+    def solve(self, problem: Problem, warm_start=None) -> Solution:
+        """Integrate the network on ``problem`` until its residual is below ``tol``."""
+        t0 = time.perf_counter()
+        reason = problem.infeasibility()
+        if reason is not None:
+            return infeasible(self.name, reason, solve_time_s=time.perf_counter() - t0)
+        d, scaled = problem.packed, self.scaling
+        x = np.array(_initial_state(problem, warm_start))
+
+        def rhs(_tau, v):
+            return np.array(field(d, scaled, v[0], v[1], v[2]))
+
+        def residual(v):
+            f = field(d, scaled, v[0], v[1], v[2])
+            return _residual(d, scaled, v[0], v[1], v[2], f[0], f[1], f[2])
+
+        t1 = time.perf_counter()
+        tau, chunk, nfev, res = 0.0, 10.0, 0, residual(x)
+        while res > self.tol and tau < self.horizon:
+            sol = solve_ivp(rhs, (tau, tau + chunk), x, method=self.method,
+                            rtol=self.rtol, atol=self.atol)  # fmt: skip
+            if not sol.success:
+                return failed(self.name, Status.ERROR, f"solve_ivp: {sol.message}")
+            x, tau, nfev = sol.y[:, -1], tau + chunk, nfev + sol.nfev
+            res = residual(x)
+            chunk = min(2.0 * chunk, self.horizon - tau) if tau < self.horizon else chunk
+        t2 = time.perf_counter()
+        status = Status.OPTIMAL if res <= self.tol else Status.MAX_ITERATIONS
+        return finish(self.name, problem, x[:2], x[2], status, iterations=nfev,
+                      build_time_s=t1 - t0, solve_time_s=t2 - t1,
+                      extras={"fast_time": tau, "residual": res})  # fmt: skip

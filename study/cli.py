@@ -1,0 +1,152 @@
+"""``auv-study``: the command line; the only place that prints, exits, or turns errors into text.
+
+Every user error (a bad file, a bad value, an unknown name) ends in one line per problem on
+standard error and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from solvers import SolverPackageError, available_solvers
+
+EXIT_USAGE = 2
+
+_DESCRIPTION = """\
+Constrained path following of an underactuated AUV in the vertical plane (Peng, Wang, Han 2019):
+the reference governor's problem (22) and its solvers (PNN, Clarabel, cvxpy, an exact oracle)."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="auv-study", description=_DESCRIPTION)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    solve = sub.add_parser(
+        "solve",
+        help="solve a CSV batch of governor problems with one solver",
+        description=(
+            "Read one governor problem (22) per row (columns id, lam1_u, lam2_u, lam1_q, lam2_q, "
+            "u_c, u, q_c, q, lo_u, hi_u, lo_q, hi_q, m_u, m_q, e_max; bounds may be inf/-inf; "
+            "extra columns pass through) and write every input column plus u_o, q_o, y, status, "
+            "objective, max_violation, iterations, solve_time_s, in input order. If any row is "
+            "invalid nothing is written and each offending row is reported; OUT is replaced "
+            "atomically."
+        ),
+    )
+    solve.add_argument("--solver", required=True, metavar="NAME",
+                       help=f"one of: {', '.join(available_solvers())}")  # fmt: skip
+    solve.add_argument("--input", required=True, type=Path, metavar="IN.csv")
+    solve.add_argument("--output", required=True, type=Path, metavar="OUT.csv")
+
+    bench = sub.add_parser(
+        "bench",
+        help="time every solver on a seeded instance set and print a table",
+        description=(
+            "Solve a fixed, seeded set of governor problems spanning every active-set case "
+            "(none, box, energy, both, infeasible) plus badly scaled ones with every installed "
+            "solver; print median, p95 and max microseconds per solve, iterations, the largest "
+            "objective gap to the exact oracle, the largest violation, and each solver's median "
+            "time as a ratio to cvxpy-clarabel measured in the same run."
+        ),
+    )
+    bench.add_argument("--cases", type=int, default=100, metavar="N",
+                       help="instances per case (default 100)")  # fmt: skip
+    bench.add_argument("--seed", type=int, default=0, help="instance-set seed (default 0)")
+    bench.add_argument("--repeat", type=int, default=3, metavar="K",
+                       help="repetitions per instance, fastest kept (default 3)")  # fmt: skip
+    bench.add_argument("--solvers", nargs="+", metavar="NAME",
+                       help="solvers to run (default: every installed one, plus pnn-unscaled)")
+    bench.add_argument("--json", type=Path, metavar="FILE",
+                       help="also write the table as a list of records")  # fmt: skip
+    bench.add_argument("--csv", type=Path, metavar="FILE",
+                       help="also write every (solver, instance) result in long format")
+    return parser
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    from solvers import make_solver
+    from solvers.batch import read_batch, solve_batch, write_atomic
+
+    solver = make_solver(args.solver)  # before reading: an unknown name fails fast
+    frame, problems = read_batch(args.input)
+    result = solve_batch(frame, problems, solver)
+    write_atomic(result, args.output)
+    counts = result["status"].value_counts().to_dict()
+    summary = ", ".join(f"{v} {k}" for k, v in counts.items())
+    print(f"{len(result)} problems solved with {args.solver} ({summary}) -> {args.output}")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from solvers.benchmark import run_benchmark, summarise
+    from solvers.registry import make_solver
+
+    if args.cases < 1 or args.repeat < 1:
+        raise SolverPackageError("--cases and --repeat must be >= 1")
+    for name in args.solvers or []:
+        make_solver(name)  # unknown names fail before the long run
+    progress = _progress(desc="solvers", unit="solver")
+    results = run_benchmark(args.cases, args.seed, args.repeat, args.solvers, progress)
+    table = summarise(results)
+    print(f"auv-study bench: {len(results)} solves, {args.cases} instances per case, "
+          f"seed {args.seed}, fastest of {args.repeat}")  # fmt: skip
+    print(format_bench_table(table))
+    if args.json is not None:
+        _write_text(args.json, json.dumps(table.to_dict(orient="records"), indent=2) + "\n")
+    if args.csv is not None:
+        from solvers.batch import write_atomic
+
+        write_atomic(results, args.csv)
+    return 0
+
+
+def format_bench_table(table) -> str:
+    """The benchmark summary as a Markdown table with readable number formats."""
+    shown = table[[
+        "solver", "median_us", "p95_us", "max_us", "speedup", "ratio_to_cvxpy_clarabel",
+        "iterations_median", "max_objective_gap", "max_violation", "optimal_rate",
+        "infeasible_detected",
+    ]].rename(columns={"speedup": "x faster than cvxpy-clarabel"})  # fmt: skip
+    return shown.to_markdown(index=False, floatfmt=".3g")
+
+
+def _progress(**kwargs):
+    """A tqdm wrapper when standard error is a terminal, else None."""
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return lambda it: tqdm(it, **kwargs)
+
+
+def _write_text(path: Path, text: str) -> None:
+    import os
+    import tempfile
+
+    if not path.parent.is_dir() and str(path.parent):
+        raise SolverPackageError(f"{path}: folder {path.parent} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+_COMMANDS = {"solve": _cmd_solve, "bench": _cmd_bench}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``auv-study``; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        return _COMMANDS[args.command](args)
+    except SolverPackageError as exc:
+        for line in getattr(exc, "lines", None) or [str(exc)]:
+            print(f"auv-study {args.command}: error: {line}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("auv-study: interrupted", file=sys.stderr)
+        return 130
