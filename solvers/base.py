@@ -35,9 +35,20 @@ def finish(
 ) -> Solution:  # fmt: skip
     """A Solution with the objective and violation computed the same way for every solver.
 
-    An ``optimal`` status whose answer is non-finite or violates a constraint by more than
-    :data:`VIOLATION_TOL` is demoted to ``inaccurate``.
+    An ``optimal`` status is demoted to ``infeasible`` when the exact certificate says the
+    problem has no feasible point (a solver may accept a point within its tolerance of a
+    problem infeasible by less), and to ``inaccurate`` when the answer is non-finite or violates
+    a constraint by more than :data:`VIOLATION_TOL`. ``extras["raw_status"]`` keeps what the
+    solver itself said.
     """
+    from solvers.exact import infeasible_kernel
+
+    extras = {**(extras or {}), "raw_status": status.value}
+    if status is Status.OPTIMAL and infeasible_kernel(problem.packed):
+        return Solution(name, Status.INFEASIBLE, np.array([math.nan, math.nan]), math.nan,
+                        iterations=int(iterations), build_time_s=build_time_s,
+                        solve_time_s=solve_time_s, extras=extras,
+                        message=f"solver said optimal; {problem.infeasibility()}")  # fmt: skip
     rho = np.asarray(rho, dtype=float).reshape(2)
     if np.all(np.isfinite(rho)):
         viol = problem.max_violation(rho)
@@ -49,7 +60,7 @@ def finish(
         message = (message + "; " if message else "") + f"violation {viol:.3g} > {VIOLATION_TOL}"
     return Solution(name, status, rho, float(y), iterations=int(iterations),
                     build_time_s=build_time_s, solve_time_s=solve_time_s, objective=obj,
-                    max_violation=viol, message=message, extras=extras or {})  # fmt: skip
+                    max_violation=viol, message=message, extras=extras)  # fmt: skip
 
 
 def infeasible(name: str, reason: str, *, solve_time_s: float = 0.0, iterations: int = 0,

@@ -9,9 +9,9 @@ the box point nearest 0). So:
 2. if ``phi(0) <= 0`` the answer is ``r(0)`` with ``y = 0``;
 3. otherwise ``phi`` has a root. The breakpoints where a channel enters or leaves its bounds split
    ``[0, inf)`` into at most five pieces; on the piece holding the root the clamped channels are
-   constant and each free channel contributes ``m a^2 / (2 (L + y m)^2)``, which is convex and
-   decreasing. One free channel gives the root in closed form; two give it by Newton's method from
-   the piece's left end, which for a convex decreasing function converges monotonically.
+   constant and each free channel contributes ``m a^2 / (2 (L + y m)^2)``. One free channel gives
+   the root in closed form; two give it by a safeguarded Newton method on ``S(y)^(-1/2)`` (S the
+   free channels' energy), which is linear for one channel and nearly linear for two.
 
 The result satisfies the KKT conditions to rounding error, which is why it is the oracle.
 """
@@ -28,24 +28,24 @@ from solvers.problem import Problem, Solution, Status
 
 __all__ = ["ExactSolver", "exact_kernel", "infeasible_kernel"]
 
-# Newton's method on the two-free-channel piece: stop on a relative step this small (a few ulps).
-_NEWTON_RTOL = 4e-16
-_NEWTON_MAX = 60
+# Newton on the two-free-channel piece: stop when F is this close to its target (a few ulps).
+_NEWTON_RTOL = 8e-16
+_NEWTON_MAX = 200
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _clip(v: float, lo: float, hi: float) -> float:
     return min(max(v, lo), hi)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _phi(y, L0, L1, a0, a1, lo0, lo1, hi0, hi1, m0, m1, e):
     r0 = _clip(a0 / (L0 + y * m0), lo0, hi0)
     r1 = _clip(a1 / (L1 + y * m1), lo1, hi1)
     return 0.5 * (m0 * r0 * r0 + m1 * r1 * r1) - e
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def infeasible_kernel(d: np.ndarray) -> bool:
     """The exact infeasibility certificate on packed data: empty box, or g(clip(0)) > 0."""
     if d[4] > d[6] or d[5] > d[7] or d[10] < 0.0:
@@ -55,7 +55,7 @@ def infeasible_kernel(d: np.ndarray) -> bool:
     return 0.5 * (d[8] * c0 * c0 + d[9] * c1 * c1) - d[10] > 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def exact_kernel(d: np.ndarray) -> tuple[float, float, float, int, int]:
     """Solve (22) from the packed data ``d = [L(2), a(2), lo(2), hi(2), m(2), e_max]``.
 
@@ -122,17 +122,36 @@ def exact_kernel(d: np.ndarray) -> tuple[float, float, float, int, int]:
         rest -= 0.5 * m1 * v * v
     it = 0
     if free0 and free1:
+        # F(y) = S(y)^(-1/2) with S the free channels' energy is linear in y for one channel
+        # and close to linear for two, so Newton on F = rest^(-1/2) converges in a few steps
+        # where Newton on S itself crawls (S ~ 1/y^2 when a curvature is tiny). Safeguarded by
+        # the bracket [lo_b, hi_b] (F < target left of the root).
+        c0 = 0.5 * m0 * a0 * a0
+        c1 = 0.5 * m1 * a1 * a1
+        target = 1.0 / math.sqrt(rest)
+        lo_b = left
+        hi_b = right
         y = left
         while it < _NEWTON_MAX:
             it += 1
             s0 = L0 + y * m0
             s1 = L1 + y * m1
-            h = 0.5 * (m0 * a0 * a0 / (s0 * s0) + m1 * a1 * a1 / (s1 * s1)) - rest
-            dh = -(m0 * m0 * a0 * a0 / (s0 * s0 * s0) + m1 * m1 * a1 * a1 / (s1 * s1 * s1))
-            step = h / dh
-            y -= step
-            if abs(step) <= _NEWTON_RTOL * (1.0 + y):
+            S = c0 / (s0 * s0) + c1 / (s1 * s1)
+            F = 1.0 / math.sqrt(S)
+            if F < target:
+                lo_b = y
+            else:
+                hi_b = y
+            dF = (c0 * m0 / (s0 * s0 * s0) + c1 * m1 / (s1 * s1 * s1)) * F * F * F
+            y_new = y - (F - target) / dF
+            if not (lo_b < y_new < hi_b):  # outside the bracket: bisect (or grow it)
+                y_new = 0.5 * (lo_b + hi_b) if math.isfinite(hi_b) else 2.0 * y_new + 1.0
+            # stop on the value, not the step: where F is steep a tiny step is still far away
+            if abs(F - target) <= _NEWTON_RTOL * target or hi_b - lo_b <= (
+                _NEWTON_RTOL * (1.0 + abs(y))
+            ):
                 break
+            y = y_new
     elif free0:
         y = (abs(a0) * math.sqrt(m0 / (2.0 * rest)) - L0) / m0
     elif free1:

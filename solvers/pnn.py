@@ -56,7 +56,7 @@ _KAPPA_FLOOR = 1e-2
 ENERGY_TOL = 1e-9
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def field(
     d: np.ndarray, scaled: bool, r0: float, r1: float, y: float
 ) -> tuple[float, float, float]:
@@ -86,11 +86,11 @@ def field(
             slope += m0 * m0 * p0 * p0 * D0
         if d[5] < v1 < d[7]:
             slope += m1 * m1 * p1 * p1 * D1
-        kappa = 0.5 / slope
+        kappa = 0.5 / max(slope, 1e-300)
     return p0 - r0, p1 - r1, max(y + kappa * g, 0.0) - y
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _residual(d, scaled, r0, r1, y, f0, f1, fy) -> float:
     """Relative size of the field, and +inf while the energy constraint is violated by > 1e-9.
 
@@ -103,7 +103,7 @@ def _residual(d, scaled, r0, r1, y, f0, f1, fy) -> float:
     return res
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def euler_kernel(
     d: np.ndarray, r0: float, r1: float, y0: float, h: float, max_iter: int, tol: float,
     scaled: bool,
@@ -216,14 +216,16 @@ class PNNReferenceSolver:
     Parameters
     ----------
     method : str
-        A ``solve_ivp`` method (default ``"LSODA"``, which switches to a stiff method when the
-        unscaled network is stiff).
+        A ``solve_ivp`` method. The default ``"RK45"`` copes with the field's kinks (the
+        projection); LSODA, tried first, crawled on them (minutes for one instance).
     rtol, atol : float
         Integrator tolerances.
     tol : float
         Stop when the network's residual ``max |d(rho, yh)/d tau|`` is at most ``tol``.
     horizon : float
         Largest fast time to integrate; ``max_iterations`` beyond it.
+    max_fev : int
+        Largest number of field evaluations (checked between chunks); ``max_iterations`` beyond.
     scaling : bool
         As for :class:`PNNSolver`; the default (scaled) makes it the same network as the
         production path, ``False`` gives the paper's literal network (stiff on badly scaled data:
@@ -233,13 +235,14 @@ class PNNReferenceSolver:
     name = "pnn-reference"
 
     def __init__(
-        self, method: str = "LSODA", rtol: float = 1e-12, atol: float = 1e-14,
-        tol: float = 1e-10, horizon: float = 1e4, scaling: bool = True,
+        self, method: str = "RK45", rtol: float = 1e-10, atol: float = 1e-12,
+        tol: float = 1e-10, horizon: float = 1e4, scaling: bool = True, max_fev: int = 200_000,
     ) -> None:  # fmt: skip
         if not (tol > 0.0 and horizon > 0.0 and rtol > 0.0 and atol > 0.0):
             raise InvalidSettings("pnn-reference tolerances and horizon must be > 0")
         self.method, self.rtol, self.atol = method, float(rtol), float(atol)
         self.tol, self.horizon, self.scaling = float(tol), float(horizon), bool(scaling)
+        self.max_fev = int(max_fev)
 
     def solve(self, problem: Problem, warm_start=None) -> Solution:
         """Integrate the network on ``problem`` until its residual is below ``tol``."""
@@ -259,8 +262,9 @@ class PNNReferenceSolver:
 
         t1 = time.perf_counter()
         tau, chunk, nfev, res = 0.0, 10.0, 0, residual(x)
-        while res > self.tol and tau < self.horizon:
-            sol = solve_ivp(rhs, (tau, tau + chunk), x, method=self.method,
+        while res > self.tol and tau < self.horizon and nfev < self.max_fev:
+            # only the chunk's end is kept: a stiff run takes millions of steps
+            sol = solve_ivp(rhs, (tau, tau + chunk), x, method=self.method, t_eval=[tau + chunk],
                             rtol=self.rtol, atol=self.atol)  # fmt: skip
             if not sol.success:
                 return failed(self.name, Status.ERROR, f"solve_ivp: {sol.message}")

@@ -1,0 +1,156 @@
+"""``auv-study solve`` and ``bench`` end to end, as a user runs them."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from solvers import FIELDS, Problem, make_solver
+from solvers.batch import INPUT_COLUMNS, OUTPUT_COLUMNS
+from study.cli import main
+
+ROWS = [
+    # id, 15 fields, note: energy, box, infeasible (lo_u = 2 misses the ellipse), inf bound
+    ["a", 1, 0, 1, 0, 3, 0, 4, 0, -10, 10, -10, 10, 2, 2, 1, "hello"],
+    ["b", 1, 1, 1, 1, 1, 0, 0.5, 0, -10, 0.25, -10, 10, 2, 2, 10, ""],
+    ["c", 1, 0, 1, 0, 3, 0, 4, 0, 2, 10, -10, 10, 2, 2, 1, "x"],
+    ["d", 1, 0, 1, 0, 3, 0, 4, 0, "-inf", 0.5, -10, "inf", 2, 2, 1, "y"],
+]
+
+
+@pytest.fixture
+def batch(tmp_path):
+    path = tmp_path / "in.csv"
+    pd.DataFrame(ROWS, columns=[*INPUT_COLUMNS, "note"]).to_csv(path, index=False)
+    return path
+
+
+@pytest.mark.parametrize("solver", ["exact", "pnn", "clarabel"])
+def test_round_trip_matches_python_api(batch, tmp_path, solver, capsys):
+    out = tmp_path / "out.csv"
+    assert main(["solve", "--solver", solver, "--input", str(batch), "--output", str(out)]) == 0
+    assert "4 problems solved" in capsys.readouterr().out
+    got = pd.read_csv(out, keep_default_na=False, na_values=[""])
+    assert list(got.columns) == [*INPUT_COLUMNS, "note", *OUTPUT_COLUMNS]
+    assert list(got["id"]) == ["a", "b", "c", "d"]
+    assert list(got["note"].fillna("")) == ["hello", "", "x", "y"]
+    assert list(got["status"]) == ["optimal", "optimal", "infeasible", "optimal"]
+    oracle = make_solver("exact")
+    for _, row in got.iterrows():
+        p = Problem(**{k: float(row[k]) for k in FIELDS})
+        ref = oracle.solve(p)
+        if ref.ok:
+            # written with 17 significant digits: the CSV carries the solver's answer exactly;
+            # the solvers agree with the oracle to their accuracy (IPM: sqrt(1e-8))
+            tol = 1e-9 if solver != "clarabel" else 1e-4
+            np.testing.assert_allclose([row["u_o"], row["q_o"]], ref.rho, atol=tol)
+        else:
+            assert math.isnan(row["u_o"])
+    # hand values of row a: the unit-circle case, (0.6, 0.8) with y = 2
+    if solver == "exact":
+        assert got.loc[0, "u_o"] == pytest.approx(0.6, abs=1e-15)
+        assert got.loc[0, "y"] == pytest.approx(2.0, abs=1e-14)
+
+
+def _bad_batch(tmp_path):
+    rows = [list(r) for r in ROWS]
+    rows[1][1] = -1  # lam1_u < 0
+    rows[2][14] = "abc"  # m_q not a number
+    rows[3][16] = 0  # (column e_max) = 0 is fine: valid
+    path = tmp_path / "bad.csv"
+    pd.DataFrame(rows, columns=[*INPUT_COLUMNS, "note"]).to_csv(path, index=False)
+    return path
+
+
+def test_invalid_rows_reported_and_nothing_written(tmp_path, capsys):
+    out = tmp_path / "out.csv"
+    code = main(["solve", "--solver", "exact", "--input", str(_bad_batch(tmp_path)),
+                 "--output", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 2
+    assert "row id=b: lam1_u must be >= 0, got -1.0" in err[0]
+    assert "row id=c: m_q is not a number ('abc')" in err[1]
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == [tmp_path / "bad.csv"]  # no stray temporary file
+
+
+def test_existing_output_untouched_on_error(tmp_path, capsys):
+    out = tmp_path / "out.csv"
+    out.write_text("precious\n")
+    before = os.stat(out).st_mtime_ns
+    assert main(["solve", "--solver", "exact", "--input", str(_bad_batch(tmp_path)),
+                 "--output", str(out)]) == 2
+    assert out.read_text() == "precious\n"
+    assert os.stat(out).st_mtime_ns == before
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--solver", "gurobi"], r"unknown solver 'gurobi'; available: exact, pnn"),
+        (["--input", "missing.csv"], r"missing.csv: no such file"),
+        (["--columns"], r"missing column\(s\): u_c, u, q_c"),
+        (["--output", "nowhere/out.csv"], r"folder nowhere does not exist"),
+    ],
+)
+def test_user_errors_are_one_line_exit_2(batch, tmp_path, monkeypatch, capsys, args, message):
+    monkeypatch.chdir(tmp_path)
+    argv = {"--solver": "exact", "--input": str(batch), "--output": "out.csv"}
+    if args == ["--columns"]:
+        pd.read_csv(batch).iloc[:, :5].to_csv(tmp_path / "few.csv", index=False)
+        argv["--input"] = "few.csv"
+    else:
+        argv[args[0]] = args[1]
+    code = main(["solve", *[x for kv in argv.items() for x in kv]])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1
+    import re
+
+    assert re.search(message, err[0])
+    assert not (tmp_path / "out.csv").exists()
+
+
+def test_console_script_and_module_help():
+    for cmd in ([sys.executable, "-m", "study", "--help"],
+                [sys.executable, "-m", "study", "solve", "--help"],
+                [sys.executable, "-m", "study", "bench", "--help"]):
+        res = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        assert res.returncode == 0, res.stderr
+        assert "usage: auv-study" in res.stdout
+    res = subprocess.run([sys.executable, "-m", "study", "solve", "--input", "x"],
+                         capture_output=True, text=True, check=False)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+
+
+def test_bench_small_run_writes_json(tmp_path, capsys):
+    js = tmp_path / "bench.json"
+    code = main(["bench", "--cases", "3", "--repeat", "1", "--solvers", "exact", "pnn",
+                 "cvxpy-clarabel", "--json", str(js)])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "| solver" in out and "cvxpy-clarabel" in out
+    records = json.loads(js.read_text())
+    assert {r["solver"] for r in records} == {"exact", "pnn", "cvxpy-clarabel"}
+    for r in records:
+        for key in ("solver", "median_us", "p95_us", "max_us", "ratio_to_cvxpy_clarabel",
+                    "max_objective_gap", "max_violation"):
+            assert key in r
+        # property: the oracle is its own reference, and every solver here is within 1e-6
+        assert r["max_objective_gap"] <= 1e-6
+        assert r["max_violation"] <= 1e-7
+    base = next(r for r in records if r["solver"] == "cvxpy-clarabel")
+    assert base["ratio_to_cvxpy_clarabel"] == pytest.approx(1.0)
+
+
+def test_bench_unknown_solver_exit_2(capsys):
+    assert main(["bench", "--solvers", "nope"]) == 2
+    assert "unknown solver 'nope'" in capsys.readouterr().err
