@@ -135,11 +135,10 @@ def test_pnn_euler_agrees_with_exact(case):
         assert s.extras["fast_time"] == pytest.approx(s.iterations * pnn.step)
 
 
-@given(problems())
-@settings(max_examples=1500)
-def test_pnn_euler_property(p):
+def check_network_against_exact(p, name: str) -> None:
+    """A PNN answer matches the oracle's (objective to 1e-8 relative, feasible to 1e-7)."""
     e = make_solver("exact").solve(p)
-    s = solve(p, "pnn")
+    s = solve(p, name)
     if e.status is Status.INFEASIBLE:
         assert s.status is Status.INFEASIBLE
         return
@@ -153,19 +152,16 @@ def test_pnn_euler_property(p):
     assert s.max_violation <= VIOLATION_TOL
 
 
+@given(problems())
+@settings(max_examples=1500)
+def test_pnn_euler_property(p):
+    check_network_against_exact(p, "pnn")
+
+
 @given(problems(spread=2.0, tiny=False))
 @settings(max_examples=40)
 def test_pnn_reference_integrator_agrees_with_exact(p):
-    e = make_solver("exact").solve(p)
-    s = solve(p, "pnn-reference")
-    if e.status is Status.INFEASIBLE:
-        assert s.status is Status.INFEASIBLE
-        return
-    if math.isinf(e.y):  # no Slater point: no equilibrium (see test_pnn_euler_property)
-        assert s.status is not Status.OPTIMAL or rel_gap(s.objective, e.objective) <= 1e-6
-        return
-    assert s.status is Status.OPTIMAL
-    assert rel_gap(s.objective, e.objective) <= 1e-8
+    check_network_against_exact(p, "pnn-reference")
 
 
 def test_both_integrators_follow_the_same_field():
