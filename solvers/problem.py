@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -197,10 +197,6 @@ class Problem:
         """The data fields as a plain dict, in :data:`FIELDS` order."""
         return {k: getattr(self, k) for k in FIELDS}
 
-    def data_vector(self) -> np.ndarray:
-        """The 15 data fields as one float array, in :data:`FIELDS` order (for compiled kernels)."""
-        return np.array([getattr(self, k) for k in FIELDS], dtype=float)
-
     # -- functions of the problem ---------------------------------------------------------
     def unconstrained_minimiser(self) -> np.ndarray:
         """``a / L`` per channel: the minimiser of J without constraints."""
@@ -326,7 +322,3 @@ class Solution:
         """``True`` when the status is optimal."""
         return self.status is Status.OPTIMAL
 
-
-def problem_fields() -> tuple[str, ...]:
-    """Names of :class:`Problem`'s data fields (same as :data:`FIELDS`)."""
-    return tuple(f.name for f in fields(Problem) if f.init)
