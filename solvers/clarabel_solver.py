@@ -57,6 +57,10 @@ class ClarabelSolver:
     **settings
         Any ``clarabel.DefaultSettings`` attribute (``tol_gap_abs``, ``max_iter``, ...).
         ``presolve_enable`` and ``input_sparse_dropzeros`` are forced off so updates stay allowed.
+        ``equilibrate_enable`` defaults to off: ``update()`` keeps the equilibration computed for
+        the *first* problem, so with it on the answer depends on the solver's history (seen: rho
+        off by 2.8e-3 from a fresh solve, still "Solved"). Off, the reused solver gives the same
+        answers as a fresh one, bit for bit, at the same accuracy on data spread over six decades.
 
     Raises
     ------
@@ -73,6 +77,7 @@ class ClarabelSolver:
         self.reuse = bool(reuse)
         self._settings = clarabel.DefaultSettings()
         self._settings.verbose = False
+        self._settings.equilibrate_enable = False
         for key, value in settings.items():
             if not hasattr(self._settings, key):
                 raise InvalidSettings(f"clarabel has no setting {key!r}")

@@ -126,8 +126,6 @@ def exact_kernel(d: np.ndarray) -> tuple[float, float, float, int, int]:
         # and close to linear for two, so Newton on F = rest^(-1/2) converges in a few steps
         # where Newton on S itself crawls (S ~ 1/y^2 when a curvature is tiny). Safeguarded by
         # the bracket [lo_b, hi_b] (F < target left of the root).
-        c0 = 0.5 * m0 * a0 * a0
-        c1 = 0.5 * m1 * a1 * a1
         target = 1.0 / math.sqrt(rest)
         lo_b = left
         hi_b = right
@@ -136,13 +134,16 @@ def exact_kernel(d: np.ndarray) -> tuple[float, float, float, int, int]:
             it += 1
             s0 = L0 + y * m0
             s1 = L1 + y * m1
-            S = c0 / (s0 * s0) + c1 / (s1 * s1)
+            # through the free values f = a/s: a^2 alone underflows for tiny weights
+            f0 = a0 / s0
+            f1 = a1 / s1
+            S = 0.5 * (m0 * f0 * f0 + m1 * f1 * f1)
             F = 1.0 / math.sqrt(S)
             if F < target:
                 lo_b = y
             else:
                 hi_b = y
-            dF = (c0 * m0 / (s0 * s0 * s0) + c1 * m1 / (s1 * s1 * s1)) * F * F * F
+            dF = 0.5 * (m0 * m0 * f0 * f0 / s0 + m1 * m1 * f1 * f1 / s1) * F * F * F
             y_new = y - (F - target) / dF
             if not (lo_b < y_new < hi_b):  # outside the bracket: bisect (or grow it)
                 y_new = 0.5 * (lo_b + hi_b) if math.isfinite(hi_b) else 2.0 * y_new + 1.0

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from solvers import SolverPackageError, available_solvers
+from study.scenario import ScenarioError
 
 EXIT_USAGE = 2
 
@@ -64,7 +65,58 @@ def _parser() -> argparse.ArgumentParser:
                        help="also write the table as a list of records")  # fmt: skip
     bench.add_argument("--csv", type=Path, metavar="FILE",
                        help="also write every (solver, instance) result in long format")
+    simulate = sub.add_parser(
+        "simulate",
+        help="run one closed loop and write its log and summary",
+        description=(
+            "Simulate a scenario (a shipped name or a TOML file) with the proposed controller "
+            "(reference governor + law (17)), the ESO-based law, or the PI baseline. Writes "
+            "DIR/timeseries.csv (one row per control period) and DIR/summary.json (tracking, "
+            "input-bound violations, ESO accuracy, governor figures)."
+        ),
+    )
+    simulate.add_argument("--scenario", required=True, metavar="NAME_OR_FILE",
+                          help="shipped: " + ", ".join(_scenario_names()))  # fmt: skip
+    simulate.add_argument("--controller", choices=("proposed", "eso", "pi"), default="proposed")
+    simulate.add_argument("--solver", metavar="NAME",
+                          help="governor solver (default: the scenario's)")  # fmt: skip
+    simulate.add_argument("--seed", type=int, help="disturbance seed (default: the scenario's)")
+    simulate.add_argument("--out", required=True, type=Path, metavar="DIR")
     return parser
+
+
+def _scenario_names() -> list[str]:
+    from study.scenario import scenario_names
+
+    return scenario_names()
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from study.metrics import summarise_run
+    from study.scenario import load_scenario
+    from study.simulate import simulate
+
+    sc = load_scenario(args.scenario)
+    if args.solver is not None:
+        from solvers import make_solver
+
+        make_solver(args.solver)  # an unknown name fails before the run
+    if args.out.exists() and not args.out.is_dir():
+        raise SolverPackageError(f"{args.out}: exists and is not a folder")
+    progress = _progress(desc=f"{sc.name}/{args.controller}", unit="step", mininterval=0.5)
+    log = simulate(sc, args.controller, solver=args.solver, seed=args.seed, progress=progress)
+    seed = sc.disturbance.seed if args.seed is None else args.seed
+    summary = summarise_run(log, sc.name, args.controller, seed)
+    args.out.mkdir(parents=True, exist_ok=True)
+    from solvers.batch import write_atomic
+
+    write_atomic(log, args.out / "timeseries.csv")
+    _write_text(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    tr, vi = summary["tracking"], summary["input_violations"]
+    print(f"{sc.name}/{args.controller}: {len(log)} steps; final error norm "
+          f"{tr['final_norm']:.3g}; input excess tau_u {vi['u']['all']['largest']:.3g} N, "
+          f"tau_q {vi['q']['all']['largest']:.3g} N m -> {args.out}")  # fmt: skip
+    return 0
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
@@ -135,7 +187,7 @@ def _write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-_COMMANDS = {"solve": _cmd_solve, "bench": _cmd_bench}
+_COMMANDS = {"solve": _cmd_solve, "bench": _cmd_bench, "simulate": _cmd_simulate}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -143,7 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         return _COMMANDS[args.command](args)
-    except SolverPackageError as exc:
+    except (SolverPackageError, ScenarioError) as exc:
         for line in getattr(exc, "lines", None) or [str(exc)]:
             print(f"auv-study {args.command}: error: {line}", file=sys.stderr)
         return EXIT_USAGE

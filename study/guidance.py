@@ -1,0 +1,83 @@
+"""LOS guidance with backstepping: errors (5), commands (9) and the filtered path update.
+
+Pure functions of measurements, estimates and the previous governor output; no plant model.
+"""
+
+from __future__ import annotations
+
+import math
+
+from study.path import Path
+from study.scenario import Gains
+
+__all__ = ["Guidance", "path_errors", "zeta_over_theta_e"]
+
+
+def path_errors(x: float, z: float, xd: float, zd: float, th_d: float) -> tuple[float, float]:
+    """(x_e, z_e) of (5): the position error rotated into the path frame (z down)."""
+    c, s = math.cos(th_d), math.sin(th_d)
+    return c * (x - xd) - s * (z - zd), s * (x - xd) + c * (z - zd)
+
+
+def zeta_over_theta_e(a: float, theta_e: float) -> float:
+    """zeta / theta_e of (9) without the division.
+
+    zeta = sin(a) - sin(a + theta_e) with a = theta_c - theta_d - beta equals
+    -2 cos(a + theta_e/2) sin(theta_e/2), so
+    zeta / theta_e = -cos(a + theta_e/2) sinc(theta_e/2), bounded by 1 in magnitude.
+    """
+    h = 0.5 * theta_e
+    sinc = math.sin(h) / h if abs(h) > 1e-8 else 1.0 - h * h / 6.0
+    return -math.cos(a + h) * sinc
+
+
+class Guidance:
+    """The kinematic loop: path parameter chi and chi_s, theta_c's filtered derivative.
+
+    theta_dot_c is a dirty derivative of theta_c: ``xi' = (theta_c - xi)/T_f`` and
+    ``theta_dot_c = (theta_c - xi)/T_f``, discretised exactly at the control period. It needs no
+    accelerations (beta_dot would) and starts without a kick because xi(0) = theta_c(0).
+    """
+
+    def __init__(self, path: Path, gains: Gains, v_s: float, chi0: float, dt: float) -> None:
+        self.path, self.g, self.v_s, self.dt = path, gains, v_s, dt
+        self.chi, self.chi_s = chi0, 0.0
+        self._xi: float | None = None
+        self._a = math.exp(-dt / gains.theta_dot_filter)
+
+    def step(self, x, z, theta, u, w, u_hat_e, q_hat_e):
+        """Commands for this period, then advance chi and chi_s by one period.
+
+        ``u_hat_e = u_hat - u_o`` and ``q_hat_e = q_hat - q_o`` are the estimated inner-loop
+        errors of (7), with u_o, q_o the governor's current output (the network's state). The
+        baselines pass 0: with u_o = u_c the term makes (9) implicit in u_c, without solution.
+
+        Returns
+        -------
+        dict-free tuple
+            (u_c, q_c, x_d, z_d, x_e, z_e, theta_e, theta_d)
+        """
+        g, p = self.g, self.path
+        chi = self.chi
+        xd, zd = p.point(chi)
+        th_d = p.theta_d(chi)
+        x_e, z_e = path_errors(x, z, xd, zd, th_d)
+        e_th = theta - th_d
+        beta = math.atan2(w, u)  # (7); atan2(0, 0) = 0 at rest
+        U = math.hypot(u, w)
+        w_bar = 2.0 * u * math.sin(0.5 * e_th) ** 2 - w * math.sin(e_th)  # after (8)
+        u_ds = p.u_d_star(chi)
+        theta_c = math.atan(z_e / g.delta) + th_d + beta  # (9), look-ahead Delta
+        if self._xi is None:
+            self._xi = theta_c
+        theta_dot_c = (theta_c - self._xi) / g.theta_dot_filter
+        theta_e = theta - theta_c  # (7)
+        a = theta_c - th_d - beta
+        u_c = -g.k_x * x_e + u_ds * self.v_s + w_bar - u_hat_e  # (9)
+        q_c = (-g.k_theta * theta_e + theta_dot_c
+               - z_e * U * zeta_over_theta_e(a, theta_e) - q_hat_e)  # (9)  # fmt: skip
+        # advance: chi' = v_s - chi_s (7), chi_s' = -k_chi (chi_s + mu x_e) (filtered (9))
+        self._xi = theta_c + (self._xi - theta_c) * self._a
+        self.chi += self.dt * (self.v_s - self.chi_s)
+        self.chi_s += self.dt * (-g.k_chi * (self.chi_s + g.mu * x_e))
+        return u_c, q_c, xd, zd, x_e, z_e, theta_e, th_d
