@@ -138,21 +138,26 @@ class Problem:
     packed: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        # The governor builds one of these every control period: plain float checks first, the
+        # detailed message only on failure.
+        setter = object.__setattr__
         for name in FIELDS:
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float | np.number):
-                raise InvalidProblem(f"{name} must be a real number, got {value!r}")
-            value = float(value)
-            object.__setattr__(self, name, value)
-            if math.isnan(value):
+            if value.__class__ is not float:
+                if isinstance(value, bool) or not isinstance(value, int | float | np.number):
+                    raise InvalidProblem(f"{name} must be a real number, got {value!r}")
+                value = float(value)
+                setter(self, name, value)
+            if value != value:
                 raise InvalidProblem(f"{name} is NaN")
-            if math.isinf(value) and name not in _BOUNDS:
+            if (value == math.inf or value == -math.inf) and name not in _BOUNDS:
                 raise InvalidProblem(f"{name} must be finite, got {value}")
-        for name in _WEIGHTS:
-            if getattr(self, name) < 0.0:
-                raise InvalidProblem(f"{name} must be >= 0, got {getattr(self, name)}")
-        for ch in ("u", "q"):
-            if getattr(self, f"lam1_{ch}") + getattr(self, f"lam2_{ch}") <= 0.0:
+        l1u, l2u, l1q, l2q = self.lam1_u, self.lam2_u, self.lam1_q, self.lam2_q
+        if min(l1u, l2u, l1q, l2q) < 0.0:
+            name = next(n for n in _WEIGHTS if getattr(self, n) < 0.0)
+            raise InvalidProblem(f"{name} must be >= 0, got {getattr(self, name)}")
+        for ch, total in (("u", l1u + l2u), ("q", l1q + l2q)):
+            if total <= 0.0:
                 raise InvalidProblem(
                     f"lam1_{ch} + lam2_{ch} must be > 0 (the {ch} channel has no objective), "
                     f"got lam1_{ch}={getattr(self, f'lam1_{ch}')}, "
@@ -161,22 +166,19 @@ class Problem:
         for name in _MASSES:
             if getattr(self, name) <= 0.0:
                 raise InvalidProblem(f"{name} must be > 0, got {getattr(self, name)}")
-        lam1 = np.array([self.lam1_u, self.lam1_q])
-        lam2 = np.array([self.lam2_u, self.lam2_q])
-        object.__setattr__(self, "curvature", lam1 + lam2)
-        command = np.array([self.u_c, self.q_c])
-        current = np.array([self.u, self.q])
-        object.__setattr__(self, "linear", lam1 * command + lam2 * current)
-        object.__setattr__(self, "lo", np.array([self.lo_u, self.lo_q]))
-        object.__setattr__(self, "hi", np.array([self.hi_u, self.hi_q]))
-        object.__setattr__(self, "mass", np.array([self.m_u, self.m_q]))
-        # One contiguous array for the compiled kernels: L(2), a(2), lo(2), hi(2), m(2), e_max.
-        packed = np.concatenate(
-            (self.curvature, self.linear, self.lo, self.hi, self.mass, [self.e_max])
-        )
-        object.__setattr__(self, "packed", packed)
-        for arr in (self.curvature, self.linear, self.lo, self.hi, self.mass, packed):
-            arr.flags.writeable = False
+        # One contiguous array for the compiled kernels: L(2), a(2), lo(2), hi(2), m(2), e_max;
+        # the named arrays are read-only views of it.
+        packed = np.array((
+            l1u + l2u, l1q + l2q, l1u * self.u_c + l2u * self.u, l1q * self.q_c + l2q * self.q,
+            self.lo_u, self.lo_q, self.hi_u, self.hi_q, self.m_u, self.m_q, self.e_max,
+        ))  # fmt: skip
+        packed.flags.writeable = False
+        setter(self, "packed", packed)
+        setter(self, "curvature", packed[0:2])
+        setter(self, "linear", packed[2:4])
+        setter(self, "lo", packed[4:6])
+        setter(self, "hi", packed[6:8])
+        setter(self, "mass", packed[8:10])
 
     # -- construction helpers -------------------------------------------------------------
     @classmethod

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 from solvers import Problem, Status, make_solver
+from solvers.exact import exact_kernel, infeasible_kernel
 from solvers.pnn import PNNSolver
 from study.scenario import Bounds, Gains, GovernorSettings
 
@@ -46,7 +47,6 @@ class Governor:
         self.s, self.g, self.b, self.m_u, self.m_q = settings, gains, bounds, m_u, m_q
         name = solver or settings.solver
         self.solver = make_solver(name)
-        self.exact = make_solver("exact")
         self.is_pnn = isinstance(self.solver, PNNSolver)
         self.budget = max(1, int(dt / settings.epsilon / self.solver.step)) if self.is_pnn else 0
         self.state: tuple | None = None
@@ -70,7 +70,7 @@ class Governor:
         s = self.s
         p = Problem(s.lam1_u, s.lam2_u, s.lam1_q, s.lam2_q, u_c, u, q_c, q,
                     lo_u, hi_u, lo_q, hi_q, self.m_u, self.m_q, s.e_max)  # (22) fmt: skip
-        if not p.is_feasible:
+        if infeasible_kernel(p.packed):
             p = Problem(s.lam1_u, s.lam2_u, s.lam1_q, s.lam2_q, u_c, u, q_c, q,
                         lo_u, hi_u, lo_q, hi_q, self.m_u, self.m_q, 1e12)  # fmt: skip
             status = "relaxed_energy"
@@ -88,11 +88,11 @@ class Governor:
         else:
             sol = self.solver.solve(p)
             rho = (sol.rho[0], sol.rho[1]) if sol.status is Status.OPTIMAL else None
+        eu, eq, _, _, _ = exact_kernel(p.packed)  # the oracle on the same instance, for the log
         if rho is None:
-            ex = self.exact.solve(p)
-            return ex.rho[0], ex.rho[1], f"fallback_exact({sol.status.value})", 0.0, sol.iterations
-        ex = self.exact.solve(p)
-        gap = abs(p.objective(rho) - ex.objective) / max(1.0, abs(ex.objective))
+            return eu, eq, f"fallback_exact({sol.status.value})", 0.0, sol.iterations
+        j_star = p.objective((eu, eq))
+        gap = abs(p.objective(rho) - j_star) / max(1.0, abs(j_star))
         if sol.status is Status.MAX_ITERATIONS and status == "optimal":
             status = "budget"
         return rho[0], rho[1], status, gap, sol.iterations
