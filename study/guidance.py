@@ -10,7 +10,12 @@ import math
 from study.path import Path
 from study.scenario import Gains
 
-__all__ = ["Guidance", "path_errors", "zeta_over_theta_e"]
+__all__ = ["Guidance", "path_errors", "wrap", "zeta_over_theta_e"]
+
+
+def wrap(angle: float) -> float:
+    """The angle in (-pi, pi]: pitch is not unwrapped when a vehicle loops."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
 def path_errors(x: float, z: float, xd: float, zd: float, th_d: float) -> tuple[float, float]:
@@ -62,7 +67,7 @@ class Guidance:
         xd, zd = p.point(chi)
         th_d = p.theta_d(chi)
         x_e, z_e = path_errors(x, z, xd, zd, th_d)
-        e_th = theta - th_d
+        e_th = wrap(theta - th_d)
         beta = math.atan2(w, u)  # (7); atan2(0, 0) = 0 at rest
         U = math.hypot(u, w)
         w_bar = 2.0 * u * math.sin(0.5 * e_th) ** 2 - w * math.sin(e_th)  # after (8)
@@ -71,7 +76,7 @@ class Guidance:
         if self._xi is None:
             self._xi = theta_c
         theta_dot_c = (theta_c - self._xi) / g.theta_dot_filter
-        theta_e = theta - theta_c  # (7)
+        theta_e = wrap(theta - theta_c)  # (7)
         a = theta_c - th_d - beta
         u_c = -g.k_x * x_e + u_ds * self.v_s + w_bar - u_hat_e  # (9)
         q_c = (-g.k_theta * theta_e + theta_dot_c

@@ -58,7 +58,13 @@ def _tracking(df: pd.DataFrame, dt: float) -> dict:
 
 
 def summarise_run(df: pd.DataFrame, scenario: str, controller: str, seed: int) -> dict:
-    """The summary.json of one run (plain JSON types)."""
+    """The summary.json of one run (plain JSON types).
+
+    A diverged run (``df.attrs["diverged_at_s"]``) is summarised over its finite part, with
+    ``diverged_at_s`` set.
+    """
+    diverged = df.attrs.get("diverged_at_s")
+    df = df[np.isfinite(df["x"].to_numpy())]
     t = df["t"].to_numpy()
     dt = float(t[1] - t[0])
     masks = {"all": np.ones(len(t), bool), "transient": t < TRANSIENT_END,
@@ -73,7 +79,7 @@ def summarise_run(df: pd.DataFrame, scenario: str, controller: str, seed: int) -
         eso[ch] = {"rms_error": rms_err, "rms_sigma": rms, "relative": rms_err / rms}
     out = {"scenario": scenario, "controller": controller, "seed": seed, "steps": len(t),
            "dt": dt, "tracking": _tracking(df, dt), "input_violations": viol,
-           "eso": eso}  # fmt: skip
+           "eso": eso, "diverged_at_s": diverged}  # fmt: skip
     if controller == "proposed":
         st = df["governor_status"]
         ok = (st == "optimal").to_numpy()

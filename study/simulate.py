@@ -25,6 +25,9 @@ __all__ = ["CONTROLLERS", "LOG_COLUMNS", "simulate"]
 
 CONTROLLERS = ("proposed", "eso", "pi")
 
+# m/s: a surge speed past this means the loop has diverged (the vehicle cruises at 0.2 m/s).
+_DIVERGED_SPEED = 50.0
+
 LOG_COLUMNS = (
     "t", "x", "z", "theta", "u", "w", "q", "chi", "x_d", "z_d", "x_e", "z_e", "theta_e",
     "theta_d", "u_c", "q_c", "u_o", "q_o", "tau_u", "tau_q", "tau_u_min", "tau_u_max",
@@ -86,6 +89,7 @@ def simulate(sc: Scenario, controller: str = "proposed", solver: str | None = No
     s = (i0.x, i0.z, i0.theta, i0.u, i0.w, i0.q)
     u_o, q_o = i0.u, i0.q
     h = dt / sim.substeps
+    diverged = None
     steps = progress(range(n)) if progress is not None else range(n)
     for k in steps:
         t = k * dt
@@ -121,6 +125,10 @@ def simulate(sc: Scenario, controller: str = "proposed", solver: str | None = No
         eso_q.update(q, tau_q)
         for _ in range(sim.substeps):
             s = _rk4(veh, s, h, tau_u, tau_q, d)
+        if not all(map(math.isfinite, s)) or abs(s[3]) > _DIVERGED_SPEED:
+            diverged = t + dt  # the rest of the log stays NaN
+            break
     frame = pd.DataFrame(log, columns=list(LOG_COLUMNS))
+    frame.attrs["diverged_at_s"] = diverged
     frame["governor_status"] = status
     return frame

@@ -176,3 +176,20 @@ def test_simulate_user_errors(tmp_path, capsys, args, match):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(match, err[0])
     assert not (tmp_path / "r").exists()
+
+
+def test_sine_seabed_proposed_holds_bounds_where_unconstrained_eso_diverges():
+    # From a 3.5 m initial offset the ESO law with unbounded inputs pitches past -100 degrees
+    # and loops (also at dt = 2 ms: not a discretisation artefact); the proposed law, whose
+    # inputs the governor keeps inside their bounds, settles.
+    sc = load_scenario("sine-seabed")
+    eso = simulate(sc, "eso")
+    assert eso.attrs["diverged_at_s"] is not None
+    s_eso = summarise_run(eso, sc.name, "eso", sc.disturbance.seed)
+    assert s_eso["diverged_at_s"] == eso.attrs["diverged_at_s"]
+    json.dumps(s_eso, allow_nan=False)  # a diverged run still gives valid JSON
+    prop = simulate(sc, "proposed")
+    s = summarise_run(prop, sc.name, "proposed", sc.disturbance.seed)
+    assert s["diverged_at_s"] is None
+    assert s["tracking"]["final_norm"] < 0.05
+    assert s["governor"]["max_input_excess_when_feasible"] <= 1e-6
