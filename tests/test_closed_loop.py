@@ -193,3 +193,16 @@ def test_sine_seabed_proposed_holds_bounds_where_unconstrained_eso_diverges():
     assert s["diverged_at_s"] is None
     assert s["tracking"]["final_norm"] < 0.05
     assert s["governor"]["max_input_excess_when_feasible"] <= 1e-6
+
+
+def test_remus_restoring_moment_makes_the_paper_scenario_impossible():
+    # REMUS's 5.86 N m restoring moment needs 2.4 N m at the path's -24 deg, the paper's pitch
+    # bound gives ~1.0 N m: within its bounds the proposed law cannot hold the path; the ESO law
+    # follows it only by exceeding tau_q by far.
+    sc = load_scenario("remus-restoring")
+    prop = summarise_run(simulate(sc, "proposed"), sc.name, "proposed", 0)
+    eso = summarise_run(simulate(sc, "eso"), sc.name, "eso", 0)
+    assert prop["governor"]["max_input_excess_when_feasible"] <= 1e-6
+    assert prop["tracking"]["final_norm"] > 1.0
+    assert eso["tracking"]["final_norm"] < 0.05
+    assert eso["input_violations"]["q"]["all"]["largest"] > 1.0
