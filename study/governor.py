@@ -9,8 +9,10 @@ Infeasibility policy (logged in ``status``), actuator bounds first:
 
 1. a channel whose velocity box (20) and actuator box (from (4) and (17)) do not meet keeps the
    actuator box only (``relaxed_velocity``);
-2. if the box then misses the energy ellipse, the energy constraint is dropped
-   (``relaxed_energy``);
+2. if the box then misses the energy ellipse, rho is the box point nearest the origin, the
+   admissible reference of least energy (``relaxed_energy``): the vehicle slows down as fast as
+   its actuators allow and the problem becomes feasible again (dropping the energy constraint
+   instead kept rho at the command and the problem infeasible for 27 s of tight-energy);
 3. if the actuator box itself is empty (bounds as printed at u < 0), rho holds the current
    speeds (``unsolvable``): the law then only cancels sigma_hat.
 """
@@ -71,10 +73,9 @@ class Governor:
         p = Problem(s.lam1_u, s.lam2_u, s.lam1_q, s.lam2_q, u_c, u, q_c, q,
                     lo_u, hi_u, lo_q, hi_q, self.m_u, self.m_q, s.e_max)  # (22) fmt: skip
         if infeasible_kernel(p.packed):
-            p = Problem(s.lam1_u, s.lam2_u, s.lam1_q, s.lam2_q, u_c, u, q_c, q,
-                        lo_u, hi_u, lo_q, hi_q, self.m_u, self.m_q, 1e12)  # fmt: skip
-            status = "relaxed_energy"
             self.state = None
+            rho_u, rho_q = min(max(0.0, lo_u), hi_u), min(max(0.0, lo_q), hi_q)
+            return rho_u, rho_q, "relaxed_energy", math.nan, 0
         if self.is_pnn:
             sol = self.solver.solve(p, warm_start=self.state if s.warm else None,
                                     max_iter=self.budget)  # fmt: skip
