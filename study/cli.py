@@ -82,7 +82,43 @@ def _parser() -> argparse.ArgumentParser:
                           help="governor solver (default: the scenario's)")  # fmt: skip
     simulate.add_argument("--seed", type=int, help="disturbance seed (default: the scenario's)")
     simulate.add_argument("--out", required=True, type=Path, metavar="DIR")
+    analyse = sub.add_parser(
+        "analyse",
+        help="python-control analyses: bandwidths, guideline, Theorem 1 bounds, cross-check",
+        description=(
+            "Analyse a scenario's loops with python-control: the ESO per channel (poles, "
+            "sigma -> sigma_hat bandwidth, step response), the bandwidths from outer to inner "
+            "loop, the gain guideline of Sec. III-D, the Lyapunov matrix and the Theorem 1 "
+            "bounds held against a simulation, a pitch-gain sweep, and the fixed-step "
+            "simulator against control.input_output_response."
+        ),
+    )
+    analyse.add_argument("--scenario", default="paper", metavar="NAME_OR_FILE")
+    analyse.add_argument("--json", type=Path, metavar="FILE", help="also write the figures")
+    analyse.add_argument("--figures", type=Path, metavar="DIR",
+                         help="write Bode, pole map, step response and gain sweep PNGs")
+    analyse.add_argument("--quick", action="store_true",
+                         help="shorter sweep and cross-check (for tests)")
     return parser
+
+
+def _cmd_analyse(args: argparse.Namespace) -> int:
+    from study.analysis_report import analyse_scenario, format_analysis, write_figures
+    from study.scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    for target in (args.json, args.figures):
+        if target is not None and not target.parent.is_dir():
+            raise SolverPackageError(f"{target}: folder {target.parent} does not exist")
+    result = analyse_scenario(sc, quick=args.quick)
+    print(format_analysis(result))
+    if args.json is not None:
+        _write_text(args.json, json.dumps(result["json"], indent=2) + "\n")
+    if args.figures is not None:
+        args.figures.mkdir(exist_ok=True)
+        for f in write_figures(sc, result, args.figures):
+            print(f"figure: {f}")
+    return 0
 
 
 def _scenario_names() -> list[str]:
@@ -187,7 +223,8 @@ def _write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-_COMMANDS = {"solve": _cmd_solve, "bench": _cmd_bench, "simulate": _cmd_simulate}
+_COMMANDS = {"solve": _cmd_solve, "bench": _cmd_bench, "simulate": _cmd_simulate,
+             "analyse": _cmd_analyse}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

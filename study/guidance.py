@@ -10,7 +10,7 @@ import math
 from study.path import Path
 from study.scenario import Gains
 
-__all__ = ["Guidance", "path_errors", "wrap", "zeta_over_theta_e"]
+__all__ = ["Guidance", "commands", "path_errors", "path_update", "wrap", "zeta_over_theta_e"]
 
 
 def wrap(angle: float) -> float:
@@ -34,6 +34,39 @@ def zeta_over_theta_e(a: float, theta_e: float) -> float:
     h = 0.5 * theta_e
     sinc = math.sin(h) / h if abs(h) > 1e-8 else 1.0 - h * h / 6.0
     return -math.cos(a + h) * sinc
+
+
+def commands(path: Path, g: Gains, v_s: float, chi: float, xi: float, x: float, z: float,
+             theta: float, u: float, w: float, u_hat_e: float, q_hat_e: float):
+    """The LOS commands (9) at one instant: a pure function shared by both simulators.
+
+    ``xi`` is the state of the dirty derivative of theta_c (``theta_dot_c = (theta_c - xi)/T_f``).
+
+    Returns
+    -------
+    tuple
+        (u_c, q_c, x_d, z_d, x_e, z_e, theta_e, theta_d, theta_c)
+    """
+    xd, zd = path.point(chi)
+    th_d = path.theta_d(chi)
+    x_e, z_e = path_errors(x, z, xd, zd, th_d)
+    e_th = wrap(theta - th_d)
+    beta = math.atan2(w, u)  # (7); atan2(0, 0) = 0 at rest
+    U = math.hypot(u, w)
+    w_bar = 2.0 * u * math.sin(0.5 * e_th) ** 2 - w * math.sin(e_th)  # after (8)
+    theta_c = math.atan(z_e / g.delta) + th_d + beta  # (9), look-ahead Delta
+    theta_dot_c = (theta_c - xi) / g.theta_dot_filter
+    theta_e = wrap(theta - theta_c)  # (7)
+    a = theta_c - th_d - beta
+    u_c = -g.k_x * x_e + path.u_d_star(chi) * v_s + w_bar - u_hat_e  # (9)
+    q_c = (-g.k_theta * theta_e + theta_dot_c
+           - z_e * U * zeta_over_theta_e(a, theta_e) - q_hat_e)  # (9)  # fmt: skip
+    return u_c, q_c, xd, zd, x_e, z_e, theta_e, th_d, theta_c
+
+
+def path_update(g: Gains, v_s: float, chi_s: float, x_e: float) -> tuple[float, float]:
+    """(chi', chi_s'): chi' = v_s - chi_s (7) and the filtered chi_s' = -k_chi (chi_s + mu x_e)."""
+    return v_s - chi_s, -g.k_chi * (chi_s + g.mu * x_e)
 
 
 class Guidance:
@@ -62,27 +95,14 @@ class Guidance:
         dict-free tuple
             (u_c, q_c, x_d, z_d, x_e, z_e, theta_e, theta_d)
         """
-        g, p = self.g, self.path
-        chi = self.chi
-        xd, zd = p.point(chi)
-        th_d = p.theta_d(chi)
-        x_e, z_e = path_errors(x, z, xd, zd, th_d)
-        e_th = wrap(theta - th_d)
-        beta = math.atan2(w, u)  # (7); atan2(0, 0) = 0 at rest
-        U = math.hypot(u, w)
-        w_bar = 2.0 * u * math.sin(0.5 * e_th) ** 2 - w * math.sin(e_th)  # after (8)
-        u_ds = p.u_d_star(chi)
-        theta_c = math.atan(z_e / g.delta) + th_d + beta  # (9), look-ahead Delta
-        if self._xi is None:
-            self._xi = theta_c
-        theta_dot_c = (theta_c - self._xi) / g.theta_dot_filter
-        theta_e = wrap(theta - theta_c)  # (7)
-        a = theta_c - th_d - beta
-        u_c = -g.k_x * x_e + u_ds * self.v_s + w_bar - u_hat_e  # (9)
-        q_c = (-g.k_theta * theta_e + theta_dot_c
-               - z_e * U * zeta_over_theta_e(a, theta_e) - q_hat_e)  # (9)  # fmt: skip
-        # advance: chi' = v_s - chi_s (7), chi_s' = -k_chi (chi_s + mu x_e) (filtered (9))
+        g = self.g
+        if self._xi is None:  # start the derivative filter at theta_c: no kick
+            self._xi = commands(self.path, g, self.v_s, self.chi, 0.0, x, z, theta, u, w,
+                                u_hat_e, q_hat_e)[-1]  # fmt: skip
+        u_c, q_c, xd, zd, x_e, z_e, theta_e, th_d, theta_c = commands(
+            self.path, g, self.v_s, self.chi, self._xi, x, z, theta, u, w, u_hat_e, q_hat_e)
         self._xi = theta_c + (self._xi - theta_c) * self._a
-        self.chi += self.dt * (self.v_s - self.chi_s)
-        self.chi_s += self.dt * (-g.k_chi * (self.chi_s + g.mu * x_e))
+        dchi, dchi_s = path_update(g, self.v_s, self.chi_s, x_e)
+        self.chi += self.dt * dchi
+        self.chi_s += self.dt * dchi_s
         return u_c, q_c, xd, zd, x_e, z_e, theta_e, th_d

@@ -32,7 +32,7 @@ LOG_COLUMNS = (
     "t", "x", "z", "theta", "u", "w", "q", "chi", "x_d", "z_d", "x_e", "z_e", "theta_e",
     "theta_d", "u_c", "q_c", "u_o", "q_o", "tau_u", "tau_q", "tau_u_min", "tau_u_max",
     "tau_q_min", "tau_q_max", "q_lower", "q_upper", "sigma_u", "sigma_q", "sigma_u_hat",
-    "sigma_q_hat", "governor_gap", "governor_iterations",
+    "sigma_q_hat", "u_hat", "q_hat", "governor_gap", "governor_iterations",
 )  # fmt: skip
 
 
@@ -119,7 +119,8 @@ def simulate(sc: Scenario, controller: str = "proposed", solver: str | None = No
         f_u, _, f_q = vehicle.hydrodynamics(veh, th, u, w, q)  # for the log only
         log[k] = (t, x, z, th, u, w, q, chi, xd, zd, x_e, z_e, th_e, th_d, u_c, q_c, u_o, q_o,
                   tau_u, tau_q, b.tau_u_min, b.tau_u_max, tq_min, tq_max, q_lo, q_hi,
-                  (f_u + d[0]) / veh.m_u, (f_q + d[2]) / veh.m_q, su, sq, gap, its)  # fmt: skip
+                  (f_u + d[0]) / veh.m_u, (f_q + d[2]) / veh.m_q, su, sq, eso_u.v_hat,
+                  eso_q.v_hat, gap, its)  # fmt: skip
         status[k] = st
         eso_u.update(u, tau_u)
         eso_q.update(q, tau_q)

@@ -1,0 +1,297 @@
+"""python-control analyses of the designed loops (Sec. III-D) and a simulator cross-check.
+
+* the ESO (13)-(15) per channel as state-space systems: poles, sigma -> sigma_hat and
+  v -> v_hat transfer functions, bandwidths, step response;
+* the loops from outer to inner: kinematic (11) linearised at cruise, estimated-error (18),
+  ESO, and the PNN's time constant;
+* the gain guideline k in [omega_o/10, omega_o/5] and rho = k_1 - k > 0;
+* Lemmas 1-3 and Theorem 1: P of A'P + PA = -eps I, the ISS gains and ultimate bounds, held
+  against a simulation;
+* the same loop written as interconnected ``control.nlsys`` and integrated by
+  ``control.input_output_response`` at tight tolerances, against the fixed-step simulator.
+
+The Lyapunov constant is called ``eps_lyap`` here: the paper's epsilon of Sec. III-B is not the
+PNN's epsilon. The bounds do not depend on it (P scales with it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import control as ct
+import numpy as np
+import pandas as pd
+
+from study import vehicle
+from study.guidance import commands, path_update
+from study.laws import eso_law
+from study.observer import eso_matrices
+from study.path import Path
+from study.scenario import Scenario
+
+__all__ = [
+    "HALF_POWER_DB", "bandwidth_table", "cross_check", "eso_channel", "gain_sweep", "guideline",
+    "lyapunov", "theorem1_bounds", "theorem1_check",
+]  # fmt: skip
+
+# The half-power point, -20 log10(sqrt 2) = -3.0103 dB; python-control's default is -3 dB.
+HALF_POWER_DB = -20.0 * math.log10(math.sqrt(2.0))
+
+
+def _clean_tf(sys) -> ct.TransferFunction:
+    """The transfer function of ``sys`` with round-off coefficients (below 1e-12 of the
+    largest) set to zero, so that no spurious s^2 term of size 1e-15 appears."""
+    g = ct.tf(sys)
+    num, den = np.asarray(g.num[0][0], float), np.asarray(g.den[0][0], float)
+    num = np.where(np.abs(num) < 1e-12 * np.abs(num).max(), 0.0, num)
+    return ct.tf(np.trim_zeros(num, "f"), den)
+
+
+def eso_channel(k1: float, k2: float) -> dict:
+    """One ESO channel: poles, transfer functions, bandwidths and step response.
+
+    With the plant v' = sigma + tau/m and (13), sigma_hat = k2/(s^2 + k1 s + k2) sigma and
+    v_hat = (k1 s + k2)/(s^2 + k1 s + k2) v. For k1 = 2 w, k2 = w^2 the first is w^2/(s + w)^2.
+    """
+    A, B = eso_matrices(k1, k2)
+    # In the coordinates (v_hat - v, sigma_hat) with the plant v' = sigma + tau/m, tau cancels and
+    # the input is sigma: (v_hat - v)' = -k1 (v_hat - v) + sigma_hat - sigma. Same A as (15).
+    sigma_ss = ct.ss(A, [[-1.0], [0.0]], [[0.0, 1.0]], [[0.0]])
+    # v -> v_hat with sigma = tau = 0: the observer's own input column for v
+    speed_ss = ct.ss(A, B[:, :1], [[1.0, 0.0]], [[0.0]])
+    g_sigma, g_speed = _clean_tf(sigma_ss), _clean_tf(speed_ss)
+    info = ct.step_info(sigma_ss)
+    return {
+        "poles": np.linalg.eigvals(A),
+        "sigma_ss": sigma_ss,
+        "sigma_tf": g_sigma,
+        "speed_tf": g_speed,
+        "omega_o": k1 / 2.0,
+        "eso_bandwidth": float(ct.bandwidth(sigma_ss, dbdrop=HALF_POWER_DB)),
+        "eso_bandwidth_3db": float(ct.bandwidth(sigma_ss)),
+        "speed_bandwidth": float(ct.bandwidth(speed_ss, dbdrop=HALF_POWER_DB)),
+        "rise_time": float(info["RiseTime"]),
+        "settling_time": float(info["SettlingTime"]),
+        "overshoot": float(info["Overshoot"]),
+    }
+
+
+def guideline(k1: float, k2: float, k: float) -> dict:
+    """The gain guideline of Sec. III-D for one channel.
+
+    omega_o = k1/2 (and k2 should be omega_o^2); k within [omega_o/10, omega_o/5]; rho = k1 - k.
+    """
+    w = k1 / 2.0
+    return {"omega_o": w, "k2_matches": math.isclose(k2, w * w, rel_tol=1e-12),
+            "gain": k, "guideline_low": w / 10.0, "guideline_high": w / 5.0,
+            "within_guideline": bool(w / 10.0 - 1e-12 <= k <= w / 5.0 + 1e-12),
+            "rho": k1 - k, "rho_positive": k1 - k > 0.0}  # fmt: skip
+
+
+def cruise_rates(sc: Scenario, U: float | None = None) -> dict:
+    """Rates (1/s) of the kinematic loop (11) linearised at cruise on the path (z_e = 0).
+
+    x_e: k_x + mu u_d*; z_e: k_z = U / Delta; theta_e: k_theta.
+    """
+    g = sc.gains
+    p = Path(sc.path)
+    U = sc.path.speed * p.u_d_star(sc.path.chi0) if U is None else U
+    return {"x_e": g.k_x + g.mu * p.u_d_star(sc.path.chi0), "z_e": U / g.delta,
+            "theta_e": g.k_theta}  # fmt: skip
+
+
+def bandwidth_table(sc: Scenario) -> pd.DataFrame:
+    """Bandwidths (rad/s) from the outer loop to the inner, with the ratio to the next outer."""
+    g = sc.gains
+    kin = cruise_rates(sc)
+    eu, eq = eso_channel(g.k1_u, g.k2_u), eso_channel(g.k1_q, g.k2_q)
+    rows = [
+        ("kinematic z_e (k_z = U/Delta)", kin["z_e"]),
+        ("kinematic theta_e (k_theta)", kin["theta_e"]),
+        ("kinematic x_e (k_x + mu u_d*)", kin["x_e"]),
+        ("kinetic surge (18), k_u", g.k_u),
+        ("kinetic pitch (18), k_q", g.k_q),
+        ("ESO surge, sigma -> sigma_hat (-3.01 dB)", eu["eso_bandwidth"]),
+        ("ESO pitch, sigma -> sigma_hat (-3.01 dB)", eq["eso_bandwidth"]),
+        ("PNN, 1/epsilon", 1.0 / sc.governor.epsilon),
+    ]
+    df = pd.DataFrame(rows, columns=["loop", "bandwidth_rad_s"])
+    df["ratio_to_previous"] = df["bandwidth_rad_s"] / df["bandwidth_rad_s"].shift(1)
+    return df
+
+
+def lyapunov(k1_u: float, k2_u: float, k1_q: float, k2_q: float, eps_lyap: float = 1.0) -> dict:
+    """P of A'P + PA = -eps I for A of (15), and what Lemma 2 needs from it.
+
+    ``control.lyap(A, Q)`` solves A X + X A' + Q = 0, so P = lyap(A', eps I).
+    """
+    A = np.zeros((4, 4))
+    A[:2, :2], _ = eso_matrices(k1_u, k2_u)
+    A[2:, 2:], _ = eso_matrices(k1_q, k2_q)
+    B = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])  # (15)
+    P = ct.lyap(A.T, eps_lyap * np.eye(4))
+    ev = np.linalg.eigvalsh(0.5 * (P + P.T))
+    return {"A": A, "B": B, "P": P, "eps_lyap": eps_lyap, "P_eigenvalues": ev,
+            "lambda_min": float(ev[0]), "lambda_max": float(ev[-1]),
+            "PB_norm": float(np.linalg.norm(P @ B, 2)),
+            "residual": float(np.abs(A.T @ P + P @ A + eps_lyap * np.eye(4)).max())}  # fmt: skip
+
+
+def theorem1_bounds(ly: dict, lam_min_K: float, k_c: tuple[float, float],
+                    k_rho: tuple[float, float], sigma_star: float, lo_star: float,
+                    lb_star: float, theta_bar: float) -> dict:  # fmt: skip
+    """Ultimate bounds of Theorem 1 (and the E_2 bound of Lemma 2) for given input sizes.
+
+    E_1 <= 2 c ||PB|| s*/(l_K eps tb^2) + l_o*/(l_K tb),
+    E_2 <= 2 c ||PB|| s*/(eps tb),
+    E_3 <= 2 (max K_rho / min K_c + tb) c ||PB|| s*/(eps tb^2) + l_b*/(min K_c tb),
+    with c = sqrt(lambda_max(P)/lambda_min(P)).
+    """
+    c = math.sqrt(ly["lambda_max"] / ly["lambda_min"])
+    pb, eps, tb = ly["PB_norm"], ly["eps_lyap"], theta_bar
+    kc_min, kr_max = min(k_c), max(k_rho)
+    return {
+        "E1": 2 * c * pb * sigma_star / (lam_min_K * eps * tb**2) + lo_star / (lam_min_K * tb),
+        "E2": 2 * c * pb * sigma_star / (eps * tb),
+        "E3": 2 * (kr_max / kc_min + tb) * c * pb * sigma_star / (eps * tb**2)
+        + lb_star / (kc_min * tb),
+    }
+
+
+def theorem1_check(sc: Scenario, log: pd.DataFrame, theta_bar: float = 0.5,
+                   after: float = 30.0) -> dict:  # fmt: skip
+    """Estimate sigma*, l_o*, l_b* from a proposed-controller log and compare the bounds.
+
+    sigma* = max ||(d sigma_u/dt, d sigma_q/dt)|| (finite differences of the true sigma),
+    l_o* = max ||(u_o - u_c, q_o - q_c)||, l_b* = max ||(d u_o/dt, d q_o/dt)||, all after
+    ``after`` seconds; lambda_min(K) at cruise (k_z = U/Delta is the smallest rate).
+    """
+    g = sc.gains
+    t = log["t"].to_numpy()
+    dt = t[1] - t[0]
+    m = t >= after
+
+    def rate(col):
+        return np.gradient(log[col].to_numpy(), dt)[m]
+
+    sigma_star = float(np.hypot(rate("sigma_u"), rate("sigma_q")).max())
+    lo_star = float(np.hypot((log.u_o - log.u_c)[m], (log.q_o - log.q_c)[m]).max())
+    lb_star = float(np.hypot(rate("u_o"), rate("q_o")).max())
+    ly = lyapunov(g.k1_u, g.k2_u, g.k1_q, g.k2_q)
+    lam_K = min(cruise_rates(sc).values())
+    b = theorem1_bounds(ly, lam_K, (g.k_u, g.k_q), (g.k1_u - g.k_u, g.k1_q - g.k_q),
+                        sigma_star, lo_star, lb_star, theta_bar)  # fmt: skip
+    e1 = np.sqrt(log.x_e**2 + log.z_e**2 + log.theta_e**2)[m]
+    e2 = np.sqrt((log.u_hat - log.u) ** 2 + (log.sigma_u_hat - log.sigma_u) ** 2
+                 + (log.q_hat - log.q) ** 2 + (log.sigma_q_hat - log.sigma_q) ** 2)[m]  # fmt: skip
+    e3 = np.hypot(log.u - log.u_o, log.q - log.q_o)[m]
+    observed = {"E1": float(e1.max()), "E2": float(e2.max()), "E3": float(e3.max())}
+    return {"theta_bar": theta_bar, "after_s": after, "sigma_star": sigma_star,
+            "lo_star": lo_star, "lb_star": lb_star, "lambda_min_K": lam_K, "bounds": b,
+            "observed": observed,
+            "margin": {k: b[k] / observed[k] for k in b}}  # fmt: skip
+
+
+# -- the simulator cross-check ---------------------------------------------------------------
+def _nlsys_loop(sc: Scenario):
+    """Plant, ESO and the ESO-based law with guidance as interconnected control.nlsys."""
+    v, g, path = sc.vehicle, sc.gains, Path(sc.path)
+    m_u, m_q = v.nominal_m_u, v.nominal_m_q
+    A_u, B_u = eso_matrices(g.k1_u, g.k2_u)
+    A_q, B_q = eso_matrices(g.k1_q, g.k2_q)
+
+    def plant(t, x, u, params):
+        return np.array(vehicle.rhs(v, x, u[0], u[1], 0.0, 0.0, 0.0))
+
+    def eso(t, x, u, params):  # inputs: u, q, tau_u, tau_q
+        du = A_u @ x[:2] + B_u @ np.array([u[0], u[2] / m_u])
+        dq = A_q @ x[2:] + B_q @ np.array([u[1], u[3] / m_q])
+        return np.concatenate((du, dq))
+
+    def law(x_c, y):  # x_c = (chi, chi_s, xi); y = plant outputs and ESO sigma_hats
+        u_c, q_c, *_ = commands(path, g, sc.path.speed, x_c[0], x_c[2], *y[:5], 0.0, 0.0)
+        return (eso_law(m_u, g.k_u, y[3], u_c, y[6]), eso_law(m_q, g.k_q, y[5], q_c, y[7]))
+
+    def ctrl_update(t, x, u, params):
+        *_, x_e, _, _, _, theta_c = commands(path, g, sc.path.speed, x[0], x[2], *u[:5],
+                                             0.0, 0.0)  # fmt: skip
+        dchi, dchi_s = path_update(g, sc.path.speed, x[1], x_e)
+        return np.array([dchi, dchi_s, (theta_c - x[2]) / g.theta_dot_filter])
+
+    def ctrl_output(t, x, u, params):
+        return np.array(law(x, u))
+
+    states = ["x", "z", "theta", "u", "w", "q"]
+    P = ct.nlsys(plant, lambda t, x, u, p: x, inputs=["tau_u", "tau_q"], outputs=states,
+                 states=6, name="plant")  # fmt: skip
+    E = ct.nlsys(eso, lambda t, x, u, p: x[[1, 3]], inputs=["u", "q", "tau_u", "tau_q"],
+                 outputs=["sigma_u_hat", "sigma_q_hat"], states=4, name="eso")
+    C = ct.nlsys(ctrl_update, ctrl_output, inputs=[*states, "sigma_u_hat", "sigma_q_hat"],
+                 outputs=["tau_u", "tau_q"], states=3, name="law")  # fmt: skip
+    loop = ct.interconnect([P, E, C], inputs=[], outputs=states)
+    i0 = sc.initial
+    th_c0 = commands(path, g, sc.path.speed, sc.path.chi0, 0.0, i0.x, i0.z, i0.theta, i0.u,
+                     i0.w, 0.0, 0.0)[-1]  # fmt: skip
+    x0 = [i0.x, i0.z, i0.theta, i0.u, i0.w, i0.q, i0.u, 0.0, i0.q, 0.0, sc.path.chi0, 0.0,
+          th_c0]  # fmt: skip
+    return loop, x0
+
+
+def cross_check(sc: Scenario, periods=(0.04, 0.02, 0.01, 0.005), duration: float = 20.0,
+                rtol: float = 1e-9) -> pd.DataFrame:  # fmt: skip
+    """Largest deviation of the fixed-step simulator from python-control's, per period.
+
+    The ESO-based law (no governor) on ``sc`` without disturbances, over ``duration`` seconds;
+    the reference is ``control.input_output_response`` with ``solve_ivp`` at ``rtol``. The
+    fitted order is the slope of log(deviation) against log(period).
+    """
+    from study.simulate import simulate
+
+    quiet = dataclasses.replace(sc.disturbance, sigma_u=0.0, sigma_w=0.0, sigma_q=0.0,
+                                step_u=0.0, step_w=0.0, step_q=0.0)  # fmt: skip
+    sc = dataclasses.replace(sc, disturbance=quiet)
+    loop, x0 = _nlsys_loop(sc)
+    t_ref = np.linspace(0.0, duration, int(round(duration / 0.04)) + 1)
+    ref = ct.input_output_response(loop, t_ref, 0, x0, solve_ivp_method="RK45",
+                                   solve_ivp_kwargs={"rtol": rtol, "atol": rtol * 1e-2})
+    y_ref = np.asarray(ref.outputs)  # (6, n)
+    rows = []
+    for dt in periods:
+        run = dataclasses.replace(sc, simulation=dataclasses.replace(
+            sc.simulation, duration=duration, dt=dt))  # fmt: skip
+        log = simulate(run, "eso")
+        stride = int(round(0.04 / dt))
+        ours = log[["x", "z", "theta", "u", "w", "q"]].to_numpy()[::stride].T
+        dev = np.abs(ours - y_ref)
+        rows.append({"dt": dt, "max_position_dev_m": float(dev[:2].max()),
+                     "max_theta_dev_rad": float(dev[2].max()),
+                     "max_speed_dev": float(dev[3:].max())})  # fmt: skip
+    df = pd.DataFrame(rows)
+    order = np.polyfit(np.log(df.dt), np.log(df.max_position_dev_m), 1)[0]
+    df.attrs["order"] = float(order)
+    return df
+
+
+def gain_sweep(sc: Scenario, k_q_values=(0.5, 1.0, 2.0, 4.0, 8.0),
+               duration: float = 60.0) -> pd.DataFrame:  # fmt: skip
+    """The proposed loop for pitch gains from inside to outside the guideline [1, 2]."""
+    from study.metrics import summarise_run
+    from study.simulate import simulate
+
+    rows = []
+    for k in k_q_values:
+        run = dataclasses.replace(
+            sc, gains=dataclasses.replace(sc.gains, k_q=k, kp_q=sc.vehicle.nominal_m_q * k),
+            simulation=dataclasses.replace(sc.simulation, duration=duration))  # fmt: skip
+        log = simulate(run, "proposed")
+        s = summarise_run(log, sc.name, "proposed", sc.disturbance.seed)
+        w = sc.gains.k1_q / 2
+        rows.append({"k_q": k, "within_guideline": w / 10 <= k <= w / 5,
+                     "iae_z_e": s["tracking"]["z_e"]["iae"],
+                     "iae_theta_e": s["tracking"]["theta_e"]["iae"],
+                     "final_norm": s["tracking"]["final_norm"],
+                     "eso_rel_error_q": s["eso"]["q"]["relative"],
+                     "rms_tau_q": float(np.sqrt(np.mean(log.tau_q**2))),
+                     "rms_q_tracking": float(np.sqrt(np.mean((log.q - log.q_o) ** 2)))})
+    return pd.DataFrame(rows)
