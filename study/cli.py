@@ -65,6 +65,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="also write the table as a list of records")  # fmt: skip
     bench.add_argument("--csv", type=Path, metavar="FILE",
                        help="also write every (solver, instance) result in long format")
+    bench.add_argument("--no-loop", action="store_true",
+                       help="skip the closed-loop benchmark (PNN governor against ESO-only)")
     simulate = sub.add_parser(
         "simulate",
         help="run one closed loop and write its log and summary",
@@ -99,7 +101,48 @@ def _parser() -> argparse.ArgumentParser:
                          help="write Bode, pole map, step response and gain sweep PNGs")
     analyse.add_argument("--quick", action="store_true",
                          help="shorter sweep and cross-check (for tests)")
+    compare = sub.add_parser(
+        "compare",
+        help="cross-validate the governor solvers offline and in the loop",
+        description=(
+            "Capture every governor instance of each scenario's closed loop, solve them with "
+            "every solver under three accuracy profiles (cold, and warm for the PNN), run each "
+            "scenario with each solver as the governor's, and sweep the PNN's epsilon. Writes "
+            "DIR/results.csv, DIR/inloop.csv, DIR/eps.csv and DIR/summary.md; a rerun into "
+            "the same DIR keeps finished units unless --rerun."
+        ),
+    )
+    compare.add_argument("--scenarios", nargs="+", metavar="NAME",
+                         help="default: every shipped scenario")  # fmt: skip
+    compare.add_argument("--solvers", nargs="+", metavar="NAME",
+                         help="default: exact pnn clarabel cvxpy-clarabel cvxpy-ecos cvxpy-scs")
+    compare.add_argument("--quick", action="store_true",
+                         help="10 s runs and one instance in 500 (about a minute)")
+    compare.add_argument("--rerun", action="store_true", help="recompute finished units")
+    compare.add_argument("--out", required=True, type=Path, metavar="DIR")
     return parser
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from solvers import make_solver
+    from study.compare import run_compare
+    from study.harness import HARNESS_SOLVERS
+    from study.scenario import load_scenario
+
+    scenarios = args.scenarios or _scenario_names()
+    for name in scenarios:
+        load_scenario(name)  # unknown names fail before the long run
+    solvers = args.solvers or list(HARNESS_SOLVERS)
+    for name in solvers:
+        make_solver(name)
+    if "exact" not in solvers:
+        solvers = ["exact", *solvers]
+    if args.out.exists() and not args.out.is_dir():
+        raise SolverPackageError(f"{args.out}: exists and is not a folder")
+    text = run_compare(args.out, scenarios, solvers, args.quick, args.rerun,
+                       progress=_progress(desc="compare", unit="unit"))  # fmt: skip
+    print(text)
+    return 0
 
 
 def _cmd_analyse(args: argparse.Namespace) -> int:
@@ -183,8 +226,22 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     print(f"auv-study bench: {len(results)} solves, {args.cases} instances per case, "
           f"seed {args.seed}, fastest of {args.repeat}")  # fmt: skip
     print(format_bench_table(table))
+    loop = None
+    if not args.no_loop:
+        from study.harness import closed_loop_benchmark
+        from study.scenario import load_scenario
+
+        loop = closed_loop_benchmark(load_scenario("paper"))
+        print(f"\nclosed loop, paper scenario ({loop['duration_s']:g} s simulated, fastest of 3): "
+              f"PNN governor {loop['proposed_wall_s']:.3f} s wall "
+              f"({loop['proposed_sim_s_per_s']:.0f} sim-s/s), ESO-only {loop['eso_wall_s']:.3f} s "
+              f"({loop['eso_sim_s_per_s']:.0f} sim-s/s): governor overhead "
+              f"{loop['overhead_ratio']:.2f}x")  # fmt: skip
     if args.json is not None:
-        _write_text(args.json, json.dumps(table.to_dict(orient="records"), indent=2) + "\n")
+        records = table.to_dict(orient="records")
+        if loop is not None:
+            records.append({"solver": "closed-loop", **loop})
+        _write_text(args.json, json.dumps(records, indent=2) + "\n")
     if args.csv is not None:
         from solvers.batch import write_atomic
 
@@ -224,7 +281,7 @@ def _write_text(path: Path, text: str) -> None:
 
 
 _COMMANDS = {"solve": _cmd_solve, "bench": _cmd_bench, "simulate": _cmd_simulate,
-             "analyse": _cmd_analyse}
+             "analyse": _cmd_analyse, "compare": _cmd_compare}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -50,8 +50,13 @@ class Governor:
         name = solver or settings.solver
         self.solver = make_solver(name)
         self.is_pnn = isinstance(self.solver, PNNSolver)
-        self.budget = max(1, int(dt / settings.epsilon / self.solver.step)) if self.is_pnn else 0
+        self.budget = (max(1, round(dt / settings.epsilon / self.solver.step))
+                       if self.is_pnn else 0)  # fmt: skip
         self.state: tuple | None = None
+        # Optional capture of every instance posed, for the harness: (step, Problem, u_o, q_o,
+        # solver status value, iterations, solve time s).
+        self.capture: list | None = None
+        self.last_time_s = math.nan
 
     def __call__(self, u, q, sig_u, sig_q, u_c, q_c, tau_q_min, tau_q_max, q_lo, q_hi):
         """(u_o, q_o, status, gap_to_exact, iterations) for this period."""
@@ -79,6 +84,7 @@ class Governor:
         if self.is_pnn:
             sol = self.solver.solve(p, warm_start=self.state if s.warm else None,
                                     max_iter=self.budget)  # fmt: skip
+            self.last_time_s = sol.build_time_s + sol.solve_time_s
             if sol.status in (Status.OPTIMAL, Status.MAX_ITERATIONS):
                 self.state = (sol.rho, sol.y)
                 # the running network's output is its state, converged or not: project it on
@@ -88,7 +94,10 @@ class Governor:
                 rho = None
         else:
             sol = self.solver.solve(p)
+            self.last_time_s = sol.build_time_s + sol.solve_time_s
             rho = (sol.rho[0], sol.rho[1]) if sol.status is Status.OPTIMAL else None
+        if self.capture is not None:
+            self.capture.append((p, rho, sol.status.value, sol.iterations, self.last_time_s))
         eu, eq, _, _, _ = exact_kernel(p.packed)  # the oracle on the same instance, for the log
         if rho is None:
             return eu, eq, f"fallback_exact({sol.status.value})", 0.0, sol.iterations

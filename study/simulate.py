@@ -32,7 +32,7 @@ LOG_COLUMNS = (
     "t", "x", "z", "theta", "u", "w", "q", "chi", "x_d", "z_d", "x_e", "z_e", "theta_e",
     "theta_d", "u_c", "q_c", "u_o", "q_o", "tau_u", "tau_q", "tau_u_min", "tau_u_max",
     "tau_q_min", "tau_q_max", "q_lower", "q_upper", "sigma_u", "sigma_q", "sigma_u_hat",
-    "sigma_q_hat", "u_hat", "q_hat", "governor_gap", "governor_iterations",
+    "sigma_q_hat", "u_hat", "q_hat", "governor_gap", "governor_iterations", "governor_time_s",
 )  # fmt: skip
 
 
@@ -49,9 +49,12 @@ def _rk4(v, s, dt, tau_u, tau_q, d):
 
 
 def simulate(sc: Scenario, controller: str = "proposed", solver: str | None = None,
-             seed: int | None = None,
-             progress: Callable[[range], range] | None = None) -> pd.DataFrame:  # fmt: skip
+             seed: int | None = None, progress: Callable[[range], range] | None = None,
+             capture: list | None = None) -> pd.DataFrame:  # fmt: skip
     """Run one closed loop and return its log (columns :data:`LOG_COLUMNS` + governor_status).
+
+    With ``capture`` (a list), the proposed controller appends every governor instance it
+    solves: (Problem, in-loop rho or None, status, iterations, solver time in s).
 
     Parameters
     ----------
@@ -82,6 +85,8 @@ def simulate(sc: Scenario, controller: str = "proposed", solver: str | None = No
     eso_u = ESO(g.k1_u, g.k2_u, m_u, dt, sc.initial.u)
     eso_q = ESO(g.k1_q, g.k2_q, m_q, dt, sc.initial.q)
     gov = Governor(sc.governor, g, b, m_u, m_q, dt, solver) if controller == "proposed" else None
+    if gov is not None:
+        gov.capture = capture
     pi_u, pi_q = PI(g.kp_u, g.ki_u, dt), PI(g.kp_q, g.ki_q, dt)
     log = np.full((n, len(LOG_COLUMNS)), np.nan)
     status = np.empty(n, dtype=object)
@@ -102,9 +107,11 @@ def simulate(sc: Scenario, controller: str = "proposed", solver: str | None = No
         u_c, q_c, xd, zd, x_e, z_e, th_e, th_d = guide.step(x, z, th, u, w, ue_hat, qe_hat)
         q_lo, q_hi, tq_min, tq_max = speed_bounds(b, u)
         su, sq = eso_u.sigma_hat, eso_q.sigma_hat
-        gap, its, st = math.nan, 0, controller
+        gap, its, st, gov_time = math.nan, 0, controller, math.nan
         if gov is not None:
+            gov.last_time_s = math.nan
             u_o, q_o, st, gap, its = gov(u, q, su, sq, u_c, q_c, tq_min, tq_max, q_lo, q_hi)
+            gov_time = gov.last_time_s
             tau_u, tau_q = eso_law(m_u, g.k_u, u, u_o, su), eso_law(m_q, g.k_q, q, q_o, sq)
         elif controller == "eso":
             u_o, q_o = u_c, q_c
@@ -120,7 +127,7 @@ def simulate(sc: Scenario, controller: str = "proposed", solver: str | None = No
         log[k] = (t, x, z, th, u, w, q, chi, xd, zd, x_e, z_e, th_e, th_d, u_c, q_c, u_o, q_o,
                   tau_u, tau_q, b.tau_u_min, b.tau_u_max, tq_min, tq_max, q_lo, q_hi,
                   (f_u + d[0]) / veh.m_u, (f_q + d[2]) / veh.m_q, su, sq, eso_u.v_hat,
-                  eso_q.v_hat, gap, its)  # fmt: skip
+                  eso_q.v_hat, gap, its, gov_time)  # fmt: skip
         status[k] = st
         eso_u.update(u, tau_u)
         eso_q.update(q, tau_q)

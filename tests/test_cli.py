@@ -133,7 +133,7 @@ def test_console_script_and_module_help():
 
 def test_bench_small_run_writes_json(tmp_path, capsys):
     js = tmp_path / "bench.json"
-    code = main(["bench", "--cases", "3", "--repeat", "1", "--solvers", "exact", "pnn",
+    code = main(["bench", "--cases", "3", "--repeat", "1", "--no-loop", "--solvers", "exact", "pnn",
                  "cvxpy-clarabel", "--json", str(js)])
     assert code == 0
     out = capsys.readouterr().out
