@@ -20,10 +20,13 @@ Infeasibility policy (logged in ``status``), actuator bounds first:
 from __future__ import annotations
 
 import math
+import time
+
+import numpy as np
 
 from solvers import Problem, Status, make_solver
-from solvers.exact import exact_kernel, infeasible_kernel
-from solvers.pnn import PNNSolver
+from solvers.exact import ExactSolver, exact_kernel, infeasible_kernel
+from solvers.pnn import PNNSolver, euler_kernel
 from study.scenario import Bounds, Gains, GovernorSettings
 
 __all__ = ["Governor", "speed_bounds"]
@@ -50,6 +53,7 @@ class Governor:
         name = solver or settings.solver
         self.solver = make_solver(name)
         self.is_pnn = isinstance(self.solver, PNNSolver)
+        self.fast = self.is_pnn or isinstance(self.solver, ExactSolver)
         self.budget = (max(1, round(dt / settings.epsilon / self.solver.step))
                        if self.is_pnn else 0)  # fmt: skip
         self.state: tuple | None = None
@@ -75,34 +79,61 @@ class Governor:
         if lo_q > hi_q:
             lo_q, hi_q, status = a_lo_q, a_hi_q, "relaxed_velocity"
         s = self.s
-        p = Problem(s.lam1_u, s.lam2_u, s.lam1_q, s.lam2_q, u_c, u, q_c, q,
-                    lo_u, hi_u, lo_q, hi_q, self.m_u, self.m_q, s.e_max)  # (22) fmt: skip
-        if infeasible_kernel(p.packed):
+        # packed data of (22) in the layout of Problem.packed: L, a, lo, hi, m, e_max
+        d = np.array((s.lam1_u + s.lam2_u, s.lam1_q + s.lam2_q,
+                      s.lam1_u * u_c + s.lam2_u * u, s.lam1_q * q_c + s.lam2_q * q,
+                      lo_u, lo_q, hi_u, hi_q, self.m_u, self.m_q, s.e_max))  # (22) fmt: skip
+        if not math.isfinite(d[2] + d[3] + d[4] + d[5] + d[6] + d[7]):
+            return u, q, "unsolvable", math.nan, 0  # a diverging loop: nothing to optimise
+        if infeasible_kernel(d):
             self.state = None
             rho_u, rho_q = min(max(0.0, lo_u), hi_u), min(max(0.0, lo_q), hi_q)
             return rho_u, rho_q, "relaxed_energy", math.nan, 0
+        p = None
+        if self.capture is not None or not self.fast:
+            p = Problem(s.lam1_u, s.lam2_u, s.lam1_q, s.lam2_q, u_c, u, q_c, q,
+                        lo_u, hi_u, lo_q, hi_q, self.m_u, self.m_q, s.e_max)  # fmt: skip
         if self.is_pnn:
-            sol = self.solver.solve(p, warm_start=self.state if s.warm else None,
-                                    max_iter=self.budget)  # fmt: skip
-            self.last_time_s = sol.build_time_s + sol.solve_time_s
-            if sol.status in (Status.OPTIMAL, Status.MAX_ITERATIONS):
-                self.state = (sol.rho, sol.y)
+            # the fast path: the compiled network on the packed data, no Problem/Solution
+            if s.warm and self.state is not None:
+                r0, r1, y0 = self.state
+            else:
+                r0, r1, y0 = min(max(0.0, lo_u), hi_u), min(max(0.0, lo_q), hi_q), 0.0
+            pnn = self.solver
+            t0 = time.perf_counter()
+            u_o, q_o, y, its, res = euler_kernel(d, r0, r1, max(y0, 0.0), pnn.step,
+                                                 self.budget, pnn.tol, pnn.scaling)  # fmt: skip
+            self.last_time_s = time.perf_counter() - t0
+            converged = res <= pnn.tol
+            sol_status = Status.OPTIMAL if converged else Status.MAX_ITERATIONS
+            if math.isfinite(u_o + q_o + y):
+                self.state = (u_o, q_o, y)
                 # the running network's output is its state, converged or not: project it on
                 # the box so the inputs stay admissible (the projection is the network's own)
-                rho = (min(max(sol.rho[0], lo_u), hi_u), min(max(sol.rho[1], lo_q), hi_q))
+                rho = (min(max(u_o, lo_u), hi_u), min(max(q_o, lo_q), hi_q))
             else:
-                rho = None
+                self.state, rho, sol_status = None, None, Status.ERROR
+        elif self.fast:  # exact
+            t0 = time.perf_counter()
+            eu, eq, _, _, its = exact_kernel(d)
+            self.last_time_s = time.perf_counter() - t0
+            rho, sol_status = (eu, eq), Status.OPTIMAL
         else:
             sol = self.solver.solve(p)
             self.last_time_s = sol.build_time_s + sol.solve_time_s
             rho = (sol.rho[0], sol.rho[1]) if sol.status is Status.OPTIMAL else None
+            sol_status, its = sol.status, sol.iterations
         if self.capture is not None:
-            self.capture.append((p, rho, sol.status.value, sol.iterations, self.last_time_s))
-        eu, eq, _, _, _ = exact_kernel(p.packed)  # the oracle on the same instance, for the log
+            self.capture.append((p, rho, sol_status.value, its, self.last_time_s))
+        eu, eq, _, _, _ = exact_kernel(d)  # the oracle on the same instance, for the log
         if rho is None:
-            return eu, eq, f"fallback_exact({sol.status.value})", 0.0, sol.iterations
-        j_star = p.objective((eu, eq))
-        gap = abs(p.objective(rho) - j_star) / max(1.0, abs(j_star))
-        if sol.status is Status.MAX_ITERATIONS and status == "optimal":
+            return eu, eq, f"fallback_exact({sol_status.value})", 0.0, its
+        # J up to the constant of (22): 1/2 L rho^2 - a rho; the constant enters the scale only
+        const = 0.5 * (s.lam1_u * u_c * u_c + s.lam2_u * u * u
+                       + s.lam1_q * q_c * q_c + s.lam2_q * q * q)  # fmt: skip
+        j = 0.5 * (d[0] * rho[0] ** 2 + d[1] * rho[1] ** 2) - d[2] * rho[0] - d[3] * rho[1]
+        j_star = 0.5 * (d[0] * eu * eu + d[1] * eq * eq) - d[2] * eu - d[3] * eq
+        gap = abs(j - j_star) / max(1.0, abs(j_star + const))
+        if sol_status is Status.MAX_ITERATIONS and status == "optimal":
             status = "budget"
-        return rho[0], rho[1], status, gap, sol.iterations
+        return rho[0], rho[1], status, gap, its
