@@ -98,8 +98,9 @@ def offline(sc_name: str, instances: list, solvers: Iterable[str], stride: int,
 
 def in_loop(sc: Scenario, solvers: Iterable[str]) -> pd.DataFrame:
     """The scenario run with each solver as the governor's; deviation from the exact run."""
-    logs = {name: simulate(sc, "proposed", solver=name) for name in ("exact", *solvers)
-            if name == "exact" or name != "exact"}  # fmt: skip
+    # the exact-governor run is the reference trajectory (run once even if listed)
+    logs = {name: simulate(sc, "proposed", solver=name)
+            for name in dict.fromkeys(("exact", *solvers))}
     ref = logs["exact"][["x", "z"]].to_numpy()
     rows = []
     for name in solvers:
