@@ -120,7 +120,34 @@ def _parser() -> argparse.ArgumentParser:
                          help="10 s runs and one instance in 500 (about a minute)")
     compare.add_argument("--rerun", action="store_true", help="recompute finished units")
     compare.add_argument("--out", required=True, type=Path, metavar="DIR")
+    report = sub.add_parser(
+        "report",
+        help="regenerate the whole study into reports/ (the main job)",
+        description=(
+            "Simulate the paper's scenario with the three controllers, every shipped scenario, "
+            "the python-control analyses, the solver benchmark and the cross-validation, and "
+            "write OUT/index.md with PNG figures and CSV tables beside it. Built in a temporary "
+            "folder and moved into place: a failure leaves the previous report as it was."
+        ),
+    )
+    report.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR",
+                        help="default: reports")  # fmt: skip
+    report.add_argument("--quick", action="store_true", help="shortened runs (for tests)")
     return parser
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from study.report import build_report
+
+    if args.out.exists() and not args.out.is_dir():
+        raise SolverPackageError(f"{args.out}: exists and is not a folder")
+    try:
+        path = build_report(args.out, quick=args.quick,
+                            progress=_progress(desc="report", unit="stage"))  # fmt: skip
+    except Exception as exc:
+        raise SolverPackageError(f"report failed, previous report kept: {exc}") from exc
+    print(f"report written: {path / 'index.md'}")
+    return 0
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -281,7 +308,7 @@ def _write_text(path: Path, text: str) -> None:
 
 
 _COMMANDS = {"solve": _cmd_solve, "bench": _cmd_bench, "simulate": _cmd_simulate,
-             "analyse": _cmd_analyse, "compare": _cmd_compare}
+             "analyse": _cmd_analyse, "compare": _cmd_compare, "report": _cmd_report}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
