@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 report: $(STAMP)
-	$(BIN)/auv-study bench
+	$(BIN)/auv-study report --out reports
 
 test: $(STAMP)
 	$(BIN)/ruff check .
