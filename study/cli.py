@@ -19,7 +19,9 @@ EXIT_USAGE = 2
 
 _DESCRIPTION = """\
 Constrained path following of an underactuated AUV in the vertical plane (Peng, Wang, Han 2019):
-the reference governor's problem (22) and its solvers (PNN, Clarabel, cvxpy, an exact oracle)."""
+the closed loop and its baselines, python-control analyses, and the reference governor's
+problem (22) solved by a projection neural network, Clarabel, cvxpy and an exact oracle, compared
+offline and in the loop. `auv-study report` regenerates the whole study."""
 
 
 def _parser() -> argparse.ArgumentParser:
