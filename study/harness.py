@@ -26,23 +26,21 @@ from study.simulate import simulate
 __all__ = ["PROFILES", "RESULT_DTYPES", "capture", "closed_loop_benchmark", "eps_sweep",
            "in_loop", "offline", "shifted_geomean", "summary_markdown"]  # fmt: skip
 
+def _conic_settings(t: float, pnn_tol: float) -> dict:
+    """Each solver's settings for a target tolerance t (the PNN's residual tolerance apart)."""
+    clarabel = {"tol_gap_abs": t, "tol_gap_rel": t, "tol_feas": t}
+    return {"pnn": {"tol": pnn_tol}, "clarabel": clarabel, "cvxpy-clarabel": clarabel,
+            "cvxpy-ecos": {"abstol": t, "reltol": t, "feastol": t},
+            "cvxpy-scs": {"eps_abs": t, "eps_rel": t}}  # fmt: skip
+
+
 # Accuracy profiles: the tolerance a success must meet (primal, dual, objective gap) and each
-# solver's settings mapped to it.
+# solver's settings mapped to it (solvers asked for 10x tighter than the high target).
 PROFILES: dict[str, dict] = {
     "default": {"tol": 1e-6, "settings": {}},
-    "high": {"tol": 1e-9, "settings": {
-        "pnn": {"tol": 1e-13},
-        "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
-        "cvxpy-clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
-        "cvxpy-ecos": {"abstol": 1e-10, "reltol": 1e-10, "feastol": 1e-10},
-        "cvxpy-scs": {"eps_abs": 1e-10, "eps_rel": 1e-10}}},
-    "low": {"tol": 1e-3, "settings": {
-        "pnn": {"tol": 1e-4},
-        "clarabel": {"tol_gap_abs": 1e-3, "tol_gap_rel": 1e-3, "tol_feas": 1e-3},
-        "cvxpy-clarabel": {"tol_gap_abs": 1e-3, "tol_gap_rel": 1e-3, "tol_feas": 1e-3},
-        "cvxpy-ecos": {"abstol": 1e-3, "reltol": 1e-3, "feastol": 1e-3},
-        "cvxpy-scs": {"eps_abs": 1e-3, "eps_rel": 1e-3}}},
-}  # fmt: skip
+    "high": {"tol": 1e-9, "settings": _conic_settings(1e-10, pnn_tol=1e-13)},
+    "low": {"tol": 1e-3, "settings": _conic_settings(1e-3, pnn_tol=1e-4)},
+}
 
 HARNESS_SOLVERS = ("exact", "pnn", "clarabel", "cvxpy-clarabel", "cvxpy-ecos", "cvxpy-scs")
 
