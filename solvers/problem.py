@@ -28,6 +28,8 @@ __all__ = [
     "Problem",
     "Solution",
     "Status",
+    "objective_constant",
+    "reduced_objective",
 ]
 
 
@@ -268,6 +270,21 @@ class Problem:
     def is_feasible(self) -> bool:
         """``True`` if some rho satisfies (21) and the energy constraint."""
         return self.infeasibility() is None
+
+
+def reduced_objective(d: np.ndarray, r0: float, r1: float) -> float:
+    """J of (22) minus its constant, from packed data ``d`` (the layout of Problem.packed).
+
+    ``J = 1/2 sum L_i rho_i^2 - a_i rho_i + objective_constant(...)``; differences of J need no
+    constant, which is how the governor's fast path compares its answer with the oracle's.
+    """
+    return 0.5 * (d[0] * r0 * r0 + d[1] * r1 * r1) - d[2] * r0 - d[3] * r1
+
+
+def objective_constant(lam1_u: float, lam2_u: float, lam1_q: float, lam2_q: float,
+                       u_c: float, u: float, q_c: float, q: float) -> float:  # fmt: skip
+    """The constant term of J of (22): 1/2 (lam1 c^2 + lam2 v^2) summed over the channels."""
+    return 0.5 * (lam1_u * u_c * u_c + lam2_u * u * u + lam1_q * q_c * q_c + lam2_q * q * q)
 
 
 @dataclass(slots=True)

@@ -298,15 +298,11 @@ def _progress(**kwargs):
 
 
 def _write_text(path: Path, text: str) -> None:
-    import os
-    import tempfile
+    from study.files import write_text_atomic
 
     if not path.parent.is_dir() and str(path.parent):
         raise SolverPackageError(f"{path}: folder {path.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    write_text_atomic(path, text)
 
 
 _COMMANDS = {"solve": _cmd_solve, "bench": _cmd_bench, "simulate": _cmd_simulate,

@@ -16,6 +16,7 @@ import pandas as pd
 
 from solvers.batch import write_atomic
 from study import harness as h
+from study.files import write_text_atomic
 from study.scenario import load_scenario
 
 __all__ = ["run_compare"]
@@ -64,7 +65,5 @@ def run_compare(out: Path, scenarios: list[str], solvers: list[str], quick: bool
     tables = {k: pd.concat(v, ignore_index=True) for k, v in frames.items()}
     tables["offline"] = tables["offline"].astype(h.RESULT_DTYPES)
     text = h.summary_markdown(tables["offline"], tables["inloop"], tables["eps"], dt or 0.01)
-    tmp = out / "summary.md.tmp"
-    tmp.write_text(text)
-    tmp.replace(out / "summary.md")
+    write_text_atomic(out / "summary.md", text)
     return text

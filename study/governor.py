@@ -27,6 +27,7 @@ import numpy as np
 from solvers import Problem, Status, make_solver
 from solvers.exact import ExactSolver, exact_kernel, infeasible_kernel
 from solvers.pnn import PNNSolver, euler_kernel
+from solvers.problem import objective_constant, reduced_objective
 from study.scenario import Bounds, Gains, GovernorSettings
 
 __all__ = ["Governor", "speed_bounds"]
@@ -128,12 +129,10 @@ class Governor:
         eu, eq, _, _, _ = exact_kernel(d)  # the oracle on the same instance, for the log
         if rho is None:
             return eu, eq, f"fallback_exact({sol_status.value})", 0.0, its
-        # J up to the constant of (22): 1/2 L rho^2 - a rho; the constant enters the scale only
-        const = 0.5 * (s.lam1_u * u_c * u_c + s.lam2_u * u * u
-                       + s.lam1_q * q_c * q_c + s.lam2_q * q * q)  # fmt: skip
-        j = 0.5 * (d[0] * rho[0] ** 2 + d[1] * rho[1] ** 2) - d[2] * rho[0] - d[3] * rho[1]
-        j_star = 0.5 * (d[0] * eu * eu + d[1] * eq * eq) - d[2] * eu - d[3] * eq
-        gap = abs(j - j_star) / max(1.0, abs(j_star + const))
+        # the constant of J cancels in the difference and enters only the relative scale
+        const = objective_constant(s.lam1_u, s.lam2_u, s.lam1_q, s.lam2_q, u_c, u, q_c, q)
+        j_star = reduced_objective(d, eu, eq)
+        gap = abs(reduced_objective(d, rho[0], rho[1]) - j_star) / max(1.0, abs(j_star + const))
         if sol_status is Status.MAX_ITERATIONS and status == "optimal":
             status = "budget"
         return rho[0], rho[1], status, gap, its

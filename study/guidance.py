@@ -92,7 +92,7 @@ class Guidance:
 
         Returns
         -------
-        dict-free tuple
+        tuple
             (u_c, q_c, x_d, z_d, x_e, z_e, theta_e, theta_d)
         """
         g = self.g

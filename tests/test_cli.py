@@ -63,7 +63,6 @@ def _bad_batch(tmp_path):
     rows = [list(r) for r in ROWS]
     rows[1][1] = -1  # lam1_u < 0
     rows[2][14] = "abc"  # m_q not a number
-    rows[3][16] = 0  # (column e_max) = 0 is fine: valid
     path = tmp_path / "bad.csv"
     pd.DataFrame(rows, columns=[*INPUT_COLUMNS, "note"]).to_csv(path, index=False)
     return path

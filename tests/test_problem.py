@@ -74,6 +74,15 @@ def test_objective_gradient_energy_by_hand():
     assert p.box_violation(np.array([10.5, -11.0])) == pytest.approx(1.0)
 
 
+def test_reduced_objective_plus_constant_is_j():
+    from solvers.problem import objective_constant, reduced_objective
+
+    p = make(lam2_u=2.0, u=1.0, lam2_q=0.5, q=-2.0)
+    const = objective_constant(p.lam1_u, p.lam2_u, p.lam1_q, p.lam2_q, p.u_c, p.u, p.q_c, p.q)
+    # the hand value of test_objective_gradient_energy_by_hand; terms of size ~10 (rounding)
+    assert reduced_objective(p.packed, 0.5, 1.0) + const == pytest.approx(10.125, rel=1e-14)
+
+
 def test_kkt_residuals_zero_at_hand_solution_and_positive_elsewhere():
     p = make()
     r = p.kkt_residuals(np.array([0.6, 0.8]), 2.0)
