@@ -15,6 +15,10 @@ that Clarabel detects itself, and the structure (sparsity of P and A) is the sam
 instance: one solver object serves every call through ``DefaultSolver.update``. Infinite box
 bounds are replaced by bounds the ellipse already implies (:func:`solvers.base.finite_box`).
 The energy multiplier is recovered from the cone dual: ``y = z_0 / (2 s_0)``.
+
+Clarabel is handed the nondimensional problem of :mod:`solvers.scaling` and its answer is
+mapped back: its tolerances are absolute, and on unscaled data with weights of 1e-8 it
+reported ``Solved`` far from the optimum and ``PrimalInfeasible`` on feasible problems.
 """
 
 from __future__ import annotations
@@ -25,9 +29,11 @@ import time
 import numpy as np
 from scipy import sparse
 
-from solvers.base import failed, finish, finite_box, infeasible
+from solvers.base import failed, finite_box, infeasible, result
 from solvers.errors import InvalidSettings
+from solvers.packed import A_U, E_MAX, L_U, M_U
 from solvers.problem import Problem, Solution, Status
+from solvers.scaling import Scales
 
 __all__ = ["ClarabelSolver"]
 
@@ -91,22 +97,26 @@ class ClarabelSolver:
         self._A_cols = np.array([0, 0, 0, 1, 1, 1])
         self._cones = [clarabel.NonnegativeConeT(4), clarabel.SecondOrderConeT(4)]
 
-    def _data(self, p: Problem):
-        lo, hi = finite_box(p)
-        w = np.sqrt(0.5 * p.mass)
-        q = -p.linear
+    @staticmethod
+    def _data(d: np.ndarray):
+        """P's diagonal, q, A's values and b of the cone program for packed (scaled) data."""
+        lo, hi = finite_box(d)
+        w = np.sqrt(0.5 * d[M_U : M_U + 2])
+        q = -d[A_U : A_U + 2].copy()
         A_vals = np.array([1.0, -1.0, -w[0], 1.0, -1.0, -w[1]])
-        k = 1.0 / math.sqrt(2.0 * p.e_max) if p.e_max > 0.0 else 1.0
-        s0 = (k * p.e_max + 0.5 / k) / _SQRT2
-        s3 = (k * p.e_max - 0.5 / k) / _SQRT2
+        e = d[E_MAX]
+        k = 1.0 / math.sqrt(2.0 * e) if e > 0.0 else 1.0
+        s0 = (k * e + 0.5 / k) / _SQRT2
+        s3 = (k * e - 0.5 / k) / _SQRT2
         b = np.array([hi[0], hi[1], -lo[0], -lo[1], s0, 0.0, 0.0, s3])
-        return p.curvature.copy(), q, A_vals, b
+        return d[L_U : L_U + 2].copy(), q, A_vals, b
 
     def solve(self, problem: Problem, warm_start=None) -> Solution:  # noqa: ARG002
         """Solve ``problem``; Clarabel has no warm start, so ``warm_start`` is ignored."""
         t0 = time.perf_counter()
         try:
-            P_diag, q, A_vals, b = self._data(problem)
+            sc = Scales(problem.packed)
+            P_diag, q, A_vals, b = self._data(sc.packed)
             if self._solver is None or not self.reuse:
                 P = sparse.csc_matrix((P_diag, ([0, 1], [0, 1])), shape=(2, 2))
                 A = sparse.csc_matrix((A_vals, (self._A_rows, self._A_cols)), shape=(8, 2))
@@ -126,8 +136,8 @@ class ClarabelSolver:
             return infeasible(self.name, f"clarabel: {sol.status}", iterations=sol.iterations,
                               build_time_s=t1 - t0, solve_time_s=t2 - t1)  # fmt: skip
         z = np.asarray(sol.z)
-        y = z[4] / (2.0 * b[4])
-        return finish(self.name, problem, np.asarray(sol.x), y, status,
-                      iterations=sol.iterations, build_time_s=t1 - t0, solve_time_s=t2 - t1,
+        rho, y = sc.to_problem_units(np.asarray(sol.x), z[4] / (2.0 * b[4]))
+        return result(self.name, rho, y, status, iterations=sol.iterations,
+                      build_time_s=t1 - t0, solve_time_s=t2 - t1,
                       message="" if status is Status.OPTIMAL else f"clarabel: {sol.status}",
                       extras={"z_hi": z[0:2].copy(), "z_lo": z[2:4].copy()})  # fmt: skip

@@ -8,7 +8,8 @@ The model is built once::
 with ``L, m`` nonnegative Parameters, so the problem is DPP and cvxpy caches its canonicalisation:
 each call only sets parameter values and re-solves. The energy constraint's dual value is the
 multiplier y directly. Infinite bounds are replaced by bounds the ellipse already implies
-(:func:`solvers.base.finite_box`), since parameters must be finite.
+(:func:`solvers.base.finite_box`), since parameters must be finite. The parameters hold the
+nondimensional problem of :mod:`solvers.scaling`; the answer is mapped back.
 """
 
 from __future__ import annotations
@@ -18,9 +19,11 @@ import warnings
 
 import numpy as np
 
-from solvers.base import failed, finish, finite_box, infeasible
+from solvers.base import failed, finite_box, infeasible, result
 from solvers.errors import UnknownSolver
+from solvers.packed import A_U, E_MAX, L_U, M_U
 from solvers.problem import Problem, Solution, Status
+from solvers.scaling import Scales
 
 __all__ = ["CvxpySolver", "installed_cvxpy_solvers"]
 
@@ -79,12 +82,14 @@ class CvxpySolver:
         """Solve ``problem``; ``warm_start`` is ignored (the conic solvers here have none)."""
         cp = self._cp
         t0 = time.perf_counter()
-        lo, hi = finite_box(problem)
-        self._L.value = np.array(problem.curvature)
-        self._a.value = np.array(problem.linear)
+        sc = Scales(problem.packed)
+        d = sc.packed
+        lo, hi = finite_box(d)
+        self._L.value = d[L_U : L_U + 2].copy()
+        self._a.value = d[A_U : A_U + 2].copy()
         self._lo.value, self._hi.value = lo, hi
-        self._m.value = np.array(problem.mass)
-        self._e.value = problem.e_max
+        self._m.value = d[M_U : M_U + 2].copy()
+        self._e.value = float(d[E_MAX])
         t1 = time.perf_counter()
         try:
             with warnings.catch_warnings():  # "may be inaccurate" is reported by the status
@@ -110,6 +115,7 @@ class CvxpySolver:
                           f"{self.name}: {st}", build_time_s=t1 - t0,
                           solve_time_s=t2 - t1, iterations=its)  # fmt: skip
         y = self._constraints[2].dual_value
-        return finish(self.name, problem, self._x.value, float(y) if y is not None else np.nan,
-                      status, iterations=its, build_time_s=t1 - t0, solve_time_s=t2 - t1,
+        rho, y = sc.to_problem_units(self._x.value, float(y) if y is not None else np.nan)
+        return result(self.name, rho, y, status, iterations=its, build_time_s=t1 - t0,
+                      solve_time_s=t2 - t1,
                       message="" if status is Status.OPTIMAL else f"{self.name}: {st}")  # fmt: skip

@@ -11,14 +11,22 @@ multiplier ``y = s * yh``. Its equilibria are exactly the KKT points of (22) for
 diagonal ``D`` and positive ``s``: ``rho_i = clip(rho_i - d_i r_i)`` holds for one ``d_i > 0`` iff
 it holds for all, and scaling ``g`` by ``s`` only rescales its multiplier.
 
-**Scaling.** ``D = I, s = 1`` is the paper's network. Its linearisation has rates
-``L_i + y m_i`` in rho and a coupling ``m_i rho_i`` to y, so when weights, masses and energies
-differ by orders of magnitude the network is stiff: forward Euler needs a step below
-``2 / max(L + y m)`` and then needs ``~ 1 / min(rate)`` steps, i.e. it converges slowly or, with a
-fixed step, not at all. ``scaling=True`` uses ``D = diag(1 / L)`` (every channel's rate becomes 1)
-and ``s = 1 / sqrt(sum_i 2 e_ref m_i / L_i)`` with ``e_ref = max(e_max, tiny)``, which makes the
-coupling between rho and yh of order one on the ellipse ``g = 0``. It changes the trajectory and
-the fast time to converge, not the answer.
+**Scaling.** ``D = I, s = 1`` on the raw data is the paper's network. Its linearisation has
+rates ``L_i + y m_i`` in rho and a coupling ``m_i rho_i`` to y, so when weights, masses and
+energies differ by orders of magnitude the network is stiff: forward Euler needs a step below
+``2 / max(L + y m)`` and then ``~ 1 / min(rate)`` steps, i.e. it converges slowly or, with a
+fixed step, not at all. ``scaling=True`` (the default) does two things:
+
+* it runs the network on the nondimensional problem of :mod:`solvers.scaling` (channel,
+  energy and objective scales that are powers of two, mapped back exactly), so its tolerances
+  mean the same at every scale of the data;
+* it uses the state-dependent metric ``D = diag(1 / (L_i + y m_i))`` (every channel's rate
+  becomes one along the whole trajectory, whatever y) and a multiplier gain
+  ``s = 0.5 / |d g(rho*(y)) / dy|`` over the channels the projection leaves free, with a floor
+  (:data:`_KAPPA_FLOOR`), which makes the coupling between rho and y of order one on ``g = 0``.
+
+For any positive D and s the equilibria are still exactly the KKT points, so the scaling
+changes the trajectory and the fast time to converge, not the answer.
 
 Two integrators of the same vector field (:func:`field`):
 
@@ -41,18 +49,21 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from solvers.base import failed, finish, infeasible
+from solvers.base import failed, infeasible, result
 from solvers.errors import InvalidSettings
-from solvers.exact import infeasible_kernel
+from solvers.packed import A_U, E_MAX, HI_U, L_U, LO_U, M_U, clip, energy
+from solvers.packed import infeasible as infeasible_kernel
 from solvers.problem import Problem, Solution, Status
+from solvers.scaling import Scales, prescale, unscale
 
-__all__ = ["PNNReferenceSolver", "PNNSolver", "euler_kernel", "field"]
+__all__ = ["PNNReferenceSolver", "PNNSolver", "euler_kernel", "field", "solve_packed"]
 
 
 # Floor of the multiplier gain's denominator, as a fraction of its value on the ellipse: keeps
 # the y-step finite when every channel is clamped (then g does not depend on y locally).
 _KAPPA_FLOOR = 1e-2
-# Absolute energy violation under which a converged state counts as feasible.
+# Energy violation (in the units the network runs in: relative to the energy scale when
+# scaled) under which a converged state counts as feasible; below the check's 1e-7.
 ENERGY_TOL = 1e-9
 
 
@@ -65,9 +76,9 @@ def field(
     ``scaled=False`` is the paper's network; ``scaled=True`` the variable-metric one of the
     module docstring.
     """
-    L0, L1, a0, a1 = d[0], d[1], d[2], d[3]
-    m0, m1, e = d[8], d[9], d[10]
-    g = 0.5 * (m0 * r0 * r0 + m1 * r1 * r1) - e
+    L0, L1, a0, a1 = d[L_U], d[L_U + 1], d[A_U], d[A_U + 1]
+    m0, m1, e = d[M_U], d[M_U + 1], d[E_MAX]
+    g = energy(d, r0, r1)
     if scaled:
         D0 = 1.0 / (L0 + y * m0)
         D1 = 1.0 / (L1 + y * m1)
@@ -76,29 +87,29 @@ def field(
         D1 = 1.0
     v0 = r0 - D0 * (L0 * r0 - a0 + y * m0 * r0)
     v1 = r1 - D1 * (L1 * r1 - a1 + y * m1 * r1)
-    p0 = min(max(v0, d[4]), d[6])
-    p1 = min(max(v1, d[5]), d[7])
+    p0 = clip(v0, d[LO_U], d[HI_U])
+    p1 = clip(v1, d[LO_U + 1], d[HI_U + 1])
     kappa = 1.0
     if scaled:
         # 1 / |d g(rho*(y)) / dy| over the channels the projection leaves free
         slope = _KAPPA_FLOOR * 2.0 * max(e, 1e-300) * (m0 * D0 + m1 * D1)
-        if d[4] < v0 < d[6]:
+        if d[LO_U] < v0 < d[HI_U]:
             slope += m0 * m0 * p0 * p0 * D0
-        if d[5] < v1 < d[7]:
+        if d[LO_U + 1] < v1 < d[HI_U + 1]:
             slope += m1 * m1 * p1 * p1 * D1
         kappa = 0.5 / max(slope, 1e-300)
     return p0 - r0, p1 - r1, max(y + kappa * g, 0.0) - y
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _residual(d, scaled, r0, r1, y, f0, f1, fy) -> float:
-    """Relative size of the field, and +inf while the energy constraint is violated by > 1e-9.
+def _residual(d, r0, r1, y, f0, f1, fy) -> float:
+    """Relative size of the field, and +inf while the energy constraint is violated.
 
-    Relative (``|f_i| / (1 + |x_i|)``) so that the test means the same for any scale of the data;
-    the energy clause keeps ``optimal`` answers feasible in absolute terms (1e-9 < 1e-7).
+    Relative (``|f_i| / (1 + |x_i|)``) on data that the scaled network sees as order one; the
+    energy clause keeps ``optimal`` answers feasible (:data:`ENERGY_TOL`).
     """
     res = max(abs(f0) / (1.0 + abs(r0)), abs(f1) / (1.0 + abs(r1)), abs(fy) / (1.0 + abs(y)))
-    if 0.5 * (d[8] * r0 * r0 + d[9] * r1 * r1) - d[10] > ENERGY_TOL:
+    if energy(d, r0, r1) > ENERGY_TOL:
         return math.inf
     return res
 
@@ -125,7 +136,7 @@ def euler_kernel(
     k = 0
     while True:
         f0, f1, fy = field(d, scaled, r0, r1, y)
-        res = _residual(d, scaled, r0, r1, y, f0, f1, fy)
+        res = _residual(d, r0, r1, y, f0, f1, fy)
         if res <= tol or k == max_iter:
             return r0, r1, y, k, res
         r0 += h * f0
@@ -134,10 +145,43 @@ def euler_kernel(
         k += 1
 
 
+@numba.njit(cache=True, error_model="numpy")
+def solve_packed(d: np.ndarray, r0: float, r1: float, y0: float, h: float, max_iter: int,
+                 tol: float, scaled: bool) -> tuple[float, float, float, int, float]:  # fmt: skip
+    """The network on packed data, in the problem's units in and out (the compiled fast path).
+
+    With ``scaled`` the state is mapped into the nondimensional problem of
+    :mod:`solvers.scaling`, the variable-metric network runs there, and the answer is mapped
+    back; without, the paper's network runs on the raw data. ``(r0, r1, y0)`` is the start
+    (a warm start, or :func:`cold_start`). Returns what :func:`euler_kernel` returns.
+    """
+    if not scaled:
+        return euler_kernel(d, r0, r1, y0, h, max_iter, tol, False)
+    ds, s_u, s_q, c_j, c_e = prescale(d)
+    # infinite bounds become ones the ellipse already implies (reach + 1 in scaled units): the
+    # feasible set and the KKT points stay the same, and a nearly linear channel (tiny L') can
+    # no longer jump to 1e19 before the multiplier has grown
+    reach = math.sqrt(2.0 * max(ds[E_MAX], 0.0) / ds[M_U])
+    ds[LO_U] = max(ds[LO_U], -reach - 1.0)
+    ds[HI_U] = min(ds[HI_U], reach + 1.0)
+    reach = math.sqrt(2.0 * max(ds[E_MAX], 0.0) / ds[M_U + 1])
+    ds[LO_U + 1] = max(ds[LO_U + 1], -reach - 1.0)
+    ds[HI_U + 1] = min(ds[HI_U + 1], reach + 1.0)
+    x0, x1, ys, it, res = euler_kernel(ds, r0 / s_u, r1 / s_q, max(y0, 0.0) * c_e / c_j, h,
+                                       max_iter, tol, True)  # fmt: skip
+    u_o, q_o, y = unscale(x0, x1, ys, s_u, s_q, c_j, c_e)
+    return u_o, q_o, y, it, res
+
+
+@numba.njit(cache=True, error_model="numpy")
+def cold_start(d: np.ndarray) -> tuple[float, float, float]:
+    """The network's cold start: the box point nearest the origin, multiplier 0."""
+    return clip(0.0, d[LO_U], d[HI_U]), clip(0.0, d[LO_U + 1], d[HI_U + 1]), 0.0
+
+
 def _initial_state(problem: Problem, warm_start) -> tuple[float, float, float]:
     if warm_start is None:  # the box point nearest the origin (NaN-free even for an empty box)
-        return (min(max(0.0, problem.lo_u), problem.hi_u),
-                min(max(0.0, problem.lo_q), problem.hi_q), 0.0)  # fmt: skip
+        return cold_start(problem.packed)
     rho0, y0 = warm_start
     return float(rho0[0]), float(rho0[1]), max(float(y0), 0.0)
 
@@ -197,17 +241,28 @@ class PNNSolver:
         r0, r1, y0 = _initial_state(problem, warm_start)
         budget = self.max_iter if max_iter is None else int(max_iter)
         t1 = time.perf_counter()
-        u_o, q_o, y, it, res = euler_kernel(
-            problem.packed, r0, r1, y0, self.step, budget, self.tol, self.scaling
-        )
+        u_o, q_o, y, it, res = solve_packed(problem.packed, r0, r1, y0, self.step, budget,
+                                            self.tol, self.scaling)  # fmt: skip
         t2 = time.perf_counter()
         if it < 0:
-            return infeasible(self.name, problem.infeasibility() or "", build_time_s=t1 - t0,
-                              solve_time_s=t2 - t1)  # fmt: skip
+            return infeasible(self.name, "exact infeasibility certificate",
+                              build_time_s=t1 - t0, solve_time_s=t2 - t1)  # fmt: skip
         status = Status.OPTIMAL if res <= self.tol else Status.MAX_ITERATIONS
-        return finish(self.name, problem, (u_o, q_o), y, status, iterations=it,
-                      build_time_s=t1 - t0, solve_time_s=t2 - t1,
+        return result(self.name, (u_o, q_o), y, status, iterations=it, build_time_s=t1 - t0,
+                      solve_time_s=t2 - t1,
                       extras={"fast_time": it * self.step, "residual": res})  # fmt: skip
+
+    def solve_packed(
+        self, d: np.ndarray, start: tuple[float, float, float], max_iter: int | None = None
+    ) -> tuple[float, float, float, int, float]:
+        """The compiled network on packed data from ``start = (r0, r1, y0)``: no Problem built.
+
+        Returns ``(u_o, q_o, y, iterations, residual)``; ``iterations`` is -1 for an infeasible
+        problem, and the answer is converged when ``residual <= tol``.
+        """
+        budget = self.max_iter if max_iter is None else int(max_iter)
+        return solve_packed(d, start[0], start[1], start[2], self.step, budget, self.tol,
+                            self.scaling)  # fmt: skip
 
 
 class PNNReferenceSolver:
@@ -250,15 +305,20 @@ class PNNReferenceSolver:
         reason = problem.infeasibility()
         if reason is not None:
             return infeasible(self.name, reason, solve_time_s=time.perf_counter() - t0)
-        d, scaled = problem.packed, self.scaling
+        scaled = self.scaling
         x = np.array(_initial_state(problem, warm_start))
+        sc = Scales(problem.packed) if scaled else None
+        if sc is not None:
+            rho0, y0 = sc.to_scaled_units(x[:2], x[2])
+            x = np.array([rho0[0], rho0[1], y0])
+        d = sc.packed if sc is not None else problem.packed
 
         def rhs(_tau, v):
             return np.array(field(d, scaled, v[0], v[1], v[2]))
 
         def residual(v):
             f = field(d, scaled, v[0], v[1], v[2])
-            return _residual(d, scaled, v[0], v[1], v[2], f[0], f[1], f[2])
+            return _residual(d, v[0], v[1], v[2], f[0], f[1], f[2])
 
         t1 = time.perf_counter()
         tau, chunk, nfev, res = 0.0, 10.0, 0, residual(x)
@@ -273,6 +333,6 @@ class PNNReferenceSolver:
             chunk = min(2.0 * chunk, self.horizon - tau) if tau < self.horizon else chunk
         t2 = time.perf_counter()
         status = Status.OPTIMAL if res <= self.tol else Status.MAX_ITERATIONS
-        return finish(self.name, problem, x[:2], x[2], status, iterations=nfev,
-                      build_time_s=t1 - t0, solve_time_s=t2 - t1,
-                      extras={"fast_time": tau, "residual": res})  # fmt: skip
+        rho, y = sc.to_problem_units(x[:2], x[2]) if sc is not None else (x[:2], x[2])
+        return result(self.name, rho, y, status, iterations=nfev, build_time_s=t1 - t0,
+                      solve_time_s=t2 - t1, extras={"fast_time": tau, "residual": res})  # fmt: skip

@@ -17,9 +17,11 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 import numpy as np
 
+from solvers import packed as pk
 from solvers.errors import InvalidProblem
 
 __all__ = [
@@ -28,8 +30,6 @@ __all__ = [
     "Problem",
     "Solution",
     "Status",
-    "objective_constant",
-    "reduced_objective",
 ]
 
 
@@ -54,6 +54,16 @@ FIELDS: tuple[str, ...] = (
 _WEIGHTS = ("lam1_u", "lam2_u", "lam1_q", "lam2_q")
 _BOUNDS = ("lo_u", "hi_u", "lo_q", "hi_q")
 _MASSES = ("m_u", "m_q")
+
+# Magnitudes a field may have (zero apart). Every quantity the solvers form is a product of at
+# most five fields (y m rho^2, a^2/m, ...), which stays inside float64's range (1e+-308) when each
+# factor lies within 1e+-60; the study's data lie within 1e+-3. Outside, the problem is invalid
+# with a message naming the field, not a NaN answer or an OverflowError.
+MAGNITUDE_MAX = 1e60
+MAGNITUDE_MIN = 1e-60
+# Relative size of g(clip(0)) below which the floating-point certificate is not trusted and the
+# sign is settled in rational arithmetic.
+_BORDERLINE = 1e-12
 
 
 @dataclass(frozen=True, slots=True)
@@ -154,6 +164,13 @@ class Problem:
                 raise InvalidProblem(f"{name} is NaN")
             if (value == math.inf or value == -math.inf) and name not in _BOUNDS:
                 raise InvalidProblem(f"{name} must be finite, got {value}")
+            mag = abs(value)
+            if mag != math.inf and value != 0.0 and not (MAGNITUDE_MIN <= mag <= MAGNITUDE_MAX):
+                raise InvalidProblem(
+                    f"{name} = {value!r} is outside the supported magnitude range "
+                    f"[{MAGNITUDE_MIN:g}, {MAGNITUDE_MAX:g}] (products of the data would "
+                    f"overflow or underflow)"
+                )
         l1u, l2u, l1q, l2q = self.lam1_u, self.lam2_u, self.lam1_q, self.lam2_q
         if min(l1u, l2u, l1q, l2q) < 0.0:
             name = next(n for n in _WEIGHTS if getattr(self, n) < 0.0)
@@ -168,19 +185,16 @@ class Problem:
         for name in _MASSES:
             if getattr(self, name) <= 0.0:
                 raise InvalidProblem(f"{name} must be > 0, got {getattr(self, name)}")
-        # One contiguous array for the compiled kernels: L(2), a(2), lo(2), hi(2), m(2), e_max;
-        # the named arrays are read-only views of it.
-        packed = np.array((
-            l1u + l2u, l1q + l2q, l1u * self.u_c + l2u * self.u, l1q * self.q_c + l2q * self.q,
-            self.lo_u, self.lo_q, self.hi_u, self.hi_q, self.m_u, self.m_q, self.e_max,
-        ))  # fmt: skip
+        # One contiguous array for the compiled kernels (layout of solvers.packed); the named
+        # arrays are read-only views of it.
+        packed = pk.pack(*(getattr(self, f) for f in FIELDS))
         packed.flags.writeable = False
         setter(self, "packed", packed)
-        setter(self, "curvature", packed[0:2])
-        setter(self, "linear", packed[2:4])
-        setter(self, "lo", packed[4:6])
-        setter(self, "hi", packed[6:8])
-        setter(self, "mass", packed[8:10])
+        setter(self, "curvature", packed[pk.L_U : pk.L_Q + 1])
+        setter(self, "linear", packed[pk.A_U : pk.A_Q + 1])
+        setter(self, "lo", packed[pk.LO_U : pk.LO_Q + 1])
+        setter(self, "hi", packed[pk.HI_U : pk.HI_Q + 1])
+        setter(self, "mass", packed[pk.M_U : pk.M_Q + 1])
 
     # -- construction helpers -------------------------------------------------------------
     @classmethod
@@ -206,24 +220,29 @@ class Problem:
         """``a / L`` per channel: the minimiser of J without constraints."""
         return self.linear / self.curvature
 
+    def objective_constant(self) -> float:
+        """The constant of J: ``1/2 sum_i (lam1_i c_i^2 + lam2_i v_i^2)``."""
+        return 0.5 * (self.lam1_u * self.u_c * self.u_c + self.lam2_u * self.u * self.u
+                      + self.lam1_q * self.q_c * self.q_c + self.lam2_q * self.q * self.q)
+
     def objective(self, rho: np.ndarray) -> float:
-        """J(rho) of (22)."""
+        """J(rho) of (22) as a sum of squares.
+
+        The same function as :func:`solvers.packed.reduced_objective` plus
+        :meth:`objective_constant`, written as squares of differences because that form keeps
+        full relative accuracy when J is small against its constant.
+        """
         u_o, q_o = float(rho[0]), float(rho[1])
-        return 0.5 * (
-            self.lam1_u * (u_o - self.u_c) ** 2
-            + self.lam2_u * (u_o - self.u) ** 2
-            + self.lam1_q * (q_o - self.q_c) ** 2
-            + self.lam2_q * (q_o - self.q) ** 2
-        )
+        return 0.5 * (self.lam1_u * (u_o - self.u_c) ** 2 + self.lam2_u * (u_o - self.u) ** 2
+                      + self.lam1_q * (q_o - self.q_c) ** 2 + self.lam2_q * (q_o - self.q) ** 2)
 
     def gradient(self, rho: np.ndarray) -> np.ndarray:
         """grad J(rho) = L rho - a."""
         return self.curvature * np.asarray(rho, dtype=float) - self.linear
 
     def energy(self, rho: np.ndarray) -> float:
-        """g(rho) = m_u u_o^2/2 + m_q q_o^2/2 - e_max (negative inside the ellipse)."""
-        u_o, q_o = float(rho[0]), float(rho[1])
-        return 0.5 * (self.m_u * u_o * u_o + self.m_q * q_o * q_o) - self.e_max
+        """g(rho) of (22) (:func:`solvers.packed.energy`); negative inside the ellipse."""
+        return pk.energy(self.packed, float(rho[0]), float(rho[1]))
 
     def box_violation(self, rho: np.ndarray) -> float:
         """Largest absolute violation of the box (21); 0 inside."""
@@ -261,7 +280,17 @@ class Problem:
                 return f"empty box in {ch}: lo_{ch}={self.lo[i]} > hi_{ch}={self.hi[i]}"
         if self.e_max < 0.0:
             return f"negative energy bound e_max={self.e_max}"
-        g_min = self.energy(self.closest_to_origin())
+        c = self.closest_to_origin()
+        g_min = self.energy(c)
+        terms = 0.5 * (self.m_u * c[0] * c[0] + self.m_q * c[1] * c[1]) + self.e_max
+        if abs(g_min) <= _BORDERLINE * terms:  # settle the sign exactly
+            exact = (Fraction(self.m_u) * Fraction(float(c[0])) ** 2
+                     + Fraction(self.m_q) * Fraction(float(c[1])) ** 2) / 2 - Fraction(self.e_max)
+            g_min = float(exact) if exact != 0 else 0.0
+            if exact > 0 and g_min <= 0.0:
+                g_min = math.ulp(0.0)  # positive, but below float resolution
+            elif exact <= 0:
+                return None
         if g_min > 0.0:
             return f"the box misses the energy ellipse (min of g over the box is {g_min:.6g} > 0)"
         return None
@@ -270,21 +299,6 @@ class Problem:
     def is_feasible(self) -> bool:
         """``True`` if some rho satisfies (21) and the energy constraint."""
         return self.infeasibility() is None
-
-
-def reduced_objective(d: np.ndarray, r0: float, r1: float) -> float:
-    """J of (22) minus its constant, from packed data ``d`` (the layout of Problem.packed).
-
-    ``J = 1/2 sum L_i rho_i^2 - a_i rho_i + objective_constant(...)``; differences of J need no
-    constant, which is how the governor's fast path compares its answer with the oracle's.
-    """
-    return 0.5 * (d[0] * r0 * r0 + d[1] * r1 * r1) - d[2] * r0 - d[3] * r1
-
-
-def objective_constant(lam1_u: float, lam2_u: float, lam1_q: float, lam2_q: float,
-                       u_c: float, u: float, q_c: float, q: float) -> float:  # fmt: skip
-    """The constant term of J of (22): 1/2 (lam1 c^2 + lam2 v^2) summed over the channels."""
-    return 0.5 * (lam1_u * u_c * u_c + lam2_u * u * u + lam1_q * q_c * q_c + lam2_q * q * q)
 
 
 @dataclass(slots=True)
@@ -309,11 +323,19 @@ class Solution:
     objective : float
         J(rho) evaluated by :meth:`Problem.objective` (the same formula for every solver).
     max_violation : float
-        :meth:`Problem.max_violation` at rho.
+        :meth:`Problem.max_violation` at rho (absolute, in the problem's units).
     message : str
-        Free text: the infeasibility reason, the third-party error, ...
+        Free text: the infeasibility reason, the third-party error, the check's figures, ...
     extras : dict
         Solver-specific information (the PNN's fast time, box duals, ...).
+    raw_status : str
+        What the back-end itself said, before the project's check (:mod:`solvers.check`).
+    rel_violation : float
+        Largest constraint violation relative to the problem's own scale (box bounds, reach on
+        the ellipse, energy scale).
+    rel_gap : float
+        ``(J(rho) - LB) / scale`` with LB a certified lower bound (the Lagrangian dual) and
+        scale the magnitude of J's terms; at most the check's tolerance for ``optimal``.
     """
 
     solver: str
@@ -327,6 +349,9 @@ class Solution:
     max_violation: float = math.nan
     message: str = ""
     extras: dict = field(default_factory=dict)
+    raw_status: str = ""
+    rel_violation: float = math.nan
+    rel_gap: float = math.nan
 
     @property
     def u_o(self) -> float:

@@ -66,8 +66,8 @@ def problems(draw, spread: float = 6.0, tiny: bool = True) -> Problem:
         return 10.0 ** draw(st.floats(-spread / 2, spread / 2))
 
     def small(lo: float, hi: float):
-        # tiny: down to 1e-150 (a subnormal curvature makes 1/L overflow: not a governor problem)
-        sane = st.floats(lo, hi, allow_subnormal=False).filter(lambda v: v == 0 or abs(v) > 1e-150)
+        # tiny: down to 1e-50, inside Problem's magnitude range [1e-60, 1e60] after scaling
+        sane = st.floats(lo, hi, allow_subnormal=False).filter(lambda v: v == 0 or abs(v) > 1e-50)
         return draw(sane if tiny else st.one_of(
             st.floats(lo, -1e-3) if lo < 0 else st.nothing(), st.floats(1e-3, hi)))
 
@@ -83,7 +83,48 @@ def problems(draw, spread: float = 6.0, tiny: bool = True) -> Problem:
     hi = [lo[i] + draw(st.floats(-0.3, 3.0)) if math.isfinite(lo[i])
           else draw(st.floats(-1.0, 2.0)) for i in range(2)]
     hi = [draw(st.one_of(st.just(h), st.just(math.inf))) for h in hi]
+    hi = [h if h == math.inf or abs(h) >= 1e-50 else 0.0 for h in hi]
     m = [draw(st.floats(0.5, 50.0)) * mag() for _ in range(2)]
     e = draw(st.one_of(st.just(0.0), st.just(small(-0.2, 5.0)))) * mag()
-    return Problem(lam[0], lam[1], lam[2], lam[3], c[0], c[1], c[2], c[3],
-                   lo[0], hi[0], lo[1], hi[1], m[0], m[1], e)
+    vals = [snap(v) for v in (*lam, *c, lo[0], hi[0], lo[1], hi[1], *m, e)]
+    return Problem(*vals)
+
+
+def snap(v: float) -> float:
+    """0 for a magnitude below 1e-50: Problem accepts nonzero magnitudes in [1e-60, 1e60]."""
+    return 0.0 if abs(v) < 1e-50 else v
+
+
+@st.composite
+def wide_problems(draw, decades: float = 12.0) -> Problem:
+    """Every field scaled independently by 10^U(-decades, decades): the oracle's whole range.
+
+    Signs and infinite bounds as in :func:`problems`; some instances are degenerate on purpose
+    (e_max = 0, lo == hi).
+    """
+
+    def mag():
+        return 10.0 ** draw(st.floats(-decades, decades))
+
+    lam = [draw(st.sampled_from([0.0, 1.0])) * mag() for _ in range(4)]
+    for ch in (0, 2):
+        if lam[ch] + lam[ch + 1] == 0.0:
+            lam[ch] = mag()
+    c = [draw(st.sampled_from([-1.0, 0.0, 1.0])) * mag() for _ in range(4)]
+    lo, hi = [], []
+    for _ in range(2):
+        kind = draw(st.sampled_from(["box", "point", "half", "free"]))
+        a = draw(st.sampled_from([-1.0, 1.0])) * mag()
+        if kind == "box":
+            b = a + mag()
+            lo.append(a), hi.append(b)
+        elif kind == "point":
+            lo.append(a), hi.append(a)
+        elif kind == "half":
+            lo.append(a), hi.append(math.inf)
+        else:
+            lo.append(-math.inf), hi.append(a)
+    m = [mag() for _ in range(2)]
+    e = draw(st.sampled_from([0.0, 1.0, 1.0, 1.0])) * mag()
+    vals = [snap(v) for v in (*lam, *c, lo[0], hi[0], lo[1], hi[1], *m, e)]
+    return Problem(*vals)

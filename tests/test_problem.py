@@ -75,10 +75,10 @@ def test_objective_gradient_energy_by_hand():
 
 
 def test_reduced_objective_plus_constant_is_j():
-    from solvers.problem import objective_constant, reduced_objective
+    from solvers.packed import reduced_objective
 
     p = make(lam2_u=2.0, u=1.0, lam2_q=0.5, q=-2.0)
-    const = objective_constant(p.lam1_u, p.lam2_u, p.lam1_q, p.lam2_q, p.u_c, p.u, p.q_c, p.q)
+    const = p.objective_constant()
     # the hand value of test_objective_gradient_energy_by_hand; terms of size ~10 (rounding)
     assert reduced_objective(p.packed, 0.5, 1.0) + const == pytest.approx(10.125, rel=1e-14)
 

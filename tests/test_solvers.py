@@ -14,8 +14,9 @@ import pytest
 from hypothesis import given, settings
 
 from solvers import InvalidSettings, Status, UnknownSolver, available_solvers, make_solver, solve
-from solvers.base import VIOLATION_TOL
+from solvers.check import FEAS_RTOL
 from solvers.instances import CASES, active_set, instance_set
+from solvers.packed import objective_scale
 from solvers.pnn import field
 
 from .conftest import kkt_scale, make, problems
@@ -41,8 +42,9 @@ def test_hand_cases(name, hand_case):
     case, p, rho_star, y_star = hand_case
     s = make_solver(name).solve(p)
     assert s.status is Status.OPTIMAL, s.message
-    # exact and the PNN reach rounding level; interior-point methods sqrt(1e-8)
-    tol = 1e-9 if name in ("exact", "pnn", "pnn-reference") else 1e-4
+    # exact and the PNN reach rounding level; interior-point methods sqrt(1e-8) of the
+    # channel's scale in their nondimensional units (4 here: the reach sqrt(10) to a power of 2)
+    tol = 1e-9 if name in ("exact", "pnn", "pnn-reference") else 4e-4
     np.testing.assert_allclose(s.rho, rho_star, atol=tol)
     assert s.y == pytest.approx(y_star, abs=tol * 10)
     assert active_set(p, make_solver("exact").solve(p)) == case
@@ -78,9 +80,11 @@ def test_exact_matches_tight_cvxpy_clarabel_on_every_case():
         # rho to 5e-5 relative (about sqrt(1e-10) times the conditioning; worst seen 2e-5)
         assert rel_gap(e.objective, c.objective) <= 1e-7
         np.testing.assert_allclose(e.rho, c.rho, atol=5e-5 * (1 + np.abs(e.rho)).max())
-        # the oracle is never beaten, except by what the competitor's own violation buys
-        # (|grad J| * violation; seen: 1e-11 from a box violation of 1.3e-12)
-        slack = np.abs(p.gradient(c.rho)).max() * c.max_violation * 10 + 1e-14
+        # the oracle is never beaten, except by what the competitor's own violation buys:
+        # |grad J| times a box violation (seen: 1e-11 from 1.3e-12), y times an energy violation
+        # (seen: 2e-9 from 6e-14 at y = 3.4e4)
+        slack = (np.abs(p.gradient(c.rho)).max() * c.max_violation
+                 + e.y * max(p.energy(c.rho), 0.0)) * 10 + 1e-14
         assert e.objective <= c.objective + slack + 1e-13 * max(1.0, abs(c.objective))
         compared[case] += 1
     assert all(compared[c] >= 250 for c in CASES if c not in ("infeasible", "badly_scaled"))
@@ -116,8 +120,10 @@ def test_exact_matches_clarabel_property(p):
         # at its default tolerances (gap 1e-8) the IPM's objective is within 1e-5 either way on
         # data spread over six decades (seen: 1.1e-6 where the answer sits on a bound with a
         # zero multiplier and the curvatures differ 100-fold); the strict comparison is the
-        # tight-tolerance test above
-        assert rel_gap(c.objective, e.objective) <= 1e-5
+        # tight-tolerance test above. Relative to the objective's own scale at the point: where
+        # J* = 0 an IPM stops 1e-4 of the channel's range away (seen: J = 1e-5 on a scale of 1e3)
+        scale = max(1.0, objective_scale(p.packed, *c.rho))
+        assert abs(c.objective - e.objective) <= 1e-5 * scale
 
 
 # -- the PNN --------------------------------------------------------------------------------
@@ -133,7 +139,7 @@ def test_pnn_euler_agrees_with_exact(case):
             continue
         assert s.status is Status.OPTIMAL, (p, s)
         assert rel_gap(s.objective, e.objective) <= 1e-8  # target is 1e-6
-        assert s.max_violation <= VIOLATION_TOL
+        assert s.rel_violation <= FEAS_RTOL
         assert s.extras["fast_time"] == pytest.approx(s.iterations * pnn.step)
 
 
@@ -151,7 +157,7 @@ def check_network_against_exact(p, name: str) -> None:
         return
     assert s.status is Status.OPTIMAL
     assert rel_gap(s.objective, e.objective) <= 1e-8
-    assert s.max_violation <= VIOLATION_TOL
+    assert s.rel_violation <= FEAS_RTOL
 
 
 @given(problems())
@@ -253,7 +259,7 @@ def test_conic_solvers_on_well_scaled_cases(name):
             continue
         if s.status is Status.OPTIMAL:
             assert rel_gap(s.objective, e.objective) <= 1e-6
-            assert s.max_violation <= VIOLATION_TOL
+            assert s.rel_violation <= FEAS_RTOL
         else:
             assert s.status in (Status.INACCURATE, Status.MAX_ITERATIONS), s
     assert ecos_misses <= 10  # out of 300 infeasible instances (3 seen)
@@ -286,7 +292,7 @@ def test_clarabel_exception_becomes_error_status(monkeypatch):
         def update(self, **_):
             raise RuntimeError("simulated failure")
 
-    monkeypatch.setattr(s, "_solver", Boom())
+    monkeypatch.setattr(s.inner, "_solver", Boom())
     out = s.solve(make())
     assert out.status is Status.ERROR
     assert "simulated failure" in out.message
