@@ -41,13 +41,21 @@ GAP_RTOL = 1e-6
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _best_multiplier(d: np.ndarray, y_claim: float, y_ref: float) -> float:
-    best, y_best = pk.dual_function(d, 0.0), 0.0
-    for y in (y_claim, y_ref):
-        v = pk.dual_function(d, y)
-        if v > best:
-            best, y_best = v, y
-    return y_best
+def _gap_at(d: np.ndarray, r: tuple, y: float, s: tuple, no_slater: bool,
+            c: tuple) -> float:  # fmt: skip
+    """The largest relative part of ``J(rho) - D(y)`` (see :func:`check_kernel`)."""
+    gap = 0.0
+    total = 0.0
+    for i in range(2):
+        L, a, m = d[pk.L_U + i], d[pk.A_U + i], d[pk.M_U + i]
+        k = L + y * m
+        best = c[i] if no_slater else pk.clip(a / k, d[pk.LO_U + i], d[pk.HI_U + i])
+        part = (0.5 * k * r[i] * r[i] - a * r[i]) - (0.5 * k * best * best - a * best)
+        scale = 0.5 * k * s[i] * s[i] + abs(a) * s[i] + 0.5 * a * (a / L)
+        total += scale
+        gap = max(gap, part / max(scale, pk.TINY))
+    g = pk.energy(d, r[0], r[1])
+    return max(gap, -y * g / max(total, pk.TINY))
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -55,14 +63,17 @@ def check_kernel(d: np.ndarray, r0: float, r1: float, y_claim: float,
                  y_ref: float) -> tuple[float, float, float]:  # fmt: skip
     """``(rel_violation, rel_gap, lower_bound)`` of the point (r0, r1) for packed problem d.
 
-    The gap ``J(rho) - D(y)`` at the best certified multiplier y splits into nonnegative parts,
-    one per channel, ``l_i(rho_i) - min l_i`` with ``l_i = 1/2 (L_i + y m_i) r^2 - a_i r`` the
-    channel's Lagrangian, plus the complementarity ``-y g(rho)``. ``rel_gap`` is the largest
-    part relative to its own scale: the channel's Lagrangian over its feasible range
-    (``1/2 (L_i + y m_i) s_i^2 + |a_i| s_i + a_i^2 / (2 L_i)``), and ``y`` times the energy
-    scale. Relative per channel, a channel whose weights are 100 times smaller than the other's
-    is still held to the tolerance. ``lower_bound`` is on the reduced objective (J without its
-    constant); a non-finite point gives ``(inf, inf, -inf)``.
+    For any ``y >= 0`` the gap ``J(rho) - D(y)`` over the Lagrangian dual splits exactly into
+    nonnegative parts, one per channel, ``l_i(rho_i) - min l_i`` with
+    ``l_i = 1/2 (L_i + y m_i) r^2 - a_i r`` the channel's Lagrangian, plus the complementarity
+    ``-y g(rho)``, and bounds ``J(rho) - J*`` (weak duality): every y gives a certificate.
+    ``rel_gap`` is the largest part relative to its own scale (the channel's Lagrangian over its
+    feasible range, ``1/2 (L_i + y m_i) s_i^2 + |a_i| s_i + a_i^2 / (2 L_i)``, and for the
+    complementarity the sum of the two), at the best of y = 0, the solver's and the oracle's.
+    Part by part, a channel whose terms are 1e20 times smaller than the other's is still held to
+    the tolerance, and no rounding of the large channel hides it. ``lower_bound`` is ``D`` at
+    the oracle's multiplier, on the reduced objective (J without its constant); a non-finite
+    point gives ``(inf, inf, -inf)``.
     """
     if not (math.isfinite(r0) and math.isfinite(r1)):
         return math.inf, math.inf, -math.inf
@@ -74,23 +85,17 @@ def check_kernel(d: np.ndarray, r0: float, r1: float, y_claim: float,
         viol = max(viol, v / max(s[i], pk.TINY))
     g = pk.energy(d, r0, r1)
     viol = max(viol, max(g, 0.0) / max(pk.energy_scale(d, r0, r1), pk.TINY))
-    c0 = pk.clip(0.0, d[pk.LO_U], d[pk.HI_U])
-    c1 = pk.clip(0.0, d[pk.LO_Q], d[pk.HI_Q])
-    no_slater = pk.energy(d, c0, c1) >= 0.0
-    y = 0.0 if no_slater else _best_multiplier(d, y_claim, y_ref)
-    # no Slater point: the feasible set is the single point clip(0), its J is the optimum
-    lb = pk.reduced_objective(d, c0, c1) if no_slater else pk.dual_function(d, y)
-    gap = 0.0
-    for i in range(2):
-        L, a, m = d[pk.L_U + i], d[pk.A_U + i], d[pk.M_U + i]
-        k = L + y * m
-        best = (c0, c1)[i] if no_slater else pk.clip(a / k, d[pk.LO_U + i], d[pk.HI_U + i])
-        part = (0.5 * k * r[i] * r[i] - a * r[i]) - (0.5 * k * best * best - a * best)
-        scale = 0.5 * k * s[i] * s[i] + abs(a) * s[i] + 0.5 * a * (a / L)
-        gap = max(gap, part / max(scale, pk.TINY))
-    if y > 0.0:
-        gap = max(gap, -y * g / (y * max(pk.energy_scale(d, r0, r1), pk.TINY)))
-    return viol, gap, lb
+    c = (pk.clip(0.0, d[pk.LO_U], d[pk.HI_U]), pk.clip(0.0, d[pk.LO_Q], d[pk.HI_Q]))
+    if pk.energy(d, c[0], c[1]) >= 0.0:
+        # no Slater point: the feasible set is the single point clip(0), its J is the optimum
+        return viol, max(_gap_at(d, r, 0.0, s, True, c), 0.0), pk.reduced_objective(
+            d, c[0], c[1])  # fmt: skip
+    gap = _gap_at(d, r, 0.0, s, False, c)
+    for y in (y_claim, y_ref):
+        if y >= 0.0 and math.isfinite(y):
+            gap = min(gap, _gap_at(d, r, y, s, False, c))
+    lb = pk.dual_function(d, y_ref) if y_ref >= 0.0 else pk.dual_function(d, 0.0)
+    return viol, max(gap, 0.0), lb
 
 
 def verdict(problem: Problem, sol: Solution) -> Solution:

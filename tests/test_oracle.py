@@ -1,0 +1,135 @@
+"""The exact oracle against an independent reference, at every scale the problem admits.
+
+The reference (:mod:`tests.reference`) shares no code with the solvers: rational arithmetic for
+feasibility, long-double bisection for the multiplier, and the Lagrangian dual at that
+multiplier as a lower bound. The oracle must land between the bound and the reference's own
+(feasible) objective, within rounding of the objective's terms.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+
+from solvers import FIELDS, InvalidProblem, Problem, Status, make_solver
+from solvers.verify import generate, judge, run_verify, summary_table
+from solvers.verify import reference as judge_reference
+
+from .conftest import make, wide_problems
+from .reference import objective_scale, reference
+
+# Rounding of J in float64 is a few 1e-16 of the magnitude of its terms; the oracle's root is
+# accurate to a few ulps, which moves J by as much again. 1e-12 leaves three decades of margin
+# (worst seen over the examples below: 3e-15).
+ROUNDING = 1e-12
+
+
+def check_against_reference(p: Problem) -> None:
+    ref = reference(p)
+    s = make_solver("exact").solve(p)
+    if ref.borderline:  # within 1e-14 of the boundary: either verdict is defensible
+        return
+    if not ref.feasible:
+        assert s.status is Status.INFEASIBLE, (p, s)
+        return
+    assert s.status is Status.OPTIMAL, (p, s, ref)
+    assert np.all(np.isfinite(s.rho))
+    assert s.rel_violation <= ROUNDING
+    tol = ROUNDING * max(ref.scale, objective_scale(p, s.rho))
+    assert s.objective <= ref.objective + tol, (s.objective, ref)
+    assert s.objective >= ref.dual - tol, (s.objective, ref)
+
+
+@given(wide_problems())
+@settings(max_examples=600)
+def test_exact_against_reference_every_field_from_1e_minus_12_to_1e12(p):
+    check_against_reference(p)
+
+
+@pytest.mark.slow
+@given(wide_problems())
+@settings(max_examples=6000)
+def test_exact_against_reference_many(p):
+    check_against_reference(p)
+
+
+DEGENERATE = {
+    # e_max = 0 with 0 in the box: the only feasible point is the origin
+    "e_max_zero": make(e_max=0.0),
+    # lo == hi in both channels, inside the ellipse
+    "point_box": make(lo_u=0.25, hi_u=0.25, lo_q=-0.5, hi_q=-0.5),
+    # the unconstrained minimiser (3, 4) exactly on the ellipse u^2 + q^2 = 25
+    "minimiser_on_ellipse": make(e_max=25.0),
+    # the corner (1, 1) nearest the origin exactly on the ellipse: no Slater point
+    "corner_no_slater": make(lo_u=1.0, lo_q=1.0, e_max=2.0),
+    # the corner 1e-15 relative inside / outside the ellipse
+    "inside_1e-15": make(lo_u=1.0, lo_q=1.0, e_max=2.0 * (1 + 1e-15)),
+    "outside_1e-15": make(lo_u=1.0, lo_q=1.0, e_max=2.0 * (1 - 1e-15)),
+    # the issue's row: a command 1e8 outside an ellipse 1e-9 thin; the bisection bug of the
+    # earlier oracle returned a NaN point here
+    "thin_ellipse": Problem(*[1, 0, 1, 0, 0, 0, -1e8, 0, -1, 1, -1, 1, 1, 1e-9, 2.5e-10]),
+}
+
+
+@pytest.mark.parametrize("name", DEGENERATE)
+def test_exact_on_degenerate_cases(name):
+    p = DEGENERATE[name]
+    check_against_reference(p)
+    s = make_solver("exact").solve(p)
+    if name == "outside_1e-15":
+        assert s.status is Status.INFEASIBLE  # exact certificate, not float rounding
+    elif name in ("corner_no_slater", "e_max_zero"):
+        assert s.status is Status.OPTIMAL and math.isinf(s.y)
+    elif name == "thin_ellipse":
+        # q on the ellipse: q = -sqrt(2 e / m_q) = -sqrt(0.5)
+        assert s.rho[1] == pytest.approx(-math.sqrt(0.5), rel=1e-14)
+
+
+@pytest.mark.parametrize(("field", "value"), [("u_c", 1e160), ("m_q", 1e-70), ("e_max", 1e61)])
+def test_data_that_would_overflow_are_invalid_with_the_field_named(field, value):
+    with pytest.raises(InvalidProblem, match=rf"^{field} = .* outside the supported magnitude"):
+        make(**{field: value})
+
+
+def test_fields_order_is_the_batch_contract():
+    assert FIELDS[:4] == ("lam1_u", "lam2_u", "lam1_q", "lam2_q") and FIELDS[-1] == "e_max"
+
+
+def test_verify_finds_no_wrong_optimal_and_no_false_infeasible():
+    solvers = ["exact", "pnn", "clarabel"]
+    r = run_verify(3000, seed=7, solvers=solvers)
+    t = r.table.set_index("solver")
+    for name in solvers:
+        assert t.loc[name, "wrong_optimal"] == 0, name
+        assert t.loc[name, "false_infeasible"] == 0, name
+        assert t.loc[name, "crashes"] == 0, name
+    # the oracle answers every problem that is not within 1e-14 of the boundary
+    assert t.loc["exact", "optimal"] + t.loc["exact", "infeasible"] == 3000
+
+
+def test_verify_catches_a_wrong_solver():
+    # a solver that always answers the box point nearest the origin and calls it optimal
+    from solvers import Solution, register_solver, unregister_solver
+
+    class Lazy:
+        name = "lazy"
+
+        def solve(self, problem, warm_start=None):
+            r = np.clip(0.0, problem.lo, problem.hi)
+            return Solution("lazy", Status.OPTIMAL, r, 0.0)
+
+    # judged on its raw claims, the judge sees the wrong answers ...
+    problems = [p for _, p in generate(500, seed=1)]
+    ref, arrays = judge_reference(problems)
+    raw = summary_table([judge("lazy", problems, ref, arrays, Lazy().solve)]).iloc[0]
+    assert raw["wrong_optimal"] > 100
+    # ... and through the registry the project's check demotes every one of them
+    register_solver("lazy", Lazy, replace=True)
+    try:
+        row = run_verify(500, seed=1, solvers=["lazy"]).table.iloc[0]
+        assert row["wrong_optimal"] == 0 and row["optimal"] < raw["optimal"]
+    finally:
+        unregister_solver("lazy")
