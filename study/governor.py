@@ -1,40 +1,110 @@
 """The reference governor: the box (20)-(21) and problem (22) from measurements and estimates.
 
 It sees only the measured u, q, the ESO's sigma_hat, the commands, the nominal masses and the
-bounds, and solves (22) with any solver of :mod:`solvers`. With the PNN and ``warm=True`` the
+bounds, and solves (22) with any solver of :mod:`solvers`. With the PNN and ``warm`` the
 network's state (rho, y) carries over from step to step and runs for the fast time ``dt/eps``
 one control period gives it (or to its tolerance), as the paper's running network does.
 
-Infeasibility policy (logged in ``status``), actuator bounds first:
+One step is three kernels, shared by the compiled and the Python loop:
+
+* :func:`pose`: the box (21) and the packed problem (22), with the infeasibility policy;
+* :func:`solve_compiled`: the exact oracle or the PNN on packed data (the Python loop puts any
+  registered solver here instead);
+* :func:`finish`: the project's check of the answer (:func:`solvers.check.check_kernel`)
+  against the oracle on the same instance, and the step's :class:`GovernorStatus`.
+
+Infeasibility policy (logged as the status), actuator bounds first:
 
 1. a channel whose velocity box (20) and actuator box (from (4) and (17)) do not meet keeps the
-   actuator box only (``relaxed_velocity``);
+   actuator box only (``RELAXED_VELOCITY``);
 2. if the box then misses the energy ellipse, rho is the box point nearest the origin, the
-   admissible reference of least energy (``relaxed_energy``): the vehicle slows down as fast as
-   its actuators allow and the problem becomes feasible again (dropping the energy constraint
-   instead kept rho at the command and the problem infeasible for 27 s of tight-energy);
+   admissible reference of least energy (``RELAXED_ENERGY``): the vehicle slows down as fast as
+   its actuators allow and the problem becomes feasible again;
 3. if the actuator box itself is empty (bounds as printed at u < 0), rho holds the current
-   speeds (``unsolvable``): the law then only cancels sigma_hat.
+   speeds (``UNSOLVABLE``): the law then only cancels sigma_hat.
 """
 
 from __future__ import annotations
 
+import enum
 import math
-import time
+from typing import NamedTuple
 
+import numba
 import numpy as np
 
-from solvers import Problem, Status, make_solver
-from solvers.exact import ExactSolver, exact_kernel, infeasible_kernel
-from solvers.pnn import PNNSolver, euler_kernel
-from solvers.problem import objective_constant, reduced_objective
+from solvers import packed as pk
+from solvers.check import FEAS_RTOL, GAP_RTOL, check_kernel
+from solvers.exact import NO_SLATER, exact_kernel
+from solvers.pnn import cold_start
+from solvers.pnn import solve_packed as pnn_packed
 from study.scenario import Bounds, Gains, GovernorSettings
 
-__all__ = ["Governor", "speed_bounds"]
+__all__ = [
+    "Box", "BoundsParams", "GovernorParams", "GovernorStatus", "SOLVER_CODES", "SpeedBounds",
+    "admissible_box", "bounds_params", "finish", "governor_params", "pose", "solve_compiled",
+    "speed_bounds",
+]  # fmt: skip
 
 
-def speed_bounds(b: Bounds, u: float) -> tuple[float, float, float, float]:
-    """(q_lower, q_upper, tau_q_min, tau_q_max) at surge speed u (Sec. IV).
+class GovernorStatus(enum.IntEnum):
+    """What the governor did in one period (the log's ``governor_status``)."""
+
+    OPTIMAL = 0  # (22) solved; the answer passed the project's check
+    RELAXED_VELOCITY = 1  # policy 1
+    RELAXED_ENERGY = 2  # policy 2
+    UNSOLVABLE = 3  # policy 3
+    BUDGET = 4  # the PNN's fast time ran out: its projected state is used
+    FALLBACK_EXACT = 5  # the solver gave no usable answer: the oracle's is used
+    INACCURATE = 6  # an answer that failed the check, used as it is
+    NONE = 7  # the controller has no governor
+
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+
+# Plain integers for the kernels (numba compares them as int64).
+_OPTIMAL, _RELAXED_VELOCITY, _RELAXED_ENERGY, _UNSOLVABLE, _BUDGET, _FALLBACK, _INACCURATE = (
+    int(GovernorStatus.OPTIMAL), int(GovernorStatus.RELAXED_VELOCITY),
+    int(GovernorStatus.RELAXED_ENERGY), int(GovernorStatus.UNSOLVABLE),
+    int(GovernorStatus.BUDGET), int(GovernorStatus.FALLBACK_EXACT),
+    int(GovernorStatus.INACCURATE))  # fmt: skip
+
+# Solvers the compiled governor runs itself; every other name goes through the Python loop.
+SOLVER_CODES = {"exact": 0, "pnn": 1}
+PYTHON_SOLVER = 2
+
+
+class BoundsParams(NamedTuple):
+    u_upper: float
+    u_lower: float
+    q_gain: float
+    tau_u_max: float
+    tau_u_min: float
+    tau_q_gain: float
+    speed_floor: float
+    as_printed: bool
+    saturate: bool
+
+
+def bounds_params(b: Bounds) -> BoundsParams:
+    return BoundsParams(b.u_upper, b.u_lower, b.q_gain, b.tau_u_max, b.tau_u_min, b.tau_q_gain,
+                        b.speed_floor, b.as_printed, b.saturate)  # fmt: skip
+
+
+class SpeedBounds(NamedTuple):
+    """The state-dependent bounds of Sec. IV at this instant."""
+
+    q_lower: float
+    q_upper: float
+    tau_q_min: float
+    tau_q_max: float
+
+
+@numba.njit(cache=True)
+def speed_bounds(b: BoundsParams, u: float) -> SpeedBounds:
+    """The pitch bounds at surge speed u (Sec. IV).
 
     As printed, ``q_upper = q_gain (u^2 + u)`` and ``tau_q_max = tau_q_gain (u^2 + u)``: both
     vanish at rest and change sign for u < 0. Unless ``as_printed``, s = max(|u|, speed_floor)
@@ -42,97 +112,134 @@ def speed_bounds(b: Bounds, u: float) -> tuple[float, float, float, float]:
     """
     s = u if b.as_printed else max(abs(u), b.speed_floor)
     r = s * s + s
-    return -b.q_gain * r, b.q_gain * r, -b.tau_q_gain * r, b.tau_q_gain * r
+    return SpeedBounds(-b.q_gain * r, b.q_gain * r, -b.tau_q_gain * r, b.tau_q_gain * r)
 
 
-class Governor:
-    """Builds and solves (22) once per control period."""
+class GovernorParams(NamedTuple):
+    lam1_u: float
+    lam2_u: float
+    lam1_q: float
+    lam2_q: float
+    e_max: float
+    m_u: float  # nominal masses: all the governor knows of the plant
+    m_q: float
+    k_u: float
+    k_q: float
+    solver: int  # SOLVER_CODES, or PYTHON_SOLVER
+    warm: bool
+    step: float  # PNN Euler step in fast time
+    budget: int  # PNN Euler steps a period: dt / epsilon / step
+    tol: float  # PNN residual tolerance
+    scaled: bool  # PNN variable-metric scaling
 
-    def __init__(self, settings: GovernorSettings, gains: Gains, bounds: Bounds,
-                 m_u: float, m_q: float, dt: float, solver: str | None = None) -> None:  # fmt: skip
-        self.s, self.g, self.b, self.m_u, self.m_q = settings, gains, bounds, m_u, m_q
-        name = solver or settings.solver
-        self.solver = make_solver(name)
-        self.is_pnn = isinstance(self.solver, PNNSolver)
-        self.fast = self.is_pnn or isinstance(self.solver, ExactSolver)
-        self.budget = (max(1, round(dt / settings.epsilon / self.solver.step))
-                       if self.is_pnn else 0)  # fmt: skip
-        self.state: tuple | None = None
-        # Optional capture of every instance posed, for the harness: (step, Problem, u_o, q_o,
-        # solver status value, iterations, solve time s).
-        self.capture: list | None = None
-        self.last_time_s = math.nan
 
-    def __call__(self, u, q, sig_u, sig_q, u_c, q_c, tau_q_min, tau_q_max, q_lo, q_hi):
-        """(u_o, q_o, status, gap_to_exact, iterations) for this period."""
-        g, b = self.g, self.b
-        a_lo_u = u + sig_u / g.k_u + b.tau_u_min / (self.m_u * g.k_u)  # (21)
-        a_hi_u = u + sig_u / g.k_u + b.tau_u_max / (self.m_u * g.k_u)
-        a_lo_q = q + sig_q / g.k_q + tau_q_min / (self.m_q * g.k_q)
-        a_hi_q = q + sig_q / g.k_q + tau_q_max / (self.m_q * g.k_q)
-        if a_lo_u > a_hi_u or a_lo_q > a_hi_q:
-            return u, q, "unsolvable", math.nan, 0
-        status = "optimal"
-        lo_u, hi_u = max(b.u_lower, a_lo_u), min(b.u_upper, a_hi_u)
-        lo_q, hi_q = max(q_lo, a_lo_q), min(q_hi, a_hi_q)
-        if lo_u > hi_u:
-            lo_u, hi_u, status = a_lo_u, a_hi_u, "relaxed_velocity"
-        if lo_q > hi_q:
-            lo_q, hi_q, status = a_lo_q, a_hi_q, "relaxed_velocity"
-        s = self.s
-        # packed data of (22) in the layout of Problem.packed: L, a, lo, hi, m, e_max
-        d = np.array((s.lam1_u + s.lam2_u, s.lam1_q + s.lam2_q,
-                      s.lam1_u * u_c + s.lam2_u * u, s.lam1_q * q_c + s.lam2_q * q,
-                      lo_u, lo_q, hi_u, hi_q, self.m_u, self.m_q, s.e_max))  # (22) fmt: skip
-        if not math.isfinite(d[2] + d[3] + d[4] + d[5] + d[6] + d[7]):
-            return u, q, "unsolvable", math.nan, 0  # a diverging loop: nothing to optimise
-        if infeasible_kernel(d):
-            self.state = None
-            rho_u, rho_q = min(max(0.0, lo_u), hi_u), min(max(0.0, lo_q), hi_q)
-            return rho_u, rho_q, "relaxed_energy", math.nan, 0
-        p = None
-        if self.capture is not None or not self.fast:
-            p = Problem(s.lam1_u, s.lam2_u, s.lam1_q, s.lam2_q, u_c, u, q_c, q,
-                        lo_u, hi_u, lo_q, hi_q, self.m_u, self.m_q, s.e_max)  # fmt: skip
-        if self.is_pnn:
-            # the fast path: the compiled network on the packed data, no Problem/Solution
-            if s.warm and self.state is not None:
-                r0, r1, y0 = self.state
-            else:
-                r0, r1, y0 = min(max(0.0, lo_u), hi_u), min(max(0.0, lo_q), hi_q), 0.0
-            pnn = self.solver
-            t0 = time.perf_counter()
-            u_o, q_o, y, its, res = euler_kernel(d, r0, r1, max(y0, 0.0), pnn.step,
-                                                 self.budget, pnn.tol, pnn.scaling)  # fmt: skip
-            self.last_time_s = time.perf_counter() - t0
-            converged = res <= pnn.tol
-            sol_status = Status.OPTIMAL if converged else Status.MAX_ITERATIONS
-            if math.isfinite(u_o + q_o + y):
-                self.state = (u_o, q_o, y)
-                # the running network's output is its state, converged or not: project it on
-                # the box so the inputs stay admissible (the projection is the network's own)
-                rho = (min(max(u_o, lo_u), hi_u), min(max(q_o, lo_q), hi_q))
-            else:
-                self.state, rho, sol_status = None, None, Status.ERROR
-        elif self.fast:  # exact
-            t0 = time.perf_counter()
-            eu, eq, _, _, its = exact_kernel(d)
-            self.last_time_s = time.perf_counter() - t0
-            rho, sol_status = (eu, eq), Status.OPTIMAL
-        else:
-            sol = self.solver.solve(p)
-            self.last_time_s = sol.build_time_s + sol.solve_time_s
-            rho = (sol.rho[0], sol.rho[1]) if sol.status is Status.OPTIMAL else None
-            sol_status, its = sol.status, sol.iterations
-        if self.capture is not None:
-            self.capture.append((p, rho, sol_status.value, its, self.last_time_s))
-        eu, eq, _, _, _ = exact_kernel(d)  # the oracle on the same instance, for the log
-        if rho is None:
-            return eu, eq, f"fallback_exact({sol_status.value})", 0.0, its
-        # the constant of J cancels in the difference and enters only the relative scale
-        const = objective_constant(s.lam1_u, s.lam2_u, s.lam1_q, s.lam2_q, u_c, u, q_c, q)
-        j_star = reduced_objective(d, eu, eq)
-        gap = abs(reduced_objective(d, rho[0], rho[1]) - j_star) / max(1.0, abs(j_star + const))
-        if sol_status is Status.MAX_ITERATIONS and status == "optimal":
-            status = "budget"
-        return rho[0], rho[1], status, gap, its
+def governor_params(s: GovernorSettings, g: Gains, m_u: float, m_q: float, dt: float,
+                    solver: str) -> GovernorParams:  # fmt: skip
+    """The kernel record; the PNN's step, tolerance and scaling are the solver's defaults."""
+    from solvers.pnn import PNNSolver
+
+    pnn = PNNSolver()
+    budget = max(1, round(dt / s.epsilon / pnn.step))
+    return GovernorParams(s.lam1_u, s.lam2_u, s.lam1_q, s.lam2_q, s.e_max, m_u, m_q, g.k_u,
+                          g.k_q, SOLVER_CODES.get(solver, PYTHON_SOLVER), s.warm, pnn.step,
+                          budget, pnn.tol, pnn.scaling)  # fmt: skip
+
+
+class Box(NamedTuple):
+    """The admissible box (21) after the policy, and the status it implies."""
+
+    lo_u: float
+    hi_u: float
+    lo_q: float
+    hi_q: float
+    status: int
+
+
+@numba.njit(cache=True)
+def admissible_box(gp: GovernorParams, b: BoundsParams, sb: SpeedBounds, u: float, q: float,
+                   sig_u: float, sig_q: float) -> Box:  # fmt: skip
+    """The box (21): velocity bounds (20) cut by what law (17) can do within (4)."""
+    a_lo_u = u + sig_u / gp.k_u + b.tau_u_min / (gp.m_u * gp.k_u)  # (21)
+    a_hi_u = u + sig_u / gp.k_u + b.tau_u_max / (gp.m_u * gp.k_u)
+    a_lo_q = q + sig_q / gp.k_q + sb.tau_q_min / (gp.m_q * gp.k_q)
+    a_hi_q = q + sig_q / gp.k_q + sb.tau_q_max / (gp.m_q * gp.k_q)
+    if a_lo_u > a_hi_u or a_lo_q > a_hi_q:
+        return Box(a_lo_u, a_hi_u, a_lo_q, a_hi_q, _UNSOLVABLE)
+    status = _OPTIMAL
+    lo_u, hi_u = max(b.u_lower, a_lo_u), min(b.u_upper, a_hi_u)
+    lo_q, hi_q = max(sb.q_lower, a_lo_q), min(sb.q_upper, a_hi_q)
+    if lo_u > hi_u:
+        lo_u, hi_u, status = a_lo_u, a_hi_u, _RELAXED_VELOCITY
+    if lo_q > hi_q:
+        lo_q, hi_q, status = a_lo_q, a_hi_q, _RELAXED_VELOCITY
+    return Box(lo_u, hi_u, lo_q, hi_q, status)
+
+
+@numba.njit(cache=True)
+def pose(gp: GovernorParams, box: Box, u: float, q: float, u_c: float,
+         q_c: float) -> np.ndarray:  # fmt: skip
+    """The packed problem (22) for this period (the layout of :mod:`solvers.packed`)."""
+    return pk.pack(gp.lam1_u, gp.lam2_u, gp.lam1_q, gp.lam2_q, u_c, u, q_c, q, box.lo_u,
+                   box.hi_u, box.lo_q, box.hi_q, gp.m_u, gp.m_q, gp.e_max)  # (22)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def solve_compiled(gp: GovernorParams, d: np.ndarray, warm: np.ndarray) -> tuple:
+    """The oracle or the PNN on packed data: ``(u_o, q_o, y, iterations, converged)``.
+
+    ``warm = (r0, r1, y, valid)`` is the network's state from the previous period; it is used
+    when ``gp.warm`` and valid, else the network starts cold (clip(0), y = 0).
+    """
+    if gp.solver == 0:
+        r0, r1, y, code, it = exact_kernel(d)
+        return r0, r1, (math.inf if code == NO_SLATER else y), it, True
+    if gp.warm and warm[3] > 0.0:
+        s0, s1, sy = warm[0], warm[1], warm[2]
+    else:
+        s0, s1, sy = cold_start(d)
+    r0, r1, y, it, res = pnn_packed(d, s0, s1, sy, gp.step, gp.budget, gp.tol, gp.scaled)
+    return r0, r1, y, it, res <= gp.tol
+
+
+class GovernorOut(NamedTuple):
+    u_o: float
+    q_o: float
+    status: int
+    gap: float  # the check's relative gap of the answer used (0 for the oracle's own)
+    iterations: int
+    y: float  # the energy multiplier of the oracle on this instance
+    energy_active: bool  # the energy constraint binds at the optimum (y > 0)
+
+
+@numba.njit(cache=True)
+def finish(d: np.ndarray, box: Box, u: float, q: float, r0: float, r1: float, y: float,
+           iterations: int, converged: bool) -> GovernorOut:  # fmt: skip
+    """The answer to use and the step's status, after the project's check.
+
+    ``box.status`` carries the policy's verdict from :func:`admissible_box`; a problem whose
+    box misses the ellipse gets policy 2 here. A finite answer that ran out of budget is
+    projected on the box (the network's own projection) and used; one that is not finite is
+    replaced by the oracle's.
+    """
+    if box.status == _UNSOLVABLE:
+        return GovernorOut(u, q, _UNSOLVABLE, math.nan, 0, math.nan, False)
+    if pk.infeasible(d):
+        c0 = pk.clip(0.0, d[pk.LO_U], d[pk.HI_U])
+        c1 = pk.clip(0.0, d[pk.LO_Q], d[pk.HI_Q])
+        return GovernorOut(c0, c1, _RELAXED_ENERGY, math.nan, 0, math.nan, False)
+    e0, e1, ye, code, _ = exact_kernel(d)
+    y_ref = math.inf if code == NO_SLATER else ye
+    active = y_ref > 0.0
+    if not (math.isfinite(r0) and math.isfinite(r1)):
+        return GovernorOut(e0, e1, _FALLBACK, 0.0, iterations, y_ref, active)
+    if not converged:
+        r0 = pk.clip(r0, d[pk.LO_U], d[pk.HI_U])
+        r1 = pk.clip(r1, d[pk.LO_Q], d[pk.HI_Q])
+    viol, gap, _ = check_kernel(d, r0, r1, y, y_ref)
+    if not converged:
+        status = _BUDGET
+    elif viol <= FEAS_RTOL and gap <= GAP_RTOL:
+        status = box.status  # OPTIMAL, or RELAXED_VELOCITY when the policy relaxed a channel
+    else:
+        status = _INACCURATE
+    return GovernorOut(r0, r1, status, gap, iterations, y_ref, active)

@@ -1,29 +1,85 @@
-"""LOS guidance with backstepping: errors (5), commands (9) and the filtered path update.
+"""LOS guidance with backstepping: errors (5), the error rate of (6), commands (9), path update.
 
-Pure functions of measurements, estimates and the previous governor output; no plant model.
+Pure numba kernels of measurements, estimates and the previous governor output; no plant model.
+
+``theta_dot_c`` (needed by ``q_c`` of (9)) comes from its parts,
+``d/dt theta_c = Delta z_e' / (Delta^2 + z_e^2) + theta_d'(chi) chi' + beta'``: the first two
+from measured states through (6), the last from a first-order filtered derivative of
+``beta = atan2(w, u)`` (``gains.theta_dot_mode = "analytic"``, the default; beta' needs the heave
+acceleration, which nothing measures). ``"dirty"`` is the earlier choice, a filtered derivative
+of theta_c itself, kept as a variant: it passes every fast move of beta through the filter's
+high-frequency gain 1/T into q_c.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
-from study.path import Path
-from study.scenario import Gains
+import numba
 
-__all__ = ["Guidance", "commands", "path_errors", "path_update", "wrap", "zeta_over_theta_e"]
+from study.path import PathPoint
+from study.scenario import Gains, PathSpec
+
+__all__ = ["Commands", "Geometry", "GuidanceParams", "commands", "filter_step", "geometry",
+           "guidance_params", "path_errors", "path_update", "wrap",
+           "zeta_over_theta_e"]  # fmt: skip
 
 
+class GuidanceParams(NamedTuple):
+    k_x: float
+    k_theta: float
+    delta: float  # look-ahead distance Delta (m)
+    k_chi: float
+    mu: float
+    v_s: float  # path-update speed
+    dt: float  # control period
+    dirty: bool  # theta_dot_c as a filtered derivative of theta_c (else from its parts)
+    filter_T: float  # time constant T of the derivative filter in use
+    filter_a: float  # exp(-dt / T)
+
+
+def guidance_params(g: Gains, path: PathSpec, dt: float) -> GuidanceParams:
+    dirty = g.theta_dot_mode == "dirty"
+    T = g.theta_dot_filter if dirty else g.beta_filter
+    return GuidanceParams(g.k_x, g.k_theta, g.delta, g.k_chi, g.mu, path.speed, dt, dirty, T,
+                          math.exp(-dt / T))  # fmt: skip
+
+
+class Geometry(NamedTuple):
+    """What the measured states and the path point give before any command (5)-(8)."""
+
+    x_e: float
+    z_e: float
+    e_theta: float  # theta - theta_d
+    beta: float  # atan2(w, u), (7)
+    U: float
+    w_bar: float  # after (8)
+    theta_c: float  # (9): arctan(z_e / Delta) + theta_d + beta
+    theta_c_dot_static: float  # the measured parts of d/dt theta_c (all but beta')
+
+
+class Commands(NamedTuple):
+    u_c: float
+    q_c: float
+    theta_e: float  # theta - theta_c, (7)
+    theta_dot_c: float
+
+
+@numba.njit(cache=True)
 def wrap(angle: float) -> float:
     """The angle in (-pi, pi]: pitch is not unwrapped when a vehicle loops."""
     return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
+@numba.njit(cache=True)
 def path_errors(x: float, z: float, xd: float, zd: float, th_d: float) -> tuple[float, float]:
     """(x_e, z_e) of (5): the position error rotated into the path frame (z down)."""
     c, s = math.cos(th_d), math.sin(th_d)
     return c * (x - xd) - s * (z - zd), s * (x - xd) + c * (z - zd)
 
 
+@numba.njit(cache=True)
 def zeta_over_theta_e(a: float, theta_e: float) -> float:
     """zeta / theta_e of (9) without the division.
 
@@ -36,73 +92,54 @@ def zeta_over_theta_e(a: float, theta_e: float) -> float:
     return -math.cos(a + h) * sinc
 
 
-def commands(path: Path, g: Gains, v_s: float, chi: float, xi: float, x: float, z: float,
-             theta: float, u: float, w: float, u_hat_e: float, q_hat_e: float):
-    """The LOS commands (9) at one instant: a pure function shared by both simulators.
-
-    ``xi`` is the state of the dirty derivative of theta_c (``theta_dot_c = (theta_c - xi)/T_f``).
-
-    Returns
-    -------
-    tuple
-        (u_c, q_c, x_d, z_d, x_e, z_e, theta_e, theta_d, theta_c)
-    """
-    xd, zd = path.point(chi)
-    th_d = path.theta_d(chi)
-    x_e, z_e = path_errors(x, z, xd, zd, th_d)
-    e_th = wrap(theta - th_d)
+@numba.njit(cache=True)
+def geometry(gp: GuidanceParams, pp: PathPoint, chi_dot: float, x: float, z: float,
+             theta: float, u: float, w: float) -> Geometry:  # fmt: skip
+    """Errors (5), the angles of (7)-(9) and the measured parts of theta_c's rate."""
+    x_e, z_e = path_errors(x, z, pp.x_d, pp.z_d, pp.theta_d)
+    e_th = wrap(theta - pp.theta_d)
     beta = math.atan2(w, u)  # (7); atan2(0, 0) = 0 at rest
     U = math.hypot(u, w)
     w_bar = 2.0 * u * math.sin(0.5 * e_th) ** 2 - w * math.sin(e_th)  # after (8)
-    theta_c = math.atan(z_e / g.delta) + th_d + beta  # (9), look-ahead Delta
-    theta_dot_c = (theta_c - xi) / g.theta_dot_filter
-    theta_e = wrap(theta - theta_c)  # (7)
-    a = theta_c - th_d - beta
-    u_c = -g.k_x * x_e + path.u_d_star(chi) * v_s + w_bar - u_hat_e  # (9)
-    q_c = (-g.k_theta * theta_e + theta_dot_c
-           - z_e * U * zeta_over_theta_e(a, theta_e) - q_hat_e)  # (9)  # fmt: skip
-    return u_c, q_c, xd, zd, x_e, z_e, theta_e, th_d, theta_c
+    theta_c = math.atan(z_e / gp.delta) + pp.theta_d + beta  # (9), look-ahead Delta
+    th_d_dot = pp.dtheta_d * chi_dot
+    # (6), with the signs of the theta_d' terms as differentiating (5) gives them
+    z_e_dot = -u * math.sin(e_th) + w * math.cos(e_th) + th_d_dot * x_e
+    static = gp.delta * z_e_dot / (gp.delta * gp.delta + z_e * z_e) + th_d_dot
+    return Geometry(x_e, z_e, e_th, beta, U, w_bar, theta_c, static)
 
 
-def path_update(g: Gains, v_s: float, chi_s: float, x_e: float) -> tuple[float, float]:
-    """(chi', chi_s'): chi' = v_s - chi_s (7) and the filtered chi_s' = -k_chi (chi_s + mu x_e)."""
-    return v_s - chi_s, -g.k_chi * (chi_s + g.mu * x_e)
+@numba.njit(cache=True)
+def filter_step(gp: GuidanceParams, xi: float, value: float) -> tuple[float, float]:
+    """A first-order filtered derivative, discretised exactly at the control period.
 
-
-class Guidance:
-    """The kinematic loop: path parameter chi and chi_s, theta_c's filtered derivative.
-
-    theta_dot_c is a dirty derivative of theta_c: ``xi' = (theta_c - xi)/T_f`` and
-    ``theta_dot_c = (theta_c - xi)/T_f``, discretised exactly at the control period. It needs no
-    accelerations (beta_dot would) and starts without a kick because xi(0) = theta_c(0).
+    ``xi' = (v - xi) / T`` and the derivative estimate ``(v - xi) / T``; the difference is
+    wrapped, so an angle crossing +-pi gives no spike. Returns ``(estimate, xi_next)``.
     """
+    diff = wrap(value - xi)
+    return diff / gp.filter_T, xi + diff * (1.0 - gp.filter_a)
 
-    def __init__(self, path: Path, gains: Gains, v_s: float, chi0: float, dt: float) -> None:
-        self.path, self.g, self.v_s, self.dt = path, gains, v_s, dt
-        self.chi, self.chi_s = chi0, 0.0
-        self._xi: float | None = None
-        self._a = math.exp(-dt / gains.theta_dot_filter)
 
-    def step(self, x, z, theta, u, w, u_hat_e, q_hat_e):
-        """Commands for this period, then advance chi and chi_s by one period.
+@numba.njit(cache=True)
+def commands(gp: GuidanceParams, pp: PathPoint, geo: Geometry, theta: float, rate: float,
+             u_hat_e: float, q_hat_e: float) -> Commands:  # fmt: skip
+    """The LOS commands (9).
 
-        ``u_hat_e = u_hat - u_o`` and ``q_hat_e = q_hat - q_o`` are the estimated inner-loop
-        errors of (7), with u_o, q_o the governor's current output (the network's state). The
-        baselines pass 0: with u_o = u_c the term makes (9) implicit in u_c, without solution.
+    ``rate`` is the filter's estimate: beta' (analytic mode) or theta_c' (dirty mode).
+    ``u_hat_e = u_hat - u_o`` and ``q_hat_e = q_hat - q_o`` are the estimated inner-loop errors
+    of (7); the baselines pass 0 (with u_o = u_c the terms make (9) implicit in u_c).
+    """
+    theta_dot_c = rate if gp.dirty else geo.theta_c_dot_static + rate
+    theta_e = wrap(theta - geo.theta_c)  # (7)
+    a = geo.theta_c - pp.theta_d - geo.beta
+    u_c = -gp.k_x * geo.x_e + pp.u_d_star * gp.v_s + geo.w_bar - u_hat_e  # (9)
+    q_c = (-gp.k_theta * theta_e + theta_dot_c
+           - geo.z_e * geo.U * zeta_over_theta_e(a, theta_e) - q_hat_e)  # (9)  # fmt: skip
+    return Commands(u_c, q_c, theta_e, theta_dot_c)
 
-        Returns
-        -------
-        tuple
-            (u_c, q_c, x_d, z_d, x_e, z_e, theta_e, theta_d)
-        """
-        g = self.g
-        if self._xi is None:  # start the derivative filter at theta_c: no kick
-            self._xi = commands(self.path, g, self.v_s, self.chi, 0.0, x, z, theta, u, w,
-                                u_hat_e, q_hat_e)[-1]  # fmt: skip
-        u_c, q_c, xd, zd, x_e, z_e, theta_e, th_d, theta_c = commands(
-            self.path, g, self.v_s, self.chi, self._xi, x, z, theta, u, w, u_hat_e, q_hat_e)
-        self._xi = theta_c + (self._xi - theta_c) * self._a
-        dchi, dchi_s = path_update(g, self.v_s, self.chi_s, x_e)
-        self.chi += self.dt * dchi
-        self.chi_s += self.dt * dchi_s
-        return u_c, q_c, xd, zd, x_e, z_e, theta_e, th_d
+
+@numba.njit(cache=True)
+def path_update(gp: GuidanceParams, chi: float, chi_s: float,
+                x_e: float) -> tuple[float, float]:  # fmt: skip
+    """One period of chi' = v_s - chi_s (7) and the filtered chi_s' = -k_chi (chi_s + mu x_e)."""
+    return chi + gp.dt * (gp.v_s - chi_s), chi_s - gp.dt * gp.k_chi * (chi_s + gp.mu * x_e)

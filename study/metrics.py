@@ -1,31 +1,48 @@
-"""Figures of a closed-loop log: tracking, input-bound violations, ESO accuracy, governor.
+"""Figures of one closed-loop run: tracking, bound violations, ESO accuracy, actuator realism,
+control time, governor figures. Pure functions of a :class:`~study.simulate.Run`.
 
-One place for them, used by ``auv-study simulate``'s summary (and later the harness and the
-report). Everything is a pure function of the log DataFrame.
+Windows come from the scenario: the transient is ``t < TRANSIENT_END``; the sudden-change window
+is ``[disturbance.step_start, disturbance.step_end)``; the steady part, where actuator realism is
+measured, starts after both.
 """
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import numpy as np
-import pandas as pd
 
-__all__ = ["BAND", "summarise_run"]
+from study.governor import GovernorStatus
 
-# Error norm band for "time to enter" (m and rad mixed, as in the paper's Fig. 7 norm).
+__all__ = [
+    "BAND", "EXCESS_TOL", "HF_CUTOFF_HZ", "actuator_realism", "error_norm", "excess", "jsonable",
+    "summarise_run",
+]  # fmt: skip
+
+# Error-norm band for "time to enter" (m and rad mixed, as in the paper's Fig. 7 norm).
 BAND = 0.05
-# Steps before this time are the transient for the ESO-accuracy figure (the ESO settles in
-# about 0.5 s at omega_o = 10 rad/s; the loop takes longer).
+# Steps before this time are the ESO's own transient (it settles in about 0.6 s at
+# omega_o = 10 rad/s; the loop takes longer).
 ESO_SETTLE = 5.0
-# The paper's sudden-change window and the transient before it.
-WINDOW = (20.0, 30.0)
-TRANSIENT_END = 10.0
+TRANSIENT_END = 10.0  # s
+# An input or speed beyond its bound by more than this counts as a violation (rounding of the
+# governor's answer is at 1e-15).
 EXCESS_TOL = 1e-6
+# A fin or thruster does not follow command content above about 1 Hz: power there is chatter.
+HF_CUTOFF_HZ = 1.0
+# An input within this fraction of its admissible range from a bound sits on the bound.
+AT_BOUND = 1e-3
 
 
-def _excess(df: pd.DataFrame, ch: str) -> np.ndarray:
-    tau = df[f"tau_{ch}"].to_numpy()
-    return np.maximum(0.0, np.maximum(tau - df[f"tau_{ch}_max"].to_numpy(),
-                                      df[f"tau_{ch}_min"].to_numpy() - tau))  # fmt: skip
+def error_norm(x_e: np.ndarray, z_e: np.ndarray, theta_e: np.ndarray) -> np.ndarray:
+    """``||e|| = sqrt(x_e^2 + z_e^2 + theta_e^2)`` of the paper's Fig. 7 (m and rad mixed)."""
+    return np.sqrt(x_e * x_e + z_e * z_e + theta_e * theta_e)
+
+
+def excess(v: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """How far v lies outside [lo, hi] (0 inside)."""
+    return np.maximum(0.0, np.maximum(v - hi, lo - v))
 
 
 def _violations(exc: np.ndarray, mask: np.ndarray, dt: float) -> dict:
@@ -34,18 +51,46 @@ def _violations(exc: np.ndarray, mask: np.ndarray, dt: float) -> dict:
     return {"count": n, "largest": float(e.max()) if e.size else 0.0, "duration_s": n * dt}
 
 
-def _tracking(df: pd.DataFrame, dt: float) -> dict:
-    out = {}
-    n = len(df)
+def actuator_realism(tau: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float) -> dict:
+    """Chatter and saturation of one input over a stretch of a run.
+
+    ``rms_above_1hz`` (Parseval over the FFT of the mean-removed signal), its share of the
+    signal's power, the RMS slew rate, and the share of steps on (or beyond) a bound.
+    """
+    if tau.size < 8:
+        return {"rms_above_1hz": 0.0, "hf_power_share": 0.0, "rms_slew": 0.0,
+                "at_bound_share": 0.0}  # fmt: skip
+    x = tau - tau.mean()
+    X = np.fft.rfft(x)
+    f = np.fft.rfftfreq(x.size, dt)
+    power = np.abs(X) ** 2
+    power[1:] *= 2.0  # one-sided spectrum
+    if x.size % 2 == 0:
+        power[-1] /= 2.0
+    power /= x.size**2
+    total = float(power.sum())
+    hf = float(power[f > HF_CUTOFF_HZ].sum())
+    near = AT_BOUND * (hi - lo)
+    at_bound = (tau >= hi - near) | (tau <= lo + near)
+    return {"rms_above_1hz": math.sqrt(hf), "hf_power_share": hf / total if total > 0 else 0.0,
+            "rms_slew": float(np.sqrt(np.mean((np.diff(tau) / dt) ** 2))),
+            "at_bound_share": float(at_bound.mean())}  # fmt: skip
+
+
+def _tracking(t: np.ndarray, cols: dict, dt: float) -> dict:
+    out: dict[str, Any] = {}
+    n = t.size
     tail = slice(int(0.8 * n), n)
     for c in ("x_e", "z_e", "theta_e"):
-        e = df[c].to_numpy()
+        e = cols[c]
         out[c] = {"iae": float(np.abs(e).sum() * dt), "rms": float(np.sqrt(np.mean(e * e))),
                   "rms_last20": float(np.sqrt(np.mean(e[tail] ** 2)))}  # fmt: skip
-    norm = np.sqrt(df["x_e"] ** 2 + df["z_e"] ** 2 + df["theta_e"] ** 2).to_numpy()
+    norm = error_norm(cols["x_e"], cols["z_e"], cols["theta_e"])
+    out["norm_iae"] = float(norm.sum() * dt)
     out["final_norm"] = float(norm[-1])
+    out["norm_max_last20"] = float(norm[tail].max())
+    out["norm_rms_last20"] = float(np.sqrt(np.mean(norm[tail] ** 2)))
     outside = np.nonzero(norm > BAND)[0]
-    t = df["t"].to_numpy()
     if outside.size == 0:
         enter = 0.0
     elif outside[-1] == n - 1:
@@ -57,46 +102,142 @@ def _tracking(df: pd.DataFrame, dt: float) -> dict:
     return out
 
 
-def summarise_run(df: pd.DataFrame, scenario: str, controller: str, seed: int) -> dict:
-    """The summary.json of one run (plain JSON types).
+def summarise_run(run) -> dict:
+    """The ``summary.json`` of one run (plain JSON types after :func:`jsonable`).
 
-    A diverged run (``df.attrs["diverged_at_s"]``) is summarised over its finite part, with
-    ``diverged_at_s`` set.
+    A diverged run is summarised over its finite part, with ``diverged_at_s`` set.
     """
-    diverged = df.attrs.get("diverged_at_s")
-    df = df[np.isfinite(df["x"].to_numpy())]
-    t = df["t"].to_numpy()
-    dt = float(t[1] - t[0])
-    masks = {"all": np.ones(len(t), bool), "transient": t < TRANSIENT_END,
-             "window_20_30": (t >= WINDOW[0]) & (t < WINDOW[1])}  # fmt: skip
-    viol = {ch: {k: _violations(_excess(df, ch), m, dt) for k, m in masks.items()}
-            for ch in ("u", "q")}  # fmt: skip
+    sc = run.scenario
+    log = run.log
+    finite = np.isfinite(log["x"].to_numpy())
+    cols = {c: log[c].to_numpy()[finite] for c in log.columns if log[c].dtype != object}
+    t = cols["t"]
+    dt = sc.simulation.dt
+    d = sc.disturbance
+    w0, w1 = d.step_start, d.step_end
+    steady_from = max(TRANSIENT_END, w1)
+    masks = {"all": np.ones(t.size, bool), "transient": t < TRANSIENT_END,
+             "window": (t >= w0) & (t < w1)}  # fmt: skip
+    b = sc.bounds
+    exc = {"u": excess(cols["tau_u"], cols["tau_u_min"], cols["tau_u_max"]),
+           "q": excess(cols["tau_q"], cols["tau_q_min"], cols["tau_q_max"])}  # fmt: skip
+    viol = {ch: {k: _violations(exc[ch], m, dt) for k, m in masks.items()} for ch in exc}
+    u_lo, u_hi = np.full(t.size, b.u_lower), np.full(t.size, b.u_upper)
+    speed = {
+        "u": excess(cols["u"], u_lo, u_hi), "q": excess(cols["q"], cols["q_lower"],
+                                                       cols["q_upper"]),
+        "u_c": excess(cols["u_c"], u_lo, u_hi),
+        "q_c": excess(cols["q_c"], cols["q_lower"], cols["q_upper"]),
+        "u_o": excess(cols["u_o"], u_lo, u_hi),
+        "q_o": excess(cols["q_o"], cols["q_lower"], cols["q_upper"]),
+    }  # fmt: skip
+    velocity = {k: {w: _violations(v, m, dt) for w, m in masks.items()}
+                for k, v in speed.items()}  # fmt: skip
     settled = t >= ESO_SETTLE
     eso = {}
     for ch in ("u", "q"):
-        s, sh = df[f"sigma_{ch}"].to_numpy()[settled], df[f"sigma_{ch}_hat"].to_numpy()[settled]
-        rms_err, rms = float(np.sqrt(np.mean((sh - s) ** 2))), float(np.sqrt(np.mean(s * s)))
-        eso[ch] = {"rms_error": rms_err, "rms_sigma": rms, "relative": rms_err / rms}
-    out = {"scenario": scenario, "controller": controller, "seed": seed, "steps": len(t),
-           "dt": dt, "tracking": _tracking(df, dt), "input_violations": viol,
-           "eso": eso, "diverged_at_s": diverged}  # fmt: skip
-    if controller == "proposed":
-        st = df["governor_status"]
-        ok = (st == "optimal").to_numpy()
-        ex_u, ex_q = _excess(df, "u"), _excess(df, "q")
-        u_o, q_o = df["u_o"].to_numpy(), df["q_o"].to_numpy()
-        # (20): u_lower <= u_o <= u_upper and q_lower <= q_o <= q_upper, on feasible steps
-        box20 = np.maximum(0.0, np.maximum(df["q_lower"].to_numpy() - q_o,
-                                           q_o - df["q_upper"].to_numpy()))  # fmt: skip
-        gap = df["governor_gap"].to_numpy()
-        out["governor"] = {
-            "status_counts": {k: int(v) for k, v in st.value_counts().items()},
-            "max_input_excess_when_feasible": float(max(ex_u[ok].max(initial=0.0),
-                                                        ex_q[ok].max(initial=0.0))),
-            "max_q_o_excess_of_20_when_feasible": float(box20[ok].max(initial=0.0)),
-            "u_o_range": [float(u_o.min()), float(u_o.max())],
-            "gap_to_exact_max": float(np.nanmax(gap)) if np.isfinite(gap).any() else None,
-            "gap_to_exact_median": float(np.nanmedian(gap)) if np.isfinite(gap).any() else None,
-            "iterations_median": float(df["governor_iterations"].median()),
-        }  # fmt: skip
+        s, sh = cols[f"sigma_{ch}"], cols[f"sigma_{ch}_hat"]
+        entry = {}
+        for name, m in (("settled", settled), ("window", masks["window"])):
+            if m.sum() < 2:
+                entry[name] = {"rms_error": None, "rms_sigma": None, "relative": None}
+                continue
+            rms_err = float(np.sqrt(np.mean((sh[m] - s[m]) ** 2)))
+            rms = float(np.sqrt(np.mean(s[m] ** 2)))
+            entry[name] = {"rms_error": rms_err, "rms_sigma": rms,
+                           "relative": rms_err / rms if rms > 0 else None}  # fmt: skip
+        eso[ch] = {**entry["settled"], "window": entry["window"]}
+    steady = t >= steady_from
+    actuator = {
+        "from_s": steady_from,
+        "u": actuator_realism(cols["tau_u"][steady], cols["tau_u_min"][steady],
+                              cols["tau_u_max"][steady], dt),
+        "q": actuator_realism(cols["tau_q"][steady], cols["tau_q_min"][steady],
+                              cols["tau_q_max"][steady], dt),
+    }  # fmt: skip
+    ct = cols["control_time_s"][1:]  # the first call loads compiled kernels
+    ct = ct[np.isfinite(ct)]
+    control_time = {"p50_s": float(np.percentile(ct, 50)) if ct.size else None,
+                    "p99_s": float(np.percentile(ct, 99)) if ct.size else None,
+                    "max_s": float(ct.max()) if ct.size else None,
+                    "overrun_share": float((ct > dt).mean()) if ct.size else None,
+                    "measured_in": run.loop}  # fmt: skip
+    tau2 = {"tau_u": float(np.sum(cols["tau_u"] ** 2) * dt),
+            "tau_q": float(np.sum(cols["tau_q"] ** 2) * dt)}  # fmt: skip
+    out = {
+        "scenario": sc.name, "controller": run.controller, "solver": run.solver,
+        "seed": d.seed, "steps": int(t.size), "dt": dt, "loop": run.loop,
+        "diverged_at_s": run.diverged_at_s, "wall_s": run.wall_s,
+        "tracking": _tracking(t, cols, dt), "input_violations": viol, "velocity": velocity,
+        "eso": eso, "actuator": actuator, "control_time": control_time,
+        "control_effort": tau2,
+        "windows": {"transient_end_s": TRANSIENT_END, "window_s": [w0, w1],
+                    "steady_from_s": steady_from},
+    }  # fmt: skip
+    if run.controller == "proposed":
+        out["governor"] = _governor(sc, log, finite, cols, exc, speed, masks)
+    if "mpc_status" in log.columns:
+        st = log["mpc_status"].to_numpy()[finite]
+        slack = cols["slack"]
+        out["mpc"] = {"status_counts": _counts(st),
+                      "slack_active_steps": int((slack > 1e-9).sum()),
+                      "slack_max": float(slack.max()) if slack.size else 0.0}  # fmt: skip
     return out
+
+
+def _counts(values: np.ndarray) -> dict[str, int]:
+    labels, counts = np.unique(values.astype(str), return_counts=True)
+    return {str(k): int(v) for k, v in zip(labels, counts, strict=True)}
+
+
+def _governor(sc, log, finite, cols, exc, speed, masks) -> dict:
+    st = log["governor_status"].to_numpy()[finite].astype(str)
+    ok = st == GovernorStatus.OPTIMAL.label
+    feasible = ok | (st == GovernorStatus.BUDGET.label) | (st == GovernorStatus.INACCURATE.label)
+    gap = cols["governor_gap"]
+    win = masks["window"]
+    # what the constraints changed: the answer against (22)'s unconstrained minimiser
+    gv = sc.governor
+    free_u = (gv.lam1_u * cols["u_c"] + gv.lam2_u * cols["u"]) / (gv.lam1_u + gv.lam2_u)
+    free_q = (gv.lam1_q * cols["q_c"] + gv.lam2_q * cols["q"]) / (gv.lam1_q + gv.lam2_q)
+    du = np.abs(cols["u_o"] - free_u)
+    dq = np.abs(cols["q_o"] - free_q)
+    shares = {k: v / st.size for k, v in _counts(st).items()}
+    return {
+        "status_counts": _counts(st),
+        "status_shares": shares,
+        "energy_active_share": float(cols["governor_energy_active"].mean()),
+        "energy_active_steps": int(cols["governor_energy_active"].sum()),
+        "max_input_excess_when_feasible": float(max(exc["u"][feasible].max(initial=0.0),
+                                                    exc["q"][feasible].max(initial=0.0))),
+        "max_u_o_excess_of_20_when_feasible": float(speed["u_o"][ok].max(initial=0.0)),
+        "max_q_o_excess_of_20_when_feasible": float(speed["q_o"][ok].max(initial=0.0)),
+        "q_o_outside_20_steps": int((speed["q_o"] > EXCESS_TOL).sum()),
+        "q_o_outside_20_relaxed_steps": int(((speed["q_o"] > EXCESS_TOL)
+                                             & (st == GovernorStatus.RELAXED_VELOCITY.label))
+                                            .sum()),
+        "u_o_range": [float(cols["u_o"].min()), float(cols["u_o"].max())],
+        "gap_max": float(np.nanmax(gap)) if np.isfinite(gap).any() else None,
+        "gap_median": float(np.nanmedian(gap)) if np.isfinite(gap).any() else None,
+        "iterations_median": float(np.median(cols["governor_iterations"])),
+        "iterations_p99": float(np.percentile(cols["governor_iterations"], 99)),
+        # |rho - unconstrained minimiser of (22)|: what the constraints changed
+        "window_max_modification_u": float(du[win].max(initial=0.0)),
+        "window_max_modification_q": float(dq[win].max(initial=0.0)),
+        "window_modified_share": float(((du[win] > 1e-6) | (dq[win] > 1e-6)).mean())
+        if win.any() else 0.0,
+        "constraint_active_share": float(((du > 1e-6) | (dq > 1e-6)).mean()),
+    }  # fmt: skip
+
+
+def jsonable(obj: Any) -> Any:
+    """Plain JSON types: NaN and infinities become ``None`` (JSON has neither)."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj

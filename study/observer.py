@@ -11,10 +11,27 @@ update ``X+ = Ad X + Bd (v, tau/m)`` is exact, with Ad, Bd from one matrix expon
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+import numba
 import numpy as np
 from scipy.linalg import expm
 
-__all__ = ["ESO", "eso_matrices"]
+__all__ = ["EsoChannel", "eso_channel_params", "eso_matrices", "eso_update"]
+
+
+class EsoChannel(NamedTuple):
+    """One channel's exact discrete update: ``Ad`` and ``Bd`` by rows, and the nominal mass."""
+
+    a11: float
+    a12: float
+    a21: float
+    a22: float
+    b11: float
+    b12: float
+    b21: float
+    b22: float
+    mass: float
 
 
 def eso_matrices(k1: float, k2: float) -> tuple[np.ndarray, np.ndarray]:
@@ -24,23 +41,20 @@ def eso_matrices(k1: float, k2: float) -> tuple[np.ndarray, np.ndarray]:
     return A, B
 
 
-class ESO:
-    """One channel of the ESO (13)."""
+def eso_channel_params(k1: float, k2: float, mass: float, dt: float) -> EsoChannel:
+    """The zero-order-hold discretisation of (13) at period dt."""
+    A, B = eso_matrices(k1, k2)
+    M = np.zeros((4, 4))
+    M[:2, :2], M[:2, 2:] = A * dt, B * dt
+    E = expm(M)
+    return EsoChannel(*(float(v) for v in E[:2, :2].ravel()),
+                      *(float(v) for v in E[:2, 2:].ravel()), float(mass))  # fmt: skip
 
-    def __init__(self, k1: float, k2: float, mass: float, dt: float, v0: float) -> None:
-        A, B = eso_matrices(k1, k2)
-        M = np.zeros((4, 4))
-        M[:2, :2], M[:2, 2:] = A * dt, B * dt
-        E = expm(M)
-        self._Ad, self._Bd = E[:2, :2].tolist(), E[:2, 2:].tolist()
-        self.mass = mass
-        self.v_hat, self.sigma_hat = v0, 0.0
 
-    def update(self, v: float, tau: float) -> None:
-        """Advance one period with the measurement v and the input tau held."""
-        (a11, a12), (a21, a22) = self._Ad
-        (b11, b12), (b21, b22) = self._Bd
-        f = tau / self.mass
-        vh, sh = self.v_hat, self.sigma_hat
-        self.v_hat = a11 * vh + a12 * sh + b11 * v + b12 * f
-        self.sigma_hat = a21 * vh + a22 * sh + b21 * v + b22 * f
+@numba.njit(cache=True)
+def eso_update(p: EsoChannel, v_hat: float, sigma_hat: float, v: float,
+               tau: float) -> tuple[float, float]:  # fmt: skip
+    """Advance one period with the measurement v and the input tau held."""
+    f = tau / p.mass
+    return (p.a11 * v_hat + p.a12 * sigma_hat + p.b11 * v + p.b12 * f,
+            p.a21 * v_hat + p.a22 * sigma_hat + p.b21 * v + p.b22 * f)  # fmt: skip

@@ -1,74 +1,104 @@
 """Desired paths p_d(chi) = (x_d, z_d) with x_d = chi, z positive down.
 
-theta_d(chi) = arctan(-z_d'(chi) / x_d'(chi)) (Sec. II-B); u_d*(chi) = sqrt(x_d'^2 + z_d'^2).
+``theta_d(chi) = arctan(-z_d'(chi) / x_d'(chi))`` (Sec. II-B) and ``u_d*(chi) = sqrt(x_d'^2 +
+z_d'^2)`` of (6). :func:`path_point` is the kernel both loops call; :class:`DesiredPath` wraps
+it for Python callers and shows the path protocol a user's own path implements (any object with
+``point(chi) -> PathPoint``).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple, Protocol, runtime_checkable
+
+import numba
+import numpy as np
 
 from study.scenario import PathSpec
 
-__all__ = ["Path"]
+__all__ = ["DesiredPath", "PathParams", "PathPoint", "PathProtocol", "path_params",
+           "path_point"]  # fmt: skip
+
+POLYNOMIAL, LINE, SINE = 0, 1, 2
+_KINDS = {"polynomial": POLYNOMIAL, "line": LINE, "sine": SINE}
 
 
-class Path:
-    """The path of a scenario: point, slope, and their derivatives at chi."""
+class PathParams(NamedTuple):
+    """A path for the kernels: its kind and numbers."""
+
+    kind: int
+    coefficients: np.ndarray  # polynomial: z_d = sum c_k chi^k
+    depth: float
+    slope: float
+    amplitude: float
+    wavenumber: float  # 2 pi / wavelength
+
+
+class PathPoint(NamedTuple):
+    """The path at one chi: the point, its slope angle and their derivatives in chi."""
+
+    x_d: float
+    z_d: float
+    theta_d: float  # arctan(-z_d' / x_d')
+    dtheta_d: float  # d theta_d / d chi
+    u_d_star: float  # sqrt(x_d'^2 + z_d'^2)
+
+
+def path_params(spec: PathSpec) -> PathParams:
+    """The kernel record of a scenario's path."""
+    return PathParams(_KINDS[spec.kind], np.asarray(spec.coefficients or (0.0,), dtype=float),
+                      spec.depth, spec.slope, spec.amplitude,
+                      2.0 * math.pi / spec.wavelength)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _z_derivatives(p: PathParams, chi: float) -> tuple[float, float, float]:
+    """z_d, z_d' and z_d'' at chi."""
+    if p.kind == POLYNOMIAL:
+        c = p.coefficients
+        z = 0.0
+        dz = 0.0
+        ddz = 0.0
+        for k in range(len(c) - 1, -1, -1):  # Horner for the value and both derivatives
+            ddz = ddz * chi + 2.0 * dz
+            dz = dz * chi + z
+            z = z * chi + c[k]
+        return z, dz, ddz
+    if p.kind == LINE:
+        return p.depth + p.slope * chi, p.slope, 0.0
+    k = p.wavenumber
+    return (p.depth + p.amplitude * math.sin(k * chi), p.amplitude * k * math.cos(k * chi),
+            -p.amplitude * k * k * math.sin(k * chi))  # fmt: skip
+
+
+@numba.njit(cache=True)
+def path_point(p: PathParams, chi: float) -> PathPoint:
+    """The path at chi (x_d = chi, so x_d' = 1)."""
+    z, dz, ddz = _z_derivatives(p, chi)
+    return PathPoint(chi, z, math.atan(-dz), -ddz / (1.0 + dz * dz), math.sqrt(1.0 + dz * dz))
+
+
+@runtime_checkable
+class PathProtocol(Protocol):
+    """What the loop needs of a path: ``point(chi) -> PathPoint``."""
+
+    def point(self, chi: float) -> PathPoint: ...
+
+
+class DesiredPath:
+    """A scenario's path for Python callers (the same kernel as the loops).
+
+    Examples
+    --------
+    >>> from study.scenario import load_scenario
+    >>> p = DesiredPath(load_scenario("paper").path)
+    >>> round(math.degrees(p.point(-10.0).theta_d), 2)  # arctan(-10/90 - 1/3)
+    -23.96
+    """
 
     def __init__(self, spec: PathSpec) -> None:
         self.spec = spec
-        if spec.kind == "polynomial":
-            c = spec.coefficients
-            self._z = c
-            self._dz = tuple(k * c[k] for k in range(1, len(c)))
-            self._ddz = tuple(k * self._dz[k] for k in range(1, len(self._dz)))
+        self.params = path_params(spec)
 
-    @staticmethod
-    def _poly(c, x: float) -> float:
-        acc = 0.0
-        for coef in reversed(c):
-            acc = acc * x + coef
-        return acc
-
-    def z(self, chi: float) -> float:
-        s = self.spec
-        if s.kind == "polynomial":
-            return self._poly(self._z, chi)
-        if s.kind == "line":
-            return s.depth + s.slope * chi
-        return s.depth + s.amplitude * math.sin(2.0 * math.pi * chi / s.wavelength)
-
-    def dz(self, chi: float) -> float:
-        s = self.spec
-        if s.kind == "polynomial":
-            return self._poly(self._dz, chi) if self._dz else 0.0
-        if s.kind == "line":
-            return s.slope
-        k = 2.0 * math.pi / s.wavelength
-        return s.amplitude * k * math.cos(k * chi)
-
-    def ddz(self, chi: float) -> float:
-        s = self.spec
-        if s.kind == "polynomial":
-            return self._poly(self._ddz, chi) if self._ddz else 0.0
-        if s.kind == "line":
-            return 0.0
-        k = 2.0 * math.pi / s.wavelength
-        return -s.amplitude * k * k * math.sin(k * chi)
-
-    def point(self, chi: float) -> tuple[float, float]:
-        return chi, self.z(chi)
-
-    def theta_d(self, chi: float) -> float:
-        """arctan(-z_d'/x_d') with x_d' = 1."""
-        return math.atan(-self.dz(chi))
-
-    def dtheta_d(self, chi: float) -> float:
-        """d theta_d / d chi = -z_d'' / (1 + z_d'^2)."""
-        dz = self.dz(chi)
-        return -self.ddz(chi) / (1.0 + dz * dz)
-
-    def u_d_star(self, chi: float) -> float:
-        """sqrt(x_d'^2 + z_d'^2) of (6)."""
-        dz = self.dz(chi)
-        return math.sqrt(1.0 + dz * dz)
+    def point(self, chi: float) -> PathPoint:
+        return path_point(self.params, float(chi))

@@ -1,136 +1,207 @@
-"""Scenario files: TOML tables loaded into frozen dataclasses, with ``base`` inheritance.
+"""Scenario files: TOML tables loaded into frozen dataclasses, validated before any work.
 
-A scenario names another with ``base = "NAME"`` and overrides only the keys it gives (table by
-table). A malformed file (unknown table or key, wrong type, missing value, unknown path kind)
-raises :class:`ScenarioError`, whose message names the file and the key.
+A scenario names another with ``base = "NAME"`` (a shipped scenario) or ``base = "x.toml"``
+(a file, relative to the including file's folder) and overrides only the keys it gives, table by
+table. ``--set table.key=value`` overrides apply last. Every value is checked at load: its type,
+that it is finite, its range (positive masses, ``dt > 0``, ``dt <= duration``, a step count under
+:data:`MAX_STEPS`, an ``epsilon`` the network's kernel can take, ...). A failure raises
+:class:`ScenarioError`, whose one-line message names the file and the key.
+
+:func:`dump_toml` writes the resolved scenario (every value after inheritance and overrides),
+and :func:`scenario_key` hashes it with the code version: what a run ran, and the key of
+resumable studies.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import math
+import os
 import tomllib
-from dataclasses import dataclass
+from collections.abc import Iterable, Mapping
+from dataclasses import MISSING, dataclass, field
 from pathlib import Path
 from typing import Any
 
 __all__ = [
-    "Bounds", "Disturbance", "Gains", "GovernorSettings", "Initial", "PathSpec", "Scenario",
-    "ScenarioError", "SimulationSettings", "Vehicle", "load_scenario", "scenario_names",
+    "MAX_STEPS", "Bounds", "Disturbance", "Gains", "GovernorSettings", "Initial", "MpcSettings",
+    "PathSpec", "Scenario", "ScenarioError", "SimulationSettings", "Vehicle", "apply_overrides",
+    "dump_toml", "load_scenario", "parse_overrides", "scenario_key", "scenario_names",
 ]  # fmt: skip
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
+# Control periods a run may have: 2e6 is 5.5 h at 100 Hz and a 0.8 GB log; beyond it a typing
+# slip (duration = 1e7) would allocate tens of GB before failing.
+MAX_STEPS = 2_000_000
+# Euler steps of the PNN one control period may give (dt / epsilon / h): the kernel's loop
+# counter and the run time stay bounded.
+MAX_PNN_BUDGET = 1_000_000
+_SEED_MAX = 2**63
 
 
 class ScenarioError(ValueError):
     """A scenario that cannot be loaded; the message names the file and the key."""
 
 
+def _f(rule: str, unit: str = "", default: Any = MISSING) -> Any:
+    """A dataclass field with its validation rule and unit."""
+    meta = {"rule": rule, "unit": unit}
+    if default is MISSING:
+        return field(metadata=meta)
+    return field(default=default, metadata=meta)
+
+
 @dataclass(frozen=True)
 class Vehicle:
-    """Hidden plant parameters (SI units) and the nominal masses the controllers see."""
+    """Hidden plant parameters (SI units) and the nominal masses the controllers see.
 
-    m_u: float  # kg, surge mass incl. added mass
-    m_w: float  # kg, heave mass incl. added mass
-    m_q: float  # kg m^2, pitch inertia incl. added inertia
-    X_uu: float  # kg/m, surge quadratic drag
-    Z_ww: float  # kg/m, heave quadratic drag
-    Z_uw: float  # kg/m, heave body/fin lift
-    M_qq: float  # kg m^2, pitch quadratic damping
-    M_uw: float  # kg, pitch Munk plus lift moment
-    M_uq: float  # kg m, pitch fin damping
-    BG_W: float  # N m, restoring moment coefficient z_G * W
-    nominal_m_u: float  # kg, what the controllers believe m_u is
-    nominal_m_q: float  # kg m^2, what the controllers believe m_q is
+    Hydrodynamics of (2) (see :mod:`study.vehicle`)::
+
+        f_u = -m_w w q + X_uu u|u| - (W - B) sin(theta)
+        f_w =  Z_uq u q + Z_ww w|w| + Z_uw u w + (W - B) cos(theta)
+        f_q =  M_uw u w + M_uq u q + M_qq q|q| - BG_W sin(theta)
+    """
+
+    label: str = _f("str")  # what the model is, e.g. "REMUS 100-like, hypothetical trim"
+    m_u: float = _f("positive", "kg")  # surge mass incl. added mass
+    m_w: float = _f("positive", "kg")  # heave mass incl. added mass
+    m_q: float = _f("positive", "kg m^2")  # pitch inertia incl. added inertia
+    X_uu: float = _f("nonpositive", "kg/m")  # surge quadratic drag
+    Z_ww: float = _f("nonpositive", "kg/m")  # heave cross-flow drag
+    Z_uw: float = _f("finite", "kg/m")  # heave body and fin lift
+    Z_uq: float = _f("finite", "kg")  # heave u q term: rigid-body Coriolis m, added mass, fins
+    M_qq: float = _f("nonpositive", "kg m^2")  # pitch cross-flow drag
+    M_uw: float = _f("finite", "kg")  # pitch Munk plus lift moment
+    M_uq: float = _f("finite", "kg m")  # pitch fin damping
+    BG_W: float = _f("finite", "N m")  # restoring moment coefficient z_G W
+    W_minus_B: float = _f("finite", "N")  # net weight; 0 = neutral buoyancy
+    nominal_m_u: float = _f("positive", "kg")  # what the controllers believe m_u is
+    nominal_m_q: float = _f("positive", "kg m^2")  # what the controllers believe m_q is
 
 
 @dataclass(frozen=True)
 class PathSpec:
-    kind: str  # polynomial | line | sine
-    coefficients: tuple[float, ...] = ()
-    depth: float = 0.0
-    slope: float = 0.0
-    amplitude: float = 0.0
-    wavelength: float = 1.0
-    speed: float = 0.2  # v_s, path-update speed (chi/s)
-    chi0: float = 0.0  # initial path parameter
+    """The desired path ``x_d = chi``, ``z_d(chi)`` (z down) and its update speed."""
+
+    kind: str = _f("path_kind")  # polynomial | line | sine
+    coefficients: tuple[float, ...] = _f("floats", "m", ())  # z_d = sum c_k chi^k
+    depth: float = _f("finite", "m", 0.0)  # line and sine
+    slope: float = _f("finite", "", 0.0)  # line
+    amplitude: float = _f("finite", "m", 0.0)  # sine
+    wavelength: float = _f("positive", "m", 1.0)  # sine
+    speed: float = _f("positive", "1/s", 0.2)  # v_s, path-update speed (chi/s)
+    chi0: float = _f("finite", "m", 0.0)  # initial path parameter
 
 
 @dataclass(frozen=True)
 class Disturbance:
-    seed: int
-    tau_u: float  # s, Gauss-Markov time constant, surge
-    sigma_u: float  # N, stationary standard deviation, surge
-    tau_w: float
-    sigma_w: float  # N
-    tau_q: float
-    sigma_q: float  # N m
-    step_start: float  # s, sudden change window start
-    step_end: float  # s
-    step_u: float  # N added in the window
-    step_w: float  # N
-    step_q: float  # N m
+    """Band-limited Gauss-Markov processes per channel plus sudden changes in a window."""
+
+    seed: int = _f("seed")
+    tau_u: float = _f("positive", "s")  # Gauss-Markov correlation time, surge
+    sigma_u: float = _f("nonnegative", "N")  # stationary standard deviation, surge
+    tau_w: float = _f("positive", "s")
+    sigma_w: float = _f("nonnegative", "N")
+    tau_q: float = _f("positive", "s")
+    sigma_q: float = _f("nonnegative", "N m")
+    band: float = _f("nonnegative", "s")  # second shaping stage's time constant (0: none)
+    step_start: float = _f("nonnegative", "s")  # sudden-change window start
+    step_end: float = _f("nonnegative", "s")  # ... end
+    step_u: float = _f("finite", "N")  # added in the window
+    step_w: float = _f("finite", "N")
+    step_q: float = _f("finite", "N m")
 
 
 @dataclass(frozen=True)
 class Initial:
-    x: float
-    z: float
-    theta: float
-    u: float
-    w: float
-    q: float
+    """The vehicle's initial state."""
+
+    x: float = _f("finite", "m")
+    z: float = _f("finite", "m")
+    theta: float = _f("finite", "rad")
+    u: float = _f("finite", "m/s")
+    w: float = _f("finite", "m/s")
+    q: float = _f("finite", "rad/s")
 
 
 @dataclass(frozen=True)
 class Bounds:
-    u_upper: float  # m/s
-    u_lower: float  # m/s
-    q_gain: float  # q_upper = q_gain (s^2 + s)
-    tau_u_max: float  # N
-    tau_u_min: float  # N
-    tau_q_gain: float  # tau_q_max = tau_q_gain (s^2 + s)
-    speed_floor: float  # m/s: s = max(|u|, speed_floor); 0 and signed u = "as printed"
-    as_printed: bool  # True: s = u exactly as printed (bounds vanish at rest, flip for u < 0)
-    saturate: bool  # True: the actuator clips tau to its bounds
+    """Velocity bounds (20) and input bounds (4); the pitch ones grow with speed."""
+
+    u_upper: float = _f("finite", "m/s")
+    u_lower: float = _f("finite", "m/s")
+    q_gain: float = _f("positive", "s/m")  # q_upper = q_gain (s^2 + s), s the speed below
+    tau_u_max: float = _f("finite", "N")
+    tau_u_min: float = _f("finite", "N")
+    tau_q_gain: float = _f("positive", "N s/m")  # tau_q_max = tau_q_gain (s^2 + s)
+    speed_floor: float = _f("nonnegative", "m/s")  # s = max(|u|, speed_floor)
+    as_printed: bool = _f("bool")  # True: s = u exactly as printed (bounds vanish at rest)
+    saturate: bool = _f("bool")  # True: the actuator clips tau to its bounds
 
 
 @dataclass(frozen=True)
 class Gains:
-    k_x: float
-    k_theta: float
-    delta: float  # m, look-ahead distance
-    k_chi: float
-    mu: float
-    k_u: float
-    k_q: float
-    k1_u: float
-    k2_u: float
-    k1_q: float
-    k2_q: float
-    kp_u: float  # PI baseline
-    ki_u: float
-    kp_q: float
-    ki_q: float
-    theta_dot_filter: float  # s, time constant of the dirty derivative of theta_c
+    """Guidance, kinetic, observer and baseline gains; how theta_dot_c is obtained."""
+
+    k_x: float = _f("positive", "1/s")
+    k_theta: float = _f("positive", "1/s")
+    delta: float = _f("positive", "m")  # look-ahead distance
+    k_chi: float = _f("positive", "1/s")
+    mu: float = _f("positive", "")
+    k_u: float = _f("positive", "1/s")
+    k_q: float = _f("positive", "1/s")
+    k1_u: float = _f("positive", "1/s")
+    k2_u: float = _f("positive", "1/s^2")
+    k1_q: float = _f("positive", "1/s")
+    k2_q: float = _f("positive", "1/s^2")
+    kp_u: float = _f("nonnegative", "kg/s")  # PI baseline
+    ki_u: float = _f("nonnegative", "kg/s^2")
+    kp_q: float = _f("nonnegative", "kg m^2/s")
+    ki_q: float = _f("nonnegative", "kg m^2/s^2")
+    theta_dot_mode: str = _f("theta_dot_mode")  # analytic | dirty
+    beta_filter: float = _f("positive", "s")  # analytic: time constant of the beta_dot filter
+    theta_dot_filter: float = _f("positive", "s")  # dirty: time constant of d/dt theta_c
 
 
 @dataclass(frozen=True)
 class GovernorSettings:
-    solver: str
-    lam1_u: float
-    lam2_u: float
-    lam1_q: float
-    lam2_q: float
-    e_max: float  # J
-    epsilon: float  # s, PNN time constant
-    warm: bool  # carry the network state over steps (the paper's running network)
+    """The reference governor (22) and its solver."""
+
+    solver: str = _f("str")
+    lam1_u: float = _f("nonnegative", "")
+    lam2_u: float = _f("nonnegative", "")
+    lam1_q: float = _f("nonnegative", "")
+    lam2_q: float = _f("nonnegative", "")
+    e_max: float = _f("finite", "J")
+    epsilon: float = _f("positive", "s")  # PNN time constant
+    warm: bool = _f("bool")  # carry the network state over steps (the paper's running network)
 
 
 @dataclass(frozen=True)
 class SimulationSettings:
-    duration: float  # s
-    dt: float  # s, control period
-    substeps: int  # RK4 steps per period
+    duration: float = _f("positive", "s")
+    dt: float = _f("positive", "s")  # control period
+    substeps: int = _f("int_positive")  # RK4 steps per period
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """Nonlinear MPC path following (:mod:`study.mpc`); reasons for each value in the TOML."""
+
+    horizon: int = _f("int_positive", "", 20)  # prediction steps
+    dt_pred: float = _f("positive", "s", 0.25)  # prediction sampling period
+    w_x: float = _f("nonnegative", "1/m^2", 1.0)  # along-track error weight
+    w_z: float = _f("nonnegative", "1/m^2", 10.0)  # cross-track error weight
+    w_theta: float = _f("nonnegative", "1/rad^2", 1.0)  # pitch error (to theta_d) weight
+    w_progress: float = _f("nonnegative", "s^2", 10.0)  # (chi_dot - v_s)^2 weight
+    w_tau_u: float = _f("nonnegative", "1/N^2", 0.01)
+    w_tau_q: float = _f("nonnegative", "1/(N m)^2", 0.01)
+    w_dtau_u: float = _f("nonnegative", "s^2/N^2", 0.1)  # input-rate weights
+    w_dtau_q: float = _f("nonnegative", "s^2/(N m)^2", 0.1)
+    slack_weight: float = _f("positive", "", 1e4)  # exact (L1) penalty on velocity slacks
+    solver: str = _f("mpc_solver", "", "rti")  # ipopt | rti | acados
+    max_iter: int = _f("int_positive", "", 100)  # IPOPT iterations (reference configuration)
 
 
 @dataclass(frozen=True)
@@ -144,28 +215,41 @@ class Scenario:
     gains: Gains
     governor: GovernorSettings
     simulation: SimulationSettings
+    mpc: MpcSettings = MpcSettings()
+
+    @property
+    def n_steps(self) -> int:
+        """Control periods of a run, the initial instant included."""
+        return int(round(self.simulation.duration / self.simulation.dt)) + 1
 
     def replace(self, table: str, **changes: Any) -> Scenario:
-        """A copy with keys of one table changed.
+        """A copy with keys of one table changed, validated like a file.
 
         Raises
         ------
         ScenarioError
-            For a table or key that does not exist.
+            For a table or key that does not exist or a value out of range.
         """
         if table not in _TABLES:
             raise ScenarioError(f"<{self.name}>: unknown table [{table}]")
-        try:
-            new = dataclasses.replace(getattr(self, table), **changes)
-        except TypeError as exc:
-            raise ScenarioError(f"<{self.name}>: {table}: {exc}") from None
-        return dataclasses.replace(self, **{table: new})
+        data = _as_dict(self)
+        for key, value in changes.items():
+            if key not in data[table]:
+                raise ScenarioError(f"<{self.name}>: unknown key {table}.{key}")
+            data[table][key] = list(value) if isinstance(value, tuple) else value
+        return _build(self.name, data, f"<{self.name}>")
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A copy with dotted keys (``"vehicle.BG_W": 1.5``) changed, validated."""
+        data = _as_dict(self)
+        apply_overrides(data, overrides, f"<{self.name}>")
+        return _build(self.name, data, f"<{self.name}>")
 
 
-_TABLES = {
+_TABLES: dict[str, type] = {
     "vehicle": Vehicle, "path": PathSpec, "disturbance": Disturbance, "initial": Initial,
     "bounds": Bounds, "gains": Gains, "governor": GovernorSettings,
-    "simulation": SimulationSettings,
+    "simulation": SimulationSettings, "mpc": MpcSettings,
 }  # fmt: skip
 _PATH_KEYS = {
     "polynomial": {"coefficients"},
@@ -173,6 +257,9 @@ _PATH_KEYS = {
     "sine": {"depth", "amplitude", "wavelength"},
 }
 _COMMON_PATH_KEYS = {"kind", "speed", "chi0"}
+_CHOICES = {"path_kind": tuple(_PATH_KEYS), "theta_dot_mode": ("analytic", "dirty"),
+            "mpc_solver": ("ipopt", "rti", "acados")}  # fmt: skip
+_OPTIONAL_TABLES = {"mpc"}
 
 
 def scenario_names() -> list[str]:
@@ -182,22 +269,39 @@ def scenario_names() -> list[str]:
 
 def _read(path: Path) -> dict:
     try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a folder, not a scenario file") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
 
 
-def _resolve(name_or_file: str) -> Path:
-    p = Path(name_or_file)
-    if p.suffix == ".toml" or p.exists():
+def _is_file_ref(ref: str) -> bool:
+    return ref.endswith(".toml") or "/" in ref or os.sep in ref
+
+
+def _resolve(ref: str, relative_to: Path | None = None) -> Path:
+    """A shipped scenario by name, or a file (relative to ``relative_to`` when given)."""
+    if _is_file_ref(ref):
+        p = Path(ref)
+        if relative_to is not None and not p.is_absolute():
+            p = relative_to / p
         return p
-    shipped = SCENARIO_DIR / f"{name_or_file}.toml"
-    if not shipped.exists():
+    shipped = SCENARIO_DIR / f"{ref}.toml"
+    if not shipped.is_file():
         raise ScenarioError(
-            f"unknown scenario {name_or_file!r}; shipped: {', '.join(scenario_names())}"
+            f"unknown scenario {ref!r}; shipped: {', '.join(scenario_names())} "
+            "(a file must end in .toml)"
         )
     return shipped
 
@@ -214,11 +318,9 @@ def _merged(path: Path, seen: tuple[Path, ...] = ()) -> dict:
             raise ScenarioError(f"{path}: {table} must be a table")
     if base is None:
         return data
-    if not isinstance(base, str):
-        raise ScenarioError(f"{path}: base must be a scenario name")
-    parent = _resolve(base) if not Path(base).is_absolute() else Path(base)
-    if not parent.exists() and (path.parent / base).exists():
-        parent = path.parent / base
+    if not isinstance(base, str) or not base:
+        raise ScenarioError(f"{path}: base must be a scenario name or a .toml file")
+    parent = _resolve(base, relative_to=path.parent)
     merged = _merged(parent, (*seen, path.resolve()))
     for table, body in data.items():
         old_kind = merged.get("path", {}).get("kind")
@@ -229,33 +331,93 @@ def _merged(path: Path, seen: tuple[Path, ...] = ()) -> dict:
     return merged
 
 
-def _coerce(source: str, where: str, value: Any, typ: Any) -> Any:
-    if typ in (float, "float"):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ScenarioError(f"{source}: {where} must be a number, got {value!r}")
-        return float(value)
-    if typ in (int, "int"):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{source}: {where} must be an integer, got {value!r}")
-        return value
-    if typ in (bool, "bool"):
+def _check(source: str, where: str, rule: str, value: Any) -> Any:
+    """One value against its rule; returns it coerced (int -> float where a float is meant)."""
+
+    def fail(what: str):
+        raise ScenarioError(f"{source}: {where} must be {what}, got {value!r}")
+
+    if rule == "bool":
         if not isinstance(value, bool):
-            raise ScenarioError(f"{source}: {where} must be true or false, got {value!r}")
+            fail("true or false")
         return value
-    if typ in (str, "str"):
-        if not isinstance(value, str):
-            raise ScenarioError(f"{source}: {where} must be a string, got {value!r}")
+    if rule in ("str", *_CHOICES):
+        if not isinstance(value, str) or not value:
+            fail("a non-empty string")
+        if rule in _CHOICES and value not in _CHOICES[rule]:
+            fail("one of " + ", ".join(_CHOICES[rule]))
         return value
-    # tuple[float, ...]
-    if not isinstance(value, list) or not value:
-        raise ScenarioError(f"{source}: {where} must be a non-empty list of numbers")
-    return tuple(_coerce(source, f"{where}[{i}]", v, float) for i, v in enumerate(value))
+    if rule in ("int_positive", "seed"):
+        if isinstance(value, bool) or not isinstance(value, int):
+            fail("an integer")
+        if rule == "int_positive" and value < 1:
+            fail("an integer >= 1")
+        if rule == "seed" and not 0 <= value < _SEED_MAX:
+            fail("an integer in [0, 2^63)")
+        return value
+    if rule == "floats":
+        if not isinstance(value, list | tuple) or not value:
+            fail("a non-empty list of numbers")
+        return tuple(_check(source, f"{where}[{i}]", "finite", v) for i, v in enumerate(value))
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        fail("a number")
+    value = float(value)
+    if not math.isfinite(value):
+        fail("finite")
+    if rule == "positive" and not value > 0:
+        fail("> 0")
+    if rule == "nonnegative" and not value >= 0:
+        fail(">= 0")
+    if rule == "nonpositive" and not value <= 0:
+        fail("<= 0 (a damping coefficient)")
+    return value
+
+
+def apply_overrides(data: dict, overrides: Mapping[str, Any], source: str) -> None:
+    """Apply dotted-key overrides (``{"vehicle.BG_W": 1.5}``) to merged TOML data in place."""
+    for key, value in overrides.items():
+        table, _, name = key.partition(".")
+        if not name or table not in _TABLES:
+            raise ScenarioError(f"{source}: --set {key}: expected TABLE.KEY with TABLE one of "
+                                f"{', '.join(_TABLES)}")  # fmt: skip
+        if table == "path" and name == "kind" and value != data.get("path", {}).get("kind"):
+            data["path"] = {k: v for k, v in data.get("path", {}).items()
+                            if k in _COMMON_PATH_KEYS}  # fmt: skip
+        data.setdefault(table, {})[name] = value
+
+
+def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
+    """``["a.b=1.5", "path.kind=line"]`` as ``{"a.b": 1.5, "path.kind": "line"}``.
+
+    Each value is read as a TOML value (numbers, booleans, quoted strings, lists); a bare word
+    that is not one is taken as a string. Numbers follow TOML, so ``3_1.4`` is rejected (TOML
+    allows an underscore only between digits of the same part).
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, eq, text = item.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise ScenarioError(f"--set {item!r}: expected TABLE.KEY=VALUE")
+        text = text.strip()
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            if not text or not text.replace("-", "").replace("_", "").isalnum() or (
+                    text[0].isdigit() or text[0] in "+-."):  # fmt: skip
+                raise ScenarioError(f"--set {key}: {text!r} is not a TOML value") from None
+            value = text
+        out[key] = value
+    return out
 
 
 def _build(name: str, data: dict, source: str) -> Scenario:
     tables = {}
     for table, cls in _TABLES.items():
         body = dict(data.get(table, {}))
+        if table in _OPTIONAL_TABLES and not body:
+            tables[table] = cls()
+            continue
         fields = {f.name: f for f in dataclasses.fields(cls)}
         if table == "path":
             kind = body.get("kind")
@@ -265,7 +427,7 @@ def _build(name: str, data: dict, source: str) -> Scenario:
                 )
             allowed = _PATH_KEYS[kind] | _COMMON_PATH_KEYS
             for key in body:
-                if key not in allowed:
+                if key not in allowed and key in fields:
                     raise ScenarioError(f"{source}: unknown key path.{key} for kind {kind!r}")
             for key in _PATH_KEYS[kind]:
                 if key not in body:
@@ -274,32 +436,126 @@ def _build(name: str, data: dict, source: str) -> Scenario:
         for key, value in body.items():
             if key not in fields:
                 raise ScenarioError(f"{source}: unknown key {table}.{key}")
-            values[key] = _coerce(source, f"{table}.{key}", value, fields[key].type)
+            values[key] = _check(source, f"{table}.{key}", fields[key].metadata["rule"], value)
         for key, f in fields.items():
-            has_default = f.default is not dataclasses.MISSING
-            if key not in values and not has_default:
+            if key not in values and f.default is MISSING:
                 raise ScenarioError(f"{source}: missing value {table}.{key}")
         tables[table] = cls(**values)
-    sim = tables["simulation"]
-    if sim.dt <= 0 or sim.duration <= 0 or sim.substeps < 1:
-        raise ScenarioError(f"{source}: simulation.dt, duration must be > 0 and substeps >= 1")
-    if tables["governor"].epsilon <= 0:
-        raise ScenarioError(f"{source}: governor.epsilon must be > 0")
-    return Scenario(name=name, **tables)
+    sc = Scenario(name=name, **tables)
+    _validate(sc, source)
+    return sc
 
 
-def load_scenario(name_or_file: str) -> Scenario:
-    """Load a shipped scenario by name, or a TOML file by path.
+def _validate(sc: Scenario, source: str) -> None:
+    """The checks that involve more than one value."""
+
+    def fail(msg: str):
+        raise ScenarioError(f"{source}: {msg}")
+
+    sim, gov, b, dist = sc.simulation, sc.governor, sc.bounds, sc.disturbance
+    if sim.dt > sim.duration:
+        fail(f"simulation.dt = {sim.dt} must be <= simulation.duration = {sim.duration}")
+    if sc.n_steps > MAX_STEPS:
+        fail(f"simulation.duration / simulation.dt gives {sc.n_steps} steps, more than "
+             f"{MAX_STEPS}")  # fmt: skip
+    if sim.substeps > 1000:
+        fail(f"simulation.substeps = {sim.substeps} must be <= 1000")
+    if sim.dt / gov.epsilon / 0.5 > MAX_PNN_BUDGET:
+        fail(f"governor.epsilon = {gov.epsilon} gives the network more than {MAX_PNN_BUDGET} "
+             f"Euler steps a period (dt / epsilon / 0.5); use epsilon >= "
+             f"{sim.dt / 0.5 / MAX_PNN_BUDGET:g}")  # fmt: skip
+    if gov.epsilon > sim.dt:
+        fail(f"governor.epsilon = {gov.epsilon} must be <= simulation.dt = {sim.dt} (the "
+             f"network runs faster than the control period)")  # fmt: skip
+    for ch in ("u", "q"):
+        if getattr(gov, f"lam1_{ch}") + getattr(gov, f"lam2_{ch}") <= 0:
+            fail(f"governor.lam1_{ch} + governor.lam2_{ch} must be > 0")
+    if not b.u_lower < b.u_upper:
+        fail(f"bounds.u_lower = {b.u_lower} must be < bounds.u_upper = {b.u_upper}")
+    if not b.tau_u_min < b.tau_u_max:
+        fail(f"bounds.tau_u_min = {b.tau_u_min} must be < bounds.tau_u_max = {b.tau_u_max}")
+    if not b.as_printed and b.speed_floor <= 0:
+        fail("bounds.speed_floor must be > 0 unless bounds.as_printed = true")
+    if dist.step_end < dist.step_start:
+        fail(f"disturbance.step_end = {dist.step_end} must be >= disturbance.step_start")
+    for k in ("u", "w", "q"):
+        if getattr(dist, f"tau_{k}") < sim.dt:
+            fail(f"disturbance.tau_{k} = {getattr(dist, f'tau_{k}')} must be >= simulation.dt")
+    for key in ("beta_filter", "theta_dot_filter"):
+        if getattr(sc.gains, key) < sim.dt:
+            fail(f"gains.{key} = {getattr(sc.gains, key)} must be >= simulation.dt")
+
+
+def _as_dict(sc: Scenario) -> dict:
+    out = {}
+    for table in _TABLES:
+        body = dataclasses.asdict(getattr(sc, table))
+        out[table] = {k: list(v) if isinstance(v, tuple) else v for k, v in body.items()}
+        if table == "path":
+            keep = _PATH_KEYS[sc.path.kind] | _COMMON_PATH_KEYS
+            out[table] = {k: v for k, v in out[table].items() if k in keep}
+    return out
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+
+
+def dump_toml(sc: Scenario) -> str:
+    """The resolved scenario as TOML: every value, no ``base``; :func:`load_scenario` reads it."""
+    lines = [f"# resolved scenario {sc.name!r}: every value after inheritance and overrides"]
+    for table, body in _as_dict(sc).items():
+        lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in body.items()]
+    return "\n".join(lines) + "\n"
+
+
+def scenario_key(sc: Scenario, *extra: object) -> str:
+    """A hash of the resolved scenario, anything else that defines a run, and the code version."""
+    from solvers import code_version
+
+    h = hashlib.sha256(dump_toml(sc).encode())
+    for x in (*extra, code_version()):
+        h.update(b"\0" + repr(x).encode())
+    return h.hexdigest()[:20]
+
+
+def load_scenario(name_or_file: str | os.PathLike,
+                  overrides: Mapping[str, Any] | None = None) -> Scenario:  # fmt: skip
+    """Load a shipped scenario by name, or a TOML file by path (it must end in ``.toml``).
+
+    Parameters
+    ----------
+    name_or_file : str or path
+        A shipped name (:func:`scenario_names`) or a ``.toml`` file.
+    overrides : mapping, optional
+        Dotted keys and values applied last (``{"governor.e_max": 0.9}``).
 
     Raises
     ------
     ScenarioError
-        For an unknown name, a missing or malformed file; the message names the file and key.
+        For an unknown name, a missing, unreadable or malformed file, or a value out of range;
+        the message names the file and the key.
 
     Examples
     --------
     >>> load_scenario("paper").gains.k_q
     4.0
+    >>> load_scenario("paper", {"governor.e_max": 0.5}).governor.e_max
+    0.5
     """
-    path = _resolve(name_or_file)
-    return _build(path.stem, _merged(path), str(path))
+    ref = os.fspath(name_or_file)
+    path = _resolve(ref) if not isinstance(name_or_file, Path) else name_or_file
+    data = _merged(path)
+    source = str(path)
+    if overrides:
+        apply_overrides(data, overrides, source + " (--set)")
+        source += " (with --set)"
+    return _build(path.stem if path.suffix == ".toml" else ref, data, source)

@@ -1,142 +1,333 @@
-"""The closed loop: zero-order hold at the control period, the plant by RK4, a preallocated log.
+"""The closed loop: compiled for the built-in controllers, in Python for everything else.
 
-One control step (Fig. 2): measurement -> guidance (5)-(9) -> governor (20)-(22) -> law (17) or
-a baseline -> ESO (13) update -> plant (1)-(2) over one period with tau and the disturbance held.
+:func:`simulate` runs a scenario with a controller and returns a :class:`Run`. With a built-in
+controller (``proposed``, ``eso``, ``pi``) and a compiled governor solver (``exact``, ``pnn``)
+the whole loop runs compiled (:func:`study.loop.run_compiled`). Any other solver (cvxpy,
+Clarabel, QOCO, a registered one), the MPC, a user's controller, vehicle or path runs the Python
+loop, which calls the same step kernels one by one with the Python part in between. Both give
+the same log (a test holds them to 1e-9).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from study import vehicle
+from solvers import Problem, Status, make_solver
+from study import loop as lp
+from study.controllers import ControlOutput, Controller, Measurement, controller_setup
 from study.disturbance import disturbance_sequence
-from study.governor import Governor, speed_bounds
-from study.guidance import Guidance
-from study.laws import PI, eso_law
-from study.observer import ESO
-from study.path import Path
+from study.governor import GovernorStatus, bounds_params, governor_params
+from study.guidance import guidance_params
+from study.observer import eso_channel_params
+from study.path import PathProtocol, path_params
 from study.scenario import Scenario
+from study.vehicle import VehicleProtocol, hydrodynamics, kinetics, vehicle_params
 
-__all__ = ["CONTROLLERS", "LOG_COLUMNS", "simulate"]
+__all__ = ["BUILTIN", "CONTROLLERS", "LOG_COLUMNS", "Run", "loop_params", "simulate"]
 
-CONTROLLERS = ("proposed", "eso", "pi")
-
-# m/s: a surge speed past this means the loop has diverged (the vehicle cruises at 0.2 m/s).
-_DIVERGED_SPEED = 50.0
-
-LOG_COLUMNS = (
-    "t", "x", "z", "theta", "u", "w", "q", "chi", "x_d", "z_d", "x_e", "z_e", "theta_e",
-    "theta_d", "u_c", "q_c", "u_o", "q_o", "tau_u", "tau_q", "tau_u_min", "tau_u_max",
-    "tau_q_min", "tau_q_max", "q_lower", "q_upper", "sigma_u", "sigma_q", "sigma_u_hat",
-    "sigma_q_hat", "u_hat", "q_hat", "governor_gap", "governor_iterations", "governor_time_s",
-)  # fmt: skip
+BUILTIN = ("proposed", "eso", "pi")
+CONTROLLERS = (*BUILTIN, "mpc", "mpc-oracle")
+LOG_COLUMNS = (*lp.LOG_COLUMNS, "governor_status")
+_CODES = {"proposed": lp.PROPOSED, "eso": lp.ESO, "pi": lp.PI}
+_CHUNK = 2000  # compiled steps between progress reports
 
 
-def _rk4(v, s, dt, tau_u, tau_q, d):
-    k1 = vehicle.rhs(v, s, tau_u, tau_q, *d)
-    s2 = tuple(si + 0.5 * dt * ki for si, ki in zip(s, k1, strict=True))
-    k2 = vehicle.rhs(v, s2, tau_u, tau_q, *d)
-    s3 = tuple(si + 0.5 * dt * ki for si, ki in zip(s, k2, strict=True))
-    k3 = vehicle.rhs(v, s3, tau_u, tau_q, *d)
-    s4 = tuple(si + dt * ki for si, ki in zip(s, k3, strict=True))
-    k4 = vehicle.rhs(v, s4, tau_u, tau_q, *d)
-    return tuple(si + dt / 6.0 * (a + 2 * b + 2 * c + e)
-                 for si, a, b, c, e in zip(s, k1, k2, k3, k4, strict=True))  # fmt: skip
+@dataclass(frozen=True)
+class Run:
+    """One closed-loop run: its log and what produced it.
+
+    ``log`` has one row per control period (columns :data:`LOG_COLUMNS`; NaN after a
+    divergence); ``capture`` holds the governor instance of every period (the 15 fields of
+    problem (22), batch order) when asked for.
+    """
+
+    log: pd.DataFrame
+    scenario: Scenario
+    controller: str
+    solver: str | None
+    loop: str  # "compiled" or "python"
+    diverged_at_s: float | None
+    wall_s: float
+    capture: np.ndarray | None = None
+
+    @property
+    def seed(self) -> int:
+        return self.scenario.disturbance.seed
 
 
-def simulate(sc: Scenario, controller: str = "proposed", solver: str | None = None,
-             seed: int | None = None, progress: Callable[[range], range] | None = None,
-             capture: list | None = None) -> pd.DataFrame:  # fmt: skip
-    """Run one closed loop and return its log (columns :data:`LOG_COLUMNS` + governor_status).
+def loop_params(sc: Scenario, solver: str) -> lp.LoopParams:
+    """The kernels' record of a scenario (the hidden vehicle included: for the plant only)."""
+    g, v, sim = sc.gains, sc.vehicle, sc.simulation
+    m_u, m_q = v.nominal_m_u, v.nominal_m_q  # all the controllers know of the plant
+    return lp.LoopParams(
+        vehicle_params(v), path_params(sc.path), guidance_params(g, sc.path, sim.dt),
+        eso_channel_params(g.k1_u, g.k2_u, m_u, sim.dt),
+        eso_channel_params(g.k1_q, g.k2_q, m_q, sim.dt), bounds_params(sc.bounds),
+        governor_params(sc.governor, g, m_u, m_q, sim.dt, solver), g.kp_u, g.ki_u, g.kp_q,
+        g.ki_q, m_u, m_q, sim.dt, sim.substeps, sc.n_steps,
+    )  # fmt: skip
 
-    With ``capture`` (a list), the proposed controller appends every governor instance it
-    solves: (Problem, in-loop rho or None, status, iterations, solver time in s).
+
+def initial_state(sc: Scenario) -> np.ndarray:
+    """The loop state at t = 0: the paper's initial vehicle, ESO at (v(0), 0), path at chi0."""
+    X = np.zeros(len(lp.STATE_SLOTS))
+    i0 = sc.initial
+    X[: lp.S_CHI] = (i0.x, i0.z, i0.theta, i0.u, i0.w, i0.q)
+    X[lp.S_CHI] = sc.path.chi0
+    X[lp.S_UHAT], X[lp.S_QHAT] = i0.u, i0.q
+    X[lp.S_UO], X[lp.S_QO] = i0.u, i0.q
+    return X
+
+
+def _frame(log: np.ndarray, controller: str, status_names: dict[int, str]) -> pd.DataFrame:
+    df = pd.DataFrame(log, columns=list(lp.LOG_COLUMNS))
+    codes = df["status_code"].to_numpy()
+    labels = np.full(len(codes), "", dtype=object)
+    for code, name in status_names.items():
+        labels[codes == code] = name
+    df["governor_status"] = labels if controller == "proposed" else "none"
+    if controller.startswith("mpc"):
+        df["mpc_status"] = labels
+    return df
+
+
+_GOVERNOR_NAMES = {int(s): s.label for s in GovernorStatus}
+
+
+class _PythonGovernor:
+    """The proposed controller with a solver that runs in Python (cvxpy, Clarabel, user)."""
+
+    def __init__(self, solver: str) -> None:
+        self.solver = make_solver(solver)
+        self.warm: tuple | None = None
+
+    def control(self, P: lp.LoopParams, X: np.ndarray, s: lp.Sensed,
+                capture: np.ndarray) -> lp.Control:  # fmt: skip
+        cmd, box, d = lp.governor_pose(P, X, s)
+        fields = np.empty(lp.CAPTURE_WIDTH)
+        lp.capture_fields(P, X, cmd, box, fields)
+        if capture.shape[0]:
+            capture[:] = fields
+        r0 = r1 = y = math.nan
+        it, converged = 0, True
+        if lp.governor_needs_solver(box, d):
+            sol = self.solver.solve(Problem(*fields.tolist()), self.warm)
+            it = sol.iterations
+            if sol.status in (Status.OPTIMAL, Status.INACCURATE, Status.MAX_ITERATIONS):
+                r0, r1, y = float(sol.rho[0]), float(sol.rho[1]), float(sol.y)
+                converged = sol.status is not Status.MAX_ITERATIONS
+                self.warm = (sol.rho, sol.y)
+        return lp.governor_apply(P, X, cmd, box, d, r0, r1, y, it, converged)
+
+
+def _measurement(P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int) -> Measurement:
+    cmd = lp.baseline_commands(P, X, s)
+    b = P.bounds
+    return Measurement(
+        k * P.dt, P.dt, *X[: lp.S_CHI].tolist(), float(X[lp.S_CHI]), s.pp.x_d, s.pp.z_d,
+        s.pp.theta_d, s.geo.x_e, s.geo.z_e, s.geo.beta, cmd.u_c, cmd.q_c, s.geo.theta_c,
+        cmd.theta_e, float(X[lp.S_UHAT]), float(X[lp.S_QHAT]), float(X[lp.S_SIGU]),
+        float(X[lp.S_SIGQ]), b.u_lower, b.u_upper, s.sb.q_lower, s.sb.q_upper, b.tau_u_min,
+        b.tau_u_max, s.sb.tau_q_min, s.sb.tau_q_max, P.m_u, P.m_q,
+    )  # fmt: skip
+
+
+class _UserControl:
+    """A :class:`Controller` in the control slot: Measurement in, Control out."""
+
+    def __init__(self, controller: Controller, status_names: dict[int, str]) -> None:
+        self.c = controller
+        self.names = status_names
+        self._codes = {v: k for k, v in status_names.items()}
+        self.chi_rate = math.nan
+
+    def control(self, P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int) -> lp.Control:
+        m = _measurement(P, X, s, k)
+        out = self.c.step(m)
+        if not isinstance(out, ControlOutput):
+            tau_u, tau_q = out
+            out = ControlOutput(float(tau_u), float(tau_q))
+        self.chi_rate = out.chi_rate
+        code = self._codes.get(out.status)
+        if code is None:
+            code = 100 + len(self.names)
+            self.names[code], self._codes[out.status] = out.status, code
+        u_c = m.u_c if math.isnan(out.u_c) else out.u_c
+        q_c = m.q_c if math.isnan(out.q_c) else out.q_c
+        u_o = u_c if math.isnan(out.u_o) else out.u_o
+        q_o = q_c if math.isnan(out.q_o) else out.q_o
+        return lp.Control(float(out.tau_u), float(out.tau_q), u_c, q_c, u_o, q_o, m.theta_e,
+                          code, math.nan, out.iterations, math.nan, False,
+                          float(out.slack))  # fmt: skip
+
+
+def _resolve_controller(controller, sc: Scenario, solver: str | None):
+    """(label, compiled code or None, Python control object or None)."""
+    if isinstance(controller, str):
+        if controller not in CONTROLLERS:
+            raise ValueError(f"unknown controller {controller!r}; one of "
+                             f"{', '.join(CONTROLLERS)}, or a Controller object")  # fmt: skip
+        if controller.startswith("mpc"):
+            from study.mpc import make_mpc
+
+            return controller, None, make_mpc(sc, oracle=controller == "mpc-oracle")
+        return controller, _CODES[controller], None
+    if not (hasattr(controller, "step") and hasattr(controller, "reset")):
+        raise TypeError("a controller must be a name or have reset(setup) and step(measurement)")
+    return getattr(controller, "name", type(controller).__name__), None, controller
+
+
+def simulate(sc: Scenario, controller: str | Controller = "proposed", *,
+             solver: str | None = None, seed: int | None = None, loop: str = "auto",
+             capture: bool = False, vehicle: VehicleProtocol | None = None,
+             path: PathProtocol | None = None,
+             progress: Callable[[int, int], None] | None = None) -> Run:  # fmt: skip
+    """Run one closed loop.
 
     Parameters
     ----------
     sc : Scenario
-        The scenario (plant, path, gains, bounds, governor, run length).
-    controller : {"proposed", "eso", "pi"}
-        The governor with law (17); law (17) with u_o = u_c; the PI baseline.
+        Plant, path, gains, bounds, governor, run length.
+    controller : str or Controller
+        ``"proposed"`` (governor + law (17)), ``"eso"`` (law (17) with u_o = u_c), ``"pi"``,
+        ``"mpc"``, ``"mpc-oracle"``, or a user's object (:class:`study.controllers.Controller`).
     solver : str, optional
-        Overrides ``[governor] solver``.
+        The governor's solver (default ``[governor] solver``); any registry name.
     seed : int, optional
         Overrides ``[disturbance] seed``.
+    loop : {"auto", "compiled", "python"}
+        ``auto`` compiles whenever it can.
+    capture : bool
+        Record every governor instance (proposed controller).
+    vehicle, path : optional
+        A user's plant (:class:`study.vehicle.VehicleProtocol`) or path
+        (:class:`study.path.PathProtocol`); both run the Python loop.
+    progress : callable, optional
+        Called as ``progress(steps_done, steps_total)``.
 
     Raises
     ------
     ValueError
-        For an unknown controller.
+        For an unknown controller name or loop mode, or ``loop="compiled"`` where it cannot be.
     """
-    if controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}; one of {', '.join(CONTROLLERS)}")
-    sim, g, b, veh = sc.simulation, sc.gains, sc.bounds, sc.vehicle
-    dt = sim.dt
-    n = int(round(sim.duration / dt)) + 1
-    dist = sc.disturbance if seed is None else sc.replace("disturbance", seed=seed).disturbance
-    d_seq = disturbance_sequence(dist, n, dt)
-    path = Path(sc.path)
-    guide = Guidance(path, g, sc.path.speed, sc.path.chi0, dt)
-    m_u, m_q = veh.nominal_m_u, veh.nominal_m_q  # all the controllers know of the plant
-    eso_u = ESO(g.k1_u, g.k2_u, m_u, dt, sc.initial.u)
-    eso_q = ESO(g.k1_q, g.k2_q, m_q, dt, sc.initial.q)
-    gov = Governor(sc.governor, g, b, m_u, m_q, dt, solver) if controller == "proposed" else None
-    if gov is not None:
-        gov.capture = capture
-    pi_u, pi_q = PI(g.kp_u, g.ki_u, dt), PI(g.kp_q, g.ki_q, dt)
-    log = np.full((n, len(LOG_COLUMNS)), np.nan)
-    status = np.empty(n, dtype=object)
-    i0 = sc.initial
-    s = (i0.x, i0.z, i0.theta, i0.u, i0.w, i0.q)
-    u_o, q_o = i0.u, i0.q
-    h = dt / sim.substeps
-    diverged = None
-    steps = progress(range(n)) if progress is not None else range(n)
-    for k in steps:
-        t = k * dt
-        x, z, th, u, w, q = s
-        chi = guide.chi
-        if gov is not None:
-            ue_hat, qe_hat = eso_u.v_hat - u_o, eso_q.v_hat - q_o
+    if seed is not None:
+        sc = sc.replace("disturbance", seed=int(seed))
+    solver_name = solver or sc.governor.solver
+    label, code, obj = _resolve_controller(controller, sc, solver_name)
+    compiled_ok = (code is not None and vehicle is None and path is None
+                   and (code != lp.PROPOSED or solver_name in ("exact", "pnn")))  # fmt: skip
+    if loop not in ("auto", "compiled", "python"):
+        raise ValueError(f"loop must be auto, compiled or python, got {loop!r}")
+    if loop == "compiled" and not compiled_ok:
+        raise ValueError("this run cannot be compiled: a Python solver, controller, vehicle "
+                         "or path needs the Python loop")  # fmt: skip
+    use_compiled = compiled_ok and loop != "python"
+    P = loop_params(sc, solver_name if code == lp.PROPOSED else "exact")
+    n = sc.n_steps
+    dist = disturbance_sequence(sc.disturbance, n, sc.simulation.dt)
+    X = initial_state(sc)
+    log = np.full((n, len(lp.LOG_COLUMNS)), np.nan)
+    cap = np.full((n if capture and label == "proposed" else 0, lp.CAPTURE_WIDTH), np.nan)
+    names = dict(_GOVERNOR_NAMES)
+    t0 = time.perf_counter()
+    if use_compiled:
+        k, diverged = 0, False
+        while k < n and not diverged:
+            k, diverged = lp.run_compiled(P, code, X, dist, log, cap, k, min(n, k + _CHUNK))
+            if progress is not None:
+                progress(k, n)
+        done = k
+    else:
+        done, diverged = _run_python(sc, P, label, code, obj, solver_name, X, dist, log, cap,
+                                     names, vehicle, path, progress)  # fmt: skip
+    wall = time.perf_counter() - t0
+    diverged_at = done * sc.simulation.dt if diverged else None
+    return Run(_frame(log, label, names), sc, label,
+               solver_name if label == "proposed" else None,
+               "compiled" if use_compiled else "python", diverged_at, wall,
+               cap if cap.shape[0] else None)  # fmt: skip
+
+
+def _run_python(sc: Scenario, P: lp.LoopParams, label: str, code: int | None, obj,
+                solver: str, X: np.ndarray, dist: np.ndarray, log: np.ndarray,
+                cap: np.ndarray, names: dict, vehicle, path,
+                progress) -> tuple[int, bool]:  # fmt: skip
+    """The same steps as :func:`study.loop.run_compiled`, with Python in the control slot."""
+    empty = np.empty(0)
+    if code == lp.PROPOSED and solver not in ("exact", "pnn"):
+        gov = _PythonGovernor(solver)
+
+        def control(s, k):
+            return gov.control(P, X, s, cap[k] if cap.shape[0] else empty)
+    elif code == lp.PROPOSED:
+        def control(s, k):
+            return lp.control_proposed(P, X, s, cap[k] if cap.shape[0] else empty)
+    elif code == lp.ESO:
+        def control(s, k):
+            return lp.control_eso(P, X, s)
+    elif code == lp.PI:
+        def control(s, k):
+            return lp.control_pi(P, X, s)
+    else:
+        if hasattr(obj, "status_names"):
+            names.update(obj.status_names)
+        user = _UserControl(obj, names)
+        obj.reset(controller_setup(sc))
+
+        def control(s, k):
+            return user.control(P, X, s, k)
+    n = P.n_steps
+    v = P.vehicle
+    report = max(1, n // 50)
+    for k in range(n):
+        pp = path.point(float(X[lp.S_CHI])) if path is not None else None
+        s = lp.sense(P, X) if pp is None else lp.sense_at(P, X, pp)
+        t0 = time.perf_counter()
+        c = control(s, k)
+        ctime = time.perf_counter() - t0
+        tau_u, tau_q = lp.actuate(P, s, c.tau_u, c.tau_q)
+        chi_rate = user.chi_rate if code is None else math.nan
+        if vehicle is None:
+            f_u, _, f_q = hydrodynamics(v, X[lp.S_TH], X[lp.S_U], X[lp.S_W], X[lp.S_Q])
+            masses = (v.m_u, v.m_q)
         else:
-            ue_hat = qe_hat = 0.0
-        u_c, q_c, xd, zd, x_e, z_e, th_e, th_d = guide.step(x, z, th, u, w, ue_hat, qe_hat)
-        q_lo, q_hi, tq_min, tq_max = speed_bounds(b, u)
-        su, sq = eso_u.sigma_hat, eso_q.sigma_hat
-        gap, its, st, gov_time = math.nan, 0, controller, math.nan
-        if gov is not None:
-            gov.last_time_s = math.nan
-            u_o, q_o, st, gap, its = gov(u, q, su, sq, u_c, q_c, tq_min, tq_max, q_lo, q_hi)
-            gov_time = gov.last_time_s
-            tau_u, tau_q = eso_law(m_u, g.k_u, u, u_o, su), eso_law(m_q, g.k_q, q, q_o, sq)
-        elif controller == "eso":
-            u_o, q_o = u_c, q_c
-            tau_u, tau_q = eso_law(m_u, g.k_u, u, u_c, su), eso_law(m_q, g.k_q, q, q_c, sq)
+            f_u, _, f_q = vehicle.hydrodynamics(*X[lp.S_TH : lp.S_Q + 1].tolist())
+            masses = (vehicle.m_u, vehicle.m_q)
+        lp.write_log(P, log[k], k, X, s, c, tau_u, tau_q, dist[k], ctime, f_u, f_q, *masses)
+        if vehicle is None:
+            ok = lp.advance(P, X, s, tau_u, tau_q, dist[k], chi_rate)
         else:
-            u_o, q_o = u_c, q_c
-            tau_u, tau_q = pi_u(u, u_c), pi_q(q, q_c)
-        if b.saturate:
-            tau_u = min(max(tau_u, b.tau_u_min), b.tau_u_max)
-            tau_q = min(max(tau_q, tq_min), tq_max)
-        d = (float(d_seq[k, 0]), float(d_seq[k, 1]), float(d_seq[k, 2]))
-        f_u, _, f_q = vehicle.hydrodynamics(veh, th, u, w, q)  # for the log only
-        log[k] = (t, x, z, th, u, w, q, chi, xd, zd, x_e, z_e, th_e, th_d, u_c, q_c, u_o, q_o,
-                  tau_u, tau_q, b.tau_u_min, b.tau_u_max, tq_min, tq_max, q_lo, q_hi,
-                  (f_u + d[0]) / veh.m_u, (f_q + d[2]) / veh.m_q, su, sq, eso_u.v_hat,
-                  eso_q.v_hat, gap, its, gov_time)  # fmt: skip
-        status[k] = st
-        eso_u.update(u, tau_u)
-        eso_q.update(q, tau_q)
-        for _ in range(sim.substeps):
-            s = _rk4(veh, s, h, tau_u, tau_q, d)
-        if not all(map(math.isfinite, s)) or abs(s[3]) > _DIVERGED_SPEED:
-            diverged = t + dt  # the rest of the log stays NaN
-            break
-    frame = pd.DataFrame(log, columns=list(LOG_COLUMNS))
-    frame.attrs["diverged_at_s"] = diverged
-    frame["governor_status"] = status
-    return frame
+            lp.advance_controller(P, X, s, tau_u, tau_q, chi_rate)
+            ok = lp.set_plant_state(X, _rk4_user(vehicle, tuple(X[:6].tolist()), P, tau_u,
+                                                 tau_q, dist[k]))  # fmt: skip
+        if progress is not None and (k % report == 0 or k == n - 1):
+            progress(k + 1, n)
+        if not ok:
+            return k + 1, True
+    return n, False
+
+
+def _rk4_user(vehicle: VehicleProtocol, s: tuple, P: lp.LoopParams, tau_u: float,
+              tau_q: float, d: np.ndarray) -> tuple:  # fmt: skip
+    """RK4 over one period for a user's vehicle, through the same kinetics (1)-(2)."""
+
+    def f(x):
+        fu, fw, fq = vehicle.hydrodynamics(x[2], x[3], x[4], x[5])
+        return kinetics(x, fu, fw, fq, vehicle.m_u, vehicle.m_w, vehicle.m_q, tau_u, tau_q,
+                        float(d[0]), float(d[1]), float(d[2]))  # fmt: skip
+
+    h = P.dt / P.substeps
+    for _ in range(P.substeps):
+        k1 = f(s)
+        k2 = f(tuple(a + 0.5 * h * b for a, b in zip(s, k1, strict=True)))
+        k3 = f(tuple(a + 0.5 * h * b for a, b in zip(s, k2, strict=True)))
+        k4 = f(tuple(a + h * b for a, b in zip(s, k3, strict=True)))
+        s = tuple(a + h / 6.0 * (p + 2 * q + 2 * r + w)
+                  for a, p, q, r, w in zip(s, k1, k2, k3, k4, strict=True))  # fmt: skip
+    return s

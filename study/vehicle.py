@@ -1,46 +1,131 @@
 """The vertical-plane AUV: kinematics (1), kinetics (2), and the hidden hydrodynamics.
 
-Only the simulator calls this module. Controllers see measurements and the nominal masses.
+Only the simulator calls this module: the controllers see measurements and the nominal masses
+(a test checks that no controller module imports it).
 
-Hydrodynamics (a reconstruction after the REMUS 100 model of Prestero, 2001, MIT thesis; the
-numbers live in the scenario's ``[vehicle]`` table, with their sources in the TOML comments)::
+Hydrodynamics (a reconstruction after the REMUS 100 model of Prestero, 2001; the numbers and
+their sources live in the scenario's ``[vehicle]`` table)::
 
-    f_u = -m_w w q + X_uu u|u|
-    f_w =  m_u u q + Z_ww w|w| + Z_uw u w
-    f_q =  M_uw u w + M_uq u q + M_qq q|q| - BG_W sin(theta)
+    f_u = -m_w w q + X_uu u|u|                         - (W - B) sin(theta)
+    f_w =  Z_uq u q + Z_ww w|w| + Z_uw u w             + (W - B) cos(theta)
+    f_q =  M_uw u w + M_uq u q + M_qq q|q|             - BG_W sin(theta)
 
-The Coriolis terms ``-m_w w q`` and ``m_u u q`` come from the rigid-body and added-mass matrices.
-``M_uw`` is Prestero's combined Munk and lift moment. The restoring moment depends on theta,
-which the paper's notation f_q(t, u, w, q) leaves out; the ESO lumps it into sigma_q all the same.
+The surge term ``-m_w w q`` is the rigid-body and added-mass Coriolis force; ``Z_uq`` lumps the
+heave Coriolis term with the added-mass and fin contributions, and ``M_uw`` is Prestero's
+combined Munk and lift moment. The restoring moment depends on theta, which the paper's
+notation f_q(t, u, w, q) leaves out; the ESO lumps it into sigma_q all the same.
+
+Every function is a numba kernel on :class:`VehicleParams`, called by the compiled loop and by
+the Python loop alike.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple, Protocol, runtime_checkable
+
+import numba
 
 from study.scenario import Vehicle
 
-__all__ = ["hydrodynamics", "rhs"]
+__all__ = ["VehicleParams", "VehicleProtocol", "hydrodynamics", "kinetics", "rhs", "rk4",
+           "vehicle_params"]
 
 
-def hydrodynamics(v: Vehicle, theta: float, u: float, w: float, q: float):
-    """(f_u, f_w, f_q) of (2): damping, coupling and restoring terms (N, N, N m)."""
-    f_u = -v.m_w * w * q + v.X_uu * u * abs(u)
-    f_w = v.m_u * u * q + v.Z_ww * w * abs(w) + v.Z_uw * u * w
-    f_q = v.M_uw * u * w + v.M_uq * u * q + v.M_qq * q * abs(q) - v.BG_W * math.sin(theta)
+class VehicleParams(NamedTuple):
+    """The hidden plant's numbers for the kernels (SI units, see :class:`Vehicle`)."""
+
+    m_u: float
+    m_w: float
+    m_q: float
+    X_uu: float
+    Z_ww: float
+    Z_uw: float
+    Z_uq: float
+    M_qq: float
+    M_uw: float
+    M_uq: float
+    BG_W: float
+    W_minus_B: float
+
+
+@runtime_checkable
+class VehicleProtocol(Protocol):
+    """A user's plant for the Python loop: masses and the hydrodynamic forces of (2).
+
+    ``m_u``, ``m_w``, ``m_q`` include added mass; ``hydrodynamics(theta, u, w, q)`` returns
+    ``(f_u, f_w, f_q)`` (N, N, N m). The loop integrates (1)-(2) (:func:`kinetics`) with it.
+    """
+
+    m_u: float
+    m_w: float
+    m_q: float
+
+    def hydrodynamics(self, theta: float, u: float, w: float,
+                      q: float) -> tuple[float, float, float]: ...  # fmt: skip
+
+
+def vehicle_params(v: Vehicle) -> VehicleParams:
+    """The kernel record of a scenario's vehicle (the nominal masses stay with the controller)."""
+    return VehicleParams(v.m_u, v.m_w, v.m_q, v.X_uu, v.Z_ww, v.Z_uw, v.Z_uq, v.M_qq, v.M_uw,
+                         v.M_uq, v.BG_W, v.W_minus_B)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def hydrodynamics(v: VehicleParams, theta: float, u: float, w: float,
+                  q: float) -> tuple[float, float, float]:  # fmt: skip
+    """(f_u, f_w, f_q) of (2): damping, coupling, restoring terms (N, N, N m)."""
+    s, c = math.sin(theta), math.cos(theta)
+    f_u = -v.m_w * w * q + v.X_uu * u * abs(u) - v.W_minus_B * s
+    f_w = v.Z_uq * u * q + v.Z_ww * w * abs(w) + v.Z_uw * u * w + v.W_minus_B * c
+    f_q = v.M_uw * u * w + v.M_uq * u * q + v.M_qq * q * abs(q) - v.BG_W * s
     return f_u, f_w, f_q
 
 
-def rhs(v: Vehicle, s, tau_u: float, tau_q: float, d_u: float, d_w: float, d_q: float):
-    """Time derivative of the state ``s = (x, z, theta, u, w, q)`` under (1)-(2)."""
-    _, _, th, u, w, q = s
+@numba.njit(cache=True)
+def kinetics(s: tuple, f_u: float, f_w: float, f_q: float, m_u: float, m_w: float, m_q: float,
+             tau_u: float, tau_q: float, d_u: float, d_w: float,
+             d_q: float) -> tuple[float, float, float, float, float, float]:  # fmt: skip
+    """Kinematics (1) and kinetics (2) given the hydrodynamic forces: ``d/dt (x, z, theta,
+    u, w, q)``. A user's vehicle supplies its own forces and masses to the same equations."""
+    th, u, w, q = s[2], s[3], s[4], s[5]
     c, sn = math.cos(th), math.sin(th)
-    f_u, f_w, f_q = hydrodynamics(v, th, u, w, q)
     return (
         u * c + w * sn,  # (1)
         -u * sn + w * c,  # (1)
         q,  # (1)
-        (f_u + tau_u + d_u) / v.m_u,  # (2)
-        (f_w + d_w) / v.m_w,  # (2)
-        (f_q + tau_q + d_q) / v.m_q,  # (2)
+        (f_u + tau_u + d_u) / m_u,  # (2)
+        (f_w + d_w) / m_w,  # (2)
+        (f_q + tau_q + d_q) / m_q,  # (2)
     )
+
+
+@numba.njit(cache=True)
+def rhs(v: VehicleParams, s: tuple, tau_u: float, tau_q: float, d_u: float, d_w: float,
+        d_q: float) -> tuple[float, float, float, float, float, float]:  # fmt: skip
+    """Time derivative of the state ``s = (x, z, theta, u, w, q)`` under (1)-(2)."""
+    f_u, f_w, f_q = hydrodynamics(v, s[2], s[3], s[4], s[5])
+    return kinetics(s, f_u, f_w, f_q, v.m_u, v.m_w, v.m_q, tau_u, tau_q, d_u, d_w, d_q)
+
+
+@numba.njit(cache=True)
+def _axpy(s: tuple, h: float, k: tuple) -> tuple:
+    return (s[0] + h * k[0], s[1] + h * k[1], s[2] + h * k[2], s[3] + h * k[3],
+            s[4] + h * k[4], s[5] + h * k[5])  # fmt: skip
+
+
+@numba.njit(cache=True)
+def rk4(v: VehicleParams, s: tuple, h: float, tau_u: float, tau_q: float, d_u: float,
+        d_w: float, d_q: float) -> tuple:  # fmt: skip
+    """One classical Runge-Kutta step of length h with the inputs and disturbance held."""
+    k1 = rhs(v, s, tau_u, tau_q, d_u, d_w, d_q)
+    k2 = rhs(v, _axpy(s, 0.5 * h, k1), tau_u, tau_q, d_u, d_w, d_q)
+    k3 = rhs(v, _axpy(s, 0.5 * h, k2), tau_u, tau_q, d_u, d_w, d_q)
+    k4 = rhs(v, _axpy(s, h, k3), tau_u, tau_q, d_u, d_w, d_q)
+    w = h / 6.0
+    return (s[0] + w * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
+            s[1] + w * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
+            s[2] + w * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]),
+            s[3] + w * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]),
+            s[4] + w * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4]),
+            s[5] + w * (k1[5] + 2 * k2[5] + 2 * k3[5] + k4[5]))  # fmt: skip

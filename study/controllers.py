@@ -1,0 +1,146 @@
+"""What a controller may see, and the controller protocol a user's controller implements.
+
+A controller receives a :class:`Measurement` each period: the measured states, the path point
+and errors, the guidance commands (9) as the baselines use them, the ESO's estimates, the bounds
+at this instant and the nominal masses. Never the simulator's hidden model (a test checks that
+no controller module imports :mod:`study.vehicle`). It returns the inputs, as a
+``(tau_u, tau_q)`` pair or a :class:`ControlOutput` that also says what to log.
+
+Examples
+--------
+The ESO-based law (17) on the commands, clipped to the bounds of each instant:
+
+>>> class Saturated:
+...     name = "eso-saturated"
+...     def reset(self, setup):
+...         self.k_u, self.k_q = setup.gains.k_u, setup.gains.k_q
+...     def step(self, m):
+...         tau_u = m.m_u * (-self.k_u * (m.u - m.u_c) - m.sigma_u_hat)
+...         tau_q = m.m_q * (-self.k_q * (m.q - m.q_c) - m.sigma_q_hat)
+...         # clip to the bounds of this instant: a saturating ESO law
+...         return (min(max(tau_u, m.tau_u_min), m.tau_u_max),
+...                 min(max(tau_q, m.tau_q_min), m.tau_q_max))
+>>> from study import load_scenario, simulate
+>>> sc = load_scenario("paper", {"simulation.duration": 5.0})
+>>> run = simulate(sc, Saturated())
+>>> bool((run.log.tau_q <= run.log.tau_q_max + 1e-12).all())
+True
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+__all__ = ["ControlOutput", "Controller", "ControllerSetup", "Measurement", "controller_setup"]
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """Everything a controller may use in one period (SI units, z down, angles in rad)."""
+
+    t: float
+    dt: float
+    # measured states
+    x: float
+    z: float
+    theta: float
+    u: float
+    w: float
+    q: float
+    # the path at the guidance's current parameter, and the errors (5)
+    chi: float
+    x_d: float
+    z_d: float
+    theta_d: float
+    x_e: float
+    z_e: float
+    beta: float  # atan2(w, u)
+    # LOS guidance (9) without the estimated inner-loop errors, as the baselines use it
+    u_c: float
+    q_c: float
+    theta_c: float
+    theta_e: float  # theta - theta_c
+    # the ESO (13)
+    u_hat: float
+    q_hat: float
+    sigma_u_hat: float
+    sigma_q_hat: float
+    # bounds at this instant: velocity (20) and inputs (4)
+    u_lower: float
+    u_upper: float
+    q_lower: float
+    q_upper: float
+    tau_u_min: float
+    tau_u_max: float
+    tau_q_min: float
+    tau_q_max: float
+    # nominal masses (what the controllers know of the plant)
+    m_u: float
+    m_q: float
+
+
+@dataclass(frozen=True, slots=True)
+class ControlOutput:
+    """A controller's answer: the inputs, and optionally what the log records of it.
+
+    ``u_o``, ``q_o`` default to the commands; ``status`` is a short label (logged per step);
+    ``chi_rate`` lets a controller that owns the path parameter (the MPC) move it instead of
+    the guidance's update law; ``slack`` is the largest soft-constraint slack it used.
+    """
+
+    tau_u: float
+    tau_q: float
+    u_c: float = math.nan
+    q_c: float = math.nan
+    u_o: float = math.nan
+    q_o: float = math.nan
+    status: str = "none"
+    slack: float = 0.0
+    chi_rate: float = math.nan
+    iterations: int = 0
+
+
+@dataclass(frozen=True)
+class ControllerSetup:
+    """The scenario as a controller may see it: everything but the hidden plant.
+
+    ``m_u``, ``m_q`` are the nominal masses; the path, bounds, gains, governor and MPC settings
+    are the scenario's own tables.
+    """
+
+    name: str
+    path: object
+    bounds: object
+    gains: object
+    governor: object
+    mpc: object
+    initial: object
+    m_u: float
+    m_q: float
+    dt: float
+    duration: float
+
+
+def controller_setup(sc) -> ControllerSetup:
+    """What a controller's ``reset`` receives for scenario ``sc``."""
+    return ControllerSetup(sc.name, sc.path, sc.bounds, sc.gains, sc.governor, sc.mpc,
+                           sc.initial, sc.vehicle.nominal_m_u, sc.vehicle.nominal_m_q,
+                           sc.simulation.dt, sc.simulation.duration)  # fmt: skip
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A controller the loop can run in place of a built-in name.
+
+    ``name`` labels the run; ``reset(setup)`` is called once before the first period with a
+    :class:`ControllerSetup` (the gains, bounds and nominal masses; not the hidden plant);
+    ``step(measurement)`` returns ``(tau_u, tau_q)`` or a :class:`ControlOutput`.
+    """
+
+    name: str
+
+    def reset(self, setup: ControllerSetup) -> None: ...
+
+    def step(self, m: Measurement) -> ControlOutput | tuple[float, float]: ...
