@@ -2,15 +2,18 @@
 
 Input columns: ``id`` and the fields of :data:`solvers.problem.FIELDS`; any extra column passes
 through. Output: every input column, then :data:`OUTPUT_COLUMNS`, one row per input row in input
-order. Nothing is written unless every row is valid, and the output file is replaced atomically
-(written beside it, then renamed), so an existing file is never left half-written.
+order. Every row is validated before anything is solved: a row with more or fewer fields than
+the header, a field that is not a plain decimal number (``3_1.4`` is not one, although Python's
+``float`` reads it as 31.4), or an invalid problem is reported with the row's id and field.
+Writing is the caller's (the command line writes atomically).
 """
 
 from __future__ import annotations
 
-import contextlib
+import csv
+import io
 import os
-import tempfile
+import re
 from pathlib import Path
 
 import numpy as np
@@ -20,12 +23,24 @@ from solvers.base import Solver
 from solvers.errors import BatchError, InvalidProblem
 from solvers.problem import FIELDS, Problem
 
-__all__ = ["INPUT_COLUMNS", "OUTPUT_COLUMNS", "read_batch", "solve_batch", "write_atomic"]
+__all__ = ["INPUT_COLUMNS", "OUTPUT_COLUMNS", "parse_number", "read_batch", "solve_batch"]
 
 INPUT_COLUMNS: tuple[str, ...] = ("id", *FIELDS)
 OUTPUT_COLUMNS: tuple[str, ...] = (
-    "u_o", "q_o", "y", "status", "objective", "max_violation", "iterations", "solve_time_s",
+    "u_o", "q_o", "y", "status", "raw_status", "objective", "max_violation", "rel_violation",
+    "rel_gap", "iterations", "solve_time_s",
 )  # fmt: skip
+
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:inf|infinity|nan)",
+                     re.IGNORECASE)  # fmt: skip
+
+
+def parse_number(text: str) -> float:
+    """A plain decimal number, ``inf``/``-inf`` or ``nan``; anything else raises ValueError."""
+    t = text.strip()
+    if not _NUMBER.fullmatch(t):
+        raise ValueError(t)
+    return float(t)
 
 
 def read_batch(path: str | os.PathLike) -> tuple[pd.DataFrame, list[Problem]]:
@@ -34,36 +49,55 @@ def read_batch(path: str | os.PathLike) -> tuple[pd.DataFrame, list[Problem]]:
     Returns
     -------
     (frame, problems)
-        The file as read (all columns, as text where not numeric) and one Problem per row.
+        The file as read (every column as text) and one Problem per row.
 
     Raises
     ------
     BatchError
-        If the file is missing or unreadable, a required column is missing, or any row is
-        invalid; ``lines`` then holds one line per offending row, naming its id and field.
+        If the file is missing, a folder, unreadable or not UTF-8, a required column is
+        missing, or any row is invalid; ``lines`` then holds one line per offending row.
     """
     path = Path(path)
-    if not path.is_file():
-        raise BatchError([f"{path}: no such file"])
+    if path.is_dir():
+        raise BatchError([f"{path}: is a folder, not a CSV file"])
     try:
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise BatchError([f"{path}: not a readable CSV file ({exc})".splitlines()[0]]) from None
-    missing = [c for c in INPUT_COLUMNS if c not in frame.columns]
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise BatchError([f"{path}: no such file"]) from None
+    except OSError as exc:
+        raise BatchError([f"{path}: cannot read ({exc.strerror})"]) from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise BatchError([f"{path}: not UTF-8 text (byte {exc.start})"]) from None
+    rows = list(csv.reader(io.StringIO(text)))
+    rows = [r for r in rows if r]  # blank lines carry no problem
+    if not rows:
+        raise BatchError([f"{path}: empty file (no header)"])
+    header = [h.strip() for h in rows[0]]
+    missing = [c for c in INPUT_COLUMNS if c not in header]
     if missing:
         raise BatchError([f"{path}: missing column(s): {', '.join(missing)}"])
+    if len(set(header)) != len(header):
+        raise BatchError([f"{path}: repeated column name(s) in the header"])
+    col = {h: i for i, h in enumerate(header)}
     problems: list[Problem] = []
     errors: list[str] = []
-    for i, row in enumerate(frame.itertuples(index=False)):
-        rec = row._asdict()
-        rid = rec["id"] if rec["id"] != "" else f"<row {i + 1}>"
+    body = rows[1:]
+    for i, row in enumerate(body):
+        rid = row[col["id"]].strip() if len(row) > col["id"] and row[col["id"]].strip() else (
+            f"<row {i + 1}>")  # fmt: skip
+        if len(row) != len(header):
+            errors.append(f"{path}: row id={rid} (line {i + 2}): {len(row)} fields, the header "
+                          f"has {len(header)}")  # fmt: skip
+            continue
         values, bad = {}, None
         for name in FIELDS:
-            text = rec[name].strip()
+            t = row[col[name]].strip()
             try:
-                values[name] = float(text)
+                values[name] = parse_number(t)
             except ValueError:
-                bad = f"{name} is not a number ({text!r})" if text else f"{name} is empty"
+                bad = f"{name} is not a number ({t!r})" if t else f"{name} is empty"
                 break
         if bad is None:
             try:
@@ -74,6 +108,7 @@ def read_batch(path: str | os.PathLike) -> tuple[pd.DataFrame, list[Problem]]:
         errors.append(f"{path}: row id={rid}: {bad}")
     if errors:
         raise BatchError(errors)
+    frame = pd.DataFrame(body, columns=header, dtype=str)
     return frame, problems
 
 
@@ -83,47 +118,20 @@ def solve_batch(frame: pd.DataFrame, problems: list[Problem], solver: Solver) ->
     Rows are solved cold and independently (no warm start across rows).
     """
     n = len(problems)
-    out = {
-        "u_o": np.empty(n), "q_o": np.empty(n), "y": np.empty(n),
-        "status": np.empty(n, dtype=object), "objective": np.empty(n),
-        "max_violation": np.empty(n), "iterations": np.empty(n, dtype=np.int64),
-        "solve_time_s": np.empty(n),
-    }  # fmt: skip
+    out: dict[str, np.ndarray] = {c: np.empty(n) for c in OUTPUT_COLUMNS}
+    for c in ("status", "raw_status"):
+        out[c] = np.empty(n, dtype=object)
+    out["iterations"] = np.empty(n, dtype=np.int64)
     if problems:
         solver.solve(problems[0])  # load compiled kernels / canonicalise before timing
     for i, p in enumerate(problems):
         s = solver.solve(p)
         out["u_o"][i], out["q_o"][i], out["y"][i] = s.rho[0], s.rho[1], s.y
-        out["status"][i] = s.status.value
+        out["status"][i], out["raw_status"][i] = s.status.value, s.raw_status
         out["objective"][i], out["max_violation"][i] = s.objective, s.max_violation
+        out["rel_violation"][i], out["rel_gap"][i] = s.rel_violation, s.rel_gap
         out["iterations"][i], out["solve_time_s"][i] = s.iterations, s.solve_time_s
     result = frame.drop(columns=[c for c in OUTPUT_COLUMNS if c in frame.columns]).copy()
     for c in OUTPUT_COLUMNS:
         result[c] = out[c]
     return result
-
-
-def write_atomic(frame: pd.DataFrame, path: str | os.PathLike) -> None:
-    """Write ``frame`` as CSV to ``path`` through a temporary file and an atomic rename.
-
-    Raises
-    ------
-    BatchError
-        If the folder does not exist or cannot be written; ``path`` is then untouched.
-    """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise BatchError([f"{path}: folder {folder} does not exist"])
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as exc:
-        raise BatchError([f"{path}: cannot write ({exc.strerror})"]) from None
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            frame.to_csv(fh, index=False, float_format="%.17g")
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise

@@ -7,8 +7,14 @@
 * the gain guideline k in [omega_o/10, omega_o/5] and rho = k_1 - k > 0;
 * Lemmas 1-3 and Theorem 1: P of A'P + PA = -eps I, the ISS gains and ultimate bounds, held
   against a simulation;
-* the same loop written as interconnected ``control.nlsys`` and integrated by
-  ``control.input_output_response`` at tight tolerances, against the fixed-step simulator.
+* the loop as an interconnected ``control.nlsys`` (:func:`study.interconnect.build_loop`)
+  integrated by ``control.input_output_response`` at tight tolerances, against the fixed-step
+  simulator;
+* the vehicle at cruise: the linearised open-loop pitch dynamics at the path speed, and the
+  pitch moment the path needs, against the pitch bound (is the scenario physically possible?);
+* the effective kinetic gains: with no constraint active the governor settles at
+  ``q_o - q = (lam1/lam2) (X_q - q_hat)`` (X_q the rest of (9)), so law (17) acts with
+  ``k lam1/lam2``; the bandwidths and the guideline are reported for the effective gains.
 
 The Lyapunov constant is called ``eps_lyap`` here: the paper's epsilon of Sec. III-B is not the
 PNN's epsilon. The bounds do not depend on it (P scales with it).
@@ -16,23 +22,20 @@ PNN's epsilon. The bounds do not depend on it (P scales with it).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import control as ct
 import numpy as np
 import pandas as pd
 
-from study import vehicle
-from study.guidance import commands, path_update
-from study.laws import eso_law
 from study.observer import eso_matrices
-from study.path import Path
+from study.path import DesiredPath
 from study.scenario import Scenario
 
 __all__ = [
-    "HALF_POWER_DB", "bandwidth_table", "cross_check", "eso_channel", "gain_sweep", "guideline",
-    "lyapunov", "theorem1_bounds", "theorem1_check",
+    "HALF_POWER_DB", "bandwidth_table", "cross_check", "effective_gains", "eso_channel",
+    "gain_sweep", "guideline", "lyapunov", "theorem1_bounds", "theorem1_check",
+    "vehicle_at_cruise",
 ]  # fmt: skip
 
 # The half-power point, -20 log10(sqrt 2) = -3.0103 dB; python-control's default is -3 dB.
@@ -89,29 +92,54 @@ def guideline(k1: float, k2: float, k: float) -> dict:
             "rho": k1 - k, "rho_positive": k1 - k > 0.0}  # fmt: skip
 
 
+def path_speed(sc: Scenario) -> float:
+    """The speed the path update asks for at chi0: ``u_d*(chi0) v_s`` (m/s)."""
+    return sc.path.speed * DesiredPath(sc.path).point(sc.path.chi0).u_d_star
+
+
 def cruise_rates(sc: Scenario, U: float | None = None) -> dict:
     """Rates (1/s) of the kinematic loop (11) linearised at cruise on the path (z_e = 0).
 
     x_e: k_x + mu u_d*; z_e: k_z = U / Delta; theta_e: k_theta.
     """
     g = sc.gains
-    p = Path(sc.path)
-    U = sc.path.speed * p.u_d_star(sc.path.chi0) if U is None else U
-    return {"x_e": g.k_x + g.mu * p.u_d_star(sc.path.chi0), "z_e": U / g.delta,
-            "theta_e": g.k_theta}  # fmt: skip
+    u_d = DesiredPath(sc.path).point(sc.path.chi0).u_d_star
+    U = path_speed(sc) if U is None else U
+    return {"x_e": g.k_x + g.mu * u_d, "z_e": U / g.delta, "theta_e": g.k_theta}
+
+
+def effective_gains(sc: Scenario) -> dict[str, float]:
+    """The kinetic gains law (17) acts with under the governor when no constraint binds.
+
+    From (22) with no constraint active, ``q_o = (lam1 q_c + lam2 q)/(lam1 + lam2)``; with
+    ``q_c = X_q - (q_hat - q_o)`` from (9) its fixed point is
+    ``q_o - q = (lam1/lam2)(X_q - q_hat)``, where the ESO-based law has ``q_c - q = X_q - q``.
+    So k acts as ``k lam1/lam2`` (q_hat = q; infinite for lam2 = 0).
+    """
+    gv, g = sc.governor, sc.gains
+    out = {}
+    for ch, k in (("u", g.k_u), ("q", g.k_q)):
+        l1, l2 = getattr(gv, f"lam1_{ch}"), getattr(gv, f"lam2_{ch}")
+        out[ch] = k * l1 / l2 if l2 > 0 else math.inf
+    return out
 
 
 def bandwidth_table(sc: Scenario) -> pd.DataFrame:
-    """Bandwidths (rad/s) from the outer loop to the inner, with the ratio to the next outer."""
+    """Bandwidths (rad/s) from the outer loop to the inner, with the ratio to the next outer.
+
+    The kinetic loops appear with their effective gains (:func:`effective_gains`), the gain the
+    proposed controller acts with; the ESO-based law acts with the nominal ones.
+    """
     g = sc.gains
     kin = cruise_rates(sc)
+    eff = effective_gains(sc)
     eu, eq = eso_channel(g.k1_u, g.k2_u), eso_channel(g.k1_q, g.k2_q)
     rows = [
         ("kinematic z_e (k_z = U/Delta)", kin["z_e"]),
         ("kinematic theta_e (k_theta)", kin["theta_e"]),
         ("kinematic x_e (k_x + mu u_d*)", kin["x_e"]),
-        ("kinetic surge (18), k_u", g.k_u),
-        ("kinetic pitch (18), k_q", g.k_q),
+        (f"kinetic surge (18), k_u lam1/lam2 (nominal {g.k_u:g})", eff["u"]),
+        (f"kinetic pitch (18), k_q lam1/lam2 (nominal {g.k_q:g})", eff["q"]),
         ("ESO surge, sigma -> sigma_hat (-3.01 dB)", eu["eso_bandwidth"]),
         ("ESO pitch, sigma -> sigma_hat (-3.01 dB)", eq["eso_bandwidth"]),
         ("PNN, 1/epsilon", 1.0 / sc.governor.epsilon),
@@ -119,6 +147,66 @@ def bandwidth_table(sc: Scenario) -> pd.DataFrame:
     df = pd.DataFrame(rows, columns=["loop", "bandwidth_rad_s"])
     df["ratio_to_previous"] = df["bandwidth_rad_s"] / df["bandwidth_rad_s"].shift(1)
     return df
+
+
+def vehicle_at_cruise(sc: Scenario) -> dict:
+    """The hidden plant at the path speed: pitch stability, and can it hold the path?
+
+    The open-loop pitch dynamics linearised at ``u = u_d* v_s``, ``w = q = theta = 0`` (states
+    w, q, theta; the quadratic damping has no linear part) give the oscillatory pair's period
+    and damping ratio. ``path_moment_max_Nm`` is the largest |tau_q| that holds the path's
+    pitch with no disturbance: along chi from chi0 over the run, at theta = theta_d,
+    q = theta_d' v_s, q' = theta_d'' v_s^2 (by differences), and w from the heave equilibrium.
+    The scenario is physically possible when that moment is inside tau_q_max at the path speed
+    and the pitch dynamics are stable.
+    """
+    from scipy.optimize import brentq
+
+    v = sc.vehicle
+    u0 = path_speed(sc)
+    A = np.array([[v.Z_uw * u0 / v.m_w, v.Z_uq * u0 / v.m_w, 0.0],
+                  [v.M_uw * u0 / v.m_q, v.M_uq * u0 / v.m_q, -v.BG_W / v.m_q],
+                  [0.0, 1.0, 0.0]])  # fmt: skip
+    ev = np.linalg.eigvals(A)
+    osc = [e for e in ev if abs(e.imag) > 1e-12]
+    if osc:
+        e = osc[0]
+        wn = abs(e)
+        zeta, period = -e.real / wn, 2 * math.pi / abs(e.imag)
+    else:
+        zeta, period = math.nan, math.inf
+    path = DesiredPath(sc.path)
+    vs = sc.path.speed
+    chis = np.linspace(sc.path.chi0, sc.path.chi0 + vs * sc.simulation.duration, 400)
+    h = 1e-3
+    moments = []
+    for chi in chis:
+        pt = path.point(chi)
+        th = pt.theta_d
+        q = pt.dtheta_d * vs
+        qdot = (path.point(chi + h).dtheta_d - path.point(chi - h).dtheta_d) / (2 * h) * vs * vs
+        u = pt.u_d_star * vs
+
+        def heave(w, th=th, q=q, u=u):
+            return (v.Z_uq * u * q + v.Z_ww * w * abs(w) + v.Z_uw * u * w
+                    + v.W_minus_B * math.cos(th))  # fmt: skip
+
+        w = brentq(heave, -1.0, 1.0) if heave(-1.0) * heave(1.0) < 0 else 0.0
+        f_q = v.M_uw * u * w + v.M_uq * u * q + v.M_qq * q * abs(q) - v.BG_W * math.sin(th)
+        moments.append(v.m_q * qdot - f_q)
+    moments = np.abs(np.array(moments))
+    b = sc.bounds
+    s = u0 if b.as_printed else max(abs(u0), b.speed_floor)
+    tau_max = b.tau_q_gain * (s * s + s)
+    stable = bool(np.all(ev.real < 0))
+    return {"label": v.label, "path_speed_mps": u0, "restoring_moment_Nm": v.BG_W,
+            "pitch_eigenvalues": [complex(e) for e in ev], "pitch_stable": stable,
+            "pitch_period_s": period, "pitch_damping_ratio": zeta,
+            "path_moment_max_Nm": float(moments.max()),
+            "path_moment_at_chi_Nm": float(chis[int(np.argmax(moments))]),
+            "tau_q_max_at_cruise_Nm": tau_max,
+            "moment_share_of_bound": float(moments.max() / tau_max),
+            "physically_possible": bool(stable and moments.max() < tau_max)}  # fmt: skip
 
 
 def lyapunov(k1_u: float, k2_u: float, k1_q: float, k2_q: float, eps_lyap: float = 1.0) -> dict:
@@ -180,8 +268,11 @@ def theorem1_check(sc: Scenario, log: pd.DataFrame, theta_bar: float = 0.5,
     lb_star = float(np.hypot(rate("u_o"), rate("q_o")).max())
     ly = lyapunov(g.k1_u, g.k2_u, g.k1_q, g.k2_q)
     lam_K = min(cruise_rates(sc).values())
-    b = theorem1_bounds(ly, lam_K, (g.k_u, g.k_q), (g.k1_u - g.k_u, g.k1_q - g.k_q),
-                        sigma_star, lo_star, lb_star, theta_bar)  # fmt: skip
+    # Theorem 1 for the proposed controller: the kinetic gains it acts with (effective_gains)
+    eff = effective_gains(sc)
+    k_c = (min(eff["u"], 1e300), min(eff["q"], 1e300))
+    b = theorem1_bounds(ly, lam_K, k_c, (g.k1_u - k_c[0], g.k1_q - k_c[1]), sigma_star,
+                        lo_star, lb_star, theta_bar)  # fmt: skip
     e1 = np.sqrt(log.x_e**2 + log.z_e**2 + log.theta_e**2)[m]
     e2 = np.sqrt((log.u_hat - log.u) ** 2 + (log.sigma_u_hat - log.sigma_u) ** 2
                  + (log.q_hat - log.q) ** 2 + (log.sigma_q_hat - log.sigma_q) ** 2)[m]  # fmt: skip
@@ -194,83 +285,40 @@ def theorem1_check(sc: Scenario, log: pd.DataFrame, theta_bar: float = 0.5,
 
 
 # -- the simulator cross-check ---------------------------------------------------------------
-def _nlsys_loop(sc: Scenario):
-    """Plant, ESO and the ESO-based law with guidance as interconnected control.nlsys."""
-    v, g, path = sc.vehicle, sc.gains, Path(sc.path)
-    m_u, m_q = v.nominal_m_u, v.nominal_m_q
-    A_u, B_u = eso_matrices(g.k1_u, g.k2_u)
-    A_q, B_q = eso_matrices(g.k1_q, g.k2_q)
-
-    def plant(t, x, u, params):
-        return np.array(vehicle.rhs(v, x, u[0], u[1], 0.0, 0.0, 0.0))
-
-    def eso(t, x, u, params):  # inputs: u, q, tau_u, tau_q
-        du = A_u @ x[:2] + B_u @ np.array([u[0], u[2] / m_u])
-        dq = A_q @ x[2:] + B_q @ np.array([u[1], u[3] / m_q])
-        return np.concatenate((du, dq))
-
-    def law(x_c, y):  # x_c = (chi, chi_s, xi); y = plant outputs and ESO sigma_hats
-        u_c, q_c, *_ = commands(path, g, sc.path.speed, x_c[0], x_c[2], *y[:5], 0.0, 0.0)
-        return (eso_law(m_u, g.k_u, y[3], u_c, y[6]), eso_law(m_q, g.k_q, y[5], q_c, y[7]))
-
-    def ctrl_update(t, x, u, params):
-        *_, x_e, _, _, _, theta_c = commands(path, g, sc.path.speed, x[0], x[2], *u[:5],
-                                             0.0, 0.0)  # fmt: skip
-        dchi, dchi_s = path_update(g, sc.path.speed, x[1], x_e)
-        return np.array([dchi, dchi_s, (theta_c - x[2]) / g.theta_dot_filter])
-
-    def ctrl_output(t, x, u, params):
-        return np.array(law(x, u))
-
-    states = ["x", "z", "theta", "u", "w", "q"]
-    P = ct.nlsys(plant, lambda t, x, u, p: x, inputs=["tau_u", "tau_q"], outputs=states,
-                 states=6, name="plant")  # fmt: skip
-    E = ct.nlsys(eso, lambda t, x, u, p: x[[1, 3]], inputs=["u", "q", "tau_u", "tau_q"],
-                 outputs=["sigma_u_hat", "sigma_q_hat"], states=4, name="eso")
-    C = ct.nlsys(ctrl_update, ctrl_output, inputs=[*states, "sigma_u_hat", "sigma_q_hat"],
-                 outputs=["tau_u", "tau_q"], states=3, name="law")  # fmt: skip
-    loop = ct.interconnect([P, E, C], inputs=[], outputs=states)
-    i0 = sc.initial
-    th_c0 = commands(path, g, sc.path.speed, sc.path.chi0, 0.0, i0.x, i0.z, i0.theta, i0.u,
-                     i0.w, 0.0, 0.0)[-1]  # fmt: skip
-    x0 = [i0.x, i0.z, i0.theta, i0.u, i0.w, i0.q, i0.u, 0.0, i0.q, 0.0, sc.path.chi0, 0.0,
-          th_c0]  # fmt: skip
-    return loop, x0
-
-
 def cross_check(sc: Scenario, periods=(0.04, 0.02, 0.01, 0.005), duration: float = 20.0,
-                rtol: float = 1e-9) -> pd.DataFrame:  # fmt: skip
+                rtol: float = 1e-9) -> tuple[pd.DataFrame, float]:  # fmt: skip
     """Largest deviation of the fixed-step simulator from python-control's, per period.
 
-    The ESO-based law (no governor) on ``sc`` without disturbances, over ``duration`` seconds;
-    the reference is ``control.input_output_response`` with ``solve_ivp`` at ``rtol``. The
-    fitted order is the slope of log(deviation) against log(period).
+    The ESO-based law on ``sc`` without disturbances, over ``duration`` seconds; the reference
+    is :func:`study.interconnect.build_loop` integrated by ``control.input_output_response``
+    (RK45 at ``rtol``). Returns the table and the fitted order (the slope of log(deviation)
+    against log(period)).
     """
+    from study.interconnect import build_loop, loop_initial_state
     from study.simulate import simulate
 
-    quiet = dataclasses.replace(sc.disturbance, sigma_u=0.0, sigma_w=0.0, sigma_q=0.0,
-                                step_u=0.0, step_w=0.0, step_q=0.0)  # fmt: skip
-    sc = dataclasses.replace(sc, disturbance=quiet)
-    loop, x0 = _nlsys_loop(sc)
+    quiet = {"disturbance.sigma_u": 0.0, "disturbance.sigma_w": 0.0, "disturbance.sigma_q": 0.0,
+             "disturbance.step_u": 0.0, "disturbance.step_w": 0.0, "disturbance.step_q": 0.0}
+    sc = sc.with_overrides(quiet)
+    loop = build_loop(sc, "eso")
     t_ref = np.linspace(0.0, duration, int(round(duration / 0.04)) + 1)
-    ref = ct.input_output_response(loop, t_ref, 0, x0, solve_ivp_method="RK45",
+    ref = ct.input_output_response(loop, t_ref, 0, loop_initial_state(sc),
+                                   solve_ivp_method="RK45",
                                    solve_ivp_kwargs={"rtol": rtol, "atol": rtol * 1e-2})
-    y_ref = np.asarray(ref.outputs)  # (6, n)
+    y_ref = np.asarray(ref.outputs)[:6]  # (6, n)
     rows = []
     for dt in periods:
-        run = dataclasses.replace(sc, simulation=dataclasses.replace(
-            sc.simulation, duration=duration, dt=dt))  # fmt: skip
-        log = simulate(run, "eso")
+        run = simulate(sc.with_overrides({"simulation.duration": duration,
+                                          "simulation.dt": dt}), "eso")  # fmt: skip
         stride = int(round(0.04 / dt))
-        ours = log[["x", "z", "theta", "u", "w", "q"]].to_numpy()[::stride].T
+        ours = run.log[["x", "z", "theta", "u", "w", "q"]].to_numpy()[::stride].T
         dev = np.abs(ours - y_ref)
         rows.append({"dt": dt, "max_position_dev_m": float(dev[:2].max()),
                      "max_theta_dev_rad": float(dev[2].max()),
                      "max_speed_dev": float(dev[3:].max())})  # fmt: skip
     df = pd.DataFrame(rows)
-    order = np.polyfit(np.log(df.dt), np.log(df.max_position_dev_m), 1)[0]
-    df.attrs["order"] = float(order)
-    return df
+    order = float(np.polyfit(np.log(df.dt), np.log(df.max_position_dev_m), 1)[0])
+    return df, order
 
 
 def gain_sweep(sc: Scenario, k_q_values=(0.5, 1.0, 2.0, 4.0, 8.0),
@@ -280,18 +328,20 @@ def gain_sweep(sc: Scenario, k_q_values=(0.5, 1.0, 2.0, 4.0, 8.0),
     from study.simulate import simulate
 
     rows = []
+    ratio = sc.governor.lam1_q / sc.governor.lam2_q if sc.governor.lam2_q > 0 else math.inf
+    w = sc.gains.k1_q / 2
     for k in k_q_values:
-        run = dataclasses.replace(
-            sc, gains=dataclasses.replace(sc.gains, k_q=k, kp_q=sc.vehicle.nominal_m_q * k),
-            simulation=dataclasses.replace(sc.simulation, duration=duration))  # fmt: skip
-        log = simulate(run, "proposed")
-        s = summarise_run(log, sc.name, "proposed", sc.disturbance.seed)
-        w = sc.gains.k1_q / 2
-        rows.append({"k_q": k, "within_guideline": w / 10 <= k <= w / 5,
+        run = simulate(sc.with_overrides({"gains.k_q": k, "gains.kp_q": sc.vehicle.nominal_m_q * k,
+                                          "simulation.duration": duration}), "proposed")
+        s = summarise_run(run)
+        log = run.log
+        rows.append({"k_q": k, "effective_k_q": k * ratio,
+                     "within_guideline": bool(w / 10 <= k * ratio <= w / 5),
                      "iae_z_e": s["tracking"]["z_e"]["iae"],
                      "iae_theta_e": s["tracking"]["theta_e"]["iae"],
                      "final_norm": s["tracking"]["final_norm"],
                      "eso_rel_error_q": s["eso"]["q"]["relative"],
                      "rms_tau_q": float(np.sqrt(np.mean(log.tau_q**2))),
+                     "tau_q_rms_above_1hz": s["actuator"]["q"]["rms_above_1hz"],
                      "rms_q_tracking": float(np.sqrt(np.mean((log.q - log.q_o) ** 2)))})
     return pd.DataFrame(rows)

@@ -1,30 +1,225 @@
-"""Atomic file writing for the command line and the harness: a folder never holds half a file."""
+"""Writing outputs without destroying what the program did not create.
+
+* :func:`check_output_file` refuses, before any work, a target that is not a regular file (a
+  device, a FIFO, a folder), a target that is one of the inputs, and a folder that cannot be
+  written; a symlink is followed, and the file it points to is what gets replaced.
+* :func:`write_text` / :func:`write_bytes` / :func:`write_csv` write through a temporary file
+  in the target's folder and an atomic rename, keep the replaced file's permissions (a new file
+  gets ``0o666`` less the umask), and remove the temporary file on any failure.
+* :func:`replace_folder` builds a folder aside and swaps it in, replacing an existing folder
+  only when it is empty or carries the marker file of an earlier output of the same command.
+  Temporary folders have unique names and record their owner's pid: one left by a killed run
+  is removed by the next. Concurrent runs into one folder serialise on a lock file and swap
+  atomically (``renameat2(RENAME_EXCHANGE)`` on Linux).
+"""
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import errno
+import fcntl
 import os
+import shutil
+import stat
 import tempfile
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
-__all__ = ["write_text_atomic"]
+from study.errors import StudyError
+
+__all__ = ["OutputError", "check_output_file", "prepare_folder", "replace_folder", "write_bytes",
+           "write_csv", "write_text"]  # fmt: skip
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file beside it and an atomic rename.
+class OutputError(StudyError):
+    """An output that cannot be written safely; the message names the path and why."""
+
+
+def _umask_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def check_output_file(path: os.PathLike | str, inputs: Iterable[os.PathLike | str] = ()) -> Path:
+    """The file that writing to ``path`` will replace, after every check (nothing written).
 
     Raises
     ------
-    FileNotFoundError
-        If the folder does not exist (``path`` is then untouched).
+    OutputError
+        If the target exists and is not a regular file, is one of ``inputs``, or its folder
+        does not exist or cannot be written.
     """
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    p = Path(path)
+    target = p.resolve() if p.is_symlink() else p
+    if target.exists() and not target.is_file():
+        kind = "a folder" if target.is_dir() else "not a regular file (a device or a FIFO)"
+        raise OutputError(f"{path}: is {kind}; refusing to replace it")
+    for i in inputs:
+        ip = Path(i)
+        with contextlib.suppress(OSError):
+            if ip.exists() and target.exists() and os.path.samefile(ip, target):
+                raise OutputError(f"{path}: is the input file {i}; choose another output")
+        if ip.resolve() == target.resolve():
+            raise OutputError(f"{path}: is the input file {i}; choose another output")
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        raise OutputError(f"{path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{path}: folder {folder} is not writable")
+    return target
+
+
+def write_bytes(path: os.PathLike | str, data: bytes,
+                inputs: Iterable[os.PathLike | str] = ()) -> Path:  # fmt: skip
+    """Write ``data`` to ``path`` atomically (see the module docstring); returns the target."""
+    target = check_output_file(path, inputs)
+    mode = stat.S_IMODE(target.stat().st_mode) if target.exists() else _umask_mode()
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write ({exc.strerror})") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, mode)
+        os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        raise
+    return target
+
+
+def write_text(path: os.PathLike | str, text: str,
+               inputs: Iterable[os.PathLike | str] = ()) -> Path:  # fmt: skip
+    """:func:`write_bytes` of UTF-8 text."""
+    return write_bytes(path, text.encode("utf-8"), inputs)
+
+
+def write_csv(path: os.PathLike | str, frame, inputs: Iterable[os.PathLike | str] = (),
+              float_format: str = "%.17g") -> Path:  # fmt: skip
+    """A DataFrame as CSV, atomically; floats written to round-trip by default."""
+    return write_text(path, frame.to_csv(index=False, float_format=float_format), inputs)
+
+
+def prepare_folder(path: os.PathLike | str) -> Path:
+    """An output folder that exists (created with its parents) and can be written.
+
+    Raises
+    ------
+    OutputError
+        If ``path`` exists and is not a folder, or cannot be created or written.
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"{path}: exists and is not a folder")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot create the folder ({exc.strerror})") from None
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise OutputError(f"{path}: folder is not writable")
+    return p
+
+
+# -- folders built aside and swapped in ------------------------------------------------------
+_AT_FDCWD = -100
+_RENAME_EXCHANGE = 2
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux renameat2); False where the call is not available."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def folder_target(path: os.PathLike | str, marker: str) -> Path:
+    """The folder :func:`replace_folder` would replace, after every check (nothing written).
+
+    A symlink is followed. The folder may be missing, empty, or hold ``marker`` (an earlier
+    output of the same command); anything else is refused.
+    """
+    p = Path(path)
+    target = p.resolve() if p.is_symlink() else Path(os.path.abspath(p))
+    if target.exists():
+        if not target.is_dir():
+            raise OutputError(f"{path}: exists and is not a folder")
+        if any(target.iterdir()) and not (target / marker).is_file():
+            raise OutputError(
+                f"{path}: holds files this command did not write (no {marker} marker); "
+                "choose another folder or empty it"
+            )
+    parent = target.parent
+    if not parent.is_dir():
+        raise OutputError(f"{path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{path}: folder {parent} is not writable")
+    return target
+
+
+def replace_folder(path: os.PathLike | str, build: Callable[[Path], None], marker: str,
+                   marker_text: str = "") -> Path:  # fmt: skip
+    """Build a folder with ``build(work)`` beside ``path`` and swap it in.
+
+    ``path`` is replaced only if it is missing, empty or holds ``marker`` (checked before the
+    build and again at the swap); on any failure the temporary folder is removed and ``path``
+    is left as it was. Returns the target folder.
+    """
+    target = folder_target(path, marker)
+    parent, name = target.parent, target.name
+    for stale in parent.glob(f".{name}.build-*"):  # left by a run that was killed
+        with contextlib.suppress(OSError, ValueError):
+            pid = int((stale / ".pid").read_text())
+            if not _alive(pid):
+                shutil.rmtree(stale, ignore_errors=True)
+    work = Path(tempfile.mkdtemp(prefix=f".{name}.build-", dir=parent))
+    try:
+        (work / ".pid").write_text(str(os.getpid()))
+        build(work)
+        (work / ".pid").unlink()
+        (work / marker).write_text(marker_text)
+        os.chmod(work, 0o777 & ~(0o666 ^ _umask_mode()))  # mkdtemp made it 0o700
+        # the lock file stays: unlinking it would let a waiting run lock a dead inode
+        lock = parent / f".{name}.lock"
+        with open(lock, "a") as fh:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+            folder_target(target, marker)  # still ours to replace?
+            if target.exists():
+                if _exchange(work, target):
+                    shutil.rmtree(work, ignore_errors=True)  # work now holds the old folder
+                else:
+                    old = Path(tempfile.mkdtemp(prefix=f".{name}.old-", dir=parent))
+                    os.rmdir(old)
+                    os.rename(target, old)
+                    os.rename(work, target)
+                    shutil.rmtree(old, ignore_errors=True)
+            else:
+                os.rename(work, target)
+        return target
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
         raise

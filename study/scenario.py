@@ -24,6 +24,8 @@ from dataclasses import MISSING, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from study.errors import StudyError
+
 __all__ = [
     "MAX_STEPS", "Bounds", "Disturbance", "Gains", "GovernorSettings", "Initial", "MpcSettings",
     "PathSpec", "Scenario", "ScenarioError", "SimulationSettings", "Vehicle", "apply_overrides",
@@ -40,7 +42,7 @@ MAX_PNN_BUDGET = 1_000_000
 _SEED_MAX = 2**63
 
 
-class ScenarioError(ValueError):
+class ScenarioError(StudyError):
     """A scenario that cannot be loaded; the message names the file and the key."""
 
 

@@ -1,0 +1,51 @@
+"""Figures a paper would print: matplotlib's object-oriented API, SVG and 200 dpi PNG.
+
+No pyplot and no ``matplotlib.use``: a :class:`~matplotlib.figure.Figure` with its own Agg
+canvas, so library code never changes the caller's backend. Labels use mathtext with units;
+controllers carry the paper's names.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+__all__ = ["CONTROLLER_NAMES", "COLOURS", "new_figure", "save", "style"]
+
+CONTROLLER_NAMES = {"proposed": "proposed", "eso": "ESO-based", "pi": "PI", "mpc": "MPC",
+                    "mpc-oracle": "MPC (true model)"}  # fmt: skip
+COLOURS = {"proposed": "C0", "eso": "C1", "pi": "C2", "mpc": "C3", "mpc-oracle": "C4"}
+_STYLE = {
+    "font.size": 9, "axes.labelsize": 9, "axes.titlesize": 10, "legend.fontsize": 8,
+    "xtick.labelsize": 8, "ytick.labelsize": 8, "lines.linewidth": 1.2, "axes.grid": True,
+    "grid.alpha": 0.3, "savefig.bbox": "tight", "mathtext.fontset": "dejavusans",
+}  # fmt: skip
+
+
+def style():
+    """The report's style as a context: draw a figure inside it (rcParams restored after)."""
+    import matplotlib as mpl
+
+    return mpl.rc_context(_STYLE)
+
+
+def new_figure(width: float = 6.4, height: float = 3.6, rows: int = 1, cols: int = 1,
+               sharex: bool = False):  # fmt: skip
+    """A figure with its own Agg canvas and its axes (call inside :func:`style`)."""
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, cols, sharex=sharex, squeeze=False)
+    ax = axes[0, 0] if rows == cols == 1 else axes.ravel()
+    return fig, ax
+
+
+def save(fig: Figure, folder: Path, name: str) -> list[Path]:
+    """``name.png`` (200 dpi) and ``name.svg``; returns both paths."""
+    out = []
+    for ext, kw in (("png", {"dpi": 200}), ("svg", {"metadata": {"Date": None}})):
+        path = Path(folder) / f"{name}.{ext}"
+        fig.savefig(path, **kw)
+        out.append(path)
+    return out

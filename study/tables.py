@@ -1,0 +1,106 @@
+"""Readable tables for the terminal and the report: numbers to 3 significant figures, narrow.
+
+Numbers print with 3 significant figures and in exponent form only below 1e-3 (``1.6e-15``);
+booleans as yes/no; missing values as a dash. A table that would be wider than the page (100
+characters in a terminal, 8 columns on the report's first screens) keeps its leading columns
+and says how many it left out and where the full table is.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import pandas as pd
+
+__all__ = ["TERMINAL_WIDTH", "fmt", "markdown_table", "prose"]
+
+TERMINAL_WIDTH = 100
+
+
+def fmt(v, digits: int = 3) -> str:
+    """One value as the tables show it."""
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, int) and not isinstance(v, bool):
+        return str(v)
+    if isinstance(v, float) or hasattr(v, "dtype"):
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            return str(v)
+        if math.isnan(x):
+            return "–"
+        if math.isinf(x):
+            return "∞" if x > 0 else "-∞"
+        if x == 0.0:
+            return "0"
+        if abs(x) < 1e-3:
+            return f"{x:.{digits - 1}e}".replace("e-0", "e-")
+        if abs(x) >= 10 ** digits:
+            return f"{round(x, digits - 1 - int(math.floor(math.log10(abs(x))))):.0f}"
+        return f"{x:.{digits}g}"
+    return str(v)
+
+
+def markdown_table(df: pd.DataFrame, *, max_width: int | None = None,
+                   max_columns: int | None = None, full: str | None = None,
+                   index: bool = False) -> str:  # fmt: skip
+    """``df`` as a pipe table of formatted strings, cut to fit.
+
+    Parameters
+    ----------
+    max_width : int, optional
+        Drop trailing columns until every line fits (the terminal: :data:`TERMINAL_WIDTH`).
+    max_columns : int, optional
+        Keep at most this many columns (the report's first screens: 8).
+    full : str, optional
+        Where the full table is (a CSV name, or ``--wide``), named in the note on what was cut.
+    """
+    if index:
+        df = df.reset_index()
+    cols: Sequence[str] = list(df.columns)
+    keep = list(cols[:max_columns]) if max_columns else list(cols)
+    cells = [[fmt(v) for v in row] for row in df[keep].itertuples(index=False)]
+
+    def render(k: int) -> list[str]:
+        heads = [str(c) for c in keep[:k]]
+        widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(heads)]
+        numeric = [all(_numeric(r[i]) for r in cells) and cells for i in range(k)]
+        lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(heads, widths, strict=True))
+                 + " |",
+                 "|" + "|".join((":" if not numeric[i] else "") + "-" * (w + 1)
+                                + (":" if numeric[i] else "-")
+                                for i, w in enumerate(widths)) + "|"]  # fmt: skip
+        for r in cells:
+            lines.append("| " + " | ".join((r[i].rjust(w) if numeric[i] else r[i].ljust(w))
+                                           for i, w in enumerate(widths)) + " |")  # fmt: skip
+        return lines
+
+    k = len(keep)
+    lines = render(k)
+    while max_width is not None and k > 1 and max(len(s) for s in lines) > max_width:
+        k -= 1
+        lines = render(k)
+    left_out = len(cols) - k
+    text = "\n".join(lines)
+    if left_out:
+        where = f" (full table: {full})" if full else ""
+        text += f"\n\n{left_out} more column{'s' * (left_out > 1)} not shown{where}."
+    return text
+
+
+def _numeric(s: str) -> bool:
+    t = s.replace("e-", "").replace("e+", "").replace(".", "").replace("-", "").replace("∞", "")
+    return t.isdigit() or s == "–"
+
+
+def prose(text: str, width: int | None = TERMINAL_WIDTH) -> str:
+    """A paragraph wrapped at ``width`` (Markdown joins the lines again; None: no wrapping)."""
+    import textwrap
+
+    if width is None:
+        return text
+    return textwrap.fill(text, width=width, break_long_words=False, break_on_hyphens=False)
