@@ -32,15 +32,15 @@ _SLOW = {"pnn-reference": 8}
 def run_benchmark(
     n_per_case: int = 100, seed: int = 0, repeat: int = 3, solvers: Iterable[str] | None = None,
     progress: Callable[[Iterable], Iterable] | None = None,
-) -> pd.DataFrame:  # fmt: skip
+) -> pd.DataFrame:
     """Solve the instance set with every solver; one long-format row per (solver, instance).
 
     Returns
     -------
     pandas.DataFrame
-        Columns ``solver, case, instance, status, objective, exact_objective, objective_gap,
-        max_violation, iterations, time_us, call_us``. ``objective_gap`` is
-        ``|J - J_exact| / max(1, |J_exact|)`` where both are optimal.
+        Columns ``solver, case, instance, status, rel_gap, rel_violation, feasible,
+        iterations, time_us, call_us``: the check's relative gap and violation (where the
+        status is optimal), and whether the oracle finds the instance feasible.
     """
     instances = instance_set(n_per_case, seed)
     labels = list(solvers) if solvers is not None else available_solvers()
@@ -65,31 +65,29 @@ def run_benchmark(
                 best_call = min(best_call, time.perf_counter() - t0)
                 best = min(best, sol.build_time_s + sol.solve_time_s)
             ref = reference[k]
-            gap = np.nan
-            if sol.status is Status.OPTIMAL and ref.ok:
-                gap = abs(sol.objective - ref.objective) / max(1.0, abs(ref.objective))
-            rows.append((label, case, k, sol.status.value, sol.objective, ref.objective, gap,
-                         sol.max_violation, sol.iterations, best * 1e6, best_call * 1e6))
+            ok = sol.status is Status.OPTIMAL
+            rows.append((label, case, k, sol.status.value, sol.rel_gap if ok else np.nan,
+                         sol.rel_violation if ok else np.nan, ref.ok, sol.iterations,
+                         best * 1e6, best_call * 1e6))  # fmt: skip
     return pd.DataFrame(rows, columns=[
-        "solver", "case", "instance", "status", "objective", "exact_objective", "objective_gap",
-        "max_violation", "iterations", "time_us", "call_us"])  # fmt: skip
+        "solver", "case", "instance", "status", "rel_gap", "rel_violation", "feasible",
+        "iterations", "time_us", "call_us"])  # fmt: skip
 
 
 def summarise(results: pd.DataFrame) -> pd.DataFrame:
-    """One row per solver: timing percentiles, accuracy, status correctness, ratio to cvxpy.
+    """One row per solver: timing percentiles, accuracy, status correctness, ratios.
 
-    ``ratio_to_cvxpy_clarabel`` is the solver's median time over cvxpy-clarabel's (below 1 is
-    faster); ``speedup`` is its inverse. ``status_right`` is the fraction of instances whose
-    status is right: ``infeasible`` on infeasible ones, ``optimal`` with gap <= 1e-6 otherwise.
+    ``x_pnn`` and ``x_cvxpy_clarabel`` are the median time of the PNN (of cvxpy-clarabel)
+    over this solver's, measured in the same run: above 1 this solver is faster.
+    ``status_right`` is the fraction of instances whose status is right: ``infeasible`` on
+    infeasible ones, ``optimal`` (after the project's check) otherwise.
     """
-    feasible = results["exact_objective"].notna()
     out = []
     for label, g in results.groupby("solver", sort=False):
-        f = g[feasible.loc[g.index]]
-        inf = g[~feasible.loc[g.index]]
+        f = g[g["feasible"]]
+        inf = g[~g["feasible"]]
         opt = g[g["status"] == "optimal"]
-        right = ((inf["status"] == "infeasible").sum()
-                 + ((f["status"] == "optimal") & (f["objective_gap"] <= 1e-6)).sum())  # fmt: skip
+        right = (inf["status"] == "infeasible").sum() + (f["status"] == "optimal").sum()
         out.append({
             "solver": label,
             "instances": len(g),
@@ -98,16 +96,15 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
             "max_us": g["time_us"].max(),
             "call_median_us": g["call_us"].median(),
             "iterations_median": g["iterations"].median(),
-            "iterations_max": int(g["iterations"].max()),
             "optimal_rate": (f["status"] == "optimal").mean() if len(f) else np.nan,
             "infeasible_detected": (inf["status"] == "infeasible").mean() if len(inf) else np.nan,
             "status_right": right / len(g),
-            "max_objective_gap": opt["objective_gap"].max() if len(opt) else np.nan,
-            "max_violation": opt["max_violation"].max() if len(opt) else np.nan,
-        })
+            "max_rel_gap": opt["rel_gap"].max() if len(opt) else np.nan,
+            "max_rel_violation": opt["rel_violation"].max() if len(opt) else np.nan,
+        })  # fmt: skip
     table = pd.DataFrame(out)
-    base = table.loc[table["solver"] == "cvxpy-clarabel", "median_us"]
-    ref = float(base.iloc[0]) if len(base) else np.nan
-    table.insert(5, "ratio_to_cvxpy_clarabel", table["median_us"] / ref)
-    table.insert(6, "speedup", ref / table["median_us"])
+    for col, ref_name in (("x_pnn", "pnn"), ("x_cvxpy_clarabel", "cvxpy-clarabel")):
+        base = table.loc[table["solver"] == ref_name, "median_us"]
+        ref = float(base.iloc[0]) if len(base) else np.nan
+        table[col] = ref / table["median_us"]
     return table

@@ -235,6 +235,7 @@ def write_figures(a: Analysis, folder: Path) -> list[tuple[str, str]]:
         fig, ax = new_figure(5.6, 3.4)
         ax.plot(sw.k_q, sw.iae_theta_e, "o-", label=r"IAE of $\theta_e$ (rad s)")
         ax2 = ax.twinx()
+        ax2.grid(False)
         ax2.plot(sw.k_q, sw.rms_q_tracking, "s--", color="C1",
                  label=r"RMS $q - q_o$ (rad/s), right axis")  # fmt: skip
         inside = sw.k_q[sw.within_guideline]

@@ -1,7 +1,8 @@
 """``auv-study``: the command line; the only place that prints, exits, or turns errors into text.
 
-Every user error (a bad file, a bad value, an unknown name) ends in one line per problem on
-standard error and exit status 2, never a traceback.
+Every user error (a bad file, a bad value, an unknown name, an output that cannot be written)
+ends in one line on standard error and exit status 2, before any long work starts; never a
+traceback. Outputs are checked before the run and written atomically.
 """
 
 from __future__ import annotations
@@ -12,185 +13,215 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from solvers import SolverPackageError, available_solvers
-from study.scenario import ScenarioError
+from solvers import SolverPackageError, __version__, available_solvers
+from study.errors import StudyError
 
 EXIT_USAGE = 2
 
 _DESCRIPTION = """\
 Constrained path following of an underactuated AUV in the vertical plane (Peng, Wang, Han 2019):
-the closed loop and its baselines, python-control analyses, and the reference governor's
-problem (22) solved by a projection neural network, Clarabel, cvxpy and an exact oracle, compared
-offline and in the loop. `auv-study report` regenerates the whole study."""
+the closed loop and its baselines (ESO-based, PI, nonlinear MPC), python-control analyses, the
+reference governor's problem (22) solved by a projection neural network, conic solvers,
+generated code and an exact oracle, compared offline and in the loop, Monte Carlo campaigns
+and sensitivity studies. `auv-study report` regenerates the whole study."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (the usage goes to --help)."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's signature
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text} is negative")
+    return v
+
+
+def _pos_int(text: str) -> int:
+    v = _nonneg_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text} must be >= 1")
+    return v
+
+
+def _add_set(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario value (dotted key, repeatable), e.g. "
+                        "--set governor.e_max=0.9")  # fmt: skip
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="auv-study", description=_DESCRIPTION)
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parser = _Parser(prog="auv-study", description=_DESCRIPTION)
+    parser.add_argument("--version", action="version", version=f"auv-study {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                parser_class=_Parser)  # fmt: skip
 
-    solve = sub.add_parser(
-        "solve",
-        help="solve a CSV batch of governor problems with one solver",
-        description=(
-            "Read one governor problem (22) per row (columns id, lam1_u, lam2_u, lam1_q, lam2_q, "
-            "u_c, u, q_c, q, lo_u, hi_u, lo_q, hi_q, m_u, m_q, e_max; bounds may be inf/-inf; "
-            "extra columns pass through) and write every input column plus u_o, q_o, y, status, "
-            "objective, max_violation, iterations, solve_time_s, in input order. If any row is "
-            "invalid nothing is written and each offending row is reported; OUT is replaced "
-            "atomically."
-        ),
-    )
+    solve = sub.add_parser("solve", help="solve a CSV batch of governor problems with one solver",
+                           description=(
+        "Read one governor problem (22) per row (columns id, lam1_u, lam2_u, lam1_q, lam2_q, "
+        "u_c, u, q_c, q, lo_u, hi_u, lo_q, hi_q, m_u, m_q, e_max; bounds may be inf/-inf; extra "
+        "columns pass through) and write every input column plus u_o, q_o, y, status, "
+        "raw_status, objective, max_violation, rel_violation, rel_gap, iterations, "
+        "solve_time_s, in input order. If any row is invalid nothing is written and each "
+        "offending row is reported; OUT is replaced atomically."))  # fmt: skip
     solve.add_argument("--solver", required=True, metavar="NAME",
                        help=f"one of: {', '.join(available_solvers())}")  # fmt: skip
     solve.add_argument("--input", required=True, type=Path, metavar="IN.csv")
     solve.add_argument("--output", required=True, type=Path, metavar="OUT.csv")
 
-    bench = sub.add_parser(
-        "bench",
-        help="time every solver on a seeded instance set and print a table",
-        description=(
-            "Solve a fixed, seeded set of governor problems spanning every active-set case "
-            "(none, box, energy, both, infeasible) plus badly scaled ones with every installed "
-            "solver; print median, p95 and max microseconds per solve, iterations, the largest "
-            "objective gap to the exact oracle, the largest violation, and each solver's median "
-            "time as a ratio to cvxpy-clarabel measured in the same run."
-        ),
-    )
-    bench.add_argument("--cases", type=int, default=100, metavar="N",
+    bench = sub.add_parser("bench", help="time every solver and every loop; print tables",
+                           description=(
+        "Solve a fixed, seeded set of governor problems spanning every active-set case with "
+        "every installed solver (median, p95, max time, iterations, accuracy, each solver's "
+        "time as a ratio to the PNN and to cvxpy-clarabel in the same run), then time the "
+        "closed loops: simulated seconds per wall second of each controller in the compiled "
+        "and the Python loop, the compiled loop's speedup, and each controller's per-period "
+        "control time."))  # fmt: skip
+    bench.add_argument("--cases", type=_pos_int, default=100, metavar="N",
                        help="instances per case (default 100)")  # fmt: skip
-    bench.add_argument("--seed", type=int, default=0, help="instance-set seed (default 0)")
-    bench.add_argument("--repeat", type=int, default=3, metavar="K",
+    bench.add_argument("--seed", type=_nonneg_int, default=0, help="instance-set seed")
+    bench.add_argument("--repeat", type=_pos_int, default=3, metavar="K",
                        help="repetitions per instance, fastest kept (default 3)")  # fmt: skip
     bench.add_argument("--solvers", nargs="+", metavar="NAME",
                        help="solvers to run (default: every installed one, plus pnn-unscaled)")
-    bench.add_argument("--json", type=Path, metavar="FILE",
-                       help="also write the table as a list of records")  # fmt: skip
+    bench.add_argument("--json", type=Path, metavar="FILE", help="also write the results")
     bench.add_argument("--csv", type=Path, metavar="FILE",
                        help="also write every (solver, instance) result in long format")
-    bench.add_argument("--no-loop", action="store_true",
-                       help="skip the closed-loop benchmark (PNN governor against ESO-only)")
-    simulate = sub.add_parser(
-        "simulate",
-        help="run one closed loop and write its log and summary",
-        description=(
-            "Simulate a scenario (a shipped name or a TOML file) with the proposed controller "
-            "(reference governor + law (17)), the ESO-based law, or the PI baseline. Writes "
-            "DIR/timeseries.csv (one row per control period) and DIR/summary.json (tracking, "
-            "input-bound violations, ESO accuracy, governor figures)."
-        ),
-    )
+    bench.add_argument("--no-loop", action="store_true", help="skip the closed-loop timings")
+    bench.add_argument("--wide", action="store_true", help="print full-width tables")
+
+    simulate = sub.add_parser("simulate", help="run one closed loop; write its log and summary",
+                              description=(
+        "Simulate a scenario (a shipped name or a .toml file) with the proposed controller "
+        "(reference governor + law (17)), the ESO-based law, the PI baseline, or nonlinear "
+        "MPC. Writes DIR/timeseries.csv (one row per control period), DIR/summary.json and "
+        "DIR/scenario.toml (the resolved scenario: every value that ran)."))  # fmt: skip
     simulate.add_argument("--scenario", required=True, metavar="NAME_OR_FILE",
                           help="shipped: " + ", ".join(_scenario_names()))  # fmt: skip
-    simulate.add_argument("--controller", choices=("proposed", "eso", "pi"), default="proposed")
+    _add_set(simulate)
+    simulate.add_argument("--controller", default="proposed",
+                          choices=("proposed", "eso", "pi", "mpc", "mpc-oracle"))  # fmt: skip
     simulate.add_argument("--solver", metavar="NAME",
                           help="governor solver (default: the scenario's)")  # fmt: skip
-    simulate.add_argument("--seed", type=int, help="disturbance seed (default: the scenario's)")
+    simulate.add_argument("--mpc-solver", choices=("ipopt", "rti", "acados"),
+                          help="MPC configuration (default: the scenario's [mpc] solver)")
+    simulate.add_argument("--seed", type=_nonneg_int, help="disturbance seed")
+    simulate.add_argument("--loop", choices=("auto", "compiled", "python"), default="auto")
     simulate.add_argument("--out", required=True, type=Path, metavar="DIR")
-    analyse = sub.add_parser(
-        "analyse",
-        help="python-control analyses: bandwidths, guideline, Theorem 1 bounds, cross-check",
-        description=(
-            "Analyse a scenario's loops with python-control: the ESO per channel (poles, "
-            "sigma -> sigma_hat bandwidth, step response), the bandwidths from outer to inner "
-            "loop, the gain guideline of Sec. III-D, the Lyapunov matrix and the Theorem 1 "
-            "bounds held against a simulation, a pitch-gain sweep, and the fixed-step "
-            "simulator against control.input_output_response."
-        ),
-    )
+
+    analyse = sub.add_parser("analyse", help="python-control analyses of the loops",
+                             description=(
+        "Analyse a scenario's loops with python-control: the ESO per channel, the bandwidths "
+        "from outer to inner loop with the effective kinetic gains, the gain guideline, the "
+        "vehicle at cruise (pitch stability, the moment the path needs), the Lyapunov matrix "
+        "and Theorem 1's bounds against a simulation, a pitch-gain sweep, and the fixed-step "
+        "simulator against control.input_output_response."))  # fmt: skip
     analyse.add_argument("--scenario", default="paper", metavar="NAME_OR_FILE")
+    _add_set(analyse)
     analyse.add_argument("--json", type=Path, metavar="FILE", help="also write the figures")
     analyse.add_argument("--figures", type=Path, metavar="DIR",
-                         help="write Bode, pole map, step response and gain sweep PNGs")
-    analyse.add_argument("--quick", action="store_true",
-                         help="shorter sweep and cross-check (for tests)")
-    compare = sub.add_parser(
-        "compare",
-        help="cross-validate the governor solvers offline and in the loop",
-        description=(
-            "Capture every governor instance of each scenario's closed loop, solve them with "
-            "every solver under three accuracy profiles (cold, and warm for the PNN), run each "
-            "scenario with each solver as the governor's, and sweep the PNN's epsilon. Writes "
-            "DIR/results.csv, DIR/inloop.csv, DIR/eps.csv and DIR/summary.md; a rerun into "
-            "the same DIR keeps finished units unless --rerun."
-        ),
-    )
+                         help="write the Bode, pole map, step response and gain sweep figures")
+    analyse.add_argument("--quick", action="store_true", help="shorter sweep and cross-check")
+    analyse.add_argument("--wide", action="store_true", help="print full-width tables")
+
+    compare = sub.add_parser("compare", help="cross-validate the governor solvers",
+                             description=(
+        "Capture every governor instance of each scenario's closed loop, solve them with every "
+        "solver under three accuracy profiles (cold, and warm for the PNN), run each scenario "
+        "with each solver as the governor's, and sweep the PNN's epsilon. Writes "
+        "DIR/results.csv, DIR/inloop.csv, DIR/eps.csv and DIR/summary.md; a rerun into the "
+        "same DIR reuses units whose content key matches unless --rerun."))  # fmt: skip
     compare.add_argument("--scenarios", nargs="+", metavar="NAME",
                          help="default: every shipped scenario")  # fmt: skip
     compare.add_argument("--solvers", nargs="+", metavar="NAME",
-                         help="default: exact pnn clarabel cvxpy-clarabel cvxpy-ecos cvxpy-scs")
+                         help="default: every installed harness solver")
+    _add_set(compare)
     compare.add_argument("--quick", action="store_true",
-                         help="10 s runs and one instance in 500 (about a minute)")
+                         help="10 s runs and one instance in 500")
     compare.add_argument("--rerun", action="store_true", help="recompute finished units")
     compare.add_argument("--out", required=True, type=Path, metavar="DIR")
-    report = sub.add_parser(
-        "report",
-        help="regenerate the whole study into reports/ (the main job)",
-        description=(
-            "Simulate the paper's scenario with the three controllers, every shipped scenario, "
-            "the python-control analyses, the solver benchmark and the cross-validation, and "
-            "write OUT/index.md with PNG figures and CSV tables beside it. Built in a temporary "
-            "folder and moved into place: a failure leaves the previous report as it was."
-        ),
-    )
-    report.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR",
-                        help="default: reports")  # fmt: skip
+    compare.add_argument("--wide", action="store_true", help="print full-width tables")
+
+    verify = sub.add_parser("verify", help="random and adversarial problems, judged independently",
+                            description=(
+        "Generate random and adversarial problems (22) (governor-like, badly scaled, every "
+        "field from 1e-12 to 1e12, degenerate, infeasible), solve them with every solver and "
+        "judge each answer independently (rational feasibility, long-double multiplier, dual "
+        "bound). Prints per solver: wrong 'optimal', false 'infeasible', borderline ties, the "
+        "largest relative violation and gap of the optimal answers, crashes."))  # fmt: skip
+    verify.add_argument("--instances", type=_pos_int, default=100_000, metavar="N")
+    verify.add_argument("--slow-instances", type=_pos_int, metavar="M",
+                        help="instances for the slower solvers (default N/5)")
+    verify.add_argument("--seed", type=_nonneg_int, default=0)
+    verify.add_argument("--solvers", nargs="+", metavar="NAME",
+                        help="default: every installed solver but pnn-reference")
+    verify.add_argument("--json", type=Path, metavar="FILE", help="also write the tables")
+    verify.add_argument("--wide", action="store_true", help="print full-width tables")
+
+    campaign = sub.add_parser("campaign", help="a Monte Carlo study on Dask distributed",
+                              description=(
+        "Run a Monte Carlo campaign (a shipped spec name or a .toml spec) on a Dask LocalCluster "
+        "of N worker processes, or on an existing cluster at ADDRESS. Writes "
+        "DIR/runs.parquet (one row per run and controller), DIR/summary.md, "
+        "DIR/summary.json and figures; a rerun computes only missing runs."))  # fmt: skip
+    campaign.add_argument("spec", metavar="SPEC", help="shipped: " + ", ".join(_campaigns()))
+    campaign.add_argument("--out", required=True, type=Path, metavar="DIR")
+    campaign.add_argument("--workers", type=_pos_int, metavar="N",
+                          help="LocalCluster worker processes (default: the cores)")
+    campaign.add_argument("--scheduler", metavar="ADDRESS",
+                          help="an existing Dask scheduler, e.g. tcp://10.0.0.1:8786")
+    campaign.add_argument("--runs", type=_pos_int, metavar="N", help="override the spec's runs")
+    campaign.add_argument("--rerun", action="store_true", help="recompute every run")
+    campaign.add_argument("--keep-logs", action="store_true",
+                          help="also store every run's time series as Parquet")
+
+    sens = sub.add_parser("sensitivity", help="one-at-a-time study of the open choices",
+                          description=(
+        "Vary each choice the paper leaves open (weights, restoring moment, pitch damping, "
+        "disturbances, sudden changes, E_max, the beta_dot filter, dt, seed) one at a time and "
+        "record every claim's verdict per value. Writes DIR/sensitivity.csv, DIR/flips.csv "
+        "and DIR/summary.md."))  # fmt: skip
+    sens.add_argument("--scenario", default="paper", metavar="NAME_OR_FILE")
+    _add_set(sens)
+    sens.add_argument("--quick", action="store_true", help="fewer values, shorter runs")
+    sens.add_argument("--out", required=True, type=Path, metavar="DIR")
+    sens.add_argument("--workers", type=_pos_int, metavar="N", help="Dask workers")
+
+    testset = sub.add_parser("testset", help="export the governor instances; run solvers on them")
+    tsub = testset.add_subparsers(dest="testset_command", metavar="ACTION", required=True,
+                                  parser_class=_Parser)  # fmt: skip
+    tx = tsub.add_parser("export", help="write the instances with reference answers",
+                         description="Capture the governor instances of the shipped scenarios "
+                         "(and the campaigns' sample runs) and write them, with the exact "
+                         "solution and its certificate, to DIR/instances.csv and a README.")
+    tx.add_argument("--out", required=True, type=Path, metavar="DIR")
+    tx.add_argument("--quick", action="store_true", help="one instance in 500")
+    tr = tsub.add_parser("run", help="run registered solvers on an exported test set",
+                         description="Solve every instance of DIR with each solver under the "
+                         "three accuracy profiles, cold and warm; print qpbenchmark-style "
+                         "results (success, shifted geometric mean, p50/p95/p99/max).")
+    tr.add_argument("dir", type=Path, metavar="DIR")
+    tr.add_argument("--solvers", nargs="+", metavar="NAME")
+    tr.add_argument("--json", type=Path, metavar="FILE")
+    tr.add_argument("--wide", action="store_true", help="print full-width tables")
+
+    report = sub.add_parser("report", help="regenerate the whole study into reports/",
+                            description=(
+        "Everything above, into OUT/index.md and OUT/index.html with figures and CSV tables "
+        "beside them. Built in a temporary folder and swapped in: a failure leaves the "
+        "previous report as it was. OUT is replaced only if it is missing, empty or an "
+        "earlier report (it carries a .auv-study-report marker)."))  # fmt: skip
+    report.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR")
+    _add_set(report)
     report.add_argument("--quick", action="store_true", help="shortened runs (for tests)")
     return parser
-
-
-def _cmd_report(args: argparse.Namespace) -> int:
-    from study.report import build_report
-
-    if args.out.exists() and not args.out.is_dir():
-        raise SolverPackageError(f"{args.out}: exists and is not a folder")
-    try:
-        path = build_report(args.out, quick=args.quick,
-                            progress=_progress(desc="report", unit="stage"))  # fmt: skip
-    except Exception as exc:
-        raise SolverPackageError(f"report failed, previous report kept: {exc}") from exc
-    print(f"report written: {path / 'index.md'}")
-    return 0
-
-
-def _cmd_compare(args: argparse.Namespace) -> int:
-    from solvers import make_solver
-    from study.compare import run_compare
-    from study.harness import HARNESS_SOLVERS
-    from study.scenario import load_scenario
-
-    scenarios = args.scenarios or _scenario_names()
-    for name in scenarios:
-        load_scenario(name)  # unknown names fail before the long run
-    solvers = args.solvers or list(HARNESS_SOLVERS)
-    for name in solvers:
-        make_solver(name)
-    if "exact" not in solvers:
-        solvers = ["exact", *solvers]
-    if args.out.exists() and not args.out.is_dir():
-        raise SolverPackageError(f"{args.out}: exists and is not a folder")
-    text = run_compare(args.out, scenarios, solvers, args.quick, args.rerun,
-                       progress=_progress(desc="compare", unit="unit"))  # fmt: skip
-    print(text)
-    return 0
-
-
-def _cmd_analyse(args: argparse.Namespace) -> int:
-    from study.analysis_report import analyse_scenario, format_analysis, write_figures
-    from study.scenario import load_scenario
-
-    sc = load_scenario(args.scenario)
-    for target in (args.json, args.figures):
-        if target is not None and not target.parent.is_dir():
-            raise SolverPackageError(f"{target}: folder {target.parent} does not exist")
-    result = analyse_scenario(sc, quick=args.quick)
-    print(format_analysis(result))
-    if args.json is not None:
-        _write_text(args.json, json.dumps(result["json"], indent=2) + "\n")
-    if args.figures is not None:
-        args.figures.mkdir(exist_ok=True)
-        for f in write_figures(sc, result, args.figures):
-            print(f"figure: {f}")
-    return 0
 
 
 def _scenario_names() -> list[str]:
@@ -199,122 +230,327 @@ def _scenario_names() -> list[str]:
     return scenario_names()
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    from study.metrics import summarise_run
-    from study.scenario import load_scenario
-    from study.simulate import simulate
+def _campaigns() -> list[str]:
+    from study.campaign import campaign_names
 
-    sc = load_scenario(args.scenario)
-    if args.solver is not None:
-        from solvers import make_solver
-
-        make_solver(args.solver)  # an unknown name fails before the run
-    if args.out.exists() and not args.out.is_dir():
-        raise SolverPackageError(f"{args.out}: exists and is not a folder")
-    progress = _progress(desc=f"{sc.name}/{args.controller}", unit="step", mininterval=0.5)
-    log = simulate(sc, args.controller, solver=args.solver, seed=args.seed, progress=progress)
-    seed = sc.disturbance.seed if args.seed is None else args.seed
-    summary = summarise_run(log, sc.name, args.controller, seed)
-    args.out.mkdir(parents=True, exist_ok=True)
-    from solvers.batch import write_atomic
-
-    write_atomic(log, args.out / "timeseries.csv")
-    _write_text(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    tr, vi = summary["tracking"], summary["input_violations"]
-    print(f"{sc.name}/{args.controller}: {len(log)} steps; final error norm "
-          f"{tr['final_norm']:.3g}; input excess tau_u {vi['u']['all']['largest']:.3g} N, "
-          f"tau_q {vi['q']['all']['largest']:.3g} N m -> {args.out}")  # fmt: skip
-    return 0
+    return campaign_names()
 
 
-def _cmd_solve(args: argparse.Namespace) -> int:
+def _scenario(name: str, sets: list[str]):
+    from study.scenario import load_scenario, parse_overrides
+
+    return load_scenario(name, parse_overrides(sets))
+
+
+def _check_solvers(names) -> None:
     from solvers import make_solver
-    from solvers.batch import read_batch, solve_batch, write_atomic
 
-    solver = make_solver(args.solver)  # before reading: an unknown name fails fast
+    for n in names or []:
+        make_solver(n)  # unknown names and missing back-ends fail before the long run
+
+
+def _json_text(obj) -> str:
+    from study.metrics import jsonable
+
+    return json.dumps(jsonable(obj), indent=2, allow_nan=False) + "\n"
+
+
+def _out_file(path: Path | None, inputs=()) -> None:
+    if path is not None:
+        from study.files import check_output_file
+
+        check_output_file(path, inputs)
+
+
+def _cmd_solve(args) -> int:
+    from solvers import make_solver
+    from solvers.batch import read_batch, solve_batch
+    from study.files import write_csv
+
+    solver = make_solver(args.solver)
+    _out_file(args.output, [args.input])
     frame, problems = read_batch(args.input)
     result = solve_batch(frame, problems, solver)
-    write_atomic(result, args.output)
+    write_csv(args.output, result, [args.input])
     counts = result["status"].value_counts().to_dict()
     summary = ", ".join(f"{v} {k}" for k, v in counts.items())
     print(f"{len(result)} problems solved with {args.solver} ({summary}) -> {args.output}")
     return 0
 
 
-def _cmd_bench(args: argparse.Namespace) -> int:
-    from solvers.benchmark import run_benchmark, summarise
-    from solvers.registry import make_solver
+def _cmd_simulate(args) -> int:
+    from study.files import prepare_folder, write_csv, write_text
+    from study.metrics import summarise_run
+    from study.scenario import dump_toml
+    from study.simulate import simulate
 
-    if args.cases < 1 or args.repeat < 1:
-        raise SolverPackageError("--cases and --repeat must be >= 1")
-    for name in args.solvers or []:
-        make_solver(name)  # unknown names fail before the long run
-    progress = _progress(desc="solvers", unit="solver")
-    results = run_benchmark(args.cases, args.seed, args.repeat, args.solvers, progress)
+    sets = list(args.set)
+    if args.mpc_solver:
+        sets.append(f"mpc.solver={args.mpc_solver}")
+    sc = _scenario(args.scenario, sets)
+    _check_solvers([args.solver] if args.solver else [])
+    if args.controller.startswith("mpc"):
+        from study.mpc import check_mpc_available
+
+        check_mpc_available(sc)
+    out = prepare_folder(args.out)
+    for name in ("timeseries.csv", "summary.json", "scenario.toml"):
+        _out_file(out / name)
+    run = simulate(sc, args.controller, solver=args.solver, seed=args.seed, loop=args.loop,
+                   progress=_bar(f"{sc.name}/{args.controller}"))  # fmt: skip
+    summary = summarise_run(run)
+    write_csv(out / "timeseries.csv", run.log)
+    write_text(out / "summary.json", _json_text(summary))
+    write_text(out / "scenario.toml", dump_toml(run.scenario))
+    tr, vi = summary["tracking"], summary["input_violations"]
+    print(f"{sc.name}/{args.controller}: {summary['steps']} steps ({run.loop} loop); final "
+          f"error norm {tr['final_norm']:.3g}; input excess tau_u "
+          f"{vi['u']['all']['largest']:.3g} N, tau_q {vi['q']['all']['largest']:.3g} N m "
+          f"-> {out}")  # fmt: skip
+    return 0
+
+
+def _bar(desc: str):
+    """A tqdm progress callback ``(done, total)`` when stderr is a terminal, else None."""
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    state: dict = {}
+
+    def update(done: int, total: int) -> None:
+        if "bar" not in state:
+            state["bar"] = tqdm(total=total, desc=desc, unit="step", leave=False)
+        b = state["bar"]
+        b.update(done - b.n)
+        if done >= total:
+            b.close()
+
+    return update
+
+
+def _cmd_analyse(args) -> int:
+    from study.analysis_report import STAGES, analyse_scenario, format_analysis, write_figures
+    from study.files import prepare_folder, write_text
+    from study.progress import Progress
+
+    sc = _scenario(args.scenario, args.set)
+    _out_file(args.json)
+    if args.figures is not None:
+        prepare_folder(args.figures)
+    prog = Progress("analyse" + (" --quick" if args.quick else ""), STAGES)
+    state: dict = {}
+
+    def stage(name: str) -> None:
+        if "cm" in state:
+            state["cm"].__exit__(None, None, None)
+        state["cm"] = prog.stage(name)
+        state["cm"].__enter__()
+
+    result = analyse_scenario(sc, quick=args.quick, stage=stage)
+    state["cm"].__exit__(None, None, None)
+    prog.finish()
+    print(format_analysis(result, level=2, wide=args.wide))
+    if args.json is not None:
+        write_text(args.json, _json_text(result.record))
+    if args.figures is not None:
+        for name, _caption in write_figures(result, args.figures):
+            print(f"figure: {args.figures / name}.svg, .png")
+    return 0
+
+
+def _cmd_compare(args) -> int:
+    from study.compare import run_compare
+    from study.files import prepare_folder
+    from study.harness import HARNESS_SOLVERS
+    from study.tables import TERMINAL_WIDTH
+
+    names = list(dict.fromkeys(args.scenarios or _scenario_names()))
+    scenarios = [_scenario(n, args.set) for n in names]
+    solvers = list(dict.fromkeys(args.solvers or HARNESS_SOLVERS))
+    _check_solvers(solvers)
+    if "exact" not in solvers:
+        solvers = ["exact", *solvers]
+    prepare_folder(args.out)
+
+    def say(unit: str) -> None:
+        print(f"compare: {unit}", file=sys.stderr, flush=True)
+
+    text = run_compare(args.out, scenarios, solvers, args.quick, args.rerun, progress=say,
+                       width=None if args.wide else TERMINAL_WIDTH)  # fmt: skip
+    print(text)
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from solvers.benchmark import run_benchmark, summarise
+    from study.tables import TERMINAL_WIDTH, markdown_table
+
+    _check_solvers(args.solvers)
+    _out_file(args.json)
+    _out_file(args.csv)
+    from study.machine import timing_window
+
+    with timing_window() as tw:
+        results = run_benchmark(args.cases, args.seed, args.repeat, args.solvers)
     table = summarise(results)
-    print(f"auv-study bench: {len(results)} solves, {args.cases} instances per case, "
-          f"seed {args.seed}, fastest of {args.repeat}")  # fmt: skip
-    print(format_bench_table(table))
+    width = None if args.wide else TERMINAL_WIDTH
+    print(f"auv-study bench: {len(results)} solves, {args.cases} instances per case, seed "
+          f"{args.seed}, fastest of {args.repeat}; {tw['cpu']}, {tw['cores']} cores, load "
+          f"{_load(tw)}{'' if tw['reliable'] else ' (timings unreliable: load > cores)'}")
+    print(markdown_table(table[["solver", "median_us", "p95_us", "x_pnn", "x_cvxpy_clarabel",
+                                "max_rel_gap", "optimal_rate", "infeasible_detected"]],
+                         max_width=width, full="--wide or --json"))  # fmt: skip
     loop = None
     if not args.no_loop:
         from study.harness import closed_loop_benchmark
         from study.scenario import load_scenario
 
         loop = closed_loop_benchmark(load_scenario("paper"))
-        print(f"\nclosed loop, paper scenario ({loop['duration_s']:g} s simulated, fastest of 3): "
-              f"PNN governor {loop['proposed_wall_s']:.3f} s wall "
-              f"({loop['proposed_sim_s_per_s']:.0f} sim-s/s), ESO-only {loop['eso_wall_s']:.3f} s "
-              f"({loop['eso_sim_s_per_s']:.0f} sim-s/s): governor overhead "
-              f"{loop['overhead_ratio']:.2f}x")  # fmt: skip
-    if args.json is not None:
-        records = table.to_dict(orient="records")
-        if loop is not None:
-            records.append({"solver": "closed-loop", **loop})
-        _write_text(args.json, json.dumps(records, indent=2) + "\n")
-    if args.csv is not None:
-        from solvers.batch import write_atomic
+        import pandas as pd
 
-        write_atomic(results, args.csv)
+        print(f"\nclosed loop, paper scenario, p50 (p95) of {loop['rows'][0]['repeats']} "
+              f"repeats: compiled proposed loop {loop['compiled_speedup']:.1f}x the Python "
+              f"loop; {loop['proposed_compiled_sim_s_per_s']:.0f} simulated s per wall s; "
+              f"ESO-only loop {loop['overhead_ratio']:.2f}x faster than the proposed")
+        print(markdown_table(pd.DataFrame(loop["rows"])[["controller", "loop",
+                                                          "sim_s_per_wall_s_p50",
+                                                          "sim_s_per_wall_s_p95"]],
+                             max_width=width))  # fmt: skip
+        pp = pd.DataFrame([{"controller": c, **v} for c, v in loop["per_period"].items()])
+        print("\nper-period control time (one run):")
+        print(markdown_table(pp, max_width=width))
+    if args.json is not None:
+        from study.files import write_text
+
+        from study.metrics import jsonable
+
+        write_text(args.json, json.dumps(jsonable({"solvers": table.to_dict(orient="records"),
+                                                   "loop": loop, "timing": tw}), indent=2))
+    if args.csv is not None:
+        from study.files import write_csv
+
+        write_csv(args.csv, results)
     return 0
 
 
-def format_bench_table(table) -> str:
-    """The benchmark summary as a Markdown table with readable number formats."""
-    shown = table[[
-        "solver", "median_us", "p95_us", "max_us", "speedup", "ratio_to_cvxpy_clarabel",
-        "iterations_median", "max_objective_gap", "max_violation", "optimal_rate",
-        "infeasible_detected",
-    ]].rename(columns={"speedup": "x faster than cvxpy-clarabel"})  # fmt: skip
-    return shown.to_markdown(index=False, floatfmt=".3g")
+def _load(tw: dict) -> str:
+    b, a = tw.get("load_before"), tw.get("load_after")
+    return "?" if b is None else f"{b:.2f} -> {a:.2f}"
 
 
-def _progress(**kwargs):
-    """A tqdm wrapper when standard error is a terminal, else None."""
-    if not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
+def _cmd_verify(args) -> int:
+    from solvers.verify import run_verify
+    from study.tables import TERMINAL_WIDTH, markdown_table
 
-    return lambda it: tqdm(it, **kwargs)
+    solvers = args.solvers or [s for s in available_solvers() if s != "pnn-reference"]
+    _check_solvers(solvers)
+    _out_file(args.json)
+
+    def say(line: str) -> None:
+        print(f"verify: {line}", file=sys.stderr, flush=True)
+
+    r = run_verify(args.instances, args.seed, solvers, args.slow_instances, say=say)
+    width = None if args.wide else TERMINAL_WIDTH
+    print(f"auv-study verify: {r.instances} problems, seed {r.seed}")
+    print(markdown_table(r.table[["solver", "instances", "optimal", "wrong_optimal",
+                                  "false_infeasible", "borderline", "crashes",
+                                  "max_rel_violation", "max_rel_gap", "us_per_solve"]],
+                         max_width=width, full="--wide or --json"))  # fmt: skip
+    bad = int(r.table["wrong_optimal"].sum() + r.table["false_infeasible"].sum()
+              + r.table["crashes"].sum())  # fmt: skip
+    print(f"\ntarget: 0 wrong optimal, 0 false infeasible, 0 crashes for every solver: "
+          f"{'met' if bad == 0 else 'NOT met'}")
+    if args.json is not None:
+        from study.files import write_text
+
+        write_text(args.json, _json_text({"table": r.table.to_dict(orient="records"),
+                                          "by_category": r.by_category.to_dict(
+                                              orient="records"),
+                                          "instances": r.instances, "seed": r.seed}))
+    return 0
 
 
-def _write_text(path: Path, text: str) -> None:
-    from study.files import write_text_atomic
+def _cmd_campaign(args) -> int:
+    from study.campaign import load_spec, run_campaign
 
-    if not path.parent.is_dir() and str(path.parent):
-        raise SolverPackageError(f"{path}: folder {path.parent} does not exist")
-    write_text_atomic(path, text)
+    spec = load_spec(args.spec, runs=args.runs)
+    from study.files import prepare_folder
+
+    prepare_folder(args.out)
+    summary = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                           rerun=args.rerun, keep_logs=args.keep_logs, progress=True)
+    print(summary)
+    return 0
+
+
+def _cmd_sensitivity(args) -> int:
+    from study.files import prepare_folder
+    from study.sensitivity import run_sensitivity
+
+    sc = _scenario(args.scenario, args.set)
+    prepare_folder(args.out)
+    print(run_sensitivity(sc, args.out, quick=args.quick, workers=args.workers))
+    return 0
+
+
+def _cmd_testset(args) -> int:
+    from study import testset
+
+    if args.testset_command == "export":
+        from study.files import prepare_folder
+
+        prepare_folder(args.out)
+        print(testset.export(args.out, quick=args.quick))
+        return 0
+    solvers = args.solvers or testset.DEFAULT_SOLVERS
+    _check_solvers(solvers)
+    _out_file(args.json)
+    from study.tables import TERMINAL_WIDTH
+
+    text, record = testset.run(args.dir, solvers, width=None if args.wide else TERMINAL_WIDTH)
+    print(text)
+    if args.json is not None:
+        from study.files import write_text
+
+        write_text(args.json, _json_text(record))
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from study.files import folder_target
+    from study.report import MARKER, build_report
+
+    folder_target(args.out, MARKER)  # refuse a folder we did not write, before any work
+    sets = list(args.set)
+    if sets:
+        _scenario("paper", sets)
+    try:
+        path = build_report(args.out, quick=args.quick, overrides=sets)
+    except StudyError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a failed stage is reported in one line
+        raise StudyError(f"report failed, {args.out} left as it was: "
+                         f"{type(exc).__name__}: {exc}") from exc  # fmt: skip
+    print(f"report written: {path / 'index.md'} and {path / 'index.html'}")
+    return 0
 
 
 _COMMANDS = {"solve": _cmd_solve, "bench": _cmd_bench, "simulate": _cmd_simulate,
-             "analyse": _cmd_analyse, "compare": _cmd_compare, "report": _cmd_report}
+             "analyse": _cmd_analyse, "compare": _cmd_compare, "report": _cmd_report,
+             "verify": _cmd_verify, "campaign": _cmd_campaign, "sensitivity": _cmd_sensitivity,
+             "testset": _cmd_testset}  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``auv-study``; returns the exit status."""
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
     try:
         return _COMMANDS[args.command](args)
-    except (SolverPackageError, ScenarioError) as exc:
+    except (SolverPackageError, StudyError) as exc:
         for line in getattr(exc, "lines", None) or [str(exc)]:
             print(f"auv-study {args.command}: error: {line}", file=sys.stderr)
         return EXIT_USAGE

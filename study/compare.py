@@ -1,69 +1,112 @@
 """``auv-study compare``: the harness of :mod:`study.harness` run over scenarios into a folder.
 
-``DIR/results.csv`` (offline, one row per solve, explicit dtypes), ``DIR/inloop.csv``,
-``DIR/eps.csv`` and ``DIR/summary.md``. Work is done in units (offline per scenario, in-loop per
-scenario, the epsilon sweep) and each finished unit is written at once, atomically; a rerun into
-the same folder keeps finished units unless ``rerun``.
+Work is done in units, one per (kind, scenario, solver): offline solves, an in-loop run, the
+epsilon sweep. A unit's key hashes what defines it: the resolved scenario (after ``--quick``
+and ``--set``), the kind, the solver, the profiles, the stride and the code version
+(:func:`study.scenario.scenario_key`). Each finished unit is written at once to
+``DIR/units/KEY.csv`` with a ``KEY.json`` beside it holding its row count and the CSV's SHA-256;
+a rerun reuses a unit only when its key matches and its file checks out (a truncated or edited
+file is redone). ``DIR/results.csv``, ``DIR/inloop.csv``, ``DIR/eps.csv`` and ``DIR/summary.md``
+are rewritten from exactly the units asked for: never a duplicate row, never a stale one.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import hashlib
+import io
+import json
 from collections.abc import Callable
 from pathlib import Path
 
 import pandas as pd
 
-from solvers.batch import write_atomic
 from study import harness as h
-from study.files import write_text_atomic
-from study.scenario import load_scenario
+from study.files import prepare_folder, write_csv, write_text
+from study.scenario import Scenario, scenario_key
 
-__all__ = ["run_compare"]
+__all__ = ["QUICK_DURATION", "run_compare", "units_plan"]
+
+QUICK_DURATION = 10.0  # s, the --quick runs
+STRIDE, QUICK_STRIDE = 20, 500  # one captured instance in ...
 
 
-def _read(path: Path, dtypes: dict | None = None) -> pd.DataFrame | None:
-    if not path.exists():
+def units_plan(scenarios: list[Scenario], solvers: list[str], quick: bool) -> list[tuple]:
+    """``(kind, scenario, solver, key)`` of every unit the comparison needs, in order."""
+    stride = QUICK_STRIDE if quick else STRIDE
+    profiles = tuple((k, v["tol"], repr(v["settings"])) for k, v in h.PROFILES.items())
+    plan = []
+    for sc in scenarios:
+        for s in solvers:
+            plan.append(("offline", sc, s, scenario_key(sc, "offline", s, stride, profiles)))
+    for sc in scenarios:
+        for s in solvers:
+            if s != "exact":
+                plan.append(("inloop", sc, s, scenario_key(sc, "inloop", s)))
+    eps_sc = next((sc for sc in scenarios if sc.name == "paper"), scenarios[0])
+    plan.append(("eps", eps_sc, "pnn", scenario_key(eps_sc, "eps")))
+    return plan
+
+
+def _load_unit(folder: Path, key: str) -> pd.DataFrame | None:
+    data, meta = folder / f"{key}.csv", folder / f"{key}.json"
+    try:
+        raw = data.read_bytes()
+        info = json.loads(meta.read_text())
+        if hashlib.sha256(raw).hexdigest() != info["sha256"]:
+            return None
+        df = pd.read_csv(io.BytesIO(raw))
+        return df if len(df) == info["rows"] else None
+    except (OSError, ValueError, KeyError, pd.errors.ParserError, pd.errors.EmptyDataError):
         return None
-    df = pd.read_csv(path)
-    return df.astype(dtypes) if dtypes else df
 
 
-def run_compare(out: Path, scenarios: list[str], solvers: list[str], quick: bool,
-                rerun: bool, progress: Callable | None = None,
-                say: Callable[[str], None] = print) -> str:  # fmt: skip
-    """Run (or resume) the comparison; returns the summary Markdown."""
-    out.mkdir(parents=True, exist_ok=True)
-    stride = 500 if quick else 20
-    files = {"offline": out / "results.csv", "inloop": out / "inloop.csv", "eps": out / "eps.csv"}
-    old = {k: (None if rerun else _read(f, h.RESULT_DTYPES if k == "offline" else None))
-           for k, f in files.items()}  # fmt: skip
-    frames = {k: [v] if v is not None else [] for k, v in old.items()}
-    done = {k: set(v["scenario"]) if v is not None and "scenario" in v else set()
-            for k, v in old.items()}  # fmt: skip
-    units = [("offline", s) for s in scenarios] + [("inloop", s) for s in scenarios]
-    units.append(("eps", "paper"))
-    dt = None
-    for kind, name in (progress(units) if progress else units):
-        sc = load_scenario(name)
-        dt = sc.simulation.dt
-        if kind != "eps" and name in done[kind] or kind == "eps" and old["eps"] is not None:
-            say(f"kept: {kind} {name}")
-            continue
-        if quick:
-            sc = dataclasses.replace(sc, simulation=dataclasses.replace(
-                sc.simulation, duration=min(sc.simulation.duration, 10.0)))  # fmt: skip
-        if kind == "offline":
-            df = h.offline(name, h.capture(sc), solvers, stride)
-        elif kind == "inloop":
-            df = h.in_loop(sc, [s for s in solvers if s != "exact"])
-        else:
-            df = h.eps_sweep(sc)
-            df.insert(0, "scenario", name)
+def _save_unit(folder: Path, key: str, df: pd.DataFrame, what: dict) -> None:
+    text = df.to_csv(index=False, float_format="%.17g")
+    write_text(folder / f"{key}.csv", text)
+    write_text(folder / f"{key}.json", json.dumps(
+        {"rows": len(df), "sha256": hashlib.sha256(text.encode()).hexdigest(), **what}))
+
+
+def run_compare(out: Path, scenarios: list[Scenario], solvers: list[str], quick: bool,
+                rerun: bool, progress: Callable[[str], None] | None = None,
+                level: int = 1, width: int | None = None) -> str:  # fmt: skip
+    """Run (or resume) the comparison; returns the summary Markdown.
+
+    ``scenarios`` are resolved already; with ``quick`` each runs 10 s and one instance in 500
+    is solved offline.
+    """
+    out = prepare_folder(out)
+    units = prepare_folder(out / "units")
+    if quick:
+        scenarios = [sc.with_overrides({"simulation.duration": min(sc.simulation.duration,
+                                                                   QUICK_DURATION)})
+                     for sc in scenarios]  # fmt: skip
+    stride = QUICK_STRIDE if quick else STRIDE
+    frames: dict[str, list[pd.DataFrame]] = {"offline": [], "inloop": [], "eps": []}
+    captured: dict[str, object] = {}
+    for kind, sc, solver, key in units_plan(scenarios, solvers, quick):
+        df = None if rerun else _load_unit(units, key)
+        if progress is not None:
+            progress(f"{kind} {sc.name} {solver}" + (" (kept)" if df is not None else ""))
+        if df is None:
+            if kind == "offline":
+                if sc.name not in captured:
+                    captured[sc.name] = h.capture(sc)[0]
+                df = h.offline(sc.name, captured[sc.name], solver, stride)
+            elif kind == "inloop":
+                df = pd.DataFrame([h.in_loop(sc, solver)])
+            else:
+                df = h.eps_sweep(sc)
+                df.insert(0, "scenario", sc.name)
+            _save_unit(units, key, df, {"kind": kind, "scenario": sc.name, "solver": solver})
         frames[kind].append(df)
-        write_atomic(pd.concat(frames[kind], ignore_index=True), files[kind])
     tables = {k: pd.concat(v, ignore_index=True) for k, v in frames.items()}
     tables["offline"] = tables["offline"].astype(h.RESULT_DTYPES)
-    text = h.summary_markdown(tables["offline"], tables["inloop"], tables["eps"], dt or 0.01)
-    write_text_atomic(out / "summary.md", text)
+    write_csv(out / "results.csv", tables["offline"])
+    write_csv(out / "inloop.csv", tables["inloop"])
+    write_csv(out / "eps.csv", tables["eps"])
+    dt = scenarios[0].simulation.dt
+    text = h.summary_markdown(tables["offline"], tables["inloop"], tables["eps"], dt, level,
+                              width)  # fmt: skip
+    write_text(out / "summary.md", text)
     return text

@@ -6,132 +6,143 @@
 * in the loop: each scenario run with each solver as the governor's;
 * the PNN's real-time question: the loop run for epsilon from 1e-2 to 1e-5, warm and cold.
 
-Results are long-format tables; :func:`summary_markdown` turns them into ``summary.md``.
+Success follows qpbenchmark: a solve succeeds at a profile when it returned a point (status
+``optimal`` or ``inaccurate``) whose relative violation and relative gap (the project's check,
+:mod:`solvers.check`) are within the profile's tolerance. Times are the solver's own build and
+solve times, apart; the shifted geometric mean charges every failed solve the time limit
+:data:`TIME_LIMIT_S` (qpbenchmark's convention), with shift :data:`SGM_SHIFT_US`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 
 import numpy as np
 import pandas as pd
 
-from solvers import Status, make_solver
+from solvers import Problem, Status, available_solvers, make_solver
+from study.machine import timing_window
 from study.metrics import summarise_run
 from study.scenario import Scenario
 from study.simulate import simulate
+from study.tables import fmt, markdown_table
 
-__all__ = ["PROFILES", "RESULT_DTYPES", "capture", "closed_loop_benchmark", "eps_sweep",
-           "in_loop", "offline", "shifted_geomean", "summary_markdown"]  # fmt: skip
+__all__ = ["HARNESS_SOLVERS", "PROFILES", "RESULT_DTYPES", "SGM_SHIFT_US", "TIME_LIMIT_S",
+           "capture", "closed_loop_benchmark", "eps_sweep", "in_loop", "offline",
+           "offline_table", "shifted_geomean", "summary_markdown"]  # fmt: skip
 
-def _conic_settings(t: float, pnn_tol: float) -> dict:
+# A failed solve is charged this much time in the shifted geometric mean: the control period,
+# since an answer that never comes is as useless as one that takes the whole period.
+TIME_LIMIT_S = 0.01
+# qpbenchmark's shift, in the unit of the times (here microseconds).
+SGM_SHIFT_US = 10.0
+
+
+def _settings(t: float, pnn_tol: float) -> dict:
     """Each solver's settings for a target tolerance t (the PNN's residual tolerance apart)."""
     clarabel = {"tol_gap_abs": t, "tol_gap_rel": t, "tol_feas": t}
+    qoco = {"abstol": t, "reltol": t}
     return {"pnn": {"tol": pnn_tol}, "clarabel": clarabel, "cvxpy-clarabel": clarabel,
             "cvxpy-ecos": {"abstol": t, "reltol": t, "feastol": t},
-            "cvxpy-scs": {"eps_abs": t, "eps_rel": t}}  # fmt: skip
+            "cvxpy-scs": {"eps_abs": t, "eps_rel": t}, "qoco": qoco, "qocogen": qoco}  # fmt: skip
 
 
-# Accuracy profiles: the tolerance a success must meet (primal, dual, objective gap) and each
+# Accuracy profiles: the tolerance a success must meet (relative violation and gap) and each
 # solver's settings mapped to it (solvers asked for 10x tighter than the high target).
 PROFILES: dict[str, dict] = {
     "default": {"tol": 1e-6, "settings": {}},
-    "high": {"tol": 1e-9, "settings": _conic_settings(1e-10, pnn_tol=1e-13)},
-    "low": {"tol": 1e-3, "settings": _conic_settings(1e-3, pnn_tol=1e-4)},
+    "high": {"tol": 1e-9, "settings": _settings(1e-10, pnn_tol=1e-13)},
+    "low": {"tol": 1e-3, "settings": _settings(1e-3, pnn_tol=1e-4)},
 }
 
-HARNESS_SOLVERS = ("exact", "pnn", "clarabel", "cvxpy-clarabel", "cvxpy-ecos", "cvxpy-scs")
+_CANDIDATES = ("exact", "explicit", "pnn", "clarabel", "qoco", "qocogen", "cvxpy-clarabel",
+               "cvxpy-ecos", "cvxpy-scs")  # fmt: skip
+HARNESS_SOLVERS = tuple(s for s in _CANDIDATES if s in available_solvers())
 
 RESULT_DTYPES = {
     "scenario": "string", "solver": "string", "profile": "string", "mode": "string",
-    "instance": "int64", "status": "string", "status_right": "bool", "success": "bool",
-    "objective_gap": "float64", "primal_residual": "float64", "dual_residual": "float64",
-    "complementarity": "float64", "iterations": "int64", "solve_time_s": "float64",
+    "instance": "int64", "status": "string", "raw_status": "string", "status_right": "bool",
+    "success": "bool", "rel_gap": "float64", "rel_violation": "float64",
+    "iterations": "int64", "build_time_s": "float64", "solve_time_s": "float64",
 }  # fmt: skip
 
 
-def capture(sc: Scenario) -> list:
-    """Every governor instance of the scenario's closed loop with the PNN governor."""
-    instances: list = []
-    simulate(sc, "proposed", solver="pnn", capture=instances)
-    return instances
+def capture(sc: Scenario) -> tuple[np.ndarray, pd.DataFrame]:
+    """Every governor instance of the scenario's loop with the PNN governor, and its log."""
+    run = simulate(sc, "proposed", solver="pnn", capture=True)
+    return run.capture, run.log
 
 
-def offline(sc_name: str, instances: list, solvers: Iterable[str], stride: int,
-            progress: Callable | None = None) -> pd.DataFrame:  # fmt: skip
-    """Every ``stride``-th captured instance solved by every solver under every profile."""
+def offline(sc_name: str, fields: np.ndarray, solver: str, stride: int) -> pd.DataFrame:
+    """Every ``stride``-th captured instance solved by ``solver`` under every profile."""
     exact = make_solver("exact")
-    picks = list(range(stride, len(instances), stride))
-    refs = {k: exact.solve(instances[k][0]) for k in picks}
-    prev = {k: exact.solve(instances[k - 1][0]) for k in picks}
+    picks = [k for k in range(stride, len(fields), stride) if np.all(np.isfinite(fields[k]))]
+    probs = {k: Problem(*fields[k].tolist()) for k in picks}
+    refs = {k: exact.solve(p) for k, p in probs.items()}
+    prev = {}
+    for k in picks:
+        if np.all(np.isfinite(fields[k - 1])):
+            prev[k] = exact.solve(Problem(*fields[k - 1].tolist()))
     rows = []
-    plan = [(s, pr) for s in solvers for pr in PROFILES]
-    for name, profile in (progress(plan) if progress else plan):
-        tol = PROFILES[profile]["tol"]
-        solver = make_solver(name, **PROFILES[profile]["settings"].get(name, {}))
-        solver.solve(instances[0][0])
-        modes = ("cold", "warm") if name == "pnn" else ("cold",)
-        for mode in modes:
+    for profile, spec in PROFILES.items():
+        tol = spec["tol"]
+        s = make_solver(solver, **spec["settings"].get(solver, {}))
+        for p in list(probs.values())[:3]:  # compile / canonicalise outside the timing
+            s.solve(p)
+        for mode in ("cold", "warm") if solver == "pnn" else ("cold",):
             for k in picks:
-                p, ref = instances[k][0], refs[k]
-                w = (prev[k].rho, prev[k].y) if mode == "warm" and prev[k].ok else None
-                s = solver.solve(p, w) if w is not None else solver.solve(p)
-                ok = s.status is Status.OPTIMAL
-                if ok:
-                    r = p.kkt_residuals(s.rho, s.y if math.isfinite(s.y) else 0.0)
-                    gap = abs(s.objective - ref.objective) / max(1.0, abs(ref.objective))
-                    prim, dual, comp = r.primal, r.dual, r.complementarity
-                else:
-                    gap = prim = dual = comp = math.nan
-                right = (ok and ref.ok and gap <= tol) or (
-                    s.status is Status.INFEASIBLE and not ref.ok)
-                success = bool(ok and gap <= tol and prim <= tol and dual <= tol)
-                rows.append((sc_name, name, profile, mode, k, s.status.value, right, success,
-                             gap, prim, dual, comp, s.iterations,
-                             s.build_time_s + s.solve_time_s))  # fmt: skip
+                p, ref = probs[k], refs[k]
+                w = prev.get(k)
+                warm = (w.rho, w.y) if mode == "warm" and w is not None and w.ok else None
+                sol = s.solve(p, warm) if warm is not None else s.solve(p)
+                got = sol.status in (Status.OPTIMAL, Status.INACCURATE)
+                success = bool(got and sol.rel_violation <= tol and sol.rel_gap <= tol)
+                right = ((sol.status is Status.OPTIMAL and ref.ok)
+                         or (sol.status is Status.INFEASIBLE and not ref.ok))  # fmt: skip
+                rows.append((sc_name, solver, profile, mode, k, sol.status.value,
+                             sol.raw_status, right, success, sol.rel_gap, sol.rel_violation,
+                             sol.iterations, sol.build_time_s, sol.solve_time_s))  # fmt: skip
     return pd.DataFrame(rows, columns=list(RESULT_DTYPES)).astype(RESULT_DTYPES)
 
 
-def in_loop(sc: Scenario, solvers: Iterable[str]) -> pd.DataFrame:
-    """The scenario run with each solver as the governor's; deviation from the exact run."""
-    # the exact-governor run is the reference trajectory (run once even if listed)
-    logs = {name: simulate(sc, "proposed", solver=name)
-            for name in dict.fromkeys(("exact", *solvers))}
-    ref = logs["exact"][["x", "z"]].to_numpy()
-    rows = []
-    for name in solvers:
-        log = logs[name]
-        s = summarise_run(log, sc.name, "proposed", sc.disturbance.seed)
-        t = log["governor_time_s"].dropna().to_numpy()[1:]  # the first call loads kernels
-        dev = float(np.nanmax(np.abs(log[["x", "z"]].to_numpy() - ref)))
-        rows.append({"scenario": sc.name, "solver": name, "max_deviation_m": dev,
-                     "final_norm": s["tracking"]["final_norm"],
-                     "max_input_excess_feasible": s["governor"]["max_input_excess_when_feasible"],
-                     "gap_to_exact_max": s["governor"]["gap_to_exact_max"],
-                     "time_p50_us": float(np.percentile(t, 50) * 1e6),
-                     "time_p99_us": float(np.percentile(t, 99) * 1e6),
-                     "time_max_us": float(t.max() * 1e6),
-                     "fits_1kHz": bool(np.percentile(t, 99) <= 1e-3),
-                     "fits_100Hz": bool(np.percentile(t, 99) <= 1e-2)})  # fmt: skip
-    return pd.DataFrame(rows)
+def in_loop(sc: Scenario, solver: str) -> dict:
+    """The scenario run with ``solver`` as the governor's; deviation from the exact run."""
+    ref = simulate(sc, "proposed", solver="exact").log[["x", "z"]].to_numpy()
+    with timing_window() as tw:
+        run = simulate(sc, "proposed", solver=solver)
+    s = summarise_run(run)
+    log = run.log
+    t = log["control_time_s"].to_numpy()[1:]
+    t = t[np.isfinite(t)]
+    dev = float(np.nanmax(np.abs(log[["x", "z"]].to_numpy() - ref)))
+    p99 = float(np.percentile(t, 99))
+    return {"scenario": sc.name, "solver": solver, "loop": run.loop, "max_deviation_m": dev,
+            "final_norm": s["tracking"]["final_norm"],
+            "max_input_excess_feasible": s["governor"]["max_input_excess_when_feasible"],
+            "gap_max": s["governor"]["gap_max"],
+            "time_p50_us": float(np.percentile(t, 50) * 1e6), "time_p99_us": p99 * 1e6,
+            "time_max_us": float(t.max() * 1e6), "fits_1kHz": bool(p99 <= 1e-3),
+            "fits_100Hz": bool(p99 <= 1e-2), "timing_reliable": tw["reliable"],
+            "load_before": tw["load_before"], "load_after": tw["load_after"]}  # fmt: skip
 
 
 def eps_sweep(sc: Scenario, eps_values=(1e-2, 1e-3, 1e-4, 1e-5)) -> pd.DataFrame:
     """The loop with the PNN for each epsilon, warm (the paper's running network) and cold."""
+    from solvers.pnn import PNNSolver
+
+    step = PNNSolver().step
     rows = []
     for eps in eps_values:
         for warm in (True, False):
-            run = dataclasses.replace(sc, governor=dataclasses.replace(
-                sc.governor, epsilon=eps, warm=warm, solver="pnn"))  # fmt: skip
-            log = simulate(run, "proposed")
-            s = summarise_run(log, sc.name, "proposed", sc.disturbance.seed)
+            run = simulate(sc.with_overrides({"governor.epsilon": eps, "governor.warm": warm}),
+                           "proposed", solver="pnn")  # fmt: skip
+            s = summarise_run(run)
+            log = run.log
             gap = log["governor_gap"].to_numpy()
             st = log["governor_status"]
-            budget = max(1, round(sc.simulation.dt / eps / 0.5))
             rows.append({"epsilon": eps, "start": "warm" if warm else "cold",
-                         "budget_steps": budget,
+                         "budget_steps": max(1, round(sc.simulation.dt / eps / step)),
                          "gap_median": float(np.nanmedian(gap)),
                          "gap_p99": float(np.nanpercentile(gap, 99)),
                          "gap_max": float(np.nanmax(gap)),
@@ -143,26 +154,51 @@ def eps_sweep(sc: Scenario, eps_values=(1e-2, 1e-3, 1e-4, 1e-5)) -> pd.DataFrame
     return pd.DataFrame(rows)
 
 
-def closed_loop_benchmark(sc: Scenario, repeat: int = 3) -> dict:
-    """The proposed loop (PNN governor) against the ESO-only loop, in the same process.
+def closed_loop_benchmark(sc: Scenario, repeat: int = 5,
+                          controllers: Iterable[str] = ("proposed", "eso", "pi")) -> dict:  # fmt: skip
+    """Simulated seconds per wall second of each loop and controller, in one process.
 
-    Fastest of ``repeat`` runs each; the governor's overhead is the ratio of wall times.
+    Each configuration runs once to load compiled kernels, then ``repeat`` times; the p50 and
+    p95 across repeats are reported. ``compiled_speedup`` is the compiled proposed loop's rate
+    over the Python loop's, measured side by side; ``per_period`` gives each controller's
+    per-period control time (p50/p99/max over a run) and its ratio to the proposed one's.
     """
-    import time
-
-    best = {}
-    for controller in ("proposed", "eso"):
-        simulate(sc, controller)  # load compiled kernels outside the timing
-        times = []
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            simulate(sc, controller)
-            times.append(time.perf_counter() - t0)
-        best[controller] = min(times)
     d = sc.simulation.duration
-    return {"scenario": sc.name, "duration_s": d, "proposed_wall_s": best["proposed"],
-            "eso_wall_s": best["eso"], "overhead_ratio": best["proposed"] / best["eso"],
-            "proposed_sim_s_per_s": d / best["proposed"], "eso_sim_s_per_s": d / best["eso"]}
+    rows, per_period = [], {}
+    with timing_window() as tw:
+        for c in controllers:
+            loops = ("compiled", "python") if c in ("proposed", "eso", "pi") else ("python",)
+            for loop in loops:
+                sim = sc if loop == "compiled" or c.startswith("mpc") else sc.with_overrides(
+                    {"simulation.duration": min(d, 20.0)})  # fmt: skip
+                first = simulate(sim, c, loop=loop)
+                walls = [simulate(sim, c, loop=loop).wall_s for _ in range(repeat)]
+                dur = sim.simulation.duration
+                rate = np.array([dur / w for w in walls])
+                rows.append({"controller": c, "loop": loop, "sim_s": dur,
+                             "sim_s_per_wall_s_p50": float(np.percentile(rate, 50)),
+                             "sim_s_per_wall_s_p95": float(np.percentile(rate, 5)),
+                             "repeats": repeat})  # fmt: skip
+                if loop == "compiled" or c.startswith("mpc") or c not in per_period:
+                    t = first.log["control_time_s"].to_numpy()[1:]
+                    t = t[np.isfinite(t)]
+                    per_period[c] = {"loop": loop, "p50_us": float(np.percentile(t, 50) * 1e6),
+                                     "p99_us": float(np.percentile(t, 99) * 1e6),
+                                     "max_us": float(t.max() * 1e6)}  # fmt: skip
+    table = pd.DataFrame(rows)
+
+    def rate(c, loop):
+        r = table[(table.controller == c) & (table.loop == loop)]
+        return float(r.sim_s_per_wall_s_p50.iloc[0]) if len(r) else math.nan
+
+    base = per_period.get("proposed", {}).get("p50_us", math.nan)
+    for c, v in per_period.items():
+        v["ratio_to_proposed_p50"] = v["p50_us"] / base if base else math.nan
+    return {"scenario": sc.name, "rows": table.to_dict(orient="records"),
+            "compiled_speedup": rate("proposed", "compiled") / rate("proposed", "python"),
+            "proposed_compiled_sim_s_per_s": rate("proposed", "compiled"),
+            "overhead_ratio": rate("eso", "compiled") / rate("proposed", "compiled"),
+            "per_period": per_period, "timing": tw}  # fmt: skip
 
 
 def shifted_geomean(x: np.ndarray, shift: float) -> float:
@@ -175,48 +211,62 @@ def offline_table(results: pd.DataFrame) -> pd.DataFrame:
     """Per solver, profile and mode (over all scenarios): the headline offline figures."""
     rows = []
     for (solver, profile, mode), g in results.groupby(["solver", "profile", "mode"], sort=False):
-        t = g["solve_time_s"].to_numpy() * 1e6
+        t = (g["build_time_s"] + g["solve_time_s"]).to_numpy() * 1e6
+        charged = np.where(g["success"].to_numpy(), t, TIME_LIMIT_S * 1e6)
         rows.append({"solver": solver, "profile": profile, "mode": mode, "instances": len(g),
-                     "success_rate": g["success"].mean(), "status_right": g["status_right"].mean(),
-                     "gap_max": g["objective_gap"].max(), "primal_max": g["primal_residual"].max(),
-                     "dual_max": g["dual_residual"].max(),
-                     "complementarity_max": g["complementarity"].max(),
-                     "iterations_median": g["iterations"].median(),
-                     "time_median_us": np.median(t), "time_p95_us": np.percentile(t, 95),
-                     "time_max_us": t.max(), "time_sgm_us": shifted_geomean(t, 1.0)})  # fmt: skip
+                     "success_rate": g["success"].mean(),
+                     "status_right": g["status_right"].mean(),
+                     "rel_gap_max": g["rel_gap"].max(), "rel_violation_max": g["rel_violation"]
+                     .max(), "iterations_median": g["iterations"].median(),
+                     "build_median_us": g["build_time_s"].median() * 1e6,
+                     "solve_median_us": g["solve_time_s"].median() * 1e6,
+                     "time_p50_us": np.percentile(t, 50), "time_p95_us": np.percentile(t, 95),
+                     "time_p99_us": np.percentile(t, 99), "time_max_us": t.max(),
+                     "time_sgm_us": shifted_geomean(charged, SGM_SHIFT_US)})  # fmt: skip
     return pd.DataFrame(rows)
 
 
 def summary_markdown(results: pd.DataFrame, loop: pd.DataFrame, eps: pd.DataFrame,
-                     dt: float) -> str:  # fmt: skip
+                     dt: float, level: int = 1, width: int | None = None) -> str:  # fmt: skip
     """summary.md: is each solver right, how accurate, how fast, does it fit, same loop?"""
+    h = "#" * level
     off = offline_table(results)
-    mapping = pd.DataFrame([{"profile": p, "tolerance": v["tol"],
-                             **{s: str(v["settings"].get(s, "defaults")) for s in HARNESS_SOLVERS
-                                if s != "exact"}} for p, v in PROFILES.items()])  # fmt: skip
+    default = off[(off.profile == "default")]
+    narrow = default[["solver", "mode", "success_rate", "status_right", "rel_gap_max",
+                      "time_p50_us", "time_p99_us", "time_sgm_us"]]  # fmt: skip
     loop_sum = loop.groupby("solver", sort=False).agg(
         scenarios=("scenario", "count"), max_deviation_m=("max_deviation_m", "max"),
-        worst_final_norm=("final_norm", "max"),
-        max_input_excess=("max_input_excess_feasible", "max"),
         time_p50_us=("time_p50_us", "median"), time_p99_us=("time_p99_us", "max"),
-        time_max_us=("time_max_us", "max"), fits_1kHz=("fits_1kHz", "all"),
-        fits_100Hz=("fits_100Hz", "all")).reset_index()  # fmt: skip
+        fits_1kHz=("fits_1kHz", "all"), fits_100Hz=("fits_100Hz", "all"),
+        timing_reliable=("timing_reliable", "all")).reset_index()  # fmt: skip
+    unreliable = not bool(loop["timing_reliable"].all()) if len(loop) else False
     parts = [
-        "# Governor solvers: cross-validation", "",
+        f"{h} Governor solvers: cross-validation", "",
         f"{len(results)} offline solves over {results['scenario'].nunique()} scenarios; the "
         f"control period is {dt * 1e3:g} ms.", "",
-        "## Accuracy profiles and each solver's settings", mapping.to_markdown(index=False), "",
-        "## Offline: right, accurate, fast (per solver, profile and start)",
-        off.to_markdown(index=False, floatfmt=".3g"), "",
-        "success: optimal with objective gap, primal and dual residual within the profile's "
-        "tolerance; status_right: optimal within tolerance, or infeasible where exact says so; "
-        "time_sgm_us: shifted geometric mean, shift 1 us.", "",
-        "## In the loop: same trajectory, fits the period (over scenarios)",
-        loop_sum.to_markdown(index=False, floatfmt=".3g"), "",
-        "## In the loop, per scenario", loop.to_markdown(index=False, floatfmt=".3g"), "",
-        "## The PNN's real-time question: epsilon, warm against cold (paper scenario)",
-        eps.to_markdown(index=False, floatfmt=".3g"), "",
-        "budget_steps: Euler steps of h = 0.5 that one control period gives the network "
-        "(dt / epsilon / h).",
-    ]
+        f"{h}# Offline, default profile (tolerance 1e-6)",
+        markdown_table(narrow, max_width=width, full="results.csv"), "",
+        "success: a point within the profile's tolerance (relative violation and gap); "
+        "status_right: optimal on a feasible instance or infeasible on an infeasible one; "
+        f"time_sgm_us: shifted geometric mean (shift {SGM_SHIFT_US:g} us), failures charged "
+        f"{TIME_LIMIT_S * 1e3:g} ms.", "",
+        f"{h}# Offline, every profile and mode",
+        markdown_table(off[["solver", "profile", "mode", "success_rate", "status_right",
+                            "time_p50_us", "time_sgm_us"]], max_width=width,
+                       full="results.csv"), "",
+        f"{h}# In the loop: same trajectory, fits the period (over scenarios)",
+        markdown_table(loop_sum.drop(columns=["timing_reliable"]), max_width=width,
+                       full="inloop.csv"), "",
+    ]  # fmt: skip
+    if unreliable:
+        parts += ["The machine's load exceeded its core count during some in-loop timings: "
+                  "the fits_* verdicts above are unreliable.", ""]
+    parts += [
+        f"{h}# The PNN's real-time question: epsilon, warm against cold",
+        markdown_table(eps[["epsilon", "start", "budget_steps", "gap_p99", "gap_max",
+                            "budget_exhausted_share", "final_norm"]], max_width=width,
+                       full="eps.csv"), "",
+        f"budget_steps: Euler steps of h = 0.5 that one control period gives the network "
+        f"(dt / epsilon / h); the paper's epsilon is {fmt(1e-4)}.",
+    ]  # fmt: skip
     return "\n".join(parts) + "\n"

@@ -376,9 +376,15 @@ def _check(source: str, where: str, rule: str, value: Any) -> Any:
 
 
 def apply_overrides(data: dict, overrides: Mapping[str, Any], source: str) -> None:
-    """Apply dotted-key overrides (``{"vehicle.BG_W": 1.5}``) to merged TOML data in place."""
+    """Apply dotted-key overrides (``{"vehicle.BG_W": 1.5}``) to merged TOML data in place.
+
+    A key naming a whole table (``"path"``) with a table as value replaces that table.
+    """
     for key, value in overrides.items():
         table, _, name = key.partition(".")
+        if not name and table in _TABLES and isinstance(value, dict):
+            data[table] = dict(value)  # a whole table (a campaign's choice of paths)
+            continue
         if not name or table not in _TABLES:
             raise ScenarioError(f"{source}: --set {key}: expected TABLE.KEY with TABLE one of "
                                 f"{', '.join(_TABLES)}")  # fmt: skip
