@@ -170,13 +170,13 @@ def load_spec(name_or_file: str, runs: int | None = None) -> CampaignSpec:
     spec = CampaignSpec(name, source, base_ref, int(n), int(seed), tuple(ctrls), solver,
                         dict(fixed), sample)  # fmt: skip
     try:
-        load_scenario(base_ref, fixed)
+        base_sc = load_scenario(base_ref, fixed)
     except ScenarioError as exc:
         raise SpecError(f"{source}: base/set: {exc}") from None
     for i in range(spec.runs):  # every draw validated before any run
         values = draw(spec, i)
         try:
-            load_scenario(spec.base, {**spec.fixed, **values})
+            base_sc.with_overrides(values)
         except ScenarioError as exc:
             raise SpecError(f"{source}: run {i}: a sampled value fails validation: "
                             f"{str(exc).split(': ', 1)[-1]}") from None
@@ -233,6 +233,7 @@ def _run_batch(spec: CampaignSpec, items: list[tuple[int, str, str]],
     from study.simulate import simulate
 
     rows = []
+    base = load_scenario(spec.base, spec.fixed)
     for i, controller, key in items:
         values = draw(spec, i)
         row: dict[str, Any] = {"run": i, "key": key, "controller": controller,
@@ -240,7 +241,7 @@ def _run_batch(spec: CampaignSpec, items: list[tuple[int, str, str]],
                                **{f"sample.{k}": _label(v) for k, v in values.items()}}  # fmt: skip
         t0 = time.perf_counter()
         try:
-            sc = load_scenario(spec.base, {**spec.fixed, **values})
+            sc = base.with_overrides(values)
             run = simulate(sc, controller, solver=spec.solver)
             s = jsonable(summarise_run(run))
             row["status"] = "diverged" if run.diverged_at_s is not None else "ok"
@@ -288,8 +289,9 @@ def _write_part(folder: Path, df: pd.DataFrame) -> None:
 
 def _plan(spec: CampaignSpec) -> list[tuple[int, str, str]]:
     items = []
+    base = load_scenario(spec.base, spec.fixed)
     for i in range(spec.runs):
-        sc = load_scenario(spec.base, {**spec.fixed, **draw(spec, i)})
+        sc = base.with_overrides(draw(spec, i))
         for c in spec.controllers:
             items.append((i, c, scenario_key(sc, c, spec.solver if c == "proposed" else None)))
     return items

@@ -108,9 +108,9 @@ def summarise_run(run) -> dict:
     A diverged run is summarised over its finite part, with ``diverged_at_s`` set.
     """
     sc = run.scenario
-    log = run.log
-    finite = np.isfinite(log["x"].to_numpy())
-    cols = {c: log[c].to_numpy()[finite] for c in log.columns if log[c].dtype != object}
+    allcols = run.columns
+    finite = np.isfinite(allcols["x"])
+    cols = {c: v[finite] for c, v in allcols.items()}
     t = cols["t"]
     dt = sc.simulation.dt
     d = sc.disturbance
@@ -175,9 +175,9 @@ def summarise_run(run) -> dict:
                     "steady_from_s": steady_from},
     }  # fmt: skip
     if run.controller == "proposed":
-        out["governor"] = _governor(sc, log, finite, cols, exc, speed, masks)
-    if "mpc_status" in log.columns:
-        st = log["mpc_status"].to_numpy()[finite]
+        out["governor"] = _governor(sc, cols, exc, speed, masks)
+    if "mpc_status" in cols:
+        st = cols["mpc_status"]
         slack = cols["slack"]
         out["mpc"] = {"status_counts": _counts(st),
                       "slack_active_steps": int((slack > 1e-9).sum()),
@@ -190,8 +190,8 @@ def _counts(values: np.ndarray) -> dict[str, int]:
     return {str(k): int(v) for k, v in zip(labels, counts, strict=True)}
 
 
-def _governor(sc, log, finite, cols, exc, speed, masks) -> dict:
-    st = log["governor_status"].to_numpy()[finite].astype(str)
+def _governor(sc, cols, exc, speed, masks) -> dict:
+    st = cols["governor_status"].astype(str)
     ok = st == GovernorStatus.OPTIMAL.label
     feasible = ok | (st == GovernorStatus.BUDGET.label) | (st == GovernorStatus.INACCURATE.label)
     gap = cols["governor_gap"]

@@ -14,6 +14,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -42,12 +43,14 @@ _CHUNK = 2000  # compiled steps between progress reports
 class Run:
     """One closed-loop run: its log and what produced it.
 
-    ``log`` has one row per control period (columns :data:`LOG_COLUMNS`; NaN after a
-    divergence); ``capture`` holds the governor instance of every period (the 15 fields of
-    problem (22), batch order) when asked for.
+    ``log`` (a DataFrame, built on first use) has one row per control period (columns
+    :data:`LOG_COLUMNS`; NaN after a divergence); ``columns`` gives the same as NumPy arrays
+    without building it. ``capture`` holds the governor instance of every period (the 15
+    fields of problem (22), batch order) when asked for.
     """
 
-    log: pd.DataFrame
+    raw: np.ndarray  # (steps, len(study.loop.LOG_COLUMNS))
+    status: np.ndarray  # the status label of every step (object array)
     scenario: Scenario
     controller: str
     solver: str | None
@@ -59,6 +62,20 @@ class Run:
     @property
     def seed(self) -> int:
         return self.scenario.disturbance.seed
+
+    @cached_property
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every log column as an array (views of ``raw``; the status labels as objects)."""
+        out = {c: self.raw[:, j] for j, c in enumerate(lp.LOG_COLUMNS)}
+        out["governor_status"] = (self.status if self.controller == "proposed"
+                                  else np.full(len(self.status), "none", dtype=object))
+        if self.controller.startswith("mpc"):
+            out["mpc_status"] = self.status
+        return out
+
+    @cached_property
+    def log(self) -> pd.DataFrame:
+        return pd.DataFrame(self.columns)
 
 
 def loop_params(sc: Scenario, solver: str) -> lp.LoopParams:
@@ -85,16 +102,12 @@ def initial_state(sc: Scenario) -> np.ndarray:
     return X
 
 
-def _frame(log: np.ndarray, controller: str, status_names: dict[int, str]) -> pd.DataFrame:
-    df = pd.DataFrame(log, columns=list(lp.LOG_COLUMNS))
-    codes = df["status_code"].to_numpy()
+def _labels(log: np.ndarray, status_names: dict[int, str]) -> np.ndarray:
+    codes = log[:, lp.L_STATUS]
     labels = np.full(len(codes), "", dtype=object)
     for code, name in status_names.items():
         labels[codes == code] = name
-    df["governor_status"] = labels if controller == "proposed" else "none"
-    if controller.startswith("mpc"):
-        df["mpc_status"] = labels
-    return df
+    return labels
 
 
 _GOVERNOR_NAMES = {int(s): s.label for s in GovernorStatus}
@@ -248,7 +261,7 @@ def simulate(sc: Scenario, controller: str | Controller = "proposed", *,
                                      names, vehicle, path, progress)  # fmt: skip
     wall = time.perf_counter() - t0
     diverged_at = done * sc.simulation.dt if diverged else None
-    return Run(_frame(log, label, names), sc, label,
+    return Run(log, _labels(log, names), sc, label,
                solver_name if label == "proposed" else None,
                "compiled" if use_compiled else "python", diverged_at, wall,
                cap if cap.shape[0] else None)  # fmt: skip

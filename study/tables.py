@@ -63,10 +63,11 @@ def markdown_table(df: pd.DataFrame, *, max_width: int | None = None,
         df = df.reset_index()
     cols: Sequence[str] = list(df.columns)
     keep = list(cols[:max_columns]) if max_columns else list(cols)
-    cells = [[fmt(v) for v in row] for row in df[keep].itertuples(index=False)]
+    cells = [[fmt(v).replace("|", "\\|") for v in row]
+             for row in df[keep].itertuples(index=False)]  # fmt: skip
 
     def render(k: int) -> list[str]:
-        heads = [str(c) for c in keep[:k]]
+        heads = [str(c).replace("|", "\\|") for c in keep[:k]]
         widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(heads)]
         numeric = [all(_numeric(r[i]) for r in cells) and cells for i in range(k)]
         lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(heads, widths, strict=True))
