@@ -110,7 +110,7 @@ def _parser() -> argparse.ArgumentParser:
                           choices=("proposed", "eso", "pi", "mpc", "mpc-oracle"))  # fmt: skip
     simulate.add_argument("--solver", metavar="NAME",
                           help="governor solver (default: the scenario's)")  # fmt: skip
-    simulate.add_argument("--mpc-solver", choices=("ipopt", "rti", "acados"),
+    simulate.add_argument("--mpc-solver", choices=("ipopt", "realtime", "acados"),
                           help="MPC configuration (default: the scenario's [mpc] solver)")
     simulate.add_argument("--seed", type=_nonneg_int, help="disturbance seed")
     simulate.add_argument("--loop", choices=("auto", "compiled", "python"), default="auto")

@@ -109,8 +109,9 @@ def speed_bounds(b: BoundsParams, u: float) -> SpeedBounds:
     As printed, ``q_upper = q_gain (u^2 + u)`` and ``tau_q_max = tau_q_gain (u^2 + u)``: both
     vanish at rest and change sign for u < 0. Unless ``as_printed``, s = max(|u|, speed_floor)
     replaces u, which keeps the pitch authority positive and grows with speed as printed.
+    NumPy math, so ``speed_bounds.py_func`` also evaluates on CasADi symbols (the MPC).
     """
-    s = u if b.as_printed else max(abs(u), b.speed_floor)
+    s = u if b.as_printed else np.maximum(np.abs(u), b.speed_floor)
     r = s * s + s
     return SpeedBounds(-b.q_gain * r, b.q_gain * r, -b.tau_q_gain * r, b.tau_q_gain * r)
 

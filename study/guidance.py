@@ -17,6 +17,7 @@ import math
 from typing import NamedTuple
 
 import numba
+import numpy as np
 
 from study.path import PathPoint
 from study.scenario import Gains, PathSpec
@@ -74,8 +75,11 @@ def wrap(angle: float) -> float:
 
 @numba.njit(cache=True)
 def path_errors(x: float, z: float, xd: float, zd: float, th_d: float) -> tuple[float, float]:
-    """(x_e, z_e) of (5): the position error rotated into the path frame (z down)."""
-    c, s = math.cos(th_d), math.sin(th_d)
+    """(x_e, z_e) of (5): the position error rotated into the path frame (z down).
+
+    NumPy math, so ``path_errors.py_func`` also evaluates on CasADi symbols (the MPC's cost).
+    """
+    c, s = np.cos(th_d), np.sin(th_d)
     return c * (x - xd) - s * (z - zd), s * (x - xd) + c * (z - zd)
 
 

@@ -52,30 +52,31 @@ def path_params(spec: PathSpec) -> PathParams:
 
 
 @numba.njit(cache=True)
-def _z_derivatives(p: PathParams, chi: float) -> tuple[float, float, float]:
-    """z_d, z_d' and z_d'' at chi."""
+def path_point(p: PathParams, chi: float) -> PathPoint:
+    """The path at chi (x_d = chi, so x_d' = 1).
+
+    NumPy math and no call to another kernel, so ``path_point.py_func`` also evaluates on
+    CasADi symbols (the MPC's path).
+    """
     if p.kind == POLYNOMIAL:
         c = p.coefficients
-        z = 0.0
-        dz = 0.0
-        ddz = 0.0
+        z = 0.0 * chi
+        dz = 0.0 * chi
+        ddz = 0.0 * chi
         for k in range(len(c) - 1, -1, -1):  # Horner for the value and both derivatives
             ddz = ddz * chi + 2.0 * dz
             dz = dz * chi + z
             z = z * chi + c[k]
-        return z, dz, ddz
-    if p.kind == LINE:
-        return p.depth + p.slope * chi, p.slope, 0.0
-    k = p.wavenumber
-    return (p.depth + p.amplitude * math.sin(k * chi), p.amplitude * k * math.cos(k * chi),
-            -p.amplitude * k * k * math.sin(k * chi))  # fmt: skip
-
-
-@numba.njit(cache=True)
-def path_point(p: PathParams, chi: float) -> PathPoint:
-    """The path at chi (x_d = chi, so x_d' = 1)."""
-    z, dz, ddz = _z_derivatives(p, chi)
-    return PathPoint(chi, z, math.atan(-dz), -ddz / (1.0 + dz * dz), math.sqrt(1.0 + dz * dz))
+    elif p.kind == LINE:
+        z = p.depth + p.slope * chi
+        dz = p.slope + 0.0 * chi
+        ddz = 0.0 * chi
+    else:
+        k = p.wavenumber
+        z = p.depth + p.amplitude * np.sin(k * chi)
+        dz = p.amplitude * k * np.cos(k * chi)
+        ddz = -p.amplitude * k * k * np.sin(k * chi)
+    return PathPoint(chi, z, np.arctan(-dz), -ddz / (1.0 + dz * dz), np.sqrt(1.0 + dz * dz))
 
 
 @runtime_checkable

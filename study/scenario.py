@@ -202,8 +202,12 @@ class MpcSettings:
     w_dtau_u: float = _f("nonnegative", "s^2/N^2", 0.1)  # input-rate weights
     w_dtau_q: float = _f("nonnegative", "s^2/(N m)^2", 0.1)
     slack_weight: float = _f("positive", "", 1e4)  # exact (L1) penalty on velocity slacks
-    solver: str = _f("mpc_solver", "", "rti")  # ipopt | rti | acados
+    solver: str = _f("mpc_solver", "", "realtime")  # ipopt | realtime | acados
     max_iter: int = _f("int_positive", "", 100)  # IPOPT iterations (reference configuration)
+    rt_horizon: int = _f("int_positive", "", 10)  # realtime: prediction steps
+    rt_dt_pred: float = _f("positive", "s", 0.5)  # realtime: prediction sampling period
+    rt_max_iter: int = _f("int_positive", "", 10)  # realtime: IPOPT iteration cap
+    jit: bool = _f("bool", "", True)  # realtime: compile the problem's functions to C
 
 
 @dataclass(frozen=True)
@@ -260,7 +264,7 @@ _PATH_KEYS = {
 }
 _COMMON_PATH_KEYS = {"kind", "speed", "chi0"}
 _CHOICES = {"path_kind": tuple(_PATH_KEYS), "theta_dot_mode": ("analytic", "dirty"),
-            "mpc_solver": ("ipopt", "rti", "acados")}  # fmt: skip
+            "mpc_solver": ("ipopt", "realtime", "acados")}  # fmt: skip
 _OPTIONAL_TABLES = {"mpc"}
 
 

@@ -28,7 +28,8 @@ from study.guidance import guidance_params
 from study.observer import eso_channel_params
 from study.path import PathProtocol, path_params
 from study.scenario import Scenario
-from study.vehicle import VehicleProtocol, hydrodynamics, kinetics, vehicle_params
+from study.kinematics import kinetics
+from study.vehicle import VehicleProtocol, hydrodynamics, vehicle_params
 
 __all__ = ["BUILTIN", "CONTROLLERS", "LOG_COLUMNS", "Run", "loop_params", "simulate"]
 
@@ -189,7 +190,10 @@ def _resolve_controller(controller, sc: Scenario, solver: str | None):
         if controller.startswith("mpc"):
             from study.mpc import make_mpc
 
-            return controller, None, make_mpc(sc, oracle=controller == "mpc-oracle")
+            # the oracle predicts with the hidden plant: only the simulator can hand it over
+            truth = ((vehicle_params(sc.vehicle), hydrodynamics.py_func)
+                     if controller == "mpc-oracle" else None)  # fmt: skip
+            return controller, None, make_mpc(sc, truth)
         return controller, _CODES[controller], None
     if not (hasattr(controller, "step") and hasattr(controller, "reset")):
         raise TypeError("a controller must be a name or have reset(setup) and step(measurement)")

@@ -21,11 +21,12 @@ the Python loop alike.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple, Protocol, runtime_checkable
 
 import numba
+import numpy as np
 
+from study.kinematics import kinetics
 from study.scenario import Vehicle
 
 __all__ = ["VehicleParams", "VehicleProtocol", "hydrodynamics", "kinetics", "rhs", "rk4",
@@ -74,30 +75,16 @@ def vehicle_params(v: Vehicle) -> VehicleParams:
 @numba.njit(cache=True)
 def hydrodynamics(v: VehicleParams, theta: float, u: float, w: float,
                   q: float) -> tuple[float, float, float]:  # fmt: skip
-    """(f_u, f_w, f_q) of (2): damping, coupling, restoring terms (N, N, N m)."""
-    s, c = math.sin(theta), math.cos(theta)
-    f_u = -v.m_w * w * q + v.X_uu * u * abs(u) - v.W_minus_B * s
-    f_w = v.Z_uq * u * q + v.Z_ww * w * abs(w) + v.Z_uw * u * w + v.W_minus_B * c
-    f_q = v.M_uw * u * w + v.M_uq * u * q + v.M_qq * q * abs(q) - v.BG_W * s
+    """(f_u, f_w, f_q) of (2): damping, coupling, restoring terms (N, N, N m).
+
+    NumPy math and no call to another kernel, so ``hydrodynamics.py_func`` also evaluates on
+    CasADi symbols (the oracle MPC's prediction model).
+    """
+    s, c = np.sin(theta), np.cos(theta)
+    f_u = -v.m_w * w * q + v.X_uu * u * np.abs(u) - v.W_minus_B * s
+    f_w = v.Z_uq * u * q + v.Z_ww * w * np.abs(w) + v.Z_uw * u * w + v.W_minus_B * c
+    f_q = v.M_uw * u * w + v.M_uq * u * q + v.M_qq * q * np.abs(q) - v.BG_W * s
     return f_u, f_w, f_q
-
-
-@numba.njit(cache=True)
-def kinetics(s: tuple, f_u: float, f_w: float, f_q: float, m_u: float, m_w: float, m_q: float,
-             tau_u: float, tau_q: float, d_u: float, d_w: float,
-             d_q: float) -> tuple[float, float, float, float, float, float]:  # fmt: skip
-    """Kinematics (1) and kinetics (2) given the hydrodynamic forces: ``d/dt (x, z, theta,
-    u, w, q)``. A user's vehicle supplies its own forces and masses to the same equations."""
-    th, u, w, q = s[2], s[3], s[4], s[5]
-    c, sn = math.cos(th), math.sin(th)
-    return (
-        u * c + w * sn,  # (1)
-        -u * sn + w * c,  # (1)
-        q,  # (1)
-        (f_u + tau_u + d_u) / m_u,  # (2)
-        (f_w + d_w) / m_w,  # (2)
-        (f_q + tau_q + d_q) / m_q,  # (2)
-    )
 
 
 @numba.njit(cache=True)

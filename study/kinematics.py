@@ -1,0 +1,32 @@
+"""Kinematics (1) and kinetics (2) of the vertical-plane AUV given the hydrodynamic forces.
+
+No hidden numbers live here: the forces and masses come from the caller (the simulator's hidden
+plant in :mod:`study.vehicle`, a user's vehicle, or the MPC's prediction model, which may import
+this module but never :mod:`study.vehicle`).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["kinetics"]
+
+
+@numba.njit(cache=True)
+def kinetics(s: tuple, f_u: float, f_w: float, f_q: float, m_u: float, m_w: float, m_q: float,
+             tau_u: float, tau_q: float, d_u: float, d_w: float,
+             d_q: float) -> tuple[float, float, float, float, float, float]:  # fmt: skip
+    """Kinematics (1) and kinetics (2) given the hydrodynamic forces: ``d/dt (x, z, theta,
+    u, w, q)``. A user's vehicle supplies its own forces and masses to the same equations, and
+    ``kinetics.py_func`` evaluates them on CasADi symbols (the MPC's prediction model)."""
+    th, u, w, q = s[2], s[3], s[4], s[5]
+    c, sn = np.cos(th), np.sin(th)
+    return (
+        u * c + w * sn,  # (1)
+        -u * sn + w * c,  # (1)
+        q,  # (1)
+        (f_u + tau_u + d_u) / m_u,  # (2)
+        (f_w + d_w) / m_w,  # (2)
+        (f_q + tau_q + d_q) / m_q,  # (2)
+    )
