@@ -42,7 +42,7 @@ def _qoco(**settings) -> Solver:
     return QocoSolver(**settings)
 
 
-def _qocogen(**settings) -> Solver:
+def _codegen(**settings) -> Solver:
     from solvers.codegen_solver import CodegenSolver
 
     return CodegenSolver(**settings)
@@ -59,9 +59,12 @@ def _explicit(**settings) -> Solver:
 # keep their defaults.
 _BUILTIN: dict[str, Callable[..., Solver]] = {
     "exact": ExactSolver,
+    "explicit": _explicit,
     "pnn": PNNSolver,
     "pnn-reference": PNNReferenceSolver,
     "clarabel": _clarabel,
+    "qoco": _qoco,
+    "ecosgen": _codegen,
     "cvxpy-clarabel": partial(_cvxpy, "CLARABEL", {}),
     "cvxpy-ecos": partial(_cvxpy, "ECOS", {}),
     "cvxpy-scs": partial(_cvxpy, "SCS", {"eps_abs": 1e-8, "eps_rel": 1e-8}),
@@ -73,14 +76,14 @@ SOLVER_NAMES: tuple[str, ...] = tuple(_BUILTIN)
 
 def _installed(name: str) -> bool:
     """Whether a built-in back-end's package can be imported here."""
-    module = {"clarabel": "clarabel", "qoco": "qoco", "qocogen": "cvxpygen"}.get(name)
-    if name.startswith("cvxpy-"):
-        try:
-            from solvers.cvxpy_solver import installed_cvxpy_solvers
+    module = {"clarabel": "clarabel", "qoco": "qoco"}.get(name)
+    if name == "ecosgen":
+        import importlib.util
+        import shutil
 
-            return name.removeprefix("cvxpy-").upper() in installed_cvxpy_solvers()
-        except ImportError:
-            return False
+        need = ("cvxpygen", "pybind11", "scikit_build_core", "ecos")
+        cmake = shutil.which("cmake") is not None or importlib.util.find_spec("cmake")
+        return all(importlib.util.find_spec(m) for m in need) and bool(cmake)
     if module is None:
         return True
     import importlib.util

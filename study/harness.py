@@ -43,9 +43,10 @@ def _settings(t: float, pnn_tol: float) -> dict:
     """Each solver's settings for a target tolerance t (the PNN's residual tolerance apart)."""
     clarabel = {"tol_gap_abs": t, "tol_gap_rel": t, "tol_feas": t}
     qoco = {"abstol": t, "reltol": t}
+    ecos = {"abstol": t, "reltol": t, "feastol": t}
     return {"pnn": {"tol": pnn_tol}, "clarabel": clarabel, "cvxpy-clarabel": clarabel,
-            "cvxpy-ecos": {"abstol": t, "reltol": t, "feastol": t},
-            "cvxpy-scs": {"eps_abs": t, "eps_rel": t}, "qoco": qoco, "qocogen": qoco}  # fmt: skip
+            "cvxpy-ecos": ecos, "cvxpy-scs": {"eps_abs": t, "eps_rel": t}, "qoco": qoco,
+            "ecosgen": ecos}  # fmt: skip
 
 
 # Accuracy profiles: the tolerance a success must meet (relative violation and gap) and each
@@ -56,7 +57,7 @@ PROFILES: dict[str, dict] = {
     "low": {"tol": 1e-3, "settings": _settings(1e-3, pnn_tol=1e-4)},
 }
 
-_CANDIDATES = ("exact", "explicit", "pnn", "clarabel", "qoco", "qocogen", "cvxpy-clarabel",
+_CANDIDATES = ("exact", "explicit", "pnn", "clarabel", "qoco", "ecosgen", "cvxpy-clarabel",
                "cvxpy-ecos", "cvxpy-scs")  # fmt: skip
 HARNESS_SOLVERS = tuple(s for s in _CANDIDATES if s in available_solvers())
 

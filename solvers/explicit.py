@@ -1,0 +1,127 @@
+"""An explicit solution of problem (22) by cases, as the reference-governor literature builds one.
+
+Two variables, a box and one ellipse: the optimum lies in one of a finite number of active
+sets, and each has a closed-form candidate. This solver enumerates them:
+
+* the energy constraint inactive: the box clip of the unconstrained minimiser (optimal when it
+  is inside the ellipse);
+* the energy constraint active, each channel free or at one of its bounds (nine cases):
+  with one channel free, the multiplier solves a quadratic; with both free,
+  ``sum_i m_i a_i^2 / (L_i + y m_i)^2 = 2 (e_max - clamped energy)`` is a quartic in y, whose
+  real roots come from the companion matrix (``numpy.roots``);
+
+and keeps the candidate that satisfies the KKT conditions (nonnegative multipliers of the
+active bounds, free channels inside their box, y >= 0) with the least objective.
+
+**How it differs from the oracle** (:mod:`solvers.exact`): the oracle never enumerates; it
+walks the monotone curve ``phi(y) = g(r(y))`` over the breakpoints where channels hit their
+bounds, finds the one piece holding the root and solves that piece by closed form or Newton
+with a bracket. The explicit solver evaluates every case and solves polynomial equations, which
+is what an explicit reference governor would store as a lookup table; its quartic roots lose
+accuracy when the coefficients span many decades, so it runs on the nondimensional problem of
+:mod:`solvers.scaling` and its answer passes the project's check like every other solver's.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+import numpy as np
+
+from solvers.base import infeasible, result
+from solvers.packed import A_U, E_MAX, HI_U, L_U, LO_U, M_U, clip, energy
+from solvers.packed import infeasible as infeasible_kernel
+from solvers.problem import Problem, Solution, Status
+from solvers.scaling import Scales
+
+__all__ = ["ExplicitSolver", "explicit_candidates"]
+
+_KKT_TOL = 1e-9  # relative slack on the KKT sign tests of a candidate
+
+
+def _roots_energy(d: np.ndarray, free: tuple[int, ...], rest: float) -> list[float]:
+    """Nonnegative real y with sum over free channels of m a^2 / (L + y m)^2 = 2 rest."""
+    if rest <= 0.0:
+        return []
+    if len(free) == 1:
+        i = free[0]
+        a, L, m = d[A_U + i], d[L_U + i], d[M_U + i]
+        y = (abs(a) * math.sqrt(m / (2.0 * rest)) - L) / m
+        return [y] if y >= 0.0 else []
+    (a0, L0, m0), (a1, L1, m1) = ((d[A_U + i], d[L_U + i], d[M_U + i]) for i in (0, 1))
+    # m0 a0^2 (L1 + m1 y)^2 + m1 a1^2 (L0 + m0 y)^2 - 2 rest (L0 + m0 y)^2 (L1 + m1 y)^2 = 0
+    q0 = np.polymul([m0, L0], [m0, L0])  # (L0 + m0 y)^2
+    q1 = np.polymul([m1, L1], [m1, L1])
+    poly = np.polysub(np.polyadd(m0 * a0 * a0 * q1, m1 * a1 * a1 * q0),
+                      2.0 * rest * np.polymul(q0, q1))  # fmt: skip
+    out = []
+    for r in np.roots(poly):
+        if abs(r.imag) <= 1e-9 * max(1.0, abs(r.real)) and r.real >= 0.0:
+            out.append(float(r.real))
+    return out
+
+
+def explicit_candidates(d: np.ndarray) -> list[tuple[float, float, float]]:
+    """Every KKT-consistent candidate ``(u_o, q_o, y)`` of packed problem d."""
+    lo = (d[LO_U], d[LO_U + 1])
+    hi = (d[HI_U], d[HI_U + 1])
+    r0 = tuple(clip(d[A_U + i] / d[L_U + i], lo[i], hi[i]) for i in (0, 1))
+    if energy(d, r0[0], r0[1]) <= 0.0:
+        return [(r0[0], r0[1], 0.0)]
+    out = []
+    for case in itertools.product(("free", "lo", "hi"), repeat=2):
+        fixed = {i: (lo[i] if c == "lo" else hi[i]) for i, c in enumerate(case) if c != "free"}
+        if any(not math.isfinite(v) for v in fixed.values()):
+            continue
+        free = tuple(i for i, c in enumerate(case) if c == "free")
+        if not free:
+            continue
+        rest = d[E_MAX] - sum(0.5 * d[M_U + i] * v * v for i, v in fixed.items())
+        for y in _roots_energy(d, free, rest):
+            r = [0.0, 0.0]
+            ok = True
+            for i in (0, 1):
+                k = d[L_U + i] + y * d[M_U + i]
+                f = d[A_U + i] / k
+                span = 1.0 + abs(f)
+                if i in fixed:
+                    r[i] = fixed[i]
+                    # the bound's multiplier has the right sign: the free value lies beyond it
+                    beyond = f >= fixed[i] - _KKT_TOL * span if case[i] == "hi" else (
+                        f <= fixed[i] + _KKT_TOL * span)  # fmt: skip
+                    ok = ok and beyond
+                else:
+                    r[i] = f
+                    ok = ok and lo[i] - _KKT_TOL * span <= f <= hi[i] + _KKT_TOL * span
+            if ok:
+                out.append((clip(r[0], lo[0], hi[0]), clip(r[1], lo[1], hi[1]), y))
+    return out
+
+
+class ExplicitSolver:
+    """Problem (22) by enumerating its active sets (see the module docstring)."""
+
+    name = "explicit"
+
+    def solve(self, problem: Problem, warm_start=None) -> Solution:  # noqa: ARG002
+        t0 = time.perf_counter()
+        if infeasible_kernel(problem.packed):
+            return infeasible(self.name, "exact infeasibility certificate",
+                              solve_time_s=time.perf_counter() - t0)  # fmt: skip
+        sc = Scales(problem.packed)
+        d = sc.packed
+        t1 = time.perf_counter()
+        cands = explicit_candidates(d)
+        t2 = time.perf_counter()
+        if not cands:
+            return result(self.name, (math.nan, math.nan), math.nan, Status.ERROR,
+                          build_time_s=t1 - t0, solve_time_s=t2 - t1,
+                          message="no case satisfied the KKT conditions")  # fmt: skip
+        L, a = d[L_U : L_U + 2], d[A_U : A_U + 2]
+        best = min(cands, key=lambda c: 0.5 * (L[0] * c[0] ** 2 + L[1] * c[1] ** 2)
+                   - a[0] * c[0] - a[1] * c[1])  # fmt: skip
+        rho, y = sc.to_problem_units(np.array(best[:2]), best[2])
+        return result(self.name, rho, y, Status.OPTIMAL, iterations=len(cands),
+                      build_time_s=t1 - t0, solve_time_s=t2 - t1)  # fmt: skip

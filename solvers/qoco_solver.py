@@ -1,0 +1,102 @@
+"""QOCO's own Python API on the second-order-cone form of problem (22).
+
+QOCO (Chari and Acikmese, 2025) is an interior-point solver for second-order-cone programs with
+quadratic objectives, made for small problems. The cone form is :mod:`solvers.conic`'s, handed
+over in nondimensional units (:mod:`solvers.scaling`); one solver object is set up once and
+reused through ``update_vector_data`` / ``update_matrix_data`` (the sparsity never changes).
+Its Ruiz equilibration is switched off for the same reason as Clarabel's: an update keeps the
+first problem's scaling (a test checks the reused object against a fresh one).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy import sparse
+
+from solvers.base import failed, infeasible, result
+from solvers.conic import G_COLS, G_ROWS, cone_form
+from solvers.errors import InvalidSettings
+from solvers.packed import infeasible as infeasible_kernel
+from solvers.problem import Problem, Solution, Status
+from solvers.scaling import Scales
+
+__all__ = ["QocoSolver"]
+
+_STATUS = {"QOCO_SOLVED": Status.OPTIMAL, "QOCO_SOLVED_INACCURATE": Status.INACCURATE,
+           "QOCO_MAX_ITER": Status.MAX_ITERATIONS}  # fmt: skip
+
+
+class QocoSolver:
+    """Problem (22) through ``qoco.QOCO``, reused across calls.
+
+    Parameters
+    ----------
+    reuse : bool
+        Keep one solver object and update its data (default); ``False`` sets up a new one per
+        call.
+    **settings
+        Any QOCO setting (``abstol``, ``reltol``, ``max_iters``, ...).
+
+    Raises
+    ------
+    InvalidSettings
+        For a setting QOCO does not have.
+    """
+
+    name = "qoco"
+
+    def __init__(self, reuse: bool = True, **settings) -> None:
+        import qoco
+
+        from qoco import qoco_ext
+
+        known = {k for k in qoco_ext.QOCOSettings.__dict__ if not k.startswith("_")}
+        for k in settings:
+            if k not in known:
+                raise InvalidSettings(f"qoco has no setting {k!r}")
+        self._qoco = qoco
+        self.reuse = bool(reuse)
+        self.settings = {"verbose": False, "ruiz_iters": 0, **settings}
+        self._solver = None
+
+    def solve(self, problem: Problem, warm_start=None) -> Solution:  # noqa: ARG002
+        """Solve ``problem``; QOCO has no warm start, so ``warm_start`` is ignored."""
+        t0 = time.perf_counter()
+        if infeasible_kernel(problem.packed):
+            # QOCO has no infeasibility detection (it iterates to a numerical error): like the
+            # PNN's wrapper, this one checks the exact certificate first
+            return infeasible(self.name, "exact infeasibility certificate (QOCO has no "
+                              "infeasibility detection)", solve_time_s=time.perf_counter() - t0)
+        try:
+            sc = Scales(problem.packed)
+            cf = cone_form(sc.packed)
+            if self._solver is None or not self.reuse:
+                P = sparse.csc_matrix((cf.P_diag, ([0, 1], [0, 1])), shape=(2, 2))
+                G = sparse.csc_matrix((cf.G_vals, (G_ROWS, G_COLS)), shape=(8, 2))
+                s = self._qoco.QOCO()
+                s.setup(2, 8, 0, P, cf.c, None, None, G, cf.h, 4, 1, np.array([4]),
+                        **self.settings)  # fmt: skip
+                self._solver = s
+            else:
+                self._solver.update_matrix_data(P=cf.P_diag, G=cf.G_vals)
+                self._solver.update_vector_data(c=cf.c, h=cf.h)
+            t1 = time.perf_counter()
+            sol = self._solver.solve()
+            t2 = time.perf_counter()
+        except Exception as exc:  # a third-party failure is a result, not a crash
+            self._solver = None
+            return failed(self.name, Status.ERROR, f"qoco: {exc}",
+                          solve_time_s=time.perf_counter() - t0)  # fmt: skip
+        status = _STATUS.get(sol.status, Status.ERROR)
+        x = np.asarray(sol.x, dtype=float)
+        if status is Status.ERROR and not np.all(np.isfinite(x)):
+            return failed(self.name, Status.ERROR, f"qoco: {sol.status}", build_time_s=t1 - t0,
+                          solve_time_s=t2 - t1, iterations=int(sol.iters))  # fmt: skip
+        z = np.asarray(sol.z, dtype=float)
+        rho, y = sc.to_problem_units(x, cf.multiplier(z[4]))
+        return result(self.name, rho, y, status, iterations=int(sol.iters),
+                      build_time_s=t1 - t0, solve_time_s=t2 - t1,
+                      message="" if status is Status.OPTIMAL else f"qoco: {sol.status}",
+                      extras={"qoco_solve_time_s": float(sol.solve_time_sec)})  # fmt: skip
