@@ -165,9 +165,9 @@ def evaluate_claims(summaries: dict[str, dict], analysis: dict | None = None) ->
         add("C12", "holds if k_u and k_q both lie in [omega_o/10, omega_o/5] (partly if one "
                    "does)",
             HOLDS if all(within) else PARTLY if any(within) else FAILS,
-            f"k_u = {_fmt(ch['u']['gain'])} in [{_fmt(ch['u']['guideline_low'])}, "
-            f"{_fmt(ch['u']['guideline_high'])}]: {within[0]}; k_q = {_fmt(ch['q']['gain'])}: "
-            f"{within[1]}")
+            f"k_u = {_fmt(ch['u']['gain'])} {'inside' if within[0] else 'outside'} "
+            f"[{_fmt(ch['u']['guideline_low'])}, {_fmt(ch['u']['guideline_high'])}], k_q = "
+            f"{_fmt(ch['q']['gain'])} {'inside' if within[1] else 'outside'}")
     return out
 
 

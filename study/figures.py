@@ -21,6 +21,7 @@ _STYLE = {
     "font.size": 9, "axes.labelsize": 9, "axes.titlesize": 10, "legend.fontsize": 8,
     "xtick.labelsize": 8, "ytick.labelsize": 8, "lines.linewidth": 1.2, "axes.grid": True,
     "grid.alpha": 0.3, "savefig.bbox": "tight", "mathtext.fontset": "dejavusans",
+    "svg.hashsalt": "auv-study",  # stable element ids: an unchanged figure gives the same file
 }  # fmt: skip
 
 

@@ -1,45 +1,232 @@
 """``auv-study report``: the whole study regenerated into a folder (``reports/`` by default).
 
-``index.md`` with PNG figures and CSV tables beside it. Every number in the text comes from
-this run. The report is built in a temporary folder beside the target and moved into place at
-the end, so a failure leaves the previous report as it was.
+Three steps, each testable on its own:
+
+* :func:`compute` runs every part of the study and writes its figures and tables into a working
+  folder, returning a :class:`ReportData` of numbers (no text);
+* :func:`render` turns a ReportData into the Markdown of ``index.md``: every sentence is built
+  from the numbers it states, every verdict from a stated rule;
+* :func:`publish` writes ``index.md``, ``index.html`` (Python-Markdown) and the folder's
+  ``.gitignore`` (per-solve and per-run raw tables stay out of version control: they change with
+  every run's timings).
+
+:func:`build_report` does all three in a folder built aside and swapped in
+(:func:`study.files.replace_folder`): a failure leaves the previous report as it was, and a
+folder that is not an earlier report is never replaced.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import datetime as _dt
 import json
 import os
 import platform
-import shutil
 import sys
-import tempfile
-from collections.abc import Callable
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from study.analysis_report import analyse_scenario, format_analysis, write_figures
-from study.metrics import WINDOW, summarise_run
-from study.scenario import load_scenario, scenario_names
-from study.simulate import simulate
+from study.claims import evaluate_claims
+from study.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
+from study.files import replace_folder, write_csv, write_text
+from study.metrics import error_norm, jsonable, summarise_run
+from study.progress import Progress
+from study.tables import fmt, markdown_table
 
-__all__ = ["build_report"]
+__all__ = ["MARKER", "STAGES", "ReportData", "build_report", "compute", "publish", "render"]
 
+MARKER = ".auv-study-report"
 NOTES_FILE = Path(__file__).with_name("reproduction_notes.md")
+STAGES = ("closed loops", "MPC", "analyses", "headline timing", "solver benchmark", "verify",
+          "cross-validation", "campaigns", "sensitivity", "test set", "scenarios", "document")
+# raw tables: per solve or per run, with timings: regenerated, not committed
+_IGNORED = ("compare/results.csv", "compare/units/", "campaigns/*/runs.parquet/",
+            "testset/instances.csv", "solver_benchmark_long.csv", "sensitivity/sensitivity.csv")
 
 
-def _env() -> pd.DataFrame:
+@dataclass
+class ReportData:
+    """The numbers of one report (all that :func:`render` needs)."""
+
+    quick: bool
+    scenario: Any
+    summaries: dict  # controller -> summary.json
+    claims: list
+    analysis: Any
+    figures: dict = field(default_factory=dict)  # section -> [(name, caption)]
+    headline: Any = None
+    bench: pd.DataFrame | None = None
+    loop_bench: dict | None = None
+    verify: Any = None
+    compare_md: str = ""
+    compare_inloop: pd.DataFrame | None = None
+    campaigns: dict = field(default_factory=dict)  # name -> (stats, summary text)
+    sensitivity_md: str = ""
+    testset: tuple | None = None  # (export line, run text, record)
+    scenarios: pd.DataFrame | None = None
+    environment: pd.DataFrame | None = None
+    mpc_ipopt: dict | None = None
+    argv: Sequence[str] = ()
+
+
+# -- figures ------------------------------------------------------------------------------------
+def _window(ax, sc) -> None:
+    d = sc.disturbance
+    if d.step_end > d.step_start:
+        ax.axvspan(d.step_start, d.step_end, color="0.88", zorder=0, label="sudden changes")
+
+
+def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
+    out = []
+    p = runs["proposed"].log
+    with style():
+        fig, ax = new_figure(6.4, 3.4)
+        ax.plot(p.x_d, p.z_d, "k--", lw=1, label="desired path")
+        for c, run in runs.items():
+            ax.plot(run.log.x, run.log.z, color=COLOURS[c], label=CONTROLLER_NAMES[c])
+        ax.invert_yaxis()
+        ax.set(xlabel=r"$x$ (m)", ylabel=r"$z$ (m, down)", title="Fig. 3: path following")
+        ax.legend()
+        save(fig, folder, "fig3_path")
+    out.append(("fig3_path", "The vehicle's path with each controller against the desired "
+                "parabola (the paper's Fig. 3). All start 10 m before the path's start point."))
+    with style():
+        fig, axs = new_figure(6.4, 4.8, rows=3, sharex=True)
+        for ax, col, lab in zip(axs, ("x_e", "z_e", "theta_e"),
+                                (r"$x_e$ (m)", r"$z_e$ (m)", r"$\theta_e$ (rad)"), strict=True):
+            _window(ax, sc)
+            ax.plot(p.t, p[col])
+            ax.set(ylabel=lab)
+        axs[-1].set(xlabel=r"$t$ (s)")
+        axs[0].set_title("Fig. 4: path-following errors (proposed)")
+        save(fig, folder, "fig4_errors")
+    s = jsonable(summarise_run(runs["proposed"]))
+    out.append(("fig4_errors", f"Errors of the proposed controller (Fig. 4). ||e|| enters the "
+                f"{s['tracking']['band']} band at {fmt(s['tracking']['time_to_band_s'])} s and "
+                f"ends at {fmt(s['tracking']['final_norm'])}; the grey band is the sudden-change "
+                f"window."))  # fmt: skip
+    with style():
+        fig, axs = new_figure(6.4, 4.0, rows=2, sharex=True)
+        for ax, ch, lab in zip(axs, ("u", "q"), (r"$\sigma_u$ (m/s$^2$)",
+                                                 r"$\sigma_q$ (rad/s$^2$)"), strict=True):
+            _window(ax, sc)
+            ax.plot(p.t, p[f"sigma_{ch}"], label=r"$\sigma$ (true, nominal masses)")
+            ax.plot(p.t, p[f"sigma_{ch}_hat"], "--", label=r"$\hat\sigma$ (ESO)")
+            ax.set(ylabel=lab)
+        axs[0].legend(loc="upper right")
+        axs[-1].set(xlabel=r"$t$ (s)")
+        axs[0].set_title("Fig. 5: total uncertainty and its estimate")
+        save(fig, folder, "fig5_sigma")
+    out.append(("fig5_sigma", f"The total uncertainty (12), with the nominal masses, against "
+                f"the ESO's estimate (Fig. 5): relative RMS error after 5 s "
+                f"{fmt(s['eso']['u']['relative'])} (surge), {fmt(s['eso']['q']['relative'])} "
+                f"(pitch)."))  # fmt: skip
+    with style():
+        fig, axs = new_figure(6.4, 4.4, rows=2, sharex=True)
+        for ax, ch, lab in zip(axs, ("u", "q"), (r"$u$ (m/s)", r"$q$ (rad/s)"), strict=True):
+            _window(ax, sc)
+            ax.plot(p.t, p[f"{ch}_c"], lw=0.8, label="commanded (9)")
+            ax.plot(p.t, p[f"{ch}_o"], label="governor output")
+            ax.plot(p.t, p[ch], label="actual")
+            if ch == "u":
+                ax.axhline(sc.bounds.u_upper, color="r", ls=":", label="bounds (20)")
+                ax.axhline(sc.bounds.u_lower, color="r", ls=":")
+            else:
+                ax.plot(p.t, p.q_upper, "r:", label="bounds (20)")
+                ax.plot(p.t, p.q_lower, "r:")
+            ax.set(ylabel=lab)
+        axs[0].legend(ncol=2, loc="lower right")
+        axs[-1].set(xlabel=r"$t$ (s)")
+        axs[0].set_title("Fig. 6: commanded, optimal and actual speeds")
+        save(fig, folder, "fig6_speeds")
+    v = s["velocity"]
+    out.append(("fig6_speeds", f"Commanded (9), governor and actual speeds (Fig. 6). The "
+                f"commands leave the velocity bounds (20) by up to "
+                f"{fmt(max(v['u_c']['transient']['largest'], v['q_c']['transient']['largest']))}"
+                f" in the first 10 s; the governor's output by "
+                f"{fmt(max(s['governor']['max_u_o_excess_of_20_when_feasible'], s['governor']['max_q_o_excess_of_20_when_feasible']))}"
+                f" on solved steps."))  # fmt: skip
+    with style():
+        fig, ax = new_figure(6.4, 3.4)
+        _window(ax, sc)
+        for c, run in runs.items():
+            L = run.log
+            ax.semilogy(L.t, error_norm(L.x_e, L.z_e, L.theta_e) + 1e-12, color=COLOURS[c],
+                        label=CONTROLLER_NAMES[c])  # fmt: skip
+        ax.axhline(0.05, color="k", lw=0.6, ls=":", label="band 0.05")
+        ax.set(xlabel=r"$t$ (s)", ylabel=r"$\|e\|$ (m, rad)", title="Fig. 7: error norms")
+        ax.legend(ncol=2)
+        save(fig, folder, "fig7_error_norms")
+    tb = {c: jsonable(summarise_run(r))["tracking"]["time_to_band_s"] for c, r in runs.items()}
+    out.append(("fig7_error_norms", "Error norms of the three controllers (Fig. 7); time to "
+                "the band: " + ", ".join(f"{CONTROLLER_NAMES[c]} {fmt(t)} s"
+                                          for c, t in tb.items()) + "."))  # fmt: skip
+    for no, ch, unit in ((8, "u", "N"), (9, "q", "N m")):
+        with style():
+            fig, axs = new_figure(6.4, 4.8, rows=2, sharex=True)
+            for k, ax in enumerate(axs):
+                _window(ax, sc)
+                for c, run in runs.items():
+                    ax.plot(run.log.t, run.log[f"tau_{ch}"], color=COLOURS[c], lw=0.8,
+                            label=CONTROLLER_NAMES[c])  # fmt: skip
+                ax.plot(p.t, p[f"tau_{ch}_max"], "r:", label="bounds (4)")
+                ax.plot(p.t, p[f"tau_{ch}_min"], "r:")
+                if k == 1:  # zoom on the bounds: the lower panel keeps the detail
+                    lim = 1.6 * max(abs(p[f"tau_{ch}_max"]).max(), abs(p[f"tau_{ch}_min"]).max())
+                    ax.set_ylim(-lim, lim)
+                ax.set(ylabel=rf"$\tau_{ch}$ ({unit})")
+            axs[0].set_title(f"Fig. {no}: input " + rf"$\tau_{ch}$" + " (top: full range; "
+                             "bottom: near the bounds)")
+            axs[0].legend(ncol=2, loc="upper right")
+            axs[-1].set(xlabel=r"$t$ (s)")
+            save(fig, folder, f"fig{no}_tau_{ch}")
+        exc = {c: jsonable(summarise_run(r))["input_violations"][ch]["all"]["largest"]
+               for c, r in runs.items()}  # fmt: skip
+        out.append((f"fig{no}_tau_{ch}", f"The {'surge' if ch == 'u' else 'pitch'} input of "
+                    f"the three controllers (Fig. {no}), with the bounds (4). The upper panel "
+                    f"shows the whole excursion, the lower one the bounds: largest excess "
+                    + ", ".join(f"{CONTROLLER_NAMES[c]} {fmt(x)} {unit}" for c, x in exc.items())
+                    + "."))  # fmt: skip
+    return out
+
+
+def _mpc_figure(sc, runs: dict, folder: Path) -> tuple[str, str]:
+    with style():
+        fig, axs = new_figure(6.4, 4.4, rows=2, sharex=True)
+        for c, run in runs.items():
+            L = run.log
+            axs[0].semilogy(L.t, error_norm(L.x_e, L.z_e, L.theta_e) + 1e-12,
+                            color=COLOURS.get(c), label=CONTROLLER_NAMES.get(c, c))
+            axs[1].plot(L.t, L.tau_q, color=COLOURS.get(c), lw=0.8)
+        p = runs["proposed"].log
+        axs[1].plot(p.t, p.tau_q_max, "r:", label="bounds (4)")
+        axs[1].plot(p.t, p.tau_q_min, "r:")
+        axs[0].set(ylabel=r"$\|e\|$ (m, rad)", title="Governor and network against MPC")
+        axs[1].set(xlabel=r"$t$ (s)", ylabel=r"$\tau_q$ (N m)")
+        axs[0].legend()
+        save(fig, folder, "mpc_vs_governor")
+    return ("mpc_vs_governor", "Error norm and pitch input of the proposed controller, the MPC "
+            "(real-time configuration) and the MPC predicting with the true model.")
+
+
+# -- compute --------------------------------------------------------------------------------
+def _env(extra: dict) -> pd.DataFrame:
+    from study.machine import machine
+
+    m = machine()
     rows = [("python", sys.version.split()[0]), ("platform", platform.platform()),
-            ("cpu", platform.processor() or platform.machine()),
-            ("cores", str(os.cpu_count())), ("date (UTC)", _dt.datetime.now(_dt.UTC)
-                                             .strftime("%Y-%m-%d %H:%M")),
-            ("command", " ".join(["auv-study", *sys.argv[1:]]))]  # fmt: skip
-    for pkg in ("numpy", "scipy", "pandas", "control", "cvxpy", "clarabel", "ecos", "scs",
-                "numba", "matplotlib"):
+            ("cpu", m["cpu"]), ("cores", str(m["cores"])),
+            ("load average (1 min) at the end", fmt(m["load_1min"])),
+            ("date (UTC)", _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M")),
+            ("command", " ".join(["auv-study", *extra.get("argv", [])]))]  # fmt: skip
+    for pkg in ("numpy", "scipy", "pandas", "control", "cvxpy", "clarabel", "qoco", "ecos",
+                "scs", "cvxpygen", "casadi", "numba", "dask", "distributed", "pyarrow",
+                "matplotlib", "markdown"):
         try:
             rows.append((pkg, metadata.version(pkg)))
         except metadata.PackageNotFoundError:
@@ -47,263 +234,419 @@ def _env() -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["item", "value"])
 
 
-def _plots(sc, logs: dict, folder: Path) -> list[str]:
-    import matplotlib
+def compute(work: Path, quick: bool = False, overrides: Sequence[str] = (),
+            progress: Progress | None = None) -> ReportData:
+    """Run every part of the study; figures and tables go into ``work``."""
+    from solvers.benchmark import run_benchmark, summarise
+    from solvers.verify import run_verify
+    from study import testset
+    from study.analysis_report import analyse_scenario, write_figures
+    from study.campaign import load_spec, run_campaign, statistics
+    from study.compare import run_compare
+    from study.harness import HARNESS_SOLVERS, closed_loop_benchmark
+    from study.headline import measure
+    from study.scenario import load_scenario, parse_overrides, scenario_names
+    from study.sensitivity import run_sensitivity
+    from study.simulate import simulate
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    prog = progress or Progress("report", STAGES, enabled=False)
+    sets = parse_overrides(overrides)
+    sc = load_scenario("paper", sets)
+    if quick:
+        sc = sc.with_overrides({"simulation.duration": 40.0})
+    with prog.stage("closed loops"):
+        runs = {c: simulate(sc, c) for c in ("proposed", "eso", "pi")}
+        summaries = {c: jsonable(summarise_run(r)) for c, r in runs.items()}
+        figs = _paper_figures(sc, runs, work)
+        write_csv(work / "controllers.csv", _controllers_table(summaries), float_format="%.6g")
+    with prog.stage("MPC"):
+        mpc_runs = {}
+        try:
+            import casadi  # noqa: F401
 
-    names = []
-    colours = {"proposed": "C0", "eso": "C1", "pi": "C2"}
+            msc = sc.with_overrides({"simulation.duration": 20.0}) if quick else sc
+            for c in ("mpc", "mpc-oracle"):
+                mpc_runs[c] = simulate(msc, c)
+                summaries[c] = jsonable(summarise_run(mpc_runs[c]))
+            isc = msc.with_overrides({"mpc.solver": "ipopt", "simulation.duration":
+                                      min(msc.simulation.duration, 10.0 if quick else 30.0)})
+            ipopt = jsonable(summarise_run(simulate(isc, "mpc")))
+            mpc_fig = [_mpc_figure(sc, {"proposed": runs["proposed"], **mpc_runs}, work)]
+        except ImportError:
+            ipopt, mpc_fig = None, []
+    with prog.stage("analyses"):
+        an = analyse_scenario(sc, quick=quick)
+        an_figs = write_figures(an, work)
+        write_text(work / "analysis.json", json.dumps(an.record, indent=2) + "\n")
+        claims = evaluate_claims(summaries, an.record)
+        write_csv(work / "claims.csv", pd.DataFrame([c.__dict__ for c in claims]))
+    with prog.stage("headline timing"):
+        head = measure(sc, duration=5.0 if quick else 20.0, repeat=2 if quick else 3)
+        write_csv(work / "timing.csv", head.table, float_format="%.6g")
+    with prog.stage("solver benchmark"):
+        long = run_benchmark(20 if quick else 100, 0, 1 if quick else 3)
+        bench = summarise(long)
+        write_csv(work / "solver_benchmark.csv", bench, float_format="%.6g")
+        write_csv(work / "solver_benchmark_long.csv", long)
+        loop = closed_loop_benchmark(sc, repeat=2 if quick else 5)
+        write_text(work / "loop_benchmark.json", json.dumps(jsonable(loop), indent=2) + "\n")
+    with prog.stage("verify"):
+        ver = run_verify(2000 if quick else 20_000, 0,
+                         [s for s in HARNESS_SOLVERS], 400 if quick else 2000)  # fmt: skip
+        write_csv(work / "verify.csv", ver.table, float_format="%.6g")
+    with prog.stage("cross-validation"):
+        names = ["paper", "tight-energy"] if quick else ["paper", "tight-energy", "sine-seabed"]
+        scen = [load_scenario(n, sets) for n in names]
+        compare_md = run_compare(work / "compare", scen, list(HARNESS_SOLVERS), quick, True,
+                                 level=3, width=None)  # fmt: skip
+        inloop = pd.read_csv(work / "compare" / "inloop.csv")
+    with prog.stage("campaigns"):
+        camps = {}
+        for name, runs_n in (("paper-mc", 30 if quick else 1000),
+                             ("paths-and-bounds", 15 if quick else 300)):
+            spec = load_spec(name, runs=runs_n)
+            folder = work / "campaigns" / name
+            folder.mkdir(parents=True)
+            text = run_campaign(spec, folder)
+            from study.campaign import runs_table
 
-    def window(ax):
-        ax.axvspan(*WINDOW, color="0.85", zorder=0, label="sudden changes")
+            camps[name] = (statistics(runs_table(folder), spec), text)
+    with prog.stage("sensitivity"):
+        (work / "sensitivity").mkdir()
+        sens_md = run_sensitivity(sc if not quick else load_scenario("paper", sets),
+                                  work / "sensitivity", quick=quick)
+    with prog.stage("test set"):
+        (work / "testset").mkdir()
+        ts_line = testset.export(work / "testset", quick=quick)
+        ts_text, ts_rec = testset.run(work / "testset", testset.DEFAULT_SOLVERS)
+        write_csv(work / "testset" / "results.csv", pd.DataFrame(ts_rec["results"]),
+                  float_format="%.6g")
+    with prog.stage("scenarios"):
+        scen_rows = []
+        from study.analysis import vehicle_at_cruise
 
-    def save(fig, name):
-        fig.tight_layout()
-        fig.savefig(folder / name, dpi=100)
-        plt.close(fig)
-        names.append(name)
-
-    p = logs["proposed"]
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(p.x_d, p.z_d, "k--", label="desired path")
-    for c, log in logs.items():
-        ax.plot(log.x, log.z, color=colours[c], label=c)
-    ax.invert_yaxis()
-    ax.set(xlabel="x (m)", ylabel="z (m, down)", title="Fig. 3: path following")
-    ax.legend()
-    save(fig, "fig3_path.png")
-    fig, axs = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
-    for ax, col, unit in zip(axs, ("x_e", "z_e", "theta_e"), ("m", "m", "rad"), strict=True):
-        window(ax)
-        ax.plot(p.t, p[col])
-        ax.set(ylabel=f"{col} ({unit})")
-    axs[-1].set(xlabel="t (s)")
-    axs[0].set_title("Fig. 4: path-following errors (proposed)")
-    save(fig, "fig4_errors.png")
-    fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    for ax, ch, unit in zip(axs, ("u", "q"), ("m/s^2", "rad/s^2"), strict=True):
-        window(ax)
-        ax.plot(p.t, p[f"sigma_{ch}"], label="sigma (true)")
-        ax.plot(p.t, p[f"sigma_{ch}_hat"], "--", label="sigma_hat (ESO)")
-        ax.set(ylabel=f"sigma_{ch} ({unit})")
-        ax.legend()
-    axs[-1].set(xlabel="t (s)")
-    axs[0].set_title("Fig. 5: total uncertainty and its estimate (proposed)")
-    save(fig, "fig5_sigma.png")
-    fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    for ax, ch, unit in zip(axs, ("u", "q"), ("m/s", "rad/s"), strict=True):
-        window(ax)
-        ax.plot(p.t, p[f"{ch}_c"], label=f"{ch}_c commanded", lw=0.8)
-        ax.plot(p.t, p[f"{ch}_o"], label=f"{ch}_o governor")
-        ax.plot(p.t, p[ch], label=f"{ch} actual")
-        if ch == "u":
-            ax.axhline(sc.bounds.u_upper, color="r", ls=":", label="bounds (20)")
-            ax.axhline(sc.bounds.u_lower, color="r", ls=":")
-        else:
-            ax.plot(p.t, p.q_upper, "r:", label="bounds (20)")
-            ax.plot(p.t, p.q_lower, "r:")
-        ax.set(ylabel=f"{ch} ({unit})")
-        ax.legend(fontsize=7, ncol=2)
-    axs[-1].set(xlabel="t (s)")
-    axs[0].set_title("Fig. 6: commanded, optimal and actual speeds")
-    save(fig, "fig6_speeds.png")
-    fig, ax = plt.subplots(figsize=(7, 4))
-    window(ax)
-    for c, log in logs.items():
-        ax.semilogy(log.t, np.sqrt(log.x_e**2 + log.z_e**2 + log.theta_e**2) + 1e-12,
-                    color=colours[c], label=c)  # fmt: skip
-    ax.set(xlabel="t (s)", ylabel="||e|| (m, rad)", title="Fig. 7: error norms")
-    ax.legend()
-    save(fig, "fig7_error_norms.png")
-    for fig_no, ch, unit in ((8, "u", "N"), (9, "q", "N m")):
-        fig, ax = plt.subplots(figsize=(7, 4))
-        window(ax)
-        for c, log in logs.items():
-            ax.plot(log.t, log[f"tau_{ch}"], color=colours[c], label=c, lw=0.8)
-        ax.plot(p.t, p[f"tau_{ch}_max"], "r:", label="bounds (4)")
-        ax.plot(p.t, p[f"tau_{ch}_min"], "r:")
-        lim = 3 * max(abs(p[f"tau_{ch}_max"]).max(), abs(p[f"tau_{ch}_min"]).max())
-        ax.set(ylim=(-lim, lim), xlabel="t (s)", ylabel=f"tau_{ch} ({unit})",
-               title=f"Fig. {fig_no}: input tau_{ch} (clipped to 3x the bound for view)")
-        ax.legend()
-        save(fig, f"fig{fig_no}_tau_{ch}.png")
-    return names
+        for name in scenario_names():
+            s_ = load_scenario(name, sets)
+            if quick:
+                s_ = s_.with_overrides({"simulation.duration": 20.0})
+            possible = vehicle_at_cruise(s_)["physically_possible"]
+            for c in ("proposed", "eso"):
+                sm = jsonable(summarise_run(simulate(s_, c)))
+                scen_rows.append({"scenario": name, "controller": CONTROLLER_NAMES[c],
+                                  "possible": possible,
+                                  "final_norm": sm["tracking"]["final_norm"],
+                                  "time_to_band_s": sm["tracking"]["time_to_band_s"],
+                                  "tau_u_excess_N": sm["input_violations"]["u"]["all"]["largest"],
+                                  "tau_q_excess_Nm": sm["input_violations"]["q"]["all"]
+                                  ["largest"], "diverged_at_s": sm["diverged_at_s"]})  # fmt: skip
+        scen_df = pd.DataFrame(scen_rows)
+        write_csv(work / "scenarios.csv", scen_df, float_format="%.6g")
+    return ReportData(quick, sc, summaries, claims, an,
+                      {"paper": figs, "analysis": an_figs, "mpc": mpc_fig}, head, bench, loop,
+                      ver, compare_md, inloop, camps, sens_md, (ts_line, ts_text, ts_rec),
+                      scen_df, _env({"argv": sys.argv[1:]}), ipopt,
+                      list(sys.argv[1:]))  # fmt: skip
 
 
 def _controllers_table(summaries: dict) -> pd.DataFrame:
     rows = []
     for c, s in summaries.items():
-        tr, v = s["tracking"], s["input_violations"]
-        rows.append({"controller": c, "final_norm": tr["final_norm"],
-                     "time_to_band_s": tr["time_to_band_s"],
-                     "rms_z_e": tr["z_e"]["rms"], "rms_theta_e": tr["theta_e"]["rms"],
-                     "rms_z_e_last20": tr["z_e"]["rms_last20"],
-                     "tau_u_excess_max": v["u"]["all"]["largest"],
-                     "tau_u_excess_s": v["u"]["all"]["duration_s"],
-                     "tau_u_excess_20_30_max": v["u"]["window_20_30"]["largest"],
-                     "tau_q_excess_max": v["q"]["all"]["largest"],
-                     "tau_q_excess_s": v["q"]["all"]["duration_s"],
-                     "tau_q_excess_20_30_max": v["q"]["window_20_30"]["largest"],
+        tr, v, a = s["tracking"], s["input_violations"], s["actuator"]
+        rows.append({"controller": CONTROLLER_NAMES.get(c, c), "final_norm": tr["final_norm"],
+                     "time_to_band_s": tr["time_to_band_s"], "norm_iae": tr["norm_iae"],
+                     "tau_u_excess_N": v["u"]["all"]["largest"],
+                     "tau_q_excess_Nm": v["q"]["all"]["largest"],
+                     "tau_u_excess_window_N": v["u"]["window"]["largest"],
+                     "tau_q_excess_window_Nm": v["q"]["window"]["largest"],
+                     "tau_q_rms_above_1hz_Nm": a["q"]["rms_above_1hz"],
+                     "tau_q_rms_slew_Nm_s": a["q"]["rms_slew"],
+                     "tau_q_at_bound_share": a["q"]["at_bound_share"],
                      "eso_rel_error_u": s["eso"]["u"]["relative"],
-                     "eso_rel_error_q": s["eso"]["q"]["relative"]})  # fmt: skip
+                     "eso_rel_error_q": s["eso"]["q"]["relative"],
+                     "control_time_p50_us": (s["control_time"]["p50_s"] or 0) * 1e6,
+                     "control_time_p99_us": (s["control_time"]["p99_s"] or 0) * 1e6})
     return pd.DataFrame(rows)
 
 
-def _s(t) -> str:
-    return "never" if t is None else f"{t:.1f} s"
+# -- render ---------------------------------------------------------------------------------
+_SHORT = {"C1": "path tracked", "C2": "errors to a small neighbourhood",
+          "C3": "ESO estimates sigma, also in 20-30 s",
+          "C4": "commands break (20), governor output not", "C5": "governor acts in 20-30 s",
+          "C6": "PI, ESO-based faster transients", "C7": "ESO-based beats PI",
+          "C8": "steady states alike", "C9": "PI, ESO-based break (4); proposed never",
+          "C10": "computation affordable", "C11": "Theorem 1 bounds hold",
+          "C12": "gains follow the guideline"}  # fmt: skip
 
 
-def _table(df: pd.DataFrame, folder: Path, name: str) -> str:
-    """Write ``name``.csv and return the same numbers as Markdown (``%.6g`` in both)."""
-    df.to_csv(folder / f"{name}.csv", index=False, float_format="%.6g")
-    back = pd.read_csv(folder / f"{name}.csv")
-    return back.to_markdown(index=False, floatfmt=".6g") + f"\n\n([{name}.csv]({name}.csv))\n"
+def _images(items) -> list[str]:
+    out = []
+    for name, caption in items:
+        out += [f"![{name}]({name}.png)", "", f"*{caption}* ([SVG]({name}.svg))", ""]
+    return out
 
 
-def build_report(target: Path, quick: bool = False,
-                 progress: Callable | None = None) -> Path:  # fmt: skip
-    """Regenerate the study into ``target`` (replaced only when everything succeeded)."""
-    from solvers.benchmark import run_benchmark, summarise
-    from study.compare import run_compare
-    from study.harness import closed_loop_benchmark
+def render(d: ReportData) -> str:
+    """The Markdown of index.md, from the numbers of ``d`` only."""
+    sc = d.scenario
+    h = d.headline.table
+    tw = d.headline.timing
+    reliable = bool(tw["reliable"])
+    pnn = h[h.which == "pnn"].iloc[0]
+    ts = pd.DataFrame(d.testset[2]["results"])
+    ts = ts[(ts.profile == "default") & (ts["mode"] == "cold")].set_index("solver")
+    solve_pnn = float(ts.loc["pnn", "p50_us"]) if "pnn" in ts.index else float("nan")
 
-    target = Path(target)
-    parent = target.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=parent))
-    try:
-        stages = ["closed loop", "scenarios", "analyses", "solver benchmark", "comparison",
-                  "document"]  # fmt: skip
-        it = iter(progress(stages) if progress else stages)
-        sc = load_scenario("paper")
-        if quick:
-            sc = dataclasses.replace(sc, simulation=dataclasses.replace(
-                sc.simulation, duration=40.0))  # fmt: skip
-        next(it)
-        logs = {c: simulate(sc, c) for c in ("proposed", "eso", "pi")}
-        summaries = {c: summarise_run(log, sc.name, c, sc.disturbance.seed)
-                     for c, log in logs.items()}  # fmt: skip
-        figs = _plots(sc, logs, work)
-        ctrl_md = _table(_controllers_table(summaries), work, "controllers")
-        next(it)
+    def solve_us(which):
+        return float(ts.loc[which, "p50_us"]) if which in ts.index else None
+
+    def versus(which, label):
+        """'Nx faster than X' or 'N times X's time', from the same run's solver times."""
+        r = h[h.which == which]
+        if not len(r):
+            return None
+        theirs = solve_us(which)
+        mine = solve_pnn
+        if theirs is None:  # the MPC: its per-period time against the PNN's, in the loop
+            theirs, mine = float(r.p50_us.iloc[0]), float(pnn.p50_us)
+        q = theirs / mine
+        return f"{fmt(q)}x faster than {label}" if q >= 1 else f"{fmt(1 / q)}x {label}'s time"
+
+    # -- first screen: at most 25 lines -------------------------------------------------
+    rows = []
+    for which in ("pnn", "exact", "clarabel", "ecosgen", "realtime"):
+        r = h[h.which == which]
+        if not len(r):
+            continue
+        r = r.iloc[0]
+        sol = solve_us(which)
+        rows.append({"method": r.method, "solve p50 (us)": sol,
+                     "loop p50 (us)": r.p50_us, "loop p99 (us)": r.p99_us,
+                     "time / PNN's": (sol / solve_pnn) if sol is not None
+                     else r.p50_us / pnn.p50_us,
+                     "fits 100 Hz": bool(r.fits_100Hz) if reliable else "unreliable",
+                     "fits 1 kHz": bool(r.fits_1kHz) if reliable else "unreliable",
+                     "max rel. gap": r.max_rel_gap})  # fmt: skip
+    comparisons = [c for c in (versus("exact", "the exact oracle"),
+                               versus("clarabel", "Clarabel's own API"),
+                               versus("ecosgen", "ECOS generated code"),
+                               versus("cvxpy-clarabel", "cvxpy"),
+                               versus("realtime", "nonlinear MPC")) if c]  # fmt: skip
+    lines = [
+        "# What is a neural-network governor worth? AUV path following under constraints",
+        "The question of Peng, Wang and Han (2019), tested in the 10 ms loop of the paper "
+        f"scenario: the PNN governor solves a period's problem in {fmt(solve_pnn)} us (p50 "
+        f"over the test set; a whole control period takes {fmt(pnn.p50_us)} us, p99 "
+        f"{fmt(pnn.p99_us)} us, in the Python loop), its answers within "
+        f"{fmt(pnn.max_rel_gap)} of the certified optimum: " + ", ".join(comparisons)
+        + "; solve times are the solvers' own on the same instances, loop times every "
+        f"method's whole period measured the same way in one run on {tw['cpu']} "
+        f"({tw['cores']} cores, load {fmt(tw['load_before'])} -> {fmt(tw['load_after'])}"
+        f"{'' if reliable else ': timing verdicts unreliable'}). The paper's claims, decided "
+        f"by the rules of section 3: {sum(c.verdict == 'holds' for c in d.claims)} hold, "
+        f"{sum(c.verdict == 'partly' for c in d.claims)} partly, "
+        f"{sum(c.verdict == 'fails' for c in d.claims)} fail.",
+        "",
+        markdown_table(pd.DataFrame(rows)),
+        "",
+        markdown_table(pd.DataFrame([{"claim": f"{c.id}: {_SHORT[c.id]}", "verdict": c.verdict,
+                                      "rests on": c.figure.split(";")[0]}
+                                     for c in d.claims])),  # fmt: skip
+    ]  # fmt: skip
+    doc = list(lines)
+    doc += ["", "Regenerated by `auv-study report`" + (" --quick (shortened runs: numbers are "
+            "not the study's)" if d.quick else "") + f"; paper scenario "
+            f"{sc.simulation.duration:g} s at {1 / sc.simulation.dt:g} Hz, disturbance seed "
+            f"{sc.disturbance.seed}. Sections: 1 timing, 2 reproduction notes, 3 set-up and "
+            "claims, 4 figures of Sec. IV, 5 controllers, 6 against MPC, 7 analyses, "
+            "8 solvers, 9 campaigns, 10 sensitivity, 11 scenarios, 12 environment.", ""]
+    # -- 1 timing -------------------------------------------------------------------------
+    t = h.copy()
+    t["p50 spread (us)"] = [f"{fmt(a)}-{fmt(b)}" for a, b in zip(t.p50_min_us, t.p50_max_us,
+                                                                  strict=True)]  # fmt: skip
+    t["p99 spread (us)"] = [f"{fmt(a)}-{fmt(b)}" for a, b in zip(t.p99_min_us, t.p99_max_us,
+                                                                  strict=True)]  # fmt: skip
+    doc += ["## 1. How the timings were taken", "",
+            f"Each method ran {fmt(d.headline.duration_s)} s of the paper scenario "
+            f"{d.headline.repeat} times in the Python loop (one call per control period, the "
+            "controller's whole computation between two clock reads); per repeat the p50 and "
+            "p99 of the per-period times, across repeats their median (first screen) and "
+            f"range (below). CPU: {tw['cpu']}, {tw['cores']} cores; 1-minute load "
+            f"{fmt(tw['load_before'])} before, {fmt(tw['load_after'])} after. "
+            + ("The load stayed within the core count: the fits verdicts stand."
+               if reliable else "The load exceeded the core count: the fits verdicts are "
+               "unreliable and shown as such."), "",  # fmt: skip
+            markdown_table(t[["method", "p50 spread (us)", "p99 spread (us)", "max_us",
+                              "input_excess", "final_norm"]]), "",
+            "([timing.csv](timing.csv)) The compiled loop is faster still: there the PNN "
+            f"governor's whole step costs {fmt(d.loop_bench['per_period']['proposed']['p50_us'])}"
+            " us (p50), the compiled proposed loop runs "
+            f"{fmt(d.loop_bench['proposed_compiled_sim_s_per_s'])} simulated s per wall s, "
+            f"{fmt(d.loop_bench['compiled_speedup'])}x the Python loop.", ""]
+    # -- 2 notes ----------------------------------------------------------------------------
+    doc += ["## 2. Reproduction notes", "", NOTES_FILE.read_text().split("-->\n", 1)[1], ""]
+    # -- 3 set-up and claims --------------------------------------------------------------
+    veh = d.analysis.vehicle
+    g = d.summaries["proposed"]["governor"]
+    ch = d.analysis.channels
+    doc += ["## 3. The set-up, and the claims as verdicts", "",
+            f"**Vehicle.** {veh['label']}: at the path speed {fmt(veh['path_speed_mps'])} m/s "
+            f"its pitch dynamics are {'stable' if veh['pitch_stable'] else 'unstable'} "
+            f"(damping ratio {fmt(veh['pitch_damping_ratio'])}, period "
+            f"{fmt(veh['pitch_period_s'])} s); holding the path needs up to "
+            f"{fmt(veh['path_moment_max_Nm'])} N m against tau_q_max = "
+            f"{fmt(veh['tau_q_max_at_cruise_Nm'])} N m: the scenario is "
+            f"{'physically possible' if veh['physically_possible'] else 'not physically possible'}"
+            ".", "",
+            f"**Governor.** Weights lam1/lam2 = {fmt(sc.governor.lam1_q / sc.governor.lam2_q)}: "
+            f"the proposed law acts with k_u = {fmt(ch['u']['effective_gain'])} and k_q = "
+            f"{fmt(ch['q']['effective_gain'])} when nothing binds (nominal "
+            f"{fmt(ch['u']['gain'])}, {fmt(ch['q']['gain'])}). The energy bound "
+            f"{fmt(sc.governor.e_max)} J is active in {fmt(100 * g['energy_active_share'])} % of "
+            f"the periods; some constraint moves the answer in "
+            f"{fmt(100 * g['constraint_active_share'])} %. Statuses: "
+            + ", ".join(f"{k} {v}" for k, v in g["status_counts"].items()) + ".", "",
+            "**Claims.** Each verdict follows the rule beside it, from this run's numbers "
+            "([claims.csv](claims.csv)).", "",
+            markdown_table(pd.DataFrame([{"claim": c.id, "rule": c.rule, "verdict": c.verdict,
+                                          "figure": c.figure} for c in d.claims])), ""]
+    # -- 4 figures ------------------------------------------------------------------------
+    doc += ["## 4. The figures of Sec. IV", "", *_images(d.figures["paper"])]
+    # -- 5 controllers --------------------------------------------------------------------
+    ctab = _controllers_table(d.summaries)
+    doc += ["## 5. The controllers side by side", "",
+            markdown_table(ctab[["controller", "final_norm", "time_to_band_s",
+                                 "tau_u_excess_N", "tau_q_excess_Nm",
+                                 "tau_q_rms_above_1hz_Nm", "eso_rel_error_q"]]), "",
+            "Actuator realism is measured after the transient and the sudden changes: RMS of "
+            "the pitch moment above 1 Hz, RMS slew and the share of time on a bound are in "
+            "[controllers.csv](controllers.csv) with the other columns.", ""]
+    # -- 6 MPC ----------------------------------------------------------------------------
+    if "mpc" in d.summaries:
+        m, mo = d.summaries["mpc"], d.summaries["mpc-oracle"]
+        p = d.summaries["proposed"]
         rows = []
-        for name in scenario_names():
-            s_ = load_scenario(name)
-            if quick:
-                s_ = dataclasses.replace(s_, simulation=dataclasses.replace(
-                    s_.simulation, duration=20.0))  # fmt: skip
-            for c in ("proposed", "eso"):
-                sm = summarise_run(simulate(s_, c), name, c, s_.disturbance.seed)
-                rows.append({"scenario": name, "controller": c,
-                             "final_norm": sm["tracking"]["final_norm"],
-                             "time_to_band_s": sm["tracking"]["time_to_band_s"],
-                             "tau_u_excess_max": sm["input_violations"]["u"]["all"]["largest"],
-                             "tau_q_excess_max": sm["input_violations"]["q"]["all"]["largest"],
-                             "diverged_at_s": sm["diverged_at_s"]})  # fmt: skip
-        scen_md = _table(pd.DataFrame(rows), work, "scenarios")
-        next(it)
-        an = analyse_scenario(load_scenario("paper"), quick=quick)
-        an_figs = [f.name for f in write_figures(load_scenario("paper"), an, work)]
-        (work / "analysis.json").write_text(json.dumps(an["json"], indent=2))
-        an_md = format_analysis(an).replace("# Analyses of scenario paper\n", "")
-        an_md = an_md.replace("## ", "### ")
-        next(it)
-        bench = summarise(run_benchmark(20 if quick else 100, 0, 1 if quick else 3))
-        bench_cols = ["solver", "median_us", "p95_us", "max_us", "speedup", "iterations_median",
-                      "max_objective_gap", "max_violation", "optimal_rate",
-                      "infeasible_detected"]  # fmt: skip
-        bench_md = _table(bench[bench_cols], work, "solver_benchmark")
-        loop = closed_loop_benchmark(load_scenario("paper"), repeat=1 if quick else 3)
-        next(it)
-        # four scenarios keep the full report under 10 minutes on 2 cores; `auv-study compare`
-        # runs every one
-        scen = (["paper", "tight-energy"] if quick else
-                ["paper", "tight-energy", "sine-seabed", "mismatched-masses"])
-        compare_md = run_compare(work / "compare", scen, ["exact", "pnn", "clarabel",
-                                                         "cvxpy-clarabel", "cvxpy-ecos",
-                                                         "cvxpy-scs"], quick, True,
-                                 say=lambda _s: None)  # fmt: skip
-        compare_md = compare_md.replace("# Governor solvers: cross-validation\n", "")
-        next(it)
-        env_md = _table(_env(), work, "environment")
-        p, e, pi = summaries["proposed"], summaries["eso"], summaries["pi"]
-        q_ch = an["json"]["channels"]["q"]
-        margins = list(an["theorem1"]["margin"].values())
-        sweep = an["sweep"].set_index("k_q")["iae_theta_e"]
+        for label, s, tuning in (("proposed (governor + PNN)", p, "lam1, lam2, E_max, epsilon"),
+                                 ("MPC, real-time config.", m, "12 weights, horizon, grid, "
+                                  "iteration cap"),
+                                 ("MPC with the true model (oracle)", mo, "as MPC")):  # fmt: skip
+            rows.append({"method": label, "final ||e||": s["tracking"]["final_norm"],
+                         "to band (s)": s["tracking"]["time_to_band_s"],
+                         "input excess": max(s["input_violations"]["u"]["all"]["largest"],
+                                             s["input_violations"]["q"]["all"]["largest"]),
+                         "velocity excess": max(s["velocity"]["u"]["all"]["largest"],
+                                                s["velocity"]["q"]["all"]["largest"]),
+                         "p99 time (ms)": (s["control_time"]["p99_s"] or 0) * 1e3,
+                         "tuning values": tuning})  # fmt: skip
+        mp = m["mpc"]
+        doc += ["## 6. Governor and network against MPC", "",
+                "The MPC follows the path by multiple shooting with the same knowledge as the "
+                "proposed controller (nominal masses, the ESO's sigma_hat held over the "
+                "horizon); the oracle variant predicts with the hidden hydrodynamics, a bound on "
+                "what a perfect model would buy, not a practical controller. Times are per "
+                f"period, against the {sc.simulation.dt * 1e3:g} ms period.", "",
+                markdown_table(pd.DataFrame(rows)), "",
+                f"The MPC's velocity slacks were active in {mp['slack_active_steps']} periods "
+                f"(largest {fmt(mp['slack_max'])}); statuses "
+                + ", ".join(f"{k} {v}" for k, v in mp["status_counts"].items()) + "."
+                + (f" IPOPT to convergence on the finer grid (the reference, "
+                   f"{fmt(d.mpc_ipopt['steps'] * sc.simulation.dt)} s): p99 "
+                   f"{fmt((d.mpc_ipopt['control_time']['p99_s'] or 0) * 1e3)} ms per period."
+                   if d.mpc_ipopt else ""), "", *_images(d.figures["mpc"])]  # fmt: skip
+    # -- 7 analyses -----------------------------------------------------------------------
+    from study.analysis_report import format_analysis
 
-        def iae(k):
-            return float(sweep.get(k, float("nan")))
+    doc += ["## 7. python-control analyses", "", format_analysis(d.analysis, level=3,
+                                                                 wide=True), "",
+            *_images(d.figures["analysis"])]  # fmt: skip
+    # -- 8 solvers -------------------------------------------------------------------------
+    b = d.bench
+    v = d.verify.table
+    doc += ["## 8. The governor problem across solvers", "",
+            "### Benchmark on a seeded instance set", "",
+            "Median time of each solver's own build and solve over 600 instances (100 per "
+            "active-set case, infeasible and badly scaled ones included); x_pnn is the "
+            "PNN's median over this solver's, from the same run.", "",
+            markdown_table(b[["solver", "median_us", "p95_us", "x_pnn", "max_rel_gap",
+                              "optimal_rate", "infeasible_detected"]]), "",
+            "([solver_benchmark.csv](solver_benchmark.csv))", "",
+            "### verify: random and adversarial problems, judged independently", "",
+            f"{d.verify.instances} problems (governor-like, badly scaled, every field from "
+            "1e-12 to 1e12, degenerate, infeasible); the slower solvers get the first "
+            f"{int(v.instances.min())}. A wrong 'optimal' is an answer the independent judge "
+            "finds infeasible or suboptimal beyond twice the check's tolerance.", "",
+            markdown_table(v[["solver", "instances", "optimal", "wrong_optimal",
+                              "false_infeasible", "borderline", "crashes"]]), "",
+            "### Cross-validation, offline and in the loop", "", d.compare_md, "",
+            "### The public test set", "", d.testset[0] + ".", "", d.testset[1], ""]
+    # -- 9 campaigns ----------------------------------------------------------------------
+    doc += ["## 9. Campaigns under uncertainty", ""]
+    for name, (stats, _text) in d.campaigns.items():
+        rows = []
+        for c, e in stats["controllers"].items():
+            for prop, r in e["hold_rates"].items():
+                rows.append({"controller": CONTROLLER_NAMES.get(c, c), "property": prop,
+                             "holds in": f"{r['share']:.1%}",
+                             "95 % interval": f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]"})
+        doc += [f"### {name}: {stats['runs']} runs", "", markdown_table(pd.DataFrame(rows)), "",
+                f"Details, quantiles and the parameters tied to failures: "
+                f"[campaigns/{name}/summary.md](campaigns/{name}/summary.md).", "",
+                f"![{name} ECDF](campaigns/{name}/ecdf.png)", "",
+                f"*Empirical CDFs of the largest input excess and the final error over the "
+                f"{stats['runs']} runs of {name}, per controller.*", ""]
+    # -- 10 sensitivity -------------------------------------------------------------------
+    doc += ["## 10. Which conclusions hinge on which choice", "",
+            d.sensitivity_md.split("\n", 2)[2] if d.sensitivity_md.count("\n") > 2 else "", ""]
+    # -- 11 scenarios ---------------------------------------------------------------------
+    doc += ["## 11. Every shipped scenario", "", markdown_table(d.scenarios), "",
+            "([scenarios.csv](scenarios.csv))", ""]
+    # -- 12 environment -------------------------------------------------------------------
+    doc += ["## 12. Environment", "", markdown_table(d.environment), ""]
+    return "\n".join(doc) + "\n"
 
-        g = p["governor"]
-        doc = [
-            "# Constrained AUV path following: reproduction and solver study", "",
-            "Regenerated by `auv-study report`" + (" --quick (shortened runs)" if quick else "")
-            + f"; paper scenario: {sc.simulation.duration:g} s at {1 / sc.simulation.dt:g} Hz,"
-            f" disturbance seed {sc.disturbance.seed}.", "",
-            "## 1. Summary", "",
-            f"- **Input bounds.** With the reference governor the inputs stayed inside their "
-            f"bounds at every step whose problem was feasible (largest excess "
-            f"{g['max_input_excess_when_feasible']:.2g}); the ESO-based law exceeded them by up "
-            f"to {e['input_violations']['u']['all']['largest']:.3g} N and "
-            f"{e['input_violations']['q']['all']['largest']:.3g} N m, the PI law by "
-            f"{pi['input_violations']['u']['all']['largest']:.3g} N and "
-            f"{pi['input_violations']['q']['all']['largest']:.3g} N m, in the transient and "
-            f"during 20-30 s, as the paper claims (Figs. 8, 9; table 4).",
-            f"- **Tracking.** All three settle: final error norms {p['tracking']['final_norm']:.3g}"
-            f" (proposed), {e['tracking']['final_norm']:.3g} (ESO), "
-            f"{pi['tracking']['final_norm']:.3g} (PI). Respecting the bounds costs time: the "
-            f"proposed method enters the {p['tracking']['band']} band at "
-            f"{_s(p['tracking']['time_to_band_s'])}, the ESO law at "
-            f"{_s(e['tracking']['time_to_band_s'])}, the PI law at "
-            f"{_s(pi['tracking']['time_to_band_s'])}.",
-            f"- **ESO.** RMS of sigma_hat - sigma after 5 s is "
-            f"{p['eso']['u']['relative']:.2f} (surge) and {p['eso']['q']['relative']:.2f} "
-            f"(pitch) of sigma's RMS: it tracks, but not as closely as 'accurately' suggests.",
-            f"- **PNN in the loop.** The network's answers are within "
-            f"{g['gap_to_exact_max']:.2g} (relative objective) of the exact solution of the same "
-            f"instance; the loop with the PNN governor runs at "
-            f"{loop['overhead_ratio']:.2f}x the cost of the ESO-only loop "
-            f"({loop['proposed_sim_s_per_s']:.0f} simulated s per s).",
-            "- **Solvers.** See sections 6: the PNN (compiled Euler) is "
-            f"{float(bench.loc[bench.solver == 'pnn', 'speedup'].iloc[0]):.0f}x faster than "
-            "cvxpy with Clarabel at matching accuracy; Clarabel's own API with update() "
-            f"{float(bench.loc[bench.solver == 'clarabel', 'speedup'].iloc[0]):.0f}x.",
-            f"- **Guideline and theory.** The paper's k_q = {sc.gains.k_q:g} lies "
-            f"{'inside' if q_ch['within_guideline'] else 'outside'} its own guideline "
-            f"[{q_ch['guideline_low']:g}, {q_ch['guideline_high']:g}]; in the gain sweep the IAE "
-            f"of theta_e is {iae(sc.gains.k_q):.3g} at k_q = {sc.gains.k_q:g} against "
-            f"{iae(q_ch['guideline_high']):.3g} at the guideline's upper end. Theorem 1's bounds "
-            f"hold with margins (bound / observed) from {min(margins):.2g} to "
-            f"{max(margins):.2g} (section 5).", "",
-            "## 2. Reproduction notes", "", NOTES_FILE.read_text().split("-->\n", 1)[1], "",
-            "## 3. The figures of Sec. IV", "",
-            *[f"![{f}]({f})" for f in figs], "",
-            "## 4. The three controllers", "", ctrl_md,
-            "## 5. python-control analyses", "", an_md, "",
-            *[f"![{f}]({f})" for f in an_figs], "",
-            "## 6. Solver comparison", "", "### Benchmark (seeded instance set)", "", bench_md,
-            f"Closed loop: PNN governor {loop['proposed_wall_s']:.3f} s wall against ESO-only "
-            f"{loop['eso_wall_s']:.3f} s for {loop['duration_s']:g} s simulated: overhead "
-            f"{loop['overhead_ratio']:.2f}x.", "",
-            f"### Cross-validation over {', '.join(scen)} ([compare/](compare/summary.md))", "",
-            "Every shipped scenario: `auv-study compare --out DIR` (about 10 minutes).", "",
-            compare_md.replace("\n## ", "\n#### "),
-            "## 7. Every shipped scenario", "", scen_md,
-            "## 8. Environment", "", env_md,
-        ]
-        (work / "index.md").write_text("\n".join(doc) + "\n")
-        old = None
-        if target.exists():
-            old = parent / f".{target.name}.old"
-            if old.exists():
-                shutil.rmtree(old)
-            target.rename(old)
-        work.rename(target)
-        if old is not None:
-            shutil.rmtree(old)
-        return target
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
+
+# -- publish ----------------------------------------------------------------------------------
+_HTML = """<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>{title}</title>
+<style>
+body {{ font-family: system-ui, sans-serif; max-width: 60rem; margin: 2rem auto;
+        padding: 0 1rem; line-height: 1.45; color: #222; }}
+table {{ border-collapse: collapse; margin: 1rem 0; font-size: 0.9rem; display: block;
+         overflow-x: auto; }}
+th, td {{ border: 1px solid #ccc; padding: 0.25rem 0.5rem; }}
+th {{ background: #f3f3f3; }}
+img {{ max-width: 100%; }}
+code {{ background: #f5f5f5; padding: 0 0.2rem; }}
+</style></head><body>
+{body}
+</body></html>
+"""
+
+
+def publish(work: Path, text: str) -> None:
+    """index.md, index.html and the folder's .gitignore."""
+    import markdown
+
+    write_text(work / "index.md", text)
+    body = markdown.markdown(text, extensions=["tables", "fenced_code"],
+                             output_format="html")  # fmt: skip
+    title = text.splitlines()[0].lstrip("# ").strip()
+    write_text(work / "index.html", _HTML.format(title=title, body=body))
+    write_text(work / ".gitignore", "# raw per-solve and per-run tables: regenerated by "
+               "`auv-study report`, not committed\n" + "\n".join(_IGNORED) + "\n")
+
+
+def build_report(target: Path, quick: bool = False, overrides: Sequence[str] = ()) -> Path:
+    """Regenerate the study into ``target`` (replaced only as :func:`replace_folder` allows)."""
+    prog = Progress("report" + (" --quick" if quick else ""), STAGES)
+
+    def build(work: Path) -> None:
+        data = compute(work, quick=quick, overrides=overrides, progress=prog)
+        with prog.stage("document"):
+            publish(work, render(data))
+
+    out = replace_folder(target, build, MARKER, marker_text=f"auv-study report, pid "
+                         f"{os.getpid()}\n")  # fmt: skip
+    prog.finish()
+    return out

@@ -1,0 +1,97 @@
+"""The study's answer in numbers: every method's per-period computation in the same loop.
+
+Each method runs the same stretch of the paper scenario in the Python loop, so every one is
+timed the same way: one Python call per control period, the controller's whole computation
+(guidance, governor and law, or the MPC's solve) between two clock reads. Each runs ``repeat``
+times; per repeat the p50 and p99 of the per-period times are taken, and across repeats their
+median and spread (min to max). The machine's load before and after decides whether the
+timing verdicts (fits 100 Hz, fits 1 kHz: p99 within the period) can be trusted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from study.machine import timing_window
+from study.metrics import summarise_run
+from study.scenario import Scenario
+from study.simulate import simulate
+
+__all__ = ["METHODS", "Headline", "measure"]
+
+# (label, controller, governor solver or MPC configuration)
+METHODS = (
+    ("PNN (the paper's governor)", "proposed", "pnn"),
+    ("exact oracle", "proposed", "exact"),
+    ("Clarabel, own API", "proposed", "clarabel"),
+    ("QOCO, own API", "proposed", "qoco"),
+    ("ECOS, generated code", "proposed", "ecosgen"),
+    ("cvxpy + Clarabel", "proposed", "cvxpy-clarabel"),
+    ("MPC, real-time config.", "mpc", "realtime"),
+)
+
+
+@dataclass(frozen=True)
+class Headline:
+    table: pd.DataFrame  # one row per method
+    timing: dict  # cpu, cores, loads, reliable
+    duration_s: float
+    repeat: int
+
+
+def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3,
+            methods=METHODS) -> Headline:  # fmt: skip
+    """Time every available method on ``duration`` s of ``sc``, ``repeat`` times each."""
+    from solvers import available_solvers
+
+    sc = sc.with_overrides({"simulation.duration": duration})
+    have = set(available_solvers())
+    rows = []
+    with timing_window() as tw:
+        for label, controller, which in methods:
+            if controller == "proposed" and which not in have:
+                continue
+            if controller == "mpc":
+                try:
+                    import casadi  # noqa: F401
+                except ImportError:
+                    continue
+                run_sc = sc.with_overrides({"mpc.solver": which})
+                kw = {}
+            else:
+                run_sc, kw = sc, {"solver": which}
+            p50s, p99s, maxs, gap, summary = [], [], [], math.nan, None
+            for _ in range(repeat):
+                run = simulate(run_sc, controller, loop="python", **kw)
+                t = run.log["control_time_s"].to_numpy()[1:]
+                t = t[np.isfinite(t)]
+                p50s.append(np.percentile(t, 50))
+                p99s.append(np.percentile(t, 99))
+                maxs.append(t.max())
+                summary = summarise_run(run)
+            if controller == "proposed":
+                gap = summary["governor"]["gap_max"]
+            exc = max(summary["input_violations"]["u"]["all"]["largest"],
+                      summary["input_violations"]["q"]["all"]["largest"])  # fmt: skip
+            rows.append({"method": label, "controller": controller, "which": which,
+                         "p50_us": float(np.median(p50s) * 1e6),
+                         "p50_min_us": float(np.min(p50s) * 1e6),
+                         "p50_max_us": float(np.max(p50s) * 1e6),
+                         "p99_us": float(np.median(p99s) * 1e6),
+                         "p99_min_us": float(np.min(p99s) * 1e6),
+                         "p99_max_us": float(np.max(p99s) * 1e6),
+                         "max_us": float(np.max(maxs) * 1e6), "max_rel_gap": gap,
+                         "input_excess": exc,
+                         "final_norm": summary["tracking"]["final_norm"]})  # fmt: skip
+    table = pd.DataFrame(rows)
+    dt = sc.simulation.dt
+    base = table.loc[table.which == "pnn", "p50_us"]
+    ref = float(base.iloc[0]) if len(base) else math.nan
+    table["x_pnn"] = table["p50_us"] / ref  # how many times the PNN's time
+    table["fits_100Hz"] = table["p99_us"] <= dt * 1e6
+    table["fits_1kHz"] = table["p99_us"] <= 1e3
+    return Headline(table, tw, duration, repeat)
