@@ -93,7 +93,7 @@ def _cache_root(backend: str) -> Path:
             base.mkdir(parents=True, exist_ok=True)
             if os.access(base, os.W_OK):
                 return base / tag
-    raise UnknownSolver("qocogen: no writable cache folder for the generated code")
+    raise UnknownSolver("ecosgen: no writable cache folder for the generated code")
 
 
 def generated_module(backend: str = _BACKEND):

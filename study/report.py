@@ -264,12 +264,12 @@ def compute(work: Path, quick: bool = False, overrides: Sequence[str] = (),
         try:
             import casadi  # noqa: F401
 
-            msc = sc.with_overrides({"simulation.duration": 20.0}) if quick else sc
+            msc = sc.with_overrides({"simulation.duration": 5.0}) if quick else sc
             for c in ("mpc", "mpc-oracle"):
                 mpc_runs[c] = simulate(msc, c)
                 summaries[c] = jsonable(summarise_run(mpc_runs[c]))
             isc = msc.with_overrides({"mpc.solver": "ipopt", "simulation.duration":
-                                      min(msc.simulation.duration, 10.0 if quick else 30.0)})
+                                      min(msc.simulation.duration, 2.0 if quick else 30.0)})
             ipopt = jsonable(summarise_run(simulate(isc, "mpc")))
             mpc_fig = [_mpc_figure(sc, {"proposed": runs["proposed"], **mpc_runs}, work)]
         except ImportError:
@@ -281,7 +281,7 @@ def compute(work: Path, quick: bool = False, overrides: Sequence[str] = (),
         claims = evaluate_claims(summaries, an.record)
         write_csv(work / "claims.csv", pd.DataFrame([c.__dict__ for c in claims]))
     with prog.stage("headline timing"):
-        head = measure(sc, duration=5.0 if quick else 20.0, repeat=2 if quick else 3)
+        head = measure(sc, duration=2.0 if quick else 20.0, repeat=2 if quick else 3)
         write_csv(work / "timing.csv", head.table, float_format="%.6g")
     with prog.stage("solver benchmark"):
         long = run_benchmark(20 if quick else 100, 0, 1 if quick else 3)
@@ -291,19 +291,20 @@ def compute(work: Path, quick: bool = False, overrides: Sequence[str] = (),
         loop = closed_loop_benchmark(sc, repeat=2 if quick else 5)
         write_text(work / "loop_benchmark.json", json.dumps(jsonable(loop), indent=2) + "\n")
     with prog.stage("verify"):
-        ver = run_verify(2000 if quick else 20_000, 0,
-                         [s for s in HARNESS_SOLVERS], 400 if quick else 2000)  # fmt: skip
+        ver = run_verify(1000 if quick else 20_000, 0,
+                         [s for s in HARNESS_SOLVERS], 200 if quick else 2000)  # fmt: skip
         write_csv(work / "verify.csv", ver.table, float_format="%.6g")
     with prog.stage("cross-validation"):
-        names = ["paper", "tight-energy"] if quick else ["paper", "tight-energy", "sine-seabed"]
+        # two scenarios keep the report under 10 minutes; `auv-study compare` runs them all
+        names = ["paper"] if quick else ["paper", "tight-energy"]
         scen = [load_scenario(n, sets) for n in names]
         compare_md = run_compare(work / "compare", scen, list(HARNESS_SOLVERS), quick, True,
                                  level=3, width=None)  # fmt: skip
         inloop = pd.read_csv(work / "compare" / "inloop.csv")
     with prog.stage("campaigns"):
         camps = {}
-        for name, runs_n in (("paper-mc", 30 if quick else 1000),
-                             ("paths-and-bounds", 15 if quick else 300)):
+        for name, runs_n in (("paper-mc", 8 if quick else 1000),
+                             ("paths-and-bounds", 6 if quick else 300)):
             spec = load_spec(name, runs=runs_n)
             folder = work / "campaigns" / name
             folder.mkdir(parents=True)

@@ -402,8 +402,8 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
     """``["a.b=1.5", "path.kind=line"]`` as ``{"a.b": 1.5, "path.kind": "line"}``.
 
     Each value is read as a TOML value (numbers, booleans, quoted strings, lists); a bare word
-    that is not one is taken as a string. Numbers follow TOML, so ``3_1.4`` is rejected (TOML
-    allows an underscore only between digits of the same part).
+    that is not one is taken as a string. A number with an underscore is refused: TOML reads
+    ``3_1.4`` as 31.4, which on a command line is more likely a slip than a digit group.
     """
     out: dict[str, Any] = {}
     for item in items:
@@ -412,6 +412,10 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
         if not eq or not key:
             raise ScenarioError(f"--set {item!r}: expected TABLE.KEY=VALUE")
         text = text.strip()
+        if "_" in text and text.replace("_", "").replace(".", "").replace("e", "").replace(
+                "-", "").replace("+", "").isdigit():  # fmt: skip
+            raise ScenarioError(f"--set {key}: {text!r}: write numbers without underscores "
+                                "(TOML reads 3_1.4 as 31.4)")  # fmt: skip
         try:
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:

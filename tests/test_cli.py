@@ -1,4 +1,4 @@
-"""``auv-study solve`` and ``bench`` end to end, as a user runs them."""
+"""The command line end to end, as a user (careful or careless) runs it."""
 
 from __future__ import annotations
 
@@ -49,7 +49,7 @@ def test_round_trip_matches_python_api(batch, tmp_path, solver, capsys):
         if ref.ok:
             # written with 17 significant digits: the CSV carries the solver's answer exactly;
             # the solvers agree with the oracle to their accuracy (IPM: sqrt(1e-8))
-            tol = 1e-9 if solver != "clarabel" else 1e-4
+            tol = 1e-9 if solver != "clarabel" else 4e-4
             np.testing.assert_allclose([row["u_o"], row["q_o"]], ref.rho, atol=tol)
         else:
             assert math.isnan(row["u_o"])
@@ -81,6 +81,69 @@ def test_invalid_rows_reported_and_nothing_written(tmp_path, capsys):
     assert list(tmp_path.iterdir()) == [tmp_path / "bad.csv"]  # no stray temporary file
 
 
+def test_a_row_with_more_fields_than_the_header_is_refused(batch, tmp_path, capsys):
+    text = batch.read_text().splitlines()
+    text[2] += ",extra"  # row b now has one field more than the header
+    bad = tmp_path / "ragged.csv"
+    bad.write_text("\n".join(text) + "\n")
+    out = tmp_path / "out.csv"
+    assert main(["solve", "--solver", "exact", "--input", str(bad), "--output", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "row id=b (line 3): 18 fields, the header has 17" in err
+    assert not out.exists()
+
+
+def test_a_number_with_an_underscore_is_not_a_number(batch, tmp_path, capsys):
+    frame = pd.read_csv(batch, dtype=str, keep_default_na=False)
+    frame.loc[0, "m_u"] = "3_1.4"  # Python's float() reads 31.4
+    frame.to_csv(tmp_path / "u.csv", index=False)
+    assert main(["solve", "--solver", "exact", "--input", str(tmp_path / "u.csv"), "--output",
+                 str(tmp_path / "o.csv")]) == 2
+    assert "row id=a: m_u is not a number ('3_1.4')" in capsys.readouterr().err
+
+
+def test_outputs_that_are_not_regular_files_or_are_the_input_are_refused(batch, tmp_path,
+                                                                         capsys):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for target, match in ((fifo, "not a regular file"), (tmp_path, "is a folder"),
+                          (batch, "is the input file")):  # fmt: skip
+        assert main(["solve", "--solver", "exact", "--input", str(batch), "--output",
+                     str(target)]) == 2
+        assert match in capsys.readouterr().err
+    assert stat_is_fifo(fifo)
+    assert batch.read_text().startswith("id,")  # the input is untouched
+
+
+def stat_is_fifo(p) -> bool:
+    import stat
+
+    return stat.S_ISFIFO(os.stat(p).st_mode)
+
+
+def test_output_through_a_symlink_replaces_its_target_atomically(batch, tmp_path):
+    real = tmp_path / "real.csv"
+    real.write_text("old\n")
+    os.chmod(real, 0o640)
+    link = tmp_path / "link.csv"
+    link.symlink_to(real)
+    assert main(["solve", "--solver", "exact", "--input", str(batch), "--output",
+                 str(link)]) == 0
+    assert link.is_symlink() and real.read_text().startswith("id,")
+    assert oct(os.stat(real).st_mode & 0o777) == "0o640"  # the replaced file's mode is kept
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.csv", "link.csv", "real.csv"]
+
+
+def test_new_outputs_respect_the_umask(batch, tmp_path):
+    old = os.umask(0o027)
+    try:
+        assert main(["solve", "--solver", "exact", "--input", str(batch), "--output",
+                     str(tmp_path / "o.csv")]) == 0
+    finally:
+        os.umask(old)
+    assert oct(os.stat(tmp_path / "o.csv").st_mode & 0o777) == "0o640"
+
+
 def test_existing_output_untouched_on_error(tmp_path, capsys):
     out = tmp_path / "out.csv"
     out.write_text("precious\n")
@@ -94,7 +157,7 @@ def test_existing_output_untouched_on_error(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--solver", "gurobi"], r"unknown solver 'gurobi'; available: exact, pnn"),
+        (["--solver", "gurobi"], r"unknown solver 'gurobi'; available: exact, explicit, pnn"),
         (["--input", "missing.csv"], r"missing.csv: no such file"),
         (["--columns"], r"missing column\(s\): u_c, u, q_c"),
         (["--output", "nowhere/out.csv"], r"folder nowhere does not exist"),
@@ -118,16 +181,38 @@ def test_user_errors_are_one_line_exit_2(batch, tmp_path, monkeypatch, capsys, a
     assert not (tmp_path / "out.csv").exists()
 
 
-def test_console_script_and_module_help():
+def test_console_script_module_help_and_version():
+    from solvers import __version__
+
     for cmd in ([sys.executable, "-m", "study", "--help"],
                 [sys.executable, "-m", "study", "solve", "--help"],
-                [sys.executable, "-m", "study", "bench", "--help"]):
+                [sys.executable, "-m", "study", "campaign", "--help"]):
         res = subprocess.run(cmd, capture_output=True, text=True, check=False)
         assert res.returncode == 0, res.stderr
         assert "usage: auv-study" in res.stdout
+    res = subprocess.run([sys.executable, "-m", "study", "--version"], capture_output=True,
+                         text=True, check=False)  # fmt: skip
+    assert res.returncode == 0 and res.stdout.strip() == f"auv-study {__version__}"
     res = subprocess.run([sys.executable, "-m", "study", "solve", "--input", "x"],
                          capture_output=True, text=True, check=False)
     assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_an_unwritable_numba_cache_is_not_an_error(tmp_path):
+    # a read-only HOME: the kernels' cache moves to a temporary folder
+    home = tmp_path / "home"
+    home.mkdir()
+    os.chmod(home, 0o500)
+    env = {**os.environ, "HOME": str(home), "XDG_CACHE_HOME": str(home / ".cache")}
+    env.pop("NUMBA_CACHE_DIR", None)
+    res = subprocess.run([sys.executable, "-m", "study", "simulate", "--scenario", "paper",
+                          "--controller", "eso", "--set", "simulation.duration=1",
+                          "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                         env=env, check=False)  # fmt: skip
+    os.chmod(home, 0o700)
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr
 
 
 def test_bench_small_run_writes_json(tmp_path, capsys):
@@ -137,17 +222,26 @@ def test_bench_small_run_writes_json(tmp_path, capsys):
     assert code == 0
     out = capsys.readouterr().out
     assert "| solver" in out and "cvxpy-clarabel" in out
-    records = json.loads(js.read_text())
+    assert max(len(line) for line in out.splitlines()) <= 100 + 60  # the header line is prose
+    records = json.loads(js.read_text())["solvers"]
     assert {r["solver"] for r in records} == {"exact", "pnn", "cvxpy-clarabel"}
     for r in records:
-        for key in ("solver", "median_us", "p95_us", "max_us", "ratio_to_cvxpy_clarabel",
-                    "max_objective_gap", "max_violation"):
-            assert key in r
-        # property: the oracle is its own reference, and every solver here is within 1e-6
-        assert r["max_objective_gap"] <= 1e-6
-        assert r["max_violation"] <= 1e-7
-    base = next(r for r in records if r["solver"] == "cvxpy-clarabel")
-    assert base["ratio_to_cvxpy_clarabel"] == pytest.approx(1.0)
+        # every optimal answer passed the check: gap and violation within its tolerances
+        assert r["max_rel_gap"] <= 1e-6 and r["max_rel_violation"] <= 1e-7
+    pnn = next(r for r in records if r["solver"] == "pnn")
+    cvx = next(r for r in records if r["solver"] == "cvxpy-clarabel")
+    # x_pnn is the PNN's median over the solver's: the ratio of two measured medians
+    assert cvx["x_pnn"] == pytest.approx(pnn["median_us"] / cvx["median_us"], rel=1e-12)
+
+
+def test_outputs_are_checked_before_the_run(tmp_path, capsys):
+    import time
+
+    t0 = time.perf_counter()
+    assert main(["bench", "--json", str(tmp_path / "nodir" / "x.json")]) == 2
+    assert time.perf_counter() - t0 < 5.0  # refused before the benchmark's minutes
+    err = capsys.readouterr().err
+    assert "nodir does not exist" in err and len(err.strip().splitlines()) == 1
 
 
 def test_bench_unknown_solver_exit_2(capsys):

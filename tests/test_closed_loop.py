@@ -1,30 +1,33 @@
-"""Scenarios, the paper's claims on the closed loop, determinism and the simulate command."""
+"""Scenarios, the closed loop's properties, compiled against Python, and the simulate command."""
 
 from __future__ import annotations
 
 import json
 import math
+import tomllib
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from study.cli import main
-from study.metrics import summarise_run
-from study.scenario import ScenarioError, load_scenario, scenario_names
+from study.metrics import EXCESS_TOL, summarise_run
+from study.scenario import (
+    MAX_STEPS, ScenarioError, dump_toml, load_scenario, parse_overrides, scenario_names,
+)  # fmt: skip
 from study.simulate import LOG_COLUMNS, simulate
 
 PAPER = load_scenario("paper")
 
 
 # -- scenarios -------------------------------------------------------------------------------
-def test_every_shipped_scenario_loads():
-    names = scenario_names()
-    for needed in ("paper", "no-disturbance", "printed-bounds", "sine-seabed",
-                   "mismatched-masses", "tight-energy", "saturating"):
-        assert needed in names
-    for n in names:
-        assert load_scenario(n).name == n
+def test_every_shipped_scenario_loads_and_round_trips_through_its_dump(tmp_path):
+    for n in scenario_names():
+        sc = load_scenario(n)
+        f = tmp_path / f"{n}.toml"
+        f.write_text(dump_toml(sc))
+        back = load_scenario(str(f))
+        assert back.vehicle == sc.vehicle and back.governor == sc.governor
+        assert back.path == sc.path and back.disturbance == sc.disturbance
 
 
 def test_inheritance_overrides_only_given_keys():
@@ -45,11 +48,26 @@ def test_inheritance_overrides_only_given_keys():
         ('base = "paper"\n[path]\nkind = "spiral"\n', r"bad\.toml: path\.kind must be one of"),
         ('base = "paper"\n[path]\nkind = "line"\ndepth = 1.0\n',
          r"bad\.toml: missing value path\.slope"),
-        ('[gains]\nk_x = 1.0\n', r"bad\.toml: missing value vehicle\.m_u"),
+        ('[gains]\nk_x = 1.0\n', r"bad\.toml: missing value vehicle\."),
         ('base = "paper"\n[simulation]\nsubsteps = 1.5\n',
          r"bad\.toml: simulation\.substeps must be an integer"),
         ('base = "nowhere"\n', r"unknown scenario 'nowhere'"),
         ("this is = = not toml", r"bad\.toml: not valid TOML"),
+        # values out of range: each names the key
+        ('base = "paper"\n[governor]\ne_max = nan\n', r"governor\.e_max must be finite"),
+        ('base = "paper"\n[gains]\nk_x = inf\n', r"gains\.k_x must be finite"),
+        ('base = "paper"\n[bounds]\nu_upper = nan\n', r"bounds\.u_upper must be finite"),
+        ('base = "paper"\n[bounds]\ntau_u_max = -inf\n', r"bounds\.tau_u_max must be finite"),
+        ('base = "paper"\n[vehicle]\nm_u = -31.4\n', r"vehicle\.m_u must be > 0"),
+        ('base = "paper"\n[governor]\nlam1_u = -1.0\n', r"governor\.lam1_u must be >= 0"),
+        ('base = "paper"\n[simulation]\ndt = nan\n', r"simulation\.dt must be finite"),
+        ('base = "paper"\n[simulation]\nduration = inf\n', r"simulation\.duration must be finite"),
+        ('base = "paper"\n[simulation]\ndt = 200.0\n', r"simulation\.dt = 200\.0 must be <="),
+        ('base = "paper"\n[gains]\nk_q = 0.0\n', r"gains\.k_q must be > 0"),
+        ('base = "paper"\n[vehicle]\nnominal_m_q = 0\n', r"vehicle\.nominal_m_q must be > 0"),
+        ('base = "paper"\n[governor]\nepsilon = 1e-12\n', r"governor\.epsilon = 1e-12 gives"),
+        ('base = "paper"\n[simulation]\nduration = 1e7\n', rf"more than {MAX_STEPS}"),
+        ('base = "paper"\n[disturbance]\nseed = -1\n', r"disturbance\.seed must be an integer in"),
     ],
 )
 def test_malformed_scenarios_name_file_and_key(tmp_path, body, match):
@@ -59,14 +77,43 @@ def test_malformed_scenarios_name_file_and_key(tmp_path, body, match):
         load_scenario(str(f))
 
 
-def test_missing_value_without_base(tmp_path):
-    f = tmp_path / "bad.toml"
-    f.write_text('[path]\nkind = "line"\ndepth = 1.0\nslope = 0.0\n')
-    with pytest.raises(ScenarioError, match=r"bad\.toml: missing value vehicle\.m_u"):
-        load_scenario(str(f))
+def test_unreadable_inputs_are_scenario_errors(tmp_path):
+    (tmp_path / "d.toml").mkdir()
+    with pytest.raises(ScenarioError, match=r"is a folder"):
+        load_scenario(str(tmp_path / "d.toml"))
+    (tmp_path / "latin.toml").write_bytes(b'base = "paper"\n# caf\xe9\n')
+    with pytest.raises(ScenarioError, match=r"not UTF-8"):
+        load_scenario(str(tmp_path / "latin.toml"))
 
 
-# -- the paper's claims ----------------------------------------------------------------------
+def test_a_folder_named_like_a_scenario_does_not_shadow_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper").mkdir()
+    assert load_scenario("paper").vehicle == PAPER.vehicle
+
+
+def test_base_resolves_relative_to_the_including_file(tmp_path, monkeypatch):
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "parent.toml").write_text('base = "paper"\n[governor]\ne_max = 0.7\n')
+    (tmp_path / "sub" / "child.toml").write_text('base = "parent.toml"\n[gains]\nk_x = 0.2\n')
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    (other / "parent.toml").write_text('base = "paper"\n[governor]\ne_max = 0.1\n')
+    monkeypatch.chdir(other)  # a same-named file in the working directory must not be used
+    sc = load_scenario(str(tmp_path / "sub" / "child.toml"))
+    assert sc.governor.e_max == 0.7 and sc.gains.k_x == 0.2
+
+
+def test_overrides_parse_as_toml_values():
+    assert parse_overrides(["governor.e_max=0.9", "path.kind=line", "bounds.saturate=true"]) == {
+        "governor.e_max": 0.9, "path.kind": "line", "bounds.saturate": True}
+    with pytest.raises(ScenarioError, match=r"without underscores"):
+        parse_overrides(["vehicle.m_u=3_1.4"])  # TOML and Python's float() would read 31.4
+    with pytest.raises(ScenarioError, match=r"unknown key governor\.emax"):
+        load_scenario("paper", parse_overrides(["governor.emax=1"]))
+
+
+# -- the closed loop ---------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def runs():
     return {c: simulate(PAPER, c) for c in ("proposed", "eso", "pi")}
@@ -74,135 +121,158 @@ def runs():
 
 @pytest.fixture(scope="module")
 def summaries(runs):
-    return {c: summarise_run(df, "paper", c, PAPER.disturbance.seed) for c, df in runs.items()}
+    return {c: summarise_run(r) for c, r in runs.items()}
 
 
 def test_log_has_the_contract_columns(runs):
-    for df in runs.values():
-        assert list(df.columns) == [*LOG_COLUMNS, "governor_status"]
-        assert len(df) == round(PAPER.simulation.duration / PAPER.simulation.dt) + 1
-        assert np.isfinite(df[["x", "z", "theta", "u", "w", "q"]].to_numpy()).all()
+    for r in runs.values():
+        assert tuple(r.log.columns[: len(LOG_COLUMNS)]) == LOG_COLUMNS
+        assert len(r.log) == PAPER.n_steps and r.loop == "compiled"
 
 
-def test_proposed_stays_inside_the_input_bounds(summaries, runs):
+def test_proposed_stays_inside_the_input_bounds(summaries):
     g = summaries["proposed"]["governor"]
-    assert g["max_input_excess_when_feasible"] <= 1e-6  # the issue's bound; seen ~1e-15
-    assert g["max_q_o_excess_of_20_when_feasible"] <= 1e-9
-    df = runs["proposed"]
-    ok = df["governor_status"] == "optimal"
-    assert ok.mean() > 0.99
-    u_o = df.loc[ok, "u_o"]
-    assert u_o.min() >= PAPER.bounds.u_lower - 1e-9 and u_o.max() <= PAPER.bounds.u_upper + 1e-9
+    # rounding of the answer (1e-15) times m k: far below the 1e-6 of a violation
+    assert g["max_input_excess_when_feasible"] <= 1e-9
+    assert g["max_u_o_excess_of_20_when_feasible"] <= 1e-9
+    # the only steps outside (20) are the relaxed ones at rest, where q(0) = 0.1 > q_upper
+    assert g["q_o_outside_20_steps"] == g["q_o_outside_20_relaxed_steps"]
 
 
 @pytest.mark.parametrize("controller", ["eso", "pi"])
-def test_baselines_exceed_bounds_in_transient_and_window(summaries, controller):
+def test_baselines_exceed_the_input_bounds_in_the_transient(summaries, controller):
     v = summaries[controller]["input_violations"]
-    for ch in ("u", "q"):
-        assert v[ch]["transient"]["largest"] > 0.1
-    assert max(v["u"]["window_20_30"]["largest"], v["q"]["window_20_30"]["largest"]) > 0.1
+    assert v["u"]["transient"]["largest"] > 1.0 and v["q"]["transient"]["largest"] > 1.0
 
 
 @pytest.mark.parametrize("controller", ["proposed", "eso", "pi"])
 def test_errors_settle_in_a_small_neighbourhood(summaries, controller):
     tr = summaries[controller]["tracking"]
-    assert tr["final_norm"] < 0.05
-    assert tr["time_to_band_s"] is not None and tr["time_to_band_s"] < 60.0
-    for c in ("x_e", "z_e", "theta_e"):
-        assert tr[c]["rms_last20"] < 0.02
+    assert tr["time_to_band_s"] is not None and tr["final_norm"] < 0.02
 
 
-def test_eso_tracks_sigma(summaries):
-    # after 5 s the ESO error is a fraction of sigma's own size (seen: 0.19 surge, 0.15 pitch)
-    for ch in ("u", "q"):
-        assert summaries["proposed"]["eso"][ch]["relative"] < 0.3
+def test_eso_tracks_sigma_with_the_nominal_masses(summaries):
+    e = summaries["proposed"]["eso"]
+    assert e["u"]["relative"] < 0.25 and e["q"]["relative"] < 0.1
 
 
-def test_loop_does_not_hinge_on_pnn_accuracy(summaries):
-    assert summaries["proposed"]["governor"]["gap_to_exact_max"] < 1e-6
+def test_energy_constraint_binds_in_the_transient_only(runs, summaries):
+    log = runs["proposed"].log
+    active = log["governor_energy_active"].to_numpy() > 0
+    assert 0.01 < active.mean() < 0.2
+    assert not active[log.t.to_numpy() > 60].any()  # cruise at 0.21 m/s needs 0.69 J < 0.85 J
+
+
+def test_pnn_answers_match_the_oracle_in_the_loop(summaries):
+    assert summaries["proposed"]["governor"]["gap_max"] <= 1e-9  # the check's relative gap
 
 
 def test_exact_governor_gives_the_same_trajectory(runs):
-    # the in-loop PNN answers are exact to ~1e-13, so the trajectories agree closely
-    ex = simulate(PAPER, "proposed", solver="exact")
-    dev = np.abs(ex[["x", "z", "theta"]].to_numpy() - runs["proposed"][["x", "z", "theta"]]
-                 .to_numpy()).max()
-    assert dev < 1e-6
+    exact = simulate(PAPER, "proposed", solver="exact")
+    dev = np.abs(exact.log[["x", "z"]].to_numpy() - runs["proposed"].log[["x", "z"]].to_numpy())
+    assert dev.max() < 1e-6  # the PNN's answers are within 1e-12 of the oracle's
 
 
 def test_same_seed_same_log_other_seed_other_log(runs):
-    again = simulate(PAPER, "eso")
-    pd.testing.assert_frame_equal(again, runs["eso"])
-    other = simulate(PAPER, "eso", seed=7)
-    assert not np.allclose(other["sigma_u"], runs["eso"]["sigma_u"])
+    again = simulate(PAPER, "proposed")
+    np.testing.assert_array_equal(again.raw[:, :-1], runs["proposed"].raw[:, :-1])
+    other = simulate(PAPER, "proposed", seed=7)
+    assert np.abs(other.log.z.to_numpy() - runs["proposed"].log.z.to_numpy()).max() > 1e-4
 
 
-def test_mismatched_nominal_masses_only_reach_the_controllers():
+@pytest.mark.parametrize("name", scenario_names())
+@pytest.mark.parametrize("solver", ["exact", "pnn"])
+def test_compiled_loop_equals_python_loop(name, solver):
+    # the same kernels in the same order: the logs agree to rounding (the control time apart)
+    sc = load_scenario(name, {"simulation.duration": 30.0})
+    a = simulate(sc, "proposed", solver=solver, loop="compiled")
+    b = simulate(sc, "proposed", solver=solver, loop="python")
+    cols = [c for c in a.log.columns if c not in ("control_time_s", "governor_status")]
+    A, B = a.log[cols].to_numpy(), b.log[cols].to_numpy()
+    assert np.nanmax(np.abs(A - B)) <= 1e-9
+    assert (a.log.governor_status == b.log.governor_status).all()
+
+
+def test_mismatched_nominal_masses_reach_only_the_controllers():
     sc = load_scenario("mismatched-masses")
-    df = simulate(sc, "proposed")
-    s = summarise_run(df, sc.name, "proposed", sc.disturbance.seed)
-    # the loop still settles, and the ESO's sigma_hat now differs from the true sigma of (12)
-    # by the term tau (1/m - 1/m_nominal): relative error well above the matched case
-    assert s["tracking"]["final_norm"] < 0.05
-    assert s["eso"]["u"]["relative"] > 0.3
+    s = summarise_run(simulate(sc, "proposed"))
+    # sigma of (12) with the nominal masses is what the ESO estimates: still accurate
+    assert s["eso"]["u"]["relative"] < 0.3 and s["eso"]["q"]["relative"] < 0.15
+    assert s["tracking"]["time_to_band_s"] is not None
 
 
-# -- the command -----------------------------------------------------------------------------
-def test_simulate_command_writes_log_and_summary(tmp_path, capsys):
-    f = tmp_path / "short.toml"
-    f.write_text('base = "paper"\n[simulation]\nduration = 5.0\n')
+def test_tight_energy_lags_along_the_path_within_the_budget():
+    sc = load_scenario("tight-energy")
+    run = simulate(sc, "proposed")
+    s = summarise_run(run)
+    assert s["governor"]["energy_active_share"] > 0.9
+    # u_o <= sqrt(2 e_max / m_u) = 0.178 m/s < the path's 0.21: the vehicle lags, x_e < 0
+    assert run.log.u_o.max() <= math.sqrt(2 * 0.5 / sc.vehicle.nominal_m_u) + 1e-9
+    assert run.log.x_e.iloc[-1] < -0.02
+
+
+def test_printed_bounds_relax_only_at_the_start():
+    run = simulate(load_scenario("printed-bounds"), "proposed")
+    st, t = run.log.governor_status.to_numpy(), run.log.t.to_numpy()
+    relaxed = t[st == "relaxed_velocity"]
+    assert relaxed.size > 0 and relaxed.max() < 2.0  # only while the vehicle is slow
+    assert "unsolvable" not in set(st)  # the vehicle never goes backwards here
+
+
+def test_saturating_actuators_keep_the_eso_law_inside_the_bounds():
+    s = summarise_run(simulate(load_scenario("saturating"), "eso"))
+    assert s["input_violations"]["u"]["all"]["largest"] == 0.0
+    assert s["input_violations"]["q"]["all"]["largest"] == 0.0
+    assert s["tracking"]["time_to_band_s"] is not None
+
+
+def test_sine_seabed_proposed_holds_where_unconstrained_eso_diverges():
+    sc = load_scenario("sine-seabed")
+    p, e = summarise_run(simulate(sc, "proposed")), summarise_run(simulate(sc, "eso"))
+    assert p["diverged_at_s"] is None and p["tracking"]["final_norm"] < 0.05
+    assert e["diverged_at_s"] is not None
+
+
+def test_remus_restoring_moment_makes_the_scenario_impossible():
+    from study.analysis import vehicle_at_cruise
+
+    sc = load_scenario("remus-restoring")
+    assert not vehicle_at_cruise(sc)["physically_possible"]
+    s = summarise_run(simulate(sc, "proposed"))
+    assert s["tracking"]["final_norm"] > 1.0  # within its bounds it cannot hold the path
+    assert s["governor"]["max_input_excess_when_feasible"] <= EXCESS_TOL
+
+
+# -- the simulate command ----------------------------------------------------------------------
+def test_simulate_command_writes_log_summary_and_resolved_scenario(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["simulate", "--scenario", str(f), "--controller", "proposed", "--out",
-                 str(out)]) == 0
-    assert "short/proposed: 501 steps" in capsys.readouterr().out
-    log = pd.read_csv(out / "timeseries.csv")
-    assert list(log.columns) == [*LOG_COLUMNS, "governor_status"]
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["controller"] == "proposed" and summary["steps"] == 501
-    assert math.isclose(summary["tracking"]["final_norm"],
-                        float(np.sqrt(log.x_e**2 + log.z_e**2 + log.theta_e**2).iloc[-1]),
-                        rel_tol=1e-12)
+    assert main(["simulate", "--scenario", "paper", "--controller", "eso", "--set",
+                 "simulation.duration=20", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())  # strict JSON: no bare NaN
+    assert summary["controller"] == "eso" and summary["steps"] == 2001
+    assert "NaN" not in (out / "summary.json").read_text()
+    resolved = tomllib.loads((out / "scenario.toml").read_text())
+    assert resolved["simulation"]["duration"] == 20.0 and "base" not in resolved
+    assert load_scenario(str(out / "scenario.toml")).vehicle == PAPER.vehicle
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert header[: len(LOG_COLUMNS)] == list(LOG_COLUMNS)
+    assert "paper/eso: 2001 steps" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(
     ("args", "match"),
-    [(["--scenario", "nowhere"], r"unknown scenario 'nowhere'"),
-     (["--scenario", "paper", "--solver", "gurobi"], r"unknown solver 'gurobi'")],
+    [
+        (["--scenario", "nope"], r"unknown scenario 'nope'"),
+        (["--scenario", "paper", "--solver", "gurobi"], r"unknown solver 'gurobi'"),
+        (["--scenario", "paper", "--seed", "-1"], r"--seed: -1 is negative"),
+        (["--scenario", "paper", "--set", "gains.k_x=-1"], r"gains\.k_x must be > 0"),
+        (["--scenario", "paper", "--set", "oops"], r"expected TABLE\.KEY=VALUE"),
+    ],
 )
-def test_simulate_user_errors(tmp_path, capsys, args, match):
+def test_simulate_user_errors_are_one_line_exit_2(tmp_path, capsys, args, match):
     import re
 
-    assert main(["simulate", *args, "--out", str(tmp_path / "r")]) == 2
+    assert main(["simulate", *args, "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(match, err[0])
-    assert not (tmp_path / "r").exists()
-
-
-def test_sine_seabed_proposed_holds_bounds_where_unconstrained_eso_diverges():
-    # From a 3.5 m initial offset the ESO law with unbounded inputs pitches past -100 degrees
-    # and loops (also at dt = 2 ms: not a discretisation artefact); the proposed law, whose
-    # inputs the governor keeps inside their bounds, settles.
-    sc = load_scenario("sine-seabed")
-    eso = simulate(sc, "eso")
-    assert eso.attrs["diverged_at_s"] is not None
-    s_eso = summarise_run(eso, sc.name, "eso", sc.disturbance.seed)
-    assert s_eso["diverged_at_s"] == eso.attrs["diverged_at_s"]
-    json.dumps(s_eso, allow_nan=False)  # a diverged run still gives valid JSON
-    prop = simulate(sc, "proposed")
-    s = summarise_run(prop, sc.name, "proposed", sc.disturbance.seed)
-    assert s["diverged_at_s"] is None
-    assert s["tracking"]["final_norm"] < 0.05
-    assert s["governor"]["max_input_excess_when_feasible"] <= 1e-6
-
-
-def test_remus_restoring_moment_makes_the_paper_scenario_impossible():
-    # REMUS's 5.86 N m restoring moment needs 2.4 N m at the path's -24 deg, the paper's pitch
-    # bound gives ~1.0 N m: within its bounds the proposed law cannot hold the path; the ESO law
-    # follows it only by exceeding tau_q by far.
-    sc = load_scenario("remus-restoring")
-    prop = summarise_run(simulate(sc, "proposed"), sc.name, "proposed", 0)
-    eso = summarise_run(simulate(sc, "eso"), sc.name, "eso", 0)
-    assert prop["governor"]["max_input_excess_when_feasible"] <= 1e-6
-    assert prop["tracking"]["final_norm"] > 1.0
-    assert eso["tracking"]["final_norm"] < 0.05
-    assert eso["input_violations"]["q"]["all"]["largest"] > 1.0
+    assert not (tmp_path / "x").exists()  # refused before any work

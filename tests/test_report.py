@@ -1,72 +1,186 @@
-"""``auv-study report --quick``: sections, image links, tables equal to their CSV files."""
+"""The report command: what it writes, that it links what it says, and whose folders it touches."""
 
 from __future__ import annotations
 
-import io
+import os
 import re
+import threading
+from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from study.cli import main
+from study.files import OutputError, folder_target, replace_folder
+from study.report import MARKER
 
-SECTIONS = ("## 1. Summary", "## 2. Reproduction notes", "## 3. The figures of Sec. IV",
-            "## 4. The three controllers", "## 5. python-control analyses",
-            "## 6. Solver comparison", "## 7. Every shipped scenario", "## 8. Environment")
+SECTIONS = ["## 1. How the timings were taken", "## 2. Reproduction notes",
+            "## 3. The set-up, and the claims as verdicts", "## 4. The figures of Sec. IV",
+            "## 5. The controllers side by side", "## 6. Governor and network against MPC",
+            "## 7. python-control analyses", "## 8. The governor problem across solvers",
+            "## 9. Campaigns under uncertainty", "## 10. Which conclusions hinge on which choice",
+            "## 11. Every shipped scenario", "## 12. Environment"]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("r") / "reports"
+    out = tmp_path_factory.mktemp("rep") / "reports"
     assert main(["report", "--quick", "--out", str(out)]) == 0
     return out
 
 
-def test_every_section_and_image(report):
+def test_every_section_in_order(report):
     text = (report / "index.md").read_text()
-    for s in SECTIONS:
-        assert s in text
-    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
-    assert len(images) >= 11  # Figs. 3-9 and the four analysis figures
-    for img in images:
-        assert (report / img).stat().st_size > 1000
-    for link in re.findall(r"\]\(([^)!]+\.(?:csv|md))\)", text):
-        assert (report / link).exists()
+    positions = [text.index(s) for s in SECTIONS]
+    assert positions == sorted(positions)
 
 
-def _markdown_table_after(text: str, csv_name: str) -> pd.DataFrame:
-    """The Markdown table printed just before the link to ``csv_name``."""
-    block = text.split(f"([{csv_name}]({csv_name}))")[0].rstrip().split("\n\n")[-1]
-    lines = [ln for ln in block.splitlines() if ln.startswith("|")]
-    rows = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines]
-    header, body = rows[0], rows[2:]
-    return pd.read_csv(io.StringIO("\n".join(",".join(r) for r in [header, *body])))
+def test_the_first_screen_answers_the_question(report):
+    lines = (report / "index.md").read_text().splitlines()
+    first = lines[: lines.index("") + 1]
+    screen = "\n".join(lines[:25])
+    # the answer's numbers and the claims table fit in the first 25 lines
+    assert "PNN" in screen and "faster than" in screen
+    for cid in [f"C{i}:" for i in range(1, 13)]:
+        assert cid in screen, cid
+    assert all(v in ("holds", "partly", "fails") for v in
+               re.findall(r"\| C\d+: [^|]+\| (\w+)", screen))  # fmt: skip
+    assert len(first) <= 3
+    # no table on the first screen wider than 8 columns
+    for line in lines[:25]:
+        if line.startswith("|"):
+            assert line.count("|") - 1 <= 8
 
 
-@pytest.mark.parametrize("name", ["controllers.csv", "scenarios.csv", "solver_benchmark.csv"])
-def test_tables_equal_their_csv(report, name):
+def test_claim_verdicts_equal_the_claims_csv(report):
     text = (report / "index.md").read_text()
-    shown = _markdown_table_after(text, name)
-    csv = pd.read_csv(report / name)
-    assert list(shown.columns) == list(csv.columns)
-    for col in csv.columns:
-        if pd.api.types.is_numeric_dtype(csv[col]):
-            # both carry 6 significant digits (%.6g in the CSV, .6g in the table)
-            pd.testing.assert_series_equal(shown[col].astype(float), csv[col].astype(float),
-                                           check_names=False, rtol=1e-9)
-        else:
-            assert list(shown[col].astype(str)) == list(csv[col].astype(str))
+    claims = pd.read_csv(report / "claims.csv")
+    for cid, verdict in zip(claims["id"], claims["verdict"], strict=True):
+        assert re.search(rf"\| {cid}: [^|]+\| {verdict}", text), cid
 
 
-def test_failed_report_keeps_the_previous_one(report, monkeypatch, capsys):
-    before = (report / "index.md").read_text()
-    import study.report as rep
+def test_every_link_resolves(report):
+    text = (report / "index.md").read_text()
+    links = re.findall(r"\]\(([^)#]+)\)", text)
+    assert len(links) > 20
+    for link in links:
+        assert (report / link).exists(), link
+    for png in report.glob("*.png"):
+        assert png.with_suffix(".svg").exists(), png  # every figure also as SVG
 
-    def boom(*_a, **_k):
-        raise RuntimeError("simulated stage failure")
 
-    monkeypatch.setattr(rep, "analyse_scenario", boom)
-    assert main(["report", "--quick", "--out", str(report)]) == 2
-    assert "previous report kept: simulated stage failure" in capsys.readouterr().err
-    assert (report / "index.md").read_text() == before
-    assert not [p for p in report.parent.iterdir() if p.name.startswith(".reports.")]
+def test_the_html_page_renders_every_figure_and_table(report):
+    html = (report / "index.html").read_text()
+    assert html.startswith("<!DOCTYPE html>")
+    srcs = re.findall(r'<img[^>]+src="([^"]+)"', html)
+    md_images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", (report / "index.md").read_text())
+    assert srcs == md_images and all((report / s).exists() for s in srcs)
+    assert html.count("<table>") == (report / "index.md").read_text().count("\n|:") + (
+        (report / "index.md").read_text().count("\n|-"))  # fmt: skip
+    for href in re.findall(r'<a href="([^"#]+)"', html):
+        assert (report / href).exists(), href
+
+
+def test_raw_tables_are_kept_out_of_version_control(report):
+    ignore = (report / ".gitignore").read_text()
+    assert "compare/results.csv" in ignore and (report / "compare" / "results.csv").exists()
+    assert (report / MARKER).exists()
+
+
+def test_a_users_folder_is_never_replaced(tmp_path, capsys):
+    mine = tmp_path / "mydata"
+    mine.mkdir()
+    (mine / "thesis.txt").write_text("years of work")
+    assert main(["report", "--quick", "--out", str(mine)]) == 2
+    err = capsys.readouterr().err
+    assert "did not write" in err and len(err.strip().splitlines()) == 1
+    assert (mine / "thesis.txt").read_text() == "years of work"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mydata"]  # nothing left beside it
+
+
+def test_report_refuses_a_file_and_the_working_directory(tmp_path, monkeypatch, capsys):
+    f = tmp_path / "f"
+    f.write_text("x")
+    assert main(["report", "--out", str(f)]) == 2
+    monkeypatch.chdir(tmp_path)
+    assert main(["report", "--out", "."]) == 2  # it holds f: not a report
+    assert "did not write" in capsys.readouterr().err
+
+
+def _build(text):
+    def build(work: Path) -> None:
+        (work / "index.md").write_text(text)
+
+    return build
+
+
+def test_replace_folder_swaps_an_earlier_output_and_follows_a_symlink(tmp_path):
+    target = tmp_path / "R"
+    replace_folder(target, _build("one"), MARKER)
+    replace_folder(target, _build("two"), MARKER)
+    assert (target / "index.md").read_text() == "two"
+    link = tmp_path / "link"
+    link.symlink_to(target)
+    replace_folder(link, _build("three"), MARKER)
+    assert link.is_symlink() and (target / "index.md").read_text() == "three"
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".lock")) == [
+        "R", "link"]  # no temporary or old folder left
+
+
+def test_a_failed_build_leaves_the_previous_output_and_no_temporary(tmp_path):
+    target = tmp_path / "R"
+    replace_folder(target, _build("good"), MARKER)
+
+    def broken(work: Path) -> None:
+        (work / "partial").write_text("half")
+        raise RuntimeError("stage failed")
+
+    with pytest.raises(RuntimeError, match="stage failed"):
+        replace_folder(target, broken, MARKER)
+    assert (target / "index.md").read_text() == "good" and not (target / "partial").exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".R.build")] == []
+
+
+def test_a_killed_builds_temporary_folder_is_removed_by_the_next(tmp_path):
+    stale = tmp_path / ".R.build-abc"
+    stale.mkdir()
+    (stale / ".pid").write_text("999999999")  # no such process
+    replace_folder(tmp_path / "R", _build("x"), MARKER)
+    assert not stale.exists()
+
+
+def test_concurrent_builds_into_one_folder_end_whole(tmp_path):
+    target = tmp_path / "R"
+    errors = []
+
+    def run(k):
+        try:
+            replace_folder(target, _build(f"run {k}"), MARKER)
+        except Exception as exc:  # noqa: BLE001 - collected for the assertion
+            errors.append(exc)
+
+    threads = [threading.Thread(target=run, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    assert re.fullmatch(r"run \d", (target / "index.md").read_text())
+    assert sorted(p.name for p in target.iterdir()) == [MARKER, "index.md"]
+
+
+def test_folder_target_names_why_it_refuses(tmp_path):
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "a").write_text("a")
+    with pytest.raises(OutputError, match=r"holds files this command did not write"):
+        folder_target(tmp_path / "full", MARKER)
+    with pytest.raises(OutputError, match=r"does not exist"):
+        folder_target(tmp_path / "missing" / "new", MARKER)
+    if os.geteuid() == 0:
+        return  # root may write anywhere: the permission check cannot be exercised
+    os.chmod(tmp_path, 0o500)
+    try:
+        with pytest.raises(OutputError, match=r"not writable"):
+            folder_target(tmp_path / "new", MARKER)
+    finally:
+        os.chmod(tmp_path, 0o700)
