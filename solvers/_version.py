@@ -54,9 +54,13 @@ def configure_numba_cache() -> None:
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
     home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    candidates = [Path(home) / "auv-governor-study" / "numba" / code_version(),
-                  Path(tempfile.gettempdir()) / f"auv-governor-study-{os.getuid()}" / "numba"
-                  / code_version()]  # fmt: skip
+    candidates = [
+        Path(home) / "auv-governor-study" / "numba" / code_version(),
+        Path(tempfile.gettempdir())
+        / f"auv-governor-study-{os.getuid()}"
+        / "numba"
+        / code_version(),
+    ]
     for folder in candidates:
         if _writable(folder):
             os.environ["NUMBA_CACHE_DIR"] = str(folder)

@@ -33,30 +33,76 @@ class Solver(Protocol):
         ...
 
 
-def result(name: str, rho, y: float, status: Status, *, iterations: int = 0,
-           build_time_s: float = 0.0, solve_time_s: float = 0.0, message: str = "",
-           extras: dict | None = None) -> Solution:  # fmt: skip
+def result(
+    name: str,
+    rho,
+    y: float,
+    status: Status,
+    *,
+    iterations: int = 0,
+    build_time_s: float = 0.0,
+    solve_time_s: float = 0.0,
+    message: str = "",
+    extras: dict | None = None,
+) -> Solution:
     """A back-end's answer with its own status (its claim, checked by the registry wrapper)."""
-    return Solution(name, status, np.asarray(rho, dtype=float).reshape(2).copy(), float(y),
-                    iterations=int(iterations), build_time_s=build_time_s,
-                    solve_time_s=solve_time_s, message=message, extras=dict(extras or {}),
-                    raw_status=status.value)  # fmt: skip
+    return Solution(
+        name,
+        status,
+        np.asarray(rho, dtype=float).reshape(2).copy(),
+        float(y),
+        iterations=int(iterations),
+        build_time_s=build_time_s,
+        solve_time_s=solve_time_s,
+        message=message,
+        extras=dict(extras or {}),
+        raw_status=status.value,
+    )
 
 
-def infeasible(name: str, reason: str, *, solve_time_s: float = 0.0, iterations: int = 0,
-               build_time_s: float = 0.0) -> Solution:  # fmt: skip
+def infeasible(
+    name: str,
+    reason: str,
+    *,
+    solve_time_s: float = 0.0,
+    iterations: int = 0,
+    build_time_s: float = 0.0,
+) -> Solution:
     """An ``infeasible`` claim (no point, no multiplier)."""
-    return Solution(name, Status.INFEASIBLE, np.array([math.nan, math.nan]), math.nan,
-                    iterations=iterations, build_time_s=build_time_s, solve_time_s=solve_time_s,
-                    message=reason, raw_status=Status.INFEASIBLE.value)  # fmt: skip
+    return Solution(
+        name,
+        Status.INFEASIBLE,
+        np.array([math.nan, math.nan]),
+        math.nan,
+        iterations=iterations,
+        build_time_s=build_time_s,
+        solve_time_s=solve_time_s,
+        message=reason,
+        raw_status=Status.INFEASIBLE.value,
+    )
 
 
-def failed(name: str, status: Status, message: str, *, build_time_s: float = 0.0,
-           solve_time_s: float = 0.0, iterations: int = 0) -> Solution:  # fmt: skip
+def failed(
+    name: str,
+    status: Status,
+    message: str,
+    *,
+    build_time_s: float = 0.0,
+    solve_time_s: float = 0.0,
+    iterations: int = 0,
+) -> Solution:
     """A Solution without an answer (``error``, or a solver-side failure)."""
-    return Solution(name, status, np.array([math.nan, math.nan]), math.nan,
-                    iterations=iterations, build_time_s=build_time_s, solve_time_s=solve_time_s,
-                    message=message, raw_status=status.value)  # fmt: skip
+    return Solution(
+        name,
+        status,
+        np.array([math.nan, math.nan]),
+        math.nan,
+        iterations=iterations,
+        build_time_s=build_time_s,
+        solve_time_s=solve_time_s,
+        message=message,
+        raw_status=status.value,
+    )
 
 
 def finite_box(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -27,12 +27,22 @@ __all__ = ["INPUT_COLUMNS", "OUTPUT_COLUMNS", "parse_number", "read_batch", "sol
 
 INPUT_COLUMNS: tuple[str, ...] = ("id", *FIELDS)
 OUTPUT_COLUMNS: tuple[str, ...] = (
-    "u_o", "q_o", "y", "status", "raw_status", "objective", "max_violation", "rel_violation",
-    "rel_gap", "iterations", "solve_time_s",
-)  # fmt: skip
+    "u_o",
+    "q_o",
+    "y",
+    "status",
+    "raw_status",
+    "objective",
+    "max_violation",
+    "rel_violation",
+    "rel_gap",
+    "iterations",
+    "solve_time_s",
+)
 
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:inf|infinity|nan)",
-                     re.IGNORECASE)  # fmt: skip
+_NUMBER = re.compile(
+    r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:inf|infinity|nan)", re.IGNORECASE
+)
 
 
 def parse_number(text: str) -> float:
@@ -85,11 +95,16 @@ def read_batch(path: str | os.PathLike) -> tuple[pd.DataFrame, list[Problem]]:
     errors: list[str] = []
     body = rows[1:]
     for i, row in enumerate(body):
-        rid = row[col["id"]].strip() if len(row) > col["id"] and row[col["id"]].strip() else (
-            f"<row {i + 1}>")  # fmt: skip
+        rid = (
+            row[col["id"]].strip()
+            if len(row) > col["id"] and row[col["id"]].strip()
+            else (f"<row {i + 1}>")
+        )
         if len(row) != len(header):
-            errors.append(f"{path}: row id={rid} (line {i + 2}): {len(row)} fields, the header "
-                          f"has {len(header)}")  # fmt: skip
+            errors.append(
+                f"{path}: row id={rid} (line {i + 2}): {len(row)} fields, the header "
+                f"has {len(header)}"
+            )
             continue
         values, bad = {}, None
         for name in FIELDS:

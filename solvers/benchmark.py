@@ -30,7 +30,10 @@ _SLOW = {"pnn-reference": 8}
 
 
 def run_benchmark(
-    n_per_case: int = 100, seed: int = 0, repeat: int = 3, solvers: Iterable[str] | None = None,
+    n_per_case: int = 100,
+    seed: int = 0,
+    repeat: int = 3,
+    solvers: Iterable[str] | None = None,
     progress: Callable[[Iterable], Iterable] | None = None,
 ) -> pd.DataFrame:
     """Solve the instance set with every solver; one long-format row per (solver, instance).
@@ -66,12 +69,35 @@ def run_benchmark(
                 best = min(best, sol.build_time_s + sol.solve_time_s)
             ref = reference[k]
             ok = sol.status is Status.OPTIMAL
-            rows.append((label, case, k, sol.status.value, sol.rel_gap if ok else np.nan,
-                         sol.rel_violation if ok else np.nan, ref.ok, sol.iterations,
-                         best * 1e6, best_call * 1e6))  # fmt: skip
-    return pd.DataFrame(rows, columns=[
-        "solver", "case", "instance", "status", "rel_gap", "rel_violation", "feasible",
-        "iterations", "time_us", "call_us"])  # fmt: skip
+            rows.append(
+                (
+                    label,
+                    case,
+                    k,
+                    sol.status.value,
+                    sol.rel_gap if ok else np.nan,
+                    sol.rel_violation if ok else np.nan,
+                    ref.ok,
+                    sol.iterations,
+                    best * 1e6,
+                    best_call * 1e6,
+                )
+            )
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "solver",
+            "case",
+            "instance",
+            "status",
+            "rel_gap",
+            "rel_violation",
+            "feasible",
+            "iterations",
+            "time_us",
+            "call_us",
+        ],
+    )
 
 
 def summarise(results: pd.DataFrame) -> pd.DataFrame:
@@ -88,20 +114,24 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
         inf = g[~g["feasible"]]
         opt = g[g["status"] == "optimal"]
         right = (inf["status"] == "infeasible").sum() + (f["status"] == "optimal").sum()
-        out.append({
-            "solver": label,
-            "instances": len(g),
-            "median_us": g["time_us"].median(),
-            "p95_us": g["time_us"].quantile(0.95),
-            "max_us": g["time_us"].max(),
-            "call_median_us": g["call_us"].median(),
-            "iterations_median": g["iterations"].median(),
-            "optimal_rate": (f["status"] == "optimal").mean() if len(f) else np.nan,
-            "infeasible_detected": (inf["status"] == "infeasible").mean() if len(inf) else np.nan,
-            "status_right": right / len(g),
-            "max_rel_gap": opt["rel_gap"].max() if len(opt) else np.nan,
-            "max_rel_violation": opt["rel_violation"].max() if len(opt) else np.nan,
-        })  # fmt: skip
+        out.append(
+            {
+                "solver": label,
+                "instances": len(g),
+                "median_us": g["time_us"].median(),
+                "p95_us": g["time_us"].quantile(0.95),
+                "max_us": g["time_us"].max(),
+                "call_median_us": g["call_us"].median(),
+                "iterations_median": g["iterations"].median(),
+                "optimal_rate": (f["status"] == "optimal").mean() if len(f) else np.nan,
+                "infeasible_detected": (inf["status"] == "infeasible").mean()
+                if len(inf)
+                else np.nan,
+                "status_right": right / len(g),
+                "max_rel_gap": opt["rel_gap"].max() if len(opt) else np.nan,
+                "max_rel_violation": opt["rel_violation"].max() if len(opt) else np.nan,
+            }
+        )
     table = pd.DataFrame(out)
     for col, ref_name in (("x_pnn", "pnn"), ("x_cvxpy_clarabel", "cvxpy-clarabel")):
         base = table.loc[table["solver"] == ref_name, "median_us"]

@@ -41,8 +41,7 @@ GAP_RTOL = 1e-6
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _gap_at(d: np.ndarray, r: tuple, y: float, s: tuple, no_slater: bool,
-            c: tuple) -> float:  # fmt: skip
+def _gap_at(d: np.ndarray, r: tuple, y: float, s: tuple, no_slater: bool, c: tuple) -> float:
     """The largest relative part of ``J(rho) - D(y)`` (see :func:`check_kernel`)."""
     gap = 0.0
     total = 0.0
@@ -59,8 +58,9 @@ def _gap_at(d: np.ndarray, r: tuple, y: float, s: tuple, no_slater: bool,
 
 
 @numba.njit(cache=True, error_model="numpy")
-def check_kernel(d: np.ndarray, r0: float, r1: float, y_claim: float,
-                 y_ref: float) -> tuple[float, float, float]:  # fmt: skip
+def check_kernel(
+    d: np.ndarray, r0: float, r1: float, y_claim: float, y_ref: float
+) -> tuple[float, float, float]:
     """``(rel_violation, rel_gap, lower_bound)`` of the point (r0, r1) for packed problem d.
 
     For any ``y >= 0`` the gap ``J(rho) - D(y)`` over the Lagrangian dual splits exactly into
@@ -88,8 +88,7 @@ def check_kernel(d: np.ndarray, r0: float, r1: float, y_claim: float,
     c = (pk.clip(0.0, d[pk.LO_U], d[pk.HI_U]), pk.clip(0.0, d[pk.LO_Q], d[pk.HI_Q]))
     if pk.energy(d, c[0], c[1]) >= 0.0:
         # no Slater point: the feasible set is the single point clip(0), its J is the optimum
-        return viol, max(_gap_at(d, r, 0.0, s, True, c), 0.0), pk.reduced_objective(
-            d, c[0], c[1])  # fmt: skip
+        return viol, max(_gap_at(d, r, 0.0, s, True, c), 0.0), pk.reduced_objective(d, c[0], c[1])
     gap = _gap_at(d, r, 0.0, s, False, c)
     for y in (y_claim, y_ref):
         if y >= 0.0 and math.isfinite(y):
@@ -115,21 +114,41 @@ def verdict(problem: Problem, sol: Solution) -> Solution:
     if reason is not None:  # the problem has no feasible point: only "infeasible" is right
         if raw is Status.INFEASIBLE or raw is Status.OPTIMAL:
             msg = reason if raw is Status.INFEASIBLE else f"solver said optimal; {reason}"
-            return dataclasses.replace(sol, status=Status.INFEASIBLE, rho=nan2, y=math.nan,
-                                       objective=math.nan, max_violation=math.nan,
-                                       message=msg, **fields)  # fmt: skip
+            return dataclasses.replace(
+                sol,
+                status=Status.INFEASIBLE,
+                rho=nan2,
+                y=math.nan,
+                objective=math.nan,
+                max_violation=math.nan,
+                message=msg,
+                **fields,
+            )
         return dataclasses.replace(sol, rho=rho, **fields)
     if raw is Status.INFEASIBLE:
         return dataclasses.replace(
-            sol, status=Status.ERROR, rho=nan2, y=math.nan,
+            sol,
+            status=Status.ERROR,
+            rho=nan2,
+            y=math.nan,
             message=f"solver said infeasible, but the problem is feasible ({sol.message})"
-            if sol.message else "solver said infeasible, but the problem is feasible", **fields)
+            if sol.message
+            else "solver said infeasible, but the problem is feasible",
+            **fields,
+        )
     if not finite:
         status = Status.INACCURATE if raw is Status.OPTIMAL else raw
-        return dataclasses.replace(sol, status=status, rho=rho, objective=math.nan,
-                                   max_violation=math.inf, rel_violation=math.inf,
-                                   rel_gap=math.inf, message=_join(sol.message, "no finite point"),
-                                   **fields)  # fmt: skip
+        return dataclasses.replace(
+            sol,
+            status=status,
+            rho=rho,
+            objective=math.nan,
+            max_violation=math.inf,
+            rel_violation=math.inf,
+            rel_gap=math.inf,
+            message=_join(sol.message, "no finite point"),
+            **fields,
+        )
     d = problem.packed
     _, _, y_ref, code, _ = exact_kernel(d)
     y_ref = math.inf if code == NO_SLATER else y_ref
@@ -138,11 +157,22 @@ def verdict(problem: Problem, sol: Solution) -> Solution:
     status, message = raw, sol.message
     if raw is Status.OPTIMAL and not (viol <= FEAS_RTOL and gap <= GAP_RTOL):
         status = Status.INACCURATE
-        message = _join(message, f"check: relative violation {viol:.3g} (tol {FEAS_RTOL:g}), "
-                                 f"relative gap {gap:.3g} (tol {GAP_RTOL:g})")  # fmt: skip
-    return dataclasses.replace(sol, status=status, rho=rho, objective=problem.objective(rho),
-                               max_violation=problem.max_violation(rho), rel_violation=viol,
-                               rel_gap=gap, message=message, **fields)  # fmt: skip
+        message = _join(
+            message,
+            f"check: relative violation {viol:.3g} (tol {FEAS_RTOL:g}), "
+            f"relative gap {gap:.3g} (tol {GAP_RTOL:g})",
+        )
+    return dataclasses.replace(
+        sol,
+        status=status,
+        rho=rho,
+        objective=problem.objective(rho),
+        max_violation=problem.max_violation(rho),
+        rel_violation=viol,
+        rel_gap=gap,
+        message=message,
+        **fields,
+    )
 
 
 def _join(a: str, b: str) -> str:

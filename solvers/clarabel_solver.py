@@ -23,7 +23,6 @@ from solvers.scaling import Scales
 __all__ = ["ClarabelSolver"]
 
 
-
 def _status(name: str) -> Status:
     if name == "Solved":
         return Status.OPTIMAL
@@ -86,8 +85,9 @@ class ClarabelSolver:
             if self._solver is None or not self.reuse:
                 P = sparse.csc_matrix((cf.P_diag, ([0, 1], [0, 1])), shape=(2, 2))
                 A = sparse.csc_matrix((cf.G_vals, (G_ROWS, G_COLS)), shape=(8, 2))
-                self._solver = self._clarabel.DefaultSolver(P, cf.c, A, cf.h, self._cones,
-                                                            self._settings)  # fmt: skip
+                self._solver = self._clarabel.DefaultSolver(
+                    P, cf.c, A, cf.h, self._cones, self._settings
+                )
             else:
                 self._solver.update(P=cf.P_diag, q=cf.c, A=cf.G_vals, b=cf.h)
             t1 = time.perf_counter()
@@ -95,15 +95,28 @@ class ClarabelSolver:
             t2 = time.perf_counter()
         except Exception as exc:  # a third-party failure is a result, not a crash
             self._solver = None
-            return failed(self.name, Status.ERROR, f"clarabel: {exc}",
-                          solve_time_s=time.perf_counter() - t0)  # fmt: skip
+            return failed(
+                self.name, Status.ERROR, f"clarabel: {exc}", solve_time_s=time.perf_counter() - t0
+            )
         status = _status(str(sol.status).split(".")[-1])
         if status is Status.INFEASIBLE:
-            return infeasible(self.name, f"clarabel: {sol.status}", iterations=sol.iterations,
-                              build_time_s=t1 - t0, solve_time_s=t2 - t1)  # fmt: skip
+            return infeasible(
+                self.name,
+                f"clarabel: {sol.status}",
+                iterations=sol.iterations,
+                build_time_s=t1 - t0,
+                solve_time_s=t2 - t1,
+            )
         z = np.asarray(sol.z)
         rho, y = sc.to_problem_units(np.asarray(sol.x), cf.multiplier(z[4]))
-        return result(self.name, rho, y, status, iterations=sol.iterations,
-                      build_time_s=t1 - t0, solve_time_s=t2 - t1,
-                      message="" if status is Status.OPTIMAL else f"clarabel: {sol.status}",
-                      extras={"z_hi": z[0:2].copy(), "z_lo": z[2:4].copy()})  # fmt: skip
+        return result(
+            self.name,
+            rho,
+            y,
+            status,
+            iterations=sol.iterations,
+            build_time_s=t1 - t0,
+            solve_time_s=t2 - t1,
+            message="" if status is Status.OPTIMAL else f"clarabel: {sol.status}",
+            extras={"z_hi": z[0:2].copy(), "z_lo": z[2:4].copy()},
+        )

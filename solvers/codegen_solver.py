@@ -47,10 +47,22 @@ from solvers.scaling import Scales
 __all__ = ["CodegenSolver", "generated_module"]
 
 # ECOS's exit flags: 0 optimal, 1 primal infeasible, +10 inaccurate, -1 iteration limit
-_STATUS = {0: Status.OPTIMAL, 10: Status.INACCURATE, 1: Status.INFEASIBLE,
-           11: Status.INFEASIBLE, -1: Status.MAX_ITERATIONS}  # fmt: skip
-_SETTINGS = ("abstol", "reltol", "feastol", "abstol_inacc", "reltol_inacc", "feastol_inacc",
-             "maxit")  # fmt: skip
+_STATUS = {
+    0: Status.OPTIMAL,
+    10: Status.INACCURATE,
+    1: Status.INFEASIBLE,
+    11: Status.INFEASIBLE,
+    -1: Status.MAX_ITERATIONS,
+}
+_SETTINGS = (
+    "abstol",
+    "reltol",
+    "feastol",
+    "abstol_inacc",
+    "reltol_inacc",
+    "feastol_inacc",
+    "maxit",
+)
 _BACKEND = "ECOS"
 
 _GENERATE = """
@@ -87,8 +99,10 @@ def _cache_root(backend: str) -> Path:
     # what the generated code depends on: the model, the generators, the interpreter
     tag = hashlib.sha256(f"{backend}{_GENERATE}{versions}{sys.version}".encode()).hexdigest()
     tag = f"{backend.lower()}-{tag[:16]}"
-    for base in (Path(home) / "auv-governor-study" / "codegen",
-                 Path(tempfile.gettempdir()) / f"auv-governor-study-{os.getuid()}" / "codegen"):
+    for base in (
+        Path(home) / "auv-governor-study" / "codegen",
+        Path(tempfile.gettempdir()) / f"auv-governor-study-{os.getuid()}" / "codegen",
+    ):
         with contextlib.suppress(OSError):
             base.mkdir(parents=True, exist_ok=True)
             if os.access(base, os.W_OK):
@@ -109,13 +123,17 @@ def generated_module(backend: str = _BACKEND):
             work = Path(tempfile.mkdtemp(prefix=".build-", dir=root.parent))
             try:
                 script = f"BACKEND = {backend!r}\n" + _GENERATE
-                proc = subprocess.run([sys.executable, "-c", script], cwd=work,
-                                      capture_output=True, text=True, timeout=900)  # fmt: skip
+                proc = subprocess.run(
+                    [sys.executable, "-c", script],
+                    cwd=work,
+                    capture_output=True,
+                    text=True,
+                    timeout=900,
+                )
                 built = work / "generated_code"
                 if proc.returncode != 0 or not any(built.glob("cpg_module*.so")):
                     tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["?"]
-                    raise UnknownSolver(f"{backend.lower()}gen: code generation failed "
-                                        f"({tail[0]})")  # fmt: skip
+                    raise UnknownSolver(f"{backend.lower()}gen: code generation failed ({tail[0]})")
                 if root.exists():
                     shutil.rmtree(root)
                 root.mkdir(parents=True)
@@ -193,21 +211,37 @@ class CodegenSolver:
         try:
             res = self.m.solve(upd, par)
         except Exception as exc:  # a failure in the generated code is a result, not a crash
-            return failed(self.name, Status.ERROR, f"{self.name}: {exc}", build_time_s=t1 - t0,
-                          solve_time_s=time.perf_counter() - t1)  # fmt: skip
+            return failed(
+                self.name,
+                Status.ERROR,
+                f"{self.name}: {exc}",
+                build_time_s=t1 - t0,
+                solve_time_s=time.perf_counter() - t1,
+            )
         t2 = time.perf_counter()
         info = res.cpg_info
         status = _STATUS.get(int(info.status), Status.ERROR)
         if status is Status.INFEASIBLE:
-            return infeasible(self.name, f"{self.name}: status {info.status}",
-                              iterations=int(info.iter), build_time_s=t1 - t0,
-                              solve_time_s=t2 - t1)  # fmt: skip
+            return infeasible(
+                self.name,
+                f"{self.name}: status {info.status}",
+                iterations=int(info.iter),
+                build_time_s=t1 - t0,
+                solve_time_s=t2 - t1,
+            )
         x = np.asarray(res.cpg_prim.x, dtype=float)
         lam_t = float(res.cpg_dual.d2[0])
         # ||W x|| <= t with multiplier lambda is g <= 0 with y = lambda / (2 t) at the optimum
         y_s = lam_t / (2.0 * t) if t > 0.0 else math.inf
         rho, y = sc.to_problem_units(x, y_s)
-        return result(self.name, rho, y, status, iterations=int(info.iter),
-                      build_time_s=t1 - t0, solve_time_s=t2 - t1,
-                      message="" if status is Status.OPTIMAL else f"{self.name}: status "
-                      f"{info.status}", extras={"codegen_solve_time_s": float(info.time)})
+        return result(
+            self.name,
+            rho,
+            y,
+            status,
+            iterations=int(info.iter),
+            build_time_s=t1 - t0,
+            solve_time_s=t2 - t1,
+            message="" if status is Status.OPTIMAL else f"{self.name}: status {info.status}",
+            extras={"codegen_solve_time_s": float(info.time)},
+        )

@@ -55,6 +55,9 @@ def cone_form(d: np.ndarray) -> ConeForm:
     k = 1.0 / math.sqrt(2.0 * e) if e > 0.0 else 1.0
     s0 = (k * e + 0.5 / k) / _SQRT2
     s3 = (k * e - 0.5 / k) / _SQRT2
-    return ConeForm(d[L_U : L_U + 2].copy(), -d[A_U : A_U + 2].copy(),
-                    np.array([1.0, -1.0, -w[0], 1.0, -1.0, -w[1]]),
-                    np.array([hi[0], hi[1], -lo[0], -lo[1], s0, 0.0, 0.0, s3]))  # fmt: skip
+    return ConeForm(
+        d[L_U : L_U + 2].copy(),
+        -d[A_U : A_U + 2].copy(),
+        np.array([1.0, -1.0, -w[0], 1.0, -1.0, -w[1]]),
+        np.array([hi[0], hi[1], -lo[0], -lo[1], s0, 0.0, 0.0, s3]),
+    )

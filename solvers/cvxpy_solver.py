@@ -96,26 +96,48 @@ class CvxpySolver:
                 warnings.simplefilter("ignore")
                 self._problem.solve(solver=self.backend, **self.options)
         except Exception as exc:  # cvxpy.error.SolverError and anything a back-end raises
-            return failed(self.name, Status.ERROR, f"{self.name}: {exc}",
-                          build_time_s=t1 - t0, solve_time_s=time.perf_counter() - t1)  # fmt: skip
+            return failed(
+                self.name,
+                Status.ERROR,
+                f"{self.name}: {exc}",
+                build_time_s=t1 - t0,
+                solve_time_s=time.perf_counter() - t1,
+            )
         t2 = time.perf_counter()
         st = self._problem.status
         stats = self._problem.solver_stats
         its = int(stats.num_iters or 0) if stats is not None else 0
         if st in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            return infeasible(self.name, f"{self.name}: {st}", iterations=its,
-                              build_time_s=t1 - t0, solve_time_s=t2 - t1)  # fmt: skip
+            return infeasible(
+                self.name,
+                f"{self.name}: {st}",
+                iterations=its,
+                build_time_s=t1 - t0,
+                solve_time_s=t2 - t1,
+            )
         status = {
             cp.OPTIMAL: Status.OPTIMAL,
             cp.OPTIMAL_INACCURATE: Status.INACCURATE,
             cp.USER_LIMIT: Status.MAX_ITERATIONS,
         }.get(st, Status.ERROR)
         if self._x.value is None:
-            return failed(self.name, Status.ERROR if status is Status.OPTIMAL else status,
-                          f"{self.name}: {st}", build_time_s=t1 - t0,
-                          solve_time_s=t2 - t1, iterations=its)  # fmt: skip
+            return failed(
+                self.name,
+                Status.ERROR if status is Status.OPTIMAL else status,
+                f"{self.name}: {st}",
+                build_time_s=t1 - t0,
+                solve_time_s=t2 - t1,
+                iterations=its,
+            )
         y = self._constraints[2].dual_value
         rho, y = sc.to_problem_units(self._x.value, float(y) if y is not None else np.nan)
-        return result(self.name, rho, y, status, iterations=its, build_time_s=t1 - t0,
-                      solve_time_s=t2 - t1,
-                      message="" if status is Status.OPTIMAL else f"{self.name}: {st}")  # fmt: skip
+        return result(
+            self.name,
+            rho,
+            y,
+            status,
+            iterations=its,
+            build_time_s=t1 - t0,
+            solve_time_s=t2 - t1,
+            message="" if status is Status.OPTIMAL else f"{self.name}: {st}",
+        )

@@ -40,7 +40,7 @@ from solvers.packed import (
     clip,
     energy,
     infeasible,
-)  # fmt: skip
+)
 from solvers.problem import Problem, Solution, Status
 
 __all__ = ["ExactSolver", "exact_kernel", "solve_packed"]
@@ -60,8 +60,11 @@ def _free_value(d: np.ndarray, i: int, y: float) -> float:
 
 @numba.njit(cache=True, error_model="numpy")
 def _phi(d: np.ndarray, y: float) -> float:
-    return energy(d, clip(_free_value(d, 0, y), d[LO_U], d[HI_U]),
-                  clip(_free_value(d, 1, y), d[LO_U + 1], d[HI_U + 1]))  # fmt: skip
+    return energy(
+        d,
+        clip(_free_value(d, 0, y), d[LO_U], d[HI_U]),
+        clip(_free_value(d, 1, y), d[LO_U + 1], d[HI_U + 1]),
+    )
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -153,8 +156,13 @@ def exact_kernel(d: np.ndarray) -> tuple[float, float, float, int, int]:
             # stop on the value, not the step: where F is steep a tiny step is still far away
             if abs(err) <= _NEWTON_RTOL * target or hi_b - lo_b <= 4e-16 * hi_b:
                 break
-            dF = (0.5 * (d[M_U] * d[M_U] * f0 * f0 / s0 + d[M_U + 1] * d[M_U + 1] * f1 * f1 / s1)
-                  * F * F * F)  # fmt: skip
+            dF = (
+                0.5
+                * (d[M_U] * d[M_U] * f0 * f0 / s0 + d[M_U + 1] * d[M_U + 1] * f1 * f1 / s1)
+                * F
+                * F
+                * F
+            )
             y_new = y - err / dF
             if not (lo_b < y_new < hi_b):
                 if lo_b > 0.0 and hi_b > 4.0 * lo_b:
@@ -169,8 +177,13 @@ def exact_kernel(d: np.ndarray) -> tuple[float, float, float, int, int]:
     else:  # phi is flat on the piece: the root is its left end (reached only through rounding)
         y = left
     y = min(max(y, left), right)
-    return (clip(_free_value(d, 0, y), d[LO_U], d[HI_U]),
-            clip(_free_value(d, 1, y), d[LO_U + 1], d[HI_U + 1]), y, OPTIMAL, it)  # fmt: skip
+    return (
+        clip(_free_value(d, 0, y), d[LO_U], d[HI_U]),
+        clip(_free_value(d, 1, y), d[LO_U + 1], d[HI_U + 1]),
+        y,
+        OPTIMAL,
+        it,
+    )
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -200,10 +213,26 @@ class ExactSolver:
         u_o, q_o, y, code, it = exact_kernel(problem.packed)
         t1 = time.perf_counter()
         if code == INFEASIBLE:
-            return Solution(self.name, Status.INFEASIBLE, np.array([math.nan, math.nan]),
-                            math.nan, iterations=it, solve_time_s=t1 - t0,
-                            message="exact infeasibility certificate")  # fmt: skip
-        msg = "no Slater point: the feasible set is a single point on the ellipse" if (
-            code == NO_SLATER) else ""  # fmt: skip
-        return Solution(self.name, Status.OPTIMAL, np.array([u_o, q_o]), y, iterations=it,
-                        solve_time_s=t1 - t0, message=msg)  # fmt: skip
+            return Solution(
+                self.name,
+                Status.INFEASIBLE,
+                np.array([math.nan, math.nan]),
+                math.nan,
+                iterations=it,
+                solve_time_s=t1 - t0,
+                message="exact infeasibility certificate",
+            )
+        msg = (
+            "no Slater point: the feasible set is a single point on the ellipse"
+            if (code == NO_SLATER)
+            else ""
+        )
+        return Solution(
+            self.name,
+            Status.OPTIMAL,
+            np.array([u_o, q_o]),
+            y,
+            iterations=it,
+            solve_time_s=t1 - t0,
+            message=msg,
+        )

@@ -54,8 +54,9 @@ def _roots_energy(d: np.ndarray, free: tuple[int, ...], rest: float) -> list[flo
     # m0 a0^2 (L1 + m1 y)^2 + m1 a1^2 (L0 + m0 y)^2 - 2 rest (L0 + m0 y)^2 (L1 + m1 y)^2 = 0
     q0 = np.polymul([m0, L0], [m0, L0])  # (L0 + m0 y)^2
     q1 = np.polymul([m1, L1], [m1, L1])
-    poly = np.polysub(np.polyadd(m0 * a0 * a0 * q1, m1 * a1 * a1 * q0),
-                      2.0 * rest * np.polymul(q0, q1))  # fmt: skip
+    poly = np.polysub(
+        np.polyadd(m0 * a0 * a0 * q1, m1 * a1 * a1 * q0), 2.0 * rest * np.polymul(q0, q1)
+    )
     out = []
     for r in np.roots(poly):
         if abs(r.imag) <= 1e-9 * max(1.0, abs(r.real)) and r.real >= 0.0:
@@ -89,8 +90,11 @@ def explicit_candidates(d: np.ndarray) -> list[tuple[float, float, float]]:
                 if i in fixed:
                     r[i] = fixed[i]
                     # the bound's multiplier has the right sign: the free value lies beyond it
-                    beyond = f >= fixed[i] - _KKT_TOL * span if case[i] == "hi" else (
-                        f <= fixed[i] + _KKT_TOL * span)  # fmt: skip
+                    beyond = (
+                        f >= fixed[i] - _KKT_TOL * span
+                        if case[i] == "hi"
+                        else (f <= fixed[i] + _KKT_TOL * span)
+                    )
                     ok = ok and beyond
                 else:
                     r[i] = f
@@ -108,20 +112,36 @@ class ExplicitSolver:
     def solve(self, problem: Problem, warm_start=None) -> Solution:  # noqa: ARG002
         t0 = time.perf_counter()
         if infeasible_kernel(problem.packed):
-            return infeasible(self.name, "exact infeasibility certificate",
-                              solve_time_s=time.perf_counter() - t0)  # fmt: skip
+            return infeasible(
+                self.name, "exact infeasibility certificate", solve_time_s=time.perf_counter() - t0
+            )
         sc = Scales(problem.packed)
         d = sc.packed
         t1 = time.perf_counter()
         cands = explicit_candidates(d)
         t2 = time.perf_counter()
         if not cands:
-            return result(self.name, (math.nan, math.nan), math.nan, Status.ERROR,
-                          build_time_s=t1 - t0, solve_time_s=t2 - t1,
-                          message="no case satisfied the KKT conditions")  # fmt: skip
+            return result(
+                self.name,
+                (math.nan, math.nan),
+                math.nan,
+                Status.ERROR,
+                build_time_s=t1 - t0,
+                solve_time_s=t2 - t1,
+                message="no case satisfied the KKT conditions",
+            )
         L, a = d[L_U : L_U + 2], d[A_U : A_U + 2]
-        best = min(cands, key=lambda c: 0.5 * (L[0] * c[0] ** 2 + L[1] * c[1] ** 2)
-                   - a[0] * c[0] - a[1] * c[1])  # fmt: skip
+        best = min(
+            cands,
+            key=lambda c: 0.5 * (L[0] * c[0] ** 2 + L[1] * c[1] ** 2) - a[0] * c[0] - a[1] * c[1],
+        )
         rho, y = sc.to_problem_units(np.array(best[:2]), best[2])
-        return result(self.name, rho, y, Status.OPTIMAL, iterations=len(cands),
-                      build_time_s=t1 - t0, solve_time_s=t2 - t1)  # fmt: skip
+        return result(
+            self.name,
+            rho,
+            y,
+            Status.OPTIMAL,
+            iterations=len(cands),
+            build_time_s=t1 - t0,
+            solve_time_s=t2 - t1,
+        )

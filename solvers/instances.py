@@ -34,8 +34,12 @@ def active_set(problem: Problem, solution: Solution) -> str:
     tol = _ON_BOUND * (1.0 + np.abs(free))
     box = bool(np.any((free < problem.lo - tol) | (free > problem.hi + tol)))
     energy = y > 0.0
-    return {(False, False): "none", (True, False): "box", (False, True): "energy",
-            (True, True): "both"}[(box, energy)]  # fmt: skip
+    return {
+        (False, False): "none",
+        (True, False): "box",
+        (False, True): "energy",
+        (True, True): "both",
+    }[(box, energy)]
 
 
 def random_problem(rng: np.random.Generator, spread: float = 1.0) -> Problem:
@@ -60,8 +64,23 @@ def random_problem(rng: np.random.Generator, spread: float = 1.0) -> Problem:
     hi[rng.random(2) < 0.12] = np.inf
     m = rng.uniform(1.0, 40.0, 2) * scale(2)
     e = rng.uniform(-0.1, 3.0) * scale(1)[0]
-    return Problem(lam[0], lam[1], lam[2], lam[3], c[0], c[1], c[2], c[3],
-                   lo[0], hi[0], lo[1], hi[1], m[0], m[1], e)  # fmt: skip
+    return Problem(
+        lam[0],
+        lam[1],
+        lam[2],
+        lam[3],
+        c[0],
+        c[1],
+        c[2],
+        c[3],
+        lo[0],
+        hi[0],
+        lo[1],
+        hi[1],
+        m[0],
+        m[1],
+        e,
+    )
 
 
 def instance_set(

@@ -23,10 +23,29 @@ import numba
 import numpy as np
 
 __all__ = [
-    "A_Q", "A_U", "E_MAX", "HI_Q", "HI_U", "L_Q", "L_U", "LO_Q", "LO_U", "M_Q", "M_U", "SIZE",
-    "TINY", "clip", "dual_function", "energy", "energy_scale", "infeasible", "objective_scale",
-    "pack", "reduced_objective", "rho_scales",
-]  # fmt: skip
+    "A_Q",
+    "A_U",
+    "E_MAX",
+    "HI_Q",
+    "HI_U",
+    "L_Q",
+    "L_U",
+    "LO_Q",
+    "LO_U",
+    "M_Q",
+    "M_U",
+    "SIZE",
+    "TINY",
+    "clip",
+    "dual_function",
+    "energy",
+    "energy_scale",
+    "infeasible",
+    "objective_scale",
+    "pack",
+    "reduced_objective",
+    "rho_scales",
+]
 
 L_U, L_Q, A_U, A_Q, LO_U, LO_Q, HI_U, HI_Q, M_U, M_Q, E_MAX = range(11)
 SIZE = 11
@@ -37,9 +56,23 @@ TINY = 1e-300
 
 
 @numba.njit(cache=True, error_model="numpy")
-def pack(lam1_u: float, lam2_u: float, lam1_q: float, lam2_q: float, u_c: float, u: float,
-         q_c: float, q: float, lo_u: float, hi_u: float, lo_q: float, hi_q: float,
-         m_u: float, m_q: float, e_max: float) -> np.ndarray:  # fmt: skip
+def pack(
+    lam1_u: float,
+    lam2_u: float,
+    lam1_q: float,
+    lam2_q: float,
+    u_c: float,
+    u: float,
+    q_c: float,
+    q: float,
+    lo_u: float,
+    hi_u: float,
+    lo_q: float,
+    hi_q: float,
+    m_u: float,
+    m_q: float,
+    e_max: float,
+) -> np.ndarray:
     """The packed array of problem (22) from its fields (the column order of ``solve``)."""
     d = np.empty(SIZE)
     d[L_U] = lam1_u + lam2_u

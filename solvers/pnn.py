@@ -116,9 +116,15 @@ def _residual(d, r0, r1, y, f0, f1, fy) -> float:
 
 @numba.njit(cache=True, error_model="numpy")
 def euler_kernel(
-    d: np.ndarray, r0: float, r1: float, y0: float, h: float, max_iter: int, tol: float,
+    d: np.ndarray,
+    r0: float,
+    r1: float,
+    y0: float,
+    h: float,
+    max_iter: int,
+    tol: float,
     scaled: bool,
-) -> tuple[float, float, float, int, float]:  # fmt: skip
+) -> tuple[float, float, float, int, float]:
     """Forward Euler on (23) from (r0, r1, y0) with step ``h`` in fast time.
 
     Stops when the relative residual of the field (zero exactly at a KKT point) is at most
@@ -146,8 +152,16 @@ def euler_kernel(
 
 
 @numba.njit(cache=True, error_model="numpy")
-def solve_packed(d: np.ndarray, r0: float, r1: float, y0: float, h: float, max_iter: int,
-                 tol: float, scaled: bool) -> tuple[float, float, float, int, float]:  # fmt: skip
+def solve_packed(
+    d: np.ndarray,
+    r0: float,
+    r1: float,
+    y0: float,
+    h: float,
+    max_iter: int,
+    tol: float,
+    scaled: bool,
+) -> tuple[float, float, float, int, float]:
     """The network on packed data, in the problem's units in and out (the compiled fast path).
 
     With ``scaled`` the state is mapped into the nondimensional problem of
@@ -167,8 +181,9 @@ def solve_packed(d: np.ndarray, r0: float, r1: float, y0: float, h: float, max_i
     reach = math.sqrt(2.0 * max(ds[E_MAX], 0.0) / ds[M_U + 1])
     ds[LO_U + 1] = max(ds[LO_U + 1], -reach - 1.0)
     ds[HI_U + 1] = min(ds[HI_U + 1], reach + 1.0)
-    x0, x1, ys, it, res = euler_kernel(ds, r0 / s_u, r1 / s_q, max(y0, 0.0) * c_e / c_j, h,
-                                       max_iter, tol, True)  # fmt: skip
+    x0, x1, ys, it, res = euler_kernel(
+        ds, r0 / s_u, r1 / s_q, max(y0, 0.0) * c_e / c_j, h, max_iter, tol, True
+    )
     u_o, q_o, y = unscale(x0, x1, ys, s_u, s_q, c_j, c_e)
     return u_o, q_o, y, it, res
 
@@ -229,7 +244,10 @@ class PNNSolver:
         if not (tol > 0.0):
             raise InvalidSettings(f"pnn tol must be > 0, got {tol}")
         self.step, self.max_iter, self.tol, self.scaling = (
-            float(step), int(max_iter), float(tol), bool(scaling)
+            float(step),
+            int(max_iter),
+            float(tol),
+            bool(scaling),
         )
 
     def solve(self, problem: Problem, warm_start=None, max_iter: int | None = None) -> Solution:
@@ -241,16 +259,28 @@ class PNNSolver:
         r0, r1, y0 = _initial_state(problem, warm_start)
         budget = self.max_iter if max_iter is None else int(max_iter)
         t1 = time.perf_counter()
-        u_o, q_o, y, it, res = solve_packed(problem.packed, r0, r1, y0, self.step, budget,
-                                            self.tol, self.scaling)  # fmt: skip
+        u_o, q_o, y, it, res = solve_packed(
+            problem.packed, r0, r1, y0, self.step, budget, self.tol, self.scaling
+        )
         t2 = time.perf_counter()
         if it < 0:
-            return infeasible(self.name, "exact infeasibility certificate",
-                              build_time_s=t1 - t0, solve_time_s=t2 - t1)  # fmt: skip
+            return infeasible(
+                self.name,
+                "exact infeasibility certificate",
+                build_time_s=t1 - t0,
+                solve_time_s=t2 - t1,
+            )
         status = Status.OPTIMAL if res <= self.tol else Status.MAX_ITERATIONS
-        return result(self.name, (u_o, q_o), y, status, iterations=it, build_time_s=t1 - t0,
-                      solve_time_s=t2 - t1,
-                      extras={"fast_time": it * self.step, "residual": res})  # fmt: skip
+        return result(
+            self.name,
+            (u_o, q_o),
+            y,
+            status,
+            iterations=it,
+            build_time_s=t1 - t0,
+            solve_time_s=t2 - t1,
+            extras={"fast_time": it * self.step, "residual": res},
+        )
 
     def solve_packed(
         self, d: np.ndarray, start: tuple[float, float, float], max_iter: int | None = None
@@ -261,8 +291,9 @@ class PNNSolver:
         problem, and the answer is converged when ``residual <= tol``.
         """
         budget = self.max_iter if max_iter is None else int(max_iter)
-        return solve_packed(d, start[0], start[1], start[2], self.step, budget, self.tol,
-                            self.scaling)  # fmt: skip
+        return solve_packed(
+            d, start[0], start[1], start[2], self.step, budget, self.tol, self.scaling
+        )
 
 
 class PNNReferenceSolver:
@@ -290,9 +321,15 @@ class PNNReferenceSolver:
     name = "pnn-reference"
 
     def __init__(
-        self, method: str = "RK45", rtol: float = 1e-10, atol: float = 1e-12,
-        tol: float = 1e-10, horizon: float = 1e4, scaling: bool = True, max_fev: int = 200_000,
-    ) -> None:  # fmt: skip
+        self,
+        method: str = "RK45",
+        rtol: float = 1e-10,
+        atol: float = 1e-12,
+        tol: float = 1e-10,
+        horizon: float = 1e4,
+        scaling: bool = True,
+        max_fev: int = 200_000,
+    ) -> None:
         if not (tol > 0.0 and horizon > 0.0 and rtol > 0.0 and atol > 0.0):
             raise InvalidSettings("pnn-reference tolerances and horizon must be > 0")
         self.method, self.rtol, self.atol = method, float(rtol), float(atol)
@@ -324,8 +361,15 @@ class PNNReferenceSolver:
         tau, chunk, nfev, res = 0.0, 10.0, 0, residual(x)
         while res > self.tol and tau < self.horizon and nfev < self.max_fev:
             # only the chunk's end is kept: a stiff run takes millions of steps
-            sol = solve_ivp(rhs, (tau, tau + chunk), x, method=self.method, t_eval=[tau + chunk],
-                            rtol=self.rtol, atol=self.atol)  # fmt: skip
+            sol = solve_ivp(
+                rhs,
+                (tau, tau + chunk),
+                x,
+                method=self.method,
+                t_eval=[tau + chunk],
+                rtol=self.rtol,
+                atol=self.atol,
+            )
             if not sol.success:
                 return failed(self.name, Status.ERROR, f"solve_ivp: {sol.message}")
             x, tau, nfev = sol.y[:, -1], tau + chunk, nfev + sol.nfev
@@ -334,5 +378,13 @@ class PNNReferenceSolver:
         t2 = time.perf_counter()
         status = Status.OPTIMAL if res <= self.tol else Status.MAX_ITERATIONS
         rho, y = sc.to_problem_units(x[:2], x[2]) if sc is not None else (x[:2], x[2])
-        return result(self.name, rho, y, status, iterations=nfev, build_time_s=t1 - t0,
-                      solve_time_s=t2 - t1, extras={"fast_time": tau, "residual": res})  # fmt: skip
+        return result(
+            self.name,
+            rho,
+            y,
+            status,
+            iterations=nfev,
+            build_time_s=t1 - t0,
+            solve_time_s=t2 - t1,
+            extras={"fast_time": tau, "residual": res},
+        )

@@ -45,11 +45,22 @@ class Status(enum.StrEnum):
 
 # Column order of the batch contract and of Problem's fields.
 FIELDS: tuple[str, ...] = (
-    "lam1_u", "lam2_u", "lam1_q", "lam2_q",
-    "u_c", "u", "q_c", "q",
-    "lo_u", "hi_u", "lo_q", "hi_q",
-    "m_u", "m_q", "e_max",
-)  # fmt: skip
+    "lam1_u",
+    "lam2_u",
+    "lam1_q",
+    "lam2_q",
+    "u_c",
+    "u",
+    "q_c",
+    "q",
+    "lo_u",
+    "hi_u",
+    "lo_q",
+    "hi_q",
+    "m_u",
+    "m_q",
+    "e_max",
+)
 
 _WEIGHTS = ("lam1_u", "lam2_u", "lam1_q", "lam2_q")
 _BOUNDS = ("lo_u", "hi_u", "lo_q", "hi_q")
@@ -222,8 +233,12 @@ class Problem:
 
     def objective_constant(self) -> float:
         """The constant of J: ``1/2 sum_i (lam1_i c_i^2 + lam2_i v_i^2)``."""
-        return 0.5 * (self.lam1_u * self.u_c * self.u_c + self.lam2_u * self.u * self.u
-                      + self.lam1_q * self.q_c * self.q_c + self.lam2_q * self.q * self.q)
+        return 0.5 * (
+            self.lam1_u * self.u_c * self.u_c
+            + self.lam2_u * self.u * self.u
+            + self.lam1_q * self.q_c * self.q_c
+            + self.lam2_q * self.q * self.q
+        )
 
     def objective(self, rho: np.ndarray) -> float:
         """J(rho) of (22) as a sum of squares.
@@ -233,8 +248,12 @@ class Problem:
         full relative accuracy when J is small against its constant.
         """
         u_o, q_o = float(rho[0]), float(rho[1])
-        return 0.5 * (self.lam1_u * (u_o - self.u_c) ** 2 + self.lam2_u * (u_o - self.u) ** 2
-                      + self.lam1_q * (q_o - self.q_c) ** 2 + self.lam2_q * (q_o - self.q) ** 2)
+        return 0.5 * (
+            self.lam1_u * (u_o - self.u_c) ** 2
+            + self.lam2_u * (u_o - self.u) ** 2
+            + self.lam1_q * (q_o - self.q_c) ** 2
+            + self.lam2_q * (q_o - self.q) ** 2
+        )
 
     def gradient(self, rho: np.ndarray) -> np.ndarray:
         """grad J(rho) = L rho - a."""
@@ -284,8 +303,10 @@ class Problem:
         g_min = self.energy(c)
         terms = 0.5 * (self.m_u * c[0] * c[0] + self.m_q * c[1] * c[1]) + self.e_max
         if abs(g_min) <= _BORDERLINE * terms:  # settle the sign exactly
-            exact = (Fraction(self.m_u) * Fraction(float(c[0])) ** 2
-                     + Fraction(self.m_q) * Fraction(float(c[1])) ** 2) / 2 - Fraction(self.e_max)
+            exact = (
+                Fraction(self.m_u) * Fraction(float(c[0])) ** 2
+                + Fraction(self.m_q) * Fraction(float(c[1])) ** 2
+            ) / 2 - Fraction(self.e_max)
             g_min = float(exact) if exact != 0 else 0.0
             if exact > 0 and g_min <= 0.0:
                 g_min = math.ulp(0.0)  # positive, but below float resolution
@@ -365,4 +386,3 @@ class Solution:
     def ok(self) -> bool:
         """``True`` when the status is optimal."""
         return self.status is Status.OPTIMAL
-

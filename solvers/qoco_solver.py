@@ -24,8 +24,11 @@ from solvers.scaling import Scales
 
 __all__ = ["QocoSolver"]
 
-_STATUS = {"QOCO_SOLVED": Status.OPTIMAL, "QOCO_SOLVED_INACCURATE": Status.INACCURATE,
-           "QOCO_MAX_ITER": Status.MAX_ITERATIONS}  # fmt: skip
+_STATUS = {
+    "QOCO_SOLVED": Status.OPTIMAL,
+    "QOCO_SOLVED_INACCURATE": Status.INACCURATE,
+    "QOCO_MAX_ITER": Status.MAX_ITERATIONS,
+}
 
 
 class QocoSolver:
@@ -49,7 +52,6 @@ class QocoSolver:
 
     def __init__(self, reuse: bool = True, **settings) -> None:
         import qoco
-
         from qoco import qoco_ext
 
         known = {k for k in qoco_ext.QOCOSettings.__dict__ if not k.startswith("_")}
@@ -67,8 +69,11 @@ class QocoSolver:
         if infeasible_kernel(problem.packed):
             # QOCO has no infeasibility detection (it iterates to a numerical error): like the
             # PNN's wrapper, this one checks the exact certificate first
-            return infeasible(self.name, "exact infeasibility certificate (QOCO has no "
-                              "infeasibility detection)", solve_time_s=time.perf_counter() - t0)
+            return infeasible(
+                self.name,
+                "exact infeasibility certificate (QOCO has no infeasibility detection)",
+                solve_time_s=time.perf_counter() - t0,
+            )
         try:
             sc = Scales(problem.packed)
             cf = cone_form(sc.packed)
@@ -76,8 +81,7 @@ class QocoSolver:
                 P = sparse.csc_matrix((cf.P_diag, ([0, 1], [0, 1])), shape=(2, 2))
                 G = sparse.csc_matrix((cf.G_vals, (G_ROWS, G_COLS)), shape=(8, 2))
                 s = self._qoco.QOCO()
-                s.setup(2, 8, 0, P, cf.c, None, None, G, cf.h, 4, 1, np.array([4]),
-                        **self.settings)  # fmt: skip
+                s.setup(2, 8, 0, P, cf.c, None, None, G, cf.h, 4, 1, np.array([4]), **self.settings)
                 self._solver = s
             else:
                 self._solver.update_matrix_data(P=cf.P_diag, G=cf.G_vals)
@@ -87,16 +91,30 @@ class QocoSolver:
             t2 = time.perf_counter()
         except Exception as exc:  # a third-party failure is a result, not a crash
             self._solver = None
-            return failed(self.name, Status.ERROR, f"qoco: {exc}",
-                          solve_time_s=time.perf_counter() - t0)  # fmt: skip
+            return failed(
+                self.name, Status.ERROR, f"qoco: {exc}", solve_time_s=time.perf_counter() - t0
+            )
         status = _STATUS.get(sol.status, Status.ERROR)
         x = np.asarray(sol.x, dtype=float)
         if status is Status.ERROR and not np.all(np.isfinite(x)):
-            return failed(self.name, Status.ERROR, f"qoco: {sol.status}", build_time_s=t1 - t0,
-                          solve_time_s=t2 - t1, iterations=int(sol.iters))  # fmt: skip
+            return failed(
+                self.name,
+                Status.ERROR,
+                f"qoco: {sol.status}",
+                build_time_s=t1 - t0,
+                solve_time_s=t2 - t1,
+                iterations=int(sol.iters),
+            )
         z = np.asarray(sol.z, dtype=float)
         rho, y = sc.to_problem_units(x, cf.multiplier(z[4]))
-        return result(self.name, rho, y, status, iterations=int(sol.iters),
-                      build_time_s=t1 - t0, solve_time_s=t2 - t1,
-                      message="" if status is Status.OPTIMAL else f"qoco: {sol.status}",
-                      extras={"qoco_solve_time_s": float(sol.solve_time_sec)})  # fmt: skip
+        return result(
+            self.name,
+            rho,
+            y,
+            status,
+            iterations=int(sol.iters),
+            build_time_s=t1 - t0,
+            solve_time_s=t2 - t1,
+            message="" if status is Status.OPTIMAL else f"qoco: {sol.status}",
+            extras={"qoco_solve_time_s": float(sol.solve_time_sec)},
+        )

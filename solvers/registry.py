@@ -19,9 +19,14 @@ from solvers.pnn import PNNReferenceSolver, PNNSolver
 from solvers.problem import Problem, Solution, Status
 
 __all__ = [
-    "SOLVER_NAMES", "CheckedSolver", "available_solvers", "make_solver", "register_solver",
-    "solve", "unregister_solver",
-]  # fmt: skip
+    "SOLVER_NAMES",
+    "CheckedSolver",
+    "available_solvers",
+    "make_solver",
+    "register_solver",
+    "solve",
+    "unregister_solver",
+]
 
 
 def _clarabel(**settings) -> Solver:
@@ -164,22 +169,33 @@ class CheckedSolver:
         """The inner solver's answer, checked; an exception becomes an ``error`` Solution."""
         t0 = time.perf_counter()
         try:
-            sol = (self.inner.solve(problem, warm_start, **kwargs) if (warm_start is not None
-                   or kwargs) else self.inner.solve(problem))  # fmt: skip
+            sol = (
+                self.inner.solve(problem, warm_start, **kwargs)
+                if (warm_start is not None or kwargs)
+                else self.inner.solve(problem)
+            )
         except Exception as exc:  # a back-end's failure is a result, not a crash of the caller
-            out = failed(self.name, Status.ERROR, f"{self.name} raised {type(exc).__name__}: "
-                         f"{exc}", solve_time_s=time.perf_counter() - t0)  # fmt: skip
+            out = failed(
+                self.name,
+                Status.ERROR,
+                f"{self.name} raised {type(exc).__name__}: {exc}",
+                solve_time_s=time.perf_counter() - t0,
+            )
             out.extras["exception"] = repr(exc)
             return out
         if not isinstance(sol, Solution):
-            return failed(self.name, Status.ERROR,
-                          f"{self.name} returned {type(sol).__name__}, not a Solution")
+            return failed(
+                self.name,
+                Status.ERROR,
+                f"{self.name} returned {type(sol).__name__}, not a Solution",
+            )
         if not isinstance(sol.status, Status):
             try:
                 sol.status = Status(sol.status)
             except ValueError:
-                return failed(self.name, Status.ERROR, f"{self.name}: unknown status "
-                              f"{sol.status!r}")  # fmt: skip
+                return failed(
+                    self.name, Status.ERROR, f"{self.name}: unknown status {sol.status!r}"
+                )
         return verdict(problem, sol)
 
 
@@ -208,9 +224,7 @@ def make_solver(name: str, **settings) -> CheckedSolver:
     """
     factory = _USER.get(name) or _BUILTIN.get(name)
     if factory is None:
-        raise UnknownSolver(
-            f"unknown solver {name!r}; available: {', '.join(available_solvers())}"
-        )
+        raise UnknownSolver(f"unknown solver {name!r}; available: {', '.join(available_solvers())}")
     if name in _BUILTIN and not _installed(name):
         raise UnknownSolver(f"solver {name!r} is not installed here")
     try:

@@ -61,8 +61,14 @@ def prescale(d: np.ndarray) -> tuple[np.ndarray, float, float, float, float]:
         raw[i] = math.sqrt(v) * math.sqrt(extent[i]) if extent[i] > 0.0 else v
     s = (_pow2(raw[0]), _pow2(raw[1]))
     c_e = _pow2(max(d[E_MAX], 0.5 * (d[M_U] * s[0] * s[0] + d[M_U + 1] * s[1] * s[1])))
-    c_j = _pow2(max(d[L_U] * s[0] * s[0], d[L_U + 1] * s[1] * s[1],
-                    abs(d[A_U]) * s[0], abs(d[A_U + 1]) * s[1]))  # fmt: skip
+    c_j = _pow2(
+        max(
+            d[L_U] * s[0] * s[0],
+            d[L_U + 1] * s[1] * s[1],
+            abs(d[A_U]) * s[0],
+            abs(d[A_U + 1]) * s[1],
+        )
+    )
     out = np.empty(SIZE)
     for i in range(2):
         out[L_U + i] = d[L_U + i] * s[i] * s[i] / c_j
@@ -75,8 +81,9 @@ def prescale(d: np.ndarray) -> tuple[np.ndarray, float, float, float, float]:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def unscale(x0: float, x1: float, y: float, s_u: float, s_q: float, c_j: float,
-            c_e: float) -> tuple[float, float, float]:  # fmt: skip
+def unscale(
+    x0: float, x1: float, y: float, s_u: float, s_q: float, c_j: float, c_e: float
+) -> tuple[float, float, float]:
     """A nondimensional answer ``(x, y')`` in the problem's own units ``(rho, y)``."""
     return x0 * s_u, x1 * s_q, y * c_j / c_e
 
@@ -102,11 +109,14 @@ class Scales:
 
     def to_problem_units(self, x: np.ndarray, y: float) -> tuple[np.ndarray, float]:
         """``(rho, y)`` from a nondimensional answer."""
-        r0, r1, yy = unscale(float(x[0]), float(x[1]), float(y), self.s_u, self.s_q,
-                             self.c_j, self.c_e)  # fmt: skip
+        r0, r1, yy = unscale(
+            float(x[0]), float(x[1]), float(y), self.s_u, self.s_q, self.c_j, self.c_e
+        )
         return np.array([r0, r1]), yy
 
     def to_scaled_units(self, rho, y: float) -> tuple[np.ndarray, float]:
         """A warm start in problem units as a nondimensional one."""
-        return (np.array([float(rho[0]) / self.s_u, float(rho[1]) / self.s_q]),
-                float(y) * self.c_e / self.c_j)  # fmt: skip
+        return (
+            np.array([float(rho[0]) / self.s_u, float(rho[1]) / self.s_q]),
+            float(y) * self.c_e / self.c_j,
+        )

@@ -36,12 +36,25 @@ import pandas as pd
 from solvers.check import FEAS_RTOL, GAP_RTOL
 from solvers.problem import FIELDS, Problem, Status
 
-__all__ = ["CATEGORIES", "Judged", "VerifyResult", "generate", "judge", "run_verify",
-           "summary_table"]
+__all__ = [
+    "CATEGORIES",
+    "Judged",
+    "VerifyResult",
+    "generate",
+    "judge",
+    "run_verify",
+    "summary_table",
+]
 
 CATEGORIES = ("random", "badly_scaled", "wide", "degenerate", "infeasible")
-_DEGENERATE = ("e_max_zero", "point_box", "on_ellipse", "corner_no_slater", "inside_1e-15",
-               "outside_1e-15")  # fmt: skip
+_DEGENERATE = (
+    "e_max_zero",
+    "point_box",
+    "on_ellipse",
+    "corner_no_slater",
+    "inside_1e-15",
+    "outside_1e-15",
+)
 BORDERLINE_RTOL = 1e-14
 # Solvers run on every instance; the others on the first N / SLOW_FRACTION (see run_verify).
 FAST_SOLVERS = ("exact", "explicit", "pnn")
@@ -110,8 +123,10 @@ def _degenerate(rng: np.random.Generator, kind: str) -> list[float]:
         f["e_max"] = 0.5 * (f["m_u"] * f["lo_u"] ** 2 + f["m_q"] * f["lo_q"] ** 2)
     else:  # 1e-15 inside or outside: the box's nearest point almost on the ellipse
         f["lo_u"], f["hi_u"] = abs(f["lo_u"]) + 0.1, abs(f["lo_u"]) + 1.1
-        corner = 0.5 * f["m_u"] * f["lo_u"] ** 2 + 0.5 * f["m_q"] * min(
-            max(0.0, f["lo_q"]), f["hi_q"]) ** 2  # fmt: skip
+        corner = (
+            0.5 * f["m_u"] * f["lo_u"] ** 2
+            + 0.5 * f["m_q"] * min(max(0.0, f["lo_q"]), f["hi_q"]) ** 2
+        )
         f["e_max"] = corner * (1.0 + (1e-15 if kind == "inside_1e-15" else -1e-15))
     return [f[k] for k in FIELDS]
 
@@ -173,9 +188,11 @@ def _feasibility(p: Problem) -> tuple[bool, bool]:
     cu = min(max(0.0, p.lo_u), p.hi_u)
     cq = min(max(0.0, p.lo_q), p.hi_q)
     g = (Fraction(p.m_u) * Fraction(cu) ** 2 + Fraction(p.m_q) * Fraction(cq) ** 2) / 2 - (
-        Fraction(p.e_max))  # fmt: skip
+        Fraction(p.e_max)
+    )
     terms = (Fraction(p.m_u) * Fraction(cu) ** 2 + Fraction(p.m_q) * Fraction(cq) ** 2) / 2 + (
-        Fraction(p.e_max))  # fmt: skip
+        Fraction(p.e_max)
+    )
     border = terms > 0 and abs(g) <= BORDERLINE_RTOL * terms and g != 0
     return g <= 0, bool(border)
 
@@ -220,8 +237,9 @@ def _multipliers(A: dict[str, np.ndarray], feasible: np.ndarray) -> np.ndarray:
     return y
 
 
-def _measures(A: dict[str, np.ndarray], y: np.ndarray, ru: np.ndarray, rq: np.ndarray,
-              yc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def _measures(
+    A: dict[str, np.ndarray], y: np.ndarray, ru: np.ndarray, rq: np.ndarray, yc: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Relative violation and relative gap of the points (ru, rq), in long double."""
     au = A["lam1_u"] * A["u_c"] + A["lam2_u"] * A["u"]
     aq = A["lam1_q"] * A["q_c"] + A["lam2_q"] * A["q"]
@@ -233,15 +251,14 @@ def _measures(A: dict[str, np.ndarray], y: np.ndarray, ru: np.ndarray, rq: np.nd
         for m, lo, hi in ((A["m_u"], A["lo_u"], A["hi_u"]), (A["m_q"], A["lo_q"], A["hi_q"])):
             reach = np.sqrt(2 * ep / m)
             s = np.maximum(np.abs(np.clip(-reach, lo, hi)), np.abs(np.clip(reach, lo, hi)))
-            bound = np.maximum(np.where(np.isfinite(lo), np.abs(lo), 0),
-                               np.where(np.isfinite(hi), np.abs(hi), 0))  # fmt: skip
+            bound = np.maximum(
+                np.where(np.isfinite(lo), np.abs(lo), 0), np.where(np.isfinite(hi), np.abs(hi), 0)
+            )
             s = np.where((reach > 0) & (s > 0) & np.isfinite(s), s, bound)
             scales.append(s)
         tiny = _LD(1e-300)
-        vu = np.maximum(np.maximum(A["lo_u"] - ru, ru - A["hi_u"]), 0) / np.maximum(scales[0],
-                                                                                     tiny)
-        vq = np.maximum(np.maximum(A["lo_q"] - rq, rq - A["hi_q"]), 0) / np.maximum(scales[1],
-                                                                                     tiny)
+        vu = np.maximum(np.maximum(A["lo_u"] - ru, ru - A["hi_u"]), 0) / np.maximum(scales[0], tiny)
+        vq = np.maximum(np.maximum(A["lo_q"] - rq, rq - A["hi_q"]), 0) / np.maximum(scales[1], tiny)
         energy = (A["m_u"] * ru * ru + A["m_q"] * rq * rq) / 2
         ve = np.maximum(energy - e, 0) / np.maximum(np.maximum(e, energy), tiny)
         viol = np.maximum(np.maximum(vu, vq), ve)
@@ -253,10 +270,10 @@ def _measures(A: dict[str, np.ndarray], y: np.ndarray, ru: np.ndarray, rq: np.nd
         def gap_at(yy, slater_free):
             gap = np.zeros_like(ru)
             total = np.zeros_like(ru)
-            for r, c, a, L, m, lo, hi, s in ((ru, cu, au, Lu, A["m_u"], A["lo_u"], A["hi_u"],
-                                              scales[0]),
-                                             (rq, cq, aq, Lq, A["m_q"], A["lo_q"], A["hi_q"],
-                                              scales[1])):  # fmt: skip
+            for r, c, a, L, m, lo, hi, s in (
+                (ru, cu, au, Lu, A["m_u"], A["lo_u"], A["hi_u"], scales[0]),
+                (rq, cq, aq, Lq, A["m_q"], A["lo_q"], A["hi_q"], scales[1]),
+            ):
                 k = L + yy * m
                 best = np.where(slater_free, c, np.clip(a / k, lo, hi))
                 part = (k * r * r / 2 - a * r) - (k * best * best / 2 - a * best)
@@ -300,8 +317,14 @@ class Judged:
     seconds: float
 
 
-def judge(name: str, problems: list[Problem], ref: Reference, A: dict[str, np.ndarray],
-          solve: Callable, progress: Callable | None = None) -> Judged:  # fmt: skip
+def judge(
+    name: str,
+    problems: list[Problem],
+    ref: Reference,
+    A: dict[str, np.ndarray],
+    solve: Callable,
+    progress: Callable | None = None,
+) -> Judged:
     """Solve every problem with ``solve`` and judge each answer against the reference."""
     n = len(problems)
     ru, rq, yc = (np.full(n, np.nan) for _ in range(3))
@@ -350,19 +373,23 @@ def summary_table(results: Iterable[Judged]) -> pd.DataFrame:
         st = pd.Series(r.status)
         opt = (st == "optimal").to_numpy()
         good = opt & (v.isin(["ok", "near_tol"])).to_numpy()
-        rows.append({
-            "solver": r.solver, "instances": len(st), "optimal": int(opt.sum()),
-            "wrong_optimal": int((v == "wrong_optimal").sum()),
-            "infeasible": int((st == "infeasible").sum()),
-            "false_infeasible": int((v == "false_infeasible").sum()),
-            "borderline": int((v == "borderline").sum()),
-            "near_tol": int((v == "near_tol").sum()),
-            "other_status": int((v == "other").sum()),
-            "crashes": r.crashes,
-            "max_rel_violation": float(r.rel_violation[good].max()) if good.any() else 0.0,
-            "max_rel_gap": float(r.rel_gap[good].max()) if good.any() else 0.0,
-            "us_per_solve": 1e6 * r.seconds / max(len(st), 1),
-        })  # fmt: skip
+        rows.append(
+            {
+                "solver": r.solver,
+                "instances": len(st),
+                "optimal": int(opt.sum()),
+                "wrong_optimal": int((v == "wrong_optimal").sum()),
+                "infeasible": int((st == "infeasible").sum()),
+                "false_infeasible": int((v == "false_infeasible").sum()),
+                "borderline": int((v == "borderline").sum()),
+                "near_tol": int((v == "near_tol").sum()),
+                "other_status": int((v == "other").sum()),
+                "crashes": r.crashes,
+                "max_rel_violation": float(r.rel_violation[good].max()) if good.any() else 0.0,
+                "max_rel_gap": float(r.rel_gap[good].max()) if good.any() else 0.0,
+                "us_per_solve": 1e6 * r.seconds / max(len(st), 1),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -376,9 +403,14 @@ class VerifyResult:
     seed: int
 
 
-def run_verify(n: int, seed: int, solvers: list[str], slow_n: int | None = None,
-               progress: Callable | None = None,
-               say: Callable[[str], None] = lambda _s: None) -> VerifyResult:  # fmt: skip
+def run_verify(
+    n: int,
+    seed: int,
+    solvers: list[str],
+    slow_n: int | None = None,
+    progress: Callable | None = None,
+    say: Callable[[str], None] = lambda _s: None,
+) -> VerifyResult:
     """Generate ``n`` problems and judge every solver; slow solvers get the first ``slow_n``."""
     from solvers.registry import make_solver
 
@@ -393,8 +425,7 @@ def run_verify(n: int, seed: int, solvers: list[str], slow_n: int | None = None,
         solver = make_solver(name)
         for _, p in problems[:10]:  # load kernels / canonicalise outside the timing
             solver.solve(p)
-        results.append(judge(name, [p for _, p in problems[:k]], ref, A, solver.solve,
-                             progress))  # fmt: skip
+        results.append(judge(name, [p for _, p in problems[:k]], ref, A, solver.solve, progress))
         say(f"{name}: {k} instances in {results[-1].seconds:.1f} s")
     table = summary_table(results)
     by_cat = []
@@ -404,9 +435,14 @@ def run_verify(n: int, seed: int, solvers: list[str], slow_n: int | None = None,
         for cat in CATEGORIES:
             mask = cats[:k] == cat
             v = np.array(r.verdict)[mask]
-            by_cat.append({"solver": r.solver, "category": cat, "instances": int(mask.sum()),
-                           "wrong_optimal": int((v == "wrong_optimal").sum()),
-                           "false_infeasible": int((v == "false_infeasible").sum()),
-                           "optimal": int((np.array(r.status)[mask] == Status.OPTIMAL.value)
-                                          .sum())})  # fmt: skip
+            by_cat.append(
+                {
+                    "solver": r.solver,
+                    "category": cat,
+                    "instances": int(mask.sum()),
+                    "wrong_optimal": int((v == "wrong_optimal").sum()),
+                    "false_infeasible": int((v == "false_infeasible").sum()),
+                    "optimal": int((np.array(r.status)[mask] == Status.OPTIMAL.value).sum()),
+                }
+            )
     return VerifyResult(table, pd.DataFrame(by_cat), n, seed)

@@ -9,7 +9,7 @@ It uses :mod:`solvers` for the governor problem; :mod:`solvers` never imports it
 """
 
 from solvers import __version__
-from study.controllers import ControlOutput, Controller, ControllerSetup, Measurement
+from study.controllers import Controller, ControllerSetup, ControlOutput, Measurement
 from study.interconnect import build_loop
 from study.scenario import Scenario, ScenarioError, load_scenario
 from study.simulate import Run, simulate

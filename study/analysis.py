@@ -33,10 +33,18 @@ from study.path import DesiredPath
 from study.scenario import Scenario
 
 __all__ = [
-    "HALF_POWER_DB", "bandwidth_table", "cross_check", "effective_gains", "eso_channel",
-    "gain_sweep", "guideline", "lyapunov", "theorem1_bounds", "theorem1_check",
+    "HALF_POWER_DB",
+    "bandwidth_table",
+    "cross_check",
+    "effective_gains",
+    "eso_channel",
+    "gain_sweep",
+    "guideline",
+    "lyapunov",
+    "theorem1_bounds",
+    "theorem1_check",
     "vehicle_at_cruise",
-]  # fmt: skip
+]
 
 # The half-power point, -20 log10(sqrt 2) = -3.0103 dB; python-control's default is -3 dB.
 HALF_POWER_DB = -20.0 * math.log10(math.sqrt(2.0))
@@ -86,10 +94,16 @@ def guideline(k1: float, k2: float, k: float) -> dict:
     omega_o = k1/2 (and k2 should be omega_o^2); k within [omega_o/10, omega_o/5]; rho = k1 - k.
     """
     w = k1 / 2.0
-    return {"omega_o": w, "k2_matches": math.isclose(k2, w * w, rel_tol=1e-12),
-            "gain": k, "guideline_low": w / 10.0, "guideline_high": w / 5.0,
-            "within_guideline": bool(w / 10.0 - 1e-12 <= k <= w / 5.0 + 1e-12),
-            "rho": k1 - k, "rho_positive": k1 - k > 0.0}  # fmt: skip
+    return {
+        "omega_o": w,
+        "k2_matches": math.isclose(k2, w * w, rel_tol=1e-12),
+        "gain": k,
+        "guideline_low": w / 10.0,
+        "guideline_high": w / 5.0,
+        "within_guideline": bool(w / 10.0 - 1e-12 <= k <= w / 5.0 + 1e-12),
+        "rho": k1 - k,
+        "rho_positive": k1 - k > 0.0,
+    }
 
 
 def path_speed(sc: Scenario) -> float:
@@ -164,9 +178,13 @@ def vehicle_at_cruise(sc: Scenario) -> dict:
 
     v = sc.vehicle
     u0 = path_speed(sc)
-    A = np.array([[v.Z_uw * u0 / v.m_w, v.Z_uq * u0 / v.m_w, 0.0],
-                  [v.M_uw * u0 / v.m_q, v.M_uq * u0 / v.m_q, -v.BG_W / v.m_q],
-                  [0.0, 1.0, 0.0]])  # fmt: skip
+    A = np.array(
+        [
+            [v.Z_uw * u0 / v.m_w, v.Z_uq * u0 / v.m_w, 0.0],
+            [v.M_uw * u0 / v.m_q, v.M_uq * u0 / v.m_q, -v.BG_W / v.m_q],
+            [0.0, 1.0, 0.0],
+        ]
+    )
     ev = np.linalg.eigvals(A)
     osc = [e for e in ev if abs(e.imag) > 1e-12]
     if osc:
@@ -188,8 +206,9 @@ def vehicle_at_cruise(sc: Scenario) -> dict:
         u = pt.u_d_star * vs
 
         def heave(w, th=th, q=q, u=u):
-            return (v.Z_uq * u * q + v.Z_ww * w * abs(w) + v.Z_uw * u * w
-                    + v.W_minus_B * math.cos(th))  # fmt: skip
+            return (
+                v.Z_uq * u * q + v.Z_ww * w * abs(w) + v.Z_uw * u * w + v.W_minus_B * math.cos(th)
+            )
 
         w = brentq(heave, -1.0, 1.0) if heave(-1.0) * heave(1.0) < 0 else 0.0
         f_q = v.M_uw * u * w + v.M_uq * u * q + v.M_qq * q * abs(q) - v.BG_W * math.sin(th)
@@ -199,14 +218,20 @@ def vehicle_at_cruise(sc: Scenario) -> dict:
     s = u0 if b.as_printed else max(abs(u0), b.speed_floor)
     tau_max = b.tau_q_gain * (s * s + s)
     stable = bool(np.all(ev.real < 0))
-    return {"label": v.label, "path_speed_mps": u0, "restoring_moment_Nm": v.BG_W,
-            "pitch_eigenvalues": [complex(e) for e in ev], "pitch_stable": stable,
-            "pitch_period_s": period, "pitch_damping_ratio": zeta,
-            "path_moment_max_Nm": float(moments.max()),
-            "path_moment_at_chi_Nm": float(chis[int(np.argmax(moments))]),
-            "tau_q_max_at_cruise_Nm": tau_max,
-            "moment_share_of_bound": float(moments.max() / tau_max),
-            "physically_possible": bool(stable and moments.max() < tau_max)}  # fmt: skip
+    return {
+        "label": v.label,
+        "path_speed_mps": u0,
+        "restoring_moment_Nm": v.BG_W,
+        "pitch_eigenvalues": [complex(e) for e in ev],
+        "pitch_stable": stable,
+        "pitch_period_s": period,
+        "pitch_damping_ratio": zeta,
+        "path_moment_max_Nm": float(moments.max()),
+        "path_moment_at_chi_Nm": float(chis[int(np.argmax(moments))]),
+        "tau_q_max_at_cruise_Nm": tau_max,
+        "moment_share_of_bound": float(moments.max() / tau_max),
+        "physically_possible": bool(stable and moments.max() < tau_max),
+    }
 
 
 def lyapunov(k1_u: float, k2_u: float, k1_q: float, k2_q: float, eps_lyap: float = 1.0) -> dict:
@@ -220,15 +245,29 @@ def lyapunov(k1_u: float, k2_u: float, k1_q: float, k2_q: float, eps_lyap: float
     B = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])  # (15)
     P = ct.lyap(A.T, eps_lyap * np.eye(4))
     ev = np.linalg.eigvalsh(0.5 * (P + P.T))
-    return {"A": A, "B": B, "P": P, "eps_lyap": eps_lyap, "P_eigenvalues": ev,
-            "lambda_min": float(ev[0]), "lambda_max": float(ev[-1]),
-            "PB_norm": float(np.linalg.norm(P @ B, 2)),
-            "residual": float(np.abs(A.T @ P + P @ A + eps_lyap * np.eye(4)).max())}  # fmt: skip
+    return {
+        "A": A,
+        "B": B,
+        "P": P,
+        "eps_lyap": eps_lyap,
+        "P_eigenvalues": ev,
+        "lambda_min": float(ev[0]),
+        "lambda_max": float(ev[-1]),
+        "PB_norm": float(np.linalg.norm(P @ B, 2)),
+        "residual": float(np.abs(A.T @ P + P @ A + eps_lyap * np.eye(4)).max()),
+    }
 
 
-def theorem1_bounds(ly: dict, lam_min_K: float, k_c: tuple[float, float],
-                    k_rho: tuple[float, float], sigma_star: float, lo_star: float,
-                    lb_star: float, theta_bar: float) -> dict:  # fmt: skip
+def theorem1_bounds(
+    ly: dict,
+    lam_min_K: float,
+    k_c: tuple[float, float],
+    k_rho: tuple[float, float],
+    sigma_star: float,
+    lo_star: float,
+    lb_star: float,
+    theta_bar: float,
+) -> dict:
     """Ultimate bounds of Theorem 1 (and the E_2 bound of Lemma 2) for given input sizes.
 
     E_1 <= 2 c ||PB|| s*/(l_K eps tb^2) + l_o*/(l_K tb),
@@ -247,8 +286,9 @@ def theorem1_bounds(ly: dict, lam_min_K: float, k_c: tuple[float, float],
     }
 
 
-def theorem1_check(sc: Scenario, log: pd.DataFrame, theta_bar: float = 0.5,
-                   after: float = 30.0) -> dict:  # fmt: skip
+def theorem1_check(
+    sc: Scenario, log: pd.DataFrame, theta_bar: float = 0.5, after: float = 30.0
+) -> dict:
     """Estimate sigma*, l_o*, l_b* from a proposed-controller log and compare the bounds.
 
     sigma* = max ||(d sigma_u/dt, d sigma_q/dt)|| (finite differences of the true sigma),
@@ -271,22 +311,35 @@ def theorem1_check(sc: Scenario, log: pd.DataFrame, theta_bar: float = 0.5,
     # Theorem 1 for the proposed controller: the kinetic gains it acts with (effective_gains)
     eff = effective_gains(sc)
     k_c = (min(eff["u"], 1e300), min(eff["q"], 1e300))
-    b = theorem1_bounds(ly, lam_K, k_c, (g.k1_u - k_c[0], g.k1_q - k_c[1]), sigma_star,
-                        lo_star, lb_star, theta_bar)  # fmt: skip
+    b = theorem1_bounds(
+        ly, lam_K, k_c, (g.k1_u - k_c[0], g.k1_q - k_c[1]), sigma_star, lo_star, lb_star, theta_bar
+    )
     e1 = np.sqrt(log.x_e**2 + log.z_e**2 + log.theta_e**2)[m]
-    e2 = np.sqrt((log.u_hat - log.u) ** 2 + (log.sigma_u_hat - log.sigma_u) ** 2
-                 + (log.q_hat - log.q) ** 2 + (log.sigma_q_hat - log.sigma_q) ** 2)[m]  # fmt: skip
+    e2 = np.sqrt(
+        (log.u_hat - log.u) ** 2
+        + (log.sigma_u_hat - log.sigma_u) ** 2
+        + (log.q_hat - log.q) ** 2
+        + (log.sigma_q_hat - log.sigma_q) ** 2
+    )[m]
     e3 = np.hypot(log.u - log.u_o, log.q - log.q_o)[m]
     observed = {"E1": float(e1.max()), "E2": float(e2.max()), "E3": float(e3.max())}
-    return {"theta_bar": theta_bar, "after_s": after, "sigma_star": sigma_star,
-            "lo_star": lo_star, "lb_star": lb_star, "lambda_min_K": lam_K, "bounds": b,
-            "observed": observed,
-            "margin": {k: b[k] / observed[k] for k in b}}  # fmt: skip
+    return {
+        "theta_bar": theta_bar,
+        "after_s": after,
+        "sigma_star": sigma_star,
+        "lo_star": lo_star,
+        "lb_star": lb_star,
+        "lambda_min_K": lam_K,
+        "bounds": b,
+        "observed": observed,
+        "margin": {k: b[k] / observed[k] for k in b},
+    }
 
 
 # -- the simulator cross-check ---------------------------------------------------------------
-def cross_check(sc: Scenario, periods=(0.04, 0.02, 0.01, 0.005), duration: float = 20.0,
-                rtol: float = 1e-9) -> tuple[pd.DataFrame, float]:  # fmt: skip
+def cross_check(
+    sc: Scenario, periods=(0.04, 0.02, 0.01, 0.005), duration: float = 20.0, rtol: float = 1e-9
+) -> tuple[pd.DataFrame, float]:
     """Largest deviation of the fixed-step simulator from python-control's, per period.
 
     The ESO-based law on ``sc`` without disturbances, over ``duration`` seconds; the reference
@@ -297,32 +350,50 @@ def cross_check(sc: Scenario, periods=(0.04, 0.02, 0.01, 0.005), duration: float
     from study.interconnect import build_loop, loop_initial_state
     from study.simulate import simulate
 
-    quiet = {"disturbance.sigma_u": 0.0, "disturbance.sigma_w": 0.0, "disturbance.sigma_q": 0.0,
-             "disturbance.step_u": 0.0, "disturbance.step_w": 0.0, "disturbance.step_q": 0.0}
+    quiet = {
+        "disturbance.sigma_u": 0.0,
+        "disturbance.sigma_w": 0.0,
+        "disturbance.sigma_q": 0.0,
+        "disturbance.step_u": 0.0,
+        "disturbance.step_w": 0.0,
+        "disturbance.step_q": 0.0,
+    }
     sc = sc.with_overrides(quiet)
     loop = build_loop(sc, "eso")
     t_ref = np.linspace(0.0, duration, int(round(duration / 0.04)) + 1)
-    ref = ct.input_output_response(loop, t_ref, 0, loop_initial_state(sc),
-                                   solve_ivp_method="RK45",
-                                   solve_ivp_kwargs={"rtol": rtol, "atol": rtol * 1e-2})
+    ref = ct.input_output_response(
+        loop,
+        t_ref,
+        0,
+        loop_initial_state(sc),
+        solve_ivp_method="RK45",
+        solve_ivp_kwargs={"rtol": rtol, "atol": rtol * 1e-2},
+    )
     y_ref = np.asarray(ref.outputs)[:6]  # (6, n)
     rows = []
     for dt in periods:
-        run = simulate(sc.with_overrides({"simulation.duration": duration,
-                                          "simulation.dt": dt}), "eso")  # fmt: skip
+        run = simulate(
+            sc.with_overrides({"simulation.duration": duration, "simulation.dt": dt}), "eso"
+        )
         stride = int(round(0.04 / dt))
         ours = run.log[["x", "z", "theta", "u", "w", "q"]].to_numpy()[::stride].T
         dev = np.abs(ours - y_ref)
-        rows.append({"dt": dt, "max_position_dev_m": float(dev[:2].max()),
-                     "max_theta_dev_rad": float(dev[2].max()),
-                     "max_speed_dev": float(dev[3:].max())})  # fmt: skip
+        rows.append(
+            {
+                "dt": dt,
+                "max_position_dev_m": float(dev[:2].max()),
+                "max_theta_dev_rad": float(dev[2].max()),
+                "max_speed_dev": float(dev[3:].max()),
+            }
+        )
     df = pd.DataFrame(rows)
     order = float(np.polyfit(np.log(df.dt), np.log(df.max_position_dev_m), 1)[0])
     return df, order
 
 
-def gain_sweep(sc: Scenario, k_q_values=(0.5, 1.0, 2.0, 4.0, 8.0),
-               duration: float = 60.0) -> pd.DataFrame:  # fmt: skip
+def gain_sweep(
+    sc: Scenario, k_q_values=(0.5, 1.0, 2.0, 4.0, 8.0), duration: float = 60.0
+) -> pd.DataFrame:
     """The proposed loop for pitch gains from inside to outside the guideline [1, 2]."""
     from study.metrics import summarise_run
     from study.simulate import simulate
@@ -331,17 +402,30 @@ def gain_sweep(sc: Scenario, k_q_values=(0.5, 1.0, 2.0, 4.0, 8.0),
     ratio = sc.governor.lam1_q / sc.governor.lam2_q if sc.governor.lam2_q > 0 else math.inf
     w = sc.gains.k1_q / 2
     for k in k_q_values:
-        run = simulate(sc.with_overrides({"gains.k_q": k, "gains.kp_q": sc.vehicle.nominal_m_q * k,
-                                          "simulation.duration": duration}), "proposed")
+        run = simulate(
+            sc.with_overrides(
+                {
+                    "gains.k_q": k,
+                    "gains.kp_q": sc.vehicle.nominal_m_q * k,
+                    "simulation.duration": duration,
+                }
+            ),
+            "proposed",
+        )
         s = summarise_run(run)
         log = run.log
-        rows.append({"k_q": k, "effective_k_q": k * ratio,
-                     "within_guideline": bool(w / 10 <= k * ratio <= w / 5),
-                     "iae_z_e": s["tracking"]["z_e"]["iae"],
-                     "iae_theta_e": s["tracking"]["theta_e"]["iae"],
-                     "final_norm": s["tracking"]["final_norm"],
-                     "eso_rel_error_q": s["eso"]["q"]["relative"],
-                     "rms_tau_q": float(np.sqrt(np.mean(log.tau_q**2))),
-                     "tau_q_rms_above_1hz": s["actuator"]["q"]["rms_above_1hz"],
-                     "rms_q_tracking": float(np.sqrt(np.mean((log.q - log.q_o) ** 2)))})
+        rows.append(
+            {
+                "k_q": k,
+                "effective_k_q": k * ratio,
+                "within_guideline": bool(w / 10 <= k * ratio <= w / 5),
+                "iae_z_e": s["tracking"]["z_e"]["iae"],
+                "iae_theta_e": s["tracking"]["theta_e"]["iae"],
+                "final_norm": s["tracking"]["final_norm"],
+                "eso_rel_error_q": s["eso"]["q"]["relative"],
+                "rms_tau_q": float(np.sqrt(np.mean(log.tau_q**2))),
+                "tau_q_rms_above_1hz": s["actuator"]["q"]["rms_above_1hz"],
+                "rms_q_tracking": float(np.sqrt(np.mean((log.q - log.q_o) ** 2))),
+            }
+        )
     return pd.DataFrame(rows)

@@ -23,8 +23,13 @@ from study.tables import TERMINAL_WIDTH, fmt, markdown_table, prose
 
 __all__ = ["Analysis", "analyse_scenario", "format_analysis", "write_figures"]
 
-STAGES = ("ESO and guideline", "vehicle at cruise", "Theorem 1", "gain sweep",
-          "simulator cross-check")  # fmt: skip
+STAGES = (
+    "ESO and guideline",
+    "vehicle at cruise",
+    "Theorem 1",
+    "gain sweep",
+    "simulator cross-check",
+)
 
 
 @dataclass(frozen=True)
@@ -44,8 +49,9 @@ class Analysis:
     record: dict
 
 
-def analyse_scenario(sc: Scenario, quick: bool = False,
-                     stage: Callable[[str], None] | None = None) -> Analysis:  # fmt: skip
+def analyse_scenario(
+    sc: Scenario, quick: bool = False, stage: Callable[[str], None] | None = None
+) -> Analysis:
     """Every analysis of the scenario; ``stage(name)`` is called as each one starts."""
     tell = stage or (lambda _s: None)
     g = sc.gains
@@ -57,16 +63,20 @@ def analyse_scenario(sc: Scenario, quick: bool = False,
         eso[ch] = e
         nominal = an.guideline(k1, k2, k)
         effective = an.guideline(k1, k2, eff[ch]) if math.isfinite(eff[ch]) else None
-        channels[ch] = {**nominal, "effective_gain": eff[ch],
-                        "effective_within_guideline": None if effective is None
-                        else effective["within_guideline"],
-                        "effective_rho": None if effective is None else effective["rho"],
-                        "eso_bandwidth": e["eso_bandwidth"],
-                        "eso_bandwidth_3db": e["eso_bandwidth_3db"],
-                        "speed_bandwidth": e["speed_bandwidth"],
-                        "eso_poles": [complex(p).real for p in e["poles"]],
-                        "rise_time_s": e["rise_time"],
-                        "settling_time_s": e["settling_time"]}  # fmt: skip
+        channels[ch] = {
+            **nominal,
+            "effective_gain": eff[ch],
+            "effective_within_guideline": None
+            if effective is None
+            else effective["within_guideline"],
+            "effective_rho": None if effective is None else effective["rho"],
+            "eso_bandwidth": e["eso_bandwidth"],
+            "eso_bandwidth_3db": e["eso_bandwidth_3db"],
+            "speed_bandwidth": e["speed_bandwidth"],
+            "eso_poles": [complex(p).real for p in e["poles"]],
+            "rise_time_s": e["rise_time"],
+            "settling_time_s": e["settling_time"],
+        }
     bw = an.bandwidth_table(sc)
     tell(STAGES[1])
     veh = an.vehicle_at_cruise(sc)
@@ -74,28 +84,36 @@ def analyse_scenario(sc: Scenario, quick: bool = False,
     ly = an.lyapunov(g.k1_u, g.k2_u, g.k1_q, g.k2_q)
     th1 = an.theorem1_check(sc, simulate(sc, "proposed").log)
     tell(STAGES[3])
-    sweep = an.gain_sweep(sc, (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 2.0, 4.0, 8.0),
-                          duration=20.0 if quick else 60.0)  # fmt: skip
+    sweep = an.gain_sweep(
+        sc,
+        (0.5, 1.0, 2.0, 4.0) if quick else (0.5, 1.0, 2.0, 4.0, 8.0),
+        duration=20.0 if quick else 60.0,
+    )
     tell(STAGES[4])
-    cc, order = an.cross_check(sc, periods=(0.02, 0.01) if quick else (0.04, 0.02, 0.01, 0.005),
-                               duration=10.0 if quick else 20.0)  # fmt: skip
-    record = jsonable({
-        "scenario": sc.name,
-        "channels": channels,
-        "bandwidths": bw.to_dict(orient="records"),
-        "vehicle": {k: v for k, v in veh.items() if k != "pitch_eigenvalues"}
-        | {"pitch_eigenvalues": [[e.real, e.imag] for e in veh["pitch_eigenvalues"]]},
-        "P_eigenvalues": [float(v) for v in ly["P_eigenvalues"]],
-        "P_residual": ly["residual"],
-        "PB_norm": ly["PB_norm"],
-        "theorem1_bound_E1": th1["bounds"]["E1"],
-        "theorem1_bound_E2": th1["bounds"]["E2"],
-        "theorem1_bound_E3": th1["bounds"]["E3"],
-        "theorem1": th1,
-        "gain_sweep": sweep.to_dict(orient="records"),
-        "cross_check": cc.to_dict(orient="records"),
-        "cross_check_order": order,
-    })  # fmt: skip
+    cc, order = an.cross_check(
+        sc,
+        periods=(0.02, 0.01) if quick else (0.04, 0.02, 0.01, 0.005),
+        duration=10.0 if quick else 20.0,
+    )
+    record = jsonable(
+        {
+            "scenario": sc.name,
+            "channels": channels,
+            "bandwidths": bw.to_dict(orient="records"),
+            "vehicle": {k: v for k, v in veh.items() if k != "pitch_eigenvalues"}
+            | {"pitch_eigenvalues": [[e.real, e.imag] for e in veh["pitch_eigenvalues"]]},
+            "P_eigenvalues": [float(v) for v in ly["P_eigenvalues"]],
+            "P_residual": ly["residual"],
+            "PB_norm": ly["PB_norm"],
+            "theorem1_bound_E1": th1["bounds"]["E1"],
+            "theorem1_bound_E2": th1["bounds"]["E2"],
+            "theorem1_bound_E3": th1["bounds"]["E3"],
+            "theorem1": th1,
+            "gain_sweep": sweep.to_dict(orient="records"),
+            "cross_check": cc.to_dict(orient="records"),
+            "cross_check_order": order,
+        }
+    )
     return Analysis(sc, channels, eso, bw, ly, th1, veh, sweep, cc, order, record)
 
 
@@ -110,56 +128,88 @@ def format_analysis(a: Analysis, level: int = 2, wide: bool = False) -> str:
     """
     width = None if wide else TERMINAL_WIDTH
     c = a.channels
-    rows = [{"channel": ch, "omega_o (rad/s)": v["omega_o"], "k2 = omega_o^2": v["k2_matches"],
-             "ESO bw, -3.01 dB (rad/s)": v["eso_bandwidth"], "gain k (1/s)": v["gain"],
-             "k lam1/lam2 (1/s)": v["effective_gain"],
-             "allowed (1/s)": f"[{fmt(v['guideline_low'])}, {fmt(v['guideline_high'])}]",
-             "nominal within": v["within_guideline"],
-             "effective within": v["effective_within_guideline"]}
-            for ch, v in c.items()]  # fmt: skip
+    rows = [
+        {
+            "channel": ch,
+            "omega_o (rad/s)": v["omega_o"],
+            "k2 = omega_o^2": v["k2_matches"],
+            "ESO bw, -3.01 dB (rad/s)": v["eso_bandwidth"],
+            "gain k (1/s)": v["gain"],
+            "k lam1/lam2 (1/s)": v["effective_gain"],
+            "allowed (1/s)": f"[{fmt(v['guideline_low'])}, {fmt(v['guideline_high'])}]",
+            "nominal within": v["within_guideline"],
+            "effective within": v["effective_within_guideline"],
+        }
+        for ch, v in c.items()
+    ]
     veh = a.vehicle
     th = a.theorem1
     ly = a.lyapunov
     out = [
         _h(level, "ESO and gain guideline"),
-        markdown_table(pd.DataFrame(rows), max_width=width, full="--wide"), "",
-        prose("ESO bandwidth: the half-power point of sigma -> sigma_hat (-3.01 dB; "
-              f"python-control's default -3 dB gives {fmt(c['q']['eso_bandwidth_3db'])} rad/s). "
-              "The proposed law acts with k lam1/lam2 when no constraint binds (effective "
-              "gain); the ESO-based law with k.", width),
-        "", _h(level, "Bandwidths, outer to inner loop"),
-        markdown_table(a.bandwidths, max_width=width, full="--wide"), "",
+        markdown_table(pd.DataFrame(rows), max_width=width, full="--wide"),
+        "",
+        prose(
+            "ESO bandwidth: the half-power point of sigma -> sigma_hat (-3.01 dB; "
+            f"python-control's default -3 dB gives {fmt(c['q']['eso_bandwidth_3db'])} rad/s). "
+            "The proposed law acts with k lam1/lam2 when no constraint binds (effective "
+            "gain); the ESO-based law with k.",
+            width,
+        ),
+        "",
+        _h(level, "Bandwidths, outer to inner loop"),
+        markdown_table(a.bandwidths, max_width=width, full="--wide"),
+        "",
         _h(level, "The vehicle at the path speed"),
-        prose(f"{veh['label']}: at {fmt(veh['path_speed_mps'])} m/s the linearised pitch "
-              f"dynamics are {'stable' if veh['pitch_stable'] else 'UNSTABLE'} (damping ratio "
-              f"{fmt(veh['pitch_damping_ratio'])}, period {fmt(veh['pitch_period_s'])} s) with "
-              f"a restoring moment of {fmt(veh['restoring_moment_Nm'])} N m. Holding the path's "
-              f"pitch needs up to {fmt(veh['path_moment_max_Nm'])} N m (at chi = "
-              f"{fmt(veh['path_moment_at_chi_Nm'])}) against tau_q_max = "
-              f"{fmt(veh['tau_q_max_at_cruise_Nm'])} N m: the scenario is "
-              + ("physically possible." if veh["physically_possible"]
-                 else "NOT physically possible."), width), "",
+        prose(
+            f"{veh['label']}: at {fmt(veh['path_speed_mps'])} m/s the linearised pitch "
+            f"dynamics are {'stable' if veh['pitch_stable'] else 'UNSTABLE'} (damping ratio "
+            f"{fmt(veh['pitch_damping_ratio'])}, period {fmt(veh['pitch_period_s'])} s) with "
+            f"a restoring moment of {fmt(veh['restoring_moment_Nm'])} N m. Holding the path's "
+            f"pitch needs up to {fmt(veh['path_moment_max_Nm'])} N m (at chi = "
+            f"{fmt(veh['path_moment_at_chi_Nm'])}) against tau_q_max = "
+            f"{fmt(veh['tau_q_max_at_cruise_Nm'])} N m: the scenario is "
+            + (
+                "physically possible." if veh["physically_possible"] else "NOT physically possible."
+            ),
+            width,
+        ),
+        "",
         _h(level, "Lyapunov matrix and Theorem 1"),
-        prose(f"P of A'P + PA = -I: eigenvalues "
-              f"{', '.join(fmt(v) for v in ly['P_eigenvalues'])}; ||PB|| = "
-              f"{fmt(ly['PB_norm'])}; residual {fmt(ly['residual'])}. From the simulation "
-              f"after {fmt(th['after_s'])} s: sigma* = {fmt(th['sigma_star'])}, l_o* = "
-              f"{fmt(th['lo_star'])}, l_b* = {fmt(th['lb_star'])}; theta_bar = "
-              f"{fmt(th['theta_bar'])}, lambda_min(K) = {fmt(th['lambda_min_K'])}.", width), "",
-        markdown_table(pd.DataFrame({"error": list(th["bounds"]),
-                                     "bound": list(th["bounds"].values()),
-                                     "observed max": list(th["observed"].values()),
-                                     "margin (bound / observed)": list(th["margin"].values())}),
-                       max_width=width), "",
+        prose(
+            f"P of A'P + PA = -I: eigenvalues "
+            f"{', '.join(fmt(v) for v in ly['P_eigenvalues'])}; ||PB|| = "
+            f"{fmt(ly['PB_norm'])}; residual {fmt(ly['residual'])}. From the simulation "
+            f"after {fmt(th['after_s'])} s: sigma* = {fmt(th['sigma_star'])}, l_o* = "
+            f"{fmt(th['lo_star'])}, l_b* = {fmt(th['lb_star'])}; theta_bar = "
+            f"{fmt(th['theta_bar'])}, lambda_min(K) = {fmt(th['lambda_min_K'])}.",
+            width,
+        ),
+        "",
+        markdown_table(
+            pd.DataFrame(
+                {
+                    "error": list(th["bounds"]),
+                    "bound": list(th["bounds"].values()),
+                    "observed max": list(th["observed"].values()),
+                    "margin (bound / observed)": list(th["margin"].values()),
+                }
+            ),
+            max_width=width,
+        ),
+        "",
         f"The bounds {'hold' if min(th['margin'].values()) >= 1 else 'do NOT hold'}, with "
         f"margins from {fmt(min(th['margin'].values()))} to "
-        f"{fmt(max(th['margin'].values()))}.", "",
+        f"{fmt(max(th['margin'].values()))}.",
+        "",
         _h(level, "Pitch-gain sweep (proposed controller)"),
-        markdown_table(a.sweep, max_width=width, full="--wide"), "",
+        markdown_table(a.sweep, max_width=width, full="--wide"),
+        "",
         _h(level, "Simulator cross-check (ESO-based law, no disturbance)"),
-        markdown_table(a.cross_check, max_width=width), "",
+        markdown_table(a.cross_check, max_width=width),
+        "",
         f"Fitted order of the position deviation in dt: {fmt(a.cross_check_order)}.",
-    ]  # fmt: skip
+    ]
     return "\n".join(out)
 
 
@@ -178,25 +228,33 @@ def write_figures(a: Analysis, folder: Path) -> list[tuple[str, str]]:
     w = np.logspace(-1, 3, 400)
     with style():
         fig, axs = new_figure(6.4, 4.4, rows=2, sharex=True)
-        for sys, label in ((e["sigma_tf"], r"$\sigma \to \hat\sigma$"),
-                           (e["speed_tf"], r"$v \to \hat v$")):  # fmt: skip
+        for sys, label in (
+            (e["sigma_tf"], r"$\sigma \to \hat\sigma$"),
+            (e["speed_tf"], r"$v \to \hat v$"),
+        ):
             resp = ct.frequency_response(sys, w)
             mag = np.squeeze(np.abs(resp.complex))
             axs[0].semilogx(w, 20 * np.log10(mag), label=label)
-            axs[1].semilogx(w, np.degrees(np.unwrap(np.angle(np.squeeze(resp.complex)))),
-                            label=label)  # fmt: skip
+            axs[1].semilogx(
+                w, np.degrees(np.unwrap(np.angle(np.squeeze(resp.complex)))), label=label
+            )
         axs[0].axvline(e["eso_bandwidth"], color="k", ls=":", lw=0.8)
         axs[0].set(ylabel="magnitude (dB)", ylim=(-60, 10))
         axs[1].set(xlabel=r"$\omega$ (rad/s)", ylabel="phase (deg)")
         axs[0].legend()
         axs[0].set_title(rf"ESO, $\omega_o$ = {e['omega_o']:g} rad/s")
         save(fig, folder, "eso_bode")
-    out.append(("eso_bode", f"Bode plot of the ESO (13) per channel (the two channels have the "
-                f"same gains). The estimate of the total uncertainty follows it up to the "
-                f"half-power point {fmt(e['eso_bandwidth'])} rad/s (dotted), "
-                f"{fmt(e['eso_bandwidth'] / e['omega_o'])} omega_o: the ESO is "
-                f"{fmt(e['eso_bandwidth'] / sc.gains.k_q)} times faster than the pitch loop's "
-                f"nominal gain."))  # fmt: skip
+    out.append(
+        (
+            "eso_bode",
+            f"Bode plot of the ESO (13) per channel (the two channels have the "
+            f"same gains). The estimate of the total uncertainty follows it up to the "
+            f"half-power point {fmt(e['eso_bandwidth'])} rad/s (dotted), "
+            f"{fmt(e['eso_bandwidth'] / e['omega_o'])} omega_o: the ESO is "
+            f"{fmt(e['eso_bandwidth'] / sc.gains.k_q)} times faster than the pitch loop's "
+            f"nominal gain.",
+        )
+    )
     with style():
         fig, ax = new_figure(5.0, 3.4)
         poles = {}
@@ -209,52 +267,85 @@ def write_figures(a: Analysis, folder: Path) -> list[tuple[str, str]]:
             if math.isfinite(k):
                 poles.setdefault((-k, 0.0), []).append(f"kinetic {ch}")
         for i, ((re, im), who) in enumerate(sorted(poles.items())):
-            ax.plot(re, im, "x" if who[0].startswith("ESO") else "o", ms=9, color=f"C{i}",
-                    label=f"{', '.join(sorted(set(who)))} (×{len(who)})")  # fmt: skip
+            ax.plot(
+                re,
+                im,
+                "x" if who[0].startswith("ESO") else "o",
+                ms=9,
+                color=f"C{i}",
+                label=f"{', '.join(sorted(set(who)))} (×{len(who)})",
+            )
         ax.axvline(0, color="k", lw=0.5)
         ax.set(xlabel=r"Re $s$ (1/s)", ylabel=r"Im $s$ (1/s)", title="Poles of the inner loops")
         ax.legend(loc="upper left")
         save(fig, folder, "poles")
-    out.append(("poles", "Poles of the ESO (13) and of the kinetic error dynamics (18) at the "
-                "effective gains; coincident poles are listed with their multiplicity. The "
-                "separation between the observer and the kinetic loop is the guideline's "
-                "point."))  # fmt: skip
+    out.append(
+        (
+            "poles",
+            "Poles of the ESO (13) and of the kinetic error dynamics (18) at the "
+            "effective gains; coincident poles are listed with their multiplicity. The "
+            "separation between the observer and the kinetic loop is the guideline's "
+            "point.",
+        )
+    )
     with style():
         resp = ct.step_response(e["sigma_ss"], T=np.linspace(0, 1.5, 400))
         fig, ax = new_figure(5.0, 3.2)
         ax.plot(resp.time, np.squeeze(resp.outputs))
         ax.axhline(1.0, color="k", lw=0.5)
-        ax.set(xlabel="t (s)", ylabel=r"$\hat\sigma / \sigma$",
-               title="ESO response to a step in the uncertainty")
+        ax.set(
+            xlabel="t (s)",
+            ylabel=r"$\hat\sigma / \sigma$",
+            title="ESO response to a step in the uncertainty",
+        )
         save(fig, folder, "eso_step")
-    out.append(("eso_step", f"Step response of the ESO's estimate to a step in sigma: rise "
-                f"(10-90 %) {fmt(e['rise_time'])} s, settling {fmt(e['settling_time'])} s, "
-                f"no overshoot."))  # fmt: skip
+    out.append(
+        (
+            "eso_step",
+            f"Step response of the ESO's estimate to a step in sigma: rise "
+            f"(10-90 %) {fmt(e['rise_time'])} s, settling {fmt(e['settling_time'])} s, "
+            f"no overshoot.",
+        )
+    )
     sw = a.sweep
     with style():
         fig, ax = new_figure(5.6, 3.4)
         ax.plot(sw.k_q, sw.iae_theta_e, "o-", label=r"IAE of $\theta_e$ (rad s)")
         ax2 = ax.twinx()
         ax2.grid(False)
-        ax2.plot(sw.k_q, sw.rms_q_tracking, "s--", color="C1",
-                 label=r"RMS $q - q_o$ (rad/s), right axis")  # fmt: skip
+        ax2.plot(
+            sw.k_q, sw.rms_q_tracking, "s--", color="C1", label=r"RMS $q - q_o$ (rad/s), right axis"
+        )
         inside = sw.k_q[sw.within_guideline]
         if len(inside):
-            ax.axvspan(inside.min(), inside.max(), alpha=0.15, color="C2",
-                       label="guideline (effective gain)")  # fmt: skip
+            ax.axvspan(
+                inside.min(),
+                inside.max(),
+                alpha=0.15,
+                color="C2",
+                label="guideline (effective gain)",
+            )
         ax.set_xscale("log")
         ax.set_xticks(sw.k_q.tolist(), [fmt(v) for v in sw.k_q])
         ax.minorticks_off()
-        ax.set(xlabel=r"$k_q$ (1/s)", ylabel=r"IAE of $\theta_e$ (rad s)",
-               title="Pitch-gain sweep (proposed controller)")
+        ax.set(
+            xlabel=r"$k_q$ (1/s)",
+            ylabel=r"IAE of $\theta_e$ (rad s)",
+            title="Pitch-gain sweep (proposed controller)",
+        )
         ax2.set_ylabel(r"RMS $q - q_o$ (rad/s)")
         h1, l1 = ax.get_legend_handles_labels()
         h2, l2 = ax2.get_legend_handles_labels()
         ax.legend(h1 + h2, l1 + l2, loc="upper right")
         save(fig, folder, "gain_sweep")
     best = sw.loc[sw.iae_theta_e.idxmin()]
-    out.append(("gain_sweep", f"The proposed loop for pitch gains inside and outside the "
-                f"guideline: the IAE of theta_e is smallest at k_q = {fmt(best.k_q)} "
-                f"({fmt(best.iae_theta_e)} rad s); the shaded band is the guideline for the "
-                f"effective gain."))  # fmt: skip
+    out.append(
+        (
+            "gain_sweep",
+            f"The proposed loop for pitch gains inside and outside the "
+            f"guideline: the IAE of theta_e is smallest at k_q = {fmt(best.k_q)} "
+            f"({fmt(best.iae_theta_e)} rad s); the shaded band is the guideline for the "
+            f"effective gain.",
+        )
+    )
     return out

@@ -20,6 +20,7 @@ Distributions: ``integers`` (low, high: [low, high)), ``uniform`` (low, high), `
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import os
@@ -36,16 +37,33 @@ import pandas as pd
 from study.errors import StudyError
 from study.scenario import ScenarioError, load_scenario, scenario_key
 
-__all__ = ["CampaignSpec", "SpecError", "campaign_names", "draw", "load_spec", "run_campaign",
-           "runs_table", "statistics"]  # fmt: skip
+__all__ = [
+    "CampaignSpec",
+    "SpecError",
+    "campaign_names",
+    "draw",
+    "load_spec",
+    "run_campaign",
+    "runs_table",
+    "statistics",
+]
 
 CAMPAIGN_DIR = Path(__file__).with_name("campaigns")
 _BATCH = 25  # runs per Dask task: amortises task overhead, keeps a kill's loss small
-_KINDS = {"integers": {"low", "high"}, "uniform": {"low", "high"},
-          "loguniform": {"low", "high"}, "normal": {"mean", "std", "low", "high"},
-          "choice": {"values"}}  # fmt: skip
-_REQUIRED = {"integers": {"low", "high"}, "uniform": {"low", "high"},
-             "loguniform": {"low", "high"}, "normal": {"mean", "std"}, "choice": {"values"}}
+_KINDS = {
+    "integers": {"low", "high"},
+    "uniform": {"low", "high"},
+    "loguniform": {"low", "high"},
+    "normal": {"mean", "std", "low", "high"},
+    "choice": {"values"},
+}
+_REQUIRED = {
+    "integers": {"low", "high"},
+    "uniform": {"low", "high"},
+    "loguniform": {"low", "high"},
+    "normal": {"mean", "std"},
+    "choice": {"values"},
+}
 
 
 class SpecError(StudyError):
@@ -72,15 +90,19 @@ def campaign_names() -> list[str]:
 
 def _distribution(source: str, key: str, spec: Any) -> dict:
     if not isinstance(spec, dict) or spec.get("kind") not in _KINDS:
-        raise SpecError(f"{source}: sample.{key}: expected {{ kind = ... }} with kind one of "
-                        f"{', '.join(_KINDS)}")  # fmt: skip
+        raise SpecError(
+            f"{source}: sample.{key}: expected {{ kind = ... }} with kind one of "
+            f"{', '.join(_KINDS)}"
+        )
     kind = spec["kind"]
     extra = set(spec) - _KINDS[kind] - {"kind"}
     missing = _REQUIRED[kind] - set(spec)
     if extra or missing:
-        raise SpecError(f"{source}: sample.{key}: {kind} takes {', '.join(sorted(_KINDS[kind]))}"
-                        + (f"; unknown {', '.join(sorted(extra))}" if extra else "")
-                        + (f"; missing {', '.join(sorted(missing))}" if missing else ""))
+        raise SpecError(
+            f"{source}: sample.{key}: {kind} takes {', '.join(sorted(_KINDS[kind]))}"
+            + (f"; unknown {', '.join(sorted(extra))}" if extra else "")
+            + (f"; missing {', '.join(sorted(missing))}" if missing else "")
+        )
     if kind == "choice":
         if not isinstance(spec["values"], list) or not spec["values"]:
             raise SpecError(f"{source}: sample.{key}: choice needs a non-empty list of values")
@@ -115,8 +137,10 @@ def load_spec(name_or_file: str, runs: int | None = None) -> CampaignSpec:
     if not (name_or_file.endswith(".toml") or "/" in name_or_file):
         p = CAMPAIGN_DIR / f"{name_or_file}.toml"
         if not p.is_file():
-            raise SpecError(f"unknown campaign {name_or_file!r}; shipped: "
-                            f"{', '.join(campaign_names())} (a file must end in .toml)")
+            raise SpecError(
+                f"unknown campaign {name_or_file!r}; shipped: "
+                f"{', '.join(campaign_names())} (a file must end in .toml)"
+            )
     source = str(p)
     try:
         data = tomllib.loads(p.read_bytes().decode("utf-8"))
@@ -165,10 +189,12 @@ def load_spec(name_or_file: str, runs: int | None = None) -> CampaignSpec:
         raise SpecError(f"{source}: [set] and [sample] must be tables")
     sample = {k: _distribution(source, k, v) for k, v in sample.items()}
     # a base file is relative to the spec's folder, like a scenario's base
-    base_ref = str(p.parent / base) if base.endswith(".toml") and not Path(base).is_absolute() \
-        else base
-    spec = CampaignSpec(name, source, base_ref, int(n), int(seed), tuple(ctrls), solver,
-                        dict(fixed), sample)  # fmt: skip
+    base_ref = (
+        str(p.parent / base) if base.endswith(".toml") and not Path(base).is_absolute() else base
+    )
+    spec = CampaignSpec(
+        name, source, base_ref, int(n), int(seed), tuple(ctrls), solver, dict(fixed), sample
+    )
     try:
         base_sc = load_scenario(base_ref, fixed)
     except ScenarioError as exc:
@@ -178,8 +204,10 @@ def load_spec(name_or_file: str, runs: int | None = None) -> CampaignSpec:
         try:
             base_sc.with_overrides(values)
         except ScenarioError as exc:
-            raise SpecError(f"{source}: run {i}: a sampled value fails validation: "
-                            f"{str(exc).split(': ', 1)[-1]}") from None
+            raise SpecError(
+                f"{source}: run {i}: a sampled value fails validation: "
+                f"{str(exc).split(': ', 1)[-1]}"
+            ) from None
     return spec
 
 
@@ -202,8 +230,9 @@ def draw(spec: CampaignSpec, i: int) -> dict[str, Any]:
                 if lo <= v <= hi:
                     break
             else:
-                raise SpecError(f"{spec.source}: sample.{key}: the truncation leaves almost "
-                                "no probability")  # fmt: skip
+                raise SpecError(
+                    f"{spec.source}: sample.{key}: the truncation leaves almost no probability"
+                )
             out[key] = v
         else:
             out[key] = d["values"][int(rng.integers(0, len(d["values"])))]
@@ -225,8 +254,9 @@ def _flatten(prefix: str, obj: Any, out: dict) -> None:
         out[prefix] = obj
 
 
-def _run_batch(spec: CampaignSpec, items: list[tuple[int, str, str]],
-               keep_logs: str | None) -> pd.DataFrame:  # fmt: skip
+def _run_batch(
+    spec: CampaignSpec, items: list[tuple[int, str, str]], keep_logs: str | None
+) -> pd.DataFrame:
     """Simulate ``(run, controller, key)`` items; one summary row each (errors as rows)."""
     from study.claims import run_properties
     from study.metrics import jsonable, summarise_run
@@ -236,9 +266,13 @@ def _run_batch(spec: CampaignSpec, items: list[tuple[int, str, str]],
     base = load_scenario(spec.base, spec.fixed)
     for i, controller, key in items:
         values = draw(spec, i)
-        row: dict[str, Any] = {"run": i, "key": key, "controller": controller,
-                               "solver": spec.solver if controller == "proposed" else None,
-                               **{f"sample.{k}": _label(v) for k, v in values.items()}}  # fmt: skip
+        row: dict[str, Any] = {
+            "run": i,
+            "key": key,
+            "controller": controller,
+            "solver": spec.solver if controller == "proposed" else None,
+            **{f"sample.{k}": _label(v) for k, v in values.items()},
+        }
         t0 = time.perf_counter()
         try:
             sc = base.with_overrides(values)
@@ -247,8 +281,15 @@ def _run_batch(spec: CampaignSpec, items: list[tuple[int, str, str]],
             row["status"] = "diverged" if run.diverged_at_s is not None else "ok"
             row["message"] = ""
             flat: dict = {}
-            _flatten("", {k: v for k, v in s.items() if k not in (
-                "scenario", "controller", "solver", "seed", "loop")}, flat)  # fmt: skip
+            _flatten(
+                "",
+                {
+                    k: v
+                    for k, v in s.items()
+                    if k not in ("scenario", "controller", "solver", "seed", "loop")
+                },
+                flat,
+            )
             row.update({f"m.{k}": v for k, v in flat.items()})
             row.update({f"p.{k}": v for k, v in run_properties(s).items()})
             if keep_logs:
@@ -274,8 +315,9 @@ def runs_table(folder: Path) -> pd.DataFrame:
     if not frames:
         return pd.DataFrame()
     df = pd.concat(frames, ignore_index=True)
-    return df.drop_duplicates("key", keep="first").sort_values(["run", "controller"],
-                                                               ignore_index=True)
+    return df.drop_duplicates("key", keep="first").sort_values(
+        ["run", "controller"], ignore_index=True
+    )
 
 
 def _write_part(folder: Path, df: pd.DataFrame) -> None:
@@ -285,6 +327,16 @@ def _write_part(folder: Path, df: pd.DataFrame) -> None:
     tmp = d / f".part-{name}.{os.getpid()}.tmp"
     df.to_parquet(tmp, index=False)
     os.replace(tmp, d / f"part-{name}.parquet")
+
+
+def _remove_stale_parts(folder: Path) -> None:
+    """Delete half-written parts left by a campaign that was killed (its pid is gone)."""
+    from study.files import pid_alive
+
+    for tmp in (folder / "runs.parquet").glob(".part-*.tmp"):
+        with contextlib.suppress(OSError, ValueError):
+            if not pid_alive(int(tmp.name.rsplit(".", 2)[-2])):
+                tmp.unlink()
 
 
 def _plan(spec: CampaignSpec) -> list[tuple[int, str, str]]:
@@ -297,9 +349,15 @@ def _plan(spec: CampaignSpec) -> list[tuple[int, str, str]]:
     return items
 
 
-def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None,
-                 scheduler: str | None = None, rerun: bool = False, keep_logs: bool = False,
-                 progress: bool = False) -> str:  # fmt: skip
+def run_campaign(
+    spec: CampaignSpec,
+    out: Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    rerun: bool = False,
+    keep_logs: bool = False,
+    progress: bool = False,
+) -> str:
     """Run (or resume) the campaign into ``out``; returns the summary Markdown."""
     from dask.distributed import Client, LocalCluster, as_completed
 
@@ -311,6 +369,7 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None,
     if keep_logs:
         (out / "logs").mkdir(exist_ok=True)
         logs = str(out / "logs")
+    _remove_stale_parts(out)
     plan = _plan(spec)
     done = set(runs_table(out).get("key", pd.Series(dtype=str)))
     todo = [it for it in plan if it[2] not in done]
@@ -322,8 +381,13 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None,
             client = Client(scheduler)
         else:
             n = workers or os.cpu_count() or 1
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=40)  # fmt: skip
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=40,
+            )
             client = Client(cluster)
         try:
             batches = [todo[k : k + _BATCH] for k in range(0, len(todo), _BATCH)]
@@ -370,8 +434,12 @@ def _progress_bar(total: int):
         if close or el - state["last"] >= 5.0:
             state["last"] = el
             left = el / max(state["done"], 1) * (total - state["done"])
-            print(f"campaign: {state['done']}/{total} runs, {failures} failed, "
-                  f"{el:.0f} s elapsed, about {left:.0f} s left", file=sys.stderr, flush=True)
+            print(
+                f"campaign: {state['done']}/{total} runs, {failures} failed, "
+                f"{el:.0f} s elapsed, about {left:.0f} s left",
+                file=sys.stderr,
+                flush=True,
+            )
 
     return update
 
@@ -409,8 +477,13 @@ def _auc(x: np.ndarray, bad: np.ndarray) -> float:
 
 def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
     """Hold rates with Wilson intervals, metric quantiles, and parameters tied to failures."""
-    out: dict[str, Any] = {"name": spec.name, "runs": spec.runs, "seed": spec.seed,
-                           "base": spec.base, "controllers": {}}  # fmt: skip
+    out: dict[str, Any] = {
+        "name": spec.name,
+        "runs": spec.runs,
+        "seed": spec.seed,
+        "base": spec.base,
+        "controllers": {},
+    }
     if table.empty:
         return out
     props = [c for c in table.columns if c.startswith("p.")]
@@ -429,15 +502,24 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
                 x = pd.to_numeric(g[m], errors="coerce").to_numpy(dtype=float)
                 x = x[np.isfinite(x)]
                 if x.size:
-                    q[label] = {"p5": float(np.percentile(x, 5)),
-                                "p50": float(np.percentile(x, 50)),
-                                "p95": float(np.percentile(x, 95)), "max": float(x.max())}
+                    q[label] = {
+                        "p5": float(np.percentile(x, 5)),
+                        "p50": float(np.percentile(x, 50)),
+                        "p95": float(np.percentile(x, 95)),
+                        "max": float(x.max()),
+                    }
         entry["quantiles"] = q
-        bad = ((g["status"] != "ok")
-               | ~g.get("p.tracked", pd.Series(True, index=g.index)).astype("boolean")
-               .fillna(False).to_numpy(dtype=bool)
-               | ~g.get("p.input_bounds_kept", pd.Series(True, index=g.index)).astype("boolean")
-               .fillna(False).to_numpy(dtype=bool)).to_numpy(dtype=bool)  # fmt: skip
+        bad = (
+            (g["status"] != "ok")
+            | ~g.get("p.tracked", pd.Series(True, index=g.index))
+            .astype("boolean")
+            .fillna(False)
+            .to_numpy(dtype=bool)
+            | ~g.get("p.input_bounds_kept", pd.Series(True, index=g.index))
+            .astype("boolean")
+            .fillna(False)
+            .to_numpy(dtype=bool)
+        ).to_numpy(dtype=bool)
         entry["failures"] = int(bad.sum())
         assoc = []
         for s in samples:
@@ -449,9 +531,13 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
             else:
                 for val, sub in g.groupby(s):
                     sb = bad[g.index.get_indexer(sub.index)]
-                    assoc.append({"parameter": f"{s[7:]} = {val}",
-                                  "failure_share": float(sb.mean()),
-                                  "strength": abs(float(sb.mean()) - float(bad.mean()))})
+                    assoc.append(
+                        {
+                            "parameter": f"{s[7:]} = {val}",
+                            "failure_share": float(sb.mean()),
+                            "strength": abs(float(sb.mean()) - float(bad.mean())),
+                        }
+                    )
         entry["associated_with_failure"] = sorted(assoc, key=lambda r: -r["strength"])[:5]
         out["controllers"][c] = entry
     return out
@@ -465,18 +551,28 @@ def _write_summary(out: Path, table: pd.DataFrame, spec: CampaignSpec, stats: di
     from study.tables import fmt, markdown_table
 
     write_text(out / "summary.json", json.dumps(jsonable(stats), indent=2) + "\n")
-    lines = [f"# Campaign {spec.name}", "",
-             f"{spec.runs} runs of {spec.base} x {len(spec.controllers)} controllers "
-             f"({', '.join(spec.controllers)}), master seed {spec.seed}; sampled: "
-             f"{', '.join(spec.sample) or 'nothing'}. {len(table)} rows in runs.parquet; "
-             f"{stats.get('computed_this_invocation', 0)} computed in this invocation in "
-             f"{fmt(stats.get('wall_s_this_invocation', 0.0))} s.", ""]  # fmt: skip
+    lines = [
+        f"# Campaign {spec.name}",
+        "",
+        f"{spec.runs} runs of {spec.base} x {len(spec.controllers)} controllers "
+        f"({', '.join(spec.controllers)}), master seed {spec.seed}; sampled: "
+        f"{', '.join(spec.sample) or 'nothing'}. {len(table)} rows in runs.parquet; "
+        f"{stats.get('computed_this_invocation', 0)} computed in this invocation in "
+        f"{fmt(stats.get('wall_s_this_invocation', 0.0))} s.",
+        "",
+    ]
     rows = []
     for c, e in stats["controllers"].items():
         for p, r in e["hold_rates"].items():
-            rows.append({"controller": c, "property": p, "holds in": f"{r['share']:.1%}",
-                         "95 % CI": f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]",
-                         "runs": r["n"]})  # fmt: skip
+            rows.append(
+                {
+                    "controller": c,
+                    "property": p,
+                    "holds in": f"{r['share']:.1%}",
+                    "95 % CI": f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]",
+                    "runs": r["n"],
+                }
+            )
     lines += ["## Hold rates (Wilson 95 % intervals)", "", markdown_table(pd.DataFrame(rows)), ""]
     qrows = []
     for c, e in stats["controllers"].items():
@@ -487,15 +583,25 @@ def _write_summary(out: Path, table: pd.DataFrame, spec: CampaignSpec, stats: di
     arows = []
     for c, e in stats["controllers"].items():
         for a in e["associated_with_failure"]:
-            arows.append({"controller": c, "failures": e["failures"], **{k: v for k, v in a.items()
-                                                                          if k != "strength"}})
+            arows.append(
+                {
+                    "controller": c,
+                    "failures": e["failures"],
+                    **{k: v for k, v in a.items() if k != "strength"},
+                }
+            )
     if arows:
-        lines += ["## Sampled parameters most associated with failures", "",
-                  "A failure: the run errored, diverged, never entered the band, or (proposed) "
-                  "broke an input bound on a solved step. For a number, the AUC of the "
-                  "parameter between failed and other runs (0.5: no association); for a "
-                  "choice, the failure share at each value.", "",
-                  markdown_table(pd.DataFrame(arows)), ""]  # fmt: skip
+        lines += [
+            "## Sampled parameters most associated with failures",
+            "",
+            "A failure: the run errored, diverged, never entered the band, or (proposed) "
+            "broke an input bound on a solved step. For a number, the AUC of the "
+            "parameter between failed and other runs (0.5: no association); for a "
+            "choice, the failure share at each value.",
+            "",
+            markdown_table(pd.DataFrame(arows)),
+            "",
+        ]
     figs = _figures(out, table, spec)
     if figs:
         lines += ["## Figures", ""] + [f"![{f}]({f}.png)" for f in figs] + [""]
@@ -513,36 +619,53 @@ def _figures(out: Path, table: pd.DataFrame, spec: CampaignSpec) -> list[str]:
     with style():
         fig, axs = new_figure(7.0, 3.0, cols=2)
         for c, g in table.groupby("controller", sort=False):
-            exc = np.maximum(pd.to_numeric(g.get("m.input_violations.u.all.largest"),
-                                           errors="coerce").fillna(0).to_numpy(),
-                             pd.to_numeric(g.get("m.input_violations.q.all.largest"),
-                                           errors="coerce").fillna(0).to_numpy())
+            exc = np.maximum(
+                pd.to_numeric(g.get("m.input_violations.u.all.largest"), errors="coerce")
+                .fillna(0)
+                .to_numpy(),
+                pd.to_numeric(g.get("m.input_violations.q.all.largest"), errors="coerce")
+                .fillna(0)
+                .to_numpy(),
+            )
             fin = pd.to_numeric(g["m.tracking.final_norm"], errors="coerce").dropna().to_numpy()
             for ax, x in ((axs[0], exc), (axs[1], fin)):
                 x = np.sort(x)
                 if x.size:
-                    ax.step(np.maximum(x, 1e-16), np.arange(1, x.size + 1) / x.size,
-                            where="post", color=COLOURS.get(c), label=CONTROLLER_NAMES.get(c, c))
+                    ax.step(
+                        np.maximum(x, 1e-16),
+                        np.arange(1, x.size + 1) / x.size,
+                        where="post",
+                        color=COLOURS.get(c),
+                        label=CONTROLLER_NAMES.get(c, c),
+                    )
         axs[0].set(xscale="log", xlabel="largest input excess (N, N m)", ylabel="share of runs")
         axs[1].set(xscale="log", xlabel=r"final $\|e\|$ (m, rad)")
         axs[0].legend()
         save(fig, out, "ecdf")
         names.append("ecdf")
-        samples = [c for c in table.columns if c.startswith("sample.")
-                   and pd.to_numeric(table[c], errors="coerce").notna().all()]  # fmt: skip
+        samples = [
+            c
+            for c in table.columns
+            if c.startswith("sample.") and pd.to_numeric(table[c], errors="coerce").notna().all()
+        ]
         if samples:
             k = len(samples)
-            fig, axs = new_figure(3.0 * min(k, 3), 2.6 * math.ceil(k / 3), rows=math.ceil(k / 3),
-                                  cols=min(k, 3))  # fmt: skip
+            fig, axs = new_figure(
+                3.0 * min(k, 3), 2.6 * math.ceil(k / 3), rows=math.ceil(k / 3), cols=min(k, 3)
+            )
             axs = np.atleast_1d(axs)
             for ax, s in zip(axs, samples, strict=False):
                 for c, g in table.groupby("controller", sort=False):
-                    ax.plot(pd.to_numeric(g[s]), pd.to_numeric(g["m.tracking.final_norm"],
-                                                                errors="coerce"),
-                            ".", ms=2, color=COLOURS.get(c), label=CONTROLLER_NAMES.get(c, c))
+                    ax.plot(
+                        pd.to_numeric(g[s]),
+                        pd.to_numeric(g["m.tracking.final_norm"], errors="coerce"),
+                        ".",
+                        ms=2,
+                        color=COLOURS.get(c),
+                        label=CONTROLLER_NAMES.get(c, c),
+                    )
                 ax.set(xlabel=s[7:], ylabel=r"final $\|e\|$", yscale="log")
             axs[0].legend()
             save(fig, out, "final_norm_vs_samples")
             names.append("final_norm_vs_samples")
     return names
-

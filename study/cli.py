@@ -52,142 +52,224 @@ def _pos_int(text: str) -> int:
 
 
 def _add_set(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario value (dotted key, repeatable), e.g. "
-                        "--set governor.e_max=0.9")  # fmt: skip
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario value (dotted key, repeatable), e.g. --set governor.e_max=0.9",
+    )
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="auv-study", description=_DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"auv-study {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
-                                parser_class=_Parser)  # fmt: skip
+    sub = parser.add_subparsers(
+        dest="command", metavar="COMMAND", required=True, parser_class=_Parser
+    )
 
-    solve = sub.add_parser("solve", help="solve a CSV batch of governor problems with one solver",
-                           description=(
-        "Read one governor problem (22) per row (columns id, lam1_u, lam2_u, lam1_q, lam2_q, "
-        "u_c, u, q_c, q, lo_u, hi_u, lo_q, hi_q, m_u, m_q, e_max; bounds may be inf/-inf; extra "
-        "columns pass through) and write every input column plus u_o, q_o, y, status, "
-        "raw_status, objective, max_violation, rel_violation, rel_gap, iterations, "
-        "solve_time_s, in input order. If any row is invalid nothing is written and each "
-        "offending row is reported; OUT is replaced atomically."))  # fmt: skip
-    solve.add_argument("--solver", required=True, metavar="NAME",
-                       help=f"one of: {', '.join(available_solvers())}")  # fmt: skip
+    solve = sub.add_parser(
+        "solve",
+        help="solve a CSV batch of governor problems with one solver",
+        description=(
+            "Read one governor problem (22) per row (columns id, lam1_u, lam2_u, lam1_q, "
+            "lam2_q, u_c, u, q_c, q, lo_u, hi_u, lo_q, hi_q, m_u, m_q, e_max; bounds may be "
+            "inf/-inf; extra columns pass through) and write every input column plus u_o, q_o, "
+            "y, status, raw_status, objective, max_violation, rel_violation, rel_gap, iterations, "
+            "solve_time_s, in input order. If any row is invalid nothing is written and each "
+            "offending row is reported; OUT is replaced atomically."
+        ),
+    )
+    solve.add_argument(
+        "--solver", required=True, metavar="NAME", help=f"one of: {', '.join(available_solvers())}"
+    )
     solve.add_argument("--input", required=True, type=Path, metavar="IN.csv")
     solve.add_argument("--output", required=True, type=Path, metavar="OUT.csv")
 
-    bench = sub.add_parser("bench", help="time every solver and every loop; print tables",
-                           description=(
-        "Solve a fixed, seeded set of governor problems spanning every active-set case with "
-        "every installed solver (median, p95, max time, iterations, accuracy, each solver's "
-        "time as a ratio to the PNN and to cvxpy-clarabel in the same run), then time the "
-        "closed loops: simulated seconds per wall second of each controller in the compiled "
-        "and the Python loop, the compiled loop's speedup, and each controller's per-period "
-        "control time."))  # fmt: skip
-    bench.add_argument("--cases", type=_pos_int, default=100, metavar="N",
-                       help="instances per case (default 100)")  # fmt: skip
+    bench = sub.add_parser(
+        "bench",
+        help="time every solver and every loop; print tables",
+        description=(
+            "Solve a fixed, seeded set of governor problems spanning every active-set case with "
+            "every installed solver (median, p95, max time, iterations, accuracy, each solver's "
+            "time as a ratio to the PNN and to cvxpy-clarabel in the same run), then time the "
+            "closed loops: simulated seconds per wall second of each controller in the compiled "
+            "and the Python loop, the compiled loop's speedup, and each controller's per-period "
+            "control time."
+        ),
+    )
+    bench.add_argument(
+        "--cases", type=_pos_int, default=100, metavar="N", help="instances per case (default 100)"
+    )
     bench.add_argument("--seed", type=_nonneg_int, default=0, help="instance-set seed")
-    bench.add_argument("--repeat", type=_pos_int, default=3, metavar="K",
-                       help="repetitions per instance, fastest kept (default 3)")  # fmt: skip
-    bench.add_argument("--solvers", nargs="+", metavar="NAME",
-                       help="solvers to run (default: every installed one, plus pnn-unscaled)")
+    bench.add_argument(
+        "--repeat",
+        type=_pos_int,
+        default=3,
+        metavar="K",
+        help="repetitions per instance, fastest kept (default 3)",
+    )
+    bench.add_argument(
+        "--solvers",
+        nargs="+",
+        metavar="NAME",
+        help="solvers to run (default: every installed one, plus pnn-unscaled)",
+    )
     bench.add_argument("--json", type=Path, metavar="FILE", help="also write the results")
-    bench.add_argument("--csv", type=Path, metavar="FILE",
-                       help="also write every (solver, instance) result in long format")
+    bench.add_argument(
+        "--csv",
+        type=Path,
+        metavar="FILE",
+        help="also write every (solver, instance) result in long format",
+    )
     bench.add_argument("--no-loop", action="store_true", help="skip the closed-loop timings")
     bench.add_argument("--wide", action="store_true", help="print full-width tables")
 
-    simulate = sub.add_parser("simulate", help="run one closed loop; write its log and summary",
-                              description=(
-        "Simulate a scenario (a shipped name or a .toml file) with the proposed controller "
-        "(reference governor + law (17)), the ESO-based law, the PI baseline, or nonlinear "
-        "MPC. Writes DIR/timeseries.csv (one row per control period), DIR/summary.json and "
-        "DIR/scenario.toml (the resolved scenario: every value that ran)."))  # fmt: skip
-    simulate.add_argument("--scenario", required=True, metavar="NAME_OR_FILE",
-                          help="shipped: " + ", ".join(_scenario_names()))  # fmt: skip
+    simulate = sub.add_parser(
+        "simulate",
+        help="run one closed loop; write its log and summary",
+        description=(
+            "Simulate a scenario (a shipped name or a .toml file) with the proposed controller "
+            "(reference governor + law (17)), the ESO-based law, the PI baseline, or nonlinear "
+            "MPC. Writes DIR/timeseries.csv (one row per control period), DIR/summary.json and "
+            "DIR/scenario.toml (the resolved scenario: every value that ran)."
+        ),
+    )
+    simulate.add_argument(
+        "--scenario",
+        required=True,
+        metavar="NAME_OR_FILE",
+        help="shipped: " + ", ".join(_scenario_names()),
+    )
     _add_set(simulate)
-    simulate.add_argument("--controller", default="proposed",
-                          choices=("proposed", "eso", "pi", "mpc", "mpc-oracle"))  # fmt: skip
-    simulate.add_argument("--solver", metavar="NAME",
-                          help="governor solver (default: the scenario's)")  # fmt: skip
-    simulate.add_argument("--mpc-solver", choices=("ipopt", "realtime", "acados"),
-                          help="MPC configuration (default: the scenario's [mpc] solver)")
+    simulate.add_argument(
+        "--controller", default="proposed", choices=("proposed", "eso", "pi", "mpc", "mpc-oracle")
+    )
+    simulate.add_argument(
+        "--solver", metavar="NAME", help="governor solver (default: the scenario's)"
+    )
+    simulate.add_argument(
+        "--mpc-solver",
+        choices=("ipopt", "realtime", "acados"),
+        help="MPC configuration (default: the scenario's [mpc] solver)",
+    )
     simulate.add_argument("--seed", type=_nonneg_int, help="disturbance seed")
     simulate.add_argument("--loop", choices=("auto", "compiled", "python"), default="auto")
     simulate.add_argument("--out", required=True, type=Path, metavar="DIR")
 
-    analyse = sub.add_parser("analyse", help="python-control analyses of the loops",
-                             description=(
-        "Analyse a scenario's loops with python-control: the ESO per channel, the bandwidths "
-        "from outer to inner loop with the effective kinetic gains, the gain guideline, the "
-        "vehicle at cruise (pitch stability, the moment the path needs), the Lyapunov matrix "
-        "and Theorem 1's bounds against a simulation, a pitch-gain sweep, and the fixed-step "
-        "simulator against control.input_output_response."))  # fmt: skip
+    analyse = sub.add_parser(
+        "analyse",
+        help="python-control analyses of the loops",
+        description=(
+            "Analyse a scenario's loops with python-control: the ESO per channel, the bandwidths "
+            "from outer to inner loop with the effective kinetic gains, the gain guideline, the "
+            "vehicle at cruise (pitch stability, the moment the path needs), the Lyapunov matrix "
+            "and Theorem 1's bounds against a simulation, a pitch-gain sweep, and the fixed-step "
+            "simulator against control.input_output_response."
+        ),
+    )
     analyse.add_argument("--scenario", default="paper", metavar="NAME_OR_FILE")
     _add_set(analyse)
     analyse.add_argument("--json", type=Path, metavar="FILE", help="also write the figures")
-    analyse.add_argument("--figures", type=Path, metavar="DIR",
-                         help="write the Bode, pole map, step response and gain sweep figures")
+    analyse.add_argument(
+        "--figures",
+        type=Path,
+        metavar="DIR",
+        help="write the Bode, pole map, step response and gain sweep figures",
+    )
     analyse.add_argument("--quick", action="store_true", help="shorter sweep and cross-check")
     analyse.add_argument("--wide", action="store_true", help="print full-width tables")
 
-    compare = sub.add_parser("compare", help="cross-validate the governor solvers",
-                             description=(
-        "Capture every governor instance of each scenario's closed loop, solve them with every "
-        "solver under three accuracy profiles (cold, and warm for the PNN), run each scenario "
-        "with each solver as the governor's, and sweep the PNN's epsilon. Writes "
-        "DIR/results.csv, DIR/inloop.csv, DIR/eps.csv and DIR/summary.md; a rerun into the "
-        "same DIR reuses units whose content key matches unless --rerun."))  # fmt: skip
-    compare.add_argument("--scenarios", nargs="+", metavar="NAME",
-                         help="default: every shipped scenario")  # fmt: skip
-    compare.add_argument("--solvers", nargs="+", metavar="NAME",
-                         help="default: every installed harness solver")
+    compare = sub.add_parser(
+        "compare",
+        help="cross-validate the governor solvers",
+        description=(
+            "Capture every governor instance of each scenario's closed loop, solve them with every "
+            "solver under three accuracy profiles (cold, and warm for the PNN), run each scenario "
+            "with each solver as the governor's, and sweep the PNN's epsilon. Writes "
+            "DIR/results.csv, DIR/inloop.csv, DIR/eps.csv and DIR/summary.md; a rerun into the "
+            "same DIR reuses units whose content key matches unless --rerun."
+        ),
+    )
+    compare.add_argument(
+        "--scenarios", nargs="+", metavar="NAME", help="default: every shipped scenario"
+    )
+    compare.add_argument(
+        "--solvers", nargs="+", metavar="NAME", help="default: every installed harness solver"
+    )
     _add_set(compare)
-    compare.add_argument("--quick", action="store_true",
-                         help="10 s runs and one instance in 500")
+    compare.add_argument("--quick", action="store_true", help="10 s runs and one instance in 500")
     compare.add_argument("--rerun", action="store_true", help="recompute finished units")
     compare.add_argument("--out", required=True, type=Path, metavar="DIR")
     compare.add_argument("--wide", action="store_true", help="print full-width tables")
 
-    verify = sub.add_parser("verify", help="random and adversarial problems, judged independently",
-                            description=(
-        "Generate random and adversarial problems (22) (governor-like, badly scaled, every "
-        "field from 1e-12 to 1e12, degenerate, infeasible), solve them with every solver and "
-        "judge each answer independently (rational feasibility, long-double multiplier, dual "
-        "bound). Prints per solver: wrong 'optimal', false 'infeasible', borderline ties, the "
-        "largest relative violation and gap of the optimal answers, crashes."))  # fmt: skip
+    verify = sub.add_parser(
+        "verify",
+        help="random and adversarial problems, judged independently",
+        description=(
+            "Generate random and adversarial problems (22) (governor-like, badly scaled, every "
+            "field from 1e-12 to 1e12, degenerate, infeasible), solve them with every solver and "
+            "judge each answer independently (rational feasibility, long-double multiplier, dual "
+            "bound). Prints per solver: wrong 'optimal', false 'infeasible', borderline ties, the "
+            "largest relative violation and gap of the optimal answers, crashes."
+        ),
+    )
     verify.add_argument("--instances", type=_pos_int, default=100_000, metavar="N")
-    verify.add_argument("--slow-instances", type=_pos_int, metavar="M",
-                        help="instances for the slower solvers (default N/5)")
+    verify.add_argument(
+        "--slow-instances",
+        type=_pos_int,
+        metavar="M",
+        help="instances for the slower solvers (default N/5)",
+    )
     verify.add_argument("--seed", type=_nonneg_int, default=0)
-    verify.add_argument("--solvers", nargs="+", metavar="NAME",
-                        help="default: every installed solver but pnn-reference")
+    verify.add_argument(
+        "--solvers",
+        nargs="+",
+        metavar="NAME",
+        help="default: every installed solver but pnn-reference",
+    )
     verify.add_argument("--json", type=Path, metavar="FILE", help="also write the tables")
     verify.add_argument("--wide", action="store_true", help="print full-width tables")
 
-    campaign = sub.add_parser("campaign", help="a Monte Carlo study on Dask distributed",
-                              description=(
-        "Run a Monte Carlo campaign (a shipped spec name or a .toml spec) on a Dask LocalCluster "
-        "of N worker processes, or on an existing cluster at ADDRESS. Writes "
-        "DIR/runs.parquet (one row per run and controller), DIR/summary.md, "
-        "DIR/summary.json and figures; a rerun computes only missing runs."))  # fmt: skip
+    campaign = sub.add_parser(
+        "campaign",
+        help="a Monte Carlo study on Dask distributed",
+        description=(
+            "Run a Monte Carlo campaign (a shipped spec name or a .toml spec) on a Dask "
+            "LocalCluster of N worker processes, or on an existing cluster at ADDRESS. Writes "
+            "DIR/runs.parquet (one row per run and controller), DIR/summary.md, "
+            "DIR/summary.json and figures; a rerun computes only missing runs."
+        ),
+    )
     campaign.add_argument("spec", metavar="SPEC", help="shipped: " + ", ".join(_campaigns()))
     campaign.add_argument("--out", required=True, type=Path, metavar="DIR")
-    campaign.add_argument("--workers", type=_pos_int, metavar="N",
-                          help="LocalCluster worker processes (default: the cores)")
-    campaign.add_argument("--scheduler", metavar="ADDRESS",
-                          help="an existing Dask scheduler, e.g. tcp://10.0.0.1:8786")
+    campaign.add_argument(
+        "--workers",
+        type=_pos_int,
+        metavar="N",
+        help="LocalCluster worker processes (default: the cores)",
+    )
+    campaign.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="an existing Dask scheduler, e.g. tcp://10.0.0.1:8786",
+    )
     campaign.add_argument("--runs", type=_pos_int, metavar="N", help="override the spec's runs")
     campaign.add_argument("--rerun", action="store_true", help="recompute every run")
-    campaign.add_argument("--keep-logs", action="store_true",
-                          help="also store every run's time series as Parquet")
+    campaign.add_argument(
+        "--keep-logs", action="store_true", help="also store every run's time series as Parquet"
+    )
 
-    sens = sub.add_parser("sensitivity", help="one-at-a-time study of the open choices",
-                          description=(
-        "Vary each choice the paper leaves open (weights, restoring moment, pitch damping, "
-        "disturbances, sudden changes, E_max, the beta_dot filter, dt, seed) one at a time and "
-        "record every claim's verdict per value. Writes DIR/sensitivity.csv, DIR/flips.csv "
-        "and DIR/summary.md."))  # fmt: skip
+    sens = sub.add_parser(
+        "sensitivity",
+        help="one-at-a-time study of the open choices",
+        description=(
+            "Vary each choice the paper leaves open (weights, restoring moment, pitch damping, "
+            "disturbances, sudden changes, E_max, the beta_dot filter, dt, seed) one at a time and "
+            "record every claim's verdict per value. Writes DIR/sensitivity.csv, DIR/flips.csv "
+            "and DIR/summary.md."
+        ),
+    )
     sens.add_argument("--scenario", default="paper", metavar="NAME_OR_FILE")
     _add_set(sens)
     sens.add_argument("--quick", action="store_true", help="fewer values, shorter runs")
@@ -195,29 +277,40 @@ def _parser() -> argparse.ArgumentParser:
     sens.add_argument("--workers", type=_pos_int, metavar="N", help="Dask workers")
 
     testset = sub.add_parser("testset", help="export the governor instances; run solvers on them")
-    tsub = testset.add_subparsers(dest="testset_command", metavar="ACTION", required=True,
-                                  parser_class=_Parser)  # fmt: skip
-    tx = tsub.add_parser("export", help="write the instances with reference answers",
-                         description="Capture the governor instances of the shipped scenarios "
-                         "(and the campaigns' sample runs) and write them, with the exact "
-                         "solution and its certificate, to DIR/instances.csv and a README.")
+    tsub = testset.add_subparsers(
+        dest="testset_command", metavar="ACTION", required=True, parser_class=_Parser
+    )
+    tx = tsub.add_parser(
+        "export",
+        help="write the instances with reference answers",
+        description="Capture the governor instances of the shipped scenarios "
+        "(and the campaigns' sample runs) and write them, with the exact "
+        "solution and its certificate, to DIR/instances.csv and a README.",
+    )
     tx.add_argument("--out", required=True, type=Path, metavar="DIR")
     tx.add_argument("--quick", action="store_true", help="one instance in 500")
-    tr = tsub.add_parser("run", help="run registered solvers on an exported test set",
-                         description="Solve every instance of DIR with each solver under the "
-                         "three accuracy profiles, cold and warm; print qpbenchmark-style "
-                         "results (success, shifted geometric mean, p50/p95/p99/max).")
+    tr = tsub.add_parser(
+        "run",
+        help="run registered solvers on an exported test set",
+        description="Solve every instance of DIR with each solver under the "
+        "three accuracy profiles, cold and warm; print qpbenchmark-style "
+        "results (success, shifted geometric mean, p50/p95/p99/max).",
+    )
     tr.add_argument("dir", type=Path, metavar="DIR")
     tr.add_argument("--solvers", nargs="+", metavar="NAME")
     tr.add_argument("--json", type=Path, metavar="FILE")
     tr.add_argument("--wide", action="store_true", help="print full-width tables")
 
-    report = sub.add_parser("report", help="regenerate the whole study into reports/",
-                            description=(
-        "Everything above, into OUT/index.md and OUT/index.html with figures and CSV tables "
-        "beside them. Built in a temporary folder and swapped in: a failure leaves the "
-        "previous report as it was. OUT is replaced only if it is missing, empty or an "
-        "earlier report (it carries a .auv-study-report marker)."))  # fmt: skip
+    report = sub.add_parser(
+        "report",
+        help="regenerate the whole study into reports/",
+        description=(
+            "Everything above, into OUT/index.md and OUT/index.html with figures and CSV tables "
+            "beside them. Built in a temporary folder and swapped in: a failure leaves the "
+            "previous report as it was. OUT is replaced only if it is missing, empty or an "
+            "earlier report (it carries a .auv-study-report marker)."
+        ),
+    )
     report.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR")
     _add_set(report)
     report.add_argument("--quick", action="store_true", help="shortened runs (for tests)")
@@ -296,17 +389,25 @@ def _cmd_simulate(args) -> int:
     out = prepare_folder(args.out)
     for name in ("timeseries.csv", "summary.json", "scenario.toml"):
         _out_file(out / name)
-    run = simulate(sc, args.controller, solver=args.solver, seed=args.seed, loop=args.loop,
-                   progress=_bar(f"{sc.name}/{args.controller}"))  # fmt: skip
+    run = simulate(
+        sc,
+        args.controller,
+        solver=args.solver,
+        seed=args.seed,
+        loop=args.loop,
+        progress=_bar(f"{sc.name}/{args.controller}"),
+    )
     summary = summarise_run(run)
     write_csv(out / "timeseries.csv", run.log)
     write_text(out / "summary.json", _json_text(summary))
     write_text(out / "scenario.toml", dump_toml(run.scenario))
     tr, vi = summary["tracking"], summary["input_violations"]
-    print(f"{sc.name}/{args.controller}: {summary['steps']} steps ({run.loop} loop); final "
-          f"error norm {tr['final_norm']:.3g}; input excess tau_u "
-          f"{vi['u']['all']['largest']:.3g} N, tau_q {vi['q']['all']['largest']:.3g} N m "
-          f"-> {out}")  # fmt: skip
+    print(
+        f"{sc.name}/{args.controller}: {summary['steps']} steps ({run.loop} loop); final "
+        f"error norm {tr['final_norm']:.3g}; input excess tau_u "
+        f"{vi['u']['all']['largest']:.3g} N, tau_q {vi['q']['all']['largest']:.3g} N m "
+        f"-> {out}"
+    )
     return 0
 
 
@@ -376,8 +477,15 @@ def _cmd_compare(args) -> int:
     def say(unit: str) -> None:
         print(f"compare: {unit}", file=sys.stderr, flush=True)
 
-    text = run_compare(args.out, scenarios, solvers, args.quick, args.rerun, progress=say,
-                       width=None if args.wide else TERMINAL_WIDTH)  # fmt: skip
+    text = run_compare(
+        args.out,
+        scenarios,
+        solvers,
+        args.quick,
+        args.rerun,
+        progress=say,
+        width=None if args.wide else TERMINAL_WIDTH,
+    )
     print(text)
     return 0
 
@@ -395,12 +503,29 @@ def _cmd_bench(args) -> int:
         results = run_benchmark(args.cases, args.seed, args.repeat, args.solvers)
     table = summarise(results)
     width = None if args.wide else TERMINAL_WIDTH
-    print(f"auv-study bench: {len(results)} solves, {args.cases} instances per case, seed "
-          f"{args.seed}, fastest of {args.repeat}; {tw['cpu']}, {tw['cores']} cores, load "
-          f"{_load(tw)}{'' if tw['reliable'] else ' (timings unreliable: load > cores)'}")
-    print(markdown_table(table[["solver", "median_us", "p95_us", "x_pnn", "x_cvxpy_clarabel",
-                                "max_rel_gap", "optimal_rate", "infeasible_detected"]],
-                         max_width=width, full="--wide or --json"))  # fmt: skip
+    print(
+        f"auv-study bench: {len(results)} solves, {args.cases} instances per case, seed "
+        f"{args.seed}, fastest of {args.repeat}; {tw['cpu']}, {tw['cores']} cores, load "
+        f"{_load(tw)}{'' if tw['reliable'] else ' (timings unreliable: load > cores)'}"
+    )
+    print(
+        markdown_table(
+            table[
+                [
+                    "solver",
+                    "median_us",
+                    "p95_us",
+                    "x_pnn",
+                    "x_cvxpy_clarabel",
+                    "max_rel_gap",
+                    "optimal_rate",
+                    "infeasible_detected",
+                ]
+            ],
+            max_width=width,
+            full="--wide or --json",
+        )
+    )
     loop = None
     if not args.no_loop:
         from study.harness import closed_loop_benchmark
@@ -409,24 +534,34 @@ def _cmd_bench(args) -> int:
         loop = closed_loop_benchmark(load_scenario("paper"))
         import pandas as pd
 
-        print(f"\nclosed loop, paper scenario, p50 (p95) of {loop['rows'][0]['repeats']} "
-              f"repeats: compiled proposed loop {loop['compiled_speedup']:.1f}x the Python "
-              f"loop; {loop['proposed_compiled_sim_s_per_s']:.0f} simulated s per wall s; "
-              f"ESO-only loop {loop['overhead_ratio']:.2f}x faster than the proposed")
-        print(markdown_table(pd.DataFrame(loop["rows"])[["controller", "loop",
-                                                          "sim_s_per_wall_s_p50",
-                                                          "sim_s_per_wall_s_p95"]],
-                             max_width=width))  # fmt: skip
+        print(
+            f"\nclosed loop, paper scenario, p50 (p95) of {loop['rows'][0]['repeats']} "
+            f"repeats: compiled proposed loop {loop['compiled_speedup']:.1f}x the Python "
+            f"loop; {loop['proposed_compiled_sim_s_per_s']:.0f} simulated s per wall s; "
+            f"ESO-only loop {loop['overhead_ratio']:.2f}x faster than the proposed"
+        )
+        print(
+            markdown_table(
+                pd.DataFrame(loop["rows"])[
+                    ["controller", "loop", "sim_s_per_wall_s_p50", "sim_s_per_wall_s_p95"]
+                ],
+                max_width=width,
+            )
+        )
         pp = pd.DataFrame([{"controller": c, **v} for c, v in loop["per_period"].items()])
         print("\nper-period control time (one run):")
         print(markdown_table(pp, max_width=width))
     if args.json is not None:
         from study.files import write_text
-
         from study.metrics import jsonable
 
-        write_text(args.json, json.dumps(jsonable({"solvers": table.to_dict(orient="records"),
-                                                   "loop": loop, "timing": tw}), indent=2))
+        write_text(
+            args.json,
+            json.dumps(
+                jsonable({"solvers": table.to_dict(orient="records"), "loop": loop, "timing": tw}),
+                indent=2,
+            ),
+        )
     if args.csv is not None:
         from study.files import write_csv
 
@@ -453,21 +588,49 @@ def _cmd_verify(args) -> int:
     r = run_verify(args.instances, args.seed, solvers, args.slow_instances, say=say)
     width = None if args.wide else TERMINAL_WIDTH
     print(f"auv-study verify: {r.instances} problems, seed {r.seed}")
-    print(markdown_table(r.table[["solver", "instances", "optimal", "wrong_optimal",
-                                  "false_infeasible", "borderline", "crashes",
-                                  "max_rel_violation", "max_rel_gap", "us_per_solve"]],
-                         max_width=width, full="--wide or --json"))  # fmt: skip
-    bad = int(r.table["wrong_optimal"].sum() + r.table["false_infeasible"].sum()
-              + r.table["crashes"].sum())  # fmt: skip
-    print(f"\ntarget: 0 wrong optimal, 0 false infeasible, 0 crashes for every solver: "
-          f"{'met' if bad == 0 else 'NOT met'}")
+    print(
+        markdown_table(
+            r.table[
+                [
+                    "solver",
+                    "instances",
+                    "optimal",
+                    "wrong_optimal",
+                    "false_infeasible",
+                    "borderline",
+                    "crashes",
+                    "max_rel_violation",
+                    "max_rel_gap",
+                    "us_per_solve",
+                ]
+            ],
+            max_width=width,
+            full="--wide or --json",
+        )
+    )
+    bad = int(
+        r.table["wrong_optimal"].sum()
+        + r.table["false_infeasible"].sum()
+        + r.table["crashes"].sum()
+    )
+    print(
+        f"\ntarget: 0 wrong optimal, 0 false infeasible, 0 crashes for every solver: "
+        f"{'met' if bad == 0 else 'NOT met'}"
+    )
     if args.json is not None:
         from study.files import write_text
 
-        write_text(args.json, _json_text({"table": r.table.to_dict(orient="records"),
-                                          "by_category": r.by_category.to_dict(
-                                              orient="records"),
-                                          "instances": r.instances, "seed": r.seed}))
+        write_text(
+            args.json,
+            _json_text(
+                {
+                    "table": r.table.to_dict(orient="records"),
+                    "by_category": r.by_category.to_dict(orient="records"),
+                    "instances": r.instances,
+                    "seed": r.seed,
+                }
+            ),
+        )
     return 0
 
 
@@ -478,8 +641,15 @@ def _cmd_campaign(args) -> int:
     from study.files import prepare_folder
 
     prepare_folder(args.out)
-    summary = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                           rerun=args.rerun, keep_logs=args.keep_logs, progress=True)
+    summary = run_campaign(
+        spec,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        rerun=args.rerun,
+        keep_logs=args.keep_logs,
+        progress=True,
+    )
     print(summary)
     return 0
 
@@ -530,16 +700,25 @@ def _cmd_report(args) -> int:
     except StudyError:
         raise
     except Exception as exc:  # noqa: BLE001 - a failed stage is reported in one line
-        raise StudyError(f"report failed, {args.out} left as it was: "
-                         f"{type(exc).__name__}: {exc}") from exc  # fmt: skip
+        raise StudyError(
+            f"report failed, {args.out} left as it was: {type(exc).__name__}: {exc}"
+        ) from exc
     print(f"report written: {path / 'index.md'} and {path / 'index.html'}")
     return 0
 
 
-_COMMANDS = {"solve": _cmd_solve, "bench": _cmd_bench, "simulate": _cmd_simulate,
-             "analyse": _cmd_analyse, "compare": _cmd_compare, "report": _cmd_report,
-             "verify": _cmd_verify, "campaign": _cmd_campaign, "sensitivity": _cmd_sensitivity,
-             "testset": _cmd_testset}  # fmt: skip
+_COMMANDS = {
+    "solve": _cmd_solve,
+    "bench": _cmd_bench,
+    "simulate": _cmd_simulate,
+    "analyse": _cmd_analyse,
+    "compare": _cmd_compare,
+    "report": _cmd_report,
+    "verify": _cmd_verify,
+    "campaign": _cmd_campaign,
+    "sensitivity": _cmd_sensitivity,
+    "testset": _cmd_testset,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

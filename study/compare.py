@@ -63,13 +63,22 @@ def _load_unit(folder: Path, key: str) -> pd.DataFrame | None:
 def _save_unit(folder: Path, key: str, df: pd.DataFrame, what: dict) -> None:
     text = df.to_csv(index=False, float_format="%.17g")
     write_text(folder / f"{key}.csv", text)
-    write_text(folder / f"{key}.json", json.dumps(
-        {"rows": len(df), "sha256": hashlib.sha256(text.encode()).hexdigest(), **what}))
+    write_text(
+        folder / f"{key}.json",
+        json.dumps({"rows": len(df), "sha256": hashlib.sha256(text.encode()).hexdigest(), **what}),
+    )
 
 
-def run_compare(out: Path, scenarios: list[Scenario], solvers: list[str], quick: bool,
-                rerun: bool, progress: Callable[[str], None] | None = None,
-                level: int = 1, width: int | None = None) -> str:  # fmt: skip
+def run_compare(
+    out: Path,
+    scenarios: list[Scenario],
+    solvers: list[str],
+    quick: bool,
+    rerun: bool,
+    progress: Callable[[str], None] | None = None,
+    level: int = 1,
+    width: int | None = None,
+) -> str:
     """Run (or resume) the comparison; returns the summary Markdown.
 
     ``scenarios`` are resolved already; with ``quick`` each runs 10 s and one instance in 500
@@ -78,9 +87,10 @@ def run_compare(out: Path, scenarios: list[Scenario], solvers: list[str], quick:
     out = prepare_folder(out)
     units = prepare_folder(out / "units")
     if quick:
-        scenarios = [sc.with_overrides({"simulation.duration": min(sc.simulation.duration,
-                                                                   QUICK_DURATION)})
-                     for sc in scenarios]  # fmt: skip
+        scenarios = [
+            sc.with_overrides({"simulation.duration": min(sc.simulation.duration, QUICK_DURATION)})
+            for sc in scenarios
+        ]
     stride = QUICK_STRIDE if quick else STRIDE
     frames: dict[str, list[pd.DataFrame]] = {"offline": [], "inloop": [], "eps": []}
     captured: dict[str, object] = {}
@@ -106,7 +116,6 @@ def run_compare(out: Path, scenarios: list[Scenario], solvers: list[str], quick:
     write_csv(out / "inloop.csv", tables["inloop"])
     write_csv(out / "eps.csv", tables["eps"])
     dt = scenarios[0].simulation.dt
-    text = h.summary_markdown(tables["offline"], tables["inloop"], tables["eps"], dt, level,
-                              width)  # fmt: skip
+    text = h.summary_markdown(tables["offline"], tables["inloop"], tables["eps"], dt, level, width)
     write_text(out / "summary.md", text)
     return text

@@ -125,9 +125,19 @@ class ControllerSetup:
 
 def controller_setup(sc) -> ControllerSetup:
     """What a controller's ``reset`` receives for scenario ``sc``."""
-    return ControllerSetup(sc.name, sc.path, sc.bounds, sc.gains, sc.governor, sc.mpc,
-                           sc.initial, sc.vehicle.nominal_m_u, sc.vehicle.nominal_m_q,
-                           sc.simulation.dt, sc.simulation.duration)  # fmt: skip
+    return ControllerSetup(
+        sc.name,
+        sc.path,
+        sc.bounds,
+        sc.gains,
+        sc.governor,
+        sc.mpc,
+        sc.initial,
+        sc.vehicle.nominal_m_u,
+        sc.vehicle.nominal_m_q,
+        sc.simulation.dt,
+        sc.simulation.duration,
+    )
 
 
 @runtime_checkable

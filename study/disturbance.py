@@ -23,8 +23,9 @@ from study.scenario import Disturbance
 __all__ = ["disturbance_sequence", "shaping_filter"]
 
 
-def shaping_filter(T: float, band: float, dt: float) -> tuple[np.ndarray, np.ndarray,
-                                                               np.ndarray, float]:  # fmt: skip
+def shaping_filter(
+    T: float, band: float, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """``(Ad, Ld, L0, gain)``: exact transition, noise factor, stationary factor, output scale.
 
     The state is (b1, b2); the output is ``gain * b2``, whose stationary variance is 1.
@@ -50,8 +51,9 @@ def shaping_filter(T: float, band: float, dt: float) -> tuple[np.ndarray, np.nda
 
 
 @numba.njit(cache=True)
-def _propagate(Ad: np.ndarray, Ld: np.ndarray, x0: np.ndarray, normals: np.ndarray,
-               gain: float) -> np.ndarray:  # fmt: skip
+def _propagate(
+    Ad: np.ndarray, Ld: np.ndarray, x0: np.ndarray, normals: np.ndarray, gain: float
+) -> np.ndarray:
     n = normals.shape[0]
     k = Ad.shape[0]
     out = np.empty(n)
@@ -76,8 +78,11 @@ def disturbance_sequence(d: Disturbance, n_steps: int, dt: float) -> np.ndarray:
     """
     streams = np.random.SeedSequence(d.seed).spawn(3)
     out = np.zeros((n_steps, 3))
-    for j, ((T, s), seq) in enumerate(zip(((d.tau_u, d.sigma_u), (d.tau_w, d.sigma_w),
-                                           (d.tau_q, d.sigma_q)), streams, strict=True)):
+    for j, ((T, s), seq) in enumerate(
+        zip(
+            ((d.tau_u, d.sigma_u), (d.tau_w, d.sigma_w), (d.tau_q, d.sigma_q)), streams, strict=True
+        )
+    ):
         if s == 0.0:
             continue
         rng = np.random.default_rng(seq)

@@ -14,15 +14,28 @@ from matplotlib.figure import Figure
 
 __all__ = ["CONTROLLER_NAMES", "COLOURS", "new_figure", "save", "style"]
 
-CONTROLLER_NAMES = {"proposed": "proposed", "eso": "ESO-based", "pi": "PI", "mpc": "MPC",
-                    "mpc-oracle": "MPC (true model)"}  # fmt: skip
+CONTROLLER_NAMES = {
+    "proposed": "proposed",
+    "eso": "ESO-based",
+    "pi": "PI",
+    "mpc": "MPC",
+    "mpc-oracle": "MPC (true model)",
+}
 COLOURS = {"proposed": "C0", "eso": "C1", "pi": "C2", "mpc": "C3", "mpc-oracle": "C4"}
 _STYLE = {
-    "font.size": 9, "axes.labelsize": 9, "axes.titlesize": 10, "legend.fontsize": 8,
-    "xtick.labelsize": 8, "ytick.labelsize": 8, "lines.linewidth": 1.2, "axes.grid": True,
-    "grid.alpha": 0.3, "savefig.bbox": "tight", "mathtext.fontset": "dejavusans",
+    "font.size": 9,
+    "axes.labelsize": 9,
+    "axes.titlesize": 10,
+    "legend.fontsize": 8,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "lines.linewidth": 1.2,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "savefig.bbox": "tight",
+    "mathtext.fontset": "dejavusans",
     "svg.hashsalt": "auv-study",  # stable element ids: an unchanged figure gives the same file
-}  # fmt: skip
+}
 
 
 def style():
@@ -32,8 +45,9 @@ def style():
     return mpl.rc_context(_STYLE)
 
 
-def new_figure(width: float = 6.4, height: float = 3.6, rows: int = 1, cols: int = 1,
-               sharex: bool = False):  # fmt: skip
+def new_figure(
+    width: float = 6.4, height: float = 3.6, rows: int = 1, cols: int = 1, sharex: bool = False
+):
     """A figure with its own Agg canvas and its axes (call inside :func:`style`)."""
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)

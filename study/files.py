@@ -28,8 +28,15 @@ from pathlib import Path
 
 from study.errors import StudyError
 
-__all__ = ["OutputError", "check_output_file", "prepare_folder", "replace_folder", "write_bytes",
-           "write_csv", "write_text"]  # fmt: skip
+__all__ = [
+    "OutputError",
+    "check_output_file",
+    "prepare_folder",
+    "replace_folder",
+    "write_bytes",
+    "write_csv",
+    "write_text",
+]
 
 
 class OutputError(StudyError):
@@ -71,8 +78,9 @@ def check_output_file(path: os.PathLike | str, inputs: Iterable[os.PathLike | st
     return target
 
 
-def write_bytes(path: os.PathLike | str, data: bytes,
-                inputs: Iterable[os.PathLike | str] = ()) -> Path:  # fmt: skip
+def write_bytes(
+    path: os.PathLike | str, data: bytes, inputs: Iterable[os.PathLike | str] = ()
+) -> Path:
     """Write ``data`` to ``path`` atomically (see the module docstring); returns the target."""
     target = check_output_file(path, inputs)
     mode = stat.S_IMODE(target.stat().st_mode) if target.exists() else _umask_mode()
@@ -94,14 +102,19 @@ def write_bytes(path: os.PathLike | str, data: bytes,
     return target
 
 
-def write_text(path: os.PathLike | str, text: str,
-               inputs: Iterable[os.PathLike | str] = ()) -> Path:  # fmt: skip
+def write_text(
+    path: os.PathLike | str, text: str, inputs: Iterable[os.PathLike | str] = ()
+) -> Path:
     """:func:`write_bytes` of UTF-8 text."""
     return write_bytes(path, text.encode("utf-8"), inputs)
 
 
-def write_csv(path: os.PathLike | str, frame, inputs: Iterable[os.PathLike | str] = (),
-              float_format: str = "%.17g") -> Path:  # fmt: skip
+def write_csv(
+    path: os.PathLike | str,
+    frame,
+    inputs: Iterable[os.PathLike | str] = (),
+    float_format: str = "%.17g",
+) -> Path:
     """A DataFrame as CSV, atomically; floats written to round-trip by default."""
     return write_text(path, frame.to_csv(index=False, float_format=float_format), inputs)
 
@@ -147,7 +160,8 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err), str(b))
 
 
-def _alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether a process with this id exists (a permission error means it does)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -181,8 +195,9 @@ def folder_target(path: os.PathLike | str, marker: str) -> Path:
     return target
 
 
-def replace_folder(path: os.PathLike | str, build: Callable[[Path], None], marker: str,
-                   marker_text: str = "") -> Path:  # fmt: skip
+def replace_folder(
+    path: os.PathLike | str, build: Callable[[Path], None], marker: str, marker_text: str = ""
+) -> Path:
     """Build a folder with ``build(work)`` beside ``path`` and swap it in.
 
     ``path`` is replaced only if it is missing, empty or holds ``marker`` (checked before the
@@ -194,7 +209,7 @@ def replace_folder(path: os.PathLike | str, build: Callable[[Path], None], marke
     for stale in parent.glob(f".{name}.build-*"):  # left by a run that was killed
         with contextlib.suppress(OSError, ValueError):
             pid = int((stale / ".pid").read_text())
-            if not _alive(pid):
+            if not pid_alive(pid):
                 shutil.rmtree(stale, ignore_errors=True)
     work = Path(tempfile.mkdtemp(prefix=f".{name}.build-", dir=parent))
     try:

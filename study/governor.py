@@ -41,10 +41,20 @@ from solvers.pnn import solve_packed as pnn_packed
 from study.scenario import Bounds, Gains, GovernorSettings
 
 __all__ = [
-    "Box", "BoundsParams", "GovernorParams", "GovernorStatus", "SOLVER_CODES", "SpeedBounds",
-    "admissible_box", "bounds_params", "finish", "governor_params", "pose", "solve_compiled",
+    "Box",
+    "BoundsParams",
+    "GovernorParams",
+    "GovernorStatus",
+    "SOLVER_CODES",
+    "SpeedBounds",
+    "admissible_box",
+    "bounds_params",
+    "finish",
+    "governor_params",
+    "pose",
+    "solve_compiled",
     "speed_bounds",
-]  # fmt: skip
+]
 
 
 class GovernorStatus(enum.IntEnum):
@@ -66,10 +76,14 @@ class GovernorStatus(enum.IntEnum):
 
 # Plain integers for the kernels (numba compares them as int64).
 _OPTIMAL, _RELAXED_VELOCITY, _RELAXED_ENERGY, _UNSOLVABLE, _BUDGET, _FALLBACK, _INACCURATE = (
-    int(GovernorStatus.OPTIMAL), int(GovernorStatus.RELAXED_VELOCITY),
-    int(GovernorStatus.RELAXED_ENERGY), int(GovernorStatus.UNSOLVABLE),
-    int(GovernorStatus.BUDGET), int(GovernorStatus.FALLBACK_EXACT),
-    int(GovernorStatus.INACCURATE))  # fmt: skip
+    int(GovernorStatus.OPTIMAL),
+    int(GovernorStatus.RELAXED_VELOCITY),
+    int(GovernorStatus.RELAXED_ENERGY),
+    int(GovernorStatus.UNSOLVABLE),
+    int(GovernorStatus.BUDGET),
+    int(GovernorStatus.FALLBACK_EXACT),
+    int(GovernorStatus.INACCURATE),
+)
 
 # Solvers the compiled governor runs itself; every other name goes through the Python loop.
 SOLVER_CODES = {"exact": 0, "pnn": 1}
@@ -89,8 +103,17 @@ class BoundsParams(NamedTuple):
 
 
 def bounds_params(b: Bounds) -> BoundsParams:
-    return BoundsParams(b.u_upper, b.u_lower, b.q_gain, b.tau_u_max, b.tau_u_min, b.tau_q_gain,
-                        b.speed_floor, b.as_printed, b.saturate)  # fmt: skip
+    return BoundsParams(
+        b.u_upper,
+        b.u_lower,
+        b.q_gain,
+        b.tau_u_max,
+        b.tau_u_min,
+        b.tau_q_gain,
+        b.speed_floor,
+        b.as_printed,
+        b.saturate,
+    )
 
 
 class SpeedBounds(NamedTuple):
@@ -134,16 +157,31 @@ class GovernorParams(NamedTuple):
     scaled: bool  # PNN variable-metric scaling
 
 
-def governor_params(s: GovernorSettings, g: Gains, m_u: float, m_q: float, dt: float,
-                    solver: str) -> GovernorParams:  # fmt: skip
+def governor_params(
+    s: GovernorSettings, g: Gains, m_u: float, m_q: float, dt: float, solver: str
+) -> GovernorParams:
     """The kernel record; the PNN's step, tolerance and scaling are the solver's defaults."""
     from solvers.pnn import PNNSolver
 
     pnn = PNNSolver()
     budget = max(1, round(dt / s.epsilon / pnn.step))
-    return GovernorParams(s.lam1_u, s.lam2_u, s.lam1_q, s.lam2_q, s.e_max, m_u, m_q, g.k_u,
-                          g.k_q, SOLVER_CODES.get(solver, PYTHON_SOLVER), s.warm, pnn.step,
-                          budget, pnn.tol, pnn.scaling)  # fmt: skip
+    return GovernorParams(
+        s.lam1_u,
+        s.lam2_u,
+        s.lam1_q,
+        s.lam2_q,
+        s.e_max,
+        m_u,
+        m_q,
+        g.k_u,
+        g.k_q,
+        SOLVER_CODES.get(solver, PYTHON_SOLVER),
+        s.warm,
+        pnn.step,
+        budget,
+        pnn.tol,
+        pnn.scaling,
+    )
 
 
 class Box(NamedTuple):
@@ -157,8 +195,15 @@ class Box(NamedTuple):
 
 
 @numba.njit(cache=True)
-def admissible_box(gp: GovernorParams, b: BoundsParams, sb: SpeedBounds, u: float, q: float,
-                   sig_u: float, sig_q: float) -> Box:  # fmt: skip
+def admissible_box(
+    gp: GovernorParams,
+    b: BoundsParams,
+    sb: SpeedBounds,
+    u: float,
+    q: float,
+    sig_u: float,
+    sig_q: float,
+) -> Box:
     """The box (21): velocity bounds (20) cut by what law (17) can do within (4)."""
     a_lo_u = u + sig_u / gp.k_u + b.tau_u_min / (gp.m_u * gp.k_u)  # (21)
     a_hi_u = u + sig_u / gp.k_u + b.tau_u_max / (gp.m_u * gp.k_u)
@@ -177,11 +222,25 @@ def admissible_box(gp: GovernorParams, b: BoundsParams, sb: SpeedBounds, u: floa
 
 
 @numba.njit(cache=True)
-def pose(gp: GovernorParams, box: Box, u: float, q: float, u_c: float,
-         q_c: float) -> np.ndarray:  # fmt: skip
+def pose(gp: GovernorParams, box: Box, u: float, q: float, u_c: float, q_c: float) -> np.ndarray:
     """The packed problem (22) for this period (the layout of :mod:`solvers.packed`)."""
-    return pk.pack(gp.lam1_u, gp.lam2_u, gp.lam1_q, gp.lam2_q, u_c, u, q_c, q, box.lo_u,
-                   box.hi_u, box.lo_q, box.hi_q, gp.m_u, gp.m_q, gp.e_max)  # (22)  # fmt: skip
+    return pk.pack(
+        gp.lam1_u,
+        gp.lam2_u,
+        gp.lam1_q,
+        gp.lam2_q,
+        u_c,
+        u,
+        q_c,
+        q,
+        box.lo_u,
+        box.hi_u,
+        box.lo_q,
+        box.hi_q,
+        gp.m_u,
+        gp.m_q,
+        gp.e_max,
+    )  # (22)
 
 
 @numba.njit(cache=True)
@@ -213,8 +272,17 @@ class GovernorOut(NamedTuple):
 
 
 @numba.njit(cache=True)
-def finish(d: np.ndarray, box: Box, u: float, q: float, r0: float, r1: float, y: float,
-           iterations: int, converged: bool) -> GovernorOut:  # fmt: skip
+def finish(
+    d: np.ndarray,
+    box: Box,
+    u: float,
+    q: float,
+    r0: float,
+    r1: float,
+    y: float,
+    iterations: int,
+    converged: bool,
+) -> GovernorOut:
     """The answer to use and the step's status, after the project's check.
 
     ``box.status`` carries the policy's verdict from :func:`admissible_box`; a problem whose

@@ -22,9 +22,19 @@ import numpy as np
 from study.path import PathPoint
 from study.scenario import Gains, PathSpec
 
-__all__ = ["Commands", "Geometry", "GuidanceParams", "commands", "filter_step", "geometry",
-           "guidance_params", "path_errors", "path_update", "wrap",
-           "zeta_over_theta_e"]  # fmt: skip
+__all__ = [
+    "Commands",
+    "Geometry",
+    "GuidanceParams",
+    "commands",
+    "filter_step",
+    "geometry",
+    "guidance_params",
+    "path_errors",
+    "path_update",
+    "wrap",
+    "zeta_over_theta_e",
+]
 
 
 class GuidanceParams(NamedTuple):
@@ -43,8 +53,9 @@ class GuidanceParams(NamedTuple):
 def guidance_params(g: Gains, path: PathSpec, dt: float) -> GuidanceParams:
     dirty = g.theta_dot_mode == "dirty"
     T = g.theta_dot_filter if dirty else g.beta_filter
-    return GuidanceParams(g.k_x, g.k_theta, g.delta, g.k_chi, g.mu, path.speed, dt, dirty, T,
-                          math.exp(-dt / T))  # fmt: skip
+    return GuidanceParams(
+        g.k_x, g.k_theta, g.delta, g.k_chi, g.mu, path.speed, dt, dirty, T, math.exp(-dt / T)
+    )
 
 
 class Geometry(NamedTuple):
@@ -97,8 +108,16 @@ def zeta_over_theta_e(a: float, theta_e: float) -> float:
 
 
 @numba.njit(cache=True)
-def geometry(gp: GuidanceParams, pp: PathPoint, chi_dot: float, x: float, z: float,
-             theta: float, u: float, w: float) -> Geometry:  # fmt: skip
+def geometry(
+    gp: GuidanceParams,
+    pp: PathPoint,
+    chi_dot: float,
+    x: float,
+    z: float,
+    theta: float,
+    u: float,
+    w: float,
+) -> Geometry:
     """Errors (5), the angles of (7)-(9) and the measured parts of theta_c's rate."""
     x_e, z_e = path_errors(x, z, pp.x_d, pp.z_d, pp.theta_d)
     e_th = wrap(theta - pp.theta_d)
@@ -125,8 +144,15 @@ def filter_step(gp: GuidanceParams, xi: float, value: float) -> tuple[float, flo
 
 
 @numba.njit(cache=True)
-def commands(gp: GuidanceParams, pp: PathPoint, geo: Geometry, theta: float, rate: float,
-             u_hat_e: float, q_hat_e: float) -> Commands:  # fmt: skip
+def commands(
+    gp: GuidanceParams,
+    pp: PathPoint,
+    geo: Geometry,
+    theta: float,
+    rate: float,
+    u_hat_e: float,
+    q_hat_e: float,
+) -> Commands:
     """The LOS commands (9).
 
     ``rate`` is the filter's estimate: beta' (analytic mode) or theta_c' (dirty mode).
@@ -137,13 +163,16 @@ def commands(gp: GuidanceParams, pp: PathPoint, geo: Geometry, theta: float, rat
     theta_e = wrap(theta - geo.theta_c)  # (7)
     a = geo.theta_c - pp.theta_d - geo.beta
     u_c = -gp.k_x * geo.x_e + pp.u_d_star * gp.v_s + geo.w_bar - u_hat_e  # (9)
-    q_c = (-gp.k_theta * theta_e + theta_dot_c
-           - geo.z_e * geo.U * zeta_over_theta_e(a, theta_e) - q_hat_e)  # (9)  # fmt: skip
+    q_c = (
+        -gp.k_theta * theta_e
+        + theta_dot_c
+        - geo.z_e * geo.U * zeta_over_theta_e(a, theta_e)
+        - q_hat_e
+    )  # (9)
     return Commands(u_c, q_c, theta_e, theta_dot_c)
 
 
 @numba.njit(cache=True)
-def path_update(gp: GuidanceParams, chi: float, chi_s: float,
-                x_e: float) -> tuple[float, float]:  # fmt: skip
+def path_update(gp: GuidanceParams, chi: float, chi_s: float, x_e: float) -> tuple[float, float]:
     """One period of chi' = v_s - chi_s (7) and the filtered chi_s' = -k_chi (chi_s + mu x_e)."""
     return chi + gp.dt * (gp.v_s - chi_s), chi_s - gp.dt * gp.k_chi * (chi_s + gp.mu * x_e)

@@ -28,9 +28,21 @@ from study.scenario import Scenario
 from study.simulate import simulate
 from study.tables import fmt, markdown_table
 
-__all__ = ["HARNESS_SOLVERS", "PROFILES", "RESULT_DTYPES", "SGM_SHIFT_US", "TIME_LIMIT_S",
-           "capture", "closed_loop_benchmark", "eps_sweep", "in_loop", "offline",
-           "offline_table", "shifted_geomean", "summary_markdown"]  # fmt: skip
+__all__ = [
+    "HARNESS_SOLVERS",
+    "PROFILES",
+    "RESULT_DTYPES",
+    "SGM_SHIFT_US",
+    "TIME_LIMIT_S",
+    "capture",
+    "closed_loop_benchmark",
+    "eps_sweep",
+    "in_loop",
+    "offline",
+    "offline_table",
+    "shifted_geomean",
+    "summary_markdown",
+]
 
 # A failed solve is charged this much time in the shifted geometric mean: the control period,
 # since an answer that never comes is as useless as one that takes the whole period.
@@ -44,9 +56,15 @@ def _settings(t: float, pnn_tol: float) -> dict:
     clarabel = {"tol_gap_abs": t, "tol_gap_rel": t, "tol_feas": t}
     qoco = {"abstol": t, "reltol": t}
     ecos = {"abstol": t, "reltol": t, "feastol": t}
-    return {"pnn": {"tol": pnn_tol}, "clarabel": clarabel, "cvxpy-clarabel": clarabel,
-            "cvxpy-ecos": ecos, "cvxpy-scs": {"eps_abs": t, "eps_rel": t}, "qoco": qoco,
-            "ecosgen": ecos}  # fmt: skip
+    return {
+        "pnn": {"tol": pnn_tol},
+        "clarabel": clarabel,
+        "cvxpy-clarabel": clarabel,
+        "cvxpy-ecos": ecos,
+        "cvxpy-scs": {"eps_abs": t, "eps_rel": t},
+        "qoco": qoco,
+        "ecosgen": ecos,
+    }
 
 
 # Accuracy profiles: the tolerance a success must meet (relative violation and gap) and each
@@ -57,16 +75,35 @@ PROFILES: dict[str, dict] = {
     "low": {"tol": 1e-3, "settings": _settings(1e-3, pnn_tol=1e-4)},
 }
 
-_CANDIDATES = ("exact", "explicit", "pnn", "clarabel", "qoco", "ecosgen", "cvxpy-clarabel",
-               "cvxpy-ecos", "cvxpy-scs")  # fmt: skip
+_CANDIDATES = (
+    "exact",
+    "explicit",
+    "pnn",
+    "clarabel",
+    "qoco",
+    "ecosgen",
+    "cvxpy-clarabel",
+    "cvxpy-ecos",
+    "cvxpy-scs",
+)
 HARNESS_SOLVERS = tuple(s for s in _CANDIDATES if s in available_solvers())
 
 RESULT_DTYPES = {
-    "scenario": "string", "solver": "string", "profile": "string", "mode": "string",
-    "instance": "int64", "status": "string", "raw_status": "string", "status_right": "bool",
-    "success": "bool", "rel_gap": "float64", "rel_violation": "float64",
-    "iterations": "int64", "build_time_s": "float64", "solve_time_s": "float64",
-}  # fmt: skip
+    "scenario": "string",
+    "solver": "string",
+    "profile": "string",
+    "mode": "string",
+    "instance": "int64",
+    "status": "string",
+    "raw_status": "string",
+    "status_right": "bool",
+    "success": "bool",
+    "rel_gap": "float64",
+    "rel_violation": "float64",
+    "iterations": "int64",
+    "build_time_s": "float64",
+    "solve_time_s": "float64",
+}
 
 
 def capture(sc: Scenario) -> tuple[np.ndarray, pd.DataFrame]:
@@ -99,11 +136,27 @@ def offline(sc_name: str, fields: np.ndarray, solver: str, stride: int) -> pd.Da
                 sol = s.solve(p, warm) if warm is not None else s.solve(p)
                 got = sol.status in (Status.OPTIMAL, Status.INACCURATE)
                 success = bool(got and sol.rel_violation <= tol and sol.rel_gap <= tol)
-                right = ((sol.status is Status.OPTIMAL and ref.ok)
-                         or (sol.status is Status.INFEASIBLE and not ref.ok))  # fmt: skip
-                rows.append((sc_name, solver, profile, mode, k, sol.status.value,
-                             sol.raw_status, right, success, sol.rel_gap, sol.rel_violation,
-                             sol.iterations, sol.build_time_s, sol.solve_time_s))  # fmt: skip
+                right = (sol.status is Status.OPTIMAL and ref.ok) or (
+                    sol.status is Status.INFEASIBLE and not ref.ok
+                )
+                rows.append(
+                    (
+                        sc_name,
+                        solver,
+                        profile,
+                        mode,
+                        k,
+                        sol.status.value,
+                        sol.raw_status,
+                        right,
+                        success,
+                        sol.rel_gap,
+                        sol.rel_violation,
+                        sol.iterations,
+                        sol.build_time_s,
+                        sol.solve_time_s,
+                    )
+                )
     return pd.DataFrame(rows, columns=list(RESULT_DTYPES)).astype(RESULT_DTYPES)
 
 
@@ -118,14 +171,23 @@ def in_loop(sc: Scenario, solver: str) -> dict:
     t = t[np.isfinite(t)]
     dev = float(np.nanmax(np.abs(log[["x", "z"]].to_numpy() - ref)))
     p99 = float(np.percentile(t, 99))
-    return {"scenario": sc.name, "solver": solver, "loop": run.loop, "max_deviation_m": dev,
-            "final_norm": s["tracking"]["final_norm"],
-            "max_input_excess_feasible": s["governor"]["max_input_excess_when_feasible"],
-            "gap_max": s["governor"]["gap_max"],
-            "time_p50_us": float(np.percentile(t, 50) * 1e6), "time_p99_us": p99 * 1e6,
-            "time_max_us": float(t.max() * 1e6), "fits_1kHz": bool(p99 <= 1e-3),
-            "fits_100Hz": bool(p99 <= 1e-2), "timing_reliable": tw["reliable"],
-            "load_before": tw["load_before"], "load_after": tw["load_after"]}  # fmt: skip
+    return {
+        "scenario": sc.name,
+        "solver": solver,
+        "loop": run.loop,
+        "max_deviation_m": dev,
+        "final_norm": s["tracking"]["final_norm"],
+        "max_input_excess_feasible": s["governor"]["max_input_excess_when_feasible"],
+        "gap_max": s["governor"]["gap_max"],
+        "time_p50_us": float(np.percentile(t, 50) * 1e6),
+        "time_p99_us": p99 * 1e6,
+        "time_max_us": float(t.max() * 1e6),
+        "fits_1kHz": bool(p99 <= 1e-3),
+        "fits_100Hz": bool(p99 <= 1e-2),
+        "timing_reliable": tw["reliable"],
+        "load_before": tw["load_before"],
+        "load_after": tw["load_after"],
+    }
 
 
 def eps_sweep(sc: Scenario, eps_values=(1e-2, 1e-3, 1e-4, 1e-5)) -> pd.DataFrame:
@@ -136,27 +198,35 @@ def eps_sweep(sc: Scenario, eps_values=(1e-2, 1e-3, 1e-4, 1e-5)) -> pd.DataFrame
     rows = []
     for eps in eps_values:
         for warm in (True, False):
-            run = simulate(sc.with_overrides({"governor.epsilon": eps, "governor.warm": warm}),
-                           "proposed", solver="pnn")  # fmt: skip
+            run = simulate(
+                sc.with_overrides({"governor.epsilon": eps, "governor.warm": warm}),
+                "proposed",
+                solver="pnn",
+            )
             s = summarise_run(run)
             log = run.log
             gap = log["governor_gap"].to_numpy()
             st = log["governor_status"]
-            rows.append({"epsilon": eps, "start": "warm" if warm else "cold",
-                         "budget_steps": max(1, round(sc.simulation.dt / eps / step)),
-                         "gap_median": float(np.nanmedian(gap)),
-                         "gap_p99": float(np.nanpercentile(gap, 99)),
-                         "gap_max": float(np.nanmax(gap)),
-                         "budget_exhausted_share": float((st == "budget").mean()),
-                         "iterations_p99": float(np.percentile(log["governor_iterations"], 99)),
-                         "final_norm": s["tracking"]["final_norm"],
-                         "max_input_excess_feasible":
-                             s["governor"]["max_input_excess_when_feasible"]})  # fmt: skip
+            rows.append(
+                {
+                    "epsilon": eps,
+                    "start": "warm" if warm else "cold",
+                    "budget_steps": max(1, round(sc.simulation.dt / eps / step)),
+                    "gap_median": float(np.nanmedian(gap)),
+                    "gap_p99": float(np.nanpercentile(gap, 99)),
+                    "gap_max": float(np.nanmax(gap)),
+                    "budget_exhausted_share": float((st == "budget").mean()),
+                    "iterations_p99": float(np.percentile(log["governor_iterations"], 99)),
+                    "final_norm": s["tracking"]["final_norm"],
+                    "max_input_excess_feasible": s["governor"]["max_input_excess_when_feasible"],
+                }
+            )
     return pd.DataFrame(rows)
 
 
-def closed_loop_benchmark(sc: Scenario, repeat: int = 5,
-                          controllers: Iterable[str] = ("proposed", "eso", "pi")) -> dict:  # fmt: skip
+def closed_loop_benchmark(
+    sc: Scenario, repeat: int = 5, controllers: Iterable[str] = ("proposed", "eso", "pi")
+) -> dict:
     """Simulated seconds per wall second of each loop and controller, in one process.
 
     Each configuration runs once to load compiled kernels, then ``repeat`` times; the p50 and
@@ -170,22 +240,34 @@ def closed_loop_benchmark(sc: Scenario, repeat: int = 5,
         for c in controllers:
             loops = ("compiled", "python") if c in ("proposed", "eso", "pi") else ("python",)
             for loop in loops:
-                sim = sc if loop == "compiled" or c.startswith("mpc") else sc.with_overrides(
-                    {"simulation.duration": min(d, 20.0)})  # fmt: skip
+                sim = (
+                    sc
+                    if loop == "compiled" or c.startswith("mpc")
+                    else sc.with_overrides({"simulation.duration": min(d, 20.0)})
+                )
                 first = simulate(sim, c, loop=loop)
                 walls = [simulate(sim, c, loop=loop).wall_s for _ in range(repeat)]
                 dur = sim.simulation.duration
                 rate = np.array([dur / w for w in walls])
-                rows.append({"controller": c, "loop": loop, "sim_s": dur,
-                             "sim_s_per_wall_s_p50": float(np.percentile(rate, 50)),
-                             "sim_s_per_wall_s_p95": float(np.percentile(rate, 5)),
-                             "repeats": repeat})  # fmt: skip
+                rows.append(
+                    {
+                        "controller": c,
+                        "loop": loop,
+                        "sim_s": dur,
+                        "sim_s_per_wall_s_p50": float(np.percentile(rate, 50)),
+                        "sim_s_per_wall_s_p95": float(np.percentile(rate, 5)),
+                        "repeats": repeat,
+                    }
+                )
                 if loop == "compiled" or c.startswith("mpc") or c not in per_period:
                     t = first.log["control_time_s"].to_numpy()[1:]
                     t = t[np.isfinite(t)]
-                    per_period[c] = {"loop": loop, "p50_us": float(np.percentile(t, 50) * 1e6),
-                                     "p99_us": float(np.percentile(t, 99) * 1e6),
-                                     "max_us": float(t.max() * 1e6)}  # fmt: skip
+                    per_period[c] = {
+                        "loop": loop,
+                        "p50_us": float(np.percentile(t, 50) * 1e6),
+                        "p99_us": float(np.percentile(t, 99) * 1e6),
+                        "max_us": float(t.max() * 1e6),
+                    }
     table = pd.DataFrame(rows)
 
     def rate(c, loop):
@@ -193,13 +275,17 @@ def closed_loop_benchmark(sc: Scenario, repeat: int = 5,
         return float(r.sim_s_per_wall_s_p50.iloc[0]) if len(r) else math.nan
 
     base = per_period.get("proposed", {}).get("p50_us", math.nan)
-    for c, v in per_period.items():
+    for v in per_period.values():
         v["ratio_to_proposed_p50"] = v["p50_us"] / base if base else math.nan
-    return {"scenario": sc.name, "rows": table.to_dict(orient="records"),
-            "compiled_speedup": rate("proposed", "compiled") / rate("proposed", "python"),
-            "proposed_compiled_sim_s_per_s": rate("proposed", "compiled"),
-            "overhead_ratio": rate("eso", "compiled") / rate("proposed", "compiled"),
-            "per_period": per_period, "timing": tw}  # fmt: skip
+    return {
+        "scenario": sc.name,
+        "rows": table.to_dict(orient="records"),
+        "compiled_speedup": rate("proposed", "compiled") / rate("proposed", "python"),
+        "proposed_compiled_sim_s_per_s": rate("proposed", "compiled"),
+        "overhead_ratio": rate("eso", "compiled") / rate("proposed", "compiled"),
+        "per_period": per_period,
+        "timing": tw,
+    }
 
 
 def shifted_geomean(x: np.ndarray, shift: float) -> float:
@@ -214,60 +300,130 @@ def offline_table(results: pd.DataFrame) -> pd.DataFrame:
     for (solver, profile, mode), g in results.groupby(["solver", "profile", "mode"], sort=False):
         t = (g["build_time_s"] + g["solve_time_s"]).to_numpy() * 1e6
         charged = np.where(g["success"].to_numpy(), t, TIME_LIMIT_S * 1e6)
-        rows.append({"solver": solver, "profile": profile, "mode": mode, "instances": len(g),
-                     "success_rate": g["success"].mean(),
-                     "status_right": g["status_right"].mean(),
-                     "rel_gap_max": g["rel_gap"].max(), "rel_violation_max": g["rel_violation"]
-                     .max(), "iterations_median": g["iterations"].median(),
-                     "build_median_us": g["build_time_s"].median() * 1e6,
-                     "solve_median_us": g["solve_time_s"].median() * 1e6,
-                     "time_p50_us": np.percentile(t, 50), "time_p95_us": np.percentile(t, 95),
-                     "time_p99_us": np.percentile(t, 99), "time_max_us": t.max(),
-                     "time_sgm_us": shifted_geomean(charged, SGM_SHIFT_US)})  # fmt: skip
+        rows.append(
+            {
+                "solver": solver,
+                "profile": profile,
+                "mode": mode,
+                "instances": len(g),
+                "success_rate": g["success"].mean(),
+                "status_right": g["status_right"].mean(),
+                "rel_gap_max": g["rel_gap"].max(),
+                "rel_violation_max": g["rel_violation"].max(),
+                "iterations_median": g["iterations"].median(),
+                "build_median_us": g["build_time_s"].median() * 1e6,
+                "solve_median_us": g["solve_time_s"].median() * 1e6,
+                "time_p50_us": np.percentile(t, 50),
+                "time_p95_us": np.percentile(t, 95),
+                "time_p99_us": np.percentile(t, 99),
+                "time_max_us": t.max(),
+                "time_sgm_us": shifted_geomean(charged, SGM_SHIFT_US),
+            }
+        )
     return pd.DataFrame(rows)
 
 
-def summary_markdown(results: pd.DataFrame, loop: pd.DataFrame, eps: pd.DataFrame,
-                     dt: float, level: int = 1, width: int | None = None) -> str:  # fmt: skip
+def summary_markdown(
+    results: pd.DataFrame,
+    loop: pd.DataFrame,
+    eps: pd.DataFrame,
+    dt: float,
+    level: int = 1,
+    width: int | None = None,
+) -> str:
     """summary.md: is each solver right, how accurate, how fast, does it fit, same loop?"""
     h = "#" * level
     off = offline_table(results)
     default = off[(off.profile == "default")]
-    narrow = default[["solver", "mode", "success_rate", "status_right", "rel_gap_max",
-                      "time_p50_us", "time_p99_us", "time_sgm_us"]]  # fmt: skip
-    loop_sum = loop.groupby("solver", sort=False).agg(
-        scenarios=("scenario", "count"), max_deviation_m=("max_deviation_m", "max"),
-        time_p50_us=("time_p50_us", "median"), time_p99_us=("time_p99_us", "max"),
-        fits_1kHz=("fits_1kHz", "all"), fits_100Hz=("fits_100Hz", "all"),
-        timing_reliable=("timing_reliable", "all")).reset_index()  # fmt: skip
+    narrow = default[
+        [
+            "solver",
+            "mode",
+            "success_rate",
+            "status_right",
+            "rel_gap_max",
+            "time_p50_us",
+            "time_p99_us",
+            "time_sgm_us",
+        ]
+    ]
+    loop_sum = (
+        loop.groupby("solver", sort=False)
+        .agg(
+            scenarios=("scenario", "count"),
+            max_deviation_m=("max_deviation_m", "max"),
+            time_p50_us=("time_p50_us", "median"),
+            time_p99_us=("time_p99_us", "max"),
+            fits_1kHz=("fits_1kHz", "all"),
+            fits_100Hz=("fits_100Hz", "all"),
+            timing_reliable=("timing_reliable", "all"),
+        )
+        .reset_index()
+    )
     unreliable = not bool(loop["timing_reliable"].all()) if len(loop) else False
+    n_sc = results["scenario"].nunique()
     parts = [
-        f"{h} Governor solvers: cross-validation", "",
-        f"{len(results)} offline solves over {results['scenario'].nunique()} scenarios; the "
-        f"control period is {dt * 1e3:g} ms.", "",
+        f"{h} Governor solvers: cross-validation",
+        "",
+        f"{len(results)} offline solves over {n_sc} scenario{'s' if n_sc != 1 else ''}; the "
+        f"control period is {dt * 1e3:g} ms.",
+        "",
         f"{h}# Offline, default profile (tolerance 1e-6)",
-        markdown_table(narrow, max_width=width, full="results.csv"), "",
+        markdown_table(narrow, max_width=width, full="results.csv"),
+        "",
         "success: a point within the profile's tolerance (relative violation and gap); "
         "status_right: optimal on a feasible instance or infeasible on an infeasible one; "
         f"time_sgm_us: shifted geometric mean (shift {SGM_SHIFT_US:g} us), failures charged "
-        f"{TIME_LIMIT_S * 1e3:g} ms.", "",
+        f"{TIME_LIMIT_S * 1e3:g} ms.",
+        "",
         f"{h}# Offline, every profile and mode",
-        markdown_table(off[["solver", "profile", "mode", "success_rate", "status_right",
-                            "time_p50_us", "time_sgm_us"]], max_width=width,
-                       full="results.csv"), "",
+        markdown_table(
+            off[
+                [
+                    "solver",
+                    "profile",
+                    "mode",
+                    "success_rate",
+                    "status_right",
+                    "time_p50_us",
+                    "time_sgm_us",
+                ]
+            ],
+            max_width=width,
+            full="results.csv",
+        ),
+        "",
         f"{h}# In the loop: same trajectory, fits the period (over scenarios)",
-        markdown_table(loop_sum.drop(columns=["timing_reliable"]), max_width=width,
-                       full="inloop.csv"), "",
-    ]  # fmt: skip
+        markdown_table(
+            loop_sum.drop(columns=["timing_reliable"]), max_width=width, full="inloop.csv"
+        ),
+        "",
+    ]
     if unreliable:
-        parts += ["The machine's load exceeded its core count during some in-loop timings: "
-                  "the fits_* verdicts above are unreliable.", ""]
+        parts += [
+            "The machine's load exceeded its core count during some in-loop timings: "
+            "the fits_* verdicts above are unreliable.",
+            "",
+        ]
     parts += [
         f"{h}# The PNN's real-time question: epsilon, warm against cold",
-        markdown_table(eps[["epsilon", "start", "budget_steps", "gap_p99", "gap_max",
-                            "budget_exhausted_share", "final_norm"]], max_width=width,
-                       full="eps.csv"), "",
+        markdown_table(
+            eps[
+                [
+                    "epsilon",
+                    "start",
+                    "budget_steps",
+                    "gap_p99",
+                    "gap_max",
+                    "budget_exhausted_share",
+                    "final_norm",
+                ]
+            ],
+            max_width=width,
+            full="eps.csv",
+        ),
+        "",
         f"budget_steps: Euler steps of h = 0.5 that one control period gives the network "
         f"(dt / epsilon / h); the paper's epsilon is {fmt(1e-4)}.",
-    ]  # fmt: skip
+    ]
     return "\n".join(parts) + "\n"

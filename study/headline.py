@@ -43,8 +43,7 @@ class Headline:
     repeat: int
 
 
-def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3,
-            methods=METHODS) -> Headline:  # fmt: skip
+def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3, methods=METHODS) -> Headline:
     """Time every available method on ``duration`` s of ``sc``, ``repeat`` times each."""
     from solvers import available_solvers
 
@@ -75,18 +74,27 @@ def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3,
                 summary = summarise_run(run)
             if controller == "proposed":
                 gap = summary["governor"]["gap_max"]
-            exc = max(summary["input_violations"]["u"]["all"]["largest"],
-                      summary["input_violations"]["q"]["all"]["largest"])  # fmt: skip
-            rows.append({"method": label, "controller": controller, "which": which,
-                         "p50_us": float(np.median(p50s) * 1e6),
-                         "p50_min_us": float(np.min(p50s) * 1e6),
-                         "p50_max_us": float(np.max(p50s) * 1e6),
-                         "p99_us": float(np.median(p99s) * 1e6),
-                         "p99_min_us": float(np.min(p99s) * 1e6),
-                         "p99_max_us": float(np.max(p99s) * 1e6),
-                         "max_us": float(np.max(maxs) * 1e6), "max_rel_gap": gap,
-                         "input_excess": exc,
-                         "final_norm": summary["tracking"]["final_norm"]})  # fmt: skip
+            exc = max(
+                summary["input_violations"]["u"]["all"]["largest"],
+                summary["input_violations"]["q"]["all"]["largest"],
+            )
+            rows.append(
+                {
+                    "method": label,
+                    "controller": controller,
+                    "which": which,
+                    "p50_us": float(np.median(p50s) * 1e6),
+                    "p50_min_us": float(np.min(p50s) * 1e6),
+                    "p50_max_us": float(np.max(p50s) * 1e6),
+                    "p99_us": float(np.median(p99s) * 1e6),
+                    "p99_min_us": float(np.min(p99s) * 1e6),
+                    "p99_max_us": float(np.max(p99s) * 1e6),
+                    "max_us": float(np.max(maxs) * 1e6),
+                    "max_rel_gap": gap,
+                    "input_excess": exc,
+                    "final_norm": summary["tracking"]["final_norm"],
+                }
+            )
     table = pd.DataFrame(rows)
     dt = sc.simulation.dt
     base = table.loc[table.which == "pnn", "p50_us"]

@@ -98,14 +98,36 @@ def build_loop(sc: Scenario, controller: str = "eso") -> ct.InterconnectedSystem
             tau_q = -g.kp_q * (y[5] - cmd.q_c) - g.ki_q * xc[4]
         return np.array([tau_u, tau_q, pp.x_d, pp.z_d, geo.x_e, geo.z_e, cmd.theta_e])
 
-    P = ct.nlsys(plant, lambda t, x, u, p: x, inputs=["tau_u", "tau_q", "d_u", "d_w", "d_q"],
-                 outputs=PLANT, states=PLANT, name="plant")  # fmt: skip
-    E = ct.nlsys(eso, lambda t, x, u, p: x, inputs=["u", "q", "tau_u", "tau_q"], outputs=ESO,
-                 states=ESO, name="eso")  # fmt: skip
-    C = ct.nlsys(ctrl_update, ctrl_output, inputs=[*PLANT, "sigma_u_hat", "sigma_q_hat"],
-                 outputs=CONTROL_OUT, states=CONTROL_STATES, name="controller")  # fmt: skip
-    return ct.interconnect([P, E, C], inputs=["d_u", "d_w", "d_q"],
-                           outputs=[*PLANT, *ESO, *CONTROL_OUT], name=f"{sc.name}-{controller}")
+    P = ct.nlsys(
+        plant,
+        lambda t, x, u, p: x,
+        inputs=["tau_u", "tau_q", "d_u", "d_w", "d_q"],
+        outputs=PLANT,
+        states=PLANT,
+        name="plant",
+    )
+    E = ct.nlsys(
+        eso,
+        lambda t, x, u, p: x,
+        inputs=["u", "q", "tau_u", "tau_q"],
+        outputs=ESO,
+        states=ESO,
+        name="eso",
+    )
+    C = ct.nlsys(
+        ctrl_update,
+        ctrl_output,
+        inputs=[*PLANT, "sigma_u_hat", "sigma_q_hat"],
+        outputs=CONTROL_OUT,
+        states=CONTROL_STATES,
+        name="controller",
+    )
+    return ct.interconnect(
+        [P, E, C],
+        inputs=["d_u", "d_w", "d_q"],
+        outputs=[*PLANT, *ESO, *CONTROL_OUT],
+        name=f"{sc.name}-{controller}",
+    )
 
 
 def loop_initial_state(sc: Scenario) -> np.ndarray:
@@ -115,5 +137,22 @@ def loop_initial_state(sc: Scenario) -> np.ndarray:
     pp = path_point(path_params(sc.path), sc.path.chi0)
     geo = geometry(gp, pp, gp.v_s, i0.x, i0.z, i0.theta, i0.u, i0.w)
     xi0 = geo.theta_c if gp.dirty else geo.beta  # the filter starts at its signal: no kick
-    return np.array([i0.x, i0.z, i0.theta, i0.u, i0.w, i0.q, i0.u, 0.0, i0.q, 0.0,
-                     sc.path.chi0, 0.0, xi0, 0.0, 0.0])  # fmt: skip
+    return np.array(
+        [
+            i0.x,
+            i0.z,
+            i0.theta,
+            i0.u,
+            i0.w,
+            i0.q,
+            i0.u,
+            0.0,
+            i0.q,
+            0.0,
+            sc.path.chi0,
+            0.0,
+            xi0,
+            0.0,
+            0.0,
+        ]
+    )

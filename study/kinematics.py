@@ -14,9 +14,20 @@ __all__ = ["kinetics"]
 
 
 @numba.njit(cache=True)
-def kinetics(s: tuple, f_u: float, f_w: float, f_q: float, m_u: float, m_w: float, m_q: float,
-             tau_u: float, tau_q: float, d_u: float, d_w: float,
-             d_q: float) -> tuple[float, float, float, float, float, float]:  # fmt: skip
+def kinetics(
+    s: tuple,
+    f_u: float,
+    f_w: float,
+    f_q: float,
+    m_u: float,
+    m_w: float,
+    m_q: float,
+    tau_u: float,
+    tau_q: float,
+    d_u: float,
+    d_w: float,
+    d_q: float,
+) -> tuple[float, float, float, float, float, float]:
     """Kinematics (1) and kinetics (2) given the hydrodynamic forces: ``d/dt (x, z, theta,
     u, w, q)``. A user's vehicle supplies its own forces and masses to the same equations, and
     ``kinetics.py_func`` evaluates them on CasADi symbols (the MPC's prediction model)."""

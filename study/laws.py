@@ -14,8 +14,9 @@ def eso_law(mass: float, k: float, v: float, v_o: float, sigma_hat: float) -> fl
 
 
 @numba.njit(cache=True)
-def pi_law(kp: float, ki: float, dt: float, integral: float, v: float,
-           v_c: float) -> tuple[float, float]:  # fmt: skip
+def pi_law(
+    kp: float, ki: float, dt: float, integral: float, v: float, v_c: float
+) -> tuple[float, float]:
     """tau = -K_P (v - v_c) - K_I int (v - v_c) dt (the integral by the rectangle rule).
 
     Returns ``(tau, integral)`` with the integral advanced by one period.

@@ -25,12 +25,27 @@ import numpy as np
 from solvers import packed as pk
 from study.clock import monotonic
 from study.governor import (
-    BoundsParams, Box, GovernorOut, GovernorParams, GovernorStatus, SpeedBounds,
-    admissible_box, finish, pose, solve_compiled, speed_bounds,
-)  # fmt: skip
+    BoundsParams,
+    Box,
+    GovernorOut,
+    GovernorParams,
+    GovernorStatus,
+    SpeedBounds,
+    admissible_box,
+    finish,
+    pose,
+    solve_compiled,
+    speed_bounds,
+)
 from study.guidance import (
-    Commands, Geometry, GuidanceParams, commands, filter_step, geometry, path_update,
-)  # fmt: skip
+    Commands,
+    Geometry,
+    GuidanceParams,
+    commands,
+    filter_step,
+    geometry,
+    path_update,
+)
 from study.laws import eso_law, pi_law
 from study.observer import EsoChannel, eso_update
 from study.path import PathParams, PathPoint, path_point
@@ -48,26 +63,149 @@ _UNSOLVABLE = int(GovernorStatus.UNSOLVABLE)
 
 # The loop state: slots of X.
 STATE_SLOTS = (
-    "x", "z", "theta", "u", "w", "q", "chi", "chi_s", "xi", "u_hat", "sigma_u_hat", "q_hat",
-    "sigma_q_hat", "int_u", "int_q", "u_o", "q_o", "warm_u", "warm_q", "warm_y", "warm_valid",
+    "x",
+    "z",
+    "theta",
+    "u",
+    "w",
+    "q",
+    "chi",
+    "chi_s",
+    "xi",
+    "u_hat",
+    "sigma_u_hat",
+    "q_hat",
+    "sigma_q_hat",
+    "int_u",
+    "int_q",
+    "u_o",
+    "q_o",
+    "warm_u",
+    "warm_q",
+    "warm_y",
+    "warm_valid",
     "xi_ready",
-)  # fmt: skip
-(S_X, S_Z, S_TH, S_U, S_W, S_Q, S_CHI, S_CHI_S, S_XI, S_UHAT, S_SIGU, S_QHAT, S_SIGQ, S_IU,
- S_IQ, S_UO, S_QO, S_WARM, _S_WARM_Q, _S_WARM_Y, _S_WARM_V, S_XI_READY) = range(len(STATE_SLOTS))
+)
+(
+    S_X,
+    S_Z,
+    S_TH,
+    S_U,
+    S_W,
+    S_Q,
+    S_CHI,
+    S_CHI_S,
+    S_XI,
+    S_UHAT,
+    S_SIGU,
+    S_QHAT,
+    S_SIGQ,
+    S_IU,
+    S_IQ,
+    S_UO,
+    S_QO,
+    S_WARM,
+    _S_WARM_Q,
+    _S_WARM_Y,
+    _S_WARM_V,
+    S_XI_READY,
+) = range(len(STATE_SLOTS))
 
 # The log: one row per control period, columns by name.
 LOG_COLUMNS = (
-    "t", "x", "z", "theta", "u", "w", "q", "chi", "x_d", "z_d", "x_e", "z_e", "theta_e",
-    "theta_d", "theta_c", "u_c", "q_c", "u_o", "q_o", "tau_u", "tau_q", "tau_u_cmd",
-    "tau_q_cmd", "tau_u_min", "tau_u_max", "tau_q_min", "tau_q_max", "q_lower", "q_upper",
-    "sigma_u", "sigma_q", "sigma_u_hat", "sigma_q_hat", "u_hat", "q_hat", "d_u", "d_w", "d_q",
-    "status_code", "governor_gap", "governor_iterations", "governor_y",
-    "governor_energy_active", "slack", "control_time_s",
-)  # fmt: skip
-(L_T, L_X, L_Z, L_TH, L_U, L_W, L_Q, L_CHI, L_XD, L_ZD, L_XE, L_ZE, L_THE, L_THD, L_THC, L_UC,
- L_QC, L_UO, L_QO, L_TU, L_TQ, L_TUC, L_TQC, L_TUMIN, L_TUMAX, L_TQMIN, L_TQMAX, L_QLO, L_QHI,
- L_SIGU, L_SIGQ, L_SIGUH, L_SIGQH, L_UHAT, L_QHAT, L_DU, L_DW, L_DQ, L_STATUS, L_GAP, L_ITS,
- L_Y, L_EACT, L_SLACK, L_CTIME) = range(len(LOG_COLUMNS))
+    "t",
+    "x",
+    "z",
+    "theta",
+    "u",
+    "w",
+    "q",
+    "chi",
+    "x_d",
+    "z_d",
+    "x_e",
+    "z_e",
+    "theta_e",
+    "theta_d",
+    "theta_c",
+    "u_c",
+    "q_c",
+    "u_o",
+    "q_o",
+    "tau_u",
+    "tau_q",
+    "tau_u_cmd",
+    "tau_q_cmd",
+    "tau_u_min",
+    "tau_u_max",
+    "tau_q_min",
+    "tau_q_max",
+    "q_lower",
+    "q_upper",
+    "sigma_u",
+    "sigma_q",
+    "sigma_u_hat",
+    "sigma_q_hat",
+    "u_hat",
+    "q_hat",
+    "d_u",
+    "d_w",
+    "d_q",
+    "status_code",
+    "governor_gap",
+    "governor_iterations",
+    "governor_y",
+    "governor_energy_active",
+    "slack",
+    "control_time_s",
+)
+(
+    L_T,
+    L_X,
+    L_Z,
+    L_TH,
+    L_U,
+    L_W,
+    L_Q,
+    L_CHI,
+    L_XD,
+    L_ZD,
+    L_XE,
+    L_ZE,
+    L_THE,
+    L_THD,
+    L_THC,
+    L_UC,
+    L_QC,
+    L_UO,
+    L_QO,
+    L_TU,
+    L_TQ,
+    L_TUC,
+    L_TQC,
+    L_TUMIN,
+    L_TUMAX,
+    L_TQMIN,
+    L_TQMAX,
+    L_QLO,
+    L_QHI,
+    L_SIGU,
+    L_SIGQ,
+    L_SIGUH,
+    L_SIGQH,
+    L_UHAT,
+    L_QHAT,
+    L_DU,
+    L_DW,
+    L_DQ,
+    L_STATUS,
+    L_GAP,
+    L_ITS,
+    L_Y,
+    L_EACT,
+    L_SLACK,
+    L_CTIME,
+) = range(len(LOG_COLUMNS))
 # The captured governor instance: the fields of problem (22) in the batch order.
 CAPTURE_WIDTH = 15
 
@@ -148,11 +286,11 @@ def baseline_commands(P: LoopParams, X: np.ndarray, s: Sensed) -> Commands:
 
 
 @numba.njit(cache=True)
-def governor_pose(P: LoopParams, X: np.ndarray,
-                  s: Sensed) -> tuple[Commands, Box, np.ndarray]:  # fmt: skip
+def governor_pose(P: LoopParams, X: np.ndarray, s: Sensed) -> tuple[Commands, Box, np.ndarray]:
     """Guidance (9) with u_hat_e = u_hat - u_o, the box (21) and the packed problem (22)."""
-    cmd = commands(P.guidance, s.pp, s.geo, X[S_TH], s.rate, X[S_UHAT] - X[S_UO],
-                   X[S_QHAT] - X[S_QO])  # fmt: skip
+    cmd = commands(
+        P.guidance, s.pp, s.geo, X[S_TH], s.rate, X[S_UHAT] - X[S_UO], X[S_QHAT] - X[S_QO]
+    )
     u, q = X[S_U], X[S_Q]
     box = admissible_box(P.governor, P.bounds, s.sb, u, q, X[S_SIGU], X[S_SIGQ])
     return cmd, box, pose(P.governor, box, u, q, cmd.u_c, cmd.q_c)
@@ -165,9 +303,18 @@ def governor_needs_solver(box: Box, d: np.ndarray) -> bool:
 
 
 @numba.njit(cache=True)
-def governor_apply(P: LoopParams, X: np.ndarray, cmd: Commands, box: Box, d: np.ndarray,
-                   r0: float, r1: float, y: float, iterations: int,
-                   converged: bool) -> Control:  # fmt: skip
+def governor_apply(
+    P: LoopParams,
+    X: np.ndarray,
+    cmd: Commands,
+    box: Box,
+    d: np.ndarray,
+    r0: float,
+    r1: float,
+    y: float,
+    iterations: int,
+    converged: bool,
+) -> Control:
     """The checked answer, the network's state for the next period, and law (17)."""
     u, q = X[S_U], X[S_Q]
     out: GovernorOut = finish(d, box, u, q, r0, r1, y, iterations, converged)
@@ -179,8 +326,21 @@ def governor_apply(P: LoopParams, X: np.ndarray, cmd: Commands, box: Box, d: np.
     gp: GovernorParams = P.governor
     tau_u = eso_law(P.m_u, gp.k_u, u, out.u_o, X[S_SIGU])  # (17)
     tau_q = eso_law(P.m_q, gp.k_q, q, out.q_o, X[S_SIGQ])
-    return Control(tau_u, tau_q, cmd.u_c, cmd.q_c, out.u_o, out.q_o, cmd.theta_e, out.status,
-                   out.gap, out.iterations, out.y, out.energy_active, 0.0)  # fmt: skip
+    return Control(
+        tau_u,
+        tau_q,
+        cmd.u_c,
+        cmd.q_c,
+        out.u_o,
+        out.q_o,
+        cmd.theta_e,
+        out.status,
+        out.gap,
+        out.iterations,
+        out.y,
+        out.energy_active,
+        0.0,
+    )
 
 
 @numba.njit(cache=True)
@@ -196,8 +356,7 @@ def control_proposed(P: LoopParams, X: np.ndarray, s: Sensed, capture: np.ndarra
 
 
 @numba.njit(cache=True)
-def capture_fields(P: LoopParams, X: np.ndarray, cmd: Commands, box: Box,
-                   out: np.ndarray) -> None:  # fmt: skip
+def capture_fields(P: LoopParams, X: np.ndarray, cmd: Commands, box: Box, out: np.ndarray) -> None:
     """The problem (22) posed this period, in the field order of the batch contract."""
     gp = P.governor
     out[0], out[1], out[2], out[3] = gp.lam1_u, gp.lam2_u, gp.lam1_q, gp.lam2_q
@@ -213,8 +372,21 @@ def control_eso(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
     gp = P.governor
     tau_u = eso_law(P.m_u, gp.k_u, X[S_U], cmd.u_c, X[S_SIGU])
     tau_q = eso_law(P.m_q, gp.k_q, X[S_Q], cmd.q_c, X[S_SIGQ])
-    return Control(tau_u, tau_q, cmd.u_c, cmd.q_c, cmd.u_c, cmd.q_c, cmd.theta_e, STATUS_NONE,
-                   math.nan, 0, math.nan, False, 0.0)  # fmt: skip
+    return Control(
+        tau_u,
+        tau_q,
+        cmd.u_c,
+        cmd.q_c,
+        cmd.u_c,
+        cmd.q_c,
+        cmd.theta_e,
+        STATUS_NONE,
+        math.nan,
+        0,
+        math.nan,
+        False,
+        0.0,
+    )
 
 
 @numba.njit(cache=True)
@@ -223,8 +395,21 @@ def control_pi(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
     cmd = baseline_commands(P, X, s)
     tau_u, X[S_IU] = pi_law(P.kp_u, P.ki_u, P.dt, X[S_IU], X[S_U], cmd.u_c)
     tau_q, X[S_IQ] = pi_law(P.kp_q, P.ki_q, P.dt, X[S_IQ], X[S_Q], cmd.q_c)
-    return Control(tau_u, tau_q, cmd.u_c, cmd.q_c, cmd.u_c, cmd.q_c, cmd.theta_e, STATUS_NONE,
-                   math.nan, 0, math.nan, False, 0.0)  # fmt: skip
+    return Control(
+        tau_u,
+        tau_q,
+        cmd.u_c,
+        cmd.q_c,
+        cmd.u_c,
+        cmd.q_c,
+        cmd.theta_e,
+        STATUS_NONE,
+        math.nan,
+        0,
+        math.nan,
+        False,
+        0.0,
+    )
 
 
 @numba.njit(cache=True)
@@ -232,15 +417,30 @@ def actuate(P: LoopParams, s: Sensed, tau_u: float, tau_q: float) -> tuple[float
     """The inputs the plant receives: clipped to (4) when the actuators saturate."""
     b = P.bounds
     if b.saturate:
-        return (min(max(tau_u, b.tau_u_min), b.tau_u_max),
-                min(max(tau_q, s.sb.tau_q_min), s.sb.tau_q_max))  # fmt: skip
+        return (
+            min(max(tau_u, b.tau_u_min), b.tau_u_max),
+            min(max(tau_q, s.sb.tau_q_min), s.sb.tau_q_max),
+        )
     return tau_u, tau_q
 
 
 @numba.njit(cache=True)
-def write_log(P: LoopParams, row: np.ndarray, k: int, X: np.ndarray, s: Sensed, c: Control,
-              tau_u: float, tau_q: float, d: np.ndarray, control_time: float, f_u: float,
-              f_q: float, m_u: float, m_q: float) -> None:  # fmt: skip
+def write_log(
+    P: LoopParams,
+    row: np.ndarray,
+    k: int,
+    X: np.ndarray,
+    s: Sensed,
+    c: Control,
+    tau_u: float,
+    tau_q: float,
+    d: np.ndarray,
+    control_time: float,
+    f_u: float,
+    f_q: float,
+    m_u: float,
+    m_q: float,
+) -> None:
     """One log row. ``sigma_u``, ``sigma_q`` are (12) with the nominal masses: what the ESO
     estimates (``u' - tau_u / m_u_nominal``, from the plant's forces ``f`` and true masses
     ``m``), so the ESO's error is measured against its own target even when the nominal
@@ -259,8 +459,12 @@ def write_log(P: LoopParams, row: np.ndarray, k: int, X: np.ndarray, s: Sensed, 
     row[L_QLO], row[L_QHI] = s.sb.q_lower, s.sb.q_upper
     row[L_SIGU] = (f_u + d[0] + tau_u) / m_u - tau_u / P.m_u
     row[L_SIGQ] = (f_q + d[2] + tau_q) / m_q - tau_q / P.m_q
-    row[L_SIGUH], row[L_SIGQH], row[L_UHAT], row[L_QHAT] = (X[S_SIGU], X[S_SIGQ], X[S_UHAT],
-                                                          X[S_QHAT])  # fmt: skip
+    row[L_SIGUH], row[L_SIGQH], row[L_UHAT], row[L_QHAT] = (
+        X[S_SIGU],
+        X[S_SIGQ],
+        X[S_UHAT],
+        X[S_QHAT],
+    )
     row[L_DU], row[L_DW], row[L_DQ] = d[0], d[1], d[2]
     row[L_STATUS], row[L_GAP], row[L_ITS] = c.status, c.gap, c.iterations
     row[L_Y], row[L_EACT], row[L_SLACK] = c.y, 1.0 if c.energy_active else 0.0, c.slack
@@ -268,8 +472,9 @@ def write_log(P: LoopParams, row: np.ndarray, k: int, X: np.ndarray, s: Sensed, 
 
 
 @numba.njit(cache=True)
-def advance_controller(P: LoopParams, X: np.ndarray, s: Sensed, tau_u: float, tau_q: float,
-                       chi_rate: float) -> None:  # fmt: skip
+def advance_controller(
+    P: LoopParams, X: np.ndarray, s: Sensed, tau_u: float, tau_q: float, chi_rate: float
+) -> None:
     """ESO (13), filter and path update (7) over one period.
 
     ``chi_rate`` NaN means the guidance's own path update; a controller that owns the path
@@ -296,8 +501,15 @@ def set_plant_state(X: np.ndarray, st: tuple) -> bool:
 
 
 @numba.njit(cache=True)
-def advance(P: LoopParams, X: np.ndarray, s: Sensed, tau_u: float, tau_q: float,
-            d: np.ndarray, chi_rate: float) -> bool:  # fmt: skip
+def advance(
+    P: LoopParams,
+    X: np.ndarray,
+    s: Sensed,
+    tau_u: float,
+    tau_q: float,
+    d: np.ndarray,
+    chi_rate: float,
+) -> bool:
     """:func:`advance_controller`, then the plant by RK4 over the period; False if diverged."""
     advance_controller(P, X, s, tau_u, tau_q, chi_rate)
     st = (X[0], X[1], X[2], X[3], X[4], X[5])
@@ -308,8 +520,16 @@ def advance(P: LoopParams, X: np.ndarray, s: Sensed, tau_u: float, tau_q: float,
 
 
 @numba.njit(cache=True)
-def run_compiled(P: LoopParams, controller: int, X: np.ndarray, dist: np.ndarray,
-                 log: np.ndarray, capture: np.ndarray, k0: int, k1: int) -> tuple[int, bool]:  # fmt: skip
+def run_compiled(
+    P: LoopParams,
+    controller: int,
+    X: np.ndarray,
+    dist: np.ndarray,
+    log: np.ndarray,
+    capture: np.ndarray,
+    k0: int,
+    k1: int,
+) -> tuple[int, bool]:
     """Steps ``k0 .. k1-1`` of a built-in controller's loop, every kernel compiled.
 
     ``capture`` is ``(n, 15)`` to record every governor instance, or ``(0, 15)``. Returns the

@@ -16,9 +16,15 @@ import numpy as np
 from study.governor import GovernorStatus
 
 __all__ = [
-    "BAND", "EXCESS_TOL", "HF_CUTOFF_HZ", "actuator_realism", "error_norm", "excess", "jsonable",
+    "BAND",
+    "EXCESS_TOL",
+    "HF_CUTOFF_HZ",
+    "actuator_realism",
+    "error_norm",
+    "excess",
+    "jsonable",
     "summarise_run",
-]  # fmt: skip
+]
 
 # Error-norm band for "time to enter" (m and rad mixed, as in the paper's Fig. 7 norm).
 BAND = 0.05
@@ -58,8 +64,7 @@ def actuator_realism(tau: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float)
     signal's power, the RMS slew rate, and the share of steps on (or beyond) a bound.
     """
     if tau.size < 8:
-        return {"rms_above_1hz": 0.0, "hf_power_share": 0.0, "rms_slew": 0.0,
-                "at_bound_share": 0.0}  # fmt: skip
+        return {"rms_above_1hz": 0.0, "hf_power_share": 0.0, "rms_slew": 0.0, "at_bound_share": 0.0}
     x = tau - tau.mean()
     X = np.fft.rfft(x)
     f = np.fft.rfftfreq(x.size, dt)
@@ -72,9 +77,12 @@ def actuator_realism(tau: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float)
     hf = float(power[f > HF_CUTOFF_HZ].sum())
     near = AT_BOUND * (hi - lo)
     at_bound = (tau >= hi - near) | (tau <= lo + near)
-    return {"rms_above_1hz": math.sqrt(hf), "hf_power_share": hf / total if total > 0 else 0.0,
-            "rms_slew": float(np.sqrt(np.mean((np.diff(tau) / dt) ** 2))),
-            "at_bound_share": float(at_bound.mean())}  # fmt: skip
+    return {
+        "rms_above_1hz": math.sqrt(hf),
+        "hf_power_share": hf / total if total > 0 else 0.0,
+        "rms_slew": float(np.sqrt(np.mean((np.diff(tau) / dt) ** 2))),
+        "at_bound_share": float(at_bound.mean()),
+    }
 
 
 def _tracking(t: np.ndarray, cols: dict, dt: float) -> dict:
@@ -83,8 +91,11 @@ def _tracking(t: np.ndarray, cols: dict, dt: float) -> dict:
     tail = slice(int(0.8 * n), n)
     for c in ("x_e", "z_e", "theta_e"):
         e = cols[c]
-        out[c] = {"iae": float(np.abs(e).sum() * dt), "rms": float(np.sqrt(np.mean(e * e))),
-                  "rms_last20": float(np.sqrt(np.mean(e[tail] ** 2)))}  # fmt: skip
+        out[c] = {
+            "iae": float(np.abs(e).sum() * dt),
+            "rms": float(np.sqrt(np.mean(e * e))),
+            "rms_last20": float(np.sqrt(np.mean(e[tail] ** 2))),
+        }
     norm = error_norm(cols["x_e"], cols["z_e"], cols["theta_e"])
     out["norm_iae"] = float(norm.sum() * dt)
     out["final_norm"] = float(norm[-1])
@@ -116,23 +127,27 @@ def summarise_run(run) -> dict:
     d = sc.disturbance
     w0, w1 = d.step_start, d.step_end
     steady_from = max(TRANSIENT_END, w1)
-    masks = {"all": np.ones(t.size, bool), "transient": t < TRANSIENT_END,
-             "window": (t >= w0) & (t < w1)}  # fmt: skip
+    masks = {
+        "all": np.ones(t.size, bool),
+        "transient": t < TRANSIENT_END,
+        "window": (t >= w0) & (t < w1),
+    }
     b = sc.bounds
-    exc = {"u": excess(cols["tau_u"], cols["tau_u_min"], cols["tau_u_max"]),
-           "q": excess(cols["tau_q"], cols["tau_q_min"], cols["tau_q_max"])}  # fmt: skip
+    exc = {
+        "u": excess(cols["tau_u"], cols["tau_u_min"], cols["tau_u_max"]),
+        "q": excess(cols["tau_q"], cols["tau_q_min"], cols["tau_q_max"]),
+    }
     viol = {ch: {k: _violations(exc[ch], m, dt) for k, m in masks.items()} for ch in exc}
     u_lo, u_hi = np.full(t.size, b.u_lower), np.full(t.size, b.u_upper)
     speed = {
-        "u": excess(cols["u"], u_lo, u_hi), "q": excess(cols["q"], cols["q_lower"],
-                                                       cols["q_upper"]),
+        "u": excess(cols["u"], u_lo, u_hi),
+        "q": excess(cols["q"], cols["q_lower"], cols["q_upper"]),
         "u_c": excess(cols["u_c"], u_lo, u_hi),
         "q_c": excess(cols["q_c"], cols["q_lower"], cols["q_upper"]),
         "u_o": excess(cols["u_o"], u_lo, u_hi),
         "q_o": excess(cols["q_o"], cols["q_lower"], cols["q_upper"]),
-    }  # fmt: skip
-    velocity = {k: {w: _violations(v, m, dt) for w, m in masks.items()}
-                for k, v in speed.items()}  # fmt: skip
+    }
+    velocity = {k: {w: _violations(v, m, dt) for w, m in masks.items()} for k, v in speed.items()}
     settled = t >= ESO_SETTLE
     eso = {}
     for ch in ("u", "q"):
@@ -144,44 +159,68 @@ def summarise_run(run) -> dict:
                 continue
             rms_err = float(np.sqrt(np.mean((sh[m] - s[m]) ** 2)))
             rms = float(np.sqrt(np.mean(s[m] ** 2)))
-            entry[name] = {"rms_error": rms_err, "rms_sigma": rms,
-                           "relative": rms_err / rms if rms > 0 else None}  # fmt: skip
+            entry[name] = {
+                "rms_error": rms_err,
+                "rms_sigma": rms,
+                "relative": rms_err / rms if rms > 0 else None,
+            }
         eso[ch] = {**entry["settled"], "window": entry["window"]}
     steady = t >= steady_from
     actuator = {
         "from_s": steady_from,
-        "u": actuator_realism(cols["tau_u"][steady], cols["tau_u_min"][steady],
-                              cols["tau_u_max"][steady], dt),
-        "q": actuator_realism(cols["tau_q"][steady], cols["tau_q_min"][steady],
-                              cols["tau_q_max"][steady], dt),
-    }  # fmt: skip
+        "u": actuator_realism(
+            cols["tau_u"][steady], cols["tau_u_min"][steady], cols["tau_u_max"][steady], dt
+        ),
+        "q": actuator_realism(
+            cols["tau_q"][steady], cols["tau_q_min"][steady], cols["tau_q_max"][steady], dt
+        ),
+    }
     ct = cols["control_time_s"][1:]  # the first call loads compiled kernels
     ct = ct[np.isfinite(ct)]
-    control_time = {"p50_s": float(np.percentile(ct, 50)) if ct.size else None,
-                    "p99_s": float(np.percentile(ct, 99)) if ct.size else None,
-                    "max_s": float(ct.max()) if ct.size else None,
-                    "overrun_share": float((ct > dt).mean()) if ct.size else None,
-                    "measured_in": run.loop}  # fmt: skip
-    tau2 = {"tau_u": float(np.sum(cols["tau_u"] ** 2) * dt),
-            "tau_q": float(np.sum(cols["tau_q"] ** 2) * dt)}  # fmt: skip
+    control_time = {
+        "p50_s": float(np.percentile(ct, 50)) if ct.size else None,
+        "p99_s": float(np.percentile(ct, 99)) if ct.size else None,
+        "max_s": float(ct.max()) if ct.size else None,
+        "overrun_share": float((ct > dt).mean()) if ct.size else None,
+        "measured_in": run.loop,
+    }
+    tau2 = {
+        "tau_u": float(np.sum(cols["tau_u"] ** 2) * dt),
+        "tau_q": float(np.sum(cols["tau_q"] ** 2) * dt),
+    }
     out = {
-        "scenario": sc.name, "controller": run.controller, "solver": run.solver,
-        "seed": d.seed, "steps": int(t.size), "dt": dt, "loop": run.loop,
-        "diverged_at_s": run.diverged_at_s, "wall_s": run.wall_s,
-        "tracking": _tracking(t, cols, dt), "input_violations": viol, "velocity": velocity,
-        "eso": eso, "actuator": actuator, "control_time": control_time,
+        "scenario": sc.name,
+        "controller": run.controller,
+        "solver": run.solver,
+        "seed": d.seed,
+        "steps": int(t.size),
+        "dt": dt,
+        "loop": run.loop,
+        "diverged_at_s": run.diverged_at_s,
+        "wall_s": run.wall_s,
+        "tracking": _tracking(t, cols, dt),
+        "input_violations": viol,
+        "velocity": velocity,
+        "eso": eso,
+        "actuator": actuator,
+        "control_time": control_time,
         "control_effort": tau2,
-        "windows": {"transient_end_s": TRANSIENT_END, "window_s": [w0, w1],
-                    "steady_from_s": steady_from},
-    }  # fmt: skip
+        "windows": {
+            "transient_end_s": TRANSIENT_END,
+            "window_s": [w0, w1],
+            "steady_from_s": steady_from,
+        },
+    }
     if run.controller == "proposed":
         out["governor"] = _governor(sc, cols, exc, speed, masks)
     if "mpc_status" in cols:
         st = cols["mpc_status"]
         slack = cols["slack"]
-        out["mpc"] = {"status_counts": _counts(st),
-                      "slack_active_steps": int((slack > 1e-9).sum()),
-                      "slack_max": float(slack.max()) if slack.size else 0.0}  # fmt: skip
+        out["mpc"] = {
+            "status_counts": _counts(st),
+            "slack_active_steps": int((slack > 1e-9).sum()),
+            "slack_max": float(slack.max()) if slack.size else 0.0,
+        }
     return out
 
 
@@ -208,14 +247,15 @@ def _governor(sc, cols, exc, speed, masks) -> dict:
         "status_shares": shares,
         "energy_active_share": float(cols["governor_energy_active"].mean()),
         "energy_active_steps": int(cols["governor_energy_active"].sum()),
-        "max_input_excess_when_feasible": float(max(exc["u"][feasible].max(initial=0.0),
-                                                    exc["q"][feasible].max(initial=0.0))),
+        "max_input_excess_when_feasible": float(
+            max(exc["u"][feasible].max(initial=0.0), exc["q"][feasible].max(initial=0.0))
+        ),
         "max_u_o_excess_of_20_when_feasible": float(speed["u_o"][ok].max(initial=0.0)),
         "max_q_o_excess_of_20_when_feasible": float(speed["q_o"][ok].max(initial=0.0)),
         "q_o_outside_20_steps": int((speed["q_o"] > EXCESS_TOL).sum()),
-        "q_o_outside_20_relaxed_steps": int(((speed["q_o"] > EXCESS_TOL)
-                                             & (st == GovernorStatus.RELAXED_VELOCITY.label))
-                                            .sum()),
+        "q_o_outside_20_relaxed_steps": int(
+            ((speed["q_o"] > EXCESS_TOL) & (st == GovernorStatus.RELAXED_VELOCITY.label)).sum()
+        ),
         "u_o_range": [float(cols["u_o"].min()), float(cols["u_o"].max())],
         "gap_max": float(np.nanmax(gap)) if np.isfinite(gap).any() else None,
         "gap_median": float(np.nanmedian(gap)) if np.isfinite(gap).any() else None,
@@ -225,9 +265,10 @@ def _governor(sc, cols, exc, speed, masks) -> dict:
         "window_max_modification_u": float(du[win].max(initial=0.0)),
         "window_max_modification_q": float(dq[win].max(initial=0.0)),
         "window_modified_share": float(((du[win] > 1e-6) | (dq[win] > 1e-6)).mean())
-        if win.any() else 0.0,
+        if win.any()
+        else 0.0,
         "constraint_active_share": float(((du > 1e-6) | (dq > 1e-6)).mean()),
-    }  # fmt: skip
+    }
 
 
 def jsonable(obj: Any) -> Any:

@@ -75,9 +75,11 @@ def check_mpc_available(sc) -> None:
     except ImportError:
         raise StudyError("the MPC needs casadi (pip install casadi)") from None
     if sc.mpc.solver == "acados":
-        raise StudyError("mpc.solver = acados: the acados Python interface is not installed "
-                         "here (it cannot be installed from PyPI by this project's files); "
-                         "use ipopt or rti")  # fmt: skip
+        raise StudyError(
+            "mpc.solver = acados: the acados Python interface is not installed "
+            "here (it cannot be installed from PyPI by this project's files); "
+            "use ipopt or rti"
+        )
 
 
 def make_mpc(sc, truth=None) -> MpcController:
@@ -129,14 +131,14 @@ class MpcController:
             # the ESO's model (12): sigma_hat holds everything but tau/m; w held
             f_u = self.setup.m_u * sig_u
             f_q = self.setup.m_q * sig_q
-            d = kinetics.py_func(s, f_u, 0.0, f_q, self.setup.m_u, 1.0, self.setup.m_q, tau_u,
-                                 tau_q, 0.0, 0.0, 0.0)  # fmt: skip
+            d = kinetics.py_func(
+                s, f_u, 0.0, f_q, self.setup.m_u, 1.0, self.setup.m_q, tau_u, tau_q, 0.0, 0.0, 0.0
+            )
             dw = 0.0
         else:
             vp, hydro = self.truth
             fu, fw, fq = hydro(vp, th, u, w, q)
-            d = kinetics.py_func(s, fu, fw, fq, vp.m_u, vp.m_w, vp.m_q, tau_u, tau_q, 0.0,
-                                 0.0, 0.0)  # fmt: skip
+            d = kinetics.py_func(s, fu, fw, fq, vp.m_u, vp.m_w, vp.m_q, tau_u, tau_q, 0.0, 0.0, 0.0)
             dw = d[4]
         return ca.vertcat(d[0], d[1], d[2], d[3], dw, d[5], v)
 
@@ -180,24 +182,36 @@ class MpcController:
             Xn = Xs[k + 1]
             sbn = speed_bounds.py_func(bp, Xn[3])
             S = Ss[k]
-            g += [Xn[3] - bp.u_upper - S[0], bp.u_lower - Xn[3] - S[1],
-                  Xn[5] - sbn.q_upper - S[2], sbn.q_lower - Xn[5] - S[3]]
+            g += [
+                Xn[3] - bp.u_upper - S[0],
+                bp.u_lower - Xn[3] - S[1],
+                Xn[5] - sbn.q_upper - S[2],
+                sbn.q_lower - Xn[5] - S[3],
+            ]
             lbg += [-ca.inf] * 4
             ubg += [0.0] * 4
             pt = path_point.py_func(pp, X[6])
             x_e, z_e = path_errors.py_func(X[0], X[1], pt.x_d, pt.z_d, pt.theta_d)
             du = (U[0:2] - prev) / h
-            res += [math.sqrt(2 * m.w_x) * x_e, math.sqrt(2 * m.w_z) * z_e,
-                    math.sqrt(2 * m.w_theta) * (X[2] - pt.theta_d),
-                    math.sqrt(2 * m.w_progress) * (U[2] - self.v_s),
-                    math.sqrt(2 * m.w_tau_u) * U[0], math.sqrt(2 * m.w_tau_q) * U[1],
-                    math.sqrt(2 * m.w_dtau_u) * du[0], math.sqrt(2 * m.w_dtau_q) * du[1]]
+            res += [
+                math.sqrt(2 * m.w_x) * x_e,
+                math.sqrt(2 * m.w_z) * z_e,
+                math.sqrt(2 * m.w_theta) * (X[2] - pt.theta_d),
+                math.sqrt(2 * m.w_progress) * (U[2] - self.v_s),
+                math.sqrt(2 * m.w_tau_u) * U[0],
+                math.sqrt(2 * m.w_tau_q) * U[1],
+                math.sqrt(2 * m.w_dtau_u) * du[0],
+                math.sqrt(2 * m.w_dtau_q) * du[1],
+            ]
             prev = U[0:2]
         XN = Xs[N]
         pt = path_point.py_func(pp, XN[6])
         x_e, z_e = path_errors.py_func(XN[0], XN[1], pt.x_d, pt.z_d, pt.theta_d)
-        res += [math.sqrt(2 * m.w_x) * x_e, math.sqrt(2 * m.w_z) * z_e,
-                math.sqrt(2 * m.w_theta) * (XN[2] - pt.theta_d)]
+        res += [
+            math.sqrt(2 * m.w_x) * x_e,
+            math.sqrt(2 * m.w_z) * z_e,
+            math.sqrt(2 * m.w_theta) * (XN[2] - pt.theta_d),
+        ]
         # the slacks carry the exact (L1) penalty and, for a well-conditioned QP, a unit
         # quadratic one (which does not change where they are zero)
         Sv = ca.vertcat(*Ss)
@@ -217,14 +231,24 @@ class MpcController:
         self.lbw, self.ubw = np.array(lbw), np.array(ubw)
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
         nlp = {"x": w, "f": cost, "g": ca.vertcat(*g), "p": P}
-        ipopt = {"print_level": 0, "tol": 1e-8, "acceptable_tol": 1e-6,
-                 "warm_start_init_point": "yes", "sb": "yes",
-                 "max_iter": m.max_iter if self.solver_kind == "ipopt" else m.rt_max_iter}
+        ipopt = {
+            "print_level": 0,
+            "tol": 1e-8,
+            "acceptable_tol": 1e-6,
+            "warm_start_init_point": "yes",
+            "sb": "yes",
+            "max_iter": m.max_iter if self.solver_kind == "ipopt" else m.rt_max_iter,
+        }
         opts = {"print_time": False, "ipopt": ipopt}
         if self.solver_kind == "realtime" and m.jit and _compiler_available():
             # the problem's functions compiled to C once (a few seconds): about 20 % faster
-            opts.update({"jit": True, "compiler": "shell",
-                         "jit_options": {"flags": ["-O2"], "verbose": False}})
+            opts.update(
+                {
+                    "jit": True,
+                    "compiler": "shell",
+                    "jit_options": {"flags": ["-O2"], "verbose": False},
+                }
+            )
         self.solver = ca.nlpsol("mpc", "ipopt", nlp, opts)
         self.n_w = w.shape[0]
 
@@ -244,8 +268,14 @@ class MpcController:
             w0, lam_x, lam_g = self._initial_guess(x0), None, None
         else:
             w0, lam_x, lam_g = self.warm
-        args = {"x0": w0, "p": p, "lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg,
-                "ubg": self.ubg}  # fmt: skip
+        args = {
+            "x0": w0,
+            "p": p,
+            "lbx": self.lbw,
+            "ubx": self.ubw,
+            "lbg": self.lbg,
+            "ubg": self.ubg,
+        }
         if lam_x is not None:
             args["lam_x0"], args["lam_g0"] = lam_x, lam_g
         t0 = time.perf_counter()
@@ -283,5 +313,11 @@ class MpcController:
         self.u_prev = np.array([tau_u, tau_q])
         self.chi_rate = v
         self.chi += meas.dt * v
-        return ControlOutput(tau_u, tau_q, status=status, slack=float(slacks.max(initial=0.0)),
-                             chi_rate=v, iterations=iters)
+        return ControlOutput(
+            tau_u,
+            tau_q,
+            status=status,
+            slack=float(slacks.max(initial=0.0)),
+            chi_rate=v,
+            iterations=iters,
+        )

@@ -47,14 +47,18 @@ def eso_channel_params(k1: float, k2: float, mass: float, dt: float) -> EsoChann
     M = np.zeros((4, 4))
     M[:2, :2], M[:2, 2:] = A * dt, B * dt
     E = expm(M)
-    return EsoChannel(*(float(v) for v in E[:2, :2].ravel()),
-                      *(float(v) for v in E[:2, 2:].ravel()), float(mass))  # fmt: skip
+    return EsoChannel(
+        *(float(v) for v in E[:2, :2].ravel()), *(float(v) for v in E[:2, 2:].ravel()), float(mass)
+    )
 
 
 @numba.njit(cache=True)
-def eso_update(p: EsoChannel, v_hat: float, sigma_hat: float, v: float,
-               tau: float) -> tuple[float, float]:  # fmt: skip
+def eso_update(
+    p: EsoChannel, v_hat: float, sigma_hat: float, v: float, tau: float
+) -> tuple[float, float]:
     """Advance one period with the measurement v and the input tau held."""
     f = tau / p.mass
-    return (p.a11 * v_hat + p.a12 * sigma_hat + p.b11 * v + p.b12 * f,
-            p.a21 * v_hat + p.a22 * sigma_hat + p.b21 * v + p.b22 * f)  # fmt: skip
+    return (
+        p.a11 * v_hat + p.a12 * sigma_hat + p.b11 * v + p.b12 * f,
+        p.a21 * v_hat + p.a22 * sigma_hat + p.b21 * v + p.b22 * f,
+    )

@@ -16,8 +16,7 @@ import numpy as np
 
 from study.scenario import PathSpec
 
-__all__ = ["DesiredPath", "PathParams", "PathPoint", "PathProtocol", "path_params",
-           "path_point"]  # fmt: skip
+__all__ = ["DesiredPath", "PathParams", "PathPoint", "PathProtocol", "path_params", "path_point"]
 
 POLYNOMIAL, LINE, SINE = 0, 1, 2
 _KINDS = {"polynomial": POLYNOMIAL, "line": LINE, "sine": SINE}
@@ -46,9 +45,14 @@ class PathPoint(NamedTuple):
 
 def path_params(spec: PathSpec) -> PathParams:
     """The kernel record of a scenario's path."""
-    return PathParams(_KINDS[spec.kind], np.asarray(spec.coefficients or (0.0,), dtype=float),
-                      spec.depth, spec.slope, spec.amplitude,
-                      2.0 * math.pi / spec.wavelength)  # fmt: skip
+    return PathParams(
+        _KINDS[spec.kind],
+        np.asarray(spec.coefficients or (0.0,), dtype=float),
+        spec.depth,
+        spec.slope,
+        spec.amplitude,
+        2.0 * math.pi / spec.wavelength,
+    )
 
 
 @numba.njit(cache=True)

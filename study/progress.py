@@ -38,8 +38,9 @@ class Progress:
         False silences everything (tests, library use).
     """
 
-    def __init__(self, command: str, stages: Sequence[str], enabled: bool = True,
-                 stream=None) -> None:  # fmt: skip
+    def __init__(
+        self, command: str, stages: Sequence[str], enabled: bool = True, stream=None
+    ) -> None:
         self.command, self.stages = command, list(stages)
         self.enabled = enabled
         self.stream = stream or sys.stderr
@@ -66,9 +67,17 @@ class Progress:
         if self.tty:
             from tqdm import tqdm
 
-            bar = tqdm(total=total, desc=label, file=self.stream, leave=True, unit="step",
-                       bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
-                       "[{elapsed}<{remaining}]" if total else "{desc}: {elapsed}")  # fmt: skip
+            bar = tqdm(
+                total=total,
+                desc=label,
+                file=self.stream,
+                leave=True,
+                unit="step",
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+                "[{elapsed}<{remaining}]"
+                if total
+                else "{desc}: {elapsed}",
+            )
         elif self.enabled:
             print(f"{self.command}: {label} ...{self._eta(i)}", file=self.stream, flush=True)
         t = time.perf_counter()
@@ -85,8 +94,11 @@ class Progress:
             if bar is not None:
                 bar.close()
             elif self.enabled:
-                print(f"{self.command}: {label} done in {took:.1f} s{self._eta(i + 1)}",
-                      file=self.stream, flush=True)  # fmt: skip
+                print(
+                    f"{self.command}: {label} done in {took:.1f} s{self._eta(i + 1)}",
+                    file=self.stream,
+                    flush=True,
+                )
 
     def finish(self) -> None:
         """Remember this run's stage times for the next run's estimate."""

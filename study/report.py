@@ -28,7 +28,6 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from study.claims import evaluate_claims
@@ -42,11 +41,29 @@ __all__ = ["MARKER", "STAGES", "ReportData", "build_report", "compute", "publish
 
 MARKER = ".auv-study-report"
 NOTES_FILE = Path(__file__).with_name("reproduction_notes.md")
-STAGES = ("closed loops", "MPC", "analyses", "headline timing", "solver benchmark", "verify",
-          "cross-validation", "campaigns", "sensitivity", "test set", "scenarios", "document")
+STAGES = (
+    "closed loops",
+    "MPC",
+    "analyses",
+    "headline timing",
+    "solver benchmark",
+    "verify",
+    "cross-validation",
+    "campaigns",
+    "sensitivity",
+    "test set",
+    "scenarios",
+    "document",
+)
 # raw tables: per solve or per run, with timings: regenerated, not committed
-_IGNORED = ("compare/results.csv", "compare/units/", "campaigns/*/runs.parquet/",
-            "testset/instances.csv", "solver_benchmark_long.csv", "sensitivity/sensitivity.csv")
+_IGNORED = (
+    "compare/results.csv",
+    "compare/units/",
+    "campaigns/*/runs.parquet/",
+    "testset/instances.csv",
+    "solver_benchmark_long.csv",
+    "sensitivity/sensitivity.csv",
+)
 
 
 @dataclass
@@ -93,12 +110,21 @@ def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
         ax.set(xlabel=r"$x$ (m)", ylabel=r"$z$ (m, down)", title="Fig. 3: path following")
         ax.legend()
         save(fig, folder, "fig3_path")
-    out.append(("fig3_path", "The vehicle's path with each controller against the desired "
-                "parabola (the paper's Fig. 3). All start 10 m before the path's start point."))
+    out.append(
+        (
+            "fig3_path",
+            "The vehicle's path with each controller against the desired "
+            "parabola (the paper's Fig. 3). All start 10 m before the path's start point.",
+        )
+    )
     with style():
         fig, axs = new_figure(6.4, 4.8, rows=3, sharex=True)
-        for ax, col, lab in zip(axs, ("x_e", "z_e", "theta_e"),
-                                (r"$x_e$ (m)", r"$z_e$ (m)", r"$\theta_e$ (rad)"), strict=True):
+        for ax, col, lab in zip(
+            axs,
+            ("x_e", "z_e", "theta_e"),
+            (r"$x_e$ (m)", r"$z_e$ (m)", r"$\theta_e$ (rad)"),
+            strict=True,
+        ):
             _window(ax, sc)
             ax.plot(p.t, p[col])
             ax.set(ylabel=lab)
@@ -106,14 +132,20 @@ def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
         axs[0].set_title("Fig. 4: path-following errors (proposed)")
         save(fig, folder, "fig4_errors")
     s = jsonable(summarise_run(runs["proposed"]))
-    out.append(("fig4_errors", f"Errors of the proposed controller (Fig. 4). ||e|| enters the "
-                f"{s['tracking']['band']} band at {fmt(s['tracking']['time_to_band_s'])} s and "
-                f"ends at {fmt(s['tracking']['final_norm'])}; the grey band is the sudden-change "
-                f"window."))  # fmt: skip
+    out.append(
+        (
+            "fig4_errors",
+            f"Errors of the proposed controller (Fig. 4). ||e|| enters the "
+            f"{s['tracking']['band']} band at {fmt(s['tracking']['time_to_band_s'])} s and "
+            f"ends at {fmt(s['tracking']['final_norm'])}; the grey band is the sudden-change "
+            f"window.",
+        )
+    )
     with style():
         fig, axs = new_figure(6.4, 4.0, rows=2, sharex=True)
-        for ax, ch, lab in zip(axs, ("u", "q"), (r"$\sigma_u$ (m/s$^2$)",
-                                                 r"$\sigma_q$ (rad/s$^2$)"), strict=True):
+        for ax, ch, lab in zip(
+            axs, ("u", "q"), (r"$\sigma_u$ (m/s$^2$)", r"$\sigma_q$ (rad/s$^2$)"), strict=True
+        ):
             _window(ax, sc)
             ax.plot(p.t, p[f"sigma_{ch}"], label=r"$\sigma$ (true, nominal masses)")
             ax.plot(p.t, p[f"sigma_{ch}_hat"], "--", label=r"$\hat\sigma$ (ESO)")
@@ -122,10 +154,15 @@ def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
         axs[-1].set(xlabel=r"$t$ (s)")
         axs[0].set_title("Fig. 5: total uncertainty and its estimate")
         save(fig, folder, "fig5_sigma")
-    out.append(("fig5_sigma", f"The total uncertainty (12), with the nominal masses, against "
-                f"the ESO's estimate (Fig. 5): relative RMS error after 5 s "
-                f"{fmt(s['eso']['u']['relative'])} (surge), {fmt(s['eso']['q']['relative'])} "
-                f"(pitch)."))  # fmt: skip
+    out.append(
+        (
+            "fig5_sigma",
+            f"The total uncertainty (12), with the nominal masses, against "
+            f"the ESO's estimate (Fig. 5): relative RMS error after 5 s "
+            f"{fmt(s['eso']['u']['relative'])} (surge), {fmt(s['eso']['q']['relative'])} "
+            f"(pitch).",
+        )
+    )
     with style():
         fig, axs = new_figure(6.4, 4.4, rows=2, sharex=True)
         for ax, ch, lab in zip(axs, ("u", "q"), (r"$u$ (m/s)", r"$q$ (rad/s)"), strict=True):
@@ -144,54 +181,85 @@ def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
         axs[-1].set(xlabel=r"$t$ (s)")
         axs[0].set_title("Fig. 6: commanded, optimal and actual speeds")
         save(fig, folder, "fig6_speeds")
-    v = s["velocity"]
-    out.append(("fig6_speeds", f"Commanded (9), governor and actual speeds (Fig. 6). The "
-                f"commands leave the velocity bounds (20) by up to "
-                f"{fmt(max(v['u_c']['transient']['largest'], v['q_c']['transient']['largest']))}"
-                f" in the first 10 s; the governor's output by "
-                f"{fmt(max(s['governor']['max_u_o_excess_of_20_when_feasible'], s['governor']['max_q_o_excess_of_20_when_feasible']))}"
-                f" on solved steps."))  # fmt: skip
+    v, gov = s["velocity"], s["governor"]
+    cmd_excess = max(v["u_c"]["transient"]["largest"], v["q_c"]["transient"]["largest"])
+    gov_excess = max(
+        gov["max_u_o_excess_of_20_when_feasible"], gov["max_q_o_excess_of_20_when_feasible"]
+    )
+    out.append(
+        (
+            "fig6_speeds",
+            f"Commanded (9), governor and actual speeds (Fig. 6). The "
+            f"commands leave the velocity bounds (20) by up to {fmt(cmd_excess)}"
+            f" in the first 10 s; the governor's output by {fmt(gov_excess)}"
+            f" on solved steps.",
+        )
+    )
     with style():
         fig, ax = new_figure(6.4, 3.4)
         _window(ax, sc)
         for c, run in runs.items():
             L = run.log
-            ax.semilogy(L.t, error_norm(L.x_e, L.z_e, L.theta_e) + 1e-12, color=COLOURS[c],
-                        label=CONTROLLER_NAMES[c])  # fmt: skip
+            ax.semilogy(
+                L.t,
+                error_norm(L.x_e, L.z_e, L.theta_e) + 1e-12,
+                color=COLOURS[c],
+                label=CONTROLLER_NAMES[c],
+            )
         ax.axhline(0.05, color="k", lw=0.6, ls=":", label="band 0.05")
         ax.set(xlabel=r"$t$ (s)", ylabel=r"$\|e\|$ (m, rad)", title="Fig. 7: error norms")
         ax.legend(ncol=2)
         save(fig, folder, "fig7_error_norms")
     tb = {c: jsonable(summarise_run(r))["tracking"]["time_to_band_s"] for c, r in runs.items()}
-    out.append(("fig7_error_norms", "Error norms of the three controllers (Fig. 7); time to "
-                "the band: " + ", ".join(f"{CONTROLLER_NAMES[c]} {fmt(t)} s"
-                                          for c, t in tb.items()) + "."))  # fmt: skip
+    out.append(
+        (
+            "fig7_error_norms",
+            "Error norms of the three controllers (Fig. 7); time to "
+            "the band: "
+            + ", ".join(f"{CONTROLLER_NAMES[c]} {fmt(t)} s" for c, t in tb.items())
+            + ".",
+        )
+    )
     for no, ch, unit in ((8, "u", "N"), (9, "q", "N m")):
         with style():
             fig, axs = new_figure(6.4, 4.8, rows=2, sharex=True)
             for k, ax in enumerate(axs):
                 _window(ax, sc)
                 for c, run in runs.items():
-                    ax.plot(run.log.t, run.log[f"tau_{ch}"], color=COLOURS[c], lw=0.8,
-                            label=CONTROLLER_NAMES[c])  # fmt: skip
+                    ax.plot(
+                        run.log.t,
+                        run.log[f"tau_{ch}"],
+                        color=COLOURS[c],
+                        lw=0.8,
+                        label=CONTROLLER_NAMES[c],
+                    )
                 ax.plot(p.t, p[f"tau_{ch}_max"], "r:", label="bounds (4)")
                 ax.plot(p.t, p[f"tau_{ch}_min"], "r:")
                 if k == 1:  # zoom on the bounds: the lower panel keeps the detail
                     lim = 1.6 * max(abs(p[f"tau_{ch}_max"]).max(), abs(p[f"tau_{ch}_min"]).max())
                     ax.set_ylim(-lim, lim)
                 ax.set(ylabel=rf"$\tau_{ch}$ ({unit})")
-            axs[0].set_title(f"Fig. {no}: input " + rf"$\tau_{ch}$" + " (top: full range; "
-                             "bottom: near the bounds)")
+            axs[0].set_title(
+                f"Fig. {no}: input " + rf"$\tau_{ch}$" + " (top: full range; "
+                "bottom: near the bounds)"
+            )
             axs[0].legend(ncol=2, loc="upper right")
             axs[-1].set(xlabel=r"$t$ (s)")
             save(fig, folder, f"fig{no}_tau_{ch}")
-        exc = {c: jsonable(summarise_run(r))["input_violations"][ch]["all"]["largest"]
-               for c, r in runs.items()}  # fmt: skip
-        out.append((f"fig{no}_tau_{ch}", f"The {'surge' if ch == 'u' else 'pitch'} input of "
-                    f"the three controllers (Fig. {no}), with the bounds (4). The upper panel "
-                    f"shows the whole excursion, the lower one the bounds: largest excess "
-                    + ", ".join(f"{CONTROLLER_NAMES[c]} {fmt(x)} {unit}" for c, x in exc.items())
-                    + "."))  # fmt: skip
+        exc = {
+            c: jsonable(summarise_run(r))["input_violations"][ch]["all"]["largest"]
+            for c, r in runs.items()
+        }
+        out.append(
+            (
+                f"fig{no}_tau_{ch}",
+                f"The {'surge' if ch == 'u' else 'pitch'} input of "
+                f"the three controllers (Fig. {no}), with the bounds (4). The upper panel "
+                f"shows the whole excursion, the lower one the bounds: largest excess "
+                + ", ".join(f"{CONTROLLER_NAMES[c]} {fmt(x)} {unit}" for c, x in exc.items())
+                + ".",
+            )
+        )
     return out
 
 
@@ -200,8 +268,12 @@ def _mpc_figure(sc, runs: dict, folder: Path) -> tuple[str, str]:
         fig, axs = new_figure(6.4, 4.4, rows=2, sharex=True)
         for c, run in runs.items():
             L = run.log
-            axs[0].semilogy(L.t, error_norm(L.x_e, L.z_e, L.theta_e) + 1e-12,
-                            color=COLOURS.get(c), label=CONTROLLER_NAMES.get(c, c))
+            axs[0].semilogy(
+                L.t,
+                error_norm(L.x_e, L.z_e, L.theta_e) + 1e-12,
+                color=COLOURS.get(c),
+                label=CONTROLLER_NAMES.get(c, c),
+            )
             axs[1].plot(L.t, L.tau_q, color=COLOURS.get(c), lw=0.8)
         p = runs["proposed"].log
         axs[1].plot(p.t, p.tau_q_max, "r:", label="bounds (4)")
@@ -210,8 +282,11 @@ def _mpc_figure(sc, runs: dict, folder: Path) -> tuple[str, str]:
         axs[1].set(xlabel=r"$t$ (s)", ylabel=r"$\tau_q$ (N m)")
         axs[0].legend()
         save(fig, folder, "mpc_vs_governor")
-    return ("mpc_vs_governor", "Error norm and pitch input of the proposed controller, the MPC "
-            "(real-time configuration) and the MPC predicting with the true model.")
+    return (
+        "mpc_vs_governor",
+        "Error norm and pitch input of the proposed controller, the MPC "
+        "(real-time configuration) and the MPC predicting with the true model.",
+    )
 
 
 # -- compute --------------------------------------------------------------------------------
@@ -219,14 +294,34 @@ def _env(extra: dict) -> pd.DataFrame:
     from study.machine import machine
 
     m = machine()
-    rows = [("python", sys.version.split()[0]), ("platform", platform.platform()),
-            ("cpu", m["cpu"]), ("cores", str(m["cores"])),
-            ("load average (1 min) at the end", fmt(m["load_1min"])),
-            ("date (UTC)", _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M")),
-            ("command", " ".join(["auv-study", *extra.get("argv", [])]))]  # fmt: skip
-    for pkg in ("numpy", "scipy", "pandas", "control", "cvxpy", "clarabel", "qoco", "ecos",
-                "scs", "cvxpygen", "casadi", "numba", "dask", "distributed", "pyarrow",
-                "matplotlib", "markdown"):
+    rows = [
+        ("python", sys.version.split()[0]),
+        ("platform", platform.platform()),
+        ("cpu", m["cpu"]),
+        ("cores", str(m["cores"])),
+        ("load average (1 min) at the end", fmt(m["load_1min"])),
+        ("date (UTC)", _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M")),
+        ("command", " ".join(["auv-study", *extra.get("argv", [])])),
+    ]
+    for pkg in (
+        "numpy",
+        "scipy",
+        "pandas",
+        "control",
+        "cvxpy",
+        "clarabel",
+        "qoco",
+        "ecos",
+        "scs",
+        "cvxpygen",
+        "casadi",
+        "numba",
+        "dask",
+        "distributed",
+        "pyarrow",
+        "matplotlib",
+        "markdown",
+    ):
         try:
             rows.append((pkg, metadata.version(pkg)))
         except metadata.PackageNotFoundError:
@@ -234,8 +329,9 @@ def _env(extra: dict) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["item", "value"])
 
 
-def compute(work: Path, quick: bool = False, overrides: Sequence[str] = (),
-            progress: Progress | None = None) -> ReportData:
+def compute(
+    work: Path, quick: bool = False, overrides: Sequence[str] = (), progress: Progress | None = None
+) -> ReportData:
     """Run every part of the study; figures and tables go into ``work``."""
     from solvers.benchmark import run_benchmark, summarise
     from solvers.verify import run_verify
@@ -268,8 +364,12 @@ def compute(work: Path, quick: bool = False, overrides: Sequence[str] = (),
             for c in ("mpc", "mpc-oracle"):
                 mpc_runs[c] = simulate(msc, c)
                 summaries[c] = jsonable(summarise_run(mpc_runs[c]))
-            isc = msc.with_overrides({"mpc.solver": "ipopt", "simulation.duration":
-                                      min(msc.simulation.duration, 2.0 if quick else 30.0)})
+            isc = msc.with_overrides(
+                {
+                    "mpc.solver": "ipopt",
+                    "simulation.duration": min(msc.simulation.duration, 2.0 if quick else 30.0),
+                }
+            )
             ipopt = jsonable(summarise_run(simulate(isc, "mpc")))
             mpc_fig = [_mpc_figure(sc, {"proposed": runs["proposed"], **mpc_runs}, work)]
         except ImportError:
@@ -291,20 +391,24 @@ def compute(work: Path, quick: bool = False, overrides: Sequence[str] = (),
         loop = closed_loop_benchmark(sc, repeat=2 if quick else 5)
         write_text(work / "loop_benchmark.json", json.dumps(jsonable(loop), indent=2) + "\n")
     with prog.stage("verify"):
-        ver = run_verify(1000 if quick else 20_000, 0,
-                         [s for s in HARNESS_SOLVERS], 200 if quick else 2000)  # fmt: skip
+        ver = run_verify(
+            1000 if quick else 20_000, 0, [s for s in HARNESS_SOLVERS], 200 if quick else 2000
+        )
         write_csv(work / "verify.csv", ver.table, float_format="%.6g")
     with prog.stage("cross-validation"):
         # two scenarios keep the report under 10 minutes; `auv-study compare` runs them all
         names = ["paper"] if quick else ["paper", "tight-energy"]
         scen = [load_scenario(n, sets) for n in names]
-        compare_md = run_compare(work / "compare", scen, list(HARNESS_SOLVERS), quick, True,
-                                 level=3, width=None)  # fmt: skip
+        compare_md = run_compare(
+            work / "compare", scen, list(HARNESS_SOLVERS), quick, True, level=3, width=None
+        )
         inloop = pd.read_csv(work / "compare" / "inloop.csv")
     with prog.stage("campaigns"):
         camps = {}
-        for name, runs_n in (("paper-mc", 8 if quick else 1000),
-                             ("paths-and-bounds", 6 if quick else 300)):
+        for name, runs_n in (
+            ("paper-mc", 8 if quick else 1000),
+            ("paths-and-bounds", 6 if quick else 300),
+        ):
             spec = load_spec(name, runs=runs_n)
             folder = work / "campaigns" / name
             folder.mkdir(parents=True)
@@ -314,14 +418,16 @@ def compute(work: Path, quick: bool = False, overrides: Sequence[str] = (),
             camps[name] = (statistics(runs_table(folder), spec), text)
     with prog.stage("sensitivity"):
         (work / "sensitivity").mkdir()
-        sens_md = run_sensitivity(sc if not quick else load_scenario("paper", sets),
-                                  work / "sensitivity", quick=quick)
+        sens_md = run_sensitivity(
+            sc if not quick else load_scenario("paper", sets), work / "sensitivity", quick=quick
+        )
     with prog.stage("test set"):
         (work / "testset").mkdir()
         ts_line = testset.export(work / "testset", quick=quick)
         ts_text, ts_rec = testset.run(work / "testset", testset.DEFAULT_SOLVERS)
-        write_csv(work / "testset" / "results.csv", pd.DataFrame(ts_rec["results"]),
-                  float_format="%.6g")
+        write_csv(
+            work / "testset" / "results.csv", pd.DataFrame(ts_rec["results"]), float_format="%.6g"
+        )
     with prog.stage("scenarios"):
         scen_rows = []
         from study.analysis import vehicle_at_cruise
@@ -333,50 +439,84 @@ def compute(work: Path, quick: bool = False, overrides: Sequence[str] = (),
             possible = vehicle_at_cruise(s_)["physically_possible"]
             for c in ("proposed", "eso"):
                 sm = jsonable(summarise_run(simulate(s_, c)))
-                scen_rows.append({"scenario": name, "controller": CONTROLLER_NAMES[c],
-                                  "possible": possible,
-                                  "final_norm": sm["tracking"]["final_norm"],
-                                  "time_to_band_s": sm["tracking"]["time_to_band_s"],
-                                  "tau_u_excess_N": sm["input_violations"]["u"]["all"]["largest"],
-                                  "tau_q_excess_Nm": sm["input_violations"]["q"]["all"]
-                                  ["largest"], "diverged_at_s": sm["diverged_at_s"]})  # fmt: skip
+                scen_rows.append(
+                    {
+                        "scenario": name,
+                        "controller": CONTROLLER_NAMES[c],
+                        "possible": possible,
+                        "final_norm": sm["tracking"]["final_norm"],
+                        "time_to_band_s": sm["tracking"]["time_to_band_s"],
+                        "tau_u_excess_N": sm["input_violations"]["u"]["all"]["largest"],
+                        "tau_q_excess_Nm": sm["input_violations"]["q"]["all"]["largest"],
+                        "diverged_at_s": sm["diverged_at_s"],
+                    }
+                )
         scen_df = pd.DataFrame(scen_rows)
         write_csv(work / "scenarios.csv", scen_df, float_format="%.6g")
-    return ReportData(quick, sc, summaries, claims, an,
-                      {"paper": figs, "analysis": an_figs, "mpc": mpc_fig}, head, bench, loop,
-                      ver, compare_md, inloop, camps, sens_md, (ts_line, ts_text, ts_rec),
-                      scen_df, _env({"argv": sys.argv[1:]}), ipopt,
-                      list(sys.argv[1:]))  # fmt: skip
+    return ReportData(
+        quick,
+        sc,
+        summaries,
+        claims,
+        an,
+        {"paper": figs, "analysis": an_figs, "mpc": mpc_fig},
+        head,
+        bench,
+        loop,
+        ver,
+        compare_md,
+        inloop,
+        camps,
+        sens_md,
+        (ts_line, ts_text, ts_rec),
+        scen_df,
+        _env({"argv": sys.argv[1:]}),
+        ipopt,
+        list(sys.argv[1:]),
+    )
 
 
 def _controllers_table(summaries: dict) -> pd.DataFrame:
     rows = []
     for c, s in summaries.items():
         tr, v, a = s["tracking"], s["input_violations"], s["actuator"]
-        rows.append({"controller": CONTROLLER_NAMES.get(c, c), "final_norm": tr["final_norm"],
-                     "time_to_band_s": tr["time_to_band_s"], "norm_iae": tr["norm_iae"],
-                     "tau_u_excess_N": v["u"]["all"]["largest"],
-                     "tau_q_excess_Nm": v["q"]["all"]["largest"],
-                     "tau_u_excess_window_N": v["u"]["window"]["largest"],
-                     "tau_q_excess_window_Nm": v["q"]["window"]["largest"],
-                     "tau_q_rms_above_1hz_Nm": a["q"]["rms_above_1hz"],
-                     "tau_q_rms_slew_Nm_s": a["q"]["rms_slew"],
-                     "tau_q_at_bound_share": a["q"]["at_bound_share"],
-                     "eso_rel_error_u": s["eso"]["u"]["relative"],
-                     "eso_rel_error_q": s["eso"]["q"]["relative"],
-                     "control_time_p50_us": (s["control_time"]["p50_s"] or 0) * 1e6,
-                     "control_time_p99_us": (s["control_time"]["p99_s"] or 0) * 1e6})
+        rows.append(
+            {
+                "controller": CONTROLLER_NAMES.get(c, c),
+                "final_norm": tr["final_norm"],
+                "time_to_band_s": tr["time_to_band_s"],
+                "norm_iae": tr["norm_iae"],
+                "tau_u_excess_N": v["u"]["all"]["largest"],
+                "tau_q_excess_Nm": v["q"]["all"]["largest"],
+                "tau_u_excess_window_N": v["u"]["window"]["largest"],
+                "tau_q_excess_window_Nm": v["q"]["window"]["largest"],
+                "tau_q_rms_above_1hz_Nm": a["q"]["rms_above_1hz"],
+                "tau_q_rms_slew_Nm_s": a["q"]["rms_slew"],
+                "tau_q_at_bound_share": a["q"]["at_bound_share"],
+                "eso_rel_error_u": s["eso"]["u"]["relative"],
+                "eso_rel_error_q": s["eso"]["q"]["relative"],
+                "control_time_p50_us": (s["control_time"]["p50_s"] or 0) * 1e6,
+                "control_time_p99_us": (s["control_time"]["p99_s"] or 0) * 1e6,
+            }
+        )
     return pd.DataFrame(rows)
 
 
 # -- render ---------------------------------------------------------------------------------
-_SHORT = {"C1": "path tracked", "C2": "errors to a small neighbourhood",
-          "C3": "ESO estimates sigma, also in 20-30 s",
-          "C4": "commands break (20), governor output not", "C5": "governor acts in 20-30 s",
-          "C6": "PI, ESO-based faster transients", "C7": "ESO-based beats PI",
-          "C8": "steady states alike", "C9": "PI, ESO-based break (4); proposed never",
-          "C10": "computation affordable", "C11": "Theorem 1 bounds hold",
-          "C12": "gains follow the guideline"}  # fmt: skip
+_SHORT = {
+    "C1": "path tracked",
+    "C2": "errors to a small neighbourhood",
+    "C3": "ESO estimates sigma, also in 20-30 s",
+    "C4": "commands break (20), governor output not",
+    "C5": "governor acts in 20-30 s",
+    "C6": "PI, ESO-based faster transients",
+    "C7": "ESO-based beats PI",
+    "C8": "steady states alike",
+    "C9": "PI, ESO-based break (4); proposed never",
+    "C10": "computation affordable",
+    "C11": "Theorem 1 bounds hold",
+    "C12": "gains follow the guideline",
+}
 
 
 def _images(items) -> list[str]:
@@ -420,25 +560,37 @@ def render(d: ReportData) -> str:
             continue
         r = r.iloc[0]
         sol = solve_us(which)
-        rows.append({"method": r.method, "solve p50 (us)": sol,
-                     "loop p50 (us)": r.p50_us, "loop p99 (us)": r.p99_us,
-                     "time / PNN's": (sol / solve_pnn) if sol is not None
-                     else r.p50_us / pnn.p50_us,
-                     "fits 100 Hz": bool(r.fits_100Hz) if reliable else "unreliable",
-                     "fits 1 kHz": bool(r.fits_1kHz) if reliable else "unreliable",
-                     "max rel. gap": r.max_rel_gap})  # fmt: skip
-    comparisons = [c for c in (versus("exact", "the exact oracle"),
-                               versus("clarabel", "Clarabel's own API"),
-                               versus("ecosgen", "ECOS generated code"),
-                               versus("cvxpy-clarabel", "cvxpy"),
-                               versus("realtime", "nonlinear MPC")) if c]  # fmt: skip
+        rows.append(
+            {
+                "method": r.method,
+                "solve p50 (us)": sol,
+                "loop p50 (us)": r.p50_us,
+                "loop p99 (us)": r.p99_us,
+                "time / PNN's": (sol / solve_pnn) if sol is not None else r.p50_us / pnn.p50_us,
+                "fits 100 Hz": bool(r.fits_100Hz) if reliable else "unreliable",
+                "fits 1 kHz": bool(r.fits_1kHz) if reliable else "unreliable",
+                "max rel. gap": r.max_rel_gap,
+            }
+        )
+    comparisons = [
+        c
+        for c in (
+            versus("exact", "the exact oracle"),
+            versus("clarabel", "Clarabel's own API"),
+            versus("ecosgen", "ECOS generated code"),
+            versus("cvxpy-clarabel", "cvxpy"),
+            versus("realtime", "nonlinear MPC"),
+        )
+        if c
+    ]
     lines = [
         "# What is a neural-network governor worth? AUV path following under constraints",
         "The question of Peng, Wang and Han (2019), tested in the 10 ms loop of the paper "
         f"scenario: the PNN governor solves a period's problem in {fmt(solve_pnn)} us (p50 "
         f"over the test set; a whole control period takes {fmt(pnn.p50_us)} us, p99 "
         f"{fmt(pnn.p99_us)} us, in the Python loop), its answers within "
-        f"{fmt(pnn.max_rel_gap)} of the certified optimum: " + ", ".join(comparisons)
+        f"{fmt(pnn.max_rel_gap)} of the certified optimum: "
+        + ", ".join(comparisons)
         + "; solve times are the solvers' own on the same instances, loop times every "
         f"method's whole period measured the same way in one run on {tw['cpu']} "
         f"({tw['cores']} cores, load {fmt(tw['load_before'])} -> {fmt(tw['load_after'])}"
@@ -449,157 +601,308 @@ def render(d: ReportData) -> str:
         "",
         markdown_table(pd.DataFrame(rows)),
         "",
-        markdown_table(pd.DataFrame([{"claim": f"{c.id}: {_SHORT[c.id]}", "verdict": c.verdict,
-                                      "rests on": c.figure.split(";")[0]}
-                                     for c in d.claims])),  # fmt: skip
-    ]  # fmt: skip
+        markdown_table(
+            pd.DataFrame(
+                [
+                    {
+                        "claim": f"{c.id}: {_SHORT[c.id]}",
+                        "verdict": c.verdict,
+                        "rests on": c.figure.split(";")[0],
+                    }
+                    for c in d.claims
+                ]
+            )
+        ),
+    ]
     doc = list(lines)
-    doc += ["", "Regenerated by `auv-study report`" + (" --quick (shortened runs: numbers are "
-            "not the study's)" if d.quick else "") + f"; paper scenario "
-            f"{sc.simulation.duration:g} s at {1 / sc.simulation.dt:g} Hz, disturbance seed "
-            f"{sc.disturbance.seed}. Sections: 1 timing, 2 reproduction notes, 3 set-up and "
-            "claims, 4 figures of Sec. IV, 5 controllers, 6 against MPC, 7 analyses, "
-            "8 solvers, 9 campaigns, 10 sensitivity, 11 scenarios, 12 environment.", ""]
+    doc += [
+        "",
+        "Regenerated by `auv-study report`"
+        + (" --quick (shortened runs: numbers are not the study's)" if d.quick else "")
+        + f"; paper scenario "
+        f"{sc.simulation.duration:g} s at {1 / sc.simulation.dt:g} Hz, disturbance seed "
+        f"{sc.disturbance.seed}. Sections: 1 timing, 2 reproduction notes, 3 set-up and "
+        "claims, 4 figures of Sec. IV, 5 controllers, 6 against MPC, 7 analyses, "
+        "8 solvers, 9 campaigns, 10 sensitivity, 11 scenarios, 12 environment.",
+        "",
+    ]
     # -- 1 timing -------------------------------------------------------------------------
     t = h.copy()
-    t["p50 spread (us)"] = [f"{fmt(a)}-{fmt(b)}" for a, b in zip(t.p50_min_us, t.p50_max_us,
-                                                                  strict=True)]  # fmt: skip
-    t["p99 spread (us)"] = [f"{fmt(a)}-{fmt(b)}" for a, b in zip(t.p99_min_us, t.p99_max_us,
-                                                                  strict=True)]  # fmt: skip
-    doc += ["## 1. How the timings were taken", "",
-            f"Each method ran {fmt(d.headline.duration_s)} s of the paper scenario "
-            f"{d.headline.repeat} times in the Python loop (one call per control period, the "
-            "controller's whole computation between two clock reads); per repeat the p50 and "
-            "p99 of the per-period times, across repeats their median (first screen) and "
-            f"range (below). CPU: {tw['cpu']}, {tw['cores']} cores; 1-minute load "
-            f"{fmt(tw['load_before'])} before, {fmt(tw['load_after'])} after. "
-            + ("The load stayed within the core count: the fits verdicts stand."
-               if reliable else "The load exceeded the core count: the fits verdicts are "
-               "unreliable and shown as such."), "",  # fmt: skip
-            markdown_table(t[["method", "p50 spread (us)", "p99 spread (us)", "max_us",
-                              "input_excess", "final_norm"]]), "",
-            "([timing.csv](timing.csv)) The compiled loop is faster still: there the PNN "
-            f"governor's whole step costs {fmt(d.loop_bench['per_period']['proposed']['p50_us'])}"
-            " us (p50), the compiled proposed loop runs "
-            f"{fmt(d.loop_bench['proposed_compiled_sim_s_per_s'])} simulated s per wall s, "
-            f"{fmt(d.loop_bench['compiled_speedup'])}x the Python loop.", ""]
+    t["p50 spread (us)"] = [
+        f"{fmt(a)}-{fmt(b)}" for a, b in zip(t.p50_min_us, t.p50_max_us, strict=True)
+    ]
+    t["p99 spread (us)"] = [
+        f"{fmt(a)}-{fmt(b)}" for a, b in zip(t.p99_min_us, t.p99_max_us, strict=True)
+    ]
+    doc += [
+        "## 1. How the timings were taken",
+        "",
+        f"Each method ran {fmt(d.headline.duration_s)} s of the paper scenario "
+        f"{d.headline.repeat} times in the Python loop (one call per control period, the "
+        "controller's whole computation between two clock reads); per repeat the p50 and "
+        "p99 of the per-period times, across repeats their median (first screen) and "
+        f"range (below). CPU: {tw['cpu']}, {tw['cores']} cores; 1-minute load "
+        f"{fmt(tw['load_before'])} before, {fmt(tw['load_after'])} after. "
+        + (
+            "The load stayed within the core count: the fits verdicts stand."
+            if reliable
+            else "The load exceeded the core count: the fits verdicts are "
+            "unreliable and shown as such."
+        ),
+        "",
+        markdown_table(
+            t[
+                [
+                    "method",
+                    "p50 spread (us)",
+                    "p99 spread (us)",
+                    "max_us",
+                    "input_excess",
+                    "final_norm",
+                ]
+            ]
+        ),
+        "",
+        "([timing.csv](timing.csv)) The compiled loop is faster still: there the PNN "
+        f"governor's whole step costs {fmt(d.loop_bench['per_period']['proposed']['p50_us'])}"
+        " us (p50), the compiled proposed loop runs "
+        f"{fmt(d.loop_bench['proposed_compiled_sim_s_per_s'])} simulated s per wall s, "
+        f"{fmt(d.loop_bench['compiled_speedup'])}x the Python loop.",
+        "",
+    ]
     # -- 2 notes ----------------------------------------------------------------------------
     doc += ["## 2. Reproduction notes", "", NOTES_FILE.read_text().split("-->\n", 1)[1], ""]
     # -- 3 set-up and claims --------------------------------------------------------------
     veh = d.analysis.vehicle
     g = d.summaries["proposed"]["governor"]
     ch = d.analysis.channels
-    doc += ["## 3. The set-up, and the claims as verdicts", "",
-            f"**Vehicle.** {veh['label']}: at the path speed {fmt(veh['path_speed_mps'])} m/s "
-            f"its pitch dynamics are {'stable' if veh['pitch_stable'] else 'unstable'} "
-            f"(damping ratio {fmt(veh['pitch_damping_ratio'])}, period "
-            f"{fmt(veh['pitch_period_s'])} s); holding the path needs up to "
-            f"{fmt(veh['path_moment_max_Nm'])} N m against tau_q_max = "
-            f"{fmt(veh['tau_q_max_at_cruise_Nm'])} N m: the scenario is "
-            f"{'physically possible' if veh['physically_possible'] else 'not physically possible'}"
-            ".", "",
-            f"**Governor.** Weights lam1/lam2 = {fmt(sc.governor.lam1_q / sc.governor.lam2_q)}: "
-            f"the proposed law acts with k_u = {fmt(ch['u']['effective_gain'])} and k_q = "
-            f"{fmt(ch['q']['effective_gain'])} when nothing binds (nominal "
-            f"{fmt(ch['u']['gain'])}, {fmt(ch['q']['gain'])}). The energy bound "
-            f"{fmt(sc.governor.e_max)} J is active in {fmt(100 * g['energy_active_share'])} % of "
-            f"the periods; some constraint moves the answer in "
-            f"{fmt(100 * g['constraint_active_share'])} %. Statuses: "
-            + ", ".join(f"{k} {v}" for k, v in g["status_counts"].items()) + ".", "",
-            "**Claims.** Each verdict follows the rule beside it, from this run's numbers "
-            "([claims.csv](claims.csv)).", "",
-            markdown_table(pd.DataFrame([{"claim": c.id, "rule": c.rule, "verdict": c.verdict,
-                                          "figure": c.figure} for c in d.claims])), ""]
+    doc += [
+        "## 3. The set-up, and the claims as verdicts",
+        "",
+        f"**Vehicle.** {veh['label']}: at the path speed {fmt(veh['path_speed_mps'])} m/s "
+        f"its pitch dynamics are {'stable' if veh['pitch_stable'] else 'unstable'} "
+        f"(damping ratio {fmt(veh['pitch_damping_ratio'])}, period "
+        f"{fmt(veh['pitch_period_s'])} s); holding the path needs up to "
+        f"{fmt(veh['path_moment_max_Nm'])} N m against tau_q_max = "
+        f"{fmt(veh['tau_q_max_at_cruise_Nm'])} N m: the scenario is "
+        f"{'physically possible' if veh['physically_possible'] else 'not physically possible'}"
+        ".",
+        "",
+        f"**Governor.** Weights lam1/lam2 = {fmt(sc.governor.lam1_q / sc.governor.lam2_q)}: "
+        f"the proposed law acts with k_u = {fmt(ch['u']['effective_gain'])} and k_q = "
+        f"{fmt(ch['q']['effective_gain'])} when nothing binds (nominal "
+        f"{fmt(ch['u']['gain'])}, {fmt(ch['q']['gain'])}). The energy bound "
+        f"{fmt(sc.governor.e_max)} J is active in {fmt(100 * g['energy_active_share'])} % of "
+        f"the periods; some constraint moves the answer in "
+        f"{fmt(100 * g['constraint_active_share'])} %. Statuses: "
+        + ", ".join(f"{k} {v}" for k, v in g["status_counts"].items())
+        + ".",
+        "",
+        "**Claims.** Each verdict follows the rule beside it, from this run's numbers "
+        "([claims.csv](claims.csv)).",
+        "",
+        markdown_table(
+            pd.DataFrame(
+                [
+                    {"claim": c.id, "rule": c.rule, "verdict": c.verdict, "figure": c.figure}
+                    for c in d.claims
+                ]
+            )
+        ),
+        "",
+    ]
     # -- 4 figures ------------------------------------------------------------------------
     doc += ["## 4. The figures of Sec. IV", "", *_images(d.figures["paper"])]
     # -- 5 controllers --------------------------------------------------------------------
     ctab = _controllers_table(d.summaries)
-    doc += ["## 5. The controllers side by side", "",
-            markdown_table(ctab[["controller", "final_norm", "time_to_band_s",
-                                 "tau_u_excess_N", "tau_q_excess_Nm",
-                                 "tau_q_rms_above_1hz_Nm", "eso_rel_error_q"]]), "",
-            "Actuator realism is measured after the transient and the sudden changes: RMS of "
-            "the pitch moment above 1 Hz, RMS slew and the share of time on a bound are in "
-            "[controllers.csv](controllers.csv) with the other columns.", ""]
+    doc += [
+        "## 5. The controllers side by side",
+        "",
+        markdown_table(
+            ctab[
+                [
+                    "controller",
+                    "final_norm",
+                    "time_to_band_s",
+                    "tau_u_excess_N",
+                    "tau_q_excess_Nm",
+                    "tau_q_rms_above_1hz_Nm",
+                    "eso_rel_error_q",
+                ]
+            ]
+        ),
+        "",
+        "Actuator realism is measured after the transient and the sudden changes: RMS of "
+        "the pitch moment above 1 Hz, RMS slew and the share of time on a bound are in "
+        "[controllers.csv](controllers.csv) with the other columns.",
+        "",
+    ]
     # -- 6 MPC ----------------------------------------------------------------------------
     if "mpc" in d.summaries:
         m, mo = d.summaries["mpc"], d.summaries["mpc-oracle"]
         p = d.summaries["proposed"]
         rows = []
-        for label, s, tuning in (("proposed (governor + PNN)", p, "lam1, lam2, E_max, epsilon"),
-                                 ("MPC, real-time config.", m, "12 weights, horizon, grid, "
-                                  "iteration cap"),
-                                 ("MPC with the true model (oracle)", mo, "as MPC")):  # fmt: skip
-            rows.append({"method": label, "final ||e||": s["tracking"]["final_norm"],
-                         "to band (s)": s["tracking"]["time_to_band_s"],
-                         "input excess": max(s["input_violations"]["u"]["all"]["largest"],
-                                             s["input_violations"]["q"]["all"]["largest"]),
-                         "velocity excess": max(s["velocity"]["u"]["all"]["largest"],
-                                                s["velocity"]["q"]["all"]["largest"]),
-                         "p99 time (ms)": (s["control_time"]["p99_s"] or 0) * 1e3,
-                         "tuning values": tuning})  # fmt: skip
+        for label, s, tuning in (
+            ("proposed (governor + PNN)", p, "lam1, lam2, E_max, epsilon"),
+            ("MPC, real-time config.", m, "12 weights, horizon, grid, iteration cap"),
+            ("MPC with the true model (oracle)", mo, "as MPC"),
+        ):
+            rows.append(
+                {
+                    "method": label,
+                    "final ||e||": s["tracking"]["final_norm"],
+                    "to band (s)": s["tracking"]["time_to_band_s"],
+                    "input excess": max(
+                        s["input_violations"]["u"]["all"]["largest"],
+                        s["input_violations"]["q"]["all"]["largest"],
+                    ),
+                    "velocity excess": max(
+                        s["velocity"]["u"]["all"]["largest"], s["velocity"]["q"]["all"]["largest"]
+                    ),
+                    "p99 time (ms)": (s["control_time"]["p99_s"] or 0) * 1e3,
+                    "tuning values": tuning,
+                }
+            )
         mp = m["mpc"]
-        doc += ["## 6. Governor and network against MPC", "",
-                "The MPC follows the path by multiple shooting with the same knowledge as the "
-                "proposed controller (nominal masses, the ESO's sigma_hat held over the "
-                "horizon); the oracle variant predicts with the hidden hydrodynamics, a bound on "
-                "what a perfect model would buy, not a practical controller. Times are per "
-                f"period, against the {sc.simulation.dt * 1e3:g} ms period.", "",
-                markdown_table(pd.DataFrame(rows)), "",
-                f"The MPC's velocity slacks were active in {mp['slack_active_steps']} periods "
-                f"(largest {fmt(mp['slack_max'])}); statuses "
-                + ", ".join(f"{k} {v}" for k, v in mp["status_counts"].items()) + "."
-                + (f" IPOPT to convergence on the finer grid (the reference, "
-                   f"{fmt(d.mpc_ipopt['steps'] * sc.simulation.dt)} s): p99 "
-                   f"{fmt((d.mpc_ipopt['control_time']['p99_s'] or 0) * 1e3)} ms per period."
-                   if d.mpc_ipopt else ""), "", *_images(d.figures["mpc"])]  # fmt: skip
+        doc += [
+            "## 6. Governor and network against MPC",
+            "",
+            "The MPC follows the path by multiple shooting with the same knowledge as the "
+            "proposed controller (nominal masses, the ESO's sigma_hat held over the "
+            "horizon); the oracle variant predicts with the hidden hydrodynamics, a bound on "
+            "what a perfect model would buy, not a practical controller. Times are per "
+            f"period, against the {sc.simulation.dt * 1e3:g} ms period.",
+            "",
+            markdown_table(pd.DataFrame(rows)),
+            "",
+            f"The MPC's velocity slacks were active in {mp['slack_active_steps']} periods "
+            f"(largest {fmt(mp['slack_max'])}); statuses "
+            + ", ".join(f"{k} {v}" for k, v in mp["status_counts"].items())
+            + "."
+            + (
+                f" IPOPT to convergence on the finer grid (the reference, "
+                f"{fmt(d.mpc_ipopt['steps'] * sc.simulation.dt)} s): p99 "
+                f"{fmt((d.mpc_ipopt['control_time']['p99_s'] or 0) * 1e3)} ms per period."
+                if d.mpc_ipopt
+                else ""
+            ),
+            "",
+            *_images(d.figures["mpc"]),
+        ]
     # -- 7 analyses -----------------------------------------------------------------------
     from study.analysis_report import format_analysis
 
-    doc += ["## 7. python-control analyses", "", format_analysis(d.analysis, level=3,
-                                                                 wide=True), "",
-            *_images(d.figures["analysis"])]  # fmt: skip
+    doc += [
+        "## 7. python-control analyses",
+        "",
+        format_analysis(d.analysis, level=3, wide=True),
+        "",
+        *_images(d.figures["analysis"]),
+    ]
     # -- 8 solvers -------------------------------------------------------------------------
     b = d.bench
     v = d.verify.table
-    doc += ["## 8. The governor problem across solvers", "",
-            "### Benchmark on a seeded instance set", "",
-            "Median time of each solver's own build and solve over 600 instances (100 per "
-            "active-set case, infeasible and badly scaled ones included); x_pnn is the "
-            "PNN's median over this solver's, from the same run.", "",
-            markdown_table(b[["solver", "median_us", "p95_us", "x_pnn", "max_rel_gap",
-                              "optimal_rate", "infeasible_detected"]]), "",
-            "([solver_benchmark.csv](solver_benchmark.csv))", "",
-            "### verify: random and adversarial problems, judged independently", "",
-            f"{d.verify.instances} problems (governor-like, badly scaled, every field from "
-            "1e-12 to 1e12, degenerate, infeasible); the slower solvers get the first "
-            f"{int(v.instances.min())}. A wrong 'optimal' is an answer the independent judge "
-            "finds infeasible or suboptimal beyond twice the check's tolerance.", "",
-            markdown_table(v[["solver", "instances", "optimal", "wrong_optimal",
-                              "false_infeasible", "borderline", "crashes"]]), "",
-            "### Cross-validation, offline and in the loop", "", d.compare_md, "",
-            "### The public test set", "", d.testset[0] + ".", "", d.testset[1], ""]
+    doc += [
+        "## 8. The governor problem across solvers",
+        "",
+        "### Benchmark on a seeded instance set",
+        "",
+        "Median time of each solver's own build and solve over 600 instances (100 per "
+        "active-set case, infeasible and badly scaled ones included); x_pnn is the "
+        "PNN's median over this solver's, from the same run.",
+        "",
+        markdown_table(
+            b[
+                [
+                    "solver",
+                    "median_us",
+                    "p95_us",
+                    "x_pnn",
+                    "max_rel_gap",
+                    "optimal_rate",
+                    "infeasible_detected",
+                ]
+            ]
+        ),
+        "",
+        "([solver_benchmark.csv](solver_benchmark.csv))",
+        "",
+        "### verify: random and adversarial problems, judged independently",
+        "",
+        f"{d.verify.instances} problems (governor-like, badly scaled, every field from "
+        "1e-12 to 1e12, degenerate, infeasible); the slower solvers get the first "
+        f"{int(v.instances.min())}. A wrong 'optimal' is an answer the independent judge "
+        "finds infeasible or suboptimal beyond twice the check's tolerance.",
+        "",
+        markdown_table(
+            v[
+                [
+                    "solver",
+                    "instances",
+                    "optimal",
+                    "wrong_optimal",
+                    "false_infeasible",
+                    "borderline",
+                    "crashes",
+                ]
+            ]
+        ),
+        "",
+        "### Cross-validation, offline and in the loop",
+        "",
+        d.compare_md,
+        "",
+        "### The public test set",
+        "",
+        d.testset[0] + ".",
+        "",
+        d.testset[1],
+        "",
+    ]
     # -- 9 campaigns ----------------------------------------------------------------------
     doc += ["## 9. Campaigns under uncertainty", ""]
     for name, (stats, _text) in d.campaigns.items():
         rows = []
         for c, e in stats["controllers"].items():
             for prop, r in e["hold_rates"].items():
-                rows.append({"controller": CONTROLLER_NAMES.get(c, c), "property": prop,
-                             "holds in": f"{r['share']:.1%}",
-                             "95 % interval": f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]"})
-        doc += [f"### {name}: {stats['runs']} runs", "", markdown_table(pd.DataFrame(rows)), "",
-                f"Details, quantiles and the parameters tied to failures: "
-                f"[campaigns/{name}/summary.md](campaigns/{name}/summary.md).", "",
-                f"![{name} ECDF](campaigns/{name}/ecdf.png)", "",
-                f"*Empirical CDFs of the largest input excess and the final error over the "
-                f"{stats['runs']} runs of {name}, per controller.*", ""]
+                rows.append(
+                    {
+                        "controller": CONTROLLER_NAMES.get(c, c),
+                        "property": prop,
+                        "holds in": f"{r['share']:.1%}",
+                        "95 % interval": f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]",
+                    }
+                )
+        doc += [
+            f"### {name}: {stats['runs']} runs",
+            "",
+            markdown_table(pd.DataFrame(rows)),
+            "",
+            f"Details, quantiles and the parameters tied to failures: "
+            f"[campaigns/{name}/summary.md](campaigns/{name}/summary.md).",
+            "",
+            f"![{name} ECDF](campaigns/{name}/ecdf.png)",
+            "",
+            f"*Empirical CDFs of the largest input excess and the final error over the "
+            f"{stats['runs']} runs of {name}, per controller.*",
+            "",
+        ]
     # -- 10 sensitivity -------------------------------------------------------------------
-    doc += ["## 10. Which conclusions hinge on which choice", "",
-            d.sensitivity_md.split("\n", 2)[2] if d.sensitivity_md.count("\n") > 2 else "", ""]
+    doc += [
+        "## 10. Which conclusions hinge on which choice",
+        "",
+        d.sensitivity_md.split("\n", 2)[2] if d.sensitivity_md.count("\n") > 2 else "",
+        "",
+    ]
     # -- 11 scenarios ---------------------------------------------------------------------
-    doc += ["## 11. Every shipped scenario", "", markdown_table(d.scenarios), "",
-            "([scenarios.csv](scenarios.csv))", ""]
+    doc += [
+        "## 11. Every shipped scenario",
+        "",
+        markdown_table(d.scenarios),
+        "",
+        "([scenarios.csv](scenarios.csv))",
+        "",
+    ]
     # -- 12 environment -------------------------------------------------------------------
     doc += ["## 12. Environment", "", markdown_table(d.environment), ""]
     return "\n".join(doc) + "\n"
@@ -630,12 +933,14 @@ def publish(work: Path, text: str) -> None:
     import markdown
 
     write_text(work / "index.md", text)
-    body = markdown.markdown(text, extensions=["tables", "fenced_code"],
-                             output_format="html")  # fmt: skip
+    body = markdown.markdown(text, extensions=["tables", "fenced_code"], output_format="html")
     title = text.splitlines()[0].lstrip("# ").strip()
     write_text(work / "index.html", _HTML.format(title=title, body=body))
-    write_text(work / ".gitignore", "# raw per-solve and per-run tables: regenerated by "
-               "`auv-study report`, not committed\n" + "\n".join(_IGNORED) + "\n")
+    write_text(
+        work / ".gitignore",
+        "# raw per-solve and per-run tables: regenerated by "
+        "`auv-study report`, not committed\n" + "\n".join(_IGNORED) + "\n",
+    )
 
 
 def build_report(target: Path, quick: bool = False, overrides: Sequence[str] = ()) -> Path:
@@ -647,7 +952,8 @@ def build_report(target: Path, quick: bool = False, overrides: Sequence[str] = (
         with prog.stage("document"):
             publish(work, render(data))
 
-    out = replace_folder(target, build, MARKER, marker_text=f"auv-study report, pid "
-                         f"{os.getpid()}\n")  # fmt: skip
+    out = replace_folder(
+        target, build, MARKER, marker_text=f"auv-study report, pid {os.getpid()}\n"
+    )
     prog.finish()
     return out

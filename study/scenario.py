@@ -27,10 +27,25 @@ from typing import Any
 from study.errors import StudyError
 
 __all__ = [
-    "MAX_STEPS", "Bounds", "Disturbance", "Gains", "GovernorSettings", "Initial", "MpcSettings",
-    "PathSpec", "Scenario", "ScenarioError", "SimulationSettings", "Vehicle", "apply_overrides",
-    "dump_toml", "load_scenario", "parse_overrides", "scenario_key", "scenario_names",
-]  # fmt: skip
+    "MAX_STEPS",
+    "Bounds",
+    "Disturbance",
+    "Gains",
+    "GovernorSettings",
+    "Initial",
+    "MpcSettings",
+    "PathSpec",
+    "Scenario",
+    "ScenarioError",
+    "SimulationSettings",
+    "Vehicle",
+    "apply_overrides",
+    "dump_toml",
+    "load_scenario",
+    "parse_overrides",
+    "scenario_key",
+    "scenario_names",
+]
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 # Control periods a run may have: 2e6 is 5.5 h at 100 Hz and a 0.8 GB log; beyond it a typing
@@ -253,18 +268,27 @@ class Scenario:
 
 
 _TABLES: dict[str, type] = {
-    "vehicle": Vehicle, "path": PathSpec, "disturbance": Disturbance, "initial": Initial,
-    "bounds": Bounds, "gains": Gains, "governor": GovernorSettings,
-    "simulation": SimulationSettings, "mpc": MpcSettings,
-}  # fmt: skip
+    "vehicle": Vehicle,
+    "path": PathSpec,
+    "disturbance": Disturbance,
+    "initial": Initial,
+    "bounds": Bounds,
+    "gains": Gains,
+    "governor": GovernorSettings,
+    "simulation": SimulationSettings,
+    "mpc": MpcSettings,
+}
 _PATH_KEYS = {
     "polynomial": {"coefficients"},
     "line": {"depth", "slope"},
     "sine": {"depth", "amplitude", "wavelength"},
 }
 _COMMON_PATH_KEYS = {"kind", "speed", "chi0"}
-_CHOICES = {"path_kind": tuple(_PATH_KEYS), "theta_dot_mode": ("analytic", "dirty"),
-            "mpc_solver": ("ipopt", "realtime", "acados")}  # fmt: skip
+_CHOICES = {
+    "path_kind": tuple(_PATH_KEYS),
+    "theta_dot_mode": ("analytic", "dirty"),
+    "mpc_solver": ("ipopt", "realtime", "acados"),
+}
 _OPTIONAL_TABLES = {"mpc"}
 
 
@@ -390,11 +414,11 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any], source: str) -> No
             data[table] = dict(value)  # a whole table (a campaign's choice of paths)
             continue
         if not name or table not in _TABLES:
-            raise ScenarioError(f"{source}: --set {key}: expected TABLE.KEY with TABLE one of "
-                                f"{', '.join(_TABLES)}")  # fmt: skip
+            raise ScenarioError(
+                f"{source}: --set {key}: expected TABLE.KEY with TABLE one of {', '.join(_TABLES)}"
+            )
         if table == "path" and name == "kind" and value != data.get("path", {}).get("kind"):
-            data["path"] = {k: v for k, v in data.get("path", {}).items()
-                            if k in _COMMON_PATH_KEYS}  # fmt: skip
+            data["path"] = {k: v for k, v in data.get("path", {}).items() if k in _COMMON_PATH_KEYS}
         data.setdefault(table, {})[name] = value
 
 
@@ -412,15 +436,27 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
         if not eq or not key:
             raise ScenarioError(f"--set {item!r}: expected TABLE.KEY=VALUE")
         text = text.strip()
-        if "_" in text and text.replace("_", "").replace(".", "").replace("e", "").replace(
-                "-", "").replace("+", "").isdigit():  # fmt: skip
-            raise ScenarioError(f"--set {key}: {text!r}: write numbers without underscores "
-                                "(TOML reads 3_1.4 as 31.4)")  # fmt: skip
+        if (
+            "_" in text
+            and text.replace("_", "")
+            .replace(".", "")
+            .replace("e", "")
+            .replace("-", "")
+            .replace("+", "")
+            .isdigit()
+        ):
+            raise ScenarioError(
+                f"--set {key}: {text!r}: write numbers without underscores "
+                "(TOML reads 3_1.4 as 31.4)"
+            )
         try:
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:
-            if not text or not text.replace("-", "").replace("_", "").isalnum() or (
-                    text[0].isdigit() or text[0] in "+-."):  # fmt: skip
+            if (
+                not text
+                or not text.replace("-", "").replace("_", "").isalnum()
+                or (text[0].isdigit() or text[0] in "+-.")
+            ):
                 raise ScenarioError(f"--set {key}: {text!r} is not a TOML value") from None
             value = text
         out[key] = value
@@ -472,17 +508,20 @@ def _validate(sc: Scenario, source: str) -> None:
     if sim.dt > sim.duration:
         fail(f"simulation.dt = {sim.dt} must be <= simulation.duration = {sim.duration}")
     if sc.n_steps > MAX_STEPS:
-        fail(f"simulation.duration / simulation.dt gives {sc.n_steps} steps, more than "
-             f"{MAX_STEPS}")  # fmt: skip
+        fail(f"simulation.duration / simulation.dt gives {sc.n_steps} steps, more than {MAX_STEPS}")
     if sim.substeps > 1000:
         fail(f"simulation.substeps = {sim.substeps} must be <= 1000")
     if sim.dt / gov.epsilon / 0.5 > MAX_PNN_BUDGET:
-        fail(f"governor.epsilon = {gov.epsilon} gives the network more than {MAX_PNN_BUDGET} "
-             f"Euler steps a period (dt / epsilon / 0.5); use epsilon >= "
-             f"{sim.dt / 0.5 / MAX_PNN_BUDGET:g}")  # fmt: skip
+        fail(
+            f"governor.epsilon = {gov.epsilon} gives the network more than {MAX_PNN_BUDGET} "
+            f"Euler steps a period (dt / epsilon / 0.5); use epsilon >= "
+            f"{sim.dt / 0.5 / MAX_PNN_BUDGET:g}"
+        )
     if gov.epsilon > sim.dt:
-        fail(f"governor.epsilon = {gov.epsilon} must be <= simulation.dt = {sim.dt} (the "
-             f"network runs faster than the control period)")  # fmt: skip
+        fail(
+            f"governor.epsilon = {gov.epsilon} must be <= simulation.dt = {sim.dt} (the "
+            f"network runs faster than the control period)"
+        )
     for ch in ("u", "q"):
         if getattr(gov, f"lam1_{ch}") + getattr(gov, f"lam2_{ch}") <= 0:
             fail(f"governor.lam1_{ch} + governor.lam2_{ch} must be > 0")
@@ -543,8 +582,9 @@ def scenario_key(sc: Scenario, *extra: object) -> str:
     return h.hexdigest()[:20]
 
 
-def load_scenario(name_or_file: str | os.PathLike,
-                  overrides: Mapping[str, Any] | None = None) -> Scenario:  # fmt: skip
+def load_scenario(
+    name_or_file: str | os.PathLike, overrides: Mapping[str, Any] | None = None
+) -> Scenario:
     """Load a shipped scenario by name, or a TOML file by path (it must end in ``.toml``).
 
     Parameters

@@ -57,18 +57,26 @@ CHOICES: list[tuple[str, list]] = [
 def _overrides(sc: Scenario, choice: str, value: Any) -> dict[str, Any]:
     d = sc.disturbance
     if choice == "lam1/lam2":
-        return {"governor.lam1_u": value, "governor.lam2_u": 1.0, "governor.lam1_q": value,
-                "governor.lam2_q": 1.0}  # fmt: skip
+        return {
+            "governor.lam1_u": value,
+            "governor.lam2_u": 1.0,
+            "governor.lam1_q": value,
+            "governor.lam2_q": 1.0,
+        }
     if choice == "disturbance intensity x":
-        return {f"disturbance.{k}": getattr(d, k) * value for k in ("sigma_u", "sigma_w",
-                                                                     "sigma_q")}  # fmt: skip
+        return {
+            f"disturbance.{k}": getattr(d, k) * value for k in ("sigma_u", "sigma_w", "sigma_q")
+        }
     if choice == "disturbance time constant (s)":
         return {"disturbance.tau_u": value, "disturbance.tau_w": value, "disturbance.tau_q": value}
     if choice == "disturbance band (s)":
         return {"disturbance.band": value}
     if choice == "sudden-change size x":
-        return {"disturbance.step_u": d.step_u * value, "disturbance.step_w": d.step_w * value,
-                "disturbance.step_q": d.step_q * value}  # fmt: skip
+        return {
+            "disturbance.step_u": d.step_u * value,
+            "disturbance.step_w": d.step_w * value,
+            "disturbance.step_q": d.step_q * value,
+        }
     if choice == "beta_dot filter (s)":
         if isinstance(value, str):
             return {"gains.theta_dot_mode": "dirty", "gains.theta_dot_filter": 0.1}
@@ -93,8 +101,13 @@ def variants(sc: Scenario, quick: bool) -> list[tuple[str, Any, bool, dict]]:
     out = []
     for choice, values in CHOICES:
         default = _default_value(sc, choice, values)
-        vals = values if not quick else list(dict.fromkeys(
-            [values[0], *([default] if default is not None else []), values[-1]]))  # fmt: skip
+        vals = (
+            values
+            if not quick
+            else list(
+                dict.fromkeys([values[0], *([default] if default is not None else []), values[-1]])
+            )
+        )
         for v in vals:
             out.append((choice, v, v == default, _overrides(sc, choice, v)))
     return out
@@ -112,20 +125,24 @@ def evaluate(sc: Scenario, duration: float | None = None) -> list[dict]:
     runs = {c: simulate(sc, c) for c in ("proposed", "eso", "pi")}
     summaries = {c: jsonable(summarise_run(r)) for c, r in runs.items()}
     g = sc.gains
-    channels = {ch: {**an.guideline(k1, k2, k), "gain": k}
-                for ch, (k1, k2, k) in {"u": (g.k1_u, g.k2_u, g.k_u),
-                                        "q": (g.k1_q, g.k2_q, g.k_q)}.items()}  # fmt: skip
+    channels = {
+        ch: {**an.guideline(k1, k2, k), "gain": k}
+        for ch, (k1, k2, k) in {"u": (g.k1_u, g.k2_u, g.k_u), "q": (g.k1_q, g.k2_q, g.k_q)}.items()
+    }
     analysis = {"channels": channels}
     try:
         analysis["theorem1"] = an.theorem1_check(sc, runs["proposed"].log)
     except (ValueError, FloatingPointError):
         pass
-    return [{"claim": c.id, "verdict": c.verdict, "figure": c.figure}
-            for c in evaluate_claims(summaries, analysis)]  # fmt: skip
+    return [
+        {"claim": c.id, "verdict": c.verdict, "figure": c.figure}
+        for c in evaluate_claims(summaries, analysis)
+    ]
 
 
-def _task(sc: Scenario, choice: str, value: Any, default: bool, overrides: dict,
-          duration: float | None) -> list[dict]:  # fmt: skip
+def _task(
+    sc: Scenario, choice: str, value: Any, default: bool, overrides: dict, duration: float | None
+) -> list[dict]:
     try:
         rows = evaluate(sc.with_overrides(overrides), duration)
     except Exception as exc:  # noqa: BLE001 - a failed variant is a row, not a dead study
@@ -133,8 +150,9 @@ def _task(sc: Scenario, choice: str, value: Any, default: bool, overrides: dict,
     return [{"choice": choice, "value": str(value), "scenario_value": default, **r} for r in rows]
 
 
-def run_sensitivity(sc: Scenario, out: Path, quick: bool = False,
-                    workers: int | None = None) -> str:  # fmt: skip
+def run_sensitivity(
+    sc: Scenario, out: Path, quick: bool = False, workers: int | None = None
+) -> str:
     """Run the study into ``out``; returns the summary Markdown (also written there)."""
     import os
 
@@ -146,11 +164,19 @@ def run_sensitivity(sc: Scenario, out: Path, quick: bool = False,
     duration = 40.0 if quick else None
     plan = variants(sc, quick)
     n = workers or min(os.cpu_count() or 1, 4)
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=40) as cluster, \
-            Client(cluster) as client:  # fmt: skip
-        futures = [client.submit(_task, sc, c, v, d, o, duration, pure=False)
-                   for c, v, d, o in plan]  # fmt: skip
+    with (
+        LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=40,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        futures = [
+            client.submit(_task, sc, c, v, d, o, duration, pure=False) for c, v, d, o in plan
+        ]
         rows = [r for f in futures for r in f.result()]
     table = pd.DataFrame(rows)
     write_csv(out / "sensitivity.csv", table)
@@ -164,17 +190,25 @@ def run_sensitivity(sc: Scenario, out: Path, quick: bool = False,
             f = flips[(flips.choice == choice) & (flips.claim == c)]
             row[c] = f["cell"].iloc[0] if len(f) else "–"
         grid.append(row)
-    text = "\n".join([
-        f"# Sensitivity of the claims to each open choice ({sc.name})", "",
-        f"{len(plan)} variants, each run with the three controllers"
-        + (" for 40 s (--quick)" if quick else "") + ". A cell shows the verdict at the "
-        "scenario's own value (H holds, P partly, F fails) and, after ↯, each value that "
-        "flips it with its verdict; flips.csv has the figures.", "",
-        markdown_table(pd.DataFrame(grid)), "",
-    ])  # fmt: skip
+    text = "\n".join(
+        [
+            f"# Sensitivity of the claims to each open choice ({sc.name})",
+            "",
+            f"{len(plan)} variants, each run with the three controllers"
+            + (" for 40 s (--quick)" if quick else "")
+            + ". A cell shows the verdict at the "
+            "scenario's own value (H holds, P partly, F fails) and, after ↯, each value that "
+            "flips it with its verdict; flips.csv has the figures.",
+            "",
+            markdown_table(pd.DataFrame(grid)),
+            "",
+        ]
+    )
     write_text(out / "summary.md", text)
-    write_text(out / "sensitivity.json", json.dumps({"scenario": sc.name, "quick": quick,
-                                                     "variants": len(plan)}, indent=2))
+    write_text(
+        out / "sensitivity.json",
+        json.dumps({"scenario": sc.name, "quick": quick, "variants": len(plan)}, indent=2),
+    )
     return text
 
 
@@ -188,9 +222,18 @@ def flip_table(table: pd.DataFrame) -> pd.DataFrame:
         ref = base["verdict"].iloc[0] if len(base) else g["verdict"].iloc[0]
         other = g[g["verdict"] != ref]
         flips = [f"{v}: {vd}" for v, vd in zip(other["value"], other["verdict"], strict=True)]
-        short = [f"{v}→{vd[0].upper()}" for v, vd in zip(other["value"], other["verdict"],
-                                                         strict=True)]  # fmt: skip
+        short = [
+            f"{v}→{vd[0].upper()}" for v, vd in zip(other["value"], other["verdict"], strict=True)
+        ]
         cell = ref[0].upper() + (" ↯ " + ", ".join(short) if short else "")
-        rows.append({"choice": choice, "claim": claim, "scenario_verdict": ref,
-                     "flips": len(flips), "flip_values": "; ".join(flips), "cell": cell})
+        rows.append(
+            {
+                "choice": choice,
+                "claim": claim,
+                "scenario_verdict": ref,
+                "flips": len(flips),
+                "flip_values": "; ".join(flips),
+                "cell": cell,
+            }
+        )
     return pd.DataFrame(rows)

@@ -21,14 +21,14 @@ import pandas as pd
 
 from solvers import Problem, Status, make_solver
 from study import loop as lp
-from study.controllers import ControlOutput, Controller, Measurement, controller_setup
+from study.controllers import Controller, ControlOutput, Measurement, controller_setup
 from study.disturbance import disturbance_sequence
 from study.governor import GovernorStatus, bounds_params, governor_params
 from study.guidance import guidance_params
+from study.kinematics import kinetics
 from study.observer import eso_channel_params
 from study.path import PathProtocol, path_params
 from study.scenario import Scenario
-from study.kinematics import kinetics
 from study.vehicle import VehicleProtocol, hydrodynamics, vehicle_params
 
 __all__ = ["BUILTIN", "CONTROLLERS", "LOG_COLUMNS", "Run", "loop_params", "simulate"]
@@ -68,8 +68,11 @@ class Run:
     def columns(self) -> dict[str, np.ndarray]:
         """Every log column as an array (views of ``raw``; the status labels as objects)."""
         out = {c: self.raw[:, j] for j, c in enumerate(lp.LOG_COLUMNS)}
-        out["governor_status"] = (self.status if self.controller == "proposed"
-                                  else np.full(len(self.status), "none", dtype=object))
+        out["governor_status"] = (
+            self.status
+            if self.controller == "proposed"
+            else np.full(len(self.status), "none", dtype=object)
+        )
         if self.controller.startswith("mpc"):
             out["mpc_status"] = self.status
         return out
@@ -84,12 +87,23 @@ def loop_params(sc: Scenario, solver: str) -> lp.LoopParams:
     g, v, sim = sc.gains, sc.vehicle, sc.simulation
     m_u, m_q = v.nominal_m_u, v.nominal_m_q  # all the controllers know of the plant
     return lp.LoopParams(
-        vehicle_params(v), path_params(sc.path), guidance_params(g, sc.path, sim.dt),
+        vehicle_params(v),
+        path_params(sc.path),
+        guidance_params(g, sc.path, sim.dt),
         eso_channel_params(g.k1_u, g.k2_u, m_u, sim.dt),
-        eso_channel_params(g.k1_q, g.k2_q, m_q, sim.dt), bounds_params(sc.bounds),
-        governor_params(sc.governor, g, m_u, m_q, sim.dt, solver), g.kp_u, g.ki_u, g.kp_q,
-        g.ki_q, m_u, m_q, sim.dt, sim.substeps, sc.n_steps,
-    )  # fmt: skip
+        eso_channel_params(g.k1_q, g.k2_q, m_q, sim.dt),
+        bounds_params(sc.bounds),
+        governor_params(sc.governor, g, m_u, m_q, sim.dt, solver),
+        g.kp_u,
+        g.ki_u,
+        g.kp_q,
+        g.ki_q,
+        m_u,
+        m_q,
+        sim.dt,
+        sim.substeps,
+        sc.n_steps,
+    )
 
 
 def initial_state(sc: Scenario) -> np.ndarray:
@@ -121,8 +135,9 @@ class _PythonGovernor:
         self.solver = make_solver(solver)
         self.warm: tuple | None = None
 
-    def control(self, P: lp.LoopParams, X: np.ndarray, s: lp.Sensed,
-                capture: np.ndarray) -> lp.Control:  # fmt: skip
+    def control(
+        self, P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, capture: np.ndarray
+    ) -> lp.Control:
         cmd, box, d = lp.governor_pose(P, X, s)
         fields = np.empty(lp.CAPTURE_WIDTH)
         lp.capture_fields(P, X, cmd, box, fields)
@@ -144,12 +159,35 @@ def _measurement(P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int) -> Measu
     cmd = lp.baseline_commands(P, X, s)
     b = P.bounds
     return Measurement(
-        k * P.dt, P.dt, *X[: lp.S_CHI].tolist(), float(X[lp.S_CHI]), s.pp.x_d, s.pp.z_d,
-        s.pp.theta_d, s.geo.x_e, s.geo.z_e, s.geo.beta, cmd.u_c, cmd.q_c, s.geo.theta_c,
-        cmd.theta_e, float(X[lp.S_UHAT]), float(X[lp.S_QHAT]), float(X[lp.S_SIGU]),
-        float(X[lp.S_SIGQ]), b.u_lower, b.u_upper, s.sb.q_lower, s.sb.q_upper, b.tau_u_min,
-        b.tau_u_max, s.sb.tau_q_min, s.sb.tau_q_max, P.m_u, P.m_q,
-    )  # fmt: skip
+        k * P.dt,
+        P.dt,
+        *X[: lp.S_CHI].tolist(),
+        float(X[lp.S_CHI]),
+        s.pp.x_d,
+        s.pp.z_d,
+        s.pp.theta_d,
+        s.geo.x_e,
+        s.geo.z_e,
+        s.geo.beta,
+        cmd.u_c,
+        cmd.q_c,
+        s.geo.theta_c,
+        cmd.theta_e,
+        float(X[lp.S_UHAT]),
+        float(X[lp.S_QHAT]),
+        float(X[lp.S_SIGU]),
+        float(X[lp.S_SIGQ]),
+        b.u_lower,
+        b.u_upper,
+        s.sb.q_lower,
+        s.sb.q_upper,
+        b.tau_u_min,
+        b.tau_u_max,
+        s.sb.tau_q_min,
+        s.sb.tau_q_max,
+        P.m_u,
+        P.m_q,
+    )
 
 
 class _UserControl:
@@ -176,23 +214,40 @@ class _UserControl:
         q_c = m.q_c if math.isnan(out.q_c) else out.q_c
         u_o = u_c if math.isnan(out.u_o) else out.u_o
         q_o = q_c if math.isnan(out.q_o) else out.q_o
-        return lp.Control(float(out.tau_u), float(out.tau_q), u_c, q_c, u_o, q_o, m.theta_e,
-                          code, math.nan, out.iterations, math.nan, False,
-                          float(out.slack))  # fmt: skip
+        return lp.Control(
+            float(out.tau_u),
+            float(out.tau_q),
+            u_c,
+            q_c,
+            u_o,
+            q_o,
+            m.theta_e,
+            code,
+            math.nan,
+            out.iterations,
+            math.nan,
+            False,
+            float(out.slack),
+        )
 
 
 def _resolve_controller(controller, sc: Scenario, solver: str | None):
     """(label, compiled code or None, Python control object or None)."""
     if isinstance(controller, str):
         if controller not in CONTROLLERS:
-            raise ValueError(f"unknown controller {controller!r}; one of "
-                             f"{', '.join(CONTROLLERS)}, or a Controller object")  # fmt: skip
+            raise ValueError(
+                f"unknown controller {controller!r}; one of "
+                f"{', '.join(CONTROLLERS)}, or a Controller object"
+            )
         if controller.startswith("mpc"):
             from study.mpc import make_mpc
 
             # the oracle predicts with the hidden plant: only the simulator can hand it over
-            truth = ((vehicle_params(sc.vehicle), hydrodynamics.py_func)
-                     if controller == "mpc-oracle" else None)  # fmt: skip
+            truth = (
+                (vehicle_params(sc.vehicle), hydrodynamics.py_func)
+                if controller == "mpc-oracle"
+                else None
+            )
             return controller, None, make_mpc(sc, truth)
         return controller, _CODES[controller], None
     if not (hasattr(controller, "step") and hasattr(controller, "reset")):
@@ -200,11 +255,18 @@ def _resolve_controller(controller, sc: Scenario, solver: str | None):
     return getattr(controller, "name", type(controller).__name__), None, controller
 
 
-def simulate(sc: Scenario, controller: str | Controller = "proposed", *,
-             solver: str | None = None, seed: int | None = None, loop: str = "auto",
-             capture: bool = False, vehicle: VehicleProtocol | None = None,
-             path: PathProtocol | None = None,
-             progress: Callable[[int, int], None] | None = None) -> Run:  # fmt: skip
+def simulate(
+    sc: Scenario,
+    controller: str | Controller = "proposed",
+    *,
+    solver: str | None = None,
+    seed: int | None = None,
+    loop: str = "auto",
+    capture: bool = False,
+    vehicle: VehicleProtocol | None = None,
+    path: PathProtocol | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Run:
     """Run one closed loop.
 
     Parameters
@@ -237,13 +299,19 @@ def simulate(sc: Scenario, controller: str | Controller = "proposed", *,
         sc = sc.replace("disturbance", seed=int(seed))
     solver_name = solver or sc.governor.solver
     label, code, obj = _resolve_controller(controller, sc, solver_name)
-    compiled_ok = (code is not None and vehicle is None and path is None
-                   and (code != lp.PROPOSED or solver_name in ("exact", "pnn")))  # fmt: skip
+    compiled_ok = (
+        code is not None
+        and vehicle is None
+        and path is None
+        and (code != lp.PROPOSED or solver_name in ("exact", "pnn"))
+    )
     if loop not in ("auto", "compiled", "python"):
         raise ValueError(f"loop must be auto, compiled or python, got {loop!r}")
     if loop == "compiled" and not compiled_ok:
-        raise ValueError("this run cannot be compiled: a Python solver, controller, vehicle "
-                         "or path needs the Python loop")  # fmt: skip
+        raise ValueError(
+            "this run cannot be compiled: a Python solver, controller, vehicle "
+            "or path needs the Python loop"
+        )
     use_compiled = compiled_ok and loop != "python"
     P = loop_params(sc, solver_name if code == lp.PROPOSED else "exact")
     n = sc.n_steps
@@ -261,20 +329,40 @@ def simulate(sc: Scenario, controller: str | Controller = "proposed", *,
                 progress(k, n)
         done = k
     else:
-        done, diverged = _run_python(sc, P, label, code, obj, solver_name, X, dist, log, cap,
-                                     names, vehicle, path, progress)  # fmt: skip
+        done, diverged = _run_python(
+            sc, P, label, code, obj, solver_name, X, dist, log, cap, names, vehicle, path, progress
+        )
     wall = time.perf_counter() - t0
     diverged_at = done * sc.simulation.dt if diverged else None
-    return Run(log, _labels(log, names), sc, label,
-               solver_name if label == "proposed" else None,
-               "compiled" if use_compiled else "python", diverged_at, wall,
-               cap if cap.shape[0] else None)  # fmt: skip
+    return Run(
+        log,
+        _labels(log, names),
+        sc,
+        label,
+        solver_name if label == "proposed" else None,
+        "compiled" if use_compiled else "python",
+        diverged_at,
+        wall,
+        cap if cap.shape[0] else None,
+    )
 
 
-def _run_python(sc: Scenario, P: lp.LoopParams, label: str, code: int | None, obj,
-                solver: str, X: np.ndarray, dist: np.ndarray, log: np.ndarray,
-                cap: np.ndarray, names: dict, vehicle, path,
-                progress) -> tuple[int, bool]:  # fmt: skip
+def _run_python(
+    sc: Scenario,
+    P: lp.LoopParams,
+    label: str,
+    code: int | None,
+    obj,
+    solver: str,
+    X: np.ndarray,
+    dist: np.ndarray,
+    log: np.ndarray,
+    cap: np.ndarray,
+    names: dict,
+    vehicle,
+    path,
+    progress,
+) -> tuple[int, bool]:
     """The same steps as :func:`study.loop.run_compiled`, with Python in the control slot."""
     empty = np.empty(0)
     if code == lp.PROPOSED and solver not in ("exact", "pnn"):
@@ -283,12 +371,15 @@ def _run_python(sc: Scenario, P: lp.LoopParams, label: str, code: int | None, ob
         def control(s, k):
             return gov.control(P, X, s, cap[k] if cap.shape[0] else empty)
     elif code == lp.PROPOSED:
+
         def control(s, k):
             return lp.control_proposed(P, X, s, cap[k] if cap.shape[0] else empty)
     elif code == lp.ESO:
+
         def control(s, k):
             return lp.control_eso(P, X, s)
     elif code == lp.PI:
+
         def control(s, k):
             return lp.control_pi(P, X, s)
     else:
@@ -299,6 +390,7 @@ def _run_python(sc: Scenario, P: lp.LoopParams, label: str, code: int | None, ob
 
         def control(s, k):
             return user.control(P, X, s, k)
+
     n = P.n_steps
     v = P.vehicle
     report = max(1, n // 50)
@@ -321,8 +413,9 @@ def _run_python(sc: Scenario, P: lp.LoopParams, label: str, code: int | None, ob
             ok = lp.advance(P, X, s, tau_u, tau_q, dist[k], chi_rate)
         else:
             lp.advance_controller(P, X, s, tau_u, tau_q, chi_rate)
-            ok = lp.set_plant_state(X, _rk4_user(vehicle, tuple(X[:6].tolist()), P, tau_u,
-                                                 tau_q, dist[k]))  # fmt: skip
+            ok = lp.set_plant_state(
+                X, _rk4_user(vehicle, tuple(X[:6].tolist()), P, tau_u, tau_q, dist[k])
+            )
         if progress is not None and (k % report == 0 or k == n - 1):
             progress(k + 1, n)
         if not ok:
@@ -330,14 +423,27 @@ def _run_python(sc: Scenario, P: lp.LoopParams, label: str, code: int | None, ob
     return n, False
 
 
-def _rk4_user(vehicle: VehicleProtocol, s: tuple, P: lp.LoopParams, tau_u: float,
-              tau_q: float, d: np.ndarray) -> tuple:  # fmt: skip
+def _rk4_user(
+    vehicle: VehicleProtocol, s: tuple, P: lp.LoopParams, tau_u: float, tau_q: float, d: np.ndarray
+) -> tuple:
     """RK4 over one period for a user's vehicle, through the same kinetics (1)-(2)."""
 
     def f(x):
         fu, fw, fq = vehicle.hydrodynamics(x[2], x[3], x[4], x[5])
-        return kinetics(x, fu, fw, fq, vehicle.m_u, vehicle.m_w, vehicle.m_q, tau_u, tau_q,
-                        float(d[0]), float(d[1]), float(d[2]))  # fmt: skip
+        return kinetics(
+            x,
+            fu,
+            fw,
+            fq,
+            vehicle.m_u,
+            vehicle.m_w,
+            vehicle.m_q,
+            tau_u,
+            tau_q,
+            float(d[0]),
+            float(d[1]),
+            float(d[2]),
+        )
 
     h = P.dt / P.substeps
     for _ in range(P.substeps):
@@ -345,6 +451,8 @@ def _rk4_user(vehicle: VehicleProtocol, s: tuple, P: lp.LoopParams, tau_u: float
         k2 = f(tuple(a + 0.5 * h * b for a, b in zip(s, k1, strict=True)))
         k3 = f(tuple(a + 0.5 * h * b for a, b in zip(s, k2, strict=True)))
         k4 = f(tuple(a + h * b for a, b in zip(s, k3, strict=True)))
-        s = tuple(a + h / 6.0 * (p + 2 * q + 2 * r + w)
-                  for a, p, q, r, w in zip(s, k1, k2, k3, k4, strict=True))  # fmt: skip
+        s = tuple(
+            a + h / 6.0 * (p + 2 * q + 2 * r + w)
+            for a, p, q, r, w in zip(s, k1, k2, k3, k4, strict=True)
+        )
     return s

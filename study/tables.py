@@ -39,15 +39,20 @@ def fmt(v, digits: int = 3) -> str:
             return "0"
         if abs(x) < 1e-3:
             return f"{x:.{digits - 1}e}".replace("e-0", "e-")
-        if abs(x) >= 10 ** digits:
+        if abs(x) >= 10**digits:
             return f"{round(x, digits - 1 - int(math.floor(math.log10(abs(x))))):.0f}"
         return f"{x:.{digits}g}"
     return str(v)
 
 
-def markdown_table(df: pd.DataFrame, *, max_width: int | None = None,
-                   max_columns: int | None = None, full: str | None = None,
-                   index: bool = False) -> str:  # fmt: skip
+def markdown_table(
+    df: pd.DataFrame,
+    *,
+    max_width: int | None = None,
+    max_columns: int | None = None,
+    full: str | None = None,
+    index: bool = False,
+) -> str:
     """``df`` as a pipe table of formatted strings, cut to fit.
 
     Parameters
@@ -63,21 +68,29 @@ def markdown_table(df: pd.DataFrame, *, max_width: int | None = None,
         df = df.reset_index()
     cols: Sequence[str] = list(df.columns)
     keep = list(cols[:max_columns]) if max_columns else list(cols)
-    cells = [[fmt(v).replace("|", "\\|") for v in row]
-             for row in df[keep].itertuples(index=False)]  # fmt: skip
+    cells = [[fmt(v).replace("|", "\\|") for v in row] for row in df[keep].itertuples(index=False)]
 
     def render(k: int) -> list[str]:
         heads = [str(c).replace("|", "\\|") for c in keep[:k]]
         widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(heads)]
         numeric = [all(_numeric(r[i]) for r in cells) and cells for i in range(k)]
-        lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(heads, widths, strict=True))
-                 + " |",
-                 "|" + "|".join((":" if not numeric[i] else "") + "-" * (w + 1)
-                                + (":" if numeric[i] else "-")
-                                for i, w in enumerate(widths)) + "|"]  # fmt: skip
+        lines = [
+            "| " + " | ".join(h.ljust(w) for h, w in zip(heads, widths, strict=True)) + " |",
+            "|"
+            + "|".join(
+                (":" if not numeric[i] else "") + "-" * (w + 1) + (":" if numeric[i] else "-")
+                for i, w in enumerate(widths)
+            )
+            + "|",
+        ]
         for r in cells:
-            lines.append("| " + " | ".join((r[i].rjust(w) if numeric[i] else r[i].ljust(w))
-                                           for i, w in enumerate(widths)) + " |")  # fmt: skip
+            lines.append(
+                "| "
+                + " | ".join(
+                    (r[i].rjust(w) if numeric[i] else r[i].ljust(w)) for i, w in enumerate(widths)
+                )
+                + " |"
+            )
         return lines
 
     k = len(keep)

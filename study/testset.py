@@ -85,21 +85,36 @@ def export(out: Path, quick: bool = False) -> str:
                 continue
             p = Problem(*cap[k].tolist())
             ref = exact.solve(p)
-            rows.append({"id": f"{label}/{k}", "source": label, "step": k,
-                         "t": k * sc.simulation.dt, **dict(zip(FIELDS, cap[k].tolist(),
-                                                                 strict=True)),
-                         "ref_status": ref.status.value, "ref_u_o": ref.rho[0],
-                         "ref_q_o": ref.rho[1], "ref_y": ref.y, "ref_objective": ref.objective,
-                         "certificate": p.infeasibility() or "feasible"})  # fmt: skip
+            rows.append(
+                {
+                    "id": f"{label}/{k}",
+                    "source": label,
+                    "step": k,
+                    "t": k * sc.simulation.dt,
+                    **dict(zip(FIELDS, cap[k].tolist(), strict=True)),
+                    "ref_status": ref.status.value,
+                    "ref_u_o": ref.rho[0],
+                    "ref_q_o": ref.rho[1],
+                    "ref_y": ref.y,
+                    "ref_objective": ref.objective,
+                    "certificate": p.infeasibility() or "feasible",
+                }
+            )
     df = pd.DataFrame(rows)
     write_csv(out / "instances.csv", df)
     write_text(out / "README.md", _README)
-    manifest = {"instances": len(df), "sources": len(sources), "stride": stride,
-                "infeasible": int((df.ref_status == "infeasible").sum()),
-                "code_version": code_version()}  # fmt: skip
+    manifest = {
+        "instances": len(df),
+        "sources": len(sources),
+        "stride": stride,
+        "infeasible": int((df.ref_status == "infeasible").sum()),
+        "code_version": code_version(),
+    }
     write_text(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")
-    return (f"{len(df)} instances from {len(sources)} runs (one period in {stride}; "
-            f"{manifest['infeasible']} infeasible) -> {out / 'instances.csv'}")
+    return (
+        f"{len(df)} instances from {len(sources)} runs (one period in {stride}; "
+        f"{manifest['infeasible']} infeasible) -> {out / 'instances.csv'}"
+    )
 
 
 def run(folder: Path, solvers: list[str], width: int | None = None) -> tuple[str, dict]:
@@ -124,30 +139,59 @@ def run(folder: Path, solvers: list[str], width: int | None = None) -> tuple[str
                     if mode == "warm" and i > 0 and src[i] == src[i - 1] and refs[i - 1].ok:
                         warm = (refs[i - 1].rho, refs[i - 1].y)
                     sol = s.solve(p, warm) if warm is not None else s.solve(p)
-                    good = (sol.status in (Status.OPTIMAL, Status.INACCURATE)
-                            and sol.rel_violation <= tol and sol.rel_gap <= tol) or (
-                        sol.status is Status.INFEASIBLE and not refs[i].ok)  # fmt: skip
+                    good = (
+                        sol.status in (Status.OPTIMAL, Status.INACCURATE)
+                        and sol.rel_violation <= tol
+                        and sol.rel_gap <= tol
+                    ) or (sol.status is Status.INFEASIBLE and not refs[i].ok)
                     ok.append(good)
                     t_build.append(sol.build_time_s)
                     t_solve.append(sol.solve_time_s)
                 ok_a = np.array(ok)
                 t = (np.array(t_build) + np.array(t_solve)) * 1e6
                 charged = np.where(ok_a, t, TIME_LIMIT_S * 1e6)
-                rows.append({"solver": name, "profile": profile, "mode": mode,
-                             "instances": len(problems), "success_rate": float(ok_a.mean()),
-                             "sgm_us": shifted_geomean(charged, SGM_SHIFT_US),
-                             "p50_us": float(np.percentile(t, 50)),
-                             "p95_us": float(np.percentile(t, 95)),
-                             "p99_us": float(np.percentile(t, 99)), "max_us": float(t.max()),
-                             "build_p50_us": float(np.median(t_build) * 1e6),
-                             "solve_p50_us": float(np.median(t_solve) * 1e6)})  # fmt: skip
+                rows.append(
+                    {
+                        "solver": name,
+                        "profile": profile,
+                        "mode": mode,
+                        "instances": len(problems),
+                        "success_rate": float(ok_a.mean()),
+                        "sgm_us": shifted_geomean(charged, SGM_SHIFT_US),
+                        "p50_us": float(np.percentile(t, 50)),
+                        "p95_us": float(np.percentile(t, 95)),
+                        "p99_us": float(np.percentile(t, 99)),
+                        "max_us": float(t.max()),
+                        "build_p50_us": float(np.median(t_build) * 1e6),
+                        "solve_p50_us": float(np.median(t_solve) * 1e6),
+                    }
+                )
     table = pd.DataFrame(rows)
-    text = "\n".join([
-        f"# Test set {folder}: {len(problems)} instances", "",
-        f"success: a point within the profile's tolerance (or infeasible where the problem is); "
-        f"sgm_us: shifted geometric mean, shift {SGM_SHIFT_US:g} us, failures charged "
-        f"{TIME_LIMIT_S * 1e3:g} ms; warm: from the previous instance's reference answer.", "",
-        markdown_table(table[["solver", "profile", "mode", "success_rate", "sgm_us", "p50_us",
-                              "p99_us", "max_us"]], max_width=width, full="--json"),
-    ])  # fmt: skip
+    text = "\n".join(
+        [
+            f"# Test set {folder}: {len(problems)} instances",
+            "",
+            "success: a point within the profile's tolerance (or infeasible where the problem "
+            f"is); sgm_us: shifted geometric mean, shift {SGM_SHIFT_US:g} us, failures "
+            f"charged {TIME_LIMIT_S * 1e3:g} ms; warm: from the previous instance's reference "
+            "answer.",
+            "",
+            markdown_table(
+                table[
+                    [
+                        "solver",
+                        "profile",
+                        "mode",
+                        "success_rate",
+                        "sgm_us",
+                        "p50_us",
+                        "p99_us",
+                        "max_us",
+                    ]
+                ],
+                max_width=width,
+                full="--json",
+            ),
+        ]
+    )
     return text, {"instances": len(problems), "results": table.to_dict(orient="records")}

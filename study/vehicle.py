@@ -29,8 +29,15 @@ import numpy as np
 from study.kinematics import kinetics
 from study.scenario import Vehicle
 
-__all__ = ["VehicleParams", "VehicleProtocol", "hydrodynamics", "kinetics", "rhs", "rk4",
-           "vehicle_params"]
+__all__ = [
+    "VehicleParams",
+    "VehicleProtocol",
+    "hydrodynamics",
+    "kinetics",
+    "rhs",
+    "rk4",
+    "vehicle_params",
+]
 
 
 class VehicleParams(NamedTuple):
@@ -62,19 +69,33 @@ class VehicleProtocol(Protocol):
     m_w: float
     m_q: float
 
-    def hydrodynamics(self, theta: float, u: float, w: float,
-                      q: float) -> tuple[float, float, float]: ...  # fmt: skip
+    def hydrodynamics(
+        self, theta: float, u: float, w: float, q: float
+    ) -> tuple[float, float, float]: ...
 
 
 def vehicle_params(v: Vehicle) -> VehicleParams:
     """The kernel record of a scenario's vehicle (the nominal masses stay with the controller)."""
-    return VehicleParams(v.m_u, v.m_w, v.m_q, v.X_uu, v.Z_ww, v.Z_uw, v.Z_uq, v.M_qq, v.M_uw,
-                         v.M_uq, v.BG_W, v.W_minus_B)  # fmt: skip
+    return VehicleParams(
+        v.m_u,
+        v.m_w,
+        v.m_q,
+        v.X_uu,
+        v.Z_ww,
+        v.Z_uw,
+        v.Z_uq,
+        v.M_qq,
+        v.M_uw,
+        v.M_uq,
+        v.BG_W,
+        v.W_minus_B,
+    )
 
 
 @numba.njit(cache=True)
-def hydrodynamics(v: VehicleParams, theta: float, u: float, w: float,
-                  q: float) -> tuple[float, float, float]:  # fmt: skip
+def hydrodynamics(
+    v: VehicleParams, theta: float, u: float, w: float, q: float
+) -> tuple[float, float, float]:
     """(f_u, f_w, f_q) of (2): damping, coupling, restoring terms (N, N, N m).
 
     NumPy math and no call to another kernel, so ``hydrodynamics.py_func`` also evaluates on
@@ -88,8 +109,9 @@ def hydrodynamics(v: VehicleParams, theta: float, u: float, w: float,
 
 
 @numba.njit(cache=True)
-def rhs(v: VehicleParams, s: tuple, tau_u: float, tau_q: float, d_u: float, d_w: float,
-        d_q: float) -> tuple[float, float, float, float, float, float]:  # fmt: skip
+def rhs(
+    v: VehicleParams, s: tuple, tau_u: float, tau_q: float, d_u: float, d_w: float, d_q: float
+) -> tuple[float, float, float, float, float, float]:
     """Time derivative of the state ``s = (x, z, theta, u, w, q)`` under (1)-(2)."""
     f_u, f_w, f_q = hydrodynamics(v, s[2], s[3], s[4], s[5])
     return kinetics(s, f_u, f_w, f_q, v.m_u, v.m_w, v.m_q, tau_u, tau_q, d_u, d_w, d_q)
@@ -97,22 +119,38 @@ def rhs(v: VehicleParams, s: tuple, tau_u: float, tau_q: float, d_u: float, d_w:
 
 @numba.njit(cache=True)
 def _axpy(s: tuple, h: float, k: tuple) -> tuple:
-    return (s[0] + h * k[0], s[1] + h * k[1], s[2] + h * k[2], s[3] + h * k[3],
-            s[4] + h * k[4], s[5] + h * k[5])  # fmt: skip
+    return (
+        s[0] + h * k[0],
+        s[1] + h * k[1],
+        s[2] + h * k[2],
+        s[3] + h * k[3],
+        s[4] + h * k[4],
+        s[5] + h * k[5],
+    )
 
 
 @numba.njit(cache=True)
-def rk4(v: VehicleParams, s: tuple, h: float, tau_u: float, tau_q: float, d_u: float,
-        d_w: float, d_q: float) -> tuple:  # fmt: skip
+def rk4(
+    v: VehicleParams,
+    s: tuple,
+    h: float,
+    tau_u: float,
+    tau_q: float,
+    d_u: float,
+    d_w: float,
+    d_q: float,
+) -> tuple:
     """One classical Runge-Kutta step of length h with the inputs and disturbance held."""
     k1 = rhs(v, s, tau_u, tau_q, d_u, d_w, d_q)
     k2 = rhs(v, _axpy(s, 0.5 * h, k1), tau_u, tau_q, d_u, d_w, d_q)
     k3 = rhs(v, _axpy(s, 0.5 * h, k2), tau_u, tau_q, d_u, d_w, d_q)
     k4 = rhs(v, _axpy(s, h, k3), tau_u, tau_q, d_u, d_w, d_q)
     w = h / 6.0
-    return (s[0] + w * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
-            s[1] + w * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
-            s[2] + w * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]),
-            s[3] + w * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]),
-            s[4] + w * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4]),
-            s[5] + w * (k1[5] + 2 * k2[5] + 2 * k3[5] + k4[5]))  # fmt: skip
+    return (
+        s[0] + w * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
+        s[1] + w * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
+        s[2] + w * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]),
+        s[3] + w * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]),
+        s[4] + w * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4]),
+        s[5] + w * (k1[5] + 2 * k2[5] + 2 * k3[5] + k4[5]),
+    )

@@ -19,8 +19,23 @@ settings.load_profile("project")
 
 def make(**overrides) -> Problem:
     """A well-scaled base problem with the given fields replaced."""
-    base = dict(lam1_u=1.0, lam2_u=0.0, lam1_q=1.0, lam2_q=0.0, u_c=3.0, u=0.0, q_c=4.0, q=0.0,
-                lo_u=-10.0, hi_u=10.0, lo_q=-10.0, hi_q=10.0, m_u=2.0, m_q=2.0, e_max=1.0)
+    base = dict(
+        lam1_u=1.0,
+        lam2_u=0.0,
+        lam1_q=1.0,
+        lam2_q=0.0,
+        u_c=3.0,
+        u=0.0,
+        q_c=4.0,
+        q=0.0,
+        lo_u=-10.0,
+        hi_u=10.0,
+        lo_q=-10.0,
+        hi_q=10.0,
+        m_u=2.0,
+        m_q=2.0,
+        e_max=1.0,
+    )
     base.update(overrides)
     return Problem(**base)
 
@@ -30,8 +45,12 @@ HAND_CASES = [
     # Unconstrained minimiser (lam1 c + lam2 v)/(lam1 + lam2) = (0.5, 0.25); g = 0.3125 - 10 < 0.
     ("none", make(lam2_u=1.0, lam2_q=1.0, u_c=1.0, q_c=0.5, e_max=10.0), (0.5, 0.25), 0.0),
     # Same, but hi_u = 0.25 clips u; energy 0.0625 + 0.0625 - 10 < 0.
-    ("box", make(lam2_u=1.0, lam2_q=1.0, u_c=1.0, q_c=0.5, hi_u=0.25, e_max=10.0),
-     (0.25, 0.25), 0.0),
+    (
+        "box",
+        make(lam2_u=1.0, lam2_q=1.0, u_c=1.0, q_c=0.5, hi_u=0.25, e_max=10.0),
+        (0.25, 0.25),
+        0.0,
+    ),
     # r = (3, 4)/(1 + 2y) on the unit circle u^2 + q^2 = 1 gives 5/(1 + 2y) = 1, y = 2.
     ("energy", make(), (0.6, 0.8), 2.0),
     # hi_u = 0.5 holds u (its free value 3/(1+2y) = 0.6495 > 0.5); q = sqrt(0.75) on the circle,
@@ -49,8 +68,9 @@ def kkt_scale(problem: Problem, rho, y: float) -> float:
     """Magnitude of the terms in the stationarity residual: rounding error scales with it."""
     rho = np.abs(np.asarray(rho))
     yy = y if np.isfinite(y) else 0.0
-    return float(1.0 + np.max(problem.curvature * rho + np.abs(problem.linear)
-                              + yy * problem.mass * rho))
+    return float(
+        1.0 + np.max(problem.curvature * rho + np.abs(problem.linear) + yy * problem.mass * rho)
+    )
 
 
 @st.composite
@@ -68,8 +88,11 @@ def problems(draw, spread: float = 6.0, tiny: bool = True) -> Problem:
     def small(lo: float, hi: float):
         # tiny: down to 1e-50, inside Problem's magnitude range [1e-60, 1e60] after scaling
         sane = st.floats(lo, hi, allow_subnormal=False).filter(lambda v: v == 0 or abs(v) > 1e-50)
-        return draw(sane if tiny else st.one_of(
-            st.floats(lo, -1e-3) if lo < 0 else st.nothing(), st.floats(1e-3, hi)))
+        return draw(
+            sane
+            if tiny
+            else st.one_of(st.floats(lo, -1e-3) if lo < 0 else st.nothing(), st.floats(1e-3, hi))
+        )
 
     def weight():
         return draw(st.one_of(st.just(0.0), st.just(small(0.0, 2.0)))) * mag()
@@ -80,8 +103,10 @@ def problems(draw, spread: float = 6.0, tiny: bool = True) -> Problem:
             lam[ch] = mag()
     c = [draw(st.floats(-3.0, 3.0)) for _ in range(4)]
     lo = [draw(st.one_of(st.just(-math.inf), st.floats(-2.0, 1.0))) for _ in range(2)]
-    hi = [lo[i] + draw(st.floats(-0.3, 3.0)) if math.isfinite(lo[i])
-          else draw(st.floats(-1.0, 2.0)) for i in range(2)]
+    hi = [
+        lo[i] + draw(st.floats(-0.3, 3.0)) if math.isfinite(lo[i]) else draw(st.floats(-1.0, 2.0))
+        for i in range(2)
+    ]
     hi = [draw(st.one_of(st.just(h), st.just(math.inf))) for h in hi]
     hi = [h if h == math.inf or abs(h) >= 1e-50 else 0.0 for h in hi]
     m = [draw(st.floats(0.5, 50.0)) * mag() for _ in range(2)]

@@ -43,8 +43,10 @@ def feasibility(p: Problem) -> tuple[bool, bool]:
 
 def _r(p: Problem, y):
     out = []
-    for lam1, lam2, c, v, m, lo, hi in ((p.lam1_u, p.lam2_u, p.u_c, p.u, p.m_u, p.lo_u, p.hi_u),
-                                        (p.lam1_q, p.lam2_q, p.q_c, p.q, p.m_q, p.lo_q, p.hi_q)):
+    for lam1, lam2, c, v, m, lo, hi in (
+        (p.lam1_u, p.lam2_u, p.u_c, p.u, p.m_u, p.lo_u, p.hi_u),
+        (p.lam1_q, p.lam2_q, p.q_c, p.q, p.m_q, p.lo_q, p.hi_q),
+    ):
         a = LD(lam1) * LD(c) + LD(lam2) * LD(v)
         f = a / (LD(lam1) + LD(lam2) + y * LD(m))
         out.append(min(max(f, LD(lo)), LD(hi)))
@@ -57,15 +59,23 @@ def _phi(p: Problem, y) -> LD:
 
 
 def _objective(p: Problem, ru, rq) -> LD:
-    return (LD(p.lam1_u) * (ru - LD(p.u_c)) ** 2 + LD(p.lam2_u) * (ru - LD(p.u)) ** 2
-            + LD(p.lam1_q) * (rq - LD(p.q_c)) ** 2 + LD(p.lam2_q) * (rq - LD(p.q)) ** 2) / 2
+    return (
+        LD(p.lam1_u) * (ru - LD(p.u_c)) ** 2
+        + LD(p.lam2_u) * (ru - LD(p.u)) ** 2
+        + LD(p.lam1_q) * (rq - LD(p.q_c)) ** 2
+        + LD(p.lam2_q) * (rq - LD(p.q)) ** 2
+    ) / 2
 
 
 def objective_scale(p: Problem, rho) -> float:
     """Magnitude of the terms of J at rho (``lam (|c| + |rho|)^2`` summed, halved)."""
     ru, rq = abs(float(rho[0])), abs(float(rho[1]))
-    return 0.5 * (p.lam1_u * (abs(p.u_c) + ru) ** 2 + p.lam2_u * (abs(p.u) + ru) ** 2
-                  + p.lam1_q * (abs(p.q_c) + rq) ** 2 + p.lam2_q * (abs(p.q) + rq) ** 2)
+    return 0.5 * (
+        p.lam1_u * (abs(p.u_c) + ru) ** 2
+        + p.lam2_u * (abs(p.u) + ru) ** 2
+        + p.lam1_q * (abs(p.q_c) + rq) ** 2
+        + p.lam2_q * (abs(p.q) + rq) ** 2
+    )
 
 
 def reference(p: Problem) -> Ref:
@@ -78,7 +88,8 @@ def reference(p: Problem) -> Ref:
     else:
         cu, cq = min(max(0.0, p.lo_u), p.hi_u), min(max(0.0, p.lo_q), p.hi_q)
         if (Fraction(p.m_u) * Fraction(cu) ** 2 + Fraction(p.m_q) * Fraction(cq) ** 2) / 2 == (
-                Fraction(p.e_max)):
+            Fraction(p.e_max)
+        ):
             y = LD(math.inf)
         else:
             lo, hi = LD(-745.0), LD(745.0)  # log y

@@ -61,8 +61,16 @@ def test_lyapunov_solution():
 
 def test_theorem1_bounds_by_hand():
     ly = {"lambda_min": 1.0, "lambda_max": 4.0, "PB_norm": 0.5, "eps_lyap": 1.0}
-    b = an.theorem1_bounds(ly, lam_min_K=0.5, k_c=(1.0, 2.0), k_rho=(3.0, 1.0),
-                           sigma_star=0.2, lo_star=0.1, lb_star=0.3, theta_bar=0.5)
+    b = an.theorem1_bounds(
+        ly,
+        lam_min_K=0.5,
+        k_c=(1.0, 2.0),
+        k_rho=(3.0, 1.0),
+        sigma_star=0.2,
+        lo_star=0.1,
+        lb_star=0.3,
+        theta_bar=0.5,
+    )
     # c = sqrt(4/1) = 2; E1 = 2*2*0.5*0.2/(0.5*1*0.25) + 0.1/(0.5*0.5) = 3.2 + 0.4
     assert b["E1"] == pytest.approx(3.6, rel=1e-14)
     # E2 = 2*2*0.5*0.2/(1*0.5)
@@ -79,9 +87,9 @@ def test_bandwidths_increase_from_outer_to_inner():
 
 
 def test_cross_check_deviation_is_first_order_in_dt():
-    cc = an.cross_check(PAPER, periods=(0.02, 0.01, 0.005), duration=10.0)
+    cc, order = an.cross_check(PAPER, periods=(0.02, 0.01, 0.005), duration=10.0)
     # zero-order hold of the ESO and the law: an O(dt) method, seen order 1.04
-    assert 0.8 <= cc.attrs["order"] <= 1.2
+    assert 0.8 <= order <= 1.2
     dev = cc["max_position_dev_m"].to_numpy()
     assert (np.diff(dev) < 0).all()
     assert dev[1] < 0.01  # m, at the default period 0.01 s
@@ -89,14 +97,33 @@ def test_cross_check_deviation_is_first_order_in_dt():
 
 def test_analyse_command_json_keys(tmp_path, capsys):
     js = tmp_path / "an.json"
-    assert main(["analyse", "--scenario", "paper", "--quick", "--json", str(js),
-                 "--figures", str(tmp_path / "fig")]) == 0
+    assert (
+        main(
+            [
+                "analyse",
+                "--scenario",
+                "paper",
+                "--quick",
+                "--json",
+                str(js),
+                "--figures",
+                str(tmp_path / "fig"),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "## Bandwidths, outer to inner loop" in out
     rec = json.loads(js.read_text())
     for ch in ("u", "q"):
-        for key in ("omega_o", "eso_bandwidth", "gain", "guideline_low", "guideline_high",
-                    "within_guideline"):
+        for key in (
+            "omega_o",
+            "eso_bandwidth",
+            "gain",
+            "guideline_low",
+            "guideline_high",
+            "within_guideline",
+        ):
             assert key in rec["channels"][ch]
     assert rec["channels"]["q"]["within_guideline"] is False
     assert len(rec["P_eigenvalues"]) == 4
@@ -107,3 +134,40 @@ def test_analyse_command_json_keys(tmp_path, capsys):
     assert rec["theorem1_bound_E1"] == th["bounds"]["E1"]
     for name in ("eso_bode.png", "poles.png", "eso_step.png", "gain_sweep.png"):
         assert (tmp_path / "fig" / name).stat().st_size > 1000
+
+
+def test_vehicle_at_cruise_against_the_simulators_own_jacobian():
+    from study.vehicle import rhs, vehicle_params
+
+    rec = an.vehicle_at_cruise(PAPER)
+    u0 = rec["path_speed_mps"]
+    vp = vehicle_params(PAPER.vehicle)
+    # central differences of the simulator's right-hand side in (w, q, theta) at cruise. The
+    # w|w| and q|q| terms difference to exactly h (their derivative at 0 is 0), so Richardson
+    # 2 J(h/2) - J(h) removes them; what is left is O(h^2) = 1e-10 and rounding ~1e-11/h
+    base = [0.0, 0.0, 0.0, u0, 0.0, 0.0]
+
+    def jac(h):
+        J = np.zeros((3, 3))
+        for j, k in enumerate((4, 5, 2)):  # w, q, theta
+            lo, hi = list(base), list(base)
+            lo[k] -= h
+            hi[k] += h
+            d = np.array(rhs(vp, tuple(hi), 0, 0, 0, 0, 0)) - np.array(
+                rhs(vp, tuple(lo), 0, 0, 0, 0, 0)
+            )
+            J[:, j] = d[[4, 5, 2]] / (2 * h)
+        return J
+
+    J = 2 * jac(5e-6) - jac(1e-5)
+    fd = np.sort_complex(np.linalg.eigvals(J))
+    ours = np.sort_complex(np.array(rec["pitch_eigenvalues"]))
+    np.testing.assert_allclose(ours, fd, rtol=1e-6, atol=1e-9)
+    osc = fd[np.abs(fd.imag) > 0][0]
+    assert rec["pitch_period_s"] == pytest.approx(2 * math.pi / abs(osc.imag), rel=1e-6)
+    assert rec["pitch_damping_ratio"] == pytest.approx(-osc.real / abs(osc), rel=1e-6)
+    assert rec["restoring_moment_Nm"] == 1.5  # B_G W of paper.toml (Prestero's REMUS, N m)
+    # a bottom-heavy vehicle with positive restoring is stable at cruise; with the restoring
+    # arm removed it is not held upright
+    weak = an.vehicle_at_cruise(PAPER.with_overrides({"vehicle.BG_W": 0.0}))
+    assert rec["pitch_stable"] and not weak["pitch_stable"]

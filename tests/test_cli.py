@@ -70,8 +70,9 @@ def _bad_batch(tmp_path):
 
 def test_invalid_rows_reported_and_nothing_written(tmp_path, capsys):
     out = tmp_path / "out.csv"
-    code = main(["solve", "--solver", "exact", "--input", str(_bad_batch(tmp_path)),
-                 "--output", str(out)])
+    code = main(
+        ["solve", "--solver", "exact", "--input", str(_bad_batch(tmp_path)), "--output", str(out)]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2
     assert len(err) == 2
@@ -97,19 +98,35 @@ def test_a_number_with_an_underscore_is_not_a_number(batch, tmp_path, capsys):
     frame = pd.read_csv(batch, dtype=str, keep_default_na=False)
     frame.loc[0, "m_u"] = "3_1.4"  # Python's float() reads 31.4
     frame.to_csv(tmp_path / "u.csv", index=False)
-    assert main(["solve", "--solver", "exact", "--input", str(tmp_path / "u.csv"), "--output",
-                 str(tmp_path / "o.csv")]) == 2
+    assert (
+        main(
+            [
+                "solve",
+                "--solver",
+                "exact",
+                "--input",
+                str(tmp_path / "u.csv"),
+                "--output",
+                str(tmp_path / "o.csv"),
+            ]
+        )
+        == 2
+    )
     assert "row id=a: m_u is not a number ('3_1.4')" in capsys.readouterr().err
 
 
-def test_outputs_that_are_not_regular_files_or_are_the_input_are_refused(batch, tmp_path,
-                                                                         capsys):
+def test_outputs_that_are_not_regular_files_or_are_the_input_are_refused(batch, tmp_path, capsys):
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)
-    for target, match in ((fifo, "not a regular file"), (tmp_path, "is a folder"),
-                          (batch, "is the input file")):  # fmt: skip
-        assert main(["solve", "--solver", "exact", "--input", str(batch), "--output",
-                     str(target)]) == 2
+    for target, match in (
+        (fifo, "not a regular file"),
+        (tmp_path, "is a folder"),
+        (batch, "is the input file"),
+    ):
+        assert (
+            main(["solve", "--solver", "exact", "--input", str(batch), "--output", str(target)])
+            == 2
+        )
         assert match in capsys.readouterr().err
     assert stat_is_fifo(fifo)
     assert batch.read_text().startswith("id,")  # the input is untouched
@@ -127,8 +144,7 @@ def test_output_through_a_symlink_replaces_its_target_atomically(batch, tmp_path
     os.chmod(real, 0o640)
     link = tmp_path / "link.csv"
     link.symlink_to(real)
-    assert main(["solve", "--solver", "exact", "--input", str(batch), "--output",
-                 str(link)]) == 0
+    assert main(["solve", "--solver", "exact", "--input", str(batch), "--output", str(link)]) == 0
     assert link.is_symlink() and real.read_text().startswith("id,")
     assert oct(os.stat(real).st_mode & 0o777) == "0o640"  # the replaced file's mode is kept
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.csv", "link.csv", "real.csv"]
@@ -137,8 +153,20 @@ def test_output_through_a_symlink_replaces_its_target_atomically(batch, tmp_path
 def test_new_outputs_respect_the_umask(batch, tmp_path):
     old = os.umask(0o027)
     try:
-        assert main(["solve", "--solver", "exact", "--input", str(batch), "--output",
-                     str(tmp_path / "o.csv")]) == 0
+        assert (
+            main(
+                [
+                    "solve",
+                    "--solver",
+                    "exact",
+                    "--input",
+                    str(batch),
+                    "--output",
+                    str(tmp_path / "o.csv"),
+                ]
+            )
+            == 0
+        )
     finally:
         os.umask(old)
     assert oct(os.stat(tmp_path / "o.csv").st_mode & 0o777) == "0o640"
@@ -148,8 +176,20 @@ def test_existing_output_untouched_on_error(tmp_path, capsys):
     out = tmp_path / "out.csv"
     out.write_text("precious\n")
     before = os.stat(out).st_mtime_ns
-    assert main(["solve", "--solver", "exact", "--input", str(_bad_batch(tmp_path)),
-                 "--output", str(out)]) == 2
+    assert (
+        main(
+            [
+                "solve",
+                "--solver",
+                "exact",
+                "--input",
+                str(_bad_batch(tmp_path)),
+                "--output",
+                str(out),
+            ]
+        )
+        == 2
+    )
     assert out.read_text() == "precious\n"
     assert os.stat(out).st_mtime_ns == before
 
@@ -184,17 +224,24 @@ def test_user_errors_are_one_line_exit_2(batch, tmp_path, monkeypatch, capsys, a
 def test_console_script_module_help_and_version():
     from solvers import __version__
 
-    for cmd in ([sys.executable, "-m", "study", "--help"],
-                [sys.executable, "-m", "study", "solve", "--help"],
-                [sys.executable, "-m", "study", "campaign", "--help"]):
+    for cmd in (
+        [sys.executable, "-m", "study", "--help"],
+        [sys.executable, "-m", "study", "solve", "--help"],
+        [sys.executable, "-m", "study", "campaign", "--help"],
+    ):
         res = subprocess.run(cmd, capture_output=True, text=True, check=False)
         assert res.returncode == 0, res.stderr
         assert "usage: auv-study" in res.stdout
-    res = subprocess.run([sys.executable, "-m", "study", "--version"], capture_output=True,
-                         text=True, check=False)  # fmt: skip
+    res = subprocess.run(
+        [sys.executable, "-m", "study", "--version"], capture_output=True, text=True, check=False
+    )
     assert res.returncode == 0 and res.stdout.strip() == f"auv-study {__version__}"
-    res = subprocess.run([sys.executable, "-m", "study", "solve", "--input", "x"],
-                         capture_output=True, text=True, check=False)
+    res = subprocess.run(
+        [sys.executable, "-m", "study", "solve", "--input", "x"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
 
@@ -206,10 +253,26 @@ def test_an_unwritable_numba_cache_is_not_an_error(tmp_path):
     os.chmod(home, 0o500)
     env = {**os.environ, "HOME": str(home), "XDG_CACHE_HOME": str(home / ".cache")}
     env.pop("NUMBA_CACHE_DIR", None)
-    res = subprocess.run([sys.executable, "-m", "study", "simulate", "--scenario", "paper",
-                          "--controller", "eso", "--set", "simulation.duration=1",
-                          "--out", str(tmp_path / "o")], capture_output=True, text=True,
-                         env=env, check=False)  # fmt: skip
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "study",
+            "simulate",
+            "--scenario",
+            "paper",
+            "--controller",
+            "eso",
+            "--set",
+            "simulation.duration=1",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
     os.chmod(home, 0o700)
     assert res.returncode == 0, res.stderr
     assert "Traceback" not in res.stderr
@@ -217,8 +280,22 @@ def test_an_unwritable_numba_cache_is_not_an_error(tmp_path):
 
 def test_bench_small_run_writes_json(tmp_path, capsys):
     js = tmp_path / "bench.json"
-    code = main(["bench", "--cases", "3", "--repeat", "1", "--no-loop", "--solvers", "exact", "pnn",
-                 "cvxpy-clarabel", "--json", str(js)])
+    code = main(
+        [
+            "bench",
+            "--cases",
+            "3",
+            "--repeat",
+            "1",
+            "--no-loop",
+            "--solvers",
+            "exact",
+            "pnn",
+            "cvxpy-clarabel",
+            "--json",
+            str(js),
+        ]
+    )
     assert code == 0
     out = capsys.readouterr().out
     assert "| solver" in out and "cvxpy-clarabel" in out

@@ -12,8 +12,13 @@ import pytest
 from study.cli import main
 from study.metrics import EXCESS_TOL, summarise_run
 from study.scenario import (
-    MAX_STEPS, ScenarioError, dump_toml, load_scenario, parse_overrides, scenario_names,
-)  # fmt: skip
+    MAX_STEPS,
+    ScenarioError,
+    dump_toml,
+    load_scenario,
+    parse_overrides,
+    scenario_names,
+)
 from study.simulate import LOG_COLUMNS, simulate
 
 PAPER = load_scenario("paper")
@@ -46,11 +51,15 @@ def test_inheritance_overrides_only_given_keys():
         ('base = "paper"\n[gains]\nk_x = "fast"\n', r"bad\.toml: gains\.k_x must be a number"),
         ('base = "paper"\n[oops]\na = 1\n', r"bad\.toml: unknown table \[oops\]"),
         ('base = "paper"\n[path]\nkind = "spiral"\n', r"bad\.toml: path\.kind must be one of"),
-        ('base = "paper"\n[path]\nkind = "line"\ndepth = 1.0\n',
-         r"bad\.toml: missing value path\.slope"),
-        ('[gains]\nk_x = 1.0\n', r"bad\.toml: missing value vehicle\."),
-        ('base = "paper"\n[simulation]\nsubsteps = 1.5\n',
-         r"bad\.toml: simulation\.substeps must be an integer"),
+        (
+            'base = "paper"\n[path]\nkind = "line"\ndepth = 1.0\n',
+            r"bad\.toml: missing value path\.slope",
+        ),
+        ("[gains]\nk_x = 1.0\n", r"bad\.toml: missing value vehicle\."),
+        (
+            'base = "paper"\n[simulation]\nsubsteps = 1.5\n',
+            r"bad\.toml: simulation\.substeps must be an integer",
+        ),
         ('base = "nowhere"\n', r"unknown scenario 'nowhere'"),
         ("this is = = not toml", r"bad\.toml: not valid TOML"),
         # values out of range: each names the key
@@ -106,7 +115,10 @@ def test_base_resolves_relative_to_the_including_file(tmp_path, monkeypatch):
 
 def test_overrides_parse_as_toml_values():
     assert parse_overrides(["governor.e_max=0.9", "path.kind=line", "bounds.saturate=true"]) == {
-        "governor.e_max": 0.9, "path.kind": "line", "bounds.saturate": True}
+        "governor.e_max": 0.9,
+        "path.kind": "line",
+        "bounds.saturate": True,
+    }
     with pytest.raises(ScenarioError, match=r"without underscores"):
         parse_overrides(["vehicle.m_u=3_1.4"])  # TOML and Python's float() would read 31.4
     with pytest.raises(ScenarioError, match=r"unknown key governor\.emax"):
@@ -246,8 +258,22 @@ def test_remus_restoring_moment_makes_the_scenario_impossible():
 # -- the simulate command ----------------------------------------------------------------------
 def test_simulate_command_writes_log_summary_and_resolved_scenario(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["simulate", "--scenario", "paper", "--controller", "eso", "--set",
-                 "simulation.duration=20", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--scenario",
+                "paper",
+                "--controller",
+                "eso",
+                "--set",
+                "simulation.duration=20",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     summary = json.loads((out / "summary.json").read_text())  # strict JSON: no bare NaN
     assert summary["controller"] == "eso" and summary["steps"] == 2001
     assert "NaN" not in (out / "summary.json").read_text()

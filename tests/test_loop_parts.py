@@ -9,12 +9,23 @@ import pytest
 
 from study.disturbance import disturbance_sequence
 from study.governor import (
-    GovernorStatus, admissible_box, bounds_params, finish, governor_params, pose,
-    solve_compiled, speed_bounds,
-)  # fmt: skip
+    GovernorStatus,
+    admissible_box,
+    bounds_params,
+    finish,
+    governor_params,
+    pose,
+    solve_compiled,
+    speed_bounds,
+)
 from study.guidance import (
-    commands, filter_step, geometry, guidance_params, path_errors, zeta_over_theta_e,
-)  # fmt: skip
+    commands,
+    filter_step,
+    geometry,
+    guidance_params,
+    path_errors,
+    zeta_over_theta_e,
+)
 from study.laws import eso_law, pi_law
 from study.observer import eso_channel_params, eso_update
 from study.path import DesiredPath
@@ -36,8 +47,13 @@ def test_paper_parabola_theta_d_closed_form(chi):
     assert pt.u_d_star == pytest.approx(math.hypot(1, chi / 90 - 1 / 3), rel=1e-14)
 
 
-@pytest.mark.parametrize("spec", [PathSpec("line", depth=3.0, slope=0.2),
-                                  PathSpec("sine", depth=5, amplitude=1.5, wavelength=40.0)])
+@pytest.mark.parametrize(
+    "spec",
+    [
+        PathSpec("line", depth=3.0, slope=0.2),
+        PathSpec("sine", depth=5, amplitude=1.5, wavelength=40.0),
+    ],
+)
 def test_path_derivatives_match_finite_differences(spec):
     p = DesiredPath(spec)
     for chi in (-3.0, 0.0, 7.5, 21.0):
@@ -162,8 +178,9 @@ def test_law_17_and_pi_by_hand():
 
 
 # -- the governor ----------------------------------------------------------------------------
-GP = governor_params(PAPER.governor, PAPER.gains, PAPER.vehicle.nominal_m_u,
-                     PAPER.vehicle.nominal_m_q, 0.01, "exact")  # fmt: skip
+GP = governor_params(
+    PAPER.governor, PAPER.gains, PAPER.vehicle.nominal_m_u, PAPER.vehicle.nominal_m_q, 0.01, "exact"
+)
 BP = bounds_params(PAPER.bounds)
 
 
@@ -248,9 +265,16 @@ def test_kinetics_conserve_energy_without_damping():
     # With drag, lift and restoring set to zero, the heave u q term the rigid-body Coriolis m_u
     # and M_uw = m_w - m_u (the Munk moment), the kinetic energy (m_u u^2 + m_w w^2 + m_q q^2)/2
     # is a first integral of (2).
-    v = vehicle_params(PAPER.vehicle)._replace(X_uu=0.0, Z_ww=0.0, Z_uw=0.0, M_qq=0.0,
-                                               M_uq=0.0, BG_W=0.0, Z_uq=PAPER.vehicle.m_u,
-                                               M_uw=PAPER.vehicle.m_w - PAPER.vehicle.m_u)
+    v = vehicle_params(PAPER.vehicle)._replace(
+        X_uu=0.0,
+        Z_ww=0.0,
+        Z_uw=0.0,
+        M_qq=0.0,
+        M_uq=0.0,
+        BG_W=0.0,
+        Z_uq=PAPER.vehicle.m_u,
+        M_uw=PAPER.vehicle.m_w - PAPER.vehicle.m_u,
+    )
     s = (0.0, 0.0, 0.0, 0.3, 0.05, 0.08)
 
     def energy(s):
@@ -275,8 +299,7 @@ def test_disturbance_statistics_do_not_depend_on_dt():
     for dt in (0.02, 0.005):
         seq = disturbance_sequence(d, int(4000 / dt), dt)
         # 4000 s is 400 correlation times: the sample std is within about 10 % of sigma
-        np.testing.assert_allclose(seq.std(axis=0), [d.sigma_u, d.sigma_w, d.sigma_q],
-                                   rtol=0.15)
+        np.testing.assert_allclose(seq.std(axis=0), [d.sigma_u, d.sigma_w, d.sigma_q], rtol=0.15)
         rates.append(np.abs(np.diff(seq[:, 0])).max() / dt)
     # band-limited: the largest rate does not grow as dt shrinks fourfold (a first-order
     # Gauss-Markov process's would, by about sqrt(4) = 2: its rate is white noise)

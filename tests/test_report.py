@@ -14,12 +14,20 @@ from study.cli import main
 from study.files import OutputError, folder_target, replace_folder
 from study.report import MARKER
 
-SECTIONS = ["## 1. How the timings were taken", "## 2. Reproduction notes",
-            "## 3. The set-up, and the claims as verdicts", "## 4. The figures of Sec. IV",
-            "## 5. The controllers side by side", "## 6. Governor and network against MPC",
-            "## 7. python-control analyses", "## 8. The governor problem across solvers",
-            "## 9. Campaigns under uncertainty", "## 10. Which conclusions hinge on which choice",
-            "## 11. Every shipped scenario", "## 12. Environment"]  # fmt: skip
+SECTIONS = [
+    "## 1. How the timings were taken",
+    "## 2. Reproduction notes",
+    "## 3. The set-up, and the claims as verdicts",
+    "## 4. The figures of Sec. IV",
+    "## 5. The controllers side by side",
+    "## 6. Governor and network against MPC",
+    "## 7. python-control analyses",
+    "## 8. The governor problem across solvers",
+    "## 9. Campaigns under uncertainty",
+    "## 10. Which conclusions hinge on which choice",
+    "## 11. Every shipped scenario",
+    "## 12. Environment",
+]
 
 
 @pytest.fixture(scope="module")
@@ -43,8 +51,9 @@ def test_the_first_screen_answers_the_question(report):
     assert "PNN" in screen and "faster than" in screen
     for cid in [f"C{i}:" for i in range(1, 13)]:
         assert cid in screen, cid
-    assert all(v in ("holds", "partly", "fails") for v in
-               re.findall(r"\| C\d+: [^|]+\| (\w+)", screen))  # fmt: skip
+    assert all(
+        v in ("holds", "partly", "fails") for v in re.findall(r"\| C\d+: [^|]+\| (\w+)", screen)
+    )
     assert len(first) <= 3
     # no table on the first screen wider than 8 columns
     for line in lines[:25]:
@@ -76,7 +85,8 @@ def test_the_html_page_renders_every_figure_and_table(report):
     md_images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", (report / "index.md").read_text())
     assert srcs == md_images and all((report / s).exists() for s in srcs)
     assert html.count("<table>") == (report / "index.md").read_text().count("\n|:") + (
-        (report / "index.md").read_text().count("\n|-"))  # fmt: skip
+        (report / "index.md").read_text().count("\n|-")
+    )
     for href in re.findall(r'<a href="([^"#]+)"', html):
         assert (report / href).exists(), href
 
@@ -124,7 +134,9 @@ def test_replace_folder_swaps_an_earlier_output_and_follows_a_symlink(tmp_path):
     replace_folder(link, _build("three"), MARKER)
     assert link.is_symlink() and (target / "index.md").read_text() == "three"
     assert sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".lock")) == [
-        "R", "link"]  # no temporary or old folder left
+        "R",
+        "link",
+    ]  # no temporary or old folder left
 
 
 def test_a_failed_build_leaves_the_previous_output_and_no_temporary(tmp_path):

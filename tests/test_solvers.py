@@ -24,8 +24,9 @@ from .conftest import kkt_scale, make, problems
 # Interior-point answers are accurate to about sqrt(tolerance) in rho along the active
 # constraint (the objective is flat to first order there), so conic solvers are compared on rho
 # at 1e-4 and on the objective at 1e-7 (relative to max(1, |J*|)) at their default tolerances.
-CONIC = [s for s in ("clarabel", "cvxpy-clarabel", "cvxpy-ecos", "cvxpy-scs")
-         if s in available_solvers()]
+CONIC = [
+    s for s in ("clarabel", "cvxpy-clarabel", "cvxpy-ecos", "cvxpy-scs") if s in available_solvers()
+]
 # Tighter than this, Clarabel through cvxpy mostly stops at "AlmostSolved" on these problems.
 TIGHT_CLARABEL = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
 
@@ -83,8 +84,9 @@ def test_exact_matches_tight_cvxpy_clarabel_on_every_case():
         # the oracle is never beaten, except by what the competitor's own violation buys:
         # |grad J| times a box violation (seen: 1e-11 from 1.3e-12), y times an energy violation
         # (seen: 2e-9 from 6e-14 at y = 3.4e4)
-        slack = (np.abs(p.gradient(c.rho)).max() * c.max_violation
-                 + e.y * max(p.energy(c.rho), 0.0)) * 10 + 1e-14
+        slack = (
+            np.abs(p.gradient(c.rho)).max() * c.max_violation + e.y * max(p.energy(c.rho), 0.0)
+        ) * 10 + 1e-14
         assert e.objective <= c.objective + slack + 1e-13 * max(1.0, abs(c.objective))
         compared[case] += 1
     assert all(compared[c] >= 250 for c in CASES if c not in ("infeasible", "badly_scaled"))
@@ -182,8 +184,9 @@ def test_both_integrators_follow_the_same_field():
     r0, r1, y, _, _ = euler_kernel(p.packed, 0.0, 0.0, 0.0, 1e-3, 3000, 0.0, True)  # tau = 3
     from scipy.integrate import solve_ivp
 
-    sol = solve_ivp(lambda t, v: field(p.packed, True, *v), (0.0, 3.0), [0.0, 0.0, 0.0],
-                    rtol=1e-11, atol=1e-13)
+    sol = solve_ivp(
+        lambda t, v: field(p.packed, True, *v), (0.0, 3.0), [0.0, 0.0, 0.0], rtol=1e-11, atol=1e-13
+    )
     np.testing.assert_allclose([r0, r1, y], sol.y[:, -1], atol=5e-3)
     assert ref.solve(p).status is Status.OPTIMAL
 
@@ -231,8 +234,12 @@ def test_unscaled_network_fails_where_scaling_succeeds():
 
 @pytest.mark.parametrize(
     ("settings_", "match"),
-    [({"step": 0.0}, r"step must be in \(0, 1\]"), ({"max_iter": 0}, r"max_iter must be >= 1"),
-     ({"tol": -1.0}, r"tol must be > 0"), ({"nonsense": 1}, r"pnn: .*nonsense")],
+    [
+        ({"step": 0.0}, r"step must be in \(0, 1\]"),
+        ({"max_iter": 0}, r"max_iter must be >= 1"),
+        ({"tol": -1.0}, r"tol must be > 0"),
+        ({"nonsense": 1}, r"pnn: .*nonsense"),
+    ],
 )
 def test_pnn_bad_settings(settings_, match):
     with pytest.raises(InvalidSettings, match=match):

@@ -1,0 +1,175 @@
+"""Monte Carlo campaigns: specs, draws, statistics by hand, and resumable runs on Dask."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import textwrap
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from study import campaign as cp
+from study.cli import main
+
+
+def _spec(tmp_path, body: str, name: str = "mini") -> str:
+    f = tmp_path / f"{name}.toml"
+    f.write_text(textwrap.dedent(body))
+    return str(f)
+
+
+MINI = """
+    name = "mini"
+    base = "paper"
+    runs = 3
+    seed = 4
+    controllers = ["proposed", "eso"]
+    solver = "pnn"
+    [set]
+    "simulation.duration" = 4.0
+    [sample]
+    "disturbance.seed" = { kind = "integers", low = 0, high = 1000 }
+    "initial.z" = { kind = "normal", mean = 0.0, std = 1.0, low = -2.0, high = 2.0 }
+    "gains.k_u" = { kind = "choice", values = [1.5, 2.0] }
+    "disturbance.sigma_u" = { kind = "loguniform", low = 0.01, high = 0.1 }
+"""
+
+
+def test_wilson_interval_by_hand():
+    # k = 0: the upper end is z^2 / (n + z^2) in closed form
+    z = 1.959964
+    lo, hi = cp._wilson(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(z * z / (10 + z * z), rel=1e-12)
+    # symmetric about 1/2 at k = n/2
+    lo, hi = cp._wilson(5, 10)
+    assert lo + hi == pytest.approx(1.0, rel=1e-12) and lo < 0.5 < hi
+    assert all(math.isnan(v) for v in cp._wilson(0, 0))
+
+
+def test_auc_by_hand():
+    bad = np.array([True, True, False, False])
+    assert cp._auc(np.array([3.0, 4.0, 1.0, 2.0]), bad) == 1.0  # failures all higher
+    assert cp._auc(np.array([1.0, 2.0, 3.0, 4.0]), bad) == 0.0
+    assert cp._auc(np.array([1.0, 1.0, 1.0, 1.0]), bad) == 0.5  # ties count one half
+    assert math.isnan(cp._auc(np.array([1.0, 2.0]), np.array([False, False])))
+
+
+def test_draws_are_seeded_per_run_and_respect_their_ranges(tmp_path):
+    spec = cp.load_spec(_spec(tmp_path, MINI))
+    a = [cp.draw(spec, i) for i in range(3)]
+    assert a == [cp.draw(spec, i) for i in range(3)]  # same seed, same numbers
+    # run i does not depend on how many runs there are
+    assert cp.draw(cp.load_spec(_spec(tmp_path, MINI), runs=1), 2) == a[2]
+    assert cp.draw(dataclasses.replace(spec, seed=5), 0) != a[0]
+    many = [cp.draw(spec, i) for i in range(400)]
+    z = np.array([d["initial.z"] for d in many])
+    s = np.array([d["disturbance.sigma_u"] for d in many])
+    assert (np.abs(z) <= 2.0).all() and ((s >= 0.01) & (s <= 0.1)).all()
+    # log-uniform: the log of the draw is uniform, so its mean is the log midpoint; the
+    # standard error of a mean of 400 uniforms on width log 10 is 0.665/20 = 0.033
+    assert np.log(s).mean() == pytest.approx(math.log(math.sqrt(0.001)), abs=0.12)
+    assert {d["gains.k_u"] for d in many} == {1.5, 2.0}
+
+
+@pytest.mark.parametrize(
+    ("body", "match"),
+    [
+        ('base = "paper"\nruns = 2\nwhat = 1\n', r"unknown key\(s\) what"),
+        ('base = "paper"\nruns = 0\n', r"runs must be >= 1"),
+        ('base = "paper"\nruns = 2\n[sample]\n"initial.z" = { kind = "cauchy" }\n',
+         r"sample\.initial\.z: expected \{ kind = \.\.\. \}"),
+        ('base = "paper"\nruns = 2\n[sample]\n"initial.z" = { kind = "uniform", low = 1, '
+         'high = 0 }\n', r"low must be < high"),
+        ('base = "paper"\nruns = 2\n[sample]\n"initial.z" = { kind = "uniform", low = 0 }\n',
+         r"missing high"),
+        ('base = "paper"\nruns = 2\n[sample]\n"initial.z" = { kind = "loguniform", low = 0, '
+         'high = 1 }\n', r"loguniform needs low > 0"),
+        ('base = "paper"\nruns = 2\nsolver = "gurobi"\n', r"solver: unknown solver 'gurobi'"),
+        ('base = "nowhere"\nruns = 2\n', r"base/set: unknown scenario 'nowhere'"),
+        ('base = "paper"\nruns = 2\n[set]\n"gains.k_q" = -1.0\n', r"base/set: .*k_q"),
+        # a draw that the scenario refuses is found before any run, with the run named
+        ('base = "paper"\nruns = 50\nseed = 0\n[sample]\n"gains.k_u" = { kind = "normal", '
+         'mean = 0.1, std = 1.0 }\n', r"run \d+: a sampled value fails validation: .*k_u"),
+    ],
+)  # fmt: skip
+def test_a_bad_spec_is_refused_naming_the_key(tmp_path, body, match):
+    with pytest.raises(cp.SpecError, match=match):
+        cp.load_spec(_spec(tmp_path, body))
+
+
+def test_cli_refuses_a_bad_spec_in_one_line_before_any_work(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["campaign", "no-such-campaign", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "unknown campaign 'no-such-campaign'; shipped: paper-mc" in err
+    assert len(err.splitlines()) == 1 and not out.exists()
+
+
+def test_the_shipped_specs_load():
+    for name in cp.campaign_names():
+        assert cp.load_spec(name, runs=2).runs == 2
+
+
+def test_a_failing_run_is_a_row_not_a_dead_campaign(tmp_path):
+    spec = cp.load_spec(_spec(tmp_path, MINI))
+    broken = dataclasses.replace(spec, solver="no-such-solver")  # fails inside simulate
+    items = [(0, "proposed", "k0"), (0, "eso", "k1")]
+    df = cp._run_batch(broken, items, None)
+    assert list(df["status"]) == ["error", "ok"]
+    assert "no-such-solver" in df["message"].iloc[0]
+
+
+@pytest.fixture(scope="module")
+def campaign_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("camp")
+    spec = _spec(tmp, MINI)
+    out = tmp / "out"
+    args = ["campaign", spec, "--workers", "2", "--out", str(out)]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(cp, "_BATCH", 2)  # three parts, so that losing one loses a third
+        assert main(args) == 0
+        yield spec, out, args
+
+
+def test_campaign_rows_match_a_serial_simulation(campaign_run):
+    from study.metrics import summarise_run
+    from study.scenario import load_scenario
+    from study.simulate import simulate
+
+    spec_file, out, _ = campaign_run
+    table = cp.runs_table(out)
+    assert len(table) == 6 and set(table["status"]) == {"ok"}
+    assert table["key"].is_unique
+    # the same run computed here, without Dask, gives the same numbers (seeded draws)
+    spec = cp.load_spec(spec_file)
+    sc = load_scenario("paper", spec.fixed).with_overrides(cp.draw(spec, 1))
+    s = summarise_run(simulate(sc, "eso"))
+    row = table[(table.run == 1) & (table.controller == "eso")].iloc[0]
+    assert row["m.tracking.final_norm"] == s["tracking"]["final_norm"]
+    assert row["sample.initial.z"] == cp.draw(spec, 1)["initial.z"]
+    text = (out / "summary.md").read_text()
+    assert "mini" in text and (out / "summary.json").is_file()
+
+
+def test_campaign_resumes_and_redoes_only_what_is_missing(campaign_run, capsys):
+    _, out, args = campaign_run
+    before = cp.runs_table(out)
+    capsys.readouterr()
+    assert main(args) == 0
+    assert "; 0 computed in this invocation" in capsys.readouterr().out
+    # a killed run: one part lost, one half-written temporary left behind
+    parts = sorted((out / "runs.parquet").glob("part-*.parquet"))
+    lost = pd.read_parquet(parts[0])
+    parts[0].unlink()
+    (out / "runs.parquet" / ".part-x.999999999.tmp").write_bytes(b"PAR1 truncated")
+    assert main(args) == 0
+    assert len(lost) == 2 and "; 2 computed in this invocation" in capsys.readouterr().out
+    after = cp.runs_table(out)
+    timing = [c for c in before.columns if "wall_s" in c or "control_time" in c]
+    kept = ~before["key"].isin(lost["key"])
+    # the kept rows are untouched (timings too); the redone ones agree except for timings
+    pd.testing.assert_frame_equal(before[kept], after[kept])
+    pd.testing.assert_frame_equal(before.drop(columns=timing), after.drop(columns=timing))
+    assert not list((out / "runs.parquet").glob(".part-*"))  # the stale temporary is gone
