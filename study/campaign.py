@@ -255,9 +255,19 @@ def _flatten(prefix: str, obj: Any, out: dict) -> None:
 
 
 def _run_batch(
-    spec: CampaignSpec, items: list[tuple[int, str, str]], keep_logs: str | None
+    spec: CampaignSpec,
+    items: list[tuple[int, str, str]],
+    keep_logs: str | None,
+    plugins: list[str] | None = None,
 ) -> pd.DataFrame:
-    """Simulate ``(run, controller, key)`` items; one summary row each (errors as rows)."""
+    """Simulate ``(run, controller, key)`` items; one summary row each (errors as rows).
+
+    ``plugins`` (the client's loaded modules) are imported first: a worker process starts
+    without the client's registered solvers.
+    """
+    from study.plugins import load_plugins
+
+    load_plugins(plugins or [])
     from study.claims import run_properties
     from study.metrics import jsonable, summarise_run
     from study.simulate import simulate
@@ -357,6 +367,7 @@ def run_campaign(
     rerun: bool = False,
     keep_logs: bool = False,
     progress: bool = False,
+    plugins: list[str] | None = None,
 ) -> str:
     """Run (or resume) the campaign into ``out``; returns the summary Markdown."""
     from dask.distributed import Client, LocalCluster, as_completed
@@ -391,7 +402,9 @@ def run_campaign(
             client = Client(cluster)
         try:
             batches = [todo[k : k + _BATCH] for k in range(0, len(todo), _BATCH)]
-            futures = [client.submit(_run_batch, spec, b, logs, pure=False) for b in batches]
+            futures = [
+                client.submit(_run_batch, spec, b, logs, plugins or [], pure=False) for b in batches
+            ]
             bar = _progress_bar(len(todo)) if progress else None
             for fut in as_completed(futures):
                 df = fut.result()

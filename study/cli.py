@@ -64,6 +64,14 @@ def _add_set(p: argparse.ArgumentParser) -> None:
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="auv-study", description=_DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"auv-study {__version__}")
+    parser.add_argument(
+        "--plugin",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="import MODULE first (repeatable): it may register solvers by name; installed "
+        "entry points of the group auv_governor_study.plugins are imported too",
+    )
     sub = parser.add_subparsers(
         dest="command", metavar="COMMAND", required=True, parser_class=_Parser
     )
@@ -644,6 +652,7 @@ def _cmd_campaign(args) -> int:
     summary = run_campaign(
         spec,
         args.out,
+        plugins=args.plugins,
         workers=args.workers,
         scheduler=args.scheduler,
         rerun=args.rerun,
@@ -728,6 +737,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:
         return int(exc.code or 0)
     try:
+        from study.plugins import load_plugins
+
+        args.plugins = load_plugins(args.plugin)
         return _COMMANDS[args.command](args)
     except (SolverPackageError, StudyError) as exc:
         for line in getattr(exc, "lines", None) or [str(exc)]:

@@ -78,7 +78,7 @@ def check_mpc_available(sc) -> None:
         raise StudyError(
             "mpc.solver = acados: the acados Python interface is not installed "
             "here (it cannot be installed from PyPI by this project's files); "
-            "use ipopt or rti"
+            "use ipopt or realtime"
         )
 
 

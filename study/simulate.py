@@ -75,6 +75,8 @@ class Run:
         )
         if self.controller.startswith("mpc"):
             out["mpc_status"] = self.status
+        elif self.controller not in BUILTIN:  # a user's controller: its ControlOutput.status
+            out["controller_status"] = self.status
         return out
 
     @cached_property

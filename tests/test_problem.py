@@ -34,8 +34,9 @@ def test_channel_without_objective_is_invalid():
         make(lam1_q=0.0, lam2_q=0.0)
 
 
-def test_invalid_problem_is_a_value_error():
-    assert issubclass(InvalidProblem, ValueError)
+def test_invalid_problem_is_caught_as_a_value_error():
+    with pytest.raises(ValueError, match=r"m_u must be > 0"):  # callers need not import ours
+        make(m_u=-1.0)
 
 
 @pytest.mark.parametrize(

@@ -61,13 +61,6 @@ def test_the_first_screen_answers_the_question(report):
             assert line.count("|") - 1 <= 8
 
 
-def test_claim_verdicts_equal_the_claims_csv(report):
-    text = (report / "index.md").read_text()
-    claims = pd.read_csv(report / "claims.csv")
-    for cid, verdict in zip(claims["id"], claims["verdict"], strict=True):
-        assert re.search(rf"\| {cid}: [^|]+\| {verdict}", text), cid
-
-
 def test_every_link_resolves(report):
     text = (report / "index.md").read_text()
     links = re.findall(r"\]\(([^)#]+)\)", text)

@@ -1,0 +1,85 @@
+"""The claims' rules at their thresholds, on summaries whose numbers are set by hand."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from study.claims import evaluate_claims, run_properties
+from study.metrics import BAND, EXCESS_TOL, summarise_run
+from study.scenario import load_scenario
+from study.simulate import simulate
+
+
+@pytest.fixture(scope="module")
+def base():
+    sc = load_scenario("paper", {"simulation.duration": 40.0})
+    return {c: summarise_run(simulate(sc, c)) for c in ("proposed", "eso", "pi")}
+
+
+def verdicts(s, analysis=None):
+    return {c.id: c.verdict for c in evaluate_claims(s, analysis)}
+
+
+def test_c1_follows_the_band_rule(base):
+    s = copy.deepcopy(base)
+    s["proposed"]["tracking"]["time_to_band_s"] = 12.0
+    assert verdicts(s)["C1"] == "holds"
+    s["proposed"]["tracking"]["time_to_band_s"] = None
+    s["proposed"]["tracking"]["final_norm"] = 2 * BAND  # on the partly edge
+    assert verdicts(s)["C1"] == "partly"
+    s["proposed"]["tracking"]["final_norm"] = 2 * BAND * 1.001
+    assert verdicts(s)["C1"] == "fails"
+
+
+def test_c9_fails_as_soon_as_the_proposed_breaks_a_bound(base):
+    s = copy.deepcopy(base)
+    for c in ("eso", "pi"):
+        for w in ("transient", "window"):
+            s[c]["input_violations"]["q"][w]["largest"] = 1.0
+    s["proposed"]["governor"]["max_input_excess_when_feasible"] = 0.0
+    assert verdicts(s)["C9"] == "holds"
+    s["pi"]["input_violations"]["u"]["window"]["largest"] = 0.0
+    s["pi"]["input_violations"]["q"]["window"]["largest"] = 0.0  # PI inside in the window
+    assert verdicts(s)["C9"] == "partly"
+    s["proposed"]["governor"]["max_input_excess_when_feasible"] = 2 * EXCESS_TOL
+    assert verdicts(s)["C9"] == "fails"
+
+
+def test_c8_ratio_thresholds(base):
+    s = copy.deepcopy(base)
+    for c, r in zip(("proposed", "eso", "pi"), (1.0, 2.9, 1.5), strict=True):
+        s[c]["tracking"]["norm_rms_last20"] = r
+    assert verdicts(s)["C8"] == "holds"
+    s["eso"]["tracking"]["norm_rms_last20"] = 9.0
+    assert verdicts(s)["C8"] == "partly"
+    s["eso"]["tracking"]["norm_rms_last20"] = 11.0
+    assert verdicts(s)["C8"] == "fails"
+
+
+def test_c11_and_c12_come_from_the_analysis(base):
+    an = {
+        "theorem1": {"observed": {"E1": 1.0, "E2": 1.0}, "bounds": {"E1": 50.0, "E2": 2.0}},
+        "channels": {
+            c: {"within_guideline": w, "gain": 1.0, "guideline_low": 1.0, "guideline_high": 2.0}
+            for c, w in (("u", True), ("q", False))
+        },
+    }
+    v = verdicts(base, an)
+    assert v["C11"] == "holds" and v["C12"] == "partly"
+    an["theorem1"]["observed"]["E2"] = 3.0  # a bound broken
+    assert verdicts(base, an)["C11"] == "fails"
+    an["theorem1"]["observed"] = {"E1": 0.01, "E2": 0.001}  # margins 5000, 2000: uninformative
+    assert verdicts(base, an)["C11"] == "partly"
+    assert "C11" not in verdicts(base)  # no analysis, no verdict
+
+
+def test_run_properties_use_the_governor_figure_for_the_proposed(base):
+    s = copy.deepcopy(base["proposed"])
+    s["input_violations"]["q"]["all"]["largest"] = 5.0  # e.g. an unsolvable step's hold
+    s["governor"]["max_input_excess_when_feasible"] = 0.0
+    assert run_properties(s)["input_bounds_kept"]
+    e = copy.deepcopy(base["eso"])
+    e["input_violations"]["q"]["all"]["largest"] = 5.0
+    assert not run_properties(e)["input_bounds_kept"]

@@ -1,0 +1,60 @@
+"""The exported test set: self-contained, its reference answers right, runnable by name."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from solvers import FIELDS, Problem, Status, make_solver
+from solvers.packed import objective_scale
+from study.cli import main
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ts") / "testset"
+    assert main(["testset", "export", "--quick", "--out", str(out)]) == 0
+    return out
+
+
+def test_export_holds_every_source_and_the_documented_columns(exported):
+    df = pd.read_csv(exported / "instances.csv")
+    manifest = json.loads((exported / "manifest.json").read_text())
+    assert len(df) == manifest["instances"] > 20 and df["id"].is_unique
+    assert list(df.columns[4 : 4 + len(FIELDS)]) == list(FIELDS)
+    assert df["source"].str.startswith("campaign:").any() and (df["source"] == "paper").any()
+    assert "ref_objective" in (exported / "README.md").read_text()
+
+
+def test_reference_answers_agree_with_an_independent_solver(exported):
+    df = pd.read_csv(exported / "instances.csv")
+    clarabel = make_solver("cvxpy-clarabel")  # another method, through another modelling layer
+    for row in df.itertuples():
+        p = Problem(*[float(getattr(row, f)) for f in FIELDS])
+        if row.ref_status == "infeasible":
+            assert p.infeasibility() == row.certificate
+            continue
+        rho = np.array([row.ref_u_o, row.ref_q_o])
+        assert p.max_violation(rho) <= 1e-9 * max(1.0, abs(p.e_max))
+        c = clarabel.solve(p)
+        assert c.status in (Status.OPTIMAL, Status.INACCURATE)
+        # an IPM at default tolerances: 1e-5 of J's terms (as in test_solvers)
+        scale = max(1.0, objective_scale(p.packed, *rho))
+        assert c.objective >= row.ref_objective - 1e-5 * scale  # nobody beats the reference
+        assert c.objective - row.ref_objective <= 1e-5 * scale
+
+
+def test_run_by_name_reports_success_rates(exported, tmp_path, capsys):
+    js = tmp_path / "r.json"
+    args = ["testset", "run", str(exported), "--solvers", "exact", "ecosgen", "--json", str(js)]
+    assert main(args) == 0
+    assert "# Test set" in capsys.readouterr().out
+    res = pd.DataFrame(json.loads(js.read_text())["results"]).set_index(["solver", "profile"])
+    assert res.loc[("exact", "default"), "success_rate"] == 1.0
+    assert res.loc[("ecosgen", "default"), "success_rate"] >= 0.95
+    assert (
+        res.loc[("ecosgen", "low"), "success_rate"] >= res.loc[("ecosgen", "high"), "success_rate"]
+    )
