@@ -7,7 +7,6 @@ import re
 import threading
 from pathlib import Path
 
-import pandas as pd
 import pytest
 
 from study.cli import main
