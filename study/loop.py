@@ -366,12 +366,8 @@ def capture_fields(P: LoopParams, X: np.ndarray, cmd: Commands, box: Box, out: n
 
 
 @numba.njit(cache=True)
-def control_eso(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
-    """The ESO-based baseline: law (17) with u_o = u_c, q_o = q_c."""
-    cmd = baseline_commands(P, X, s)
-    gp = P.governor
-    tau_u = eso_law(P.m_u, gp.k_u, X[S_U], cmd.u_c, X[S_SIGU])
-    tau_q = eso_law(P.m_q, gp.k_q, X[S_Q], cmd.q_c, X[S_SIGQ])
+def _baseline_control(cmd, tau_u: float, tau_q: float) -> Control:
+    """A baseline's period: no governor, so u_o = u_c and q_o = q_c are logged."""
     return Control(
         tau_u,
         tau_q,
@@ -390,26 +386,22 @@ def control_eso(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
 
 
 @numba.njit(cache=True)
+def control_eso(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
+    """The ESO-based baseline: law (17) with u_o = u_c, q_o = q_c."""
+    cmd = baseline_commands(P, X, s)
+    gp = P.governor
+    tau_u = eso_law(P.m_u, gp.k_u, X[S_U], cmd.u_c, X[S_SIGU])
+    tau_q = eso_law(P.m_q, gp.k_q, X[S_Q], cmd.q_c, X[S_SIGQ])
+    return _baseline_control(cmd, tau_u, tau_q)
+
+
+@numba.njit(cache=True)
 def control_pi(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
     """The PI baseline of Sec. IV on the commands (9)."""
     cmd = baseline_commands(P, X, s)
     tau_u, X[S_IU] = pi_law(P.kp_u, P.ki_u, P.dt, X[S_IU], X[S_U], cmd.u_c)
     tau_q, X[S_IQ] = pi_law(P.kp_q, P.ki_q, P.dt, X[S_IQ], X[S_Q], cmd.q_c)
-    return Control(
-        tau_u,
-        tau_q,
-        cmd.u_c,
-        cmd.q_c,
-        cmd.u_c,
-        cmd.q_c,
-        cmd.theta_e,
-        STATUS_NONE,
-        math.nan,
-        0,
-        math.nan,
-        False,
-        0.0,
-    )
+    return _baseline_control(cmd, tau_u, tau_q)
 
 
 @numba.njit(cache=True)

@@ -423,8 +423,10 @@ def compute(
         )
     with prog.stage("test set"):
         (work / "testset").mkdir()
-        ts_line = testset.export(work / "testset", quick=quick)
-        ts_text, ts_rec = testset.run(work / "testset", testset.DEFAULT_SOLVERS)
+        ts_line = testset.export(work / "testset", quick=quick, shown="testset")
+        ts_text, ts_rec = testset.run(
+            work / "testset", testset.DEFAULT_SOLVERS, level=4, shown="testset"
+        )
         write_csv(
             work / "testset" / "results.csv", pd.DataFrame(ts_rec["results"]), float_format="%.6g"
         )
@@ -607,7 +609,7 @@ def render(d: ReportData) -> str:
                     {
                         "claim": f"{c.id}: {_SHORT[c.id]}",
                         "verdict": c.verdict,
-                        "rests on": c.figure.split(";")[0],
+                        "rests on": c.figure,
                     }
                     for c in d.claims
                 ]
@@ -847,8 +849,6 @@ def render(d: ReportData) -> str:
                 ]
             ]
         ),
-        "",
-        "### Cross-validation, offline and in the loop",
         "",
         d.compare_md,
         "",

@@ -59,8 +59,11 @@ or read the CSV with any tool: every instance is self-contained.
 """
 
 
-def export(out: Path, quick: bool = False) -> str:
-    """Write the test set into ``out``; returns a one-paragraph summary."""
+def export(out: Path, quick: bool = False, shown: str | None = None) -> str:
+    """Write the test set into ``out``; returns a one-paragraph summary.
+
+    ``shown`` names the folder in that summary (default: ``out`` itself).
+    """
     from solvers import code_version
     from study.campaign import campaign_names, draw, load_spec
     from study.scenario import load_scenario, scenario_names
@@ -113,12 +116,21 @@ def export(out: Path, quick: bool = False) -> str:
     write_text(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")
     return (
         f"{len(df)} instances from {len(sources)} runs (one period in {stride}; "
-        f"{manifest['infeasible']} infeasible) -> {out / 'instances.csv'}"
+        f"{manifest['infeasible']} infeasible) -> {shown or out}/instances.csv"
     )
 
 
-def run(folder: Path, solvers: list[str], width: int | None = None) -> tuple[str, dict]:
-    """Solve the test set in ``folder`` with each solver; returns (Markdown, record)."""
+def run(
+    folder: Path,
+    solvers: list[str],
+    width: int | None = None,
+    level: int = 1,
+    shown: str | None = None,
+) -> tuple[str, dict]:
+    """Solve the test set in ``folder`` with each solver; returns (Markdown, record).
+
+    ``level`` is the heading level of the title, ``shown`` the folder's name in it.
+    """
     from solvers.batch import read_batch
 
     frame, problems = read_batch(Path(folder) / "instances.csv")
@@ -169,7 +181,7 @@ def run(folder: Path, solvers: list[str], width: int | None = None) -> tuple[str
     table = pd.DataFrame(rows)
     text = "\n".join(
         [
-            f"# Test set {folder}: {len(problems)} instances",
+            f"{'#' * level} Test set {shown or folder}: {len(problems)} instances",
             "",
             "success: a point within the profile's tolerance (or infeasible where the problem "
             f"is); sgm_us: shifted geometric mean, shift {SGM_SHIFT_US:g} us, failures "
