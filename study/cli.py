@@ -131,6 +131,9 @@ def _parser() -> argparse.ArgumentParser:
         help="also write every (solver, instance) result in long format",
     )
     bench.add_argument("--no-loop", action="store_true", help="skip the closed-loop timings")
+    bench.add_argument(
+        "--no-mpc", action="store_true", help="skip the MPC's per-period time (a 20 s run)"
+    )
     bench.add_argument("--wide", action="store_true", help="print full-width tables")
 
     simulate = sub.add_parser(
@@ -539,7 +542,17 @@ def _cmd_bench(args) -> int:
         from study.harness import closed_loop_benchmark
         from study.scenario import load_scenario
 
-        loop = closed_loop_benchmark(load_scenario("paper"))
+        sc = load_scenario("paper")
+        mpc = None
+        if not args.no_mpc:
+            from study.mpc import check_mpc_available
+
+            try:
+                check_mpc_available(sc)
+                mpc = 20.0
+            except StudyError as exc:
+                print(f"bench: no MPC timing ({exc})", file=sys.stderr)
+        loop = closed_loop_benchmark(sc, mpc_duration=mpc)
         import pandas as pd
 
         print(

@@ -225,14 +225,18 @@ def eps_sweep(sc: Scenario, eps_values=(1e-2, 1e-3, 1e-4, 1e-5)) -> pd.DataFrame
 
 
 def closed_loop_benchmark(
-    sc: Scenario, repeat: int = 5, controllers: Iterable[str] = ("proposed", "eso", "pi")
+    sc: Scenario,
+    repeat: int = 5,
+    controllers: Iterable[str] = ("proposed", "eso", "pi"),
+    mpc_duration: float | None = None,
 ) -> dict:
     """Simulated seconds per wall second of each loop and controller, in one process.
 
     Each configuration runs once to load compiled kernels, then ``repeat`` times; the p50 and
     p95 across repeats are reported. ``compiled_speedup`` is the compiled proposed loop's rate
     over the Python loop's, measured side by side; ``per_period`` gives each controller's
-    per-period control time (p50/p99/max over a run) and its ratio to the proposed one's.
+    per-period control time (p50/p99/max over a run) and its ratio to the proposed one's;
+    ``mpc_duration`` adds the MPC's, from one run of that many seconds.
     """
     d = sc.simulation.duration
     rows, per_period = [], {}
@@ -268,6 +272,17 @@ def closed_loop_benchmark(
                         "p99_us": float(np.percentile(t, 99) * 1e6),
                         "max_us": float(t.max() * 1e6),
                     }
+        if mpc_duration:
+            # one run (its solves dominate; repeats would take minutes): per-period times only
+            run = simulate(sc.with_overrides({"simulation.duration": mpc_duration}), "mpc")
+            t = run.log["control_time_s"].to_numpy()[1:]
+            t = t[np.isfinite(t)]
+            per_period["mpc"] = {
+                "loop": f"python, {mpc_duration:g} s, {sc.mpc.solver}",
+                "p50_us": float(np.percentile(t, 50) * 1e6),
+                "p99_us": float(np.percentile(t, 99) * 1e6),
+                "max_us": float(t.max() * 1e6),
+            }
     table = pd.DataFrame(rows)
 
     def rate(c, loop):
