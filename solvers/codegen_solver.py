@@ -6,7 +6,7 @@ The model, in nondimensional units (:mod:`solvers.scaling`)::
     subject to lo <= x <= hi,   || w * x || <= t          (w = sqrt(m / 2), t = sqrt(e_max))
 
 with L, a, lo, hi, w, t as CVXPY parameters. CVXPYgen turns it into C code for ECOS and a
-Python extension; both are built on first use (about 15 s: CMake
+Python extension; both are built on first use (about 20 s: CMake
 and a C compiler, which the project's build dependencies pybind11 and scikit-build-core drive)
 into the user's cache folder, keyed by the model, the generators and the interpreter, and
 reused afterwards. ``extras`` holds the generated code's own solve time
