@@ -25,14 +25,7 @@ from solvers.packed import A_U, E_MAX, L_U, M_U
 from solvers.problem import Problem, Solution, Status
 from solvers.scaling import Scales
 
-__all__ = ["CvxpySolver", "installed_cvxpy_solvers"]
-
-
-def installed_cvxpy_solvers() -> list[str]:
-    """Names of the conic solvers cvxpy can call here (``CLARABEL``, ``ECOS``, ``SCS``, ...)."""
-    import cvxpy as cp
-
-    return list(cp.installed_solvers())
+__all__ = ["CvxpySolver"]
 
 
 class CvxpySolver:

@@ -28,6 +28,7 @@ import control as ct
 import numpy as np
 import pandas as pd
 
+from study.metrics import error_norm
 from study.observer import eso_matrices
 from study.path import DesiredPath
 from study.scenario import Scenario
@@ -314,7 +315,7 @@ def theorem1_check(
     b = theorem1_bounds(
         ly, lam_K, k_c, (g.k1_u - k_c[0], g.k1_q - k_c[1]), sigma_star, lo_star, lb_star, theta_bar
     )
-    e1 = np.sqrt(log.x_e**2 + log.z_e**2 + log.theta_e**2)[m]
+    e1 = error_norm(log.x_e, log.z_e, log.theta_e)[m]  # E_1 of Theorem 1 is Fig. 7's ||e||
     e2 = np.sqrt(
         (log.u_hat - log.u) ** 2
         + (log.sigma_u_hat - log.sigma_u) ** 2

@@ -279,13 +279,16 @@ def write_figures(a: Analysis, folder: Path) -> list[tuple[str, str]]:
         ax.set(xlabel=r"Re $s$ (1/s)", ylabel=r"Im $s$ (1/s)", title="Poles of the inner loops")
         ax.legend(loc="upper left")
         save(fig, folder, "poles")
+    eso_slowest = min(-k[0] for k, who in poles.items() if any(w[:3] == "ESO" for w in who))
+    kin_fastest = max(-k[0] for k, who in poles.items() if any(w[:3] == "kin" for w in who))
+    sep = eso_slowest / kin_fastest
     out.append(
         (
             "poles",
             "Poles of the ESO (13) and of the kinetic error dynamics (18) at the "
             "effective gains; coincident poles are listed with their multiplicity. The "
-            "separation between the observer and the kinetic loop is the guideline's "
-            "point.",
+            f"slowest ESO pole is {fmt(sep)}x as fast as the fastest kinetic pole (the "
+            "guideline asks for 5 to 10).",
         )
     )
     with style():
@@ -304,7 +307,7 @@ def write_figures(a: Analysis, folder: Path) -> list[tuple[str, str]]:
             "eso_step",
             f"Step response of the ESO's estimate to a step in sigma: rise "
             f"(10-90 %) {fmt(e['rise_time'])} s, settling {fmt(e['settling_time'])} s, "
-            f"no overshoot.",
+            f"overshoot {fmt(e['overshoot'])} %.",
         )
     )
     sw = a.sweep

@@ -636,6 +636,7 @@ def render(d: ReportData) -> str:
     t["p99 spread (us)"] = [
         f"{fmt(a)}-{fmt(b)}" for a, b in zip(t.p99_min_us, t.p99_max_us, strict=True)
     ]
+    compiled_us = d.loop_bench["per_period"]["proposed"]["p50_us"]
     doc += [
         "## 1. How the timings were taken",
         "",
@@ -665,9 +666,9 @@ def render(d: ReportData) -> str:
             ]
         ),
         "",
-        "([timing.csv](timing.csv)) The compiled loop is faster still: there the PNN "
-        f"governor's whole step costs {fmt(d.loop_bench['per_period']['proposed']['p50_us'])}"
-        " us (p50), the compiled proposed loop runs "
+        f"([timing.csv](timing.csv)) In the compiled loop the PNN governor's whole step "
+        f"costs {fmt(compiled_us)} us (p50), {fmt(float(pnn.p50_us) / compiled_us)}x less "
+        "than in the Python loop above; the compiled proposed loop runs "
         f"{fmt(d.loop_bench['proposed_compiled_sim_s_per_s'])} simulated s per wall s, "
         f"{fmt(d.loop_bench['compiled_speedup'])}x the Python loop.",
         "",

@@ -30,8 +30,9 @@ def captured():
 def test_capture_holds_one_problem_per_step_as_the_loop_posed_it(captured):
     sc, fields, log = captured
     assert len(fields) == len(log) == round(5.0 / sc.simulation.dt) + 1
-    # re-solving a captured instance with the oracle gives the loop's governor output (the
-    # loop ran the PNN, whose answers are checked to GAP_RTOL 1e-6 of the objective scale)
+    # re-solving a captured instance with the oracle gives the loop's governor output: the
+    # loop's PNN answers are within ~1e-12 of the optimum in J (compare's gap_max), which
+    # along the objective's flattest direction is ~1e-6 in rho; 1e-5 leaves a factor 10
     exact = make_solver("exact")
     for k in (100, 250, 400):
         sol = exact.solve(Problem(*fields[k].tolist()))

@@ -38,6 +38,8 @@ def test_reference_answers_agree_with_an_independent_solver(exported):
             assert p.infeasibility() == row.certificate
             continue
         rho = np.array([row.ref_u_o, row.ref_q_o])
+        # the oracle's point is feasible to rounding (verify measured 1.2e-15 relative);
+        # 1e-9 of the energy scale leaves room for the CSV's 17-digit round trip
         assert p.max_violation(rho) <= 1e-9 * max(1.0, abs(p.e_max))
         c = clarabel.solve(p)
         assert c.status in (Status.OPTIMAL, Status.INACCURATE)
