@@ -9,10 +9,10 @@ It uses :mod:`solvers` for the governor problem; :mod:`solvers` never imports it
 """
 
 from solvers import __version__
-from study.controllers import Controller, ControllerSetup, ControlOutput, Measurement
-from study.interconnect import build_loop
-from study.scenario import Scenario, ScenarioError, load_scenario
-from study.simulate import Run, simulate
+from study.control.controllers import Controller, ControllerSetup, ControlOutput, Measurement
+from study.model.scenario import Scenario, ScenarioError, load_scenario
+from study.sim.interconnect import build_loop
+from study.sim.simulate import Run, simulate
 
 __all__ = [
     "ControlOutput",

@@ -329,19 +329,19 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _scenario_names() -> list[str]:
-    from study.scenario import scenario_names
+    from study.model.scenario import scenario_names
 
     return scenario_names()
 
 
 def _campaigns() -> list[str]:
-    from study.campaign import campaign_names
+    from study.experiments.campaign import campaign_names
 
     return campaign_names()
 
 
 def _scenario(name: str, sets: list[str]):
-    from study.scenario import load_scenario, parse_overrides
+    from study.model.scenario import load_scenario, parse_overrides
 
     return load_scenario(name, parse_overrides(sets))
 
@@ -354,7 +354,7 @@ def _check_solvers(names) -> None:
 
 
 def _json_text(obj) -> str:
-    from study.metrics import jsonable
+    from study.sim.metrics import jsonable
 
     return json.dumps(jsonable(obj), indent=2, allow_nan=False) + "\n"
 
@@ -384,9 +384,9 @@ def _cmd_solve(args) -> int:
 
 def _cmd_simulate(args) -> int:
     from study.files import prepare_folder, write_csv, write_text
-    from study.metrics import summarise_run
-    from study.scenario import dump_toml
-    from study.simulate import simulate
+    from study.model.scenario import dump_toml
+    from study.sim.metrics import summarise_run
+    from study.sim.simulate import simulate
 
     sets = list(args.set)
     if args.mpc_solver:
@@ -394,7 +394,7 @@ def _cmd_simulate(args) -> int:
     sc = _scenario(args.scenario, sets)
     _check_solvers([args.solver] if args.solver else [])
     if args.controller.startswith("mpc"):
-        from study.mpc import check_mpc_available
+        from study.control.mpc import check_mpc_available
 
         check_mpc_available(sc)
     out = prepare_folder(args.out)
@@ -442,9 +442,14 @@ def _bar(desc: str):
 
 
 def _cmd_analyse(args) -> int:
-    from study.analysis_report import STAGES, analyse_scenario, format_analysis, write_figures
     from study.files import prepare_folder, write_text
-    from study.progress import Progress
+    from study.report.analysis_figures import (
+        STAGES,
+        analyse_scenario,
+        format_analysis,
+        write_figures,
+    )
+    from study.report.progress import Progress
 
     sc = _scenario(args.scenario, args.set)
     _out_file(args.json)
@@ -472,10 +477,10 @@ def _cmd_analyse(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from study.compare import run_compare
+    from study.experiments.compare import run_compare
+    from study.experiments.harness import HARNESS_SOLVERS
     from study.files import prepare_folder
-    from study.harness import HARNESS_SOLVERS
-    from study.tables import TERMINAL_WIDTH
+    from study.report.tables import TERMINAL_WIDTH
 
     names = list(dict.fromkeys(args.scenarios or _scenario_names()))
     scenarios = [_scenario(n, args.set) for n in names]
@@ -503,12 +508,12 @@ def _cmd_compare(args) -> int:
 
 def _cmd_bench(args) -> int:
     from solvers.benchmark import run_benchmark, summarise
-    from study.tables import TERMINAL_WIDTH, markdown_table
+    from study.report.tables import TERMINAL_WIDTH, markdown_table
 
     _check_solvers(args.solvers)
     _out_file(args.json)
     _out_file(args.csv)
-    from study.machine import timing_window
+    from study.experiments.machine import timing_window
 
     with timing_window() as tw:
         results = run_benchmark(args.cases, args.seed, args.repeat, args.solvers)
@@ -539,13 +544,13 @@ def _cmd_bench(args) -> int:
     )
     loop = None
     if not args.no_loop:
-        from study.harness import closed_loop_benchmark
-        from study.scenario import load_scenario
+        from study.experiments.harness import closed_loop_benchmark
+        from study.model.scenario import load_scenario
 
         sc = load_scenario("paper")
         mpc = None
         if not args.no_mpc:
-            from study.mpc import check_mpc_available
+            from study.control.mpc import check_mpc_available
 
             try:
                 check_mpc_available(sc)
@@ -574,7 +579,7 @@ def _cmd_bench(args) -> int:
         print(markdown_table(pp, max_width=width))
     if args.json is not None:
         from study.files import write_text
-        from study.metrics import jsonable
+        from study.sim.metrics import jsonable
 
         write_text(
             args.json,
@@ -597,7 +602,7 @@ def _load(tw: dict) -> str:
 
 def _cmd_verify(args) -> int:
     from solvers.verify import run_verify
-    from study.tables import TERMINAL_WIDTH, markdown_table
+    from study.report.tables import TERMINAL_WIDTH, markdown_table
 
     solvers = args.solvers or [s for s in available_solvers() if s != "pnn-reference"]
     _check_solvers(solvers)
@@ -656,7 +661,7 @@ def _cmd_verify(args) -> int:
 
 
 def _cmd_campaign(args) -> int:
-    from study.campaign import load_spec, run_campaign
+    from study.experiments.campaign import load_spec, run_campaign
 
     spec = load_spec(args.spec, runs=args.runs)
     from study.files import prepare_folder
@@ -677,8 +682,8 @@ def _cmd_campaign(args) -> int:
 
 
 def _cmd_sensitivity(args) -> int:
+    from study.experiments.sensitivity import run_sensitivity
     from study.files import prepare_folder
-    from study.sensitivity import run_sensitivity
 
     sc = _scenario(args.scenario, args.set)
     prepare_folder(args.out)
@@ -687,7 +692,7 @@ def _cmd_sensitivity(args) -> int:
 
 
 def _cmd_testset(args) -> int:
-    from study import testset
+    from study.experiments import testset
 
     if args.testset_command == "export":
         from study.files import prepare_folder
@@ -698,7 +703,7 @@ def _cmd_testset(args) -> int:
     solvers = args.solvers or testset.DEFAULT_SOLVERS
     _check_solvers(solvers)
     _out_file(args.json)
-    from study.tables import TERMINAL_WIDTH
+    from study.report.tables import TERMINAL_WIDTH
 
     text, record = testset.run(args.dir, solvers, width=None if args.wide else TERMINAL_WIDTH)
     print(text)
@@ -711,7 +716,7 @@ def _cmd_testset(args) -> int:
 
 def _cmd_report(args) -> int:
     from study.files import folder_target
-    from study.report import MARKER, build_report
+    from study.report.build import MARKER, build_report
 
     folder_target(args.out, MARKER)  # refuse a folder we did not write, before any work
     sets = list(args.set)

@@ -9,9 +9,9 @@ import control as ct
 import numpy as np
 import pytest
 
-from study import analysis as an
 from study.cli import main
-from study.scenario import load_scenario
+from study.experiments import analysis as an
+from study.model.scenario import load_scenario
 
 PAPER = load_scenario("paper")
 
@@ -137,7 +137,7 @@ def test_analyse_command_json_keys(tmp_path, capsys):
 
 
 def test_vehicle_at_cruise_against_the_simulators_own_jacobian():
-    from study.vehicle import rhs, vehicle_params
+    from study.model.vehicle import rhs, vehicle_params
 
     rec = an.vehicle_at_cruise(PAPER)
     u0 = rec["path_speed_mps"]

@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from study import campaign as cp
 from study.cli import main
+from study.experiments import campaign as cp
 
 
 def _spec(tmp_path, body: str, name: str = "mini") -> str:
@@ -134,9 +134,9 @@ def campaign_run(tmp_path_factory):
 
 
 def test_campaign_rows_match_a_serial_simulation(campaign_run):
-    from study.metrics import summarise_run
-    from study.scenario import load_scenario
-    from study.simulate import simulate
+    from study.model.scenario import load_scenario
+    from study.sim.metrics import summarise_run
+    from study.sim.simulate import simulate
 
     spec_file, out, _ = campaign_run
     table = cp.runs_table(out)

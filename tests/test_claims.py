@@ -6,10 +6,10 @@ import copy
 
 import pytest
 
-from study.claims import evaluate_claims, run_properties
-from study.metrics import BAND, EXCESS_TOL, summarise_run
-from study.scenario import load_scenario
-from study.simulate import simulate
+from study.experiments.claims import evaluate_claims, run_properties
+from study.model.scenario import load_scenario
+from study.sim.metrics import BAND, EXCESS_TOL, summarise_run
+from study.sim.simulate import simulate
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from study.cli import main
-from study.metrics import EXCESS_TOL, summarise_run
-from study.scenario import (
+from study.model.scenario import (
     MAX_STEPS,
     ScenarioError,
     dump_toml,
@@ -19,7 +18,8 @@ from study.scenario import (
     parse_overrides,
     scenario_names,
 )
-from study.simulate import LOG_COLUMNS, simulate
+from study.sim.metrics import EXCESS_TOL, summarise_run
+from study.sim.simulate import LOG_COLUMNS, simulate
 
 PAPER = load_scenario("paper")
 
@@ -246,7 +246,7 @@ def test_sine_seabed_proposed_holds_where_unconstrained_eso_diverges():
 
 
 def test_remus_restoring_moment_makes_the_scenario_impossible():
-    from study.analysis import vehicle_at_cruise
+    from study.experiments.analysis import vehicle_at_cruise
 
     sc = load_scenario("remus-restoring")
     assert not vehicle_at_cruise(sc)["physically_possible"]

@@ -143,7 +143,7 @@ def test_a_plugin_that_cannot_be_imported_is_one_line_exit_2(capsys):
 
 
 def test_a_user_controller_sees_a_measurement_and_is_logged():
-    from study.controllers import Measurement
+    from study.control.controllers import Measurement
 
     seen = []
 
@@ -169,7 +169,7 @@ def test_a_user_controller_sees_a_measurement_and_is_logged():
 
 
 def test_a_user_vehicle_with_the_papers_forces_reproduces_the_built_in_plant():
-    from study.vehicle import hydrodynamics, vehicle_params
+    from study.model.vehicle import hydrodynamics, vehicle_params
 
     sc = study.load_scenario("paper", {"simulation.duration": 3.0})
     vp = vehicle_params(sc.vehicle)
@@ -189,7 +189,7 @@ def test_a_user_vehicle_with_the_papers_forces_reproduces_the_built_in_plant():
 
 def test_build_loop_linearises_with_the_kinematics_in_closed_form():
     sc = study.load_scenario("no-disturbance")
-    from study.interconnect import loop_initial_state
+    from study.sim.interconnect import loop_initial_state
 
     loop = study.build_loop(sc, "eso")
     x0 = loop_initial_state(sc)

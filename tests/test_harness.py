@@ -9,9 +9,9 @@ import pandas as pd
 import pytest
 
 from solvers import Problem, make_solver
-from study import harness as h
 from study.cli import main
-from study.scenario import load_scenario
+from study.experiments import harness as h
+from study.model.scenario import load_scenario
 
 
 def test_shifted_geometric_mean_by_hand():

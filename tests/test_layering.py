@@ -1,4 +1,9 @@
-"""Import layering: solvers/ knows nothing of study/, controllers nothing of the hidden plant."""
+"""Import layering: the layers of README's architecture section, enforced on every file.
+
+model -> control -> sim -> experiments -> report -> cli, each importing only layers to its left
+(and the shared helpers ``study.errors``, ``study.files``, ``study.registry``, ``study.plugins``);
+``solvers/`` knows nothing of ``study/``; controllers nothing of the hidden plant.
+"""
 
 from __future__ import annotations
 
@@ -8,8 +13,17 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+STUDY = ROOT / "study"
 # What a controller is built from: none may import the simulator's hidden model.
-CONTROLLER_MODULES = ("controllers", "laws", "observer", "guidance", "governor", "mpc", "path")
+CONTROLLER_FILES = sorted((STUDY / "control").glob("*.py")) + [STUDY / "model" / "path.py"]
+# What each layer must never import (a prefix match on the module name).
+FORBIDDEN = {
+    "model": ("study.control", "study.sim", "study.experiments", "study.report", "study.cli"),
+    "control": ("study.sim", "study.experiments", "study.report", "study.cli"),
+    "sim": ("study.experiments", "study.report", "study.cli"),
+    "experiments": ("study.report", "study.cli", "matplotlib"),
+    "report": ("study.cli",),
+}
 
 
 def imports(path: Path) -> set[str]:
@@ -24,19 +38,51 @@ def imports(path: Path) -> set[str]:
     return out
 
 
+def _bad(path: Path, prefixes: tuple[str, ...]) -> set[str]:
+    return {m for m in imports(path) for p in prefixes if m == p or m.startswith(p + ".")}
+
+
 def test_the_checker_sees_function_level_imports(tmp_path):
     f = tmp_path / "m.py"
-    f.write_text("def f():\n    from study import vehicle\n    import study.vehicle as v\n")
-    assert {"study", "study.vehicle"} <= imports(f)
+    f.write_text("def f():\n    from study.model import vehicle\n    import study.sim.loop as v\n")
+    assert {"study.model", "study.model.vehicle", "study.sim.loop"} <= imports(f)
+    assert _bad(f, ("study.sim",)) == {"study.sim.loop"}
+    assert _bad(f, ("study.si",)) == set()  # a prefix is a whole package name
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "solvers").rglob("*.py")), ids=lambda p: p.name)
 def test_solvers_never_import_study(path):
-    bad = {m for m in imports(path) if m == "study" or m.startswith("study.")}
+    bad = _bad(path, ("study",))
     assert not bad, f"{path.name} imports {bad}"
 
 
-@pytest.mark.parametrize("name", CONTROLLER_MODULES)
-def test_controllers_never_import_the_hidden_model(name):
-    bad = {m for m in imports(ROOT / "study" / f"{name}.py") if m.startswith("study.vehicle")}
-    assert not bad, f"study/{name}.py imports {bad}"
+LAYER_FILES = [(layer, p) for layer in FORBIDDEN for p in sorted((STUDY / layer).glob("*.py"))]
+
+
+@pytest.mark.parametrize(
+    ("layer", "path"), LAYER_FILES, ids=[f"{la}/{p.name}" for la, p in LAYER_FILES]
+)
+def test_layers_import_only_what_is_below_them(layer, path):
+    bad = _bad(path, FORBIDDEN[layer])
+    assert not bad, f"study/{layer}/{path.name} imports {bad}"
+
+
+def test_every_study_module_is_in_a_layer_or_shared():
+    shared = {"__init__", "__main__", "cli", "errors", "files", "plugins", "registry"}
+    top = {p.stem for p in STUDY.glob("*.py")}
+    assert top <= shared, f"modules outside the layers: {sorted(top - shared)}"
+    assert len(LAYER_FILES) > 20  # the layers were found
+
+
+@pytest.mark.parametrize("path", CONTROLLER_FILES, ids=lambda p: p.name)
+def test_controllers_never_import_the_hidden_model(path):
+    bad = _bad(path, ("study.model.vehicle",))
+    assert not bad, f"{path.name} imports {bad}"
+
+
+def test_shared_helpers_import_no_layer():
+    for name in ("errors", "files", "registry", "plugins"):
+        f = STUDY / f"{name}.py"
+        if f.exists():
+            bad = _bad(f, ("study.sim", "study.experiments", "study.report", "study.cli"))
+            assert not bad, f"study/{name}.py imports {bad}"

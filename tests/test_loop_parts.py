@@ -7,8 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from study.disturbance import disturbance_sequence
-from study.governor import (
+from study.control.governor import (
     GovernorStatus,
     admissible_box,
     bounds_params,
@@ -18,7 +17,7 @@ from study.governor import (
     solve_compiled,
     speed_bounds,
 )
-from study.guidance import (
+from study.control.guidance import (
     commands,
     filter_step,
     geometry,
@@ -26,11 +25,12 @@ from study.guidance import (
     path_errors,
     zeta_over_theta_e,
 )
-from study.laws import eso_law, pi_law
-from study.observer import eso_channel_params, eso_update
-from study.path import DesiredPath
-from study.scenario import PathSpec, load_scenario
-from study.vehicle import hydrodynamics, rk4, vehicle_params
+from study.control.laws import eso_law, pi_law
+from study.control.observer import eso_channel_params, eso_update
+from study.model.disturbance import disturbance_sequence
+from study.model.path import DesiredPath
+from study.model.scenario import PathSpec, load_scenario
+from study.model.vehicle import hydrodynamics, rk4, vehicle_params
 
 PAPER = load_scenario("paper")
 

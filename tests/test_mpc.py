@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from study.cli import main
-from study.controllers import controller_setup
-from study.mpc import MpcController
-from study.scenario import load_scenario
-from study.simulate import simulate
+from study.control.controllers import controller_setup
+from study.control.mpc import MpcController
+from study.model.scenario import load_scenario
+from study.sim.simulate import simulate
 
 casadi = pytest.importorskip("casadi")
 
@@ -40,7 +40,7 @@ def test_prediction_model_is_the_esos_model_by_hand():
 
 
 def test_the_oracle_predicts_with_the_hidden_plant():
-    from study.vehicle import hydrodynamics, rhs, vehicle_params
+    from study.model.vehicle import hydrodynamics, rhs, vehicle_params
 
     vp = vehicle_params(PAPER.vehicle)
     c = MpcController(truth=(vp, hydrodynamics.py_func))

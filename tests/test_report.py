@@ -11,7 +11,7 @@ import pytest
 
 from study.cli import main
 from study.files import OutputError, folder_target, replace_folder
-from study.report import MARKER
+from study.report.build import MARKER
 
 SECTIONS = [
     "## 1. How the timings were taken",

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from study.machine import timing_window
-from study.metrics import summarise_run
-from study.scenario import Scenario
-from study.simulate import simulate
+from study.experiments.machine import timing_window
+from study.model.scenario import Scenario
+from study.sim.metrics import summarise_run
+from study.sim.simulate import simulate
 
 __all__ = ["METHODS", "Headline", "measure"]
 

@@ -3,7 +3,7 @@
 A controller receives a :class:`Measurement` each period: the measured states, the path point
 and errors, the guidance commands (9) as the baselines use them, the ESO's estimates, the bounds
 at this instant and the nominal masses. Never the simulator's hidden model (a test checks that
-no controller module imports :mod:`study.vehicle`). It returns the inputs, as a
+no controller module imports :mod:`study.model.vehicle`). It returns the inputs, as a
 ``(tau_u, tau_q)`` pair or a :class:`ControlOutput` that also says what to log.
 
 Examples

@@ -22,11 +22,11 @@ import numpy as np
 import pandas as pd
 
 from solvers import Problem, Status, available_solvers, make_solver
-from study.machine import timing_window
-from study.metrics import summarise_run
-from study.scenario import Scenario
-from study.simulate import simulate
-from study.tables import fmt, markdown_table
+from study.experiments.machine import timing_window
+from study.model.scenario import Scenario
+from study.report.tables import fmt, markdown_table
+from study.sim.metrics import summarise_run
+from study.sim.simulate import simulate
 
 __all__ = [
     "HARNESS_SOLVERS",

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from study.metrics import BAND, EXCESS_TOL
+from study.sim.metrics import BAND, EXCESS_TOL
 
 __all__ = ["CLAIM_TEXTS", "Claim", "evaluate_claims", "run_properties"]
 

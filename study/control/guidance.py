@@ -19,8 +19,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from study.path import PathPoint
-from study.scenario import Gains, PathSpec
+from study.model.path import PathPoint
+from study.model.scenario import Gains, PathSpec
 
 __all__ = [
     "Commands",

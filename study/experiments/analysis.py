@@ -7,7 +7,7 @@
 * the gain guideline k in [omega_o/10, omega_o/5] and rho = k_1 - k > 0;
 * Lemmas 1-3 and Theorem 1: P of A'P + PA = -eps I, the ISS gains and ultimate bounds, held
   against a simulation;
-* the loop as an interconnected ``control.nlsys`` (:func:`study.interconnect.build_loop`)
+* the loop as an interconnected ``control.nlsys`` (:func:`study.sim.interconnect.build_loop`)
   integrated by ``control.input_output_response`` at tight tolerances, against the fixed-step
   simulator;
 * the vehicle at cruise: the linearised open-loop pitch dynamics at the path speed, and the
@@ -28,10 +28,10 @@ import control as ct
 import numpy as np
 import pandas as pd
 
-from study.metrics import error_norm
-from study.observer import eso_matrices
-from study.path import DesiredPath
-from study.scenario import Scenario
+from study.control.observer import eso_matrices
+from study.model.path import DesiredPath
+from study.model.scenario import Scenario
+from study.sim.metrics import error_norm
 
 __all__ = [
     "HALF_POWER_DB",
@@ -344,12 +344,12 @@ def cross_check(
     """Largest deviation of the fixed-step simulator from python-control's, per period.
 
     The ESO-based law on ``sc`` without disturbances, over ``duration`` seconds; the reference
-    is :func:`study.interconnect.build_loop` integrated by ``control.input_output_response``
+    is :func:`study.sim.interconnect.build_loop` integrated by ``control.input_output_response``
     (RK45 at ``rtol``). Returns the table and the fitted order (the slope of log(deviation)
     against log(period)).
     """
-    from study.interconnect import build_loop, loop_initial_state
-    from study.simulate import simulate
+    from study.sim.interconnect import build_loop, loop_initial_state
+    from study.sim.simulate import simulate
 
     quiet = {
         "disturbance.sigma_u": 0.0,
@@ -396,8 +396,8 @@ def gain_sweep(
     sc: Scenario, k_q_values=(0.5, 1.0, 2.0, 4.0, 8.0), duration: float = 60.0
 ) -> pd.DataFrame:
     """The proposed loop for pitch gains from inside to outside the guideline [1, 2]."""
-    from study.metrics import summarise_run
-    from study.simulate import simulate
+    from study.sim.metrics import summarise_run
+    from study.sim.simulate import simulate
 
     rows = []
     ratio = sc.governor.lam1_q / sc.governor.lam2_q if sc.governor.lam2_q > 0 else math.inf

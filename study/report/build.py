@@ -30,17 +30,17 @@ from typing import Any
 
 import pandas as pd
 
-from study.claims import evaluate_claims
-from study.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
+from study.experiments.claims import evaluate_claims
 from study.files import replace_folder, write_csv, write_text
-from study.metrics import error_norm, jsonable, summarise_run
-from study.progress import Progress
-from study.tables import fmt, markdown_table
+from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
+from study.report.progress import Progress
+from study.report.tables import fmt, markdown_table
+from study.sim.metrics import error_norm, jsonable, summarise_run
 
 __all__ = ["MARKER", "STAGES", "ReportData", "build_report", "compute", "publish", "render"]
 
 MARKER = ".auv-study-report"
-NOTES_FILE = Path(__file__).with_name("reproduction_notes.md")
+NOTES_FILE = Path(__file__).resolve().parents[1] / "reproduction_notes.md"
 STAGES = (
     "closed loops",
     "MPC",
@@ -291,7 +291,7 @@ def _mpc_figure(sc, runs: dict, folder: Path) -> tuple[str, str]:
 
 # -- compute --------------------------------------------------------------------------------
 def _env(extra: dict) -> pd.DataFrame:
-    from study.machine import machine
+    from study.experiments.machine import machine
 
     m = machine()
     rows = [
@@ -335,15 +335,15 @@ def compute(
     """Run every part of the study; figures and tables go into ``work``."""
     from solvers.benchmark import run_benchmark, summarise
     from solvers.verify import run_verify
-    from study import testset
-    from study.analysis_report import analyse_scenario, write_figures
-    from study.campaign import load_spec, run_campaign, statistics
-    from study.compare import run_compare
-    from study.harness import HARNESS_SOLVERS, closed_loop_benchmark
-    from study.headline import measure
-    from study.scenario import load_scenario, parse_overrides, scenario_names
-    from study.sensitivity import run_sensitivity
-    from study.simulate import simulate
+    from study.experiments import testset
+    from study.experiments.campaign import load_spec, run_campaign, statistics
+    from study.experiments.compare import run_compare
+    from study.experiments.harness import HARNESS_SOLVERS, closed_loop_benchmark
+    from study.experiments.headline import measure
+    from study.experiments.sensitivity import run_sensitivity
+    from study.model.scenario import load_scenario, parse_overrides, scenario_names
+    from study.report.analysis_figures import analyse_scenario, write_figures
+    from study.sim.simulate import simulate
 
     prog = progress or Progress("report", STAGES, enabled=False)
     sets = parse_overrides(overrides)
@@ -413,7 +413,7 @@ def compute(
             folder = work / "campaigns" / name
             folder.mkdir(parents=True)
             text = run_campaign(spec, folder)
-            from study.campaign import runs_table
+            from study.experiments.campaign import runs_table
 
             camps[name] = (statistics(runs_table(folder), spec), text)
     with prog.stage("sensitivity"):
@@ -432,7 +432,7 @@ def compute(
         )
     with prog.stage("scenarios"):
         scen_rows = []
-        from study.analysis import vehicle_at_cruise
+        from study.experiments.analysis import vehicle_at_cruise
 
         for name in scenario_names():
             s_ = load_scenario(name, sets)
@@ -793,7 +793,7 @@ def render(d: ReportData) -> str:
             *_images(d.figures["mpc"]),
         ]
     # -- 7 analyses -----------------------------------------------------------------------
-    from study.analysis_report import format_analysis
+    from study.report.analysis_figures import format_analysis
 
     doc += [
         "## 7. python-control analyses",

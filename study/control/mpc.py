@@ -15,13 +15,13 @@ The problem, solved every control period by multiple shooting in CasADi::
                 outside them (the paper's q(0) = 0.1 rad/s does); 0 <= v <= 2 v_s.
 
 (x_e, z_e) are the errors (5) at the predicted chi, computed by the same kernels as the loop's
-(``.py_func`` of :func:`study.guidance.path_errors` and :func:`study.path.path_point`).
+(``.py_func`` of :func:`study.control.guidance.path_errors` and :func:`study.model.path.path_point`).
 
 **What it knows of the plant** is what the proposed controller knows: the nominal masses and
 the ESO's estimates. The prediction model is (1) with the ESO's model (12),
 ``u' = sigma_hat_u + tau_u / m_u``, ``q' = sigma_hat_q + tau_q / m_q``, sigma_hat held over the
 horizon (offset-free MPC), and the measured heave speed w held (nothing estimates it). This
-module never imports :mod:`study.vehicle`. ``mpc-oracle`` predicts with the true hydrodynamics
+module never imports :mod:`study.model.vehicle`. ``mpc-oracle`` predicts with the true hydrodynamics
 and masses instead (handed in by the simulator, labelled as such), the external disturbance
 still unknown: what MPC could do with a perfect model.
 
@@ -49,12 +49,12 @@ import time
 
 import numpy as np
 
-from study.controllers import ControllerSetup, ControlOutput, Measurement
+from study.control.controllers import ControllerSetup, ControlOutput, Measurement
+from study.control.governor import bounds_params, speed_bounds
+from study.control.guidance import path_errors
 from study.errors import StudyError
-from study.governor import bounds_params, speed_bounds
-from study.guidance import path_errors
-from study.kinematics import kinetics
-from study.path import path_params, path_point
+from study.model.kinematics import kinetics
+from study.model.path import path_params, path_point
 
 __all__ = ["MPC_STATUSES", "MpcController", "check_mpc_available", "make_mpc"]
 
@@ -93,7 +93,7 @@ def make_mpc(sc, truth=None) -> MpcController:
 
 
 class MpcController:
-    """The MPC as a :class:`study.controllers.Controller` (Python loop)."""
+    """The MPC as a :class:`study.control.controllers.Controller` (Python loop)."""
 
     def __init__(self, truth=None) -> None:
         self.truth = truth

@@ -1,9 +1,9 @@
-"""``auv-study compare``: the harness of :mod:`study.harness` run over scenarios into a folder.
+"""``auv-study compare``: the harness of :mod:`study.experiments.harness` run over scenarios into a folder.
 
 Work is done in units, one per (kind, scenario, solver): offline solves, an in-loop run, the
 epsilon sweep. A unit's key hashes what defines it: the resolved scenario (after ``--quick``
 and ``--set``), the kind, the solver, the profiles, the stride and the code version
-(:func:`study.scenario.scenario_key`). Each finished unit is written at once to
+(:func:`study.model.scenario.scenario_key`). Each finished unit is written at once to
 ``DIR/units/KEY.csv`` with a ``KEY.json`` beside it holding its row count and the CSV's SHA-256;
 a rerun reuses a unit only when its key matches and its file checks out (a truncated or edited
 file is redone). ``DIR/results.csv``, ``DIR/inloop.csv``, ``DIR/eps.csv`` and ``DIR/summary.md``
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from study import harness as h
+from study.experiments import harness as h
 from study.files import prepare_folder, write_csv, write_text
-from study.scenario import Scenario, scenario_key
+from study.model.scenario import Scenario, scenario_key
 
 __all__ = ["QUICK_DURATION", "run_compare", "units_plan"]
 

@@ -26,8 +26,8 @@ from typing import NamedTuple, Protocol, runtime_checkable
 import numba
 import numpy as np
 
-from study.kinematics import kinetics
-from study.scenario import Vehicle
+from study.model.kinematics import kinetics
+from study.model.scenario import Vehicle
 
 __all__ = [
     "VehicleParams",

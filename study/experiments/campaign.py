@@ -7,7 +7,7 @@ does not depend on how many runs there are or which worker runs it. Every draw i
 a scenario file before any run; a bad spec is one line naming the key.
 
 Each (run, controller) has a key: the hash of its resolved scenario, controller, solver and the
-code version (:func:`study.scenario.scenario_key`). Work goes to Dask in batches; each finished
+code version (:func:`study.model.scenario.scenario_key`). Work goes to Dask in batches; each finished
 batch is written at once as one Parquet file of ``DIR/runs.parquet/`` (written aside and renamed:
 a kill at any moment leaves whole files only). A rerun reads the keys already there and computes
 only the missing ones; rows are deduplicated by key on reading. A run that fails is a row with
@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 from study.errors import StudyError
-from study.scenario import ScenarioError, load_scenario, scenario_key
+from study.model.scenario import ScenarioError, load_scenario, scenario_key
 
 __all__ = [
     "CampaignSpec",
@@ -48,7 +48,7 @@ __all__ = [
     "statistics",
 ]
 
-CAMPAIGN_DIR = Path(__file__).with_name("campaigns")
+CAMPAIGN_DIR = Path(__file__).resolve().parents[1] / "campaigns"
 _BATCH = 25  # runs per Dask task: amortises task overhead, keeps a kill's loss small
 _KINDS = {
     "integers": {"low", "high"},
@@ -172,7 +172,7 @@ def load_spec(name_or_file: str, runs: int | None = None) -> CampaignSpec:
     if seed < 0:
         raise SpecError(f"{source}: seed must be >= 0")
     ctrls = data.get("controllers", ["proposed", "eso", "pi"])
-    from study.simulate import CONTROLLERS
+    from study.sim.simulate import CONTROLLERS
 
     if not isinstance(ctrls, list) or not ctrls or any(c not in CONTROLLERS for c in ctrls):
         raise SpecError(f"{source}: controllers must be a list from {', '.join(CONTROLLERS)}")
@@ -268,9 +268,9 @@ def _run_batch(
     from study.plugins import load_plugins
 
     load_plugins(plugins or [])
-    from study.claims import run_properties
-    from study.metrics import jsonable, summarise_run
-    from study.simulate import simulate
+    from study.experiments.claims import run_properties
+    from study.sim.metrics import jsonable, summarise_run
+    from study.sim.simulate import simulate
 
     rows = []
     base = load_scenario(spec.base, spec.fixed)
@@ -560,8 +560,8 @@ def _write_summary(out: Path, table: pd.DataFrame, spec: CampaignSpec, stats: di
     import json
 
     from study.files import write_text
-    from study.metrics import jsonable
-    from study.tables import fmt, markdown_table
+    from study.report.tables import fmt, markdown_table
+    from study.sim.metrics import jsonable
 
     write_text(out / "summary.json", json.dumps(jsonable(stats), indent=2) + "\n")
     lines = [
@@ -624,7 +624,7 @@ def _write_summary(out: Path, table: pd.DataFrame, spec: CampaignSpec, stats: di
 
 
 def _figures(out: Path, table: pd.DataFrame, spec: CampaignSpec) -> list[str]:
-    from study.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
+    from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
 
     if table.empty or "m.tracking.final_norm" not in table:
         return []

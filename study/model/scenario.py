@@ -47,7 +47,7 @@ __all__ = [
     "scenario_names",
 ]
 
-SCENARIO_DIR = Path(__file__).with_name("scenarios")
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 # Control periods a run may have: 2e6 is 5.5 h at 100 Hz and a 0.8 GB log; beyond it a typing
 # slip (duration = 1e7) would allocate tens of GB before failing.
 MAX_STEPS = 2_000_000
@@ -73,7 +73,7 @@ def _f(rule: str, unit: str = "", default: Any = MISSING) -> Any:
 class Vehicle:
     """Hidden plant parameters (SI units) and the nominal masses the controllers see.
 
-    Hydrodynamics of (2) (see :mod:`study.vehicle`)::
+    Hydrodynamics of (2) (see :mod:`study.model.vehicle`)::
 
         f_u = -m_w w q + X_uu u|u| - (W - B) sin(theta)
         f_w =  Z_uq u q + Z_ww w|w| + Z_uw u w + (W - B) cos(theta)
@@ -204,7 +204,7 @@ class SimulationSettings:
 
 @dataclass(frozen=True)
 class MpcSettings:
-    """Nonlinear MPC path following (:mod:`study.mpc`); reasons for each value in the TOML."""
+    """Nonlinear MPC path following (:mod:`study.control.mpc`); reasons for each value in the TOML."""
 
     horizon: int = _f("int_positive", "", 20)  # prediction steps
     dt_pred: float = _f("positive", "s", 0.25)  # prediction sampling period

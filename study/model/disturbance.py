@@ -18,7 +18,7 @@ import numba
 import numpy as np
 from scipy.linalg import cholesky, expm, solve_continuous_lyapunov
 
-from study.scenario import Disturbance
+from study.model.scenario import Disturbance
 
 __all__ = ["disturbance_sequence", "shaping_filter"]
 

@@ -38,7 +38,7 @@ from solvers.check import FEAS_RTOL, GAP_RTOL, check_kernel
 from solvers.exact import NO_SLATER, exact_kernel
 from solvers.pnn import cold_start
 from solvers.pnn import solve_packed as pnn_packed
-from study.scenario import Bounds, Gains, GovernorSettings
+from study.model.scenario import Bounds, Gains, GovernorSettings
 
 __all__ = [
     "Box",

@@ -1,4 +1,4 @@
-"""``auv-study analyse``: the analyses of :mod:`study.analysis` computed, rendered, plotted.
+"""``auv-study analyse``: the analyses of :mod:`study.experiments.analysis` computed, rendered, plotted.
 
 Three steps, each testable: :func:`analyse_scenario` computes an :class:`Analysis` (numbers
 only), :func:`format_analysis` renders it as Markdown at a given heading level,
@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from study import analysis as an
-from study.metrics import jsonable
-from study.scenario import Scenario
-from study.simulate import simulate
-from study.tables import TERMINAL_WIDTH, fmt, markdown_table, prose
+from study.experiments import analysis as an
+from study.model.scenario import Scenario
+from study.report.tables import TERMINAL_WIDTH, fmt, markdown_table, prose
+from study.sim.metrics import jsonable
+from study.sim.simulate import simulate
 
 __all__ = ["Analysis", "analyse_scenario", "format_analysis", "write_figures"]
 
@@ -220,7 +220,7 @@ def write_figures(a: Analysis, folder: Path) -> list[tuple[str, str]]:
     """
     import control as ct
 
-    from study.figures import new_figure, save, style
+    from study.report.figures import new_figure, save, style
 
     sc = a.scenario
     out = []

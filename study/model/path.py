@@ -14,7 +14,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 import numba
 import numpy as np
 
-from study.scenario import PathSpec
+from study.model.scenario import PathSpec
 
 __all__ = ["DesiredPath", "PathParams", "PathPoint", "PathProtocol", "path_params", "path_point"]
 
@@ -95,7 +95,7 @@ class DesiredPath:
 
     Examples
     --------
-    >>> from study.scenario import load_scenario
+    >>> from study.model.scenario import load_scenario
     >>> p = DesiredPath(load_scenario("paper").path)
     >>> round(math.degrees(p.point(-10.0).theta_d), 2)  # arctan(-10/90 - 1/3)
     -23.96

@@ -10,7 +10,7 @@ A step (Fig. 2 of the paper)::
 
 Every function here is a numba kernel on :class:`LoopParams` and the loop state ``X`` (a float
 array with named slots). :func:`run_compiled` strings them together for the built-in
-controllers with a compiled governor solver; :mod:`study.simulate`'s Python loop calls the very
+controllers with a compiled governor solver; :mod:`study.sim.simulate`'s Python loop calls the very
 same kernels one by one, with a Python solver or a user's controller in the control slot.
 """
 
@@ -23,8 +23,7 @@ import numba
 import numpy as np
 
 from solvers import packed as pk
-from study.clock import monotonic
-from study.governor import (
+from study.control.governor import (
     BoundsParams,
     Box,
     GovernorOut,
@@ -37,7 +36,7 @@ from study.governor import (
     solve_compiled,
     speed_bounds,
 )
-from study.guidance import (
+from study.control.guidance import (
     Commands,
     Geometry,
     GuidanceParams,
@@ -46,10 +45,11 @@ from study.guidance import (
     geometry,
     path_update,
 )
-from study.laws import eso_law, pi_law
-from study.observer import EsoChannel, eso_update
-from study.path import PathParams, PathPoint, path_point
-from study.vehicle import VehicleParams, hydrodynamics, rk4
+from study.control.laws import eso_law, pi_law
+from study.control.observer import EsoChannel, eso_update
+from study.model.path import PathParams, PathPoint, path_point
+from study.model.vehicle import VehicleParams, hydrodynamics, rk4
+from study.sim.clock import monotonic
 
 __all__ = ["LOG_COLUMNS", "STATE_SLOTS", "Control", "LoopParams", "Sensed", "run_compiled"]
 

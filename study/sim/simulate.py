@@ -2,7 +2,7 @@
 
 :func:`simulate` runs a scenario with a controller and returns a :class:`Run`. With a built-in
 controller (``proposed``, ``eso``, ``pi``) and a compiled governor solver (``exact``, ``pnn``)
-the whole loop runs compiled (:func:`study.loop.run_compiled`). Any other solver (cvxpy,
+the whole loop runs compiled (:func:`study.sim.loop.run_compiled`). Any other solver (cvxpy,
 Clarabel, QOCO, a registered one), the MPC, a user's controller, vehicle or path runs the Python
 loop, which calls the same step kernels one by one with the Python part in between. Both give
 the same log (a test holds them to 1e-9).
@@ -20,16 +20,16 @@ import numpy as np
 import pandas as pd
 
 from solvers import Problem, Status, make_solver
-from study import loop as lp
-from study.controllers import Controller, ControlOutput, Measurement, controller_setup
-from study.disturbance import disturbance_sequence
-from study.governor import GovernorStatus, bounds_params, governor_params
-from study.guidance import guidance_params
-from study.kinematics import kinetics
-from study.observer import eso_channel_params
-from study.path import PathProtocol, path_params
-from study.scenario import Scenario
-from study.vehicle import VehicleProtocol, hydrodynamics, vehicle_params
+from study.control.controllers import Controller, ControlOutput, Measurement, controller_setup
+from study.control.governor import GovernorStatus, bounds_params, governor_params
+from study.control.guidance import guidance_params
+from study.control.observer import eso_channel_params
+from study.model.disturbance import disturbance_sequence
+from study.model.kinematics import kinetics
+from study.model.path import PathProtocol, path_params
+from study.model.scenario import Scenario
+from study.model.vehicle import VehicleProtocol, hydrodynamics, vehicle_params
+from study.sim import loop as lp
 
 __all__ = ["BUILTIN", "CONTROLLERS", "LOG_COLUMNS", "Run", "loop_params", "simulate"]
 
@@ -50,7 +50,7 @@ class Run:
     fields of problem (22), batch order) when asked for.
     """
 
-    raw: np.ndarray  # (steps, len(study.loop.LOG_COLUMNS))
+    raw: np.ndarray  # (steps, len(study.sim.loop.LOG_COLUMNS))
     status: np.ndarray  # the status label of every step (object array)
     scenario: Scenario
     controller: str
@@ -242,7 +242,7 @@ def _resolve_controller(controller, sc: Scenario, solver: str | None):
                 f"{', '.join(CONTROLLERS)}, or a Controller object"
             )
         if controller.startswith("mpc"):
-            from study.mpc import make_mpc
+            from study.control.mpc import make_mpc
 
             # the oracle predicts with the hidden plant: only the simulator can hand it over
             truth = (
@@ -277,7 +277,7 @@ def simulate(
         Plant, path, gains, bounds, governor, run length.
     controller : str or Controller
         ``"proposed"`` (governor + law (17)), ``"eso"`` (law (17) with u_o = u_c), ``"pi"``,
-        ``"mpc"``, ``"mpc-oracle"``, or a user's object (:class:`study.controllers.Controller`).
+        ``"mpc"``, ``"mpc-oracle"``, or a user's object (:class:`study.control.controllers.Controller`).
     solver : str, optional
         The governor's solver (default ``[governor] solver``); any registry name.
     seed : int, optional
@@ -287,8 +287,8 @@ def simulate(
     capture : bool
         Record every governor instance (proposed controller).
     vehicle, path : optional
-        A user's plant (:class:`study.vehicle.VehicleProtocol`) or path
-        (:class:`study.path.PathProtocol`); both run the Python loop.
+        A user's plant (:class:`study.model.vehicle.VehicleProtocol`) or path
+        (:class:`study.model.path.PathProtocol`); both run the Python loop.
     progress : callable, optional
         Called as ``progress(steps_done, steps_total)``.
 
@@ -365,7 +365,7 @@ def _run_python(
     path,
     progress,
 ) -> tuple[int, bool]:
-    """The same steps as :func:`study.loop.run_compiled`, with Python in the control slot."""
+    """The same steps as :func:`study.sim.loop.run_compiled`, with Python in the control slot."""
     empty = np.empty(0)
     if code == lp.PROPOSED and solver not in ("exact", "pnn"):
         gov = _PythonGovernor(solver)

@@ -21,12 +21,12 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from study.guidance import commands, geometry, guidance_params, wrap
-from study.laws import eso_law
-from study.observer import eso_matrices
-from study.path import path_params, path_point
-from study.scenario import Scenario
-from study.vehicle import rhs, vehicle_params
+from study.control.guidance import commands, geometry, guidance_params, wrap
+from study.control.laws import eso_law
+from study.control.observer import eso_matrices
+from study.model.path import path_params, path_point
+from study.model.scenario import Scenario
+from study.model.vehicle import rhs, vehicle_params
 
 __all__ = ["LOOP_CONTROLLERS", "build_loop", "loop_initial_state"]
 
@@ -44,7 +44,7 @@ def build_loop(sc: Scenario, controller: str = "eso") -> ct.InterconnectedSystem
     --------
     >>> import control as ct, numpy as np
     >>> from study import load_scenario, build_loop
-    >>> from study.interconnect import loop_initial_state
+    >>> from study.sim.interconnect import loop_initial_state
     >>> sc = load_scenario("paper")
     >>> loop = build_loop(sc)
     >>> loop.input_labels, loop.output_labels[:6]

@@ -2,7 +2,7 @@
 
 One at a time, each choice moves over a stated range while everything else stays at the
 scenario's values; for each value the proposed, ESO-based and PI controllers run and the claims
-C1-C12 are decided by the same rules as the report's (:mod:`study.claims`). A verdict that
+C1-C12 are decided by the same rules as the report's (:mod:`study.experiments.claims`). A verdict that
 differs from the one at the scenario's own value is a flip. The evaluations run on Dask
 (a LocalCluster here).
 
@@ -32,7 +32,7 @@ from typing import Any
 
 import pandas as pd
 
-from study.scenario import Scenario
+from study.model.scenario import Scenario
 
 __all__ = ["CHOICES", "evaluate", "run_sensitivity", "variants"]
 
@@ -115,10 +115,10 @@ def variants(sc: Scenario, quick: bool) -> list[tuple[str, Any, bool, dict]]:
 
 def evaluate(sc: Scenario, duration: float | None = None) -> list[dict]:
     """The claims of one scenario variant: one row per claim (verdict and figure)."""
-    from study import analysis as an
-    from study.claims import evaluate_claims
-    from study.metrics import jsonable, summarise_run
-    from study.simulate import simulate
+    from study.experiments import analysis as an
+    from study.experiments.claims import evaluate_claims
+    from study.sim.metrics import jsonable, summarise_run
+    from study.sim.simulate import simulate
 
     if duration is not None:
         sc = sc.with_overrides({"simulation.duration": duration})
@@ -159,7 +159,7 @@ def run_sensitivity(
     from dask.distributed import Client, LocalCluster
 
     from study.files import write_csv, write_text
-    from study.tables import markdown_table
+    from study.report.tables import markdown_table
 
     duration = 40.0 if quick else None
     plan = variants(sc, quick)

@@ -1,5 +1,5 @@
 """Figures of one closed-loop run: tracking, bound violations, ESO accuracy, actuator realism,
-control time, governor figures. Pure functions of a :class:`~study.simulate.Run`.
+control time, governor figures. Pure functions of a :class:`~study.sim.simulate.Run`.
 
 Windows come from the scenario: the transient is ``t < TRANSIENT_END``; the sudden-change window
 is ``[disturbance.step_start, disturbance.step_end)``; the steady part, where actuator realism is
@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from study.governor import GovernorStatus
+from study.control.governor import GovernorStatus
 
 __all__ = [
     "BAND",

@@ -24,9 +24,9 @@ import numpy as np
 import pandas as pd
 
 from solvers import FIELDS, Problem, Status, make_solver
+from study.experiments.harness import PROFILES, SGM_SHIFT_US, TIME_LIMIT_S, shifted_geomean
 from study.files import write_csv, write_text
-from study.harness import PROFILES, SGM_SHIFT_US, TIME_LIMIT_S, shifted_geomean
-from study.tables import markdown_table
+from study.report.tables import markdown_table
 
 __all__ = ["DEFAULT_SOLVERS", "export", "run"]
 
@@ -65,9 +65,9 @@ def export(out: Path, quick: bool = False, shown: str | None = None) -> str:
     ``shown`` names the folder in that summary (default: ``out`` itself).
     """
     from solvers import code_version
-    from study.campaign import campaign_names, draw, load_spec
-    from study.scenario import load_scenario, scenario_names
-    from study.simulate import simulate
+    from study.experiments.campaign import campaign_names, draw, load_spec
+    from study.model.scenario import load_scenario, scenario_names
+    from study.sim.simulate import simulate
 
     stride = 500 if quick else 10
     sources = [(name, load_scenario(name)) for name in scenario_names()]
