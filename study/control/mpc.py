@@ -15,7 +15,8 @@ The problem, solved every control period by multiple shooting in CasADi::
                 outside them (the paper's q(0) = 0.1 rad/s does); 0 <= v <= 2 v_s.
 
 (x_e, z_e) are the errors (5) at the predicted chi, computed by the same kernels as the loop's
-(``.py_func`` of :func:`study.control.guidance.path_errors` and :func:`study.model.path.path_point`).
+(``.py_func`` of :func:`study.control.guidance.path_errors` and
+:func:`study.model.path.path_point`).
 
 **What it knows of the plant** is what the proposed controller knows: the nominal masses and
 the ESO's estimates. The prediction model is (1) with the ESO's model (12),

@@ -1,4 +1,4 @@
-"""``auv-study compare``: the harness of :mod:`study.experiments.harness` run over scenarios into a folder.
+"""``auv-study compare``: :mod:`study.experiments.harness` run over scenarios into a folder.
 
 Work is done in units, one per (kind, scenario, solver): offline solves, an in-loop run, the
 epsilon sweep. A unit's key hashes what defines it: the resolved scenario (after ``--quick``

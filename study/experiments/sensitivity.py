@@ -2,8 +2,8 @@
 
 One at a time, each choice moves over a stated range while everything else stays at the
 scenario's values; for each value the proposed, ESO-based and PI controllers run and the claims
-C1-C12 are decided by the same rules as the report's (:mod:`study.experiments.claims`). A verdict that
-differs from the one at the scenario's own value is a flip. The evaluations run on Dask
+C1-C12 are decided by the same rules as the report's (:mod:`study.experiments.claims`). A verdict
+that differs from the one at the scenario's own value is a flip. The evaluations run on Dask
 (a LocalCluster here).
 
 The choices and their ranges (each range brackets the scenario's value and says why):

@@ -1,8 +1,8 @@
 """Kinematics (1) and kinetics (2) of the vertical-plane AUV given the hydrodynamic forces.
 
 No hidden numbers live here: the forces and masses come from the caller (the simulator's hidden
-plant in :mod:`study.model.vehicle`, a user's vehicle, or the MPC's prediction model, which may import
-this module but never :mod:`study.model.vehicle`).
+plant in :mod:`study.model.vehicle`, a user's vehicle, or the MPC's prediction model, which may
+import this module but never :mod:`study.model.vehicle`).
 """
 
 from __future__ import annotations

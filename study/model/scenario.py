@@ -204,7 +204,7 @@ class SimulationSettings:
 
 @dataclass(frozen=True)
 class MpcSettings:
-    """Nonlinear MPC path following (:mod:`study.control.mpc`); reasons for each value in the TOML."""
+    """Nonlinear MPC path following (:mod:`study.control.mpc`); each value's reason in the TOML."""
 
     horizon: int = _f("int_positive", "", 20)  # prediction steps
     dt_pred: float = _f("positive", "s", 0.25)  # prediction sampling period

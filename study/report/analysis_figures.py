@@ -1,4 +1,4 @@
-"""``auv-study analyse``: the analyses of :mod:`study.experiments.analysis` computed, rendered, plotted.
+"""``auv-study analyse``: :mod:`study.experiments.analysis` computed, rendered and plotted.
 
 Three steps, each testable: :func:`analyse_scenario` computes an :class:`Analysis` (numbers
 only), :func:`format_analysis` renders it as Markdown at a given heading level,

@@ -277,7 +277,8 @@ def simulate(
         Plant, path, gains, bounds, governor, run length.
     controller : str or Controller
         ``"proposed"`` (governor + law (17)), ``"eso"`` (law (17) with u_o = u_c), ``"pi"``,
-        ``"mpc"``, ``"mpc-oracle"``, or a user's object (:class:`study.control.controllers.Controller`).
+        ``"mpc"``, ``"mpc-oracle"``, or a user's object
+        (:class:`study.control.controllers.Controller`).
     solver : str, optional
         The governor's solver (default ``[governor] solver``); any registry name.
     seed : int, optional
