@@ -9,8 +9,8 @@ a scenario file before any run; a bad spec is one line naming the key.
 Each (run, controller) has a key: the hash of its resolved scenario, controller, solver and the
 code version (:func:`study.model.scenario.scenario_key`). Work goes to Dask in batches; each
 finished batch is written at once as one Parquet file of ``DIR/runs.parquet/`` (written aside
-and renamed: a kill at any moment leaves whole files only). A rerun reads the keys already there and computes
-only the missing ones; rows are deduplicated by key on reading. A run that fails is a row with
+and renamed: a kill at any moment leaves whole files only). A rerun reads the keys already
+there and computes only the missing ones; rows are deduplicated by key on reading. A run that fails is a row with
 ``status = "error"`` and the message, never a missing row.
 
 Distributions: ``integers`` (low, high: [low, high)), ``uniform`` (low, high), ``loguniform``
