@@ -10,8 +10,8 @@ Each (run, controller) has a key: the hash of its resolved scenario, controller,
 code version (:func:`study.model.scenario.scenario_key`). Work goes to Dask in batches; each
 finished batch is written at once as one Parquet file of ``DIR/runs.parquet/`` (written aside
 and renamed: a kill at any moment leaves whole files only). A rerun reads the keys already
-there and computes only the missing ones; rows are deduplicated by key on reading. A run that fails is a row with
-``status = "error"`` and the message, never a missing row.
+there and computes only the missing ones; rows are deduplicated by key on reading. A run that
+fails is a row with ``status = "error"`` and the message, never a missing row.
 
 Distributions: ``integers`` (low, high: [low, high)), ``uniform`` (low, high), ``loguniform``
 (low, high > 0), ``normal`` (mean, std, optional low/high: truncated by rejection), ``choice``
