@@ -54,7 +54,7 @@ from study.control.controllers import ControllerSetup, ControlOutput, Measuremen
 from study.control.governor import bounds_params, speed_bounds
 from study.control.guidance import path_errors
 from study.errors import StudyError
-from study.model.kinematics import kinetics
+from study.model.kinematics import kinetics, rk4_step
 from study.model.path import path_params, path_point
 
 __all__ = ["MPC_STATUSES", "MpcController", "check_mpc_available", "make_mpc"]
@@ -166,11 +166,7 @@ class MpcController:
         prev = ca.vertcat(P[9], P[10])
         for k in range(N):
             X, U = Xs[k], Us[k]
-            k1 = f(X, U)
-            k2 = f(X + 0.5 * h * k1, U)
-            k3 = f(X + 0.5 * h * k2, U)
-            k4 = f(X + h * k3, U)
-            g.append(Xs[k + 1] - (X + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)))
+            g.append(Xs[k + 1] - rk4_step(lambda x, U=U: f(x, U), X, h))
             lbg += [0.0] * 7
             ubg += [0.0] * 7
             # input bounds (4): tau_q within the bound at this stage's speed (hard)

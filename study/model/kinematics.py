@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["kinetics"]
+__all__ = ["kinetics", "rk4_step"]
 
 
 @numba.njit(cache=True)
@@ -41,3 +41,18 @@ def kinetics(
         (f_w + d_w) / m_w,  # (2)
         (f_q + tau_q + d_q) / m_q,  # (2)
     )
+
+
+def rk4_step(f, s, h: float):
+    """One classical Runge-Kutta step ``s -> s + h/6 (k1 + 2 k2 + 2 k3 + k4)`` of ``ds/dt = f(s)``.
+
+    The one RK4 of the project for states that support arithmetic (NumPy arrays, CasADi
+    symbols): a user's vehicle in the Python loop and the MPC's prediction model use it.
+    :func:`study.model.vehicle.rk4` is the same formula, in the same order of operations,
+    compiled for the hidden plant's tuples (a test holds the two equal bit for bit).
+    """
+    k1 = f(s)
+    k2 = f(s + 0.5 * h * k1)
+    k3 = f(s + 0.5 * h * k2)
+    k4 = f(s + h * k3)
+    return s + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)

@@ -17,6 +17,7 @@ same kernels one by one, with a Python solver or a user's controller in the cont
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from typing import NamedTuple
 
 import numba
@@ -51,7 +52,16 @@ from study.model.path import PathParams, PathPoint, path_point
 from study.model.vehicle import VehicleParams, hydrodynamics, rk4
 from study.sim.clock import monotonic
 
-__all__ = ["LOG_COLUMNS", "STATE_SLOTS", "Control", "LoopParams", "Sensed", "run_compiled"]
+__all__ = [
+    "LOG_COLUMNS",
+    "STATE_SLOTS",
+    "L",
+    "S",
+    "Control",
+    "LoopParams",
+    "Sensed",
+    "run_compiled",
+]
 
 # m/s: a surge speed past this means the loop has diverged (the vehicle cruises at 0.2 m/s).
 DIVERGED_SPEED = 50.0
@@ -61,151 +71,90 @@ PROPOSED, ESO, PI = 0, 1, 2
 STATUS_NONE = int(GovernorStatus.NONE)
 _UNSOLVABLE = int(GovernorStatus.UNSOLVABLE)
 
+
 # The loop state: slots of X.
-STATE_SLOTS = (
-    "x",
-    "z",
-    "theta",
-    "u",
-    "w",
-    "q",
-    "chi",
-    "chi_s",
-    "xi",
-    "u_hat",
-    "sigma_u_hat",
-    "q_hat",
-    "sigma_q_hat",
-    "int_u",
-    "int_q",
-    "u_o",
-    "q_o",
-    "warm_u",
-    "warm_q",
-    "warm_y",
-    "warm_valid",
-    "xi_ready",
-)
-(
-    S_X,
-    S_Z,
-    S_TH,
-    S_U,
-    S_W,
-    S_Q,
-    S_CHI,
-    S_CHI_S,
-    S_XI,
-    S_UHAT,
-    S_SIGU,
-    S_QHAT,
-    S_SIGQ,
-    S_IU,
-    S_IQ,
-    S_UO,
-    S_QO,
-    S_WARM,
-    _S_WARM_Q,
-    _S_WARM_Y,
-    _S_WARM_V,
-    S_XI_READY,
-) = range(len(STATE_SLOTS))
+class S(IntEnum):
+    """The loop state ``X``: one float slot each (numba compiles the members as constants)."""
+
+    X = 0
+    Z = 1
+    THETA = 2
+    U = 3
+    W = 4
+    Q = 5
+    CHI = 6
+    CHI_S = 7
+    XI = 8
+    U_HAT = 9
+    SIGMA_U_HAT = 10
+    Q_HAT = 11
+    SIGMA_Q_HAT = 12
+    INT_U = 13
+    INT_Q = 14
+    U_O = 15
+    Q_O = 16
+    WARM_U = 17
+    WARM_Q = 18
+    WARM_Y = 19
+    WARM_VALID = 20
+    XI_READY = 21
+
+
+STATE_SLOTS = tuple(m.name.lower() for m in S)
+
 
 # The log: one row per control period, columns by name.
-LOG_COLUMNS = (
-    "t",
-    "x",
-    "z",
-    "theta",
-    "u",
-    "w",
-    "q",
-    "chi",
-    "x_d",
-    "z_d",
-    "x_e",
-    "z_e",
-    "theta_e",
-    "theta_d",
-    "theta_c",
-    "u_c",
-    "q_c",
-    "u_o",
-    "q_o",
-    "tau_u",
-    "tau_q",
-    "tau_u_cmd",
-    "tau_q_cmd",
-    "tau_u_min",
-    "tau_u_max",
-    "tau_q_min",
-    "tau_q_max",
-    "q_lower",
-    "q_upper",
-    "sigma_u",
-    "sigma_q",
-    "sigma_u_hat",
-    "sigma_q_hat",
-    "u_hat",
-    "q_hat",
-    "d_u",
-    "d_w",
-    "d_q",
-    "status_code",
-    "governor_gap",
-    "governor_iterations",
-    "governor_y",
-    "governor_energy_active",
-    "slack",
-    "control_time_s",
-)
-(
-    L_T,
-    L_X,
-    L_Z,
-    L_TH,
-    L_U,
-    L_W,
-    L_Q,
-    L_CHI,
-    L_XD,
-    L_ZD,
-    L_XE,
-    L_ZE,
-    L_THE,
-    L_THD,
-    L_THC,
-    L_UC,
-    L_QC,
-    L_UO,
-    L_QO,
-    L_TU,
-    L_TQ,
-    L_TUC,
-    L_TQC,
-    L_TUMIN,
-    L_TUMAX,
-    L_TQMIN,
-    L_TQMAX,
-    L_QLO,
-    L_QHI,
-    L_SIGU,
-    L_SIGQ,
-    L_SIGUH,
-    L_SIGQH,
-    L_UHAT,
-    L_QHAT,
-    L_DU,
-    L_DW,
-    L_DQ,
-    L_STATUS,
-    L_GAP,
-    L_ITS,
-    L_Y,
-    L_EACT,
-    L_SLACK,
-    L_CTIME,
-) = range(len(LOG_COLUMNS))
+class L(IntEnum):
+    """The log: one float column each, one row per control period."""
+
+    T = 0
+    X = 1
+    Z = 2
+    THETA = 3
+    U = 4
+    W = 5
+    Q = 6
+    CHI = 7
+    X_D = 8
+    Z_D = 9
+    X_E = 10
+    Z_E = 11
+    THETA_E = 12
+    THETA_D = 13
+    THETA_C = 14
+    U_C = 15
+    Q_C = 16
+    U_O = 17
+    Q_O = 18
+    TAU_U = 19
+    TAU_Q = 20
+    TAU_U_CMD = 21
+    TAU_Q_CMD = 22
+    TAU_U_MIN = 23
+    TAU_U_MAX = 24
+    TAU_Q_MIN = 25
+    TAU_Q_MAX = 26
+    Q_LOWER = 27
+    Q_UPPER = 28
+    SIGMA_U = 29
+    SIGMA_Q = 30
+    SIGMA_U_HAT = 31
+    SIGMA_Q_HAT = 32
+    U_HAT = 33
+    Q_HAT = 34
+    D_U = 35
+    D_W = 36
+    D_Q = 37
+    STATUS_CODE = 38
+    GOVERNOR_GAP = 39
+    GOVERNOR_ITERATIONS = 40
+    GOVERNOR_Y = 41
+    GOVERNOR_ENERGY_ACTIVE = 42
+    SLACK = 43
+    CONTROL_TIME_S = 44
+
+
+LOG_COLUMNS = tuple(m.name.lower() for m in L)
 # The captured governor instance: the fields of problem (22) in the batch order.
 CAPTURE_WIDTH = 15
 
@@ -263,36 +212,42 @@ class Control(NamedTuple):
 @numba.njit(cache=True)
 def sense(P: LoopParams, X: np.ndarray) -> Sensed:
     """Path point, geometry, derivative filter estimate and bounds at the current state."""
-    return sense_at(P, X, path_point(P.path, X[S_CHI]))
+    return sense_at(P, X, path_point(P.path, X[S.CHI]))
 
 
 @numba.njit(cache=True)
 def sense_at(P: LoopParams, X: np.ndarray, pp: PathPoint) -> Sensed:
-    """:func:`sense` for a path point given from outside (a user's path)."""
-    chi_dot = P.guidance.v_s - X[S_CHI_S]
-    geo = geometry(P.guidance, pp, chi_dot, X[S_X], X[S_Z], X[S_TH], X[S_U], X[S_W])
+    """:func:`sense` for a path point given from outside (a user's path). Reads ``X`` only."""
+    chi_dot = P.guidance.v_s - X[S.CHI_S]
+    geo = geometry(P.guidance, pp, chi_dot, X[S.X], X[S.Z], X[S.THETA], X[S.U], X[S.W])
     value = geo.theta_c if P.guidance.dirty else geo.beta
-    if X[S_XI_READY] == 0.0:  # start the filter at the signal: no kick
-        X[S_XI] = value
-        X[S_XI_READY] = 1.0
-    rate, xi_next = filter_step(P.guidance, X[S_XI], value)
-    return Sensed(pp, geo, rate, xi_next, speed_bounds(P.bounds, X[S_U]), chi_dot)
+    # the filter starts at the signal (no kick); advance_controller stores its state
+    xi = value if X[S.XI_READY] == 0.0 else X[S.XI]
+    rate, xi_next = filter_step(P.guidance, xi, value)
+    return Sensed(
+        pp=pp,
+        geo=geo,
+        rate=rate,
+        xi_next=xi_next,
+        sb=speed_bounds(P.bounds, X[S.U]),
+        chi_dot=chi_dot,
+    )
 
 
 @numba.njit(cache=True)
 def baseline_commands(P: LoopParams, X: np.ndarray, s: Sensed) -> Commands:
     """(9) without the estimated inner-loop errors: what the baselines (and users) get."""
-    return commands(P.guidance, s.pp, s.geo, X[S_TH], s.rate, 0.0, 0.0)
+    return commands(P.guidance, s.pp, s.geo, X[S.THETA], s.rate, 0.0, 0.0)
 
 
 @numba.njit(cache=True)
 def governor_pose(P: LoopParams, X: np.ndarray, s: Sensed) -> tuple[Commands, Box, np.ndarray]:
     """Guidance (9) with u_hat_e = u_hat - u_o, the box (21) and the packed problem (22)."""
     cmd = commands(
-        P.guidance, s.pp, s.geo, X[S_TH], s.rate, X[S_UHAT] - X[S_UO], X[S_QHAT] - X[S_QO]
+        P.guidance, s.pp, s.geo, X[S.THETA], s.rate, X[S.U_HAT] - X[S.U_O], X[S.Q_HAT] - X[S.Q_O]
     )
-    u, q = X[S_U], X[S_Q]
-    box = admissible_box(P.governor, P.bounds, s.sb, u, q, X[S_SIGU], X[S_SIGQ])
+    u, q = X[S.U], X[S.Q]
+    box = admissible_box(P.governor, P.bounds, s.sb, u, q, X[S.SIGMA_U_HAT], X[S.SIGMA_Q_HAT])
     return cmd, box, pose(P.governor, box, u, q, cmd.u_c, cmd.q_c)
 
 
@@ -316,30 +271,30 @@ def governor_apply(
     converged: bool,
 ) -> Control:
     """The checked answer, the network's state for the next period, and law (17)."""
-    u, q = X[S_U], X[S_Q]
+    u, q = X[S.U], X[S.Q]
     out: GovernorOut = finish(d, box, u, q, r0, r1, y, iterations, converged)
     if math.isfinite(r0) and math.isfinite(r1) and math.isfinite(y):
-        X[S_WARM], X[S_WARM + 1], X[S_WARM + 2], X[S_WARM + 3] = r0, r1, y, 1.0
+        X[S.WARM_U], X[S.WARM_Q], X[S.WARM_Y], X[S.WARM_VALID] = r0, r1, y, 1.0
     else:
-        X[S_WARM + 3] = 0.0  # no state to carry: the network restarts cold
-    X[S_UO], X[S_QO] = out.u_o, out.q_o
+        X[S.WARM_VALID] = 0.0  # no state to carry: the network restarts cold
+    X[S.U_O], X[S.Q_O] = out.u_o, out.q_o
     gp: GovernorParams = P.governor
-    tau_u = eso_law(P.m_u, gp.k_u, u, out.u_o, X[S_SIGU])  # (17)
-    tau_q = eso_law(P.m_q, gp.k_q, q, out.q_o, X[S_SIGQ])
+    tau_u = eso_law(P.m_u, gp.k_u, u, out.u_o, X[S.SIGMA_U_HAT])  # (17)
+    tau_q = eso_law(P.m_q, gp.k_q, q, out.q_o, X[S.SIGMA_Q_HAT])
     return Control(
-        tau_u,
-        tau_q,
-        cmd.u_c,
-        cmd.q_c,
-        out.u_o,
-        out.q_o,
-        cmd.theta_e,
-        out.status,
-        out.gap,
-        out.iterations,
-        out.y,
-        out.energy_active,
-        0.0,
+        tau_u=tau_u,
+        tau_q=tau_q,
+        u_c=cmd.u_c,
+        q_c=cmd.q_c,
+        u_o=out.u_o,
+        q_o=out.q_o,
+        theta_e=cmd.theta_e,
+        status=out.status,
+        gap=out.gap,
+        iterations=out.iterations,
+        y=out.y,
+        energy_active=out.energy_active,
+        slack=0.0,
     )
 
 
@@ -351,7 +306,7 @@ def control_proposed(P: LoopParams, X: np.ndarray, s: Sensed, capture: np.ndarra
         capture_fields(P, X, cmd, box, capture)
     r0, r1, y, it, conv = math.nan, math.nan, math.nan, 0, True
     if governor_needs_solver(box, d):
-        r0, r1, y, it, conv = solve_compiled(P.governor, d, X[S_WARM : S_WARM + 4])
+        r0, r1, y, it, conv = solve_compiled(P.governor, d, X[S.WARM_U : S.WARM_VALID + 1])
     return governor_apply(P, X, cmd, box, d, r0, r1, y, it, conv)
 
 
@@ -360,7 +315,7 @@ def capture_fields(P: LoopParams, X: np.ndarray, cmd: Commands, box: Box, out: n
     """The problem (22) posed this period, in the field order of the batch contract."""
     gp = P.governor
     out[0], out[1], out[2], out[3] = gp.lam1_u, gp.lam2_u, gp.lam1_q, gp.lam2_q
-    out[4], out[5], out[6], out[7] = cmd.u_c, X[S_U], cmd.q_c, X[S_Q]
+    out[4], out[5], out[6], out[7] = cmd.u_c, X[S.U], cmd.q_c, X[S.Q]
     out[8], out[9], out[10], out[11] = box.lo_u, box.hi_u, box.lo_q, box.hi_q
     out[12], out[13], out[14] = gp.m_u, gp.m_q, gp.e_max
 
@@ -369,19 +324,19 @@ def capture_fields(P: LoopParams, X: np.ndarray, cmd: Commands, box: Box, out: n
 def _baseline_control(cmd, tau_u: float, tau_q: float) -> Control:
     """A baseline's period: no governor, so u_o = u_c and q_o = q_c are logged."""
     return Control(
-        tau_u,
-        tau_q,
-        cmd.u_c,
-        cmd.q_c,
-        cmd.u_c,
-        cmd.q_c,
-        cmd.theta_e,
-        STATUS_NONE,
-        math.nan,
-        0,
-        math.nan,
-        False,
-        0.0,
+        tau_u=tau_u,
+        tau_q=tau_q,
+        u_c=cmd.u_c,
+        q_c=cmd.q_c,
+        u_o=cmd.u_c,
+        q_o=cmd.q_c,
+        theta_e=cmd.theta_e,
+        status=STATUS_NONE,
+        gap=math.nan,
+        iterations=0,
+        y=math.nan,
+        energy_active=False,
+        slack=0.0,
     )
 
 
@@ -390,8 +345,8 @@ def control_eso(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
     """The ESO-based baseline: law (17) with u_o = u_c, q_o = q_c."""
     cmd = baseline_commands(P, X, s)
     gp = P.governor
-    tau_u = eso_law(P.m_u, gp.k_u, X[S_U], cmd.u_c, X[S_SIGU])
-    tau_q = eso_law(P.m_q, gp.k_q, X[S_Q], cmd.q_c, X[S_SIGQ])
+    tau_u = eso_law(P.m_u, gp.k_u, X[S.U], cmd.u_c, X[S.SIGMA_U_HAT])
+    tau_q = eso_law(P.m_q, gp.k_q, X[S.Q], cmd.q_c, X[S.SIGMA_Q_HAT])
     return _baseline_control(cmd, tau_u, tau_q)
 
 
@@ -399,8 +354,8 @@ def control_eso(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
 def control_pi(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
     """The PI baseline of Sec. IV on the commands (9)."""
     cmd = baseline_commands(P, X, s)
-    tau_u, X[S_IU] = pi_law(P.kp_u, P.ki_u, P.dt, X[S_IU], X[S_U], cmd.u_c)
-    tau_q, X[S_IQ] = pi_law(P.kp_q, P.ki_q, P.dt, X[S_IQ], X[S_Q], cmd.q_c)
+    tau_u, X[S.INT_U] = pi_law(P.kp_u, P.ki_u, P.dt, X[S.INT_U], X[S.U], cmd.u_c)
+    tau_q, X[S.INT_Q] = pi_law(P.kp_q, P.ki_q, P.dt, X[S.INT_Q], X[S.Q], cmd.q_c)
     return _baseline_control(cmd, tau_u, tau_q)
 
 
@@ -438,29 +393,42 @@ def write_log(
     ``m``), so the ESO's error is measured against its own target even when the nominal
     masses are wrong."""
     b = P.bounds
-    row[L_T] = k * P.dt
+    row[L.T] = k * P.dt
     for j in range(6):
-        row[L_X + j] = X[j]
-    row[L_CHI] = X[S_CHI]
-    row[L_XD], row[L_ZD], row[L_THD] = s.pp.x_d, s.pp.z_d, s.pp.theta_d
-    row[L_XE], row[L_ZE], row[L_THE], row[L_THC] = s.geo.x_e, s.geo.z_e, c.theta_e, s.geo.theta_c
-    row[L_UC], row[L_QC], row[L_UO], row[L_QO] = c.u_c, c.q_c, c.u_o, c.q_o
-    row[L_TU], row[L_TQ], row[L_TUC], row[L_TQC] = tau_u, tau_q, c.tau_u, c.tau_q
-    row[L_TUMIN], row[L_TUMAX] = b.tau_u_min, b.tau_u_max
-    row[L_TQMIN], row[L_TQMAX] = s.sb.tau_q_min, s.sb.tau_q_max
-    row[L_QLO], row[L_QHI] = s.sb.q_lower, s.sb.q_upper
-    row[L_SIGU] = (f_u + d[0] + tau_u) / m_u - tau_u / P.m_u
-    row[L_SIGQ] = (f_q + d[2] + tau_q) / m_q - tau_q / P.m_q
-    row[L_SIGUH], row[L_SIGQH], row[L_UHAT], row[L_QHAT] = (
-        X[S_SIGU],
-        X[S_SIGQ],
-        X[S_UHAT],
-        X[S_QHAT],
+        row[L.X + j] = X[j]
+    row[L.CHI] = X[S.CHI]
+    row[L.X_D], row[L.Z_D], row[L.THETA_D] = s.pp.x_d, s.pp.z_d, s.pp.theta_d
+    row[L.X_E], row[L.Z_E], row[L.THETA_E], row[L.THETA_C] = (
+        s.geo.x_e,
+        s.geo.z_e,
+        c.theta_e,
+        s.geo.theta_c,
     )
-    row[L_DU], row[L_DW], row[L_DQ] = d[0], d[1], d[2]
-    row[L_STATUS], row[L_GAP], row[L_ITS] = c.status, c.gap, c.iterations
-    row[L_Y], row[L_EACT], row[L_SLACK] = c.y, 1.0 if c.energy_active else 0.0, c.slack
-    row[L_CTIME] = control_time
+    row[L.U_C], row[L.Q_C], row[L.U_O], row[L.Q_O] = c.u_c, c.q_c, c.u_o, c.q_o
+    row[L.TAU_U], row[L.TAU_Q], row[L.TAU_U_CMD], row[L.TAU_Q_CMD] = tau_u, tau_q, c.tau_u, c.tau_q
+    row[L.TAU_U_MIN], row[L.TAU_U_MAX] = b.tau_u_min, b.tau_u_max
+    row[L.TAU_Q_MIN], row[L.TAU_Q_MAX] = s.sb.tau_q_min, s.sb.tau_q_max
+    row[L.Q_LOWER], row[L.Q_UPPER] = s.sb.q_lower, s.sb.q_upper
+    row[L.SIGMA_U] = (f_u + d[0] + tau_u) / m_u - tau_u / P.m_u
+    row[L.SIGMA_Q] = (f_q + d[2] + tau_q) / m_q - tau_q / P.m_q
+    row[L.SIGMA_U_HAT], row[L.SIGMA_Q_HAT], row[L.U_HAT], row[L.Q_HAT] = (
+        X[S.SIGMA_U_HAT],
+        X[S.SIGMA_Q_HAT],
+        X[S.U_HAT],
+        X[S.Q_HAT],
+    )
+    row[L.D_U], row[L.D_W], row[L.D_Q] = d[0], d[1], d[2]
+    row[L.STATUS_CODE], row[L.GOVERNOR_GAP], row[L.GOVERNOR_ITERATIONS] = (
+        c.status,
+        c.gap,
+        c.iterations,
+    )
+    row[L.GOVERNOR_Y], row[L.GOVERNOR_ENERGY_ACTIVE], row[L.SLACK] = (
+        c.y,
+        1.0 if c.energy_active else 0.0,
+        c.slack,
+    )
+    row[L.CONTROL_TIME_S] = control_time
 
 
 @numba.njit(cache=True)
@@ -472,13 +440,14 @@ def advance_controller(
     ``chi_rate`` NaN means the guidance's own path update; a controller that owns the path
     parameter (the MPC) passes its rate instead.
     """
-    X[S_UHAT], X[S_SIGU] = eso_update(P.eso_u, X[S_UHAT], X[S_SIGU], X[S_U], tau_u)
-    X[S_QHAT], X[S_SIGQ] = eso_update(P.eso_q, X[S_QHAT], X[S_SIGQ], X[S_Q], tau_q)
-    X[S_XI] = s.xi_next
+    X[S.U_HAT], X[S.SIGMA_U_HAT] = eso_update(P.eso_u, X[S.U_HAT], X[S.SIGMA_U_HAT], X[S.U], tau_u)
+    X[S.Q_HAT], X[S.SIGMA_Q_HAT] = eso_update(P.eso_q, X[S.Q_HAT], X[S.SIGMA_Q_HAT], X[S.Q], tau_q)
+    X[S.XI] = s.xi_next
+    X[S.XI_READY] = 1.0
     if math.isnan(chi_rate):
-        X[S_CHI], X[S_CHI_S] = path_update(P.guidance, X[S_CHI], X[S_CHI_S], s.geo.x_e)
+        X[S.CHI], X[S.CHI_S] = path_update(P.guidance, X[S.CHI], X[S.CHI_S], s.geo.x_e)
     else:
-        X[S_CHI] += P.dt * chi_rate
+        X[S.CHI] += P.dt * chi_rate
 
 
 @numba.njit(cache=True)
@@ -540,7 +509,7 @@ def run_compiled(
         ctime = monotonic() - t0
         tau_u, tau_q = actuate(P, s, c.tau_u, c.tau_q)
         v = P.vehicle
-        f_u, _, f_q = hydrodynamics(v, X[S_TH], X[S_U], X[S_W], X[S_Q])
+        f_u, _, f_q = hydrodynamics(v, X[S.THETA], X[S.U], X[S.W], X[S.Q])
         write_log(P, log[k], k, X, s, c, tau_u, tau_q, dist[k], ctime, f_u, f_q, v.m_u, v.m_q)
         if not advance(P, X, s, tau_u, tau_q, dist[k], math.nan):
             return k + 1, True

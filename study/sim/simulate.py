@@ -25,7 +25,7 @@ from study.control.governor import GovernorStatus, bounds_params, governor_param
 from study.control.guidance import guidance_params
 from study.control.observer import eso_channel_params
 from study.model.disturbance import disturbance_sequence
-from study.model.kinematics import kinetics
+from study.model.kinematics import kinetics, rk4_step
 from study.model.path import PathProtocol, path_params
 from study.model.scenario import Scenario
 from study.model.vehicle import VehicleProtocol, hydrodynamics, vehicle_params
@@ -112,15 +112,15 @@ def initial_state(sc: Scenario) -> np.ndarray:
     """The loop state at t = 0: the paper's initial vehicle, ESO at (v(0), 0), path at chi0."""
     X = np.zeros(len(lp.STATE_SLOTS))
     i0 = sc.initial
-    X[: lp.S_CHI] = (i0.x, i0.z, i0.theta, i0.u, i0.w, i0.q)
-    X[lp.S_CHI] = sc.path.chi0
-    X[lp.S_UHAT], X[lp.S_QHAT] = i0.u, i0.q
-    X[lp.S_UO], X[lp.S_QO] = i0.u, i0.q
+    X[: lp.S.CHI] = (i0.x, i0.z, i0.theta, i0.u, i0.w, i0.q)
+    X[lp.S.CHI] = sc.path.chi0
+    X[lp.S.U_HAT], X[lp.S.Q_HAT] = i0.u, i0.q
+    X[lp.S.U_O], X[lp.S.Q_O] = i0.u, i0.q
     return X
 
 
 def _labels(log: np.ndarray, status_names: dict[int, str]) -> np.ndarray:
-    codes = log[:, lp.L_STATUS]
+    codes = log[:, lp.L.STATUS_CODE]
     labels = np.full(len(codes), "", dtype=object)
     for code, name in status_names.items():
         labels[codes == code] = name
@@ -160,35 +160,41 @@ class _PythonGovernor:
 def _measurement(P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int) -> Measurement:
     cmd = lp.baseline_commands(P, X, s)
     b = P.bounds
+    x, z, theta, u, w, q = X[: lp.S.CHI].tolist()
     return Measurement(
-        k * P.dt,
-        P.dt,
-        *X[: lp.S_CHI].tolist(),
-        float(X[lp.S_CHI]),
-        s.pp.x_d,
-        s.pp.z_d,
-        s.pp.theta_d,
-        s.geo.x_e,
-        s.geo.z_e,
-        s.geo.beta,
-        cmd.u_c,
-        cmd.q_c,
-        s.geo.theta_c,
-        cmd.theta_e,
-        float(X[lp.S_UHAT]),
-        float(X[lp.S_QHAT]),
-        float(X[lp.S_SIGU]),
-        float(X[lp.S_SIGQ]),
-        b.u_lower,
-        b.u_upper,
-        s.sb.q_lower,
-        s.sb.q_upper,
-        b.tau_u_min,
-        b.tau_u_max,
-        s.sb.tau_q_min,
-        s.sb.tau_q_max,
-        P.m_u,
-        P.m_q,
+        t=k * P.dt,
+        dt=P.dt,
+        x=x,
+        z=z,
+        theta=theta,
+        u=u,
+        w=w,
+        q=q,
+        chi=float(X[lp.S.CHI]),
+        x_d=s.pp.x_d,
+        z_d=s.pp.z_d,
+        theta_d=s.pp.theta_d,
+        x_e=s.geo.x_e,
+        z_e=s.geo.z_e,
+        beta=s.geo.beta,
+        u_c=cmd.u_c,
+        q_c=cmd.q_c,
+        theta_c=s.geo.theta_c,
+        theta_e=cmd.theta_e,
+        u_hat=float(X[lp.S.U_HAT]),
+        q_hat=float(X[lp.S.Q_HAT]),
+        sigma_u_hat=float(X[lp.S.SIGMA_U_HAT]),
+        sigma_q_hat=float(X[lp.S.SIGMA_Q_HAT]),
+        u_lower=b.u_lower,
+        u_upper=b.u_upper,
+        q_lower=s.sb.q_lower,
+        q_upper=s.sb.q_upper,
+        tau_u_min=b.tau_u_min,
+        tau_u_max=b.tau_u_max,
+        tau_q_min=s.sb.tau_q_min,
+        tau_q_max=s.sb.tau_q_max,
+        m_u=P.m_u,
+        m_q=P.m_q,
     )
 
 
@@ -217,19 +223,19 @@ class _UserControl:
         u_o = u_c if math.isnan(out.u_o) else out.u_o
         q_o = q_c if math.isnan(out.q_o) else out.q_o
         return lp.Control(
-            float(out.tau_u),
-            float(out.tau_q),
-            u_c,
-            q_c,
-            u_o,
-            q_o,
-            m.theta_e,
-            code,
-            math.nan,
-            out.iterations,
-            math.nan,
-            False,
-            float(out.slack),
+            tau_u=float(out.tau_u),
+            tau_q=float(out.tau_q),
+            u_c=u_c,
+            q_c=q_c,
+            u_o=u_o,
+            q_o=q_o,
+            theta_e=m.theta_e,
+            status=code,
+            gap=math.nan,
+            iterations=out.iterations,
+            y=math.nan,
+            energy_active=False,
+            slack=float(out.slack),
         )
 
 
@@ -398,7 +404,7 @@ def _run_python(
     v = P.vehicle
     report = max(1, n // 50)
     for k in range(n):
-        pp = path.point(float(X[lp.S_CHI])) if path is not None else None
+        pp = path.point(float(X[lp.S.CHI])) if path is not None else None
         s = lp.sense(P, X) if pp is None else lp.sense_at(P, X, pp)
         t0 = time.perf_counter()
         c = control(s, k)
@@ -406,10 +412,10 @@ def _run_python(
         tau_u, tau_q = lp.actuate(P, s, c.tau_u, c.tau_q)
         chi_rate = user.chi_rate if code is None else math.nan
         if vehicle is None:
-            f_u, _, f_q = hydrodynamics(v, X[lp.S_TH], X[lp.S_U], X[lp.S_W], X[lp.S_Q])
+            f_u, _, f_q = hydrodynamics(v, X[lp.S.THETA], X[lp.S.U], X[lp.S.W], X[lp.S.Q])
             masses = (v.m_u, v.m_q)
         else:
-            f_u, _, f_q = vehicle.hydrodynamics(*X[lp.S_TH : lp.S_Q + 1].tolist())
+            f_u, _, f_q = vehicle.hydrodynamics(*X[lp.S.THETA : lp.S.Q + 1].tolist())
             masses = (vehicle.m_u, vehicle.m_q)
         lp.write_log(P, log[k], k, X, s, c, tau_u, tau_q, dist[k], ctime, f_u, f_q, *masses)
         if vehicle is None:
@@ -430,32 +436,15 @@ def _rk4_user(
     vehicle: VehicleProtocol, s: tuple, P: lp.LoopParams, tau_u: float, tau_q: float, d: np.ndarray
 ) -> tuple:
     """RK4 over one period for a user's vehicle, through the same kinetics (1)-(2)."""
+    d_u, d_w, d_q = float(d[0]), float(d[1]), float(d[2])
 
-    def f(x):
+    def f(x: np.ndarray) -> np.ndarray:
         fu, fw, fq = vehicle.hydrodynamics(x[2], x[3], x[4], x[5])
-        return kinetics(
-            x,
-            fu,
-            fw,
-            fq,
-            vehicle.m_u,
-            vehicle.m_w,
-            vehicle.m_q,
-            tau_u,
-            tau_q,
-            float(d[0]),
-            float(d[1]),
-            float(d[2]),
-        )
+        m_u, m_w, m_q = vehicle.m_u, vehicle.m_w, vehicle.m_q
+        return np.array(kinetics(x, fu, fw, fq, m_u, m_w, m_q, tau_u, tau_q, d_u, d_w, d_q))
 
     h = P.dt / P.substeps
+    x = np.array(s, dtype=float)
     for _ in range(P.substeps):
-        k1 = f(s)
-        k2 = f(tuple(a + 0.5 * h * b for a, b in zip(s, k1, strict=True)))
-        k3 = f(tuple(a + 0.5 * h * b for a, b in zip(s, k2, strict=True)))
-        k4 = f(tuple(a + h * b for a, b in zip(s, k3, strict=True)))
-        s = tuple(
-            a + h / 6.0 * (p + 2 * q + 2 * r + w)
-            for a, p, q, r, w in zip(s, k1, k2, k3, k4, strict=True)
-        )
-    return s
+        x = rk4_step(f, x, h)
+    return tuple(x.tolist())
