@@ -11,6 +11,11 @@ It uses :mod:`solvers` for the governor problem; :mod:`solvers` never imports it
 from solvers import __version__
 from study.control.controllers import Controller, ControllerSetup, ControlOutput, Measurement
 from study.model.scenario import Scenario, ScenarioError, load_scenario
+from study.registry import (
+    register_controller,
+    register_path,
+    register_vehicle,
+)
 from study.sim.interconnect import build_loop
 from study.sim.simulate import Run, simulate
 
@@ -25,5 +30,8 @@ __all__ = [
     "__version__",
     "build_loop",
     "load_scenario",
+    "register_controller",
+    "register_path",
+    "register_vehicle",
     "simulate",
 ]

@@ -154,7 +154,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     _add_set(simulate)
     simulate.add_argument(
-        "--controller", default="proposed", choices=("proposed", "eso", "pi", "mpc", "mpc-oracle")
+        "--controller",
+        default="proposed",
+        metavar="NAME",
+        help="a registered controller: proposed, eso, pi, mpc, mpc-oracle or a plugin's",
     )
     simulate.add_argument(
         "--solver", metavar="NAME", help="governor solver (default: the scenario's)"
@@ -393,10 +396,7 @@ def _cmd_simulate(args) -> int:
         sets.append(f"mpc.solver={args.mpc_solver}")
     sc = _scenario(args.scenario, sets)
     _check_solvers([args.solver] if args.solver else [])
-    if args.controller.startswith("mpc"):
-        from study.control.mpc import check_mpc_available
-
-        check_mpc_available(sc)
+    check_controllers([args.controller], sc)
     out = prepare_folder(args.out)
     for name in ("timeseries.csv", "summary.json", "scenario.toml"):
         _out_file(out / name)
@@ -420,6 +420,16 @@ def _cmd_simulate(args) -> int:
         f"-> {out}"
     )
     return 0
+
+
+def check_controllers(names, sc) -> None:
+    """Every name registered, and each controller able to run here (before any work)."""
+    from study.registry import CONTROLLERS
+
+    for name in names:
+        check = getattr(CONTROLLERS.factory(CONTROLLERS.check(name)), "check_available", None)
+        if check is not None:
+            check(sc)
 
 
 def _bar(desc: str):

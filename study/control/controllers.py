@@ -30,10 +30,18 @@ True
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
-__all__ = ["ControlOutput", "Controller", "ControllerSetup", "Measurement", "controller_setup"]
+__all__ = [
+    "ControlOutput",
+    "Controller",
+    "ControllerSetup",
+    "Measurement",
+    "OraclePlant",
+    "controller_setup",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,6 +146,20 @@ def controller_setup(sc) -> ControllerSetup:
         sc.simulation.dt,
         sc.simulation.duration,
     )
+
+
+@dataclass(frozen=True)
+class OraclePlant:
+    """The plant handed to an oracle controller (``needs_plant = True``) by the simulator only.
+
+    ``hydrodynamics(theta, u, w, q) -> (f_u, f_w, f_q)`` must evaluate on CasADi symbols; the
+    masses include added mass. No other controller ever sees it.
+    """
+
+    m_u: float
+    m_w: float
+    m_q: float
+    hydrodynamics: Callable[[Any, Any, Any, Any], tuple]
 
 
 @runtime_checkable

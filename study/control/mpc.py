@@ -50,14 +50,20 @@ import time
 
 import numpy as np
 
-from study.control.controllers import ControllerSetup, ControlOutput, Measurement
+from study.control.controllers import ControllerSetup, ControlOutput, Measurement, OraclePlant
 from study.control.governor import bounds_params, speed_bounds
 from study.control.guidance import path_errors
 from study.errors import StudyError
 from study.model.kinematics import kinetics, rk4_step
 from study.model.path import path_params, path_point
 
-__all__ = ["MPC_STATUSES", "MpcController", "check_mpc_available", "make_mpc"]
+__all__ = [
+    "MPC_STATUSES",
+    "MpcController",
+    "MpcOracle",
+    "check_mpc_available",
+    "make_mpc",
+]
 
 MPC_STATUSES = {200: "solved", 202: "not_converged", 203: "failed"}
 _CODES = {v: k for k, v in MPC_STATUSES.items()}
@@ -83,12 +89,8 @@ def check_mpc_available(sc) -> None:
         )
 
 
-def make_mpc(sc, truth=None) -> MpcController:
-    """The MPC for scenario ``sc``.
-
-    ``truth = (vehicle_params, hydrodynamics)`` makes it the oracle; only the simulator, which
-    owns the hidden plant, hands it in.
-    """
+def make_mpc(sc, truth: OraclePlant | None = None) -> MpcController:
+    """The MPC for scenario ``sc``; with ``truth`` (only the simulator has it) the oracle."""
     check_mpc_available(sc)
     return MpcController(truth=truth)
 
@@ -96,7 +98,11 @@ def make_mpc(sc, truth=None) -> MpcController:
 class MpcController:
     """The MPC as a :class:`study.control.controllers.Controller` (Python loop)."""
 
-    def __init__(self, truth=None) -> None:
+    status_column = "mpc_status"
+    # what the command line calls before any work: a one-line refusal where it cannot run
+    check_available = staticmethod(check_mpc_available)
+
+    def __init__(self, truth: OraclePlant | None = None) -> None:
         self.truth = truth
         self.name = "mpc-oracle" if truth is not None else "mpc"
         self.status_names = dict(MPC_STATUSES)
@@ -104,6 +110,7 @@ class MpcController:
 
     # -- set-up -----------------------------------------------------------------------
     def reset(self, setup: ControllerSetup) -> None:
+        check_mpc_available(setup)
         import casadi as ca
 
         try:
@@ -137,9 +144,9 @@ class MpcController:
             )
             dw = 0.0
         else:
-            vp, hydro = self.truth
-            fu, fw, fq = hydro(vp, th, u, w, q)
-            d = kinetics.py_func(s, fu, fw, fq, vp.m_u, vp.m_w, vp.m_q, tau_u, tau_q, 0.0, 0.0, 0.0)
+            t = self.truth
+            fu, fw, fq = t.hydrodynamics(th, u, w, q)
+            d = kinetics.py_func(s, fu, fw, fq, t.m_u, t.m_w, t.m_q, tau_u, tau_q, 0.0, 0.0, 0.0)
             dw = d[4]
         return ca.vertcat(d[0], d[1], d[2], d[3], dw, d[5], v)
 
@@ -318,3 +325,17 @@ class MpcController:
             chi_rate=v,
             iterations=iters,
         )
+
+
+class MpcOracle(MpcController):
+    """The MPC predicting with the plant itself: the simulator attaches it (``needs_plant``)."""
+
+    needs_plant = True
+
+    def __init__(self) -> None:
+        super().__init__(truth=None)
+        self.name = "mpc-oracle"
+
+    def attach_plant(self, plant: OraclePlant) -> None:
+        """The plant to predict with: masses and hydrodynamics evaluable on CasADi symbols."""
+        self.truth = plant

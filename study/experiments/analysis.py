@@ -29,8 +29,10 @@ import numpy as np
 import pandas as pd
 
 from study.control.observer import eso_matrices
+from study.errors import StudyError
 from study.model.path import DesiredPath
 from study.model.scenario import Scenario
+from study.model.vehicle import ScenarioVehicle
 from study.sim.metrics import error_norm
 
 __all__ = [
@@ -177,15 +179,20 @@ def vehicle_at_cruise(sc: Scenario) -> dict:
     """
     from scipy.optimize import brentq
 
+    from study.control.governor import bounds_params, speed_bounds
+    from study.sim.simulate import scenario_vehicle
+
     v = sc.vehicle
+    plant = scenario_vehicle(sc)
+    if plant is None:
+        plant = ScenarioVehicle(sc)
+    elif not hasattr(plant, "pitch_jacobian"):
+        raise StudyError(
+            f"vehicle_at_cruise needs pitch_jacobian(u0) of the vehicle {v.model!r} "
+            "(d(w', q', theta')/d(w, q, theta) at cruise); it has none"
+        )
     u0 = path_speed(sc)
-    A = np.array(
-        [
-            [v.Z_uw * u0 / v.m_w, v.Z_uq * u0 / v.m_w, 0.0],
-            [v.M_uw * u0 / v.m_q, v.M_uq * u0 / v.m_q, -v.BG_W / v.m_q],
-            [0.0, 1.0, 0.0],
-        ]
-    )
+    A = plant.pitch_jacobian(u0)
     ev = np.linalg.eigvals(A)
     osc = [e for e in ev if abs(e.imag) > 1e-12]
     if osc:
@@ -207,17 +214,13 @@ def vehicle_at_cruise(sc: Scenario) -> dict:
         u = pt.u_d_star * vs
 
         def heave(w, th=th, q=q, u=u):
-            return (
-                v.Z_uq * u * q + v.Z_ww * w * abs(w) + v.Z_uw * u * w + v.W_minus_B * math.cos(th)
-            )
+            return plant.hydrodynamics(th, u, w, q)[1]  # f_w of (2): heave equilibrium
 
         w = brentq(heave, -1.0, 1.0) if heave(-1.0) * heave(1.0) < 0 else 0.0
-        f_q = v.M_uw * u * w + v.M_uq * u * q + v.M_qq * q * abs(q) - v.BG_W * math.sin(th)
-        moments.append(v.m_q * qdot - f_q)
+        f_q = plant.hydrodynamics(th, u, w, q)[2]
+        moments.append(plant.m_q * qdot - f_q)
     moments = np.abs(np.array(moments))
-    b = sc.bounds
-    s = u0 if b.as_printed else max(abs(u0), b.speed_floor)
-    tau_max = b.tau_q_gain * (s * s + s)
+    tau_max = float(speed_bounds.py_func(bounds_params(sc.bounds), u0).tau_q_max)
     stable = bool(np.all(ev.real < 0))
     return {
         "label": v.label,

@@ -172,10 +172,15 @@ def load_spec(name_or_file: str, runs: int | None = None) -> CampaignSpec:
     if seed < 0:
         raise SpecError(f"{source}: seed must be >= 0")
     ctrls = data.get("controllers", ["proposed", "eso", "pi"])
-    from study.sim.simulate import CONTROLLERS
+    from study.registry import CONTROLLERS
 
-    if not isinstance(ctrls, list) or not ctrls or any(c not in CONTROLLERS for c in ctrls):
-        raise SpecError(f"{source}: controllers must be a list from {', '.join(CONTROLLERS)}")
+    if not isinstance(ctrls, list) or not ctrls or any(not isinstance(c, str) for c in ctrls):
+        raise SpecError(f"{source}: controllers must be a non-empty list of controller names")
+    for c in ctrls:
+        try:
+            CONTROLLERS.check(c)  # a plugin's controller counts once its module is loaded
+        except StudyError as exc:
+            raise SpecError(f"{source}: {exc}") from None
     solver = get("solver", str, "pnn")
     from solvers import SolverPackageError, make_solver
 

@@ -45,8 +45,9 @@ class PathPoint(NamedTuple):
 
 def path_params(spec: PathSpec) -> PathParams:
     """The kernel record of a scenario's path."""
+    # a registered (Python) path is evaluated by its own object; the kernel record is unused
     return PathParams(
-        _KINDS[spec.kind],
+        _KINDS.get(spec.kind, POLYNOMIAL),
         np.asarray(spec.coefficients or (0.0,), dtype=float),
         spec.depth,
         spec.slope,

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from study.errors import StudyError
+from study.registry import PATHS, VEHICLES, did_you_mean
 
 __all__ = [
     "MAX_STEPS",
@@ -95,13 +96,16 @@ class Vehicle:
     W_minus_B: float = _f("finite", "N")  # net weight; 0 = neutral buoyancy
     nominal_m_u: float = _f("positive", "kg")  # what the controllers believe m_u is
     nominal_m_q: float = _f("positive", "kg m^2")  # what the controllers believe m_q is
+    # the plant's model: a registered vehicle (study.registry.VEHICLES); the built-in integrates
+    # the equations above compiled
+    model: str = _f("vehicle_model", "", "remus-vertical")
 
 
 @dataclass(frozen=True)
 class PathSpec:
     """The desired path ``x_d = chi``, ``z_d(chi)`` (z down) and its update speed."""
 
-    kind: str = _f("path_kind")  # polynomial | line | sine
+    kind: str = _f("path_kind")  # polynomial | line | sine, or a registered path
     coefficients: tuple[float, ...] = _f("floats", "m", ())  # z_d = sum c_k chi^k
     depth: float = _f("finite", "m", 0.0)  # line and sine
     slope: float = _f("finite", "", 0.0)  # line
@@ -285,11 +289,12 @@ _PATH_KEYS = {
 }
 _COMMON_PATH_KEYS = {"kind", "speed", "chi0"}
 _CHOICES = {
-    "path_kind": tuple(_PATH_KEYS),
     "theta_dot_mode": ("analytic", "dirty"),
     "mpc_solver": ("ipopt", "realtime", "acados"),
 }
 _OPTIONAL_TABLES = {"mpc"}
+# rules whose values are registry names (plugins may add to them)
+_REGISTERED = {"path_kind": PATHS, "vehicle_model": VEHICLES}
 
 
 def scenario_names() -> list[str]:
@@ -370,6 +375,12 @@ def _check(source: str, where: str, rule: str, value: Any) -> Any:
     if rule == "bool":
         if not isinstance(value, bool):
             fail("true or false")
+        return value
+    if rule in _REGISTERED:
+        if not isinstance(value, str) or value not in _REGISTERED[rule]:
+            names = list(_REGISTERED[rule].names())
+            hint = did_you_mean(value, names) if isinstance(value, str) else ""
+            fail(f"one of {', '.join(names)}{hint} (or a registered name)")
         return value
     if rule in ("str", *_CHOICES):
         if not isinstance(value, str) or not value:
@@ -473,15 +484,18 @@ def _build(name: str, data: dict, source: str) -> Scenario:
         fields = {f.name: f for f in dataclasses.fields(cls)}
         if table == "path":
             kind = body.get("kind")
-            if kind not in _PATH_KEYS:
+            if not isinstance(kind, str) or kind not in PATHS:
+                names = list(PATHS.names())
+                hint = did_you_mean(kind, names) if isinstance(kind, str) else ""
                 raise ScenarioError(
-                    f"{source}: path.kind must be one of {', '.join(_PATH_KEYS)}, got {kind!r}"
+                    f"{source}: path.kind must be one of {', '.join(names)}{hint}, got {kind!r}"
                 )
-            allowed = _PATH_KEYS[kind] | _COMMON_PATH_KEYS
+            # a registered path kind reads whichever PathSpec fields it documents
+            allowed = _PATH_KEYS.get(kind, set(fields)) | _COMMON_PATH_KEYS
             for key in body:
                 if key not in allowed and key in fields:
                     raise ScenarioError(f"{source}: unknown key path.{key} for kind {kind!r}")
-            for key in _PATH_KEYS[kind]:
+            for key in _PATH_KEYS.get(kind, ()):
                 if key not in body:
                     raise ScenarioError(f"{source}: missing value path.{key}")
         values = {}

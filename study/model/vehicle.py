@@ -30,6 +30,7 @@ from study.model.kinematics import kinetics
 from study.model.scenario import Vehicle
 
 __all__ = [
+    "ScenarioVehicle",
     "VehicleParams",
     "VehicleProtocol",
     "hydrodynamics",
@@ -154,3 +155,38 @@ def rk4(
         s[4] + w * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4]),
         s[5] + w * (k1[5] + 2 * k2[5] + 2 * k3[5] + k4[5]),
     )
+
+
+class ScenarioVehicle:
+    """The scenario's own plant as a :class:`VehicleProtocol` (registry name
+    ``remus-vertical``): the compiled hydrodynamics evaluated from Python.
+
+    The loop integrates this model compiled when ``[vehicle] model`` names it; the object is
+    what Python callers (analyses, a user's wrapper) evaluate.
+    """
+
+    def __init__(self, sc) -> None:
+        self.params = vehicle_params(sc.vehicle)
+        self.m_u, self.m_w, self.m_q = self.params.m_u, self.params.m_w, self.params.m_q
+
+    def hydrodynamics(self, theta: float, u: float, w: float, q: float) -> tuple:
+        return hydrodynamics(self.params, theta, u, w, q)
+
+    def pitch_jacobian(self, u0: float) -> np.ndarray:
+        """d(w', q', theta')/d(w, q, theta) of (1)-(2) at u = u0, w = q = theta = 0.
+
+        The quadratic damping terms have no linear part there; the restoring moment gives
+        ``-BG_W / m_q`` and the neutral buoyancy term none.
+        """
+        v = self.params
+        return np.array(
+            [
+                [v.Z_uw * u0 / v.m_w, v.Z_uq * u0 / v.m_w, 0.0],
+                [v.M_uw * u0 / v.m_q, v.M_uq * u0 / v.m_q, -v.BG_W / v.m_q],
+                [0.0, 1.0, 0.0],
+            ]
+        )
+
+    def symbolic_hydrodynamics(self, theta, u, w, q) -> tuple:
+        """The same forces on CasADi symbols (what an oracle controller predicts with)."""
+        return hydrodynamics.py_func(self.params, theta, u, w, q)

@@ -24,9 +24,12 @@ import numpy as np
 from study.control.guidance import commands, geometry, guidance_params, wrap
 from study.control.laws import eso_law
 from study.control.observer import eso_matrices
+from study.errors import StudyError
+from study.model.kinematics import kinetics
 from study.model.path import path_params, path_point
 from study.model.scenario import Scenario
 from study.model.vehicle import rhs, vehicle_params
+from study.registry import CONTROLLERS, VEHICLES
 
 __all__ = ["LOOP_CONTROLLERS", "build_loop", "loop_initial_state"]
 
@@ -53,9 +56,14 @@ def build_loop(sc: Scenario, controller: str = "eso") -> ct.InterconnectedSystem
     >>> bool(r.outputs[3, -1] > 0)  # the vehicle has started to move forward
     True
     """
+    CONTROLLERS.check(controller)  # a registered name, or a did-you-mean refusal
     if controller not in LOOP_CONTROLLERS:
-        raise ValueError(f"build_loop offers {', '.join(LOOP_CONTROLLERS)}, got {controller!r}")
+        raise StudyError(
+            f"build_loop writes the {' and '.join(LOOP_CONTROLLERS)} laws as continuous-time "
+            f"blocks; controller {controller!r} has no such form (it runs in simulate)"
+        )
     vp = vehicle_params(sc.vehicle)
+    user = None if VEHICLES.builtin(sc.vehicle.model) else VEHICLES.make(sc.vehicle.model, sc)
     pp_ = path_params(sc.path)
     g = sc.gains
     gp = guidance_params(g, sc.path, sc.simulation.dt)
@@ -64,7 +72,10 @@ def build_loop(sc: Scenario, controller: str = "eso") -> ct.InterconnectedSystem
     A_q, B_q = eso_matrices(g.k1_q, g.k2_q)
 
     def plant(t, x, u, params):  # inputs: tau_u, tau_q, d_u, d_w, d_q
-        return np.array(rhs(vp, tuple(x), u[0], u[1], u[2], u[3], u[4]))
+        if user is None:
+            return np.array(rhs(vp, tuple(x), u[0], u[1], u[2], u[3], u[4]))
+        f = user.hydrodynamics(x[2], x[3], x[4], x[5])  # a registered plant, same (1)-(2)
+        return np.array(kinetics(tuple(x), *f, user.m_u, user.m_w, user.m_q, *u[:5]))
 
     def eso(t, x, u, params):  # inputs: u, q, tau_u, tau_q
         du = A_u @ x[:2] + B_u @ np.array([u[0], u[2] / m_u])

@@ -17,8 +17,10 @@ same kernels one by one, with a Python solver or a user's controller in the cont
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass
 from enum import IntEnum
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -57,10 +59,12 @@ __all__ = [
     "STATE_SLOTS",
     "L",
     "S",
+    "CompiledController",
     "Control",
     "LoopParams",
     "Sensed",
     "run_compiled",
+    "run_steps",
 ]
 
 # m/s: a surge speed past this means the loop has diverged (the vehicle cruises at 0.2 m/s).
@@ -341,7 +345,7 @@ def _baseline_control(cmd, tau_u: float, tau_q: float) -> Control:
 
 
 @numba.njit(cache=True)
-def control_eso(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
+def control_eso(P: LoopParams, X: np.ndarray, s: Sensed, capture: np.ndarray) -> Control:
     """The ESO-based baseline: law (17) with u_o = u_c, q_o = q_c."""
     cmd = baseline_commands(P, X, s)
     gp = P.governor
@@ -351,7 +355,7 @@ def control_eso(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
 
 
 @numba.njit(cache=True)
-def control_pi(P: LoopParams, X: np.ndarray, s: Sensed) -> Control:
+def control_pi(P: LoopParams, X: np.ndarray, s: Sensed, capture: np.ndarray) -> Control:
     """The PI baseline of Sec. IV on the commands (9)."""
     cmd = baseline_commands(P, X, s)
     tau_u, X[S.INT_U] = pi_law(P.kp_u, P.ki_u, P.dt, X[S.INT_U], X[S.U], cmd.u_c)
@@ -481,6 +485,25 @@ def advance(
 
 
 @numba.njit(cache=True)
+def finish_step(
+    P: LoopParams,
+    X: np.ndarray,
+    s: Sensed,
+    c: Control,
+    k: int,
+    dist: np.ndarray,
+    log: np.ndarray,
+    ctime: float,
+) -> bool:
+    """After the control slot: actuate, log row ``k``, advance; False when the run diverged."""
+    tau_u, tau_q = actuate(P, s, c.tau_u, c.tau_q)
+    v = P.vehicle
+    f_u, _, f_q = hydrodynamics(v, X[S.THETA], X[S.U], X[S.W], X[S.Q])
+    write_log(P, log[k], k, X, s, c, tau_u, tau_q, dist[k], ctime, f_u, f_q, v.m_u, v.m_q)
+    return advance(P, X, s, tau_u, tau_q, dist[k], math.nan)
+
+
+@numba.njit(cache=True)
 def run_compiled(
     P: LoopParams,
     controller: int,
@@ -491,7 +514,7 @@ def run_compiled(
     k0: int,
     k1: int,
 ) -> tuple[int, bool]:
-    """Steps ``k0 .. k1-1`` of a built-in controller's loop, every kernel compiled.
+    """Steps ``k0 .. k1-1`` of a built-in controller's loop, every kernel compiled and cached.
 
     ``capture`` is ``(n, 15)`` to record every governor instance, or ``(0, 15)``. Returns the
     next step and whether the run diverged (the rest of the log stays NaN).
@@ -499,18 +522,84 @@ def run_compiled(
     empty = np.empty(0)
     for k in range(k0, k1):
         s = sense(P, X)
+        row = capture[k] if capture.shape[0] > 0 else empty
         t0 = monotonic()
+        # the built-ins called by name: a kernel passed as an argument would not be cached
         if controller == PROPOSED:
-            c = control_proposed(P, X, s, capture[k] if capture.shape[0] > 0 else empty)
+            c = control_proposed(P, X, s, row)
         elif controller == ESO:
-            c = control_eso(P, X, s)
+            c = control_eso(P, X, s, row)
         else:
-            c = control_pi(P, X, s)
+            c = control_pi(P, X, s, row)
         ctime = monotonic() - t0
-        tau_u, tau_q = actuate(P, s, c.tau_u, c.tau_q)
-        v = P.vehicle
-        f_u, _, f_q = hydrodynamics(v, X[S.THETA], X[S.U], X[S.W], X[S.Q])
-        write_log(P, log[k], k, X, s, c, tau_u, tau_q, dist[k], ctime, f_u, f_q, v.m_u, v.m_q)
-        if not advance(P, X, s, tau_u, tau_q, dist[k], math.nan):
+        if not finish_step(P, X, s, c, k, dist, log, ctime):
             return k + 1, True
     return k1, False
+
+
+@numba.njit
+def run_steps(
+    P: LoopParams,
+    control,
+    X: np.ndarray,
+    dist: np.ndarray,
+    log: np.ndarray,
+    capture: np.ndarray,
+    k0: int,
+    k1: int,
+) -> tuple[int, bool]:
+    """:func:`run_compiled` for a registered kernel ``control(P, X, s, capture_row)``.
+
+    numba compiles it for each kernel on first use in a process (a function argument cannot be
+    cached on disk); the steps are the same kernels.
+    """
+    empty = np.empty(0)
+    for k in range(k0, k1):
+        s = sense(P, X)
+        row = capture[k] if capture.shape[0] > 0 else empty
+        t0 = monotonic()
+        c = control(P, X, s, row)
+        ctime = monotonic() - t0
+        if not finish_step(P, X, s, c, k, dist, log, ctime):
+            return k + 1, True
+    return k1, False
+
+
+@dataclass(frozen=True)
+class CompiledController:
+    """A controller whose period is a numba kernel: it runs in the compiled loop.
+
+    ``kernel(P, X, s, capture) -> Control`` reads the loop state ``X`` (:class:`S`) and the
+    sensed record, and may write its own slots (the PI integrators, the governor's warm start).
+    ``uses_governor`` marks the proposed controller's family (the governor's solver applies and
+    its status is the log's ``governor_status``); ``status_names`` labels a kernel's own status
+    codes (the log's ``controller_status``). ``code`` is a built-in's slot in
+    :func:`run_compiled`; a registered kernel keeps -1 and runs through :func:`run_steps`.
+    """
+
+    name: str
+    kernel: Any
+    uses_governor: bool = False
+    status_names: Mapping[int, str] | None = None
+    code: int = -1
+
+    @property
+    def status_column(self) -> str | None:
+        if self.uses_governor:
+            return "governor_status"
+        return "controller_status" if self.status_names else None
+
+
+def proposed_controller() -> CompiledController:
+    """The proposed controller: governor (20)-(22) and law (17) (registry name ``proposed``)."""
+    return CompiledController("proposed", control_proposed, uses_governor=True, code=PROPOSED)
+
+
+def eso_controller() -> CompiledController:
+    """The ESO-based baseline: law (17) on the commands (registry name ``eso``)."""
+    return CompiledController("eso", control_eso, code=ESO)
+
+
+def pi_controller() -> CompiledController:
+    """The PI baseline of Sec. IV (registry name ``pi``)."""
+    return CompiledController("pi", control_pi, code=PI)

@@ -211,7 +211,7 @@ def summarise_run(run) -> dict:
             "steady_from_s": steady_from,
         },
     }
-    if run.controller == "proposed":
+    if run.uses_governor:
         out["governor"] = _governor(sc, cols, exc, speed, masks)
     if "mpc_status" in cols:
         st = cols["mpc_status"]

@@ -20,23 +20,37 @@ import numpy as np
 import pandas as pd
 
 from solvers import Problem, Status, make_solver
-from study.control.controllers import Controller, ControlOutput, Measurement, controller_setup
+from study.control.controllers import (
+    Controller,
+    ControlOutput,
+    Measurement,
+    OraclePlant,
+    controller_setup,
+)
 from study.control.governor import GovernorStatus, bounds_params, governor_params
 from study.control.guidance import guidance_params
 from study.control.observer import eso_channel_params
+from study.errors import StudyError
 from study.model.disturbance import disturbance_sequence
 from study.model.kinematics import kinetics, rk4_step
 from study.model.path import PathProtocol, path_params
 from study.model.scenario import Scenario
 from study.model.vehicle import VehicleProtocol, hydrodynamics, vehicle_params
+from study.registry import CONTROLLERS, PATHS, VEHICLES
 from study.sim import loop as lp
 
-__all__ = ["BUILTIN", "CONTROLLERS", "LOG_COLUMNS", "Run", "loop_params", "simulate"]
+__all__ = [
+    "LOG_COLUMNS",
+    "Resolved",
+    "Run",
+    "loop_params",
+    "resolve_controller",
+    "simulate",
+]
 
-BUILTIN = ("proposed", "eso", "pi")
-CONTROLLERS = (*BUILTIN, "mpc", "mpc-oracle")
 LOG_COLUMNS = (*lp.LOG_COLUMNS, "governor_status")
-_CODES = {"proposed": lp.PROPOSED, "eso": lp.ESO, "pi": lp.PI}
+# the governor solvers with compiled kernels (the rest run in Python)
+COMPILED_SOLVERS = ("exact", "pnn")
 _CHUNK = 2000  # compiled steps between progress reports
 
 
@@ -59,24 +73,27 @@ class Run:
     diverged_at_s: float | None
     wall_s: float
     capture: np.ndarray | None = None
+    # which log column the per-step status labels fill (None: the controller has none)
+    status_column: str | None = "governor_status"
 
     @property
     def seed(self) -> int:
         return self.scenario.disturbance.seed
+
+    @property
+    def uses_governor(self) -> bool:
+        """The proposed controller's family: the governor's figures apply to this run."""
+        return self.status_column == "governor_status"
 
     @cached_property
     def columns(self) -> dict[str, np.ndarray]:
         """Every log column as an array (views of ``raw``; the status labels as objects)."""
         out = {c: self.raw[:, j] for j, c in enumerate(lp.LOG_COLUMNS)}
         out["governor_status"] = (
-            self.status
-            if self.controller == "proposed"
-            else np.full(len(self.status), "none", dtype=object)
+            self.status if self.uses_governor else np.full(len(self.status), "none", dtype=object)
         )
-        if self.controller.startswith("mpc"):
-            out["mpc_status"] = self.status
-        elif self.controller not in BUILTIN:  # a user's controller: its ControlOutput.status
-            out["controller_status"] = self.status
+        if self.status_column is not None and not self.uses_governor:
+            out[self.status_column] = self.status  # mpc_status, or a controller's own labels
         return out
 
     @cached_property
@@ -239,28 +256,71 @@ class _UserControl:
         )
 
 
-def _resolve_controller(controller, sc: Scenario, solver: str | None):
-    """(label, compiled code or None, Python control object or None)."""
-    if isinstance(controller, str):
-        if controller not in CONTROLLERS:
-            raise ValueError(
-                f"unknown controller {controller!r}; one of "
-                f"{', '.join(CONTROLLERS)}, or a Controller object"
-            )
-        if controller.startswith("mpc"):
-            from study.control.mpc import make_mpc
+@dataclass(frozen=True)
+class Resolved:
+    """A controller as the loop runs it: a compiled kernel or a Python object."""
 
-            # the oracle predicts with the hidden plant: only the simulator can hand it over
-            truth = (
-                (vehicle_params(sc.vehicle), hydrodynamics.py_func)
-                if controller == "mpc-oracle"
-                else None
-            )
-            return controller, None, make_mpc(sc, truth)
-        return controller, _CODES[controller], None
-    if not (hasattr(controller, "step") and hasattr(controller, "reset")):
-        raise TypeError("a controller must be a name or have reset(setup) and step(measurement)")
-    return getattr(controller, "name", type(controller).__name__), None, controller
+    label: str
+    compiled: lp.CompiledController | None
+    obj: Controller | None
+    status_column: str | None
+
+    @property
+    def uses_governor(self) -> bool:
+        return self.compiled is not None and self.compiled.uses_governor
+
+
+def resolve_controller(
+    controller: str | Controller | lp.CompiledController,
+    sc: Scenario,
+    vehicle: VehicleProtocol | None = None,
+) -> Resolved:
+    """A registered name or a controller object, ready for the loop.
+
+    A controller that declares ``needs_plant = True`` (the MPC oracle) is handed the plant it
+    predicts with through ``attach_plant(plant)``: the simulator's hidden one, or the user's
+    ``vehicle``, which must then offer ``symbolic_hydrodynamics`` (CasADi-evaluable).
+
+    Raises
+    ------
+    study.registry.UnknownName
+        For a name no registry entry has.
+    TypeError
+        For an object that is no controller.
+    """
+    if isinstance(controller, str):
+        obj = CONTROLLERS.make(CONTROLLERS.check(controller))
+        label = controller
+    else:
+        obj = controller
+        label = getattr(controller, "name", type(controller).__name__)
+    if isinstance(obj, lp.CompiledController):
+        return Resolved(label, obj, None, obj.status_column)
+    if not (hasattr(obj, "step") and hasattr(obj, "reset")):
+        raise TypeError(
+            f"controller {label!r} is neither a CompiledController nor has "
+            "reset(setup) and step(measurement)"
+        )
+    if getattr(obj, "needs_plant", False):
+        obj.attach_plant(_plant_for_oracle(sc, vehicle, label))
+    return Resolved(label, None, obj, getattr(obj, "status_column", "controller_status"))
+
+
+def _plant_for_oracle(sc: Scenario, vehicle: VehicleProtocol | None, label: str):
+    """The plant an oracle controller predicts with: (masses, hydrodynamics on CasADi)."""
+    if vehicle is None:
+        vp = vehicle_params(sc.vehicle)
+
+        def hydro(th, u, w, q):
+            return hydrodynamics.py_func(vp, th, u, w, q)
+
+        return OraclePlant(vp.m_u, vp.m_w, vp.m_q, hydro)
+    if not hasattr(vehicle, "symbolic_hydrodynamics"):
+        raise StudyError(
+            f"{label} predicts with the plant, and the vehicle {type(vehicle).__name__} has no "
+            "symbolic_hydrodynamics(theta, u, w, q) that evaluates on CasADi symbols"
+        )
+    return OraclePlant(vehicle.m_u, vehicle.m_w, vehicle.m_q, vehicle.symbolic_hydrodynamics)
 
 
 def simulate(
@@ -306,62 +366,82 @@ def simulate(
     """
     if seed is not None:
         sc = sc.replace("disturbance", seed=int(seed))
-    solver_name = solver or sc.governor.solver
-    label, code, obj = _resolve_controller(controller, sc, solver_name)
-    compiled_ok = (
-        code is not None
-        and vehicle is None
-        and path is None
-        and (code != lp.PROPOSED or solver_name in ("exact", "pnn"))
-    )
     if loop not in ("auto", "compiled", "python"):
         raise ValueError(f"loop must be auto, compiled or python, got {loop!r}")
+    vehicle = vehicle if vehicle is not None else scenario_vehicle(sc)
+    path = path if path is not None else scenario_path(sc)
+    solver_name = solver or sc.governor.solver
+    rc = resolve_controller(controller, sc, vehicle)
+    kernel = rc.compiled
+    compiled_ok = (
+        kernel is not None
+        and vehicle is None
+        and path is None
+        and (not kernel.uses_governor or solver_name in COMPILED_SOLVERS)
+    )
     if loop == "compiled" and not compiled_ok:
         raise ValueError(
             "this run cannot be compiled: a Python solver, controller, vehicle "
             "or path needs the Python loop"
         )
     use_compiled = compiled_ok and loop != "python"
-    P = loop_params(sc, solver_name if code == lp.PROPOSED else "exact")
+    P = loop_params(sc, solver_name if rc.uses_governor else "exact")
     n = sc.n_steps
     dist = disturbance_sequence(sc.disturbance, n, sc.simulation.dt)
     X = initial_state(sc)
     log = np.full((n, len(lp.LOG_COLUMNS)), np.nan)
-    cap = np.full((n if capture and label == "proposed" else 0, lp.CAPTURE_WIDTH), np.nan)
+    cap = np.full((n if capture and rc.uses_governor else 0, lp.CAPTURE_WIDTH), np.nan)
     names = dict(_GOVERNOR_NAMES)
+    if kernel is not None and kernel.status_names:
+        names.update(kernel.status_names)
     t0 = time.perf_counter()
     if use_compiled:
         k, diverged = 0, False
         while k < n and not diverged:
-            k, diverged = lp.run_compiled(P, code, X, dist, log, cap, k, min(n, k + _CHUNK))
+            k1 = min(n, k + _CHUNK)
+            if kernel.code >= 0:  # a built-in: the cached loop
+                k, diverged = lp.run_compiled(P, kernel.code, X, dist, log, cap, k, k1)
+            else:
+                k, diverged = lp.run_steps(P, kernel.kernel, X, dist, log, cap, k, k1)
             if progress is not None:
                 progress(k, n)
         done = k
     else:
         done, diverged = _run_python(
-            sc, P, label, code, obj, solver_name, X, dist, log, cap, names, vehicle, path, progress
+            sc, P, rc, solver_name, X, dist, log, cap, names, vehicle, path, progress
         )
     wall = time.perf_counter() - t0
     diverged_at = done * sc.simulation.dt if diverged else None
     return Run(
-        log,
-        _labels(log, names),
-        sc,
-        label,
-        solver_name if label == "proposed" else None,
-        "compiled" if use_compiled else "python",
-        diverged_at,
-        wall,
-        cap if cap.shape[0] else None,
+        raw=log,
+        status=_labels(log, names),
+        scenario=sc,
+        controller=rc.label,
+        solver=solver_name if rc.uses_governor else None,
+        loop="compiled" if use_compiled else "python",
+        diverged_at_s=diverged_at,
+        wall_s=wall,
+        capture=cap if cap.shape[0] else None,
+        status_column=rc.status_column,
     )
+
+
+def scenario_vehicle(sc: Scenario) -> VehicleProtocol | None:
+    """The scenario's registered plant (``[vehicle] model``); None for the compiled built-in."""
+    model = sc.vehicle.model
+    return None if VEHICLES.builtin(model) else VEHICLES.make(model, sc)
+
+
+def scenario_path(sc: Scenario) -> PathProtocol | None:
+    """The scenario's registered path (``[path] kind``); None for the compiled built-ins."""
+    kind = sc.path.kind
+    return None if PATHS.builtin(kind) else PATHS.make(kind, sc.path)
 
 
 def _run_python(
     sc: Scenario,
     P: lp.LoopParams,
-    label: str,
-    code: int | None,
-    obj,
+    rc: Resolved,
     solver: str,
     X: np.ndarray,
     dist: np.ndarray,
@@ -372,26 +452,21 @@ def _run_python(
     path,
     progress,
 ) -> tuple[int, bool]:
-    """The same steps as :func:`study.sim.loop.run_compiled`, with Python in the control slot."""
+    """The same steps as :func:`study.sim.loop.run_steps`, with Python in the control slot."""
     empty = np.empty(0)
-    if code == lp.PROPOSED and solver not in ("exact", "pnn"):
+    user = None
+    if rc.uses_governor and solver not in COMPILED_SOLVERS:
         gov = _PythonGovernor(solver)
 
         def control(s, k):
             return gov.control(P, X, s, cap[k] if cap.shape[0] else empty)
-    elif code == lp.PROPOSED:
+    elif rc.compiled is not None:
+        kernel = rc.compiled.kernel
 
         def control(s, k):
-            return lp.control_proposed(P, X, s, cap[k] if cap.shape[0] else empty)
-    elif code == lp.ESO:
-
-        def control(s, k):
-            return lp.control_eso(P, X, s)
-    elif code == lp.PI:
-
-        def control(s, k):
-            return lp.control_pi(P, X, s)
+            return kernel(P, X, s, cap[k] if cap.shape[0] else empty)
     else:
+        obj = rc.obj
         if hasattr(obj, "status_names"):
             names.update(obj.status_names)
         user = _UserControl(obj, names)
@@ -410,7 +485,7 @@ def _run_python(
         c = control(s, k)
         ctime = time.perf_counter() - t0
         tau_u, tau_q = lp.actuate(P, s, c.tau_u, c.tau_q)
-        chi_rate = user.chi_rate if code is None else math.nan
+        chi_rate = user.chi_rate if user is not None else math.nan
         if vehicle is None:
             f_u, _, f_q = hydrodynamics(v, X[lp.S.THETA], X[lp.S.U], X[lp.S.W], X[lp.S.Q])
             masses = (v.m_u, v.m_q)

@@ -1,0 +1,176 @@
+"""Names to factories: the one place every entry point looks up a controller, vehicle or path
+(solvers have theirs in :mod:`solvers.registry`).
+
+Each registry maps a name to a factory, called like :func:`solvers.register_solver`'s (a class
+is a factory). Built-ins are named here as ``"module:attribute"`` and imported on first use, so
+looking a name up costs nothing and this module imports no layer of the study. A plugin
+(``--plugin MODULE`` or an entry point, :mod:`study.plugins`) registers its own at import; the
+command line, campaigns (and their Dask workers), ``claims``, ``sensitivity`` and ``report``
+accept any registered name.
+
+============  ==================================================  =============================
+registry      factory(...) returns                                 selected by
+============  ==================================================  =============================
+controller    ``factory()``: a :class:`study.control.controllers.   ``--controller``, specs'
+              Controller` (Python loop) or a                       ``controllers``, ``report
+              :class:`study.sim.loop.CompiledController`            --controllers``
+vehicle       ``factory(scenario)``: a                             ``[vehicle] model``
+              :class:`study.model.vehicle.VehicleProtocol`
+path          ``factory(path_spec)``: a                            ``[path] kind``
+              :class:`study.model.path.PathProtocol`
+============  ==================================================  =============================
+
+Examples
+--------
+>>> from study.registry import CONTROLLERS, register_controller
+>>> "proposed" in CONTROLLERS and "mpc" in CONTROLLERS
+True
+>>> class Zero:
+...     name = "zero"
+...     def reset(self, setup): pass
+...     def step(self, m): return (0.0, 0.0)
+>>> register_controller("zero", Zero, replace=True)
+>>> CONTROLLERS.make("zero").name
+'zero'
+>>> CONTROLLERS.check("propsed")
+Traceback (most recent call last):
+...
+study.registry.UnknownName: unknown controller 'propsed' (did you mean 'proposed'?); ...
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+from collections.abc import Callable, Iterator
+from typing import Any
+
+from study.errors import StudyError
+
+__all__ = [
+    "CONTROLLERS",
+    "PATHS",
+    "VEHICLES",
+    "Registry",
+    "UnknownName",
+    "register_controller",
+    "register_path",
+    "register_vehicle",
+]
+
+
+class UnknownName(StudyError):
+    """A name no registry entry has (the message lists the known ones)."""
+
+
+def did_you_mean(name: str, known: list[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest known name, or an empty string."""
+    close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+class Registry:
+    """Names to factories for one kind of extension.
+
+    Parameters
+    ----------
+    kind : str
+        What the entries are ("controller", ...), for messages.
+    builtins : dict
+        Built-in names to ``"module:attribute"`` references, imported on first use.
+    """
+
+    def __init__(self, kind: str, builtins: dict[str, str]) -> None:
+        self.kind = kind
+        self._builtin = dict(builtins)
+        self._user: dict[str, Callable[..., Any]] = {}
+        self._loaded: dict[str, Callable[..., Any]] = {}
+
+    def register(self, name: str, factory: Callable[..., Any], *, replace: bool = False) -> None:
+        """Add ``name``; ``replace=True`` overrides an earlier registration (not a built-in)."""
+        if not isinstance(name, str) or not name or name != name.strip():
+            raise ValueError(f"a {self.kind} name must be a non-empty string, got {name!r}")
+        if not callable(factory):
+            raise TypeError(f"the factory of {self.kind} {name!r} is not callable")
+        if name in self._builtin:
+            raise ValueError(f"{name!r} is a built-in {self.kind}; register under another name")
+        if name in self._user and not replace:
+            raise ValueError(f"{self.kind} {name!r} is registered already (replace=True)")
+        self._user[name] = factory
+
+    def unregister(self, name: str) -> None:
+        """Remove a registered (not built-in) name."""
+        self._user.pop(name, None)
+
+    def names(self) -> tuple[str, ...]:
+        """Built-in names first, then registered ones, in order."""
+        return (*self._builtin, *self._user)
+
+    def builtin(self, name: str) -> bool:
+        return name in self._builtin
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._builtin or name in self._user
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names())
+
+    def check(self, name: str) -> str:
+        """``name`` if registered; otherwise :class:`UnknownName` with the closest match."""
+        if name in self:
+            return name
+        known = list(self.names())
+        raise UnknownName(
+            f"unknown {self.kind} {name!r}{did_you_mean(str(name), known)}; "
+            f"one of {', '.join(known)}"
+        )
+
+    def factory(self, name: str) -> Callable[..., Any]:
+        """The factory registered as ``name`` (a built-in is imported now)."""
+        self.check(name)
+        if name in self._user:
+            return self._user[name]
+        if name not in self._loaded:
+            module, attr = self._builtin[name].split(":")
+            self._loaded[name] = getattr(importlib.import_module(module), attr)
+        return self._loaded[name]
+
+    def make(self, name: str, *args: Any, **kwargs: Any) -> Any:
+        """``factory(name)(*args, **kwargs)``."""
+        return self.factory(name)(*args, **kwargs)
+
+
+CONTROLLERS = Registry(
+    "controller",
+    {
+        "proposed": "study.sim.loop:proposed_controller",
+        "eso": "study.sim.loop:eso_controller",
+        "pi": "study.sim.loop:pi_controller",
+        "mpc": "study.control.mpc:MpcController",
+        "mpc-oracle": "study.control.mpc:MpcOracle",
+    },
+)
+VEHICLES = Registry("vehicle", {"remus-vertical": "study.model.vehicle:ScenarioVehicle"})
+PATHS = Registry(
+    "path",
+    {
+        "polynomial": "study.model.path:DesiredPath",
+        "line": "study.model.path:DesiredPath",
+        "sine": "study.model.path:DesiredPath",
+    },
+)
+
+
+def register_controller(name: str, factory: Callable[[], Any], *, replace: bool = False) -> None:
+    """Register a controller: ``factory()`` returns a ``Controller`` or ``CompiledController``."""
+    CONTROLLERS.register(name, factory, replace=replace)
+
+
+def register_vehicle(name: str, factory: Callable[[Any], Any], *, replace: bool = False) -> None:
+    """Register a plant: ``factory(scenario)`` returns a ``VehicleProtocol`` object."""
+    VEHICLES.register(name, factory, replace=replace)
+
+
+def register_path(name: str, factory: Callable[[Any], Any], *, replace: bool = False) -> None:
+    """Register a path kind: ``factory(path_spec)`` returns a ``PathProtocol`` object."""
+    PATHS.register(name, factory, replace=replace)
