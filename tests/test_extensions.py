@@ -204,5 +204,5 @@ def test_build_loop_linearises_with_the_kinematics_in_closed_form():
         -u * math.sin(th) + w * math.cos(th), abs=1e-6
     )
     assert A[i["plant_theta"], i["plant_q"]] == pytest.approx(1.0, abs=1e-6)
-    with pytest.raises(ValueError, match="build_loop offers"):
+    with pytest.raises(ValueError, match="no such form"):
         study.build_loop(sc, "mpc")

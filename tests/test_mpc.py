@@ -40,10 +40,17 @@ def test_prediction_model_is_the_esos_model_by_hand():
 
 
 def test_the_oracle_predicts_with_the_hidden_plant():
+    from study.control.controllers import OraclePlant
+    from study.control.mpc import MpcOracle
     from study.model.vehicle import hydrodynamics, rhs, vehicle_params
 
     vp = vehicle_params(PAPER.vehicle)
-    c = MpcController(truth=(vp, hydrodynamics.py_func))
+    c = MpcOracle()
+    c.attach_plant(
+        OraclePlant(
+            vp.m_u, vp.m_w, vp.m_q, lambda th, u, w, q: hydrodynamics.py_func(vp, th, u, w, q)
+        )
+    )
     c.reset(controller_setup(PAPER.with_overrides({"mpc.jit": False})))
     s = (1.0, -2.0, 0.3, 0.25, 0.04, -0.05)
     d = np.asarray(
