@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from study.experiments.machine import timing_window
+from study.experiments.timing import control_time_stats
 from study.model.scenario import Scenario
 from study.sim.metrics import summarise_run
 from study.sim.simulate import simulate
@@ -37,8 +38,27 @@ METHODS = (
 
 @dataclass(frozen=True)
 class Headline:
-    table: pd.DataFrame  # one row per method
-    timing: dict  # cpu, cores, loads, reliable
+    """Every method's per-period times (:func:`measure`).
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per method: ``method``, ``controller``, ``which`` (solver or MPC
+        configuration), ``p50_us``, ``p50_min_us``, ``p50_max_us``, ``p99_us``,
+        ``p99_min_us``, ``p99_max_us`` (median, min and max over repeats of each repeat's
+        :func:`~study.experiments.timing.control_time_stats`), ``max_us``, ``max_rel_gap``,
+        ``input_excess``, ``final_norm``, ``x_pnn`` (p50 over the PNN's), ``fits_100Hz`` and
+        ``fits_1kHz`` (p99 within the period, within 1 ms).
+    timing : dict
+        :func:`~study.experiments.machine.timing_window`'s record: cpu, cores, loads, reliable.
+    duration_s : float
+        Simulated seconds per repeat.
+    repeat : int
+        Repeats per method.
+    """
+
+    table: pd.DataFrame
+    timing: dict
     duration_s: float
     repeat: int
 
@@ -66,11 +86,10 @@ def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3, methods=METHO
             p50s, p99s, maxs, gap, summary = [], [], [], math.nan, None
             for _ in range(repeat):
                 run = simulate(run_sc, controller, loop="python", **kw)
-                t = run.log["control_time_s"].to_numpy()[1:]
-                t = t[np.isfinite(t)]
-                p50s.append(np.percentile(t, 50))
-                p99s.append(np.percentile(t, 99))
-                maxs.append(t.max())
+                ct = control_time_stats(run.log)
+                p50s.append(ct.p50_s)
+                p99s.append(ct.p99_s)
+                maxs.append(ct.max_s)
                 summary = summarise_run(run)
             if controller == "proposed":
                 gap = summary["governor"]["gap_max"]
