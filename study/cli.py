@@ -493,16 +493,10 @@ def _cmd_compare(args) -> int:
     def say(unit: str) -> None:
         print(f"compare: {unit}", file=sys.stderr, flush=True)
 
-    text = run_compare(
-        args.out,
-        scenarios,
-        solvers,
-        args.quick,
-        args.rerun,
-        progress=say,
-        width=None if args.wide else TERMINAL_WIDTH,
-    )
-    print(text)
+    result = run_compare(args.out, scenarios, solvers, args.quick, args.rerun, progress=say)
+    from study.report.harness import write_comparison
+
+    print(write_comparison(args.out, result, width=None if args.wide else TERMINAL_WIDTH))
     return 0
 
 
@@ -667,7 +661,7 @@ def _cmd_campaign(args) -> int:
     from study.files import prepare_folder
 
     prepare_folder(args.out)
-    summary = run_campaign(
+    result = run_campaign(
         spec,
         args.out,
         plugins=args.plugins,
@@ -677,7 +671,9 @@ def _cmd_campaign(args) -> int:
         keep_logs=args.keep_logs,
         progress=True,
     )
-    print(summary)
+    from study.report.campaign import write_campaign
+
+    print(write_campaign(args.out, result))
     return 0
 
 
@@ -687,7 +683,10 @@ def _cmd_sensitivity(args) -> int:
 
     sc = _scenario(args.scenario, args.set)
     prepare_folder(args.out)
-    print(run_sensitivity(sc, args.out, quick=args.quick, workers=args.workers))
+    result = run_sensitivity(sc, quick=args.quick, workers=args.workers)
+    from study.report.sensitivity import write_sensitivity
+
+    print(write_sensitivity(args.out, result))
     return 0
 
 
@@ -698,19 +697,24 @@ def _cmd_testset(args) -> int:
         from study.files import prepare_folder
 
         prepare_folder(args.out)
-        print(testset.export(args.out, quick=args.quick))
+        from study.report.testset import render_export, write_testset
+
+        exported = testset.export(quick=args.quick)
+        write_testset(args.out, exported)
+        print(render_export(exported, args.out))
         return 0
     solvers = args.solvers or testset.DEFAULT_SOLVERS
     _check_solvers(solvers)
     _out_file(args.json)
     from study.report.tables import TERMINAL_WIDTH
+    from study.report.testset import render_run
 
-    text, record = testset.run(args.dir, solvers, width=None if args.wide else TERMINAL_WIDTH)
-    print(text)
+    result = testset.run(args.dir, solvers)
+    print(render_run(result, args.dir, width=None if args.wide else TERMINAL_WIDTH))
     if args.json is not None:
         from study.files import write_text
 
-        write_text(args.json, _json_text(record))
+        write_text(args.json, _json_text(result.record()))
     return 0
 
 

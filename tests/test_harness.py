@@ -41,17 +41,56 @@ def test_capture_holds_one_problem_per_step_as_the_loop_posed_it(captured):
         assert sol.rho[1] == pytest.approx(log["q_o"].iloc[k], abs=1e-5)
 
 
-def test_offline_rows_against_the_oracle(captured):
+# results.csv's column contract, written out here (not read from the module under test)
+RESULTS_CONTRACT = {
+    "scenario": "string",
+    "solver": "string",
+    "profile": "string",
+    "mode": "string",
+    "instance": "int64",
+    "status": "string",
+    "raw_status": "string",
+    "status_right": "bool",
+    "success": "bool",
+    "rel_gap": "float64",
+    "rel_violation": "float64",
+    "iterations": "int64",
+    "build_time_s": "float64",
+    "solve_time_s": "float64",
+}
+# each profile's success tolerance, as the module docstring states them
+TOLERANCES = {"default": 1e-6, "high": 1e-9, "low": 1e-3}
+
+
+def test_offline_rows_against_an_independent_solve(captured):
     _, fields, _ = captured
     r = h.offline("paper", fields, "pnn", stride=50)
-    assert list(r.columns) == list(h.RESULT_DTYPES)
-    assert dict(r.dtypes.astype(str)) == h.RESULT_DTYPES
-    assert set(r["mode"]) == {"cold", "warm"} and set(r["profile"]) == set(h.PROFILES)
-    assert len(r) == 2 * len(h.PROFILES) * len(range(50, len(fields), 50))
+    assert dict(r.dtypes.astype(str)) == RESULTS_CONTRACT
+    assert list(r.columns) == list(RESULTS_CONTRACT)
+    picks = [k for k in range(50, len(fields), 50) if np.all(np.isfinite(fields[k]))]
+    assert set(r["mode"]) == {"cold", "warm"} and set(r["profile"]) == set(TOLERANCES)
+    assert len(r) == 2 * len(TOLERANCES) * len(picks)
+    assert sorted(set(r["instance"])) == picks
+    # every cold row re-derived from a fresh solve of the same instance: the network is
+    # deterministic, so its figures agree exactly; success and status_right are decided here
+    # by the rules themselves, the oracle's answer from the exact solver
+    exact = make_solver("exact")
+    cold = r[r["mode"] == "cold"].set_index(["profile", "instance"])
+    for profile, tol in TOLERANCES.items():
+        s = make_solver("pnn", **h.PROFILES[profile]["settings"].get("pnn", {}))
+        for k in picks:
+            p = Problem(*fields[k].tolist())
+            sol, ref = s.solve(p), exact.solve(p)
+            row = cold.loc[(profile, k)]
+            assert row["status"] == sol.status.value and row["raw_status"] == sol.raw_status
+            assert row["rel_gap"] == sol.rel_gap and row["iterations"] == sol.iterations
+            point = sol.status.value in ("optimal", "inaccurate")
+            assert row["success"] == (point and sol.rel_violation <= tol and sol.rel_gap <= tol)
+            right = sol.status.value == ("optimal" if ref.ok else "infeasible")
+            assert row["status_right"] == right
     d = r[r.profile == "default"]
-    # success = the project's own check within the profile's tolerance
+    # on the paper's instances the network meets the default profile everywhere
     assert d["status_right"].all() and d["success"].all()
-    assert (d["rel_gap"] <= h.PROFILES["default"]["tol"]).all()
     c = h.offline("paper", fields, "clarabel", stride=100)
     assert set(c["mode"]) == {"cold"} and c[c.profile == "default"]["success"].all()
 

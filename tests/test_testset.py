@@ -55,7 +55,10 @@ def test_run_by_name_reports_success_rates(exported, tmp_path, capsys):
     assert main(args) == 0
     assert "# Test set" in capsys.readouterr().out
     res = pd.DataFrame(json.loads(js.read_text())["results"]).set_index(["solver", "profile"])
-    assert res.loc[("exact", "default"), "success_rate"] == 1.0
+    manifest = json.loads((exported / "manifest.json").read_text())
+    # success needs a point: the oracle succeeds on every feasible instance, on no other
+    feasible = 1 - manifest["infeasible"] / manifest["instances"]
+    assert res.loc[("exact", "default"), "success_rate"] == pytest.approx(feasible, abs=1e-15)
     assert res.loc[("ecosgen", "default"), "success_rate"] >= 0.95
     assert (
         res.loc[("ecosgen", "low"), "success_rate"] >= res.loc[("ecosgen", "high"), "success_rate"]

@@ -13,6 +13,10 @@ and renamed: a kill at any moment leaves whole files only). A rerun reads the ke
 there and computes only the missing ones; rows are deduplicated by key on reading. A run that
 fails is a row with ``status = "error"`` and the message, never a missing row.
 
+:func:`run_campaign` returns a :class:`CampaignResult` (the table and its statistics);
+:func:`study.report.campaign.write_campaign` writes ``summary.json``, ``summary.md`` and the
+figures.
+
 Distributions: ``integers`` (low, high: [low, high)), ``uniform`` (low, high), ``loguniform``
 (low, high > 0), ``normal`` (mean, std, optional low/high: truncated by rejection), ``choice``
 (values).
@@ -38,6 +42,7 @@ from study.errors import StudyError
 from study.model.scenario import ScenarioError, load_scenario, scenario_key
 
 __all__ = [
+    "CampaignResult",
     "CampaignSpec",
     "SpecError",
     "campaign_names",
@@ -72,6 +77,26 @@ class SpecError(StudyError):
 
 @dataclass(frozen=True)
 class CampaignSpec:
+    """A validated campaign spec (:func:`load_spec`).
+
+    Attributes
+    ----------
+    name, source : str
+        The campaign's name and the file it was read from.
+    base : str
+        The base scenario (a name or a file).
+    runs, seed : int
+        How many runs, and the master seed (run i draws from ``(seed, i)``).
+    controllers : tuple of str
+        The controllers each run simulates.
+    solver : str
+        The proposed controller's governor solver.
+    fixed : dict
+        Overrides applied to every run (``[set]``).
+    sample : dict
+        Dotted key -> distribution (``[sample]``).
+    """
+
     name: str
     source: str
     base: str
@@ -81,6 +106,31 @@ class CampaignSpec:
     solver: str
     fixed: dict = field(default_factory=dict)
     sample: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """What a campaign holds after :func:`run_campaign`.
+
+    Attributes
+    ----------
+    spec : CampaignSpec
+        The spec run.
+    table : pandas.DataFrame
+        Every row of ``runs.parquet`` (:func:`runs_table`): ``run``, ``key``, ``controller``,
+        ``solver``, ``sample.KEY`` per sampled key, ``status`` (``ok``, ``diverged``,
+        ``error``), ``message``, ``m.PATH`` per scalar of the run's summary
+        (:func:`study.sim.metrics.summarise_run`), ``p.NAME`` per property
+        (:func:`study.experiments.claims.run_properties`), ``wall_s``.
+    statistics : dict
+        :func:`statistics` of the table, with ``wall_s_this_invocation`` and
+        ``computed_this_invocation`` (runs computed by this call) at its end: the record of
+        ``summary.json``.
+    """
+
+    spec: CampaignSpec
+    table: pd.DataFrame
+    statistics: dict
 
 
 def campaign_names() -> list[str]:
@@ -368,8 +418,11 @@ def run_campaign(
     keep_logs: bool = False,
     progress: bool = False,
     plugins: list[str] | None = None,
-) -> str:
-    """Run (or resume) the campaign into ``out``; returns the summary Markdown."""
+) -> CampaignResult:
+    """Run (or resume) the campaign into ``out/runs.parquet``; returns its table and figures.
+
+    :func:`study.report.campaign.write_campaign` writes the summary.
+    """
     from dask.distributed import Client, LocalCluster, as_completed
 
     out = Path(out)
@@ -423,7 +476,7 @@ def run_campaign(
     stats = statistics(table, spec)
     stats["wall_s_this_invocation"] = wall
     stats["computed_this_invocation"] = len(todo)
-    return _write_summary(out, table, spec, stats)
+    return CampaignResult(spec, table, stats)
 
 
 def _progress_bar(total: int):
@@ -554,131 +607,3 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
         entry["associated_with_failure"] = sorted(assoc, key=lambda r: -r["strength"])[:5]
         out["controllers"][c] = entry
     return out
-
-
-def _write_summary(out: Path, table: pd.DataFrame, spec: CampaignSpec, stats: dict) -> str:
-    import json
-
-    from study.files import write_text
-    from study.report.tables import fmt, markdown_table
-    from study.sim.metrics import jsonable
-
-    write_text(out / "summary.json", json.dumps(jsonable(stats), indent=2) + "\n")
-    lines = [
-        f"# Campaign {spec.name}",
-        "",
-        f"{spec.runs} runs of {spec.base} x {len(spec.controllers)} controllers "
-        f"({', '.join(spec.controllers)}), master seed {spec.seed}; sampled: "
-        f"{', '.join(spec.sample) or 'nothing'}. {len(table)} rows in runs.parquet; "
-        f"{stats.get('computed_this_invocation', 0)} computed in this invocation in "
-        f"{fmt(stats.get('wall_s_this_invocation', 0.0))} s.",
-        "",
-    ]
-    rows = []
-    for c, e in stats["controllers"].items():
-        for p, r in e["hold_rates"].items():
-            rows.append(
-                {
-                    "controller": c,
-                    "property": p,
-                    "holds in": f"{r['share']:.1%}",
-                    "95 % CI": f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]",
-                    "runs": r["n"],
-                }
-            )
-    lines += ["## Hold rates (Wilson 95 % intervals)", "", markdown_table(pd.DataFrame(rows)), ""]
-    qrows = []
-    for c, e in stats["controllers"].items():
-        for m, q in e["quantiles"].items():
-            qrows.append({"controller": c, "metric": m, **q})
-    if qrows:
-        lines += ["## Quantiles of the metrics", "", markdown_table(pd.DataFrame(qrows)), ""]
-    arows = []
-    for c, e in stats["controllers"].items():
-        for a in e["associated_with_failure"]:
-            arows.append(
-                {
-                    "controller": c,
-                    "failures": e["failures"],
-                    **{k: v for k, v in a.items() if k != "strength"},
-                }
-            )
-    if arows:
-        lines += [
-            "## Sampled parameters most associated with failures",
-            "",
-            "A failure: the run errored, diverged, never entered the band, or (proposed) "
-            "broke an input bound on a solved step. For a number, the AUC of the "
-            "parameter between failed and other runs (0.5: no association); for a "
-            "choice, the failure share at each value.",
-            "",
-            markdown_table(pd.DataFrame(arows)),
-            "",
-        ]
-    figs = _figures(out, table, spec)
-    if figs:
-        lines += ["## Figures", ""] + [f"![{f}]({f}.png)" for f in figs] + [""]
-    text = "\n".join(lines)
-    write_text(out / "summary.md", text)
-    return text
-
-
-def _figures(out: Path, table: pd.DataFrame, spec: CampaignSpec) -> list[str]:
-    from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
-
-    if table.empty or "m.tracking.final_norm" not in table:
-        return []
-    names = []
-    with style():
-        fig, axs = new_figure(7.0, 3.0, cols=2)
-        for c, g in table.groupby("controller", sort=False):
-            exc = np.maximum(
-                pd.to_numeric(g.get("m.input_violations.u.all.largest"), errors="coerce")
-                .fillna(0)
-                .to_numpy(),
-                pd.to_numeric(g.get("m.input_violations.q.all.largest"), errors="coerce")
-                .fillna(0)
-                .to_numpy(),
-            )
-            fin = pd.to_numeric(g["m.tracking.final_norm"], errors="coerce").dropna().to_numpy()
-            for ax, x in ((axs[0], exc), (axs[1], fin)):
-                x = np.sort(x)
-                if x.size:
-                    ax.step(
-                        np.maximum(x, 1e-16),
-                        np.arange(1, x.size + 1) / x.size,
-                        where="post",
-                        color=COLOURS.get(c),
-                        label=CONTROLLER_NAMES.get(c, c),
-                    )
-        axs[0].set(xscale="log", xlabel="largest input excess (N, N m)", ylabel="share of runs")
-        axs[1].set(xscale="log", xlabel=r"final $\|e\|$ (m, rad)")
-        axs[0].legend()
-        save(fig, out, "ecdf")
-        names.append("ecdf")
-        samples = [
-            c
-            for c in table.columns
-            if c.startswith("sample.") and pd.to_numeric(table[c], errors="coerce").notna().all()
-        ]
-        if samples:
-            k = len(samples)
-            fig, axs = new_figure(
-                3.0 * min(k, 3), 2.6 * math.ceil(k / 3), rows=math.ceil(k / 3), cols=min(k, 3)
-            )
-            axs = np.atleast_1d(axs)
-            for ax, s in zip(axs, samples, strict=False):
-                for c, g in table.groupby("controller", sort=False):
-                    ax.plot(
-                        pd.to_numeric(g[s]),
-                        pd.to_numeric(g["m.tracking.final_norm"], errors="coerce"),
-                        ".",
-                        ms=2,
-                        color=COLOURS.get(c),
-                        label=CONTROLLER_NAMES.get(c, c),
-                    )
-                ax.set(xlabel=s[7:], ylabel=r"final $\|e\|$", yscale="log")
-            axs[0].legend()
-            save(fig, out, "final_norm_vs_samples")
-            names.append("final_norm_vs_samples")
-    return names

@@ -6,8 +6,9 @@ and ``--set``), the kind, the solver, the profiles, the stride and the code vers
 (:func:`study.model.scenario.scenario_key`). Each finished unit is written at once to
 ``DIR/units/KEY.csv`` with a ``KEY.json`` beside it holding its row count and the CSV's SHA-256;
 a rerun reuses a unit only when its key matches and its file checks out (a truncated or edited
-file is redone). ``DIR/results.csv``, ``DIR/inloop.csv``, ``DIR/eps.csv`` and ``DIR/summary.md``
-are rewritten from exactly the units asked for: never a duplicate row, never a stale one.
+file is redone). :func:`run_compare` returns a :class:`Comparison` of exactly the units asked
+for (never a duplicate row, never a stale one); :func:`study.report.harness.write_comparison`
+writes it as ``DIR/results.csv``, ``DIR/inloop.csv``, ``DIR/eps.csv`` and ``DIR/summary.md``.
 """
 
 from __future__ import annotations
@@ -16,18 +17,44 @@ import hashlib
 import io
 import json
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
 from study.experiments import harness as h
-from study.files import prepare_folder, write_csv, write_text
+from study.files import prepare_folder, write_text
 from study.model.scenario import Scenario, scenario_key
 
-__all__ = ["QUICK_DURATION", "run_compare", "units_plan"]
+__all__ = ["QUICK_DURATION", "Comparison", "run_compare", "units_plan"]
 
 QUICK_DURATION = 10.0  # s, the --quick runs
 STRIDE, QUICK_STRIDE = 20, 500  # one captured instance in ...
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The tables of one comparison (what ``auv-study compare`` writes).
+
+    Attributes
+    ----------
+    offline : pandas.DataFrame
+        Every offline solve, columns :data:`study.experiments.harness.RESULT_DTYPES`
+        (:func:`study.experiments.harness.offline`); ``results.csv``.
+    inloop : pandas.DataFrame
+        One row per (scenario, solver other than the oracle), the columns of
+        :func:`study.experiments.harness.in_loop`; ``inloop.csv``.
+    eps : pandas.DataFrame
+        The PNN's epsilon sweep on one scenario: ``scenario`` and the columns of
+        :func:`study.experiments.harness.eps_sweep`; ``eps.csv``.
+    dt : float
+        The control period of the first scenario (s).
+    """
+
+    offline: pd.DataFrame
+    inloop: pd.DataFrame
+    eps: pd.DataFrame
+    dt: float
 
 
 def units_plan(scenarios: list[Scenario], solvers: list[str], quick: bool) -> list[tuple]:
@@ -76,13 +103,11 @@ def run_compare(
     quick: bool,
     rerun: bool,
     progress: Callable[[str], None] | None = None,
-    level: int = 1,
-    width: int | None = None,
-) -> str:
-    """Run (or resume) the comparison; returns the summary Markdown.
+) -> Comparison:
+    """Run (or resume) the comparison, its units cached in ``out/units``; returns its tables.
 
     ``scenarios`` are resolved already; with ``quick`` each runs 10 s and one instance in 500
-    is solved offline.
+    is solved offline. :func:`study.report.harness.write_comparison` writes the result.
     """
     out = prepare_folder(out)
     units = prepare_folder(out / "units")
@@ -111,11 +136,9 @@ def run_compare(
             _save_unit(units, key, df, {"kind": kind, "scenario": sc.name, "solver": solver})
         frames[kind].append(df)
     tables = {k: pd.concat(v, ignore_index=True) for k, v in frames.items()}
-    tables["offline"] = tables["offline"].astype(h.RESULT_DTYPES)
-    write_csv(out / "results.csv", tables["offline"])
-    write_csv(out / "inloop.csv", tables["inloop"])
-    write_csv(out / "eps.csv", tables["eps"])
-    dt = scenarios[0].simulation.dt
-    text = h.summary_markdown(tables["offline"], tables["inloop"], tables["eps"], dt, level, width)
-    write_text(out / "summary.md", text)
-    return text
+    return Comparison(
+        offline=tables["offline"].astype(h.RESULT_DTYPES),
+        inloop=tables["inloop"],
+        eps=tables["eps"],
+        dt=scenarios[0].simulation.dt,
+    )

@@ -6,11 +6,16 @@
 * in the loop: each scenario run with each solver as the governor's;
 * the PNN's real-time question: the loop run for epsilon from 1e-2 to 1e-5, warm and cold.
 
-Success follows qpbenchmark: a solve succeeds at a profile when it returned a point (status
-``optimal`` or ``inaccurate``) whose relative violation and relative gap (the project's check,
-:mod:`solvers.check`) are within the profile's tolerance. Times are the solver's own build and
-solve times, apart; the shifted geometric mean charges every failed solve the time limit
-:data:`TIME_LIMIT_S` (qpbenchmark's convention), with shift :data:`SGM_SHIFT_US`.
+Success is :func:`study.experiments.scoring.succeeded` (qpbenchmark's, judged by the
+project's check): a solve succeeds at a profile when it returned a point (status ``optimal`` or
+``inaccurate``) whose relative violation and relative gap are within the profile's tolerance.
+Times are the solver's own build and solve times, apart; the shifted geometric mean charges
+every failed solve the time limit :data:`TIME_LIMIT_S` (qpbenchmark's convention), with shift
+:data:`SGM_SHIFT_US`. Per-period control times are
+:func:`study.experiments.timing.control_time_stats`.
+
+Everything here returns data (DataFrames and records); the Markdown is
+:mod:`study.report.harness`'s.
 """
 
 from __future__ import annotations
@@ -21,10 +26,17 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-from solvers import Problem, Status, available_solvers, make_solver
+from solvers import Problem, available_solvers, make_solver
 from study.experiments.machine import timing_window
+from study.experiments.scoring import (
+    SGM_SHIFT_US,
+    TIME_LIMIT_S,
+    shifted_geomean,
+    status_right,
+    succeeded,
+)
+from study.experiments.timing import control_time_stats
 from study.model.scenario import Scenario
-from study.report.tables import fmt, markdown_table
 from study.sim.metrics import summarise_run
 from study.sim.simulate import simulate
 
@@ -41,14 +53,7 @@ __all__ = [
     "offline",
     "offline_table",
     "shifted_geomean",
-    "summary_markdown",
 ]
-
-# A failed solve is charged this much time in the shifted geometric mean: the control period,
-# since an answer that never comes is as useless as one that takes the whole period.
-TIME_LIMIT_S = 0.01
-# qpbenchmark's shift, in the unit of the times (here microseconds).
-SGM_SHIFT_US = 10.0
 
 
 def _settings(t: float, pnn_tol: float) -> dict:
@@ -113,7 +118,19 @@ def capture(sc: Scenario) -> tuple[np.ndarray, pd.DataFrame]:
 
 
 def offline(sc_name: str, fields: np.ndarray, solver: str, stride: int) -> pd.DataFrame:
-    """Every ``stride``-th captured instance solved by ``solver`` under every profile."""
+    """Every ``stride``-th captured instance solved by ``solver`` under every profile.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per solve, columns and dtypes :data:`RESULT_DTYPES`: ``scenario``, ``solver``,
+        ``profile`` (a key of :data:`PROFILES`), ``mode`` (``cold``, or ``warm`` from the
+        previous step's exact answer, PNN only), ``instance`` (the captured step), ``status``
+        (after the project's check) and ``raw_status`` (the back-end's), ``status_right``
+        (:func:`~study.experiments.scoring.status_right` against the exact oracle),
+        ``success`` (:func:`~study.experiments.scoring.succeeded` at the profile's tolerance),
+        ``rel_gap``, ``rel_violation``, ``iterations``, ``build_time_s``, ``solve_time_s``.
+    """
     exact = make_solver("exact")
     picks = [k for k in range(stride, len(fields), stride) if np.all(np.isfinite(fields[k]))]
     probs = {k: Problem(*fields[k].tolist()) for k in picks}
@@ -134,11 +151,8 @@ def offline(sc_name: str, fields: np.ndarray, solver: str, stride: int) -> pd.Da
                 w = prev.get(k)
                 warm = (w.rho, w.y) if mode == "warm" and w is not None and w.ok else None
                 sol = s.solve(p, warm) if warm is not None else s.solve(p)
-                got = sol.status in (Status.OPTIMAL, Status.INACCURATE)
-                success = bool(got and sol.rel_violation <= tol and sol.rel_gap <= tol)
-                right = (sol.status is Status.OPTIMAL and ref.ok) or (
-                    sol.status is Status.INFEASIBLE and not ref.ok
-                )
+                success = succeeded(sol, tol)
+                right = status_right(sol, ref.ok)
                 rows.append(
                     (
                         sc_name,
@@ -161,16 +175,25 @@ def offline(sc_name: str, fields: np.ndarray, solver: str, stride: int) -> pd.Da
 
 
 def in_loop(sc: Scenario, solver: str) -> dict:
-    """The scenario run with ``solver`` as the governor's; deviation from the exact run."""
+    """The scenario run with ``solver`` as the governor's; deviation from the exact run.
+
+    Returns
+    -------
+    dict
+        One row of ``inloop.csv``: ``scenario``, ``solver``, ``loop``, ``max_deviation_m``
+        (largest distance in x, z from the exact governor's run), ``final_norm``,
+        ``max_input_excess_feasible``, ``gap_max``, ``time_p50_us``, ``time_p99_us``,
+        ``time_max_us`` (:func:`~study.experiments.timing.control_time_stats`), ``fits_1kHz``
+        and ``fits_100Hz`` (p99 within 1 ms, 10 ms), ``timing_reliable``, ``load_before``,
+        ``load_after`` (:func:`~study.experiments.machine.timing_window`).
+    """
     ref = simulate(sc, "proposed", solver="exact").log[["x", "z"]].to_numpy()
     with timing_window() as tw:
         run = simulate(sc, "proposed", solver=solver)
     s = summarise_run(run)
     log = run.log
-    t = log["control_time_s"].to_numpy()[1:]
-    t = t[np.isfinite(t)]
+    ct = control_time_stats(log)
     dev = float(np.nanmax(np.abs(log[["x", "z"]].to_numpy() - ref)))
-    p99 = float(np.percentile(t, 99))
     return {
         "scenario": sc.name,
         "solver": solver,
@@ -179,11 +202,11 @@ def in_loop(sc: Scenario, solver: str) -> dict:
         "final_norm": s["tracking"]["final_norm"],
         "max_input_excess_feasible": s["governor"]["max_input_excess_when_feasible"],
         "gap_max": s["governor"]["gap_max"],
-        "time_p50_us": float(np.percentile(t, 50) * 1e6),
-        "time_p99_us": p99 * 1e6,
-        "time_max_us": float(t.max() * 1e6),
-        "fits_1kHz": bool(p99 <= 1e-3),
-        "fits_100Hz": bool(p99 <= 1e-2),
+        "time_p50_us": ct.p50_us,
+        "time_p99_us": ct.p99_us,
+        "time_max_us": ct.max_us,
+        "fits_1kHz": bool(ct.p99_s <= 1e-3),
+        "fits_100Hz": bool(ct.p99_s <= 1e-2),
         "timing_reliable": tw["reliable"],
         "load_before": tw["load_before"],
         "load_after": tw["load_after"],
@@ -264,24 +287,22 @@ def closed_loop_benchmark(
                     }
                 )
                 if loop == "compiled" or c.startswith("mpc") or c not in per_period:
-                    t = first.log["control_time_s"].to_numpy()[1:]
-                    t = t[np.isfinite(t)]
+                    ct = control_time_stats(first.log)
                     per_period[c] = {
                         "loop": loop,
-                        "p50_us": float(np.percentile(t, 50) * 1e6),
-                        "p99_us": float(np.percentile(t, 99) * 1e6),
-                        "max_us": float(t.max() * 1e6),
+                        "p50_us": ct.p50_us,
+                        "p99_us": ct.p99_us,
+                        "max_us": ct.max_us,
                     }
         if mpc_duration:
             # one run (its solves dominate; repeats would take minutes): per-period times only
             run = simulate(sc.with_overrides({"simulation.duration": mpc_duration}), "mpc")
-            t = run.log["control_time_s"].to_numpy()[1:]
-            t = t[np.isfinite(t)]
+            ct = control_time_stats(run.log)
             per_period["mpc"] = {
                 "loop": f"python, {mpc_duration:g} s, {sc.mpc.solver}",
-                "p50_us": float(np.percentile(t, 50) * 1e6),
-                "p99_us": float(np.percentile(t, 99) * 1e6),
-                "max_us": float(t.max() * 1e6),
+                "p50_us": ct.p50_us,
+                "p99_us": ct.p99_us,
+                "max_us": ct.max_us,
             }
     table = pd.DataFrame(rows)
 
@@ -303,14 +324,18 @@ def closed_loop_benchmark(
     }
 
 
-def shifted_geomean(x: np.ndarray, shift: float) -> float:
-    """exp(mean(log(x + shift))) - shift, as qpbenchmark computes it (shift in x's units)."""
-    x = np.asarray(x, float)
-    return float(np.exp(np.mean(np.log(x + shift))) - shift)
-
-
 def offline_table(results: pd.DataFrame) -> pd.DataFrame:
-    """Per solver, profile and mode (over all scenarios): the headline offline figures."""
+    """Per solver, profile and mode (over all scenarios): the headline offline figures.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``solver``, ``profile``, ``mode``, ``instances``, ``success_rate`` (share of
+        ``success``), ``status_right`` (share), ``rel_gap_max``, ``rel_violation_max``,
+        ``iterations_median``, ``build_median_us``, ``solve_median_us``, ``time_p50_us``,
+        ``time_p95_us``, ``time_p99_us``, ``time_max_us`` (build + solve) and ``time_sgm_us``
+        (shifted geometric mean, failures charged :data:`TIME_LIMIT_S`).
+    """
     rows = []
     for (solver, profile, mode), g in results.groupby(["solver", "profile", "mode"], sort=False):
         t = (g["build_time_s"] + g["solve_time_s"]).to_numpy() * 1e6
@@ -336,109 +361,3 @@ def offline_table(results: pd.DataFrame) -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows)
-
-
-def summary_markdown(
-    results: pd.DataFrame,
-    loop: pd.DataFrame,
-    eps: pd.DataFrame,
-    dt: float,
-    level: int = 1,
-    width: int | None = None,
-) -> str:
-    """summary.md: is each solver right, how accurate, how fast, does it fit, same loop?"""
-    h = "#" * level
-    off = offline_table(results)
-    default = off[(off.profile == "default")]
-    narrow = default[
-        [
-            "solver",
-            "mode",
-            "success_rate",
-            "status_right",
-            "rel_gap_max",
-            "time_p50_us",
-            "time_p99_us",
-            "time_sgm_us",
-        ]
-    ]
-    loop_sum = (
-        loop.groupby("solver", sort=False)
-        .agg(
-            scenarios=("scenario", "count"),
-            max_deviation_m=("max_deviation_m", "max"),
-            time_p50_us=("time_p50_us", "median"),
-            time_p99_us=("time_p99_us", "max"),
-            fits_1kHz=("fits_1kHz", "all"),
-            fits_100Hz=("fits_100Hz", "all"),
-            timing_reliable=("timing_reliable", "all"),
-        )
-        .reset_index()
-    )
-    unreliable = not bool(loop["timing_reliable"].all()) if len(loop) else False
-    n_sc = results["scenario"].nunique()
-    parts = [
-        f"{h} Governor solvers: cross-validation",
-        "",
-        f"{len(results)} offline solves over {n_sc} scenario{'s' if n_sc != 1 else ''}; the "
-        f"control period is {dt * 1e3:g} ms.",
-        "",
-        f"{h}# Offline, default profile (tolerance 1e-6)",
-        markdown_table(narrow, max_width=width, full="results.csv"),
-        "",
-        "success: a point within the profile's tolerance (relative violation and gap); "
-        "status_right: optimal on a feasible instance or infeasible on an infeasible one; "
-        f"time_sgm_us: shifted geometric mean (shift {SGM_SHIFT_US:g} us), failures charged "
-        f"{TIME_LIMIT_S * 1e3:g} ms.",
-        "",
-        f"{h}# Offline, every profile and mode",
-        markdown_table(
-            off[
-                [
-                    "solver",
-                    "profile",
-                    "mode",
-                    "success_rate",
-                    "status_right",
-                    "time_p50_us",
-                    "time_sgm_us",
-                ]
-            ],
-            max_width=width,
-            full="results.csv",
-        ),
-        "",
-        f"{h}# In the loop: same trajectory, fits the period (over scenarios)",
-        markdown_table(
-            loop_sum.drop(columns=["timing_reliable"]), max_width=width, full="inloop.csv"
-        ),
-        "",
-    ]
-    if unreliable:
-        parts += [
-            "The machine's load exceeded its core count during some in-loop timings: "
-            "the fits_* verdicts above are unreliable.",
-            "",
-        ]
-    parts += [
-        f"{h}# The PNN's real-time question: epsilon, warm against cold",
-        markdown_table(
-            eps[
-                [
-                    "epsilon",
-                    "start",
-                    "budget_steps",
-                    "gap_p99",
-                    "gap_max",
-                    "budget_exhausted_share",
-                    "final_norm",
-                ]
-            ],
-            max_width=width,
-            full="eps.csv",
-        ),
-        "",
-        f"budget_steps: Euler steps of h = 0.5 that one control period gives the network "
-        f"(dt / epsilon / h); the paper's epsilon is {fmt(1e-4)}.",
-    ]
-    return "\n".join(parts) + "\n"

@@ -22,19 +22,21 @@ The choices and their ranges (each range brackets the scenario's value and says 
 * ``beta_dot filter``: 0.1 to 3 s, and the earlier dirty derivative of theta_c;
 * ``dt``: 5 to 20 ms;
 * ``disturbance seed``: five realisations.
+
+:func:`run_sensitivity` returns a :class:`Sensitivity` (data only);
+:mod:`study.report.sensitivity` writes and renders it.
 """
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any
 
 import pandas as pd
 
 from study.model.scenario import Scenario
 
-__all__ = ["CHOICES", "evaluate", "run_sensitivity", "variants"]
+__all__ = ["CHOICES", "Sensitivity", "evaluate", "flip_table", "run_sensitivity", "variants"]
 
 # (choice, label, value -> overrides) with the values run; quick runs keep the first and last
 # value of each range and the scenario's own.
@@ -150,16 +152,43 @@ def _task(
     return [{"choice": choice, "value": str(value), "scenario_value": default, **r} for r in rows]
 
 
-def run_sensitivity(
-    sc: Scenario, out: Path, quick: bool = False, workers: int | None = None
-) -> str:
-    """Run the study into ``out``; returns the summary Markdown (also written there)."""
+@dataclass(frozen=True)
+class Sensitivity:
+    """The claims' verdicts over every variant, and the flips.
+
+    Attributes
+    ----------
+    scenario : str
+        The scenario's name.
+    quick : bool
+        Shortened runs (40 s) and three values per choice.
+    variants : int
+        How many variants ran.
+    table : pandas.DataFrame
+        One row per (variant, claim): ``choice``, ``value`` (as text), ``scenario_value``
+        (the scenario's own value), ``claim``, ``verdict``, ``figure`` (a failed variant is one
+        row, claim ``all``, verdict ``error``); ``sensitivity.csv``.
+    flips : pandas.DataFrame
+        :func:`flip_table` of ``table``; ``flips.csv``.
+    """
+
+    scenario: str
+    quick: bool
+    variants: int
+    table: pd.DataFrame
+    flips: pd.DataFrame
+
+    @property
+    def claims(self) -> list[str]:
+        """The claims evaluated, in order (C1, C2, ...)."""
+        return sorted({c for c in self.table["claim"] if c != "all"}, key=lambda c: int(c[1:]))
+
+
+def run_sensitivity(sc: Scenario, quick: bool = False, workers: int | None = None) -> Sensitivity:
+    """Run every variant on a Dask LocalCluster (``workers`` processes, at most 4 by default)."""
     import os
 
     from dask.distributed import Client, LocalCluster
-
-    from study.files import write_csv, write_text
-    from study.report.tables import markdown_table
 
     duration = 40.0 if quick else None
     plan = variants(sc, quick)
@@ -179,37 +208,7 @@ def run_sensitivity(
         ]
         rows = [r for f in futures for r in f.result()]
     table = pd.DataFrame(rows)
-    write_csv(out / "sensitivity.csv", table)
-    flips = flip_table(table)
-    write_csv(out / "flips.csv", flips)
-    claims = sorted({c for c in table["claim"] if c != "all"}, key=lambda c: int(c[1:]))
-    grid = []
-    for choice, g in table.groupby("choice", sort=False):
-        row = {"choice": choice, "values": ", ".join(dict.fromkeys(g["value"]))}
-        for c in claims:
-            f = flips[(flips.choice == choice) & (flips.claim == c)]
-            row[c] = f["cell"].iloc[0] if len(f) else "–"
-        grid.append(row)
-    text = "\n".join(
-        [
-            f"# Sensitivity of the claims to each open choice ({sc.name})",
-            "",
-            f"{len(plan)} variants, each run with the three controllers"
-            + (" for 40 s (--quick)" if quick else "")
-            + ". A cell shows the verdict at the "
-            "scenario's own value (H holds, P partly, F fails) and, after ↯, each value that "
-            "flips it with its verdict; flips.csv has the figures.",
-            "",
-            markdown_table(pd.DataFrame(grid)),
-            "",
-        ]
-    )
-    write_text(out / "summary.md", text)
-    write_text(
-        out / "sensitivity.json",
-        json.dumps({"scenario": sc.name, "quick": quick, "variants": len(plan)}, indent=2),
-    )
-    return text
+    return Sensitivity(sc.name, quick, len(plan), table, flip_table(table))
 
 
 def flip_table(table: pd.DataFrame) -> pd.DataFrame:

@@ -9,61 +9,105 @@ problem is infeasible, or ``feasible``). ``DIR/README.md`` documents the format.
 
 ``run`` solves every instance with each solver under the three accuracy profiles of the
 comparison, cold and (where the solver takes one) warm-started from the previous instance of
-the same run's reference answer, and reports what qpbenchmark reports: the success rate (a point
-within the profile's tolerance of relative violation and gap, judged by the project's check),
-the shifted geometric mean of the time with failures charged the time limit, p50/p95/p99/max,
-and the build and solve times apart.
+the same run's reference answer, and reports what qpbenchmark reports: the success rate
+(:func:`study.experiments.scoring.succeeded`: a point, optimal or inaccurate after the
+project's check, within the profile's tolerance of relative violation and gap; an infeasible
+instance is never a success), the shifted geometric mean of the time with failures charged the
+time limit, p50/p95/p99/max, and the build and solve times apart.
+
+Both return data (:class:`TestSet`, :class:`TestsetRun`); :mod:`study.report.testset` writes
+and renders them.
 """
 
 from __future__ import annotations
 
-import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from solvers import FIELDS, Problem, Status, make_solver
-from study.experiments.harness import PROFILES, SGM_SHIFT_US, TIME_LIMIT_S, shifted_geomean
-from study.files import write_csv, write_text
-from study.report.tables import markdown_table
+from solvers import FIELDS, Problem, make_solver
+from study.experiments.harness import PROFILES
+from study.experiments.scoring import SGM_SHIFT_US, TIME_LIMIT_S, shifted_geomean, succeeded
 
-__all__ = ["DEFAULT_SOLVERS", "export", "run"]
+__all__ = ["DEFAULT_SOLVERS", "TestSet", "TestsetRun", "export", "run"]
 
 DEFAULT_SOLVERS = ["exact", "explicit", "pnn", "clarabel", "qoco", "ecosgen"]
 _WARM = {"pnn"}
-_README = """# Governor instances of the AUV path-following study (problem (22))
-
-One convex problem per row: minimise
-`lam1_u/2 (u_o - u_c)^2 + lam2_u/2 (u_o - u)^2 + lam1_q/2 (q_o - q_c)^2 + lam2_q/2 (q_o - q)^2`
-over `rho = (u_o, q_o)` subject to `lo_u <= u_o <= hi_u`, `lo_q <= q_o <= hi_q` and
-`m_u u_o^2/2 + m_q q_o^2/2 <= e_max`: a box and one ellipse in two variables, posed by the
-reference governor of Peng, Wang and Han (2019) in every 10 ms control period of a simulated
-underwater vehicle.
-
-Columns of `instances.csv`:
-
-| column | meaning |
-|---|---|
-| `id` | unique instance id |
-| `source` | the run it was captured from (scenario, or campaign and run) |
-| `step`, `t` | control period and time (s) within that run |
-| `lam1_u` ... `e_max` | the 15 fields, in the order of `auv-study solve` (`inf`, `-inf` allowed) |
-| `ref_status` | `optimal` or `infeasible` (the exact oracle, checked) |
-| `ref_u_o`, `ref_q_o`, `ref_y` | its point and energy multiplier (`inf`: no Slater point) |
-| `ref_objective` | J at that point |
-| `certificate` | `feasible`, or why the problem is infeasible (exact) |
-
-Run any solver registered in the toolkit with `auv-study testset run DIR --solvers NAME ...`,
-or read the CSV with any tool: every instance is self-contained.
-"""
 
 
-def export(out: Path, quick: bool = False, shown: str | None = None) -> str:
-    """Write the test set into ``out``; returns a one-paragraph summary.
+@dataclass(frozen=True)
+class TestSet:
+    """The exported instances (``instances.csv``) and where they came from.
 
-    ``shown`` names the folder in that summary (default: ``out`` itself).
+    Attributes
+    ----------
+    instances : pandas.DataFrame
+        One instance per row: ``id``, ``source`` (scenario, or ``campaign:NAME#RUN``),
+        ``step``, ``t`` (s), the 15 fields of :data:`solvers.FIELDS`, and the exact oracle's
+        answer: ``ref_status``, ``ref_u_o``, ``ref_q_o``, ``ref_y``, ``ref_objective``, and
+        ``certificate`` (``feasible`` or why the problem is infeasible).
+    sources : int
+        How many closed-loop runs were captured.
+    stride : int
+        One control period in ``stride`` kept.
+    code_version : str
+        :func:`solvers.code_version` at export.
     """
+
+    __test__ = False  # not a pytest class, whatever its name
+
+    instances: pd.DataFrame
+    sources: int
+    stride: int
+    code_version: str
+
+    @property
+    def infeasible(self) -> int:
+        """How many instances have no feasible point."""
+        return int((self.instances.ref_status == "infeasible").sum())
+
+    def manifest(self) -> dict:
+        """``manifest.json``'s record."""
+        return {
+            "instances": len(self.instances),
+            "sources": self.sources,
+            "stride": self.stride,
+            "infeasible": self.infeasible,
+            "code_version": self.code_version,
+        }
+
+
+@dataclass(frozen=True)
+class TestsetRun:
+    """Every solver's figures on a test set.
+
+    Attributes
+    ----------
+    instances : int
+        How many instances were solved.
+    results : pandas.DataFrame
+        One row per (solver, profile, mode): ``solver``, ``profile``, ``mode`` (``cold``, or
+        ``warm`` from the previous instance's reference answer), ``instances``,
+        ``success_rate`` (share of solves that :func:`~study.experiments.scoring.succeeded` at
+        the profile's tolerance), ``sgm_us`` (shifted geometric mean of build + solve time,
+        failures charged :data:`~study.experiments.scoring.TIME_LIMIT_S`), ``p50_us``,
+        ``p95_us``, ``p99_us``, ``max_us``, ``build_p50_us``, ``solve_p50_us``.
+    """
+
+    __test__ = False  # not a pytest class, whatever its name
+
+    instances: int
+    results: pd.DataFrame
+
+    def record(self) -> dict:
+        """The JSON record of ``testset run --json``."""
+        return {"instances": self.instances, "results": self.results.to_dict(orient="records")}
+
+
+def export(quick: bool = False) -> TestSet:
+    """Capture the test set (:func:`study.report.testset.write_testset` writes it)."""
     from solvers import code_version
     from study.experiments.campaign import campaign_names, draw, load_spec
     from study.model.scenario import load_scenario, scenario_names
@@ -103,34 +147,11 @@ def export(out: Path, quick: bool = False, shown: str | None = None) -> str:
                     "certificate": p.infeasibility() or "feasible",
                 }
             )
-    df = pd.DataFrame(rows)
-    write_csv(out / "instances.csv", df)
-    write_text(out / "README.md", _README)
-    manifest = {
-        "instances": len(df),
-        "sources": len(sources),
-        "stride": stride,
-        "infeasible": int((df.ref_status == "infeasible").sum()),
-        "code_version": code_version(),
-    }
-    write_text(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")
-    return (
-        f"{len(df)} instances from {len(sources)} runs (one period in {stride}; "
-        f"{manifest['infeasible']} infeasible) -> {shown or out}/instances.csv"
-    )
+    return TestSet(pd.DataFrame(rows), len(sources), stride, code_version())
 
 
-def run(
-    folder: Path,
-    solvers: list[str],
-    width: int | None = None,
-    level: int = 1,
-    shown: str | None = None,
-) -> tuple[str, dict]:
-    """Solve the test set in ``folder`` with each solver; returns (Markdown, record).
-
-    ``level`` is the heading level of the title, ``shown`` the folder's name in it.
-    """
+def run(folder: Path, solvers: list[str]) -> TestsetRun:
+    """Solve the test set in ``folder`` with each solver under every profile and mode."""
     from solvers.batch import read_batch
 
     frame, problems = read_batch(Path(folder) / "instances.csv")
@@ -151,12 +172,7 @@ def run(
                     if mode == "warm" and i > 0 and src[i] == src[i - 1] and refs[i - 1].ok:
                         warm = (refs[i - 1].rho, refs[i - 1].y)
                     sol = s.solve(p, warm) if warm is not None else s.solve(p)
-                    good = (
-                        sol.status in (Status.OPTIMAL, Status.INACCURATE)
-                        and sol.rel_violation <= tol
-                        and sol.rel_gap <= tol
-                    ) or (sol.status is Status.INFEASIBLE and not refs[i].ok)
-                    ok.append(good)
+                    ok.append(succeeded(sol, tol))
                     t_build.append(sol.build_time_s)
                     t_solve.append(sol.solve_time_s)
                 ok_a = np.array(ok)
@@ -178,32 +194,4 @@ def run(
                         "solve_p50_us": float(np.median(t_solve) * 1e6),
                     }
                 )
-    table = pd.DataFrame(rows)
-    text = "\n".join(
-        [
-            f"{'#' * level} Test set {shown or folder}: {len(problems)} instances",
-            "",
-            "success: a point within the profile's tolerance (or infeasible where the problem "
-            f"is); sgm_us: shifted geometric mean, shift {SGM_SHIFT_US:g} us, failures "
-            f"charged {TIME_LIMIT_S * 1e3:g} ms; warm: from the previous instance's reference "
-            "answer.",
-            "",
-            markdown_table(
-                table[
-                    [
-                        "solver",
-                        "profile",
-                        "mode",
-                        "success_rate",
-                        "sgm_us",
-                        "p50_us",
-                        "p99_us",
-                        "max_us",
-                    ]
-                ],
-                max_width=width,
-                full="--json",
-            ),
-        ]
-    )
-    return text, {"instances": len(problems), "results": table.to_dict(orient="records")}
+    return TestsetRun(len(problems), pd.DataFrame(rows))

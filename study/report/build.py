@@ -26,18 +26,40 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any
 
 import pandas as pd
 
-from study.experiments.claims import evaluate_claims
+from solvers.verify import VerifyResult
+from study.experiments.campaign import CampaignResult
+from study.experiments.claims import Claim, evaluate_claims
+from study.experiments.compare import Comparison
+from study.experiments.headline import Headline
+from study.experiments.sensitivity import Sensitivity
+from study.experiments.testset import TestSet, TestsetRun
 from study.files import replace_folder, write_csv, write_text
+from study.model.scenario import Scenario
+from study.report.analysis_figures import Analysis
+from study.report.campaign import hold_rates, write_campaign
 from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
+from study.report.harness import render_comparison, write_comparison
 from study.report.progress import Progress
+from study.report.sensitivity import render_body as render_sensitivity_body
+from study.report.sensitivity import write_sensitivity
 from study.report.tables import fmt, markdown_table
+from study.report.testset import render_export, render_run, write_testset
 from study.sim.metrics import error_norm, jsonable, summarise_run
+from study.sim.simulate import simulate
 
-__all__ = ["MARKER", "STAGES", "ReportData", "build_report", "compute", "publish", "render"]
+__all__ = [
+    "MARKER",
+    "STAGES",
+    "Figures",
+    "ReportData",
+    "build_report",
+    "compute",
+    "publish",
+    "render",
+]
 
 MARKER = ".auv-study-report"
 NOTES_FILE = Path(__file__).resolve().parents[1] / "reproduction_notes.md"
@@ -66,29 +88,81 @@ _IGNORED = (
 )
 
 
-@dataclass
+@dataclass(frozen=True)
+class Figures:
+    """The figures drawn into the report's folder: ``(name, caption)`` each, by section."""
+
+    paper: tuple[tuple[str, str], ...]  # section 4: the paper's Figs. 3-9
+    analysis: tuple[tuple[str, str], ...]  # section 7: python-control's analyses
+    mpc: tuple[tuple[str, str], ...]  # section 6: against MPC (empty without CasADi)
+
+
+@dataclass(frozen=True)
 class ReportData:
-    """The numbers of one report (all that :func:`render` needs)."""
+    """The numbers of one report (all that :func:`render` needs), one record per part.
+
+    Attributes
+    ----------
+    quick : bool
+        Shortened runs (``--quick``).
+    scenario : Scenario
+        The paper scenario as run (``--set`` applied; 40 s with ``quick``).
+    summaries : dict
+        Controller -> :func:`study.sim.metrics.summarise_run` record (JSON-ready): proposed,
+        eso, pi, and mpc and mpc-oracle when CasADi is installed.
+    claims : tuple of Claim
+        :func:`study.experiments.claims.evaluate_claims`'s verdicts, C1 to C12.
+    analysis : Analysis
+        :func:`study.report.analysis_figures.analyse_scenario` of the scenario.
+    figures : Figures
+        Every figure drawn, by section.
+    headline : Headline
+        :func:`study.experiments.headline.measure`: every method in the same loop.
+    bench : pandas.DataFrame
+        :func:`solvers.benchmark.summarise` of the seeded instance set.
+    loop_bench : dict
+        :func:`study.experiments.harness.closed_loop_benchmark`'s record.
+    verify : VerifyResult
+        :func:`solvers.verify.run_verify` on random and adversarial problems.
+    comparison : Comparison
+        :func:`study.experiments.compare.run_compare` (cross-validation).
+    campaigns : dict
+        Campaign name -> :class:`~study.experiments.campaign.CampaignResult`.
+    sensitivity : Sensitivity
+        :func:`study.experiments.sensitivity.run_sensitivity`.
+    testset : TestSet
+        :func:`study.experiments.testset.export`: the instances exported.
+    testset_run : TestsetRun
+        :func:`study.experiments.testset.run` on them with the default solvers.
+    scenarios : pandas.DataFrame
+        Every shipped scenario with the proposed and ESO-based controllers (scenarios.csv).
+    environment : pandas.DataFrame
+        ``item``, ``value``: Python, platform, CPU, load, date, command, package versions.
+    mpc_ipopt : dict or None
+        The IPOPT reference run's summary (None without CasADi).
+    argv : tuple of str
+        The command's arguments.
+    """
 
     quick: bool
-    scenario: Any
-    summaries: dict  # controller -> summary.json
-    claims: list
-    analysis: Any
-    figures: dict = field(default_factory=dict)  # section -> [(name, caption)]
-    headline: Any = None
-    bench: pd.DataFrame | None = None
-    loop_bench: dict | None = None
-    verify: Any = None
-    compare_md: str = ""
-    compare_inloop: pd.DataFrame | None = None
-    campaigns: dict = field(default_factory=dict)  # name -> (stats, summary text)
-    sensitivity_md: str = ""
-    testset: tuple | None = None  # (export line, run text, record)
-    scenarios: pd.DataFrame | None = None
-    environment: pd.DataFrame | None = None
+    scenario: Scenario
+    summaries: dict[str, dict]
+    claims: tuple[Claim, ...]
+    analysis: Analysis
+    figures: Figures
+    headline: Headline
+    bench: pd.DataFrame
+    loop_bench: dict
+    verify: VerifyResult
+    comparison: Comparison
+    campaigns: dict[str, CampaignResult]
+    sensitivity: Sensitivity
+    testset: TestSet
+    testset_run: TestsetRun
+    scenarios: pd.DataFrame
+    environment: pd.DataFrame
     mpc_ipopt: dict | None = None
-    argv: Sequence[str] = ()
+    argv: Sequence[str] = field(default=())
 
 
 # -- figures ------------------------------------------------------------------------------------
@@ -329,21 +403,170 @@ def _env(extra: dict) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["item", "value"])
 
 
+def _closed_loops(sc: Scenario, work: Path) -> tuple[dict, dict, list]:
+    """The three controllers on the paper scenario: runs, summaries, the figures of Sec. IV."""
+    runs = {c: simulate(sc, c) for c in ("proposed", "eso", "pi")}
+    summaries = {c: jsonable(summarise_run(r)) for c, r in runs.items()}
+    figs = _paper_figures(sc, runs, work)
+    write_csv(work / "controllers.csv", _controllers_table(summaries), float_format="%.6g")
+    return runs, summaries, figs
+
+
+def _mpc(sc: Scenario, proposed, work: Path, quick: bool) -> tuple[dict, dict | None, list]:
+    """The MPC and its oracle (summaries), IPOPT's reference, the figure; none without CasADi."""
+    summaries: dict = {}
+    mpc_runs = {}
+    try:
+        import casadi  # noqa: F401
+
+        msc = sc.with_overrides({"simulation.duration": 5.0}) if quick else sc
+        for c in ("mpc", "mpc-oracle"):
+            mpc_runs[c] = simulate(msc, c)
+            summaries[c] = jsonable(summarise_run(mpc_runs[c]))
+        isc = msc.with_overrides(
+            {
+                "mpc.solver": "ipopt",
+                "simulation.duration": min(msc.simulation.duration, 2.0 if quick else 30.0),
+            }
+        )
+        ipopt = jsonable(summarise_run(simulate(isc, "mpc")))
+        mpc_fig = [_mpc_figure(sc, {"proposed": proposed, **mpc_runs}, work)]
+    except ImportError:
+        ipopt, mpc_fig = None, []
+    return summaries, ipopt, mpc_fig
+
+
+def _analyses(sc: Scenario, summaries: dict, work: Path, quick: bool):
+    """python-control's analyses (and their figures) and the claims' verdicts."""
+    from study.report.analysis_figures import analyse_scenario, write_figures
+
+    an = analyse_scenario(sc, quick=quick)
+    an_figs = write_figures(an, work)
+    write_text(work / "analysis.json", json.dumps(an.record, indent=2) + "\n")
+    claims = evaluate_claims(summaries, an.record)
+    write_csv(work / "claims.csv", pd.DataFrame([c.__dict__ for c in claims]))
+    return an, an_figs, claims
+
+
+def _headline(sc: Scenario, work: Path, quick: bool) -> Headline:
+    from study.experiments.headline import measure
+
+    head = measure(sc, duration=2.0 if quick else 20.0, repeat=2 if quick else 3)
+    write_csv(work / "timing.csv", head.table, float_format="%.6g")
+    return head
+
+
+def _solver_benchmark(sc: Scenario, work: Path, quick: bool) -> tuple[pd.DataFrame, dict]:
+    """The seeded instance set's benchmark, and the closed-loop benchmark."""
+    from solvers.benchmark import run_benchmark, summarise
+    from study.experiments.harness import closed_loop_benchmark
+
+    long = run_benchmark(20 if quick else 100, 0, 1 if quick else 3)
+    bench = summarise(long)
+    write_csv(work / "solver_benchmark.csv", bench, float_format="%.6g")
+    write_csv(work / "solver_benchmark_long.csv", long)
+    loop = closed_loop_benchmark(sc, repeat=2 if quick else 5)
+    write_text(work / "loop_benchmark.json", json.dumps(jsonable(loop), indent=2) + "\n")
+    return bench, loop
+
+
+def _verify(work: Path, quick: bool):
+    from solvers.verify import run_verify
+    from study.experiments.harness import HARNESS_SOLVERS
+
+    ver = run_verify(
+        1000 if quick else 20_000, 0, [s for s in HARNESS_SOLVERS], 200 if quick else 2000
+    )
+    write_csv(work / "verify.csv", ver.table, float_format="%.6g")
+    return ver
+
+
+def _cross_validation(work: Path, sets: dict, quick: bool) -> Comparison:
+    from study.experiments.compare import run_compare
+    from study.experiments.harness import HARNESS_SOLVERS
+    from study.model.scenario import load_scenario
+
+    # two scenarios keep the report under 10 minutes; `auv-study compare` runs them all
+    names = ["paper"] if quick else ["paper", "tight-energy"]
+    scen = [load_scenario(n, sets) for n in names]
+    result = run_compare(work / "compare", scen, list(HARNESS_SOLVERS), quick, True)
+    write_comparison(work / "compare", result, level=3)
+    return result
+
+
+def _campaigns(work: Path, quick: bool) -> dict[str, CampaignResult]:
+    from study.experiments.campaign import load_spec, run_campaign
+
+    camps = {}
+    for name, runs_n in (
+        ("paper-mc", 8 if quick else 1000),
+        ("paths-and-bounds", 6 if quick else 300),
+    ):
+        spec = load_spec(name, runs=runs_n)
+        folder = work / "campaigns" / name
+        folder.mkdir(parents=True)
+        camps[name] = run_campaign(spec, folder)
+        write_campaign(folder, camps[name])
+    return camps
+
+
+def _sensitivity(sc: Scenario, sets: dict, work: Path, quick: bool) -> Sensitivity:
+    from study.experiments.sensitivity import run_sensitivity
+    from study.model.scenario import load_scenario
+
+    (work / "sensitivity").mkdir()
+    result = run_sensitivity(sc if not quick else load_scenario("paper", sets), quick=quick)
+    write_sensitivity(work / "sensitivity", result)
+    return result
+
+
+def _testset(work: Path, quick: bool) -> tuple[TestSet, TestsetRun]:
+    from study.experiments import testset
+
+    folder = work / "testset"
+    folder.mkdir()
+    exported = testset.export(quick=quick)
+    write_testset(folder, exported)
+    solved = testset.run(folder, testset.DEFAULT_SOLVERS)
+    write_csv(folder / "results.csv", solved.results, float_format="%.6g")
+    return exported, solved
+
+
+def _scenarios(sets: dict, work: Path, quick: bool) -> pd.DataFrame:
+    """Every shipped scenario with the proposed and ESO-based controllers."""
+    from study.experiments.analysis import vehicle_at_cruise
+    from study.model.scenario import load_scenario, scenario_names
+
+    scen_rows = []
+    for name in scenario_names():
+        s_ = load_scenario(name, sets)
+        if quick:
+            s_ = s_.with_overrides({"simulation.duration": 20.0})
+        possible = vehicle_at_cruise(s_)["physically_possible"]
+        for c in ("proposed", "eso"):
+            sm = jsonable(summarise_run(simulate(s_, c)))
+            scen_rows.append(
+                {
+                    "scenario": name,
+                    "controller": CONTROLLER_NAMES[c],
+                    "possible": possible,
+                    "final_norm": sm["tracking"]["final_norm"],
+                    "time_to_band_s": sm["tracking"]["time_to_band_s"],
+                    "tau_u_excess_N": sm["input_violations"]["u"]["all"]["largest"],
+                    "tau_q_excess_Nm": sm["input_violations"]["q"]["all"]["largest"],
+                    "diverged_at_s": sm["diverged_at_s"],
+                }
+            )
+    scen_df = pd.DataFrame(scen_rows)
+    write_csv(work / "scenarios.csv", scen_df, float_format="%.6g")
+    return scen_df
+
+
 def compute(
     work: Path, quick: bool = False, overrides: Sequence[str] = (), progress: Progress | None = None
 ) -> ReportData:
-    """Run every part of the study; figures and tables go into ``work``."""
-    from solvers.benchmark import run_benchmark, summarise
-    from solvers.verify import run_verify
-    from study.experiments import testset
-    from study.experiments.campaign import load_spec, run_campaign, statistics
-    from study.experiments.compare import run_compare
-    from study.experiments.harness import HARNESS_SOLVERS, closed_loop_benchmark
-    from study.experiments.headline import measure
-    from study.experiments.sensitivity import run_sensitivity
-    from study.model.scenario import load_scenario, parse_overrides, scenario_names
-    from study.report.analysis_figures import analyse_scenario, write_figures
-    from study.sim.simulate import simulate
+    """Run every part of the study, stage by stage; figures and tables go into ``work``."""
+    from study.model.scenario import load_scenario, parse_overrides
 
     prog = progress or Progress("report", STAGES, enabled=False)
     sets = parse_overrides(overrides)
@@ -351,130 +574,49 @@ def compute(
     if quick:
         sc = sc.with_overrides({"simulation.duration": 40.0})
     with prog.stage("closed loops"):
-        runs = {c: simulate(sc, c) for c in ("proposed", "eso", "pi")}
-        summaries = {c: jsonable(summarise_run(r)) for c, r in runs.items()}
-        figs = _paper_figures(sc, runs, work)
-        write_csv(work / "controllers.csv", _controllers_table(summaries), float_format="%.6g")
+        runs, summaries, figs = _closed_loops(sc, work)
     with prog.stage("MPC"):
-        mpc_runs = {}
-        try:
-            import casadi  # noqa: F401
-
-            msc = sc.with_overrides({"simulation.duration": 5.0}) if quick else sc
-            for c in ("mpc", "mpc-oracle"):
-                mpc_runs[c] = simulate(msc, c)
-                summaries[c] = jsonable(summarise_run(mpc_runs[c]))
-            isc = msc.with_overrides(
-                {
-                    "mpc.solver": "ipopt",
-                    "simulation.duration": min(msc.simulation.duration, 2.0 if quick else 30.0),
-                }
-            )
-            ipopt = jsonable(summarise_run(simulate(isc, "mpc")))
-            mpc_fig = [_mpc_figure(sc, {"proposed": runs["proposed"], **mpc_runs}, work)]
-        except ImportError:
-            ipopt, mpc_fig = None, []
+        mpc_summaries, ipopt, mpc_fig = _mpc(sc, runs["proposed"], work, quick)
+        summaries.update(mpc_summaries)
     with prog.stage("analyses"):
-        an = analyse_scenario(sc, quick=quick)
-        an_figs = write_figures(an, work)
-        write_text(work / "analysis.json", json.dumps(an.record, indent=2) + "\n")
-        claims = evaluate_claims(summaries, an.record)
-        write_csv(work / "claims.csv", pd.DataFrame([c.__dict__ for c in claims]))
+        an, an_figs, claims = _analyses(sc, summaries, work, quick)
     with prog.stage("headline timing"):
-        head = measure(sc, duration=2.0 if quick else 20.0, repeat=2 if quick else 3)
-        write_csv(work / "timing.csv", head.table, float_format="%.6g")
+        head = _headline(sc, work, quick)
     with prog.stage("solver benchmark"):
-        long = run_benchmark(20 if quick else 100, 0, 1 if quick else 3)
-        bench = summarise(long)
-        write_csv(work / "solver_benchmark.csv", bench, float_format="%.6g")
-        write_csv(work / "solver_benchmark_long.csv", long)
-        loop = closed_loop_benchmark(sc, repeat=2 if quick else 5)
-        write_text(work / "loop_benchmark.json", json.dumps(jsonable(loop), indent=2) + "\n")
+        bench, loop = _solver_benchmark(sc, work, quick)
     with prog.stage("verify"):
-        ver = run_verify(
-            1000 if quick else 20_000, 0, [s for s in HARNESS_SOLVERS], 200 if quick else 2000
-        )
-        write_csv(work / "verify.csv", ver.table, float_format="%.6g")
+        ver = _verify(work, quick)
     with prog.stage("cross-validation"):
-        # two scenarios keep the report under 10 minutes; `auv-study compare` runs them all
-        names = ["paper"] if quick else ["paper", "tight-energy"]
-        scen = [load_scenario(n, sets) for n in names]
-        compare_md = run_compare(
-            work / "compare", scen, list(HARNESS_SOLVERS), quick, True, level=3, width=None
-        )
-        inloop = pd.read_csv(work / "compare" / "inloop.csv")
+        comparison = _cross_validation(work, sets, quick)
     with prog.stage("campaigns"):
-        camps = {}
-        for name, runs_n in (
-            ("paper-mc", 8 if quick else 1000),
-            ("paths-and-bounds", 6 if quick else 300),
-        ):
-            spec = load_spec(name, runs=runs_n)
-            folder = work / "campaigns" / name
-            folder.mkdir(parents=True)
-            text = run_campaign(spec, folder)
-            from study.experiments.campaign import runs_table
-
-            camps[name] = (statistics(runs_table(folder), spec), text)
+        camps = _campaigns(work, quick)
     with prog.stage("sensitivity"):
-        (work / "sensitivity").mkdir()
-        sens_md = run_sensitivity(
-            sc if not quick else load_scenario("paper", sets), work / "sensitivity", quick=quick
-        )
+        sens = _sensitivity(sc, sets, work, quick)
     with prog.stage("test set"):
-        (work / "testset").mkdir()
-        ts_line = testset.export(work / "testset", quick=quick, shown="testset")
-        ts_text, ts_rec = testset.run(
-            work / "testset", testset.DEFAULT_SOLVERS, level=4, shown="testset"
-        )
-        write_csv(
-            work / "testset" / "results.csv", pd.DataFrame(ts_rec["results"]), float_format="%.6g"
-        )
+        exported, solved = _testset(work, quick)
     with prog.stage("scenarios"):
-        scen_rows = []
-        from study.experiments.analysis import vehicle_at_cruise
-
-        for name in scenario_names():
-            s_ = load_scenario(name, sets)
-            if quick:
-                s_ = s_.with_overrides({"simulation.duration": 20.0})
-            possible = vehicle_at_cruise(s_)["physically_possible"]
-            for c in ("proposed", "eso"):
-                sm = jsonable(summarise_run(simulate(s_, c)))
-                scen_rows.append(
-                    {
-                        "scenario": name,
-                        "controller": CONTROLLER_NAMES[c],
-                        "possible": possible,
-                        "final_norm": sm["tracking"]["final_norm"],
-                        "time_to_band_s": sm["tracking"]["time_to_band_s"],
-                        "tau_u_excess_N": sm["input_violations"]["u"]["all"]["largest"],
-                        "tau_q_excess_Nm": sm["input_violations"]["q"]["all"]["largest"],
-                        "diverged_at_s": sm["diverged_at_s"],
-                    }
-                )
-        scen_df = pd.DataFrame(scen_rows)
-        write_csv(work / "scenarios.csv", scen_df, float_format="%.6g")
+        scen_df = _scenarios(sets, work, quick)
+    argv = tuple(sys.argv[1:])
     return ReportData(
-        quick,
-        sc,
-        summaries,
-        claims,
-        an,
-        {"paper": figs, "analysis": an_figs, "mpc": mpc_fig},
-        head,
-        bench,
-        loop,
-        ver,
-        compare_md,
-        inloop,
-        camps,
-        sens_md,
-        (ts_line, ts_text, ts_rec),
-        scen_df,
-        _env({"argv": sys.argv[1:]}),
-        ipopt,
-        list(sys.argv[1:]),
+        quick=quick,
+        scenario=sc,
+        summaries=summaries,
+        claims=tuple(claims),
+        analysis=an,
+        figures=Figures(paper=tuple(figs), analysis=tuple(an_figs), mpc=tuple(mpc_fig)),
+        headline=head,
+        bench=bench,
+        loop_bench=loop,
+        verify=ver,
+        comparison=comparison,
+        campaigns=camps,
+        sensitivity=sens,
+        testset=exported,
+        testset_run=solved,
+        scenarios=scen_df,
+        environment=_env({"argv": list(argv)}),
+        mpc_ipopt=ipopt,
+        argv=argv,
     )
 
 
@@ -528,14 +670,17 @@ def _images(items) -> list[str]:
     return out
 
 
-def render(d: ReportData) -> str:
-    """The Markdown of index.md, from the numbers of ``d`` only."""
-    sc = d.scenario
+def _timing(d: ReportData):
+    """The headline table, the timing window's record, whether it is reliable, the PNN's row."""
     h = d.headline.table
     tw = d.headline.timing
-    reliable = bool(tw["reliable"])
-    pnn = h[h.which == "pnn"].iloc[0]
-    ts = pd.DataFrame(d.testset[2]["results"])
+    return h, tw, bool(tw["reliable"]), h[h.which == "pnn"].iloc[0]
+
+
+def _first_screen(d: ReportData) -> list[str]:
+    """Title, the answer in one paragraph, the methods' table and the claims: 25 lines."""
+    h, tw, reliable, pnn = _timing(d)
+    ts = d.testset_run.results
     ts = ts[(ts.profile == "default") & (ts["mode"] == "cold")].set_index("solver")
     solve_pnn = float(ts.loc["pnn", "p50_us"]) if "pnn" in ts.index else float("nan")
 
@@ -554,7 +699,6 @@ def render(d: ReportData) -> str:
         q = theirs / mine
         return f"{fmt(q)}x faster than {label}" if q >= 1 else f"{fmt(1 / q)}x {label}'s time"
 
-    # -- first screen: at most 25 lines -------------------------------------------------
     rows = []
     for which in ("pnn", "exact", "clarabel", "ecosgen", "realtime"):
         r = h[h.which == which]
@@ -585,7 +729,7 @@ def render(d: ReportData) -> str:
         )
         if c
     ]
-    lines = [
+    return [
         "# What is a neural-network governor worth? AUV path following under constraints",
         "The question of Peng, Wang and Han (2019), tested in the 10 ms loop of the paper "
         f"scenario: the PNN governor solves a period's problem in {fmt(solve_pnn)} us (p50 "
@@ -616,8 +760,12 @@ def render(d: ReportData) -> str:
             )
         ),
     ]
-    doc = list(lines)
-    doc += [
+
+
+def _colophon(d: ReportData) -> list[str]:
+    """How the report was made, and its sections."""
+    sc = d.scenario
+    return [
         "",
         "Regenerated by `auv-study report`"
         + (" --quick (shortened runs: numbers are not the study's)" if d.quick else "")
@@ -628,7 +776,12 @@ def render(d: ReportData) -> str:
         "8 solvers, 9 campaigns, 10 sensitivity, 11 scenarios, 12 environment.",
         "",
     ]
-    # -- 1 timing -------------------------------------------------------------------------
+
+
+def _section_timing(d: ReportData) -> list[str]:
+    """Section 1. How the timings were taken."""
+    h, tw, reliable, pnn = _timing(d)
+    doc: list[str] = []
     t = h.copy()
     t["p50 spread (us)"] = [
         f"{fmt(a)}-{fmt(b)}" for a, b in zip(t.p50_min_us, t.p50_max_us, strict=True)
@@ -673,9 +826,20 @@ def render(d: ReportData) -> str:
         f"{fmt(d.loop_bench['compiled_speedup'])}x the Python loop.",
         "",
     ]
-    # -- 2 notes ----------------------------------------------------------------------------
+    return doc
+
+
+def _section_notes(d: ReportData) -> list[str]:
+    """Section 2. Reproduction notes."""
+    doc: list[str] = []
     doc += ["## 2. Reproduction notes", "", NOTES_FILE.read_text().split("-->\n", 1)[1], ""]
-    # -- 3 set-up and claims --------------------------------------------------------------
+    return doc
+
+
+def _section_setup(d: ReportData) -> list[str]:
+    """Section 3. The set-up, and the claims as verdicts."""
+    sc = d.scenario
+    doc: list[str] = []
     veh = d.analysis.vehicle
     g = d.summaries["proposed"]["governor"]
     ch = d.analysis.channels
@@ -714,9 +878,19 @@ def render(d: ReportData) -> str:
         ),
         "",
     ]
-    # -- 4 figures ------------------------------------------------------------------------
-    doc += ["## 4. The figures of Sec. IV", "", *_images(d.figures["paper"])]
-    # -- 5 controllers --------------------------------------------------------------------
+    return doc
+
+
+def _section_figures(d: ReportData) -> list[str]:
+    """Section 4. The figures of Sec. IV."""
+    doc: list[str] = []
+    doc += ["## 4. The figures of Sec. IV", "", *_images(d.figures.paper)]
+    return doc
+
+
+def _section_controllers(d: ReportData) -> list[str]:
+    """Section 5. The controllers side by side."""
+    doc: list[str] = []
     ctab = _controllers_table(d.summaries)
     doc += [
         "## 5. The controllers side by side",
@@ -740,7 +914,13 @@ def render(d: ReportData) -> str:
         "[controllers.csv](controllers.csv) with the other columns.",
         "",
     ]
-    # -- 6 MPC ----------------------------------------------------------------------------
+    return doc
+
+
+def _section_mpc(d: ReportData) -> list[str]:
+    """Section 6. Governor and network against MPC (when CasADi is installed)."""
+    sc = d.scenario
+    doc: list[str] = []
     if "mpc" in d.summaries:
         m, mo = d.summaries["mpc"], d.summaries["mpc-oracle"]
         p = d.summaries["proposed"]
@@ -790,9 +970,14 @@ def render(d: ReportData) -> str:
                 else ""
             ),
             "",
-            *_images(d.figures["mpc"]),
+            *_images(d.figures.mpc),
         ]
-    # -- 7 analyses -----------------------------------------------------------------------
+    return doc
+
+
+def _section_analyses(d: ReportData) -> list[str]:
+    """Section 7. python-control analyses."""
+    doc: list[str] = []
     from study.report.analysis_figures import format_analysis
 
     doc += [
@@ -800,9 +985,14 @@ def render(d: ReportData) -> str:
         "",
         format_analysis(d.analysis, level=3, wide=True),
         "",
-        *_images(d.figures["analysis"]),
+        *_images(d.figures.analysis),
     ]
-    # -- 8 solvers -------------------------------------------------------------------------
+    return doc
+
+
+def _section_solvers(d: ReportData) -> list[str]:
+    """Section 8. The governor problem across solvers."""
+    doc: list[str] = []
     b = d.bench
     v = d.verify.table
     doc += [
@@ -851,33 +1041,28 @@ def render(d: ReportData) -> str:
             ]
         ),
         "",
-        d.compare_md,
+        render_comparison(d.comparison, level=3),
         "",
         "### The public test set",
         "",
-        d.testset[0] + ".",
+        render_export(d.testset, "testset") + ".",
         "",
-        d.testset[1],
+        render_run(d.testset_run, "testset", level=4),
         "",
     ]
-    # -- 9 campaigns ----------------------------------------------------------------------
+    return doc
+
+
+def _section_campaigns(d: ReportData) -> list[str]:
+    """Section 9. Campaigns under uncertainty."""
+    doc: list[str] = []
     doc += ["## 9. Campaigns under uncertainty", ""]
-    for name, (stats, _text) in d.campaigns.items():
-        rows = []
-        for c, e in stats["controllers"].items():
-            for prop, r in e["hold_rates"].items():
-                rows.append(
-                    {
-                        "controller": CONTROLLER_NAMES.get(c, c),
-                        "property": prop,
-                        "holds in": f"{r['share']:.1%}",
-                        "95 % interval": f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]",
-                    }
-                )
+    for name, result in d.campaigns.items():
+        stats = result.statistics
         doc += [
             f"### {name}: {stats['runs']} runs",
             "",
-            markdown_table(pd.DataFrame(rows)),
+            markdown_table(hold_rates(stats, display_names=True)),
             "",
             f"Details, quantiles and the parameters tied to failures: "
             f"[campaigns/{name}/summary.md](campaigns/{name}/summary.md).",
@@ -888,14 +1073,24 @@ def render(d: ReportData) -> str:
             f"{stats['runs']} runs of {name}, per controller.*",
             "",
         ]
-    # -- 10 sensitivity -------------------------------------------------------------------
+    return doc
+
+
+def _section_sensitivity(d: ReportData) -> list[str]:
+    """Section 10. Which conclusions hinge on which choice."""
+    doc: list[str] = []
     doc += [
         "## 10. Which conclusions hinge on which choice",
         "",
-        d.sensitivity_md.split("\n", 2)[2] if d.sensitivity_md.count("\n") > 2 else "",
+        render_sensitivity_body(d.sensitivity),
         "",
     ]
-    # -- 11 scenarios ---------------------------------------------------------------------
+    return doc
+
+
+def _section_scenarios(d: ReportData) -> list[str]:
+    """Section 11. Every shipped scenario."""
+    doc: list[str] = []
     doc += [
         "## 11. Every shipped scenario",
         "",
@@ -904,9 +1099,38 @@ def render(d: ReportData) -> str:
         "([scenarios.csv](scenarios.csv))",
         "",
     ]
-    # -- 12 environment -------------------------------------------------------------------
+    return doc
+
+
+def _section_environment(d: ReportData) -> list[str]:
+    """Section 12. Environment."""
+    doc: list[str] = []
     doc += ["## 12. Environment", "", markdown_table(d.environment), ""]
-    return "\n".join(doc) + "\n"
+    return doc
+
+
+# The document, in order: the first screen, then one function per numbered section.
+_PARTS = (
+    _first_screen,
+    _colophon,
+    _section_timing,
+    _section_notes,
+    _section_setup,
+    _section_figures,
+    _section_controllers,
+    _section_mpc,
+    _section_analyses,
+    _section_solvers,
+    _section_campaigns,
+    _section_sensitivity,
+    _section_scenarios,
+    _section_environment,
+)
+
+
+def render(d: ReportData) -> str:
+    """The Markdown of index.md, from the numbers of ``d`` only (one function per section)."""
+    return "\n".join(line for part in _PARTS for line in part(d)) + "\n"
 
 
 # -- publish ----------------------------------------------------------------------------------

@@ -1,0 +1,176 @@
+"""A campaign's files, Markdown and figures (``auv-study campaign``, report section 9).
+
+:func:`write_campaign` writes a :class:`~study.experiments.campaign.CampaignResult` into its
+folder: ``summary.json`` (the statistics), the figures (:func:`draw_figures`: ECDFs of the
+largest input excess and the final error, and the final error against each sampled number) and
+``summary.md`` (:func:`render_summary`). :func:`hold_rates` is the hold-rate table of both.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from study.experiments.campaign import CampaignResult
+from study.files import write_text
+from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
+from study.report.tables import fmt, markdown_table
+from study.sim.metrics import jsonable
+
+__all__ = ["draw_figures", "hold_rates", "render_summary", "write_campaign"]
+
+
+def hold_rates(stats: dict, display_names: bool = False) -> pd.DataFrame:
+    """Per controller and property: the share of runs it holds in and its Wilson interval.
+
+    ``display_names``: the controllers' printed names and the report's column names; else the
+    registry names and ``summary.md``'s, with the number of runs.
+    """
+    rows = []
+    for c, e in stats["controllers"].items():
+        for p, r in e["hold_rates"].items():
+            interval = f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]"
+            if display_names:
+                rows.append(
+                    {
+                        "controller": CONTROLLER_NAMES.get(c, c),
+                        "property": p,
+                        "holds in": f"{r['share']:.1%}",
+                        "95 % interval": interval,
+                    }
+                )
+            else:
+                rows.append(
+                    {
+                        "controller": c,
+                        "property": p,
+                        "holds in": f"{r['share']:.1%}",
+                        "95 % CI": interval,
+                        "runs": r["n"],
+                    }
+                )
+    return pd.DataFrame(rows)
+
+
+def render_summary(result: CampaignResult, figures: list[str]) -> str:
+    """``summary.md``: hold rates, quantiles, parameters tied to failures, ``figures`` linked."""
+    spec, table, stats = result.spec, result.table, result.statistics
+    lines = [
+        f"# Campaign {spec.name}",
+        "",
+        f"{spec.runs} runs of {spec.base} x {len(spec.controllers)} controllers "
+        f"({', '.join(spec.controllers)}), master seed {spec.seed}; sampled: "
+        f"{', '.join(spec.sample) or 'nothing'}. {len(table)} rows in runs.parquet; "
+        f"{stats.get('computed_this_invocation', 0)} computed in this invocation in "
+        f"{fmt(stats.get('wall_s_this_invocation', 0.0))} s.",
+        "",
+    ]
+    lines += ["## Hold rates (Wilson 95 % intervals)", "", markdown_table(hold_rates(stats)), ""]
+    qrows = []
+    for c, e in stats["controllers"].items():
+        for m, q in e["quantiles"].items():
+            qrows.append({"controller": c, "metric": m, **q})
+    if qrows:
+        lines += ["## Quantiles of the metrics", "", markdown_table(pd.DataFrame(qrows)), ""]
+    arows = []
+    for c, e in stats["controllers"].items():
+        for a in e["associated_with_failure"]:
+            arows.append(
+                {
+                    "controller": c,
+                    "failures": e["failures"],
+                    **{k: v for k, v in a.items() if k != "strength"},
+                }
+            )
+    if arows:
+        lines += [
+            "## Sampled parameters most associated with failures",
+            "",
+            "A failure: the run errored, diverged, never entered the band, or (proposed) "
+            "broke an input bound on a solved step. For a number, the AUC of the "
+            "parameter between failed and other runs (0.5: no association); for a "
+            "choice, the failure share at each value.",
+            "",
+            markdown_table(pd.DataFrame(arows)),
+            "",
+        ]
+    if figures:
+        lines += ["## Figures", ""] + [f"![{f}]({f}.png)" for f in figures] + [""]
+    return "\n".join(lines)
+
+
+def write_campaign(out: Path, result: CampaignResult) -> str:
+    """``summary.json``, the figures and ``summary.md`` into ``out``; returns the Markdown."""
+    out = Path(out)
+    write_text(out / "summary.json", json.dumps(jsonable(result.statistics), indent=2) + "\n")
+    text = render_summary(result, draw_figures(out, result))
+    write_text(out / "summary.md", text)
+    return text
+
+
+def draw_figures(out: Path, result: CampaignResult) -> list[str]:
+    """``ecdf`` and ``final_norm_vs_samples`` (PNG and SVG) into ``out``; returns their names.
+
+    Nothing is drawn for an empty table or one without final errors.
+    """
+    table = result.table
+    if table.empty or "m.tracking.final_norm" not in table:
+        return []
+    names = []
+    with style():
+        fig, axs = new_figure(7.0, 3.0, cols=2)
+        for c, g in table.groupby("controller", sort=False):
+            exc = np.maximum(
+                pd.to_numeric(g.get("m.input_violations.u.all.largest"), errors="coerce")
+                .fillna(0)
+                .to_numpy(),
+                pd.to_numeric(g.get("m.input_violations.q.all.largest"), errors="coerce")
+                .fillna(0)
+                .to_numpy(),
+            )
+            fin = pd.to_numeric(g["m.tracking.final_norm"], errors="coerce").dropna().to_numpy()
+            for ax, x in ((axs[0], exc), (axs[1], fin)):
+                x = np.sort(x)
+                if x.size:
+                    ax.step(
+                        np.maximum(x, 1e-16),
+                        np.arange(1, x.size + 1) / x.size,
+                        where="post",
+                        color=COLOURS.get(c),
+                        label=CONTROLLER_NAMES.get(c, c),
+                    )
+        axs[0].set(xscale="log", xlabel="largest input excess (N, N m)", ylabel="share of runs")
+        axs[1].set(xscale="log", xlabel=r"final $\|e\|$ (m, rad)")
+        axs[0].legend()
+        save(fig, out, "ecdf")
+        names.append("ecdf")
+        samples = [
+            c
+            for c in table.columns
+            if c.startswith("sample.") and pd.to_numeric(table[c], errors="coerce").notna().all()
+        ]
+        if samples:
+            k = len(samples)
+            fig, axs = new_figure(
+                3.0 * min(k, 3), 2.6 * math.ceil(k / 3), rows=math.ceil(k / 3), cols=min(k, 3)
+            )
+            axs = np.atleast_1d(axs)
+            for ax, s in zip(axs, samples, strict=False):
+                for c, g in table.groupby("controller", sort=False):
+                    ax.plot(
+                        pd.to_numeric(g[s]),
+                        pd.to_numeric(g["m.tracking.final_norm"], errors="coerce"),
+                        ".",
+                        ms=2,
+                        color=COLOURS.get(c),
+                        label=CONTROLLER_NAMES.get(c, c),
+                    )
+                ax.set(xlabel=s[7:], ylabel=r"final $\|e\|$", yscale="log")
+            axs[0].legend()
+            save(fig, out, "final_norm_vs_samples")
+            names.append("final_norm_vs_samples")
+    return names
