@@ -13,7 +13,7 @@ import pytest
 from solvers import Solution, Status
 from study.experiments.scoring import SUCCESS_DEFINITION, status_right, succeeded
 from study.experiments.sensitivity import Sensitivity, flip_table
-from study.experiments.timing import control_time_stats
+from study.sim.timing import control_time_stats
 
 
 def _sol(status: Status, viol: float = 0.0, gap: float = 0.0) -> Solution:

@@ -12,7 +12,7 @@ project's check): a solve succeeds at a profile when it returned a point (status
 Times are the solver's own build and solve times, apart; the shifted geometric mean charges
 every failed solve the time limit :data:`TIME_LIMIT_S` (qpbenchmark's convention), with shift
 :data:`SGM_SHIFT_US`. Per-period control times are
-:func:`study.experiments.timing.control_time_stats`.
+:func:`study.sim.timing.control_time_stats`.
 
 Everything here returns data (DataFrames and records); the Markdown is
 :mod:`study.report.harness`'s.
@@ -35,10 +35,10 @@ from study.experiments.scoring import (
     status_right,
     succeeded,
 )
-from study.experiments.timing import control_time_stats
 from study.model.scenario import Scenario
 from study.sim.metrics import summarise_run
 from study.sim.simulate import simulate
+from study.sim.timing import control_time_stats
 
 __all__ = [
     "HARNESS_SOLVERS",
@@ -183,7 +183,7 @@ def in_loop(sc: Scenario, solver: str) -> dict:
         One row of ``inloop.csv``: ``scenario``, ``solver``, ``loop``, ``max_deviation_m``
         (largest distance in x, z from the exact governor's run), ``final_norm``,
         ``max_input_excess_feasible``, ``gap_max``, ``time_p50_us``, ``time_p99_us``,
-        ``time_max_us`` (:func:`~study.experiments.timing.control_time_stats`), ``fits_1kHz``
+        ``time_max_us`` (:func:`~study.sim.timing.control_time_stats`), ``fits_1kHz``
         and ``fits_100Hz`` (p99 within 1 ms, 10 ms), ``timing_reliable``, ``load_before``,
         ``load_after`` (:func:`~study.experiments.machine.timing_window`).
     """

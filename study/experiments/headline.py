@@ -17,10 +17,10 @@ import numpy as np
 import pandas as pd
 
 from study.experiments.machine import timing_window
-from study.experiments.timing import control_time_stats
 from study.model.scenario import Scenario
 from study.sim.metrics import summarise_run
 from study.sim.simulate import simulate
+from study.sim.timing import control_time_stats
 
 __all__ = ["METHODS", "Headline", "measure"]
 
@@ -46,7 +46,7 @@ class Headline:
         One row per method: ``method``, ``controller``, ``which`` (solver or MPC
         configuration), ``p50_us``, ``p50_min_us``, ``p50_max_us``, ``p99_us``,
         ``p99_min_us``, ``p99_max_us`` (median, min and max over repeats of each repeat's
-        :func:`~study.experiments.timing.control_time_stats`), ``max_us``, ``max_rel_gap``,
+        :func:`~study.sim.timing.control_time_stats`), ``max_us``, ``max_rel_gap``,
         ``input_excess``, ``final_norm``, ``x_pnn`` (p50 over the PNN's), ``fits_100Hz`` and
         ``fits_1kHz`` (p99 within the period, within 1 ms).
     timing : dict

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from study.control.governor import GovernorStatus
+from study.sim.timing import control_time_stats
 
 __all__ = [
     "BAND",
@@ -175,13 +176,13 @@ def summarise_run(run) -> dict:
             cols["tau_q"][steady], cols["tau_q_min"][steady], cols["tau_q_max"][steady], dt
         ),
     }
-    ct = cols["control_time_s"][1:]  # the first call loads compiled kernels
-    ct = ct[np.isfinite(ct)]
+    ct = control_time_stats(cols["control_time_s"], dt)  # the one statistic of every table
+    timed = ct.periods > 0
     control_time = {
-        "p50_s": float(np.percentile(ct, 50)) if ct.size else None,
-        "p99_s": float(np.percentile(ct, 99)) if ct.size else None,
-        "max_s": float(ct.max()) if ct.size else None,
-        "overrun_share": float((ct > dt).mean()) if ct.size else None,
+        "p50_s": ct.p50_s if timed else None,
+        "p99_s": ct.p99_s if timed else None,
+        "max_s": ct.max_s if timed else None,
+        "overrun_share": ct.overrun_share if timed else None,
         "measured_in": run.loop,
     }
     tau2 = {
