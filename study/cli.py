@@ -412,11 +412,11 @@ def _cmd_simulate(args) -> int:
     write_csv(out / "timeseries.csv", run.log)
     write_text(out / "summary.json", _json_text(summary))
     write_text(out / "scenario.toml", dump_toml(run.scenario))
-    tr, vi = summary["tracking"], summary["input_violations"]
+    tr, vi = summary.tracking, summary.input_violations
     print(
-        f"{sc.name}/{args.controller}: {summary['steps']} steps ({run.loop} loop); final "
-        f"error norm {tr['final_norm']:.3g}; input excess tau_u "
-        f"{vi['u']['all']['largest']:.3g} N, tau_q {vi['q']['all']['largest']:.3g} N m "
+        f"{sc.name}/{args.controller}: {summary.steps} steps ({run.loop} loop); final "
+        f"error norm {tr.final_norm:.3g}; input excess tau_u "
+        f"{vi.u.all.largest:.3g} N, tau_q {vi.q.all.largest:.3g} N m "
         f"-> {out}"
     )
     return 0

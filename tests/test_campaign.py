@@ -147,7 +147,7 @@ def test_campaign_rows_match_a_serial_simulation(campaign_run):
     sc = load_scenario("paper", spec.fixed).with_overrides(cp.draw(spec, 1))
     s = summarise_run(simulate(sc, "eso"))
     row = table[(table.run == 1) & (table.controller == "eso")].iloc[0]
-    assert row["m.tracking.final_norm"] == s["tracking"]["final_norm"]
+    assert row["m.tracking.final_norm"] == s.tracking.final_norm
     assert row["sample.initial.z"] == cp.draw(spec, 1)["initial.z"]
     text = (out / "summary.md").read_text()
     assert "mini" in text and (out / "summary.json").is_file()

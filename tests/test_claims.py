@@ -10,16 +10,19 @@ from study.experiments.claims import evaluate_claims, run_properties
 from study.model.scenario import load_scenario
 from study.sim.metrics import BAND, EXCESS_TOL, summarise_run
 from study.sim.simulate import simulate
+from study.sim.summary import RunSummary
 
 
 @pytest.fixture(scope="module")
 def base():
     sc = load_scenario("paper", {"simulation.duration": 40.0})
-    return {c: summarise_run(simulate(sc, c)) for c in ("proposed", "eso", "pi")}
+    # the JSON form, so a test can set a number by hand; verdicts() reads it back strictly
+    return {c: summarise_run(simulate(sc, c)).to_dict() for c in ("proposed", "eso", "pi")}
 
 
 def verdicts(s, analysis=None):
-    return {c.id: c.verdict for c in evaluate_claims(s, analysis)}
+    records = {c: RunSummary.from_dict(v) for c, v in s.items()}
+    return {c.id: c.verdict for c in evaluate_claims(records, analysis)}
 
 
 def test_c1_follows_the_band_rule(base):
@@ -79,7 +82,7 @@ def test_run_properties_use_the_governor_figure_for_the_proposed(base):
     s = copy.deepcopy(base["proposed"])
     s["input_violations"]["q"]["all"]["largest"] = 5.0  # e.g. an unsolvable step's hold
     s["governor"]["max_input_excess_when_feasible"] = 0.0
-    assert run_properties(s)["input_bounds_kept"]
+    assert run_properties(RunSummary.from_dict(s))["input_bounds_kept"]
     e = copy.deepcopy(base["eso"])
     e["input_violations"]["q"]["all"]["largest"] = 5.0
-    assert not run_properties(e)["input_bounds_kept"]
+    assert not run_properties(RunSummary.from_dict(e))["input_bounds_kept"]

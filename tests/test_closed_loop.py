@@ -20,6 +20,7 @@ from study.model.scenario import (
 )
 from study.sim.metrics import EXCESS_TOL, summarise_run
 from study.sim.simulate import LOG_COLUMNS, simulate
+from study.sim.summary import RunSummary
 
 PAPER = load_scenario("paper")
 
@@ -143,29 +144,29 @@ def test_log_has_the_contract_columns(runs):
 
 
 def test_proposed_stays_inside_the_input_bounds(summaries):
-    g = summaries["proposed"]["governor"]
+    g = summaries["proposed"].governor
     # rounding of the answer (1e-15) times m k: far below the 1e-6 of a violation
-    assert g["max_input_excess_when_feasible"] <= 1e-9
-    assert g["max_u_o_excess_of_20_when_feasible"] <= 1e-9
+    assert g.max_input_excess_when_feasible <= 1e-9
+    assert g.max_u_o_excess_of_20_when_feasible <= 1e-9
     # the only steps outside (20) are the relaxed ones at rest, where q(0) = 0.1 > q_upper
-    assert g["q_o_outside_20_steps"] == g["q_o_outside_20_relaxed_steps"]
+    assert g.q_o_outside_20_steps == g.q_o_outside_20_relaxed_steps
 
 
 @pytest.mark.parametrize("controller", ["eso", "pi"])
 def test_baselines_exceed_the_input_bounds_in_the_transient(summaries, controller):
-    v = summaries[controller]["input_violations"]
-    assert v["u"]["transient"]["largest"] > 1.0 and v["q"]["transient"]["largest"] > 1.0
+    v = summaries[controller].input_violations
+    assert v.u.transient.largest > 1.0 and v.q.transient.largest > 1.0
 
 
 @pytest.mark.parametrize("controller", ["proposed", "eso", "pi"])
 def test_errors_settle_in_a_small_neighbourhood(summaries, controller):
-    tr = summaries[controller]["tracking"]
-    assert tr["time_to_band_s"] is not None and tr["final_norm"] < 0.02
+    tr = summaries[controller].tracking
+    assert tr.time_to_band_s is not None and tr.final_norm < 0.02
 
 
 def test_eso_tracks_sigma_with_the_nominal_masses(summaries):
-    e = summaries["proposed"]["eso"]
-    assert e["u"]["relative"] < 0.25 and e["q"]["relative"] < 0.1
+    e = summaries["proposed"].eso
+    assert e.u.relative < 0.25 and e.q.relative < 0.1
 
 
 def test_energy_constraint_binds_in_the_transient_only(runs, summaries):
@@ -176,7 +177,7 @@ def test_energy_constraint_binds_in_the_transient_only(runs, summaries):
 
 
 def test_pnn_answers_match_the_oracle_in_the_loop(summaries):
-    assert summaries["proposed"]["governor"]["gap_max"] <= 1e-9  # the check's relative gap
+    assert summaries["proposed"].governor.gap_max <= 1e-9  # the check's relative gap
 
 
 def test_exact_governor_gives_the_same_trajectory(runs):
@@ -209,15 +210,15 @@ def test_mismatched_nominal_masses_reach_only_the_controllers():
     sc = load_scenario("mismatched-masses")
     s = summarise_run(simulate(sc, "proposed"))
     # sigma of (12) with the nominal masses is what the ESO estimates: still accurate
-    assert s["eso"]["u"]["relative"] < 0.3 and s["eso"]["q"]["relative"] < 0.15
-    assert s["tracking"]["time_to_band_s"] is not None
+    assert s.eso.u.relative < 0.3 and s.eso.q.relative < 0.15
+    assert s.tracking.time_to_band_s is not None
 
 
 def test_tight_energy_lags_along_the_path_within_the_budget():
     sc = load_scenario("tight-energy")
     run = simulate(sc, "proposed")
     s = summarise_run(run)
-    assert s["governor"]["energy_active_share"] > 0.9
+    assert s.governor.energy_active_share > 0.9
     # u_o <= sqrt(2 e_max / m_u) = 0.178 m/s < the path's 0.21: the vehicle lags, x_e < 0
     assert run.log.u_o.max() <= math.sqrt(2 * 0.5 / sc.vehicle.nominal_m_u) + 1e-9
     assert run.log.x_e.iloc[-1] < -0.02
@@ -233,16 +234,16 @@ def test_printed_bounds_relax_only_at_the_start():
 
 def test_saturating_actuators_keep_the_eso_law_inside_the_bounds():
     s = summarise_run(simulate(load_scenario("saturating"), "eso"))
-    assert s["input_violations"]["u"]["all"]["largest"] == 0.0
-    assert s["input_violations"]["q"]["all"]["largest"] == 0.0
-    assert s["tracking"]["time_to_band_s"] is not None
+    assert s.input_violations.u.all.largest == 0.0
+    assert s.input_violations.q.all.largest == 0.0
+    assert s.tracking.time_to_band_s is not None
 
 
 def test_sine_seabed_proposed_holds_where_unconstrained_eso_diverges():
     sc = load_scenario("sine-seabed")
     p, e = summarise_run(simulate(sc, "proposed")), summarise_run(simulate(sc, "eso"))
-    assert p["diverged_at_s"] is None and p["tracking"]["final_norm"] < 0.05
-    assert e["diverged_at_s"] is not None
+    assert p.diverged_at_s is None and p.tracking.final_norm < 0.05
+    assert e.diverged_at_s is not None
 
 
 def test_remus_restoring_moment_makes_the_scenario_impossible():
@@ -251,8 +252,8 @@ def test_remus_restoring_moment_makes_the_scenario_impossible():
     sc = load_scenario("remus-restoring")
     assert not vehicle_at_cruise(sc)["physically_possible"]
     s = summarise_run(simulate(sc, "proposed"))
-    assert s["tracking"]["final_norm"] > 1.0  # within its bounds it cannot hold the path
-    assert s["governor"]["max_input_excess_when_feasible"] <= EXCESS_TOL
+    assert s.tracking.final_norm > 1.0  # within its bounds it cannot hold the path
+    assert s.governor.max_input_excess_when_feasible <= EXCESS_TOL
 
 
 # -- the simulate command ----------------------------------------------------------------------
@@ -276,6 +277,7 @@ def test_simulate_command_writes_log_summary_and_resolved_scenario(tmp_path, cap
     )
     summary = json.loads((out / "summary.json").read_text())  # strict JSON: no bare NaN
     assert summary["controller"] == "eso" and summary["steps"] == 2001
+    assert RunSummary.from_dict(summary).steps == 2001  # the file reads back as the record
     assert "NaN" not in (out / "summary.json").read_text()
     resolved = tomllib.loads((out / "scenario.toml").read_text())
     assert resolved["simulation"]["duration"] == 20.0 and "base" not in resolved

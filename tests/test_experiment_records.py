@@ -58,23 +58,6 @@ def test_control_time_statistics_by_hand():
     assert empty.periods == 0 and math.isnan(empty.p99_s)
 
 
-def test_control_time_statistics_match_the_run_summary():
-    from study.model.scenario import load_scenario
-    from study.sim.metrics import summarise_run
-    from study.sim.simulate import simulate
-
-    sc = load_scenario("paper").with_overrides({"simulation.duration": 2.0})
-    run = simulate(sc, "proposed")
-    s = control_time_stats(run.log, sc.simulation.dt)
-    ct = summarise_run(run)["control_time"]
-    assert (s.p50_s, s.p99_s, s.max_s, s.overrun_share) == (
-        ct["p50_s"],
-        ct["p99_s"],
-        ct["max_s"],
-        ct["overrun_share"],
-    )
-
-
 def _sensitivity() -> Sensitivity:
     rows = []
     for value, default, verdict in (("1", True, "holds"), ("2", False, "fails")):

@@ -423,12 +423,12 @@ def gain_sweep(
                 "k_q": k,
                 "effective_k_q": k * ratio,
                 "within_guideline": bool(w / 10 <= k * ratio <= w / 5),
-                "iae_z_e": s["tracking"]["z_e"]["iae"],
-                "iae_theta_e": s["tracking"]["theta_e"]["iae"],
-                "final_norm": s["tracking"]["final_norm"],
-                "eso_rel_error_q": s["eso"]["q"]["relative"],
+                "iae_z_e": s.tracking.z_e.iae,
+                "iae_theta_e": s.tracking.theta_e.iae,
+                "final_norm": s.tracking.final_norm,
+                "eso_rel_error_q": s.eso.q.relative,
                 "rms_tau_q": float(np.sqrt(np.mean(log.tau_q**2))),
-                "tau_q_rms_above_1hz": s["actuator"]["q"]["rms_above_1hz"],
+                "tau_q_rms_above_1hz": s.actuator.q.rms_above_1hz,
                 "rms_q_tracking": float(np.sqrt(np.mean((log.q - log.q_o) ** 2))),
             }
         )

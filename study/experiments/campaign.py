@@ -299,16 +299,6 @@ def _label(v: Any) -> Any:
     return v.get("kind", str(v)) if isinstance(v, dict) else v
 
 
-def _flatten(prefix: str, obj: Any, out: dict) -> None:
-    if isinstance(obj, dict):
-        for k, v in obj.items():
-            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
-    elif isinstance(obj, list | tuple):
-        return  # ranges and lists stay in summary.json; the table keeps scalars
-    else:
-        out[prefix] = obj
-
-
 def _run_batch(
     spec: CampaignSpec,
     items: list[tuple[int, str, str]],
@@ -342,19 +332,12 @@ def _run_batch(
         try:
             sc = base.with_overrides(values)
             run = simulate(sc, controller, solver=spec.solver)
-            s = jsonable(summarise_run(run))
+            s = summarise_run(run)
             row["status"] = "diverged" if run.diverged_at_s is not None else "ok"
             row["message"] = ""
-            flat: dict = {}
-            _flatten(
-                "",
-                {
-                    k: v
-                    for k, v in s.items()
-                    if k not in ("scenario", "controller", "solver", "seed", "loop")
-                },
-                flat,
-            )
+            flat = jsonable(s.flat())  # columns from RunSummary's fields
+            for k in ("scenario", "controller", "solver", "seed", "loop", "summary_version"):
+                flat.pop(k)  # the row's own columns say these
             row.update({f"m.{k}": v for k, v in flat.items()})
             row.update({f"p.{k}": v for k, v in run_properties(s).items()})
             if keep_logs:

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 from study.sim.metrics import BAND, EXCESS_TOL
+from study.sim.summary import RunSummary
 
 __all__ = ["CLAIM_TEXTS", "Claim", "evaluate_claims", "run_properties"]
 
@@ -55,24 +56,24 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def _tb(s: dict):
-    return s["tracking"]["time_to_band_s"]
+def _tb(s: RunSummary) -> float | None:
+    return s.tracking.time_to_band_s
 
 
-def _excess(s: dict, ch: str, window: str) -> float:
-    return s["input_violations"][ch][window]["largest"]
+def _excess(s: RunSummary, ch: str, window: str) -> float:
+    return getattr(getattr(s.input_violations, ch), window).largest
 
 
-def evaluate_claims(summaries: dict[str, dict], analysis: dict | None = None) -> list[Claim]:
+def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = None) -> list[Claim]:
     """C1-C12 for one scenario from the summaries of ``proposed``, ``eso`` and ``pi``."""
     p, e, pi = summaries["proposed"], summaries["eso"], summaries["pi"]
-    g = p["governor"]
+    g = p.governor
     out = []
 
     def add(cid, rule, verdict, figure):
         out.append(Claim(cid, CLAIM_TEXTS[cid], rule, verdict, figure))
 
-    fin = p["tracking"]["final_norm"]
+    fin = p.tracking.final_norm
     tb = _tb(p)
     add(
         "C1",
@@ -81,16 +82,16 @@ def evaluate_claims(summaries: dict[str, dict], analysis: dict | None = None) ->
         HOLDS if tb is not None else PARTLY if fin <= 2 * BAND else FAILS,
         f"final ||e|| {_fmt(fin)}, in the band from {_fmt(tb)} s",
     )
-    mx = p["tracking"]["norm_max_last20"]
+    mx = p.tracking.norm_max_last20
     add(
         "C2",
         f"holds if the largest ||e|| over the last 20 % is <= {BAND / 5:g} (partly if <= {BAND:g})",
         HOLDS if mx <= BAND / 5 else PARTLY if mx <= BAND else FAILS,
         f"largest ||e|| over the last 20 %: {_fmt(mx)}",
     )
-    eso = p["eso"]
-    rel = max(eso["u"]["relative"] or math.inf, eso["q"]["relative"] or math.inf)
-    relw = max((eso["u"]["window"]["relative"] or 0.0), (eso["q"]["window"]["relative"] or 0.0))
+    eso = p.eso
+    rel = max(eso.u.relative or math.inf, eso.q.relative or math.inf)
+    relw = max((eso.u.window.relative or 0.0), (eso.q.window.relative or 0.0))
     add(
         "C3",
         "holds if RMS(sigma_hat - sigma)/RMS(sigma) after 5 s is <= 0.2 in both channels "
@@ -98,9 +99,9 @@ def evaluate_claims(summaries: dict[str, dict], analysis: dict | None = None) ->
         HOLDS if rel <= 0.2 and relw <= 0.3 else PARTLY if rel <= 0.5 and relw <= 0.6 else FAILS,
         f"relative error {_fmt(rel)} overall, {_fmt(relw)} in the window",
     )
-    v = p["velocity"]
-    cmd_exc = max(v["u_c"]["transient"]["largest"], v["q_c"]["transient"]["largest"])
-    gov_exc = max(g["max_u_o_excess_of_20_when_feasible"], g["max_q_o_excess_of_20_when_feasible"])
+    v = p.velocity
+    cmd_exc = max(v.u_c.transient.largest, v.q_c.transient.largest)
+    gov_exc = max(g.max_u_o_excess_of_20_when_feasible, g.max_q_o_excess_of_20_when_feasible)
     add(
         "C4",
         f"holds if u_c or q_c exceed (20) in the first 10 s by > {EXCESS_TOL:g} and "
@@ -110,7 +111,7 @@ def evaluate_claims(summaries: dict[str, dict], analysis: dict | None = None) ->
     )
     e_win = max(_excess(e, "u", "window"), _excess(e, "q", "window"))
     p_win = max(_excess(p, "u", "window"), _excess(p, "q", "window"))
-    mod = max(g["window_max_modification_u"], g["window_max_modification_q"])
+    mod = max(g.window_max_modification_u, g.window_max_modification_q)
     add(
         "C5",
         "holds if the ESO law exceeds (4) in the window, the proposed does not, and "
@@ -132,7 +133,7 @@ def evaluate_claims(summaries: dict[str, dict], analysis: dict | None = None) ->
         HOLDS if all(faster) else PARTLY if any(faster) else FAILS,
         f"time to band: proposed {_fmt(tb)} s, ESO-based {_fmt(_tb(e))} s, PI {_fmt(_tb(pi))} s",
     )
-    ie, ip = e["tracking"]["norm_iae"], pi["tracking"]["norm_iae"]
+    ie, ip = e.tracking.norm_iae, pi.tracking.norm_iae
     better = [ie < ip, earlier(_tb(e), _tb(pi)) or _tb(e) == _tb(pi)]
     add(
         "C7",
@@ -141,7 +142,7 @@ def evaluate_claims(summaries: dict[str, dict], analysis: dict | None = None) ->
         HOLDS if all(better) else PARTLY if any(better) else FAILS,
         f"IAE of ||e||: ESO-based {_fmt(ie)}, PI {_fmt(ip)}",
     )
-    rms = [s["tracking"]["norm_rms_last20"] for s in (p, e, pi)]
+    rms = [s.tracking.norm_rms_last20 for s in (p, e, pi)]
     ratio = max(rms) / max(min(rms), 1e-300)
     add(
         "C8",
@@ -152,7 +153,7 @@ def evaluate_claims(summaries: dict[str, dict], analysis: dict | None = None) ->
     )
     base_t = min(max(_excess(s, "u", "transient"), _excess(s, "q", "transient")) for s in (e, pi))
     base_w = min(max(_excess(s, "u", "window"), _excess(s, "q", "window")) for s in (e, pi))
-    p_all = g["max_input_excess_when_feasible"]
+    p_all = g.max_input_excess_when_feasible
     add(
         "C9",
         f"holds if ESO-based and PI both exceed (4) by > {EXCESS_TOL:g} in the "
@@ -168,18 +169,18 @@ def evaluate_claims(summaries: dict[str, dict], analysis: dict | None = None) ->
         f"smallest baseline excess: {_fmt(base_t)} (transient), {_fmt(base_w)} (window); "
         f"proposed {_fmt(p_all)}",
     )
-    ct = p["control_time"]
-    ce = e["control_time"]
-    dt = p["dt"]
-    p99 = ct["p99_s"]
-    ratio_ct = (ct["p50_s"] / ce["p50_s"]) if ct["p50_s"] and ce["p50_s"] else None
+    ct = p.control_time
+    ce = e.control_time
+    dt = p.dt
+    p99 = ct.p99_s
+    ratio_ct = (ct.p50_s / ce.p50_s) if ct.p50_s and ce.p50_s else None
     add(
         "C10",
         "holds if the proposed controller's per-step time p99 is <= 10 % of the period "
         "(partly if <= the period); its ratio to the ESO law is the 'more computation'",
         FAILS if p99 is None else HOLDS if p99 <= 0.1 * dt else PARTLY if p99 <= dt else FAILS,
         f"p99 {_fmt(p99 * 1e6 if p99 else None)} us of a {dt * 1e3:g} ms period; "
-        f"{_fmt(ratio_ct)}x the ESO law's median (measured in the {ct['measured_in']} loop)",
+        f"{_fmt(ratio_ct)}x the ESO law's median (measured in the {ct.measured_in} loop)",
     )
     if analysis is not None and "theorem1" in analysis:
         th = analysis["theorem1"]
@@ -207,28 +208,25 @@ def evaluate_claims(summaries: dict[str, dict], analysis: dict | None = None) ->
     return out
 
 
-def run_properties(s: dict) -> dict[str, bool]:
+def run_properties(s: RunSummary) -> dict[str, bool]:
     """Claim-type properties of one run (for campaign hold rates)."""
-    tr = s["tracking"]
+    tr = s.tracking
     out = {
-        "tracked": tr["time_to_band_s"] is not None and s["diverged_at_s"] is None,
-        "settled_small": tr["norm_max_last20"] <= BAND / 5,
+        "tracked": tr.time_to_band_s is not None and s.diverged_at_s is None,
+        "settled_small": tr.norm_max_last20 <= BAND / 5,
         "input_bounds_kept": max(
-            s["input_violations"]["u"]["all"]["largest"],
-            s["input_violations"]["q"]["all"]["largest"],
+            s.input_violations.u.all.largest,
+            s.input_violations.q.all.largest,
         )
         <= EXCESS_TOL,
         "input_bounds_kept_in_window": max(
-            s["input_violations"]["u"]["window"]["largest"],
-            s["input_violations"]["q"]["window"]["largest"],
+            s.input_violations.u.window.largest,
+            s.input_violations.q.window.largest,
         )
         <= EXCESS_TOL,
-        "eso_accurate": max(
-            s["eso"]["u"]["relative"] or math.inf, s["eso"]["q"]["relative"] or math.inf
-        )
-        <= 0.2,
-        "no_chatter": s["actuator"]["q"]["rms_above_1hz"] <= 0.1,
+        "eso_accurate": max(s.eso.u.relative or math.inf, s.eso.q.relative or math.inf) <= 0.2,
+        "no_chatter": s.actuator.q.rms_above_1hz <= 0.1,
     }
-    if "governor" in s:
-        out["input_bounds_kept"] = s["governor"]["max_input_excess_when_feasible"] <= EXCESS_TOL
+    if s.governor is not None:
+        out["input_bounds_kept"] = s.governor.max_input_excess_when_feasible <= EXCESS_TOL
     return out

@@ -199,9 +199,9 @@ def in_loop(sc: Scenario, solver: str) -> dict:
         "solver": solver,
         "loop": run.loop,
         "max_deviation_m": dev,
-        "final_norm": s["tracking"]["final_norm"],
-        "max_input_excess_feasible": s["governor"]["max_input_excess_when_feasible"],
-        "gap_max": s["governor"]["gap_max"],
+        "final_norm": s.tracking.final_norm,
+        "max_input_excess_feasible": s.governor.max_input_excess_when_feasible,
+        "gap_max": s.governor.gap_max,
         "time_p50_us": ct.p50_us,
         "time_p99_us": ct.p99_us,
         "time_max_us": ct.max_us,
@@ -240,8 +240,8 @@ def eps_sweep(sc: Scenario, eps_values=(1e-2, 1e-3, 1e-4, 1e-5)) -> pd.DataFrame
                     "gap_max": float(np.nanmax(gap)),
                     "budget_exhausted_share": float((st == "budget").mean()),
                     "iterations_p99": float(np.percentile(log["governor_iterations"], 99)),
-                    "final_norm": s["tracking"]["final_norm"],
-                    "max_input_excess_feasible": s["governor"]["max_input_excess_when_feasible"],
+                    "final_norm": s.tracking.final_norm,
+                    "max_input_excess_feasible": s.governor.max_input_excess_when_feasible,
                 }
             )
     return pd.DataFrame(rows)

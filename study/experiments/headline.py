@@ -92,10 +92,10 @@ def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3, methods=METHO
                 maxs.append(ct.max_s)
                 summary = summarise_run(run)
             if controller == "proposed":
-                gap = summary["governor"]["gap_max"]
+                gap = summary.governor.gap_max
             exc = max(
-                summary["input_violations"]["u"]["all"]["largest"],
-                summary["input_violations"]["q"]["all"]["largest"],
+                summary.input_violations.u.all.largest,
+                summary.input_violations.q.all.largest,
             )
             rows.append(
                 {
@@ -111,7 +111,7 @@ def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3, methods=METHO
                     "max_us": float(np.max(maxs) * 1e6),
                     "max_rel_gap": gap,
                     "input_excess": exc,
-                    "final_norm": summary["tracking"]["final_norm"],
+                    "final_norm": summary.tracking.final_norm,
                 }
             )
     table = pd.DataFrame(rows)

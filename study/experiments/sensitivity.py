@@ -119,13 +119,13 @@ def evaluate(sc: Scenario, duration: float | None = None) -> list[dict]:
     """The claims of one scenario variant: one row per claim (verdict and figure)."""
     from study.experiments import analysis as an
     from study.experiments.claims import evaluate_claims
-    from study.sim.metrics import jsonable, summarise_run
+    from study.sim.metrics import summarise_run
     from study.sim.simulate import simulate
 
     if duration is not None:
         sc = sc.with_overrides({"simulation.duration": duration})
     runs = {c: simulate(sc, c) for c in ("proposed", "eso", "pi")}
-    summaries = {c: jsonable(summarise_run(r)) for c, r in runs.items()}
+    summaries = {c: summarise_run(r) for c, r in runs.items()}
     g = sc.gains
     channels = {
         ch: {**an.guideline(k1, k2, k), "gain": k}

@@ -205,13 +205,13 @@ def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
         axs[-1].set(xlabel=r"$t$ (s)")
         axs[0].set_title("Fig. 4: path-following errors (proposed)")
         save(fig, folder, "fig4_errors")
-    s = jsonable(summarise_run(runs["proposed"]))
+    s = summarise_run(runs["proposed"])
     out.append(
         (
             "fig4_errors",
             f"Errors of the proposed controller (Fig. 4). ||e|| enters the "
-            f"{s['tracking']['band']} band at {fmt(s['tracking']['time_to_band_s'])} s and "
-            f"ends at {fmt(s['tracking']['final_norm'])}; the grey band is the sudden-change "
+            f"{s.tracking.band} band at {fmt(s.tracking.time_to_band_s)} s and "
+            f"ends at {fmt(s.tracking.final_norm)}; the grey band is the sudden-change "
             f"window.",
         )
     )
@@ -233,7 +233,7 @@ def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
             "fig5_sigma",
             f"The total uncertainty (12), with the nominal masses, against "
             f"the ESO's estimate (Fig. 5): relative RMS error after 5 s "
-            f"{fmt(s['eso']['u']['relative'])} (surge), {fmt(s['eso']['q']['relative'])} "
+            f"{fmt(s.eso.u.relative)} (surge), {fmt(s.eso.q.relative)} "
             f"(pitch).",
         )
     )
@@ -255,11 +255,9 @@ def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
         axs[-1].set(xlabel=r"$t$ (s)")
         axs[0].set_title("Fig. 6: commanded, optimal and actual speeds")
         save(fig, folder, "fig6_speeds")
-    v, gov = s["velocity"], s["governor"]
-    cmd_excess = max(v["u_c"]["transient"]["largest"], v["q_c"]["transient"]["largest"])
-    gov_excess = max(
-        gov["max_u_o_excess_of_20_when_feasible"], gov["max_q_o_excess_of_20_when_feasible"]
-    )
+    v, gov = s.velocity, s.governor
+    cmd_excess = max(v.u_c.transient.largest, v.q_c.transient.largest)
+    gov_excess = max(gov.max_u_o_excess_of_20_when_feasible, gov.max_q_o_excess_of_20_when_feasible)
     out.append(
         (
             "fig6_speeds",
@@ -284,7 +282,7 @@ def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
         ax.set(xlabel=r"$t$ (s)", ylabel=r"$\|e\|$ (m, rad)", title="Fig. 7: error norms")
         ax.legend(ncol=2)
         save(fig, folder, "fig7_error_norms")
-    tb = {c: jsonable(summarise_run(r))["tracking"]["time_to_band_s"] for c, r in runs.items()}
+    tb = {c: summarise_run(r).tracking.time_to_band_s for c, r in runs.items()}
     out.append(
         (
             "fig7_error_norms",
@@ -321,8 +319,7 @@ def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
             axs[-1].set(xlabel=r"$t$ (s)")
             save(fig, folder, f"fig{no}_tau_{ch}")
         exc = {
-            c: jsonable(summarise_run(r))["input_violations"][ch]["all"]["largest"]
-            for c, r in runs.items()
+            c: getattr(summarise_run(r).input_violations, ch).all.largest for c, r in runs.items()
         }
         out.append(
             (
@@ -406,7 +403,7 @@ def _env(extra: dict) -> pd.DataFrame:
 def _closed_loops(sc: Scenario, work: Path) -> tuple[dict, dict, list]:
     """The three controllers on the paper scenario: runs, summaries, the figures of Sec. IV."""
     runs = {c: simulate(sc, c) for c in ("proposed", "eso", "pi")}
-    summaries = {c: jsonable(summarise_run(r)) for c, r in runs.items()}
+    summaries = {c: summarise_run(r) for c, r in runs.items()}
     figs = _paper_figures(sc, runs, work)
     write_csv(work / "controllers.csv", _controllers_table(summaries), float_format="%.6g")
     return runs, summaries, figs
@@ -422,14 +419,14 @@ def _mpc(sc: Scenario, proposed, work: Path, quick: bool) -> tuple[dict, dict | 
         msc = sc.with_overrides({"simulation.duration": 5.0}) if quick else sc
         for c in ("mpc", "mpc-oracle"):
             mpc_runs[c] = simulate(msc, c)
-            summaries[c] = jsonable(summarise_run(mpc_runs[c]))
+            summaries[c] = summarise_run(mpc_runs[c])
         isc = msc.with_overrides(
             {
                 "mpc.solver": "ipopt",
                 "simulation.duration": min(msc.simulation.duration, 2.0 if quick else 30.0),
             }
         )
-        ipopt = jsonable(summarise_run(simulate(isc, "mpc")))
+        ipopt = summarise_run(simulate(isc, "mpc"))
         mpc_fig = [_mpc_figure(sc, {"proposed": proposed, **mpc_runs}, work)]
     except ImportError:
         ipopt, mpc_fig = None, []
@@ -544,17 +541,17 @@ def _scenarios(sets: dict, work: Path, quick: bool) -> pd.DataFrame:
             s_ = s_.with_overrides({"simulation.duration": 20.0})
         possible = vehicle_at_cruise(s_)["physically_possible"]
         for c in ("proposed", "eso"):
-            sm = jsonable(summarise_run(simulate(s_, c)))
+            sm = summarise_run(simulate(s_, c))
             scen_rows.append(
                 {
                     "scenario": name,
                     "controller": CONTROLLER_NAMES[c],
                     "possible": possible,
-                    "final_norm": sm["tracking"]["final_norm"],
-                    "time_to_band_s": sm["tracking"]["time_to_band_s"],
-                    "tau_u_excess_N": sm["input_violations"]["u"]["all"]["largest"],
-                    "tau_q_excess_Nm": sm["input_violations"]["q"]["all"]["largest"],
-                    "diverged_at_s": sm["diverged_at_s"],
+                    "final_norm": sm.tracking.final_norm,
+                    "time_to_band_s": sm.tracking.time_to_band_s,
+                    "tau_u_excess_N": sm.input_violations.u.all.largest,
+                    "tau_q_excess_Nm": sm.input_violations.q.all.largest,
+                    "diverged_at_s": sm.diverged_at_s,
                 }
             )
     scen_df = pd.DataFrame(scen_rows)
@@ -623,24 +620,24 @@ def compute(
 def _controllers_table(summaries: dict) -> pd.DataFrame:
     rows = []
     for c, s in summaries.items():
-        tr, v, a = s["tracking"], s["input_violations"], s["actuator"]
+        tr, v, a = s.tracking, s.input_violations, s.actuator
         rows.append(
             {
                 "controller": CONTROLLER_NAMES.get(c, c),
-                "final_norm": tr["final_norm"],
-                "time_to_band_s": tr["time_to_band_s"],
-                "norm_iae": tr["norm_iae"],
-                "tau_u_excess_N": v["u"]["all"]["largest"],
-                "tau_q_excess_Nm": v["q"]["all"]["largest"],
-                "tau_u_excess_window_N": v["u"]["window"]["largest"],
-                "tau_q_excess_window_Nm": v["q"]["window"]["largest"],
-                "tau_q_rms_above_1hz_Nm": a["q"]["rms_above_1hz"],
-                "tau_q_rms_slew_Nm_s": a["q"]["rms_slew"],
-                "tau_q_at_bound_share": a["q"]["at_bound_share"],
-                "eso_rel_error_u": s["eso"]["u"]["relative"],
-                "eso_rel_error_q": s["eso"]["q"]["relative"],
-                "control_time_p50_us": (s["control_time"]["p50_s"] or 0) * 1e6,
-                "control_time_p99_us": (s["control_time"]["p99_s"] or 0) * 1e6,
+                "final_norm": tr.final_norm,
+                "time_to_band_s": tr.time_to_band_s,
+                "norm_iae": tr.norm_iae,
+                "tau_u_excess_N": v.u.all.largest,
+                "tau_q_excess_Nm": v.q.all.largest,
+                "tau_u_excess_window_N": v.u.window.largest,
+                "tau_q_excess_window_Nm": v.q.window.largest,
+                "tau_q_rms_above_1hz_Nm": a.q.rms_above_1hz,
+                "tau_q_rms_slew_Nm_s": a.q.rms_slew,
+                "tau_q_at_bound_share": a.q.at_bound_share,
+                "eso_rel_error_u": s.eso.u.relative,
+                "eso_rel_error_q": s.eso.q.relative,
+                "control_time_p50_us": (s.control_time.p50_s or 0) * 1e6,
+                "control_time_p99_us": (s.control_time.p99_s or 0) * 1e6,
             }
         )
     return pd.DataFrame(rows)
@@ -841,7 +838,7 @@ def _section_setup(d: ReportData) -> list[str]:
     sc = d.scenario
     doc: list[str] = []
     veh = d.analysis.vehicle
-    g = d.summaries["proposed"]["governor"]
+    g = d.summaries["proposed"].governor
     ch = d.analysis.channels
     doc += [
         "## 3. The set-up, and the claims as verdicts",
@@ -859,10 +856,10 @@ def _section_setup(d: ReportData) -> list[str]:
         f"the proposed law acts with k_u = {fmt(ch['u']['effective_gain'])} and k_q = "
         f"{fmt(ch['q']['effective_gain'])} when nothing binds (nominal "
         f"{fmt(ch['u']['gain'])}, {fmt(ch['q']['gain'])}). The energy bound "
-        f"{fmt(sc.governor.e_max)} J is active in {fmt(100 * g['energy_active_share'])} % of "
+        f"{fmt(sc.governor.e_max)} J is active in {fmt(100 * g.energy_active_share)} % of "
         f"the periods; some constraint moves the answer in "
-        f"{fmt(100 * g['constraint_active_share'])} %. Statuses: "
-        + ", ".join(f"{k} {v}" for k, v in g["status_counts"].items())
+        f"{fmt(100 * g.constraint_active_share)} %. Statuses: "
+        + ", ".join(f"{k} {v}" for k, v in g.status_counts.items())
         + ".",
         "",
         "**Claims.** Each verdict follows the rule beside it, from this run's numbers "
@@ -933,20 +930,18 @@ def _section_mpc(d: ReportData) -> list[str]:
             rows.append(
                 {
                     "method": label,
-                    "final ||e||": s["tracking"]["final_norm"],
-                    "to band (s)": s["tracking"]["time_to_band_s"],
+                    "final ||e||": s.tracking.final_norm,
+                    "to band (s)": s.tracking.time_to_band_s,
                     "input excess": max(
-                        s["input_violations"]["u"]["all"]["largest"],
-                        s["input_violations"]["q"]["all"]["largest"],
+                        s.input_violations.u.all.largest,
+                        s.input_violations.q.all.largest,
                     ),
-                    "velocity excess": max(
-                        s["velocity"]["u"]["all"]["largest"], s["velocity"]["q"]["all"]["largest"]
-                    ),
-                    "p99 time (ms)": (s["control_time"]["p99_s"] or 0) * 1e3,
+                    "velocity excess": max(s.velocity.u.all.largest, s.velocity.q.all.largest),
+                    "p99 time (ms)": (s.control_time.p99_s or 0) * 1e3,
                     "tuning values": tuning,
                 }
             )
-        mp = m["mpc"]
+        mp = m.mpc
         doc += [
             "## 6. Governor and network against MPC",
             "",
@@ -958,14 +953,14 @@ def _section_mpc(d: ReportData) -> list[str]:
             "",
             markdown_table(pd.DataFrame(rows)),
             "",
-            f"The MPC's velocity slacks were active in {mp['slack_active_steps']} periods "
-            f"(largest {fmt(mp['slack_max'])}); statuses "
-            + ", ".join(f"{k} {v}" for k, v in mp["status_counts"].items())
+            f"The MPC's velocity slacks were active in {mp.slack_active_steps} periods "
+            f"(largest {fmt(mp.slack_max)}); statuses "
+            + ", ".join(f"{k} {v}" for k, v in mp.status_counts.items())
             + "."
             + (
                 f" IPOPT to convergence on the finer grid (the reference, "
-                f"{fmt(d.mpc_ipopt['steps'] * sc.simulation.dt)} s): p99 "
-                f"{fmt((d.mpc_ipopt['control_time']['p99_s'] or 0) * 1e3)} ms per period."
+                f"{fmt(d.mpc_ipopt.steps * sc.simulation.dt)} s): p99 "
+                f"{fmt((d.mpc_ipopt.control_time.p99_s or 0) * 1e3)} ms per period."
                 if d.mpc_ipopt
                 else ""
             ),

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from study.control.governor import GovernorStatus
+from study.sim.summary import RunSummary
 from study.sim.timing import control_time_stats
 
 __all__ = [
@@ -114,8 +115,9 @@ def _tracking(t: np.ndarray, cols: dict, dt: float) -> dict:
     return out
 
 
-def summarise_run(run) -> dict:
-    """The ``summary.json`` of one run (plain JSON types after :func:`jsonable`).
+def summarise_run(run) -> RunSummary:
+    """The summary of one run: a :class:`~study.sim.summary.RunSummary` (``summary.json`` is
+    its :meth:`~study.sim.summary.RunSummary.to_dict`, through :func:`jsonable`).
 
     A diverged run is summarised over its finite part, with ``diverged_at_s`` set.
     """
@@ -222,7 +224,7 @@ def summarise_run(run) -> dict:
             "slack_active_steps": int((slack > 1e-9).sum()),
             "slack_max": float(slack.max()) if slack.size else 0.0,
         }
-    return out
+    return RunSummary.from_dict(out)
 
 
 def _counts(values: np.ndarray) -> dict[str, int]:
@@ -274,6 +276,8 @@ def _governor(sc, cols, exc, speed, masks) -> dict:
 
 def jsonable(obj: Any) -> Any:
     """Plain JSON types: NaN and infinities become ``None`` (JSON has neither)."""
+    if isinstance(obj, RunSummary):
+        return jsonable(obj.to_dict())
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
