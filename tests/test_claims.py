@@ -86,3 +86,104 @@ def test_run_properties_use_the_governor_figure_for_the_proposed(base):
     e = copy.deepcopy(base["eso"])
     e["input_violations"]["q"]["all"]["largest"] = 5.0
     assert not run_properties(RunSummary.from_dict(e))["input_bounds_kept"]
+
+
+def test_c2_band_fifth_thresholds(base):
+    s = copy.deepcopy(base)
+    s["proposed"]["tracking"]["norm_max_last20"] = BAND / 5  # on the holds edge
+    assert verdicts(s)["C2"] == "holds"
+    s["proposed"]["tracking"]["norm_max_last20"] = BAND / 5 * 1.001
+    assert verdicts(s)["C2"] == "partly"
+    s["proposed"]["tracking"]["norm_max_last20"] = BAND
+    assert verdicts(s)["C2"] == "partly"
+    s["proposed"]["tracking"]["norm_max_last20"] = BAND * 1.001
+    assert verdicts(s)["C2"] == "fails"
+
+
+def _eso(s, overall, window):
+    for ch in ("u", "q"):
+        s["proposed"]["eso"][ch]["relative"] = overall
+        s["proposed"]["eso"][ch]["window"]["relative"] = window
+
+
+def test_c3_relative_error_thresholds(base):
+    s = copy.deepcopy(base)
+    _eso(s, 0.2, 0.3)  # both on the holds edge
+    assert verdicts(s)["C3"] == "holds"
+    _eso(s, 0.2, 0.31)
+    assert verdicts(s)["C3"] == "partly"
+    _eso(s, 0.5, 0.6)
+    assert verdicts(s)["C3"] == "partly"
+    _eso(s, 0.51, 0.6)
+    assert verdicts(s)["C3"] == "fails"
+    _eso(s, None, 0.1)  # no sigma to compare with: not evidence of accuracy
+    assert verdicts(s)["C3"] == "fails"
+
+
+def test_c4_commands_against_governor_output(base):
+    s = copy.deepcopy(base)
+    v, g = s["proposed"]["velocity"], s["proposed"]["governor"]
+    v["u_c"]["transient"]["largest"] = 2 * EXCESS_TOL
+    v["q_c"]["transient"]["largest"] = 0.0
+    g["max_u_o_excess_of_20_when_feasible"] = g["max_q_o_excess_of_20_when_feasible"] = 0.0
+    assert verdicts(s)["C4"] == "holds"
+    v["u_c"]["transient"]["largest"] = EXCESS_TOL  # not beyond the tolerance
+    assert verdicts(s)["C4"] == "partly"
+    g["max_q_o_excess_of_20_when_feasible"] = 2 * EXCESS_TOL
+    assert verdicts(s)["C4"] == "fails"
+
+
+def test_c5_window_rule(base):
+    s = copy.deepcopy(base)
+    for c, x in (("eso", 2 * EXCESS_TOL), ("proposed", 0.0)):
+        for ch in ("u", "q"):
+            s[c]["input_violations"][ch]["window"]["largest"] = x
+    g = s["proposed"]["governor"]
+    g["window_max_modification_u"], g["window_max_modification_q"] = 2e-6, 0.0
+    assert verdicts(s)["C5"] == "holds"
+    g["window_max_modification_u"] = 1e-6  # the governor changed nothing that counts
+    assert verdicts(s)["C5"] == "partly"
+    s["proposed"]["input_violations"]["q"]["window"]["largest"] = 2 * EXCESS_TOL
+    assert verdicts(s)["C5"] == "fails"
+
+
+def _bands(s, proposed, eso, pi):
+    for c, t in (("proposed", proposed), ("eso", eso), ("pi", pi)):
+        s[c]["tracking"]["time_to_band_s"] = t
+
+
+def test_c6_both_baselines_faster(base):
+    s = copy.deepcopy(base)
+    _bands(s, 18.0, 10.0, 13.0)
+    assert verdicts(s)["C6"] == "holds"
+    _bands(s, 18.0, 10.0, 18.0)  # a tie is not faster
+    assert verdicts(s)["C6"] == "partly"
+    _bands(s, 18.0, None, 19.0)  # never in the band is never faster
+    assert verdicts(s)["C6"] == "fails"
+    _bands(s, None, 30.0, None)  # the proposed never enters: any entry is earlier
+    assert verdicts(s)["C6"] == "partly"
+
+
+def test_c7_iae_and_band(base):
+    s = copy.deepcopy(base)
+    s["eso"]["tracking"]["norm_iae"], s["pi"]["tracking"]["norm_iae"] = 2.0, 3.0
+    _bands(s, 18.0, 10.0, 10.0)  # a tie in the band counts as no later
+    assert verdicts(s)["C7"] == "holds"
+    s["eso"]["tracking"]["norm_iae"] = 3.0  # equal IAE is not smaller
+    assert verdicts(s)["C7"] == "partly"
+    _bands(s, 18.0, 12.0, 10.0)
+    assert verdicts(s)["C7"] == "fails"
+
+
+def test_c10_time_against_the_period(base):
+    s = copy.deepcopy(base)
+    dt = s["proposed"]["dt"]
+    ct = s["proposed"]["control_time"]
+    ct["p99_s"] = 0.1 * dt  # on the holds edge
+    assert verdicts(s)["C10"] == "holds"
+    ct["p99_s"] = 0.1 * dt * 1.001
+    assert verdicts(s)["C10"] == "partly"
+    ct["p99_s"] = dt * 1.001
+    assert verdicts(s)["C10"] == "fails"
+    ct["p99_s"] = None  # untimed: no evidence
+    assert verdicts(s)["C10"] == "fails"

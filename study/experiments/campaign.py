@@ -520,6 +520,26 @@ _QUANTILE_METRICS = {
 }
 
 
+def _check_metric_names() -> None:
+    """Every quantile column is a RunSummary field: a renamed field fails here, at import."""
+    from study.sim.summary import flat_columns
+
+    known = {f"m.{c}" for c in flat_columns(governor=True, mpc=True)}
+    missing = sorted(set(_QUANTILE_METRICS) - known)
+    if missing:
+        raise RuntimeError(f"campaign metrics name no RunSummary field: {', '.join(missing)}")
+
+
+_check_metric_names()
+
+
+def _holds(g: pd.DataFrame, column: str) -> np.ndarray:
+    """A property column as booleans; missing values and a missing column count as False."""
+    if column not in g:
+        return np.zeros(len(g), dtype=bool)
+    return g[column].astype("boolean").fillna(False).to_numpy(dtype=bool)
+
+
 def _auc(x: np.ndarray, bad: np.ndarray) -> float:
     """P(x_bad > x_good) + P(=)/2: 0.5 when x says nothing about failure."""
     a, b = x[bad], x[~bad]
@@ -552,7 +572,7 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
         entry["hold_rates"] = rates
         q = {}
         for m, label in _QUANTILE_METRICS.items():
-            if m in g:
+            if m in g:  # absent only when no run of this controller finished
                 x = pd.to_numeric(g[m], errors="coerce").to_numpy(dtype=float)
                 x = x[np.isfinite(x)]
                 if x.size:
@@ -563,17 +583,12 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
                         "max": float(x.max()),
                     }
         entry["quantiles"] = q
+        # a run without the property (an error row) counts as failing it, never as holding
         bad = (
-            (g["status"] != "ok")
-            | ~g.get("p.tracked", pd.Series(True, index=g.index))
-            .astype("boolean")
-            .fillna(False)
-            .to_numpy(dtype=bool)
-            | ~g.get("p.input_bounds_kept", pd.Series(True, index=g.index))
-            .astype("boolean")
-            .fillna(False)
-            .to_numpy(dtype=bool)
-        ).to_numpy(dtype=bool)
+            (g["status"] != "ok").to_numpy(dtype=bool)
+            | ~_holds(g, "p.tracked")
+            | ~_holds(g, "p.input_bounds_kept")
+        )
         entry["failures"] = int(bad.sum())
         assoc = []
         for s in samples:
