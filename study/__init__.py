@@ -13,6 +13,7 @@ from study.control.controllers import Controller, ControllerSetup, ControlOutput
 from study.model.scenario import Scenario, ScenarioError, load_scenario
 from study.registry import (
     register_controller,
+    register_guidance,
     register_path,
     register_vehicle,
 )
@@ -31,6 +32,7 @@ __all__ = [
     "build_loop",
     "load_scenario",
     "register_controller",
+    "register_guidance",
     "register_path",
     "register_vehicle",
     "simulate",

@@ -1,5 +1,5 @@
-"""Names to factories: the one place every entry point looks up a controller, vehicle or path
-(solvers have theirs in :mod:`solvers.registry`).
+"""Names to factories: the one place every entry point looks up a controller, vehicle, path or
+guidance law (solvers have theirs in :mod:`solvers.registry`).
 
 Each registry maps a name to a factory, called like :func:`solvers.register_solver`'s (a class
 is a factory). Built-ins are named here as ``"module:attribute"`` and imported on first use, so
@@ -18,6 +18,8 @@ vehicle       ``factory(scenario)``: a                             ``[vehicle] m
               :class:`study.model.vehicle.VehicleProtocol`
 path          ``factory(path_spec)``: a                            ``[path] kind``
               :class:`study.model.path.PathProtocol`
+guidance      ``factory(scenario)``: a                             ``[gains] guidance``
+              :class:`study.control.guidance.GuidanceLaw`
 ============  ==================================================  =============================
 
 Examples
@@ -49,11 +51,13 @@ from study.errors import StudyError
 
 __all__ = [
     "CONTROLLERS",
+    "GUIDANCE",
     "PATHS",
     "VEHICLES",
     "Registry",
     "UnknownName",
     "register_controller",
+    "register_guidance",
     "register_path",
     "register_vehicle",
 ]
@@ -150,6 +154,8 @@ CONTROLLERS = Registry(
         "mpc-oracle": "study.control.mpc:MpcOracle",
     },
 )
+# the built-in "los" is the compiled kernel (9); a registered law runs in the Python loop
+GUIDANCE = Registry("guidance", {"los": "study.control.guidance:commands"})
 VEHICLES = Registry("vehicle", {"remus-vertical": "study.model.vehicle:ScenarioVehicle"})
 PATHS = Registry(
     "path",
@@ -174,3 +180,8 @@ def register_vehicle(name: str, factory: Callable[[Any], Any], *, replace: bool 
 def register_path(name: str, factory: Callable[[Any], Any], *, replace: bool = False) -> None:
     """Register a path kind: ``factory(path_spec)`` returns a ``PathProtocol`` object."""
     PATHS.register(name, factory, replace=replace)
+
+
+def register_guidance(name: str, factory: Callable[[Any], Any], *, replace: bool = False) -> None:
+    """Register a guidance law: ``factory(scenario)`` returns a ``GuidanceLaw`` object."""
+    GUIDANCE.register(name, factory, replace=replace)

@@ -14,7 +14,7 @@ from study.cli import main
 from study.errors import StudyError
 from study.model.kinematics import rk4_step
 from study.model.vehicle import rhs, rk4, vehicle_params
-from study.registry import CONTROLLERS, PATHS, VEHICLES, UnknownName
+from study.registry import CONTROLLERS, GUIDANCE, PATHS, VEHICLES, UnknownName
 from study.sim import loop as lp
 from study.sim.loop import CompiledController, Control, S
 
@@ -231,3 +231,48 @@ def test_a_plugin_controller_runs_in_a_campaign(tmp_path, monkeypatch, capsys):
     table = runs_table(out)
     assert sorted(table["controller"].unique()) == ["eso", "half-pitch-gain"]
     assert (table["status"] == "ok").all() and len(table) == 4
+
+
+class HoldSpeed:
+    """Guidance that asks for 0.2 m/s, zero pitch rate and the path angle; moves chi at 0.1/s."""
+
+    def __init__(self, sc):
+        pass
+
+    def reset(self, setup):
+        self.resets = 1
+
+    def commands(self, g):
+        from study.control.guidance import GuidanceCommand
+
+        return GuidanceCommand(u_c=0.2, q_c=0.0, theta_c=g.theta_d, chi_rate=0.1)
+
+
+def test_a_registered_guidance_law_drives_the_built_in_laws(registered):
+    from study.control.guidance import wrap
+
+    registered(GUIDANCE, "hold-speed", HoldSpeed)
+    sc = study.load_scenario("paper", {"simulation.duration": 20.0, "gains.guidance": "hold-speed"})
+    run = study.simulate(sc, "eso")
+    log = run.log
+    assert run.loop == "python"
+    assert (log["u_c"] == 0.2).all() and (log["q_c"] == 0.0).all()
+    np.testing.assert_array_equal(log["theta_c"], log["theta_d"])
+    np.testing.assert_array_equal(
+        log["theta_e"], [wrap(a - b) for a, b in zip(log["theta"], log["theta_d"], strict=True)]
+    )
+    # the law's chi_rate moves the path parameter: chi = chi0 + 0.1 t (forward Euler of a
+    # constant rate is exact but for the round-off of the sum: 2000 additions to |chi| <= 10,
+    # each off by at most half an ulp, 2000 * 10 * 1.1e-16 = 2.2e-12)
+    np.testing.assert_allclose(log["chi"], sc.path.chi0 + 0.1 * log["t"], rtol=0, atol=2.3e-12)
+    # law (17) with the ESO tracks u_c: e_u decays at k_u = 2/s, so after 20 s it is tiny
+    # against the disturbance's share (sigma 0.05 N over m_u 31 kg: ~1e-3 m/s)
+    assert abs(log["u"].iloc[-1] - 0.2) < 5e-3
+    prop = study.simulate(sc, "proposed")  # the governor on the law's commands
+    assert prop.loop == "python" and set(prop.log["governor_status"]) <= {
+        "optimal",
+        "relaxed_velocity",
+        "relaxed_energy",
+    }
+    with pytest.raises(StudyError, match="did you mean 'los'"):
+        study.load_scenario("paper", {"gains.guidance": "loss"})

@@ -14,7 +14,8 @@ high-frequency gain 1/T into q_c.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numba
 import numpy as np
@@ -25,6 +26,9 @@ from study.model.scenario import Gains, PathSpec
 __all__ = [
     "Commands",
     "Geometry",
+    "GuidanceCommand",
+    "GuidanceInput",
+    "GuidanceLaw",
     "GuidanceParams",
     "commands",
     "filter_step",
@@ -176,3 +180,61 @@ def commands(
 def path_update(gp: GuidanceParams, chi: float, chi_s: float, x_e: float) -> tuple[float, float]:
     """One period of chi' = v_s - chi_s (7) and the filtered chi_s' = -k_chi (chi_s + mu x_e)."""
     return chi + gp.dt * (gp.v_s - chi_s), chi_s - gp.dt * gp.k_chi * (chi_s + gp.mu * x_e)
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceInput:
+    """What a guidance law may use in one period (SI units, z down, angles in rad).
+
+    The path point and the errors (5) are the built-in geometry's; ``u_hat_e``, ``q_hat_e``
+    are the governor's estimated inner-loop errors of (7) (zero for the baselines).
+    """
+
+    t: float
+    dt: float
+    x: float
+    z: float
+    theta: float
+    u: float
+    w: float
+    q: float
+    chi: float
+    x_d: float
+    z_d: float
+    theta_d: float
+    dtheta_d: float
+    u_d_star: float
+    x_e: float
+    z_e: float
+    beta: float
+    v_s: float
+    u_hat_e: float
+    q_hat_e: float
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceCommand:
+    """A guidance law's answer: the speed and pitch-rate commands and its pitch reference.
+
+    ``chi_rate`` NaN keeps the path update (7); a number moves chi at that rate instead.
+    """
+
+    u_c: float
+    q_c: float
+    theta_c: float
+    theta_dot_c: float = math.nan
+    chi_rate: float = math.nan
+
+
+@runtime_checkable
+class GuidanceLaw(Protocol):
+    """A guidance law the loop runs in place of the LOS (9) (registry ``guidance``).
+
+    ``reset(setup)`` is called once with the controller's set-up (no hidden plant);
+    ``commands(g)`` maps a :class:`GuidanceInput` to a :class:`GuidanceCommand` each period.
+    Selected by the scenario's ``[gains] guidance``; it runs in the Python loop.
+    """
+
+    def reset(self, setup) -> None: ...
+
+    def commands(self, g: GuidanceInput) -> GuidanceCommand: ...

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from study.errors import StudyError
-from study.registry import PATHS, VEHICLES, did_you_mean
+from study.registry import GUIDANCE, PATHS, VEHICLES, did_you_mean
 
 __all__ = [
     "MAX_STEPS",
@@ -183,6 +183,8 @@ class Gains:
     theta_dot_mode: str = _f("theta_dot_mode")  # analytic | dirty
     beta_filter: float = _f("positive", "s")  # analytic: time constant of the beta_dot filter
     theta_dot_filter: float = _f("positive", "s")  # dirty: time constant of d/dt theta_c
+    # the guidance law: "los" is (5)-(9) compiled; a registered one (study.registry.GUIDANCE)
+    guidance: str = _f("guidance_law", "", "los")
 
 
 @dataclass(frozen=True)
@@ -294,7 +296,7 @@ _CHOICES = {
 }
 _OPTIONAL_TABLES = {"mpc"}
 # rules whose values are registry names (plugins may add to them)
-_REGISTERED = {"path_kind": PATHS, "vehicle_model": VEHICLES}
+_REGISTERED = {"path_kind": PATHS, "vehicle_model": VEHICLES, "guidance_law": GUIDANCE}
 
 
 def scenario_names() -> list[str]:

@@ -245,11 +245,24 @@ def baseline_commands(P: LoopParams, X: np.ndarray, s: Sensed) -> Commands:
 
 
 @numba.njit(cache=True)
-def governor_pose(P: LoopParams, X: np.ndarray, s: Sensed) -> tuple[Commands, Box, np.ndarray]:
-    """Guidance (9) with u_hat_e = u_hat - u_o, the box (21) and the packed problem (22)."""
-    cmd = commands(
+def governor_commands(P: LoopParams, X: np.ndarray, s: Sensed) -> Commands:
+    """Guidance (9) with the estimated inner-loop errors u_hat_e = u_hat - u_o (7)."""
+    return commands(
         P.guidance, s.pp, s.geo, X[S.THETA], s.rate, X[S.U_HAT] - X[S.U_O], X[S.Q_HAT] - X[S.Q_O]
     )
+
+
+@numba.njit(cache=True)
+def governor_pose(P: LoopParams, X: np.ndarray, s: Sensed) -> tuple[Commands, Box, np.ndarray]:
+    """Guidance (9) with u_hat_e = u_hat - u_o, the box (21) and the packed problem (22)."""
+    return governor_pose_with(P, X, s, governor_commands(P, X, s))
+
+
+@numba.njit(cache=True)
+def governor_pose_with(
+    P: LoopParams, X: np.ndarray, s: Sensed, cmd: Commands
+) -> tuple[Commands, Box, np.ndarray]:
+    """The box (21) and the packed problem (22) for commands ``cmd`` (any guidance law's)."""
     u, q = X[S.U], X[S.Q]
     box = admissible_box(P.governor, P.bounds, s.sb, u, q, X[S.SIGMA_U_HAT], X[S.SIGMA_Q_HAT])
     return cmd, box, pose(P.governor, box, u, q, cmd.u_c, cmd.q_c)
@@ -305,7 +318,15 @@ def governor_apply(
 @numba.njit(cache=True)
 def control_proposed(P: LoopParams, X: np.ndarray, s: Sensed, capture: np.ndarray) -> Control:
     """The proposed controller with the compiled solver: pose, solve, apply."""
-    cmd, box, d = governor_pose(P, X, s)
+    return control_proposed_with(P, X, s, governor_commands(P, X, s), capture)
+
+
+@numba.njit(cache=True)
+def control_proposed_with(
+    P: LoopParams, X: np.ndarray, s: Sensed, cmd: Commands, capture: np.ndarray
+) -> Control:
+    """:func:`control_proposed` on commands ``cmd`` (a registered guidance law's)."""
+    cmd, box, d = governor_pose_with(P, X, s, cmd)
     if capture.shape[0] == CAPTURE_WIDTH:
         capture_fields(P, X, cmd, box, capture)
     r0, r1, y, it, conv = math.nan, math.nan, math.nan, 0, True
@@ -347,7 +368,12 @@ def _baseline_control(cmd, tau_u: float, tau_q: float) -> Control:
 @numba.njit(cache=True)
 def control_eso(P: LoopParams, X: np.ndarray, s: Sensed, capture: np.ndarray) -> Control:
     """The ESO-based baseline: law (17) with u_o = u_c, q_o = q_c."""
-    cmd = baseline_commands(P, X, s)
+    return eso_from_commands(P, X, baseline_commands(P, X, s))
+
+
+@numba.njit(cache=True)
+def eso_from_commands(P: LoopParams, X: np.ndarray, cmd: Commands) -> Control:
+    """Law (17) on commands ``cmd`` (the LOS of (9), or a registered guidance law's)."""
     gp = P.governor
     tau_u = eso_law(P.m_u, gp.k_u, X[S.U], cmd.u_c, X[S.SIGMA_U_HAT])
     tau_q = eso_law(P.m_q, gp.k_q, X[S.Q], cmd.q_c, X[S.SIGMA_Q_HAT])
@@ -357,7 +383,12 @@ def control_eso(P: LoopParams, X: np.ndarray, s: Sensed, capture: np.ndarray) ->
 @numba.njit(cache=True)
 def control_pi(P: LoopParams, X: np.ndarray, s: Sensed, capture: np.ndarray) -> Control:
     """The PI baseline of Sec. IV on the commands (9)."""
-    cmd = baseline_commands(P, X, s)
+    return pi_from_commands(P, X, baseline_commands(P, X, s))
+
+
+@numba.njit(cache=True)
+def pi_from_commands(P: LoopParams, X: np.ndarray, cmd: Commands) -> Control:
+    """The PI law on commands ``cmd``; its integrators live in ``X``."""
     tau_u, X[S.INT_U] = pi_law(P.kp_u, P.ki_u, P.dt, X[S.INT_U], X[S.U], cmd.u_c)
     tau_q, X[S.INT_Q] = pi_law(P.kp_q, P.ki_q, P.dt, X[S.INT_Q], X[S.Q], cmd.q_c)
     return _baseline_control(cmd, tau_u, tau_q)

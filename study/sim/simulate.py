@@ -28,7 +28,14 @@ from study.control.controllers import (
     controller_setup,
 )
 from study.control.governor import GovernorStatus, bounds_params, governor_params
-from study.control.guidance import guidance_params
+from study.control.guidance import (
+    Commands,
+    GuidanceCommand,
+    GuidanceInput,
+    GuidanceLaw,
+    guidance_params,
+    wrap,
+)
 from study.control.observer import eso_channel_params
 from study.errors import StudyError
 from study.model.disturbance import disturbance_sequence
@@ -36,7 +43,7 @@ from study.model.kinematics import kinetics, rk4_step
 from study.model.path import PathProtocol, path_params
 from study.model.scenario import Scenario
 from study.model.vehicle import VehicleProtocol, hydrodynamics, vehicle_params
-from study.registry import CONTROLLERS, PATHS, VEHICLES
+from study.registry import CONTROLLERS, GUIDANCE, PATHS, VEHICLES
 from study.sim import loop as lp
 
 __all__ = [
@@ -155,9 +162,16 @@ class _PythonGovernor:
         self.warm: tuple | None = None
 
     def control(
-        self, P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, capture: np.ndarray
+        self,
+        P: lp.LoopParams,
+        X: np.ndarray,
+        s: lp.Sensed,
+        capture: np.ndarray,
+        cmd: Commands | None = None,
     ) -> lp.Control:
-        cmd, box, d = lp.governor_pose(P, X, s)
+        if cmd is None:
+            cmd = lp.governor_commands(P, X, s)
+        cmd, box, d = lp.governor_pose_with(P, X, s, cmd)
         fields = np.empty(lp.CAPTURE_WIDTH)
         lp.capture_fields(P, X, cmd, box, fields)
         if capture.shape[0]:
@@ -174,8 +188,14 @@ class _PythonGovernor:
         return lp.governor_apply(P, X, cmd, box, d, r0, r1, y, it, converged)
 
 
-def _measurement(P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int) -> Measurement:
-    cmd = lp.baseline_commands(P, X, s)
+def _measurement(
+    P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int, cmd: Commands | None = None
+) -> Measurement:
+    theta_c = None
+    if cmd is None:
+        cmd = lp.baseline_commands(P, X, s)
+    else:  # a registered guidance law's: its own pitch reference
+        theta_c = float(X[lp.S.THETA] - cmd.theta_e)
     b = P.bounds
     x, z, theta, u, w, q = X[: lp.S.CHI].tolist()
     return Measurement(
@@ -196,7 +216,7 @@ def _measurement(P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int) -> Measu
         beta=s.geo.beta,
         u_c=cmd.u_c,
         q_c=cmd.q_c,
-        theta_c=s.geo.theta_c,
+        theta_c=s.geo.theta_c if theta_c is None else theta_c,
         theta_e=cmd.theta_e,
         u_hat=float(X[lp.S.U_HAT]),
         q_hat=float(X[lp.S.Q_HAT]),
@@ -224,8 +244,10 @@ class _UserControl:
         self._codes = {v: k for k, v in status_names.items()}
         self.chi_rate = math.nan
 
-    def control(self, P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int) -> lp.Control:
-        m = _measurement(P, X, s, k)
+    def control(
+        self, P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int, cmd: Commands | None = None
+    ) -> lp.Control:
+        m = _measurement(P, X, s, k, cmd)
         out = self.c.step(m)
         if not isinstance(out, ControlOutput):
             tau_u, tau_q = out
@@ -370,6 +392,7 @@ def simulate(
         raise ValueError(f"loop must be auto, compiled or python, got {loop!r}")
     vehicle = vehicle if vehicle is not None else scenario_vehicle(sc)
     path = path if path is not None else scenario_path(sc)
+    guidance = scenario_guidance(sc)
     solver_name = solver or sc.governor.solver
     rc = resolve_controller(controller, sc, vehicle)
     kernel = rc.compiled
@@ -377,12 +400,18 @@ def simulate(
         kernel is not None
         and vehicle is None
         and path is None
+        and guidance is None
         and (not kernel.uses_governor or solver_name in COMPILED_SOLVERS)
     )
+    if guidance is not None and kernel is not None and kernel.code < 0:
+        raise StudyError(
+            f"controller {rc.label!r} is a compiled kernel on the built-in guidance; the "
+            f"scenario's guidance {sc.gains.guidance!r} runs in Python: use one or the other"
+        )
     if loop == "compiled" and not compiled_ok:
         raise ValueError(
-            "this run cannot be compiled: a Python solver, controller, vehicle "
-            "or path needs the Python loop"
+            "this run cannot be compiled: a Python solver, controller, vehicle, "
+            "path or guidance law needs the Python loop"
         )
     use_compiled = compiled_ok and loop != "python"
     P = loop_params(sc, solver_name if rc.uses_governor else "exact")
@@ -408,7 +437,7 @@ def simulate(
         done = k
     else:
         done, diverged = _run_python(
-            sc, P, rc, solver_name, X, dist, log, cap, names, vehicle, path, progress
+            sc, P, rc, solver_name, X, dist, log, cap, names, vehicle, path, guidance, progress
         )
     wall = time.perf_counter() - t0
     diverged_at = done * sc.simulation.dt if diverged else None
@@ -432,10 +461,71 @@ def scenario_vehicle(sc: Scenario) -> VehicleProtocol | None:
     return None if VEHICLES.builtin(model) else VEHICLES.make(model, sc)
 
 
+def scenario_guidance(sc: Scenario) -> GuidanceLaw | None:
+    """The scenario's registered guidance law (``[gains] guidance``); None for the LOS (9)."""
+    name = sc.gains.guidance
+    return None if GUIDANCE.builtin(name) else GUIDANCE.make(name, sc)
+
+
 def scenario_path(sc: Scenario) -> PathProtocol | None:
     """The scenario's registered path (``[path] kind``); None for the compiled built-ins."""
     kind = sc.path.kind
     return None if PATHS.builtin(kind) else PATHS.make(kind, sc.path)
+
+
+class _Guided:
+    """A registered guidance law in the loop: its commands as the kernels' ``Commands``."""
+
+    def __init__(self, law: GuidanceLaw, P: lp.LoopParams, X: np.ndarray, sc: Scenario) -> None:
+        self.law, self.P, self.X = law, P, X
+        self.chi_rate = self.theta_c = math.nan
+        law.reset(controller_setup(sc))
+
+    def _commands(self, s: lp.Sensed, k: int, u_hat_e: float, q_hat_e: float) -> Commands:
+        X, P = self.X, self.P
+        x, z, theta, u, w, q = X[: lp.S.CHI].tolist()
+        g = GuidanceInput(
+            t=k * P.dt,
+            dt=P.dt,
+            x=x,
+            z=z,
+            theta=theta,
+            u=u,
+            w=w,
+            q=q,
+            chi=float(X[lp.S.CHI]),
+            x_d=s.pp.x_d,
+            z_d=s.pp.z_d,
+            theta_d=s.pp.theta_d,
+            dtheta_d=s.pp.dtheta_d,
+            u_d_star=s.pp.u_d_star,
+            x_e=s.geo.x_e,
+            z_e=s.geo.z_e,
+            beta=s.geo.beta,
+            v_s=P.guidance.v_s,
+            u_hat_e=u_hat_e,
+            q_hat_e=q_hat_e,
+        )
+        out = self.law.commands(g)
+        if not isinstance(out, GuidanceCommand):
+            raise TypeError(
+                f"guidance law {type(self.law).__name__}.commands returned "
+                f"{type(out).__name__}; expected a GuidanceCommand(u_c, q_c, theta_c, ...)"
+            )
+        self.chi_rate = float(out.chi_rate)
+        self.theta_c = float(out.theta_c)
+        theta_e = wrap(theta - self.theta_c)  # (7)
+        return Commands(float(out.u_c), float(out.q_c), theta_e, float(out.theta_dot_c))
+
+    def baseline(self, s: lp.Sensed, k: int) -> Commands:
+        """The law's commands without the governor's estimated inner-loop errors."""
+        return self._commands(s, k, 0.0, 0.0)
+
+    def governor(self, s: lp.Sensed, k: int) -> Commands:
+        """The law's commands with u_hat_e = u_hat - u_o, q_hat_e = q_hat - q_o (7)."""
+        X = self.X
+        u_e = float(X[lp.S.U_HAT] - X[lp.S.U_O])
+        return self._commands(s, k, u_e, float(X[lp.S.Q_HAT] - X[lp.S.Q_O]))
 
 
 def _run_python(
@@ -450,21 +540,36 @@ def _run_python(
     names: dict,
     vehicle,
     path,
+    guidance,
     progress,
 ) -> tuple[int, bool]:
     """The same steps as :func:`study.sim.loop.run_steps`, with Python in the control slot."""
     empty = np.empty(0)
     user = None
+    guide = _Guided(guidance, P, X, sc) if guidance is not None else None
+
+    def row(k):
+        return cap[k] if cap.shape[0] else empty
+
     if rc.uses_governor and solver not in COMPILED_SOLVERS:
         gov = _PythonGovernor(solver)
 
         def control(s, k):
-            return gov.control(P, X, s, cap[k] if cap.shape[0] else empty)
+            cmd = guide.governor(s, k) if guide is not None else None
+            return gov.control(P, X, s, row(k), cmd)
+    elif rc.compiled is not None and guide is not None:  # a built-in law on the user's guidance
+        code = rc.compiled.code
+
+        def control(s, k):
+            if code == lp.PROPOSED:
+                return lp.control_proposed_with(P, X, s, guide.governor(s, k), row(k))
+            law = lp.eso_from_commands if code == lp.ESO else lp.pi_from_commands
+            return law(P, X, guide.baseline(s, k))
     elif rc.compiled is not None:
         kernel = rc.compiled.kernel
 
         def control(s, k):
-            return kernel(P, X, s, cap[k] if cap.shape[0] else empty)
+            return kernel(P, X, s, row(k))
     else:
         obj = rc.obj
         if hasattr(obj, "status_names"):
@@ -473,7 +578,7 @@ def _run_python(
         obj.reset(controller_setup(sc))
 
         def control(s, k):
-            return user.control(P, X, s, k)
+            return user.control(P, X, s, k, guide.baseline(s, k) if guide is not None else None)
 
     n = P.n_steps
     v = P.vehicle
@@ -484,8 +589,12 @@ def _run_python(
         t0 = time.perf_counter()
         c = control(s, k)
         ctime = time.perf_counter() - t0
+        if guide is not None:  # the log's theta_c is the law's own reference
+            s = s._replace(geo=s.geo._replace(theta_c=guide.theta_c))
         tau_u, tau_q = lp.actuate(P, s, c.tau_u, c.tau_q)
         chi_rate = user.chi_rate if user is not None else math.nan
+        if guide is not None and not math.isnan(guide.chi_rate):
+            chi_rate = guide.chi_rate  # the guidance law moves the path parameter itself
         if vehicle is None:
             f_u, _, f_q = hydrodynamics(v, X[lp.S.THETA], X[lp.S.U], X[lp.S.W], X[lp.S.Q])
             masses = (v.m_u, v.m_q)
