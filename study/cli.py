@@ -328,6 +328,13 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR")
     _add_set(report)
     report.add_argument("--quick", action="store_true", help="shortened runs (for tests)")
+    report.add_argument(
+        "--controllers",
+        nargs="+",
+        default=[],
+        metavar="NAME",
+        help="registered controllers to run beside proposed, eso and pi (section 5)",
+    )
     return parser
 
 
@@ -734,10 +741,12 @@ def _cmd_report(args) -> int:
 
     folder_target(args.out, MARKER)  # refuse a folder we did not write, before any work
     sets = list(args.set)
-    if sets:
-        _scenario("paper", sets)
+    sc = _scenario("paper", sets)
+    check_controllers(args.controllers, sc)
     try:
-        path = build_report(args.out, quick=args.quick, overrides=sets)
+        path = build_report(
+            args.out, quick=args.quick, overrides=sets, controllers=args.controllers
+        )
     except StudyError:
         raise
     except Exception as exc:  # noqa: BLE001 - a failed stage is reported in one line

@@ -276,3 +276,28 @@ def test_a_registered_guidance_law_drives_the_built_in_laws(registered):
     }
     with pytest.raises(StudyError, match="did you mean 'los'"):
         study.load_scenario("paper", {"gains.guidance": "loss"})
+
+
+def test_report_runs_registered_controllers_beside_the_papers(registered, tmp_path, capsys):
+    import pandas as pd
+
+    from study.report.build import _closed_loops
+
+    class Zero:
+        name = "zero"
+
+        def reset(self, setup):
+            pass
+
+        def step(self, m):
+            return (0.0, 0.0)
+
+    registered(CONTROLLERS, "zero", Zero)
+    _, summaries, _ = _closed_loops(study.load_scenario("paper", SHORT), tmp_path, ["zero"])
+    assert list(summaries) == ["proposed", "eso", "pi", "zero"]
+    table = pd.read_csv(tmp_path / "controllers.csv")
+    assert "zero" in set(table["controller"])
+    # an unknown name is refused before any work, in one line
+    assert main(["report", "--out", str(tmp_path / "r"), "--controllers", "zer"]) == 2
+    assert "did you mean 'zero'" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()

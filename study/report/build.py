@@ -400,11 +400,13 @@ def _env(extra: dict) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["item", "value"])
 
 
-def _closed_loops(sc: Scenario, work: Path) -> tuple[dict, dict, list]:
-    """The three controllers on the paper scenario: runs, summaries, the figures of Sec. IV."""
-    runs = {c: simulate(sc, c) for c in ("proposed", "eso", "pi")}
+def _closed_loops(sc: Scenario, work: Path, extra: Sequence[str] = ()) -> tuple[dict, dict, list]:
+    """The paper's three controllers (and any ``extra`` registered ones) on the scenario:
+    runs, summaries, the figures of Sec. IV (the three)."""
+    paper = ("proposed", "eso", "pi")
+    runs = {c: simulate(sc, c) for c in dict.fromkeys((*paper, *extra))}
     summaries = {c: summarise_run(r) for c, r in runs.items()}
-    figs = _paper_figures(sc, runs, work)
+    figs = _paper_figures(sc, {c: runs[c] for c in paper}, work)
     write_csv(work / "controllers.csv", _controllers_table(summaries), float_format="%.6g")
     return runs, summaries, figs
 
@@ -560,9 +562,17 @@ def _scenarios(sets: dict, work: Path, quick: bool) -> pd.DataFrame:
 
 
 def compute(
-    work: Path, quick: bool = False, overrides: Sequence[str] = (), progress: Progress | None = None
+    work: Path,
+    quick: bool = False,
+    overrides: Sequence[str] = (),
+    progress: Progress | None = None,
+    controllers: Sequence[str] = (),
 ) -> ReportData:
-    """Run every part of the study, stage by stage; figures and tables go into ``work``."""
+    """Run every part of the study, stage by stage; figures and tables go into ``work``.
+
+    ``controllers`` are registered controllers run beside the paper's three on the scenario
+    (section 5's table and ``controllers.csv``).
+    """
     from study.model.scenario import load_scenario, parse_overrides
 
     prog = progress or Progress("report", STAGES, enabled=False)
@@ -571,7 +581,7 @@ def compute(
     if quick:
         sc = sc.with_overrides({"simulation.duration": 40.0})
     with prog.stage("closed loops"):
-        runs, summaries, figs = _closed_loops(sc, work)
+        runs, summaries, figs = _closed_loops(sc, work, controllers)
     with prog.stage("MPC"):
         mpc_summaries, ipopt, mpc_fig = _mpc(sc, runs["proposed"], work, quick)
         summaries.update(mpc_summaries)
@@ -1163,12 +1173,19 @@ def publish(work: Path, text: str) -> None:
     )
 
 
-def build_report(target: Path, quick: bool = False, overrides: Sequence[str] = ()) -> Path:
+def build_report(
+    target: Path,
+    quick: bool = False,
+    overrides: Sequence[str] = (),
+    controllers: Sequence[str] = (),
+) -> Path:
     """Regenerate the study into ``target`` (replaced only as :func:`replace_folder` allows)."""
     prog = Progress("report" + (" --quick" if quick else ""), STAGES)
 
     def build(work: Path) -> None:
-        data = compute(work, quick=quick, overrides=overrides, progress=prog)
+        data = compute(
+            work, quick=quick, overrides=overrides, progress=prog, controllers=controllers
+        )
         with prog.stage("document"):
             publish(work, render(data))
 
