@@ -7,7 +7,10 @@ the box point nearest 0). So:
 
 1. infeasible iff the box is empty or ``g(clip(0)) > 0`` (g is smallest there);
 2. if ``phi(0) <= 0`` the answer is ``r(0)`` with ``y = 0``;
-3. if ``g(clip(0)) = 0`` the feasible set is that single point (no Slater point, ``y = inf``);
+3. if ``g(clip(0)) = 0`` (both signs here are exact, :func:`solvers.packed.energy_sign`: a
+   single feasible point on the ellipse, ``lo == hi`` or an edge tangent to it, is feasible
+   whatever the rounding of g says) the feasible set is that single point (no Slater point,
+   ``y = inf``);
 4. otherwise ``phi`` has a root. The breakpoints where a channel's free value reaches a bound
    split ``[0, inf)`` into at most five pieces; on the piece holding the root the clamped
    channels are constant and each free channel contributes ``m a^2 / (2 (L + y m)^2)``. One free
@@ -39,6 +42,7 @@ from solvers.packed import (
     M_U,
     clip,
     energy,
+    energy_sign,
     infeasible,
 )
 from solvers.problem import Problem, Solution, Status
@@ -82,12 +86,12 @@ def exact_kernel(d: np.ndarray) -> tuple[float, float, float, int, int]:
         return nan, nan, nan, INFEASIBLE, 0
     c0 = clip(0.0, d[LO_U], d[HI_U])
     c1 = clip(0.0, d[LO_U + 1], d[HI_U + 1])
-    g_min = energy(d, c0, c1)
     r0 = clip(_free_value(d, 0, 0.0), d[LO_U], d[HI_U])
     r1 = clip(_free_value(d, 1, 0.0), d[LO_U + 1], d[HI_U + 1])
-    if energy(d, r0, r1) <= 0.0:
+    # both signs exact: a point exactly on the ellipse is on it, whatever g's rounding says
+    if energy_sign(d, r0, r1) <= 0:
         return r0, r1, 0.0, OPTIMAL, 0
-    if g_min == 0.0:
+    if energy_sign(d, c0, c1) == 0:
         return c0, c1, math.inf, NO_SLATER, 0
 
     # Breakpoints y > 0 where a channel's free value a/(L + y m) reaches a finite bound.

@@ -31,7 +31,7 @@ import time
 import numpy as np
 
 from solvers.base import infeasible, result
-from solvers.packed import A_U, E_MAX, HI_U, L_U, LO_U, M_U, clip, energy
+from solvers.packed import A_U, E_MAX, HI_U, L_U, LO_U, M_U, clip, energy, energy_sign
 from solvers.packed import infeasible as infeasible_kernel
 from solvers.problem import Problem, Solution, Status
 from solvers.scaling import Scales
@@ -114,6 +114,18 @@ class ExplicitSolver:
         if infeasible_kernel(problem.packed):
             return infeasible(
                 self.name, "exact infeasibility certificate", solve_time_s=time.perf_counter() - t0
+            )
+        c0 = problem.closest_to_origin()
+        if energy_sign(problem.packed, float(c0[0]), float(c0[1])) == 0:
+            # no Slater point (e_max = 0 with 0 in the box, a box edge or corner tangent to the
+            # ellipse): the feasible set is {c0}, and no case of the table has a finite y
+            return result(
+                self.name,
+                c0,
+                math.inf,
+                Status.OPTIMAL,
+                solve_time_s=time.perf_counter() - t0,
+                message="no Slater point: the feasible set is a single point on the ellipse",
             )
         sc = Scales(problem.packed)
         d = sc.packed

@@ -40,6 +40,7 @@ __all__ = [
     "dual_function",
     "energy",
     "energy_scale",
+    "energy_sign",
     "infeasible",
     "objective_scale",
     "pack",
@@ -111,16 +112,79 @@ def reduced_objective(d: np.ndarray, r0: float, r1: float) -> float:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def infeasible(d: np.ndarray) -> bool:
-    """The infeasibility certificate in floating point: empty box, or g(clip(0)) > 0.
+def _two_sum(a: float, b: float) -> tuple[float, float]:
+    """``s + e == a + b`` exactly, ``s = fl(a + b)`` (Knuth)."""
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
 
-    g is smallest over the box at the box point nearest the origin, so the certificate is exact
-    up to the rounding of one energy evaluation; :meth:`Problem.infeasibility` settles the
-    borderline cases in rational arithmetic.
+
+@numba.njit(cache=True, error_model="numpy")
+def _two_prod(a: float, b: float) -> tuple[float, float]:
+    """``p + e == a * b`` exactly, ``p = fl(a * b)`` (Dekker's split; no overflow in range)."""
+    p = a * b
+    c = 134217729.0 * a  # 2^27 + 1
+    a1 = c - (c - a)
+    a2 = a - a1
+    c = 134217729.0 * b
+    b1 = c - (c - b)
+    b2 = b - b1
+    return p, ((a1 * b1 - p) + a1 * b2 + a2 * b1) + a2 * b2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _grow(h: np.ndarray, n: int, b: float) -> int:
+    """Add b to the nonoverlapping expansion ``h[:n]`` (Shewchuk's Grow-Expansion, zeros out)."""
+    q = b
+    k = 0
+    for i in range(n):
+        q, e = _two_sum(q, h[i])
+        if e != 0.0:
+            h[k] = e
+            k += 1
+    if q != 0.0:
+        h[k] = q
+        k += 1
+    return k
+
+
+@numba.njit(cache=True, error_model="numpy")
+def energy_sign(d: np.ndarray, r0: float, r1: float) -> int:
+    """The exact sign (-1, 0, 1) of g(r0, r1), the data and the point taken as exact binary numbers.
+
+    Where the float value is clear of its rounding it decides; otherwise g is summed exactly as
+    an expansion of error-free products and sums (Shewchuk, 1997), whose largest component
+    carries the sign. Valid for the magnitudes :class:`~solvers.problem.Problem` admits (no
+    product over- or underflows).
+    """
+    g = energy(d, r0, r1)
+    terms = 0.5 * (d[M_U] * r0 * r0 + d[M_U + 1] * r1 * r1) + abs(d[E_MAX])
+    if abs(g) > 1e-12 * terms:
+        return 1 if g > 0.0 else -1
+    h = np.zeros(16)
+    n = 0
+    for m, r in ((d[M_U], r0), (d[M_U + 1], r1)):
+        p, e = _two_prod(r, r)
+        for v in (p, e):
+            q, f = _two_prod(m, v)
+            n = _grow(h, n, 0.5 * q)  # halving is exact: no term is near underflow
+            n = _grow(h, n, 0.5 * f)
+    n = _grow(h, n, -d[E_MAX])
+    if n == 0:
+        return 0
+    return 1 if h[n - 1] > 0.0 else -1
+
+
+@numba.njit(cache=True, error_model="numpy")
+def infeasible(d: np.ndarray) -> bool:
+    """The exact infeasibility certificate: empty box, ``e_max < 0``, or g(clip(0)) > 0.
+
+    g is smallest over the box at the box point nearest the origin; its sign there is settled
+    exactly (:func:`energy_sign`), so a single feasible point on the ellipse is feasible.
     """
     if d[LO_U] > d[HI_U] or d[LO_Q] > d[HI_Q] or d[E_MAX] < 0.0:
         return True
-    return energy(d, clip(0.0, d[LO_U], d[HI_U]), clip(0.0, d[LO_Q], d[HI_Q])) > 0.0
+    return energy_sign(d, clip(0.0, d[LO_U], d[HI_U]), clip(0.0, d[LO_Q], d[HI_Q])) > 0
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -17,7 +17,6 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
-from fractions import Fraction
 
 import numpy as np
 
@@ -72,9 +71,6 @@ _MASSES = ("m_u", "m_q")
 # with a message naming the field, not a NaN answer or an OverflowError.
 MAGNITUDE_MAX = 1e60
 MAGNITUDE_MIN = 1e-60
-# Relative size of g(clip(0)) below which the floating-point certificate is not trusted and the
-# sign is settled in rational arithmetic.
-_BORDERLINE = 1e-12
 
 
 @dataclass(frozen=True, slots=True)
@@ -300,19 +296,9 @@ class Problem:
         if self.e_max < 0.0:
             return f"negative energy bound e_max={self.e_max}"
         c = self.closest_to_origin()
-        g_min = self.energy(c)
-        terms = 0.5 * (self.m_u * c[0] * c[0] + self.m_q * c[1] * c[1]) + self.e_max
-        if abs(g_min) <= _BORDERLINE * terms:  # settle the sign exactly
-            exact = (
-                Fraction(self.m_u) * Fraction(float(c[0])) ** 2
-                + Fraction(self.m_q) * Fraction(float(c[1])) ** 2
-            ) / 2 - Fraction(self.e_max)
-            g_min = float(exact) if exact != 0 else 0.0
-            if exact > 0 and g_min <= 0.0:
-                g_min = math.ulp(0.0)  # positive, but below float resolution
-            elif exact <= 0:
-                return None
-        if g_min > 0.0:
+        sign = pk.energy_sign(self.packed, float(c[0]), float(c[1]))  # exact
+        if sign > 0:
+            g_min = max(self.energy(c), math.ulp(0.0))  # positive, perhaps below float resolution
             return f"the box misses the energy ellipse (min of g over the box is {g_min:.6g} > 0)"
         return None
 

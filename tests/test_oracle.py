@@ -9,6 +9,7 @@ multiplier as a lower bound. The oracle must land between the bound and the refe
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -133,3 +134,45 @@ def test_verify_catches_a_wrong_solver():
         assert row["wrong_optimal"] == 0 and row["optimal"] < raw["optimal"]
     finally:
         unregister_solver("lazy")
+
+
+# Single-point feasible sets, answers by hand. The box point (u0, q0) below is inside the
+# ellipse by 7.8e-17 in exact arithmetic (e_max is the same sum in another association), while
+# g in floating point is +4.4e-16: only an exact sign calls it feasible.
+_U0, _Q0 = -0.16356274898508993, -0.4792900481889655
+_MU, _MQ = 2.716292896452594, 17.752959947699974
+_E0 = 0.5 * (_MU * (_U0 * _U0) + _MQ * (_Q0 * _Q0))
+SINGLE_POINT = {
+    # lo == hi in both channels: the box is the point itself, feasible, the answer
+    "point_box_on_ellipse": (
+        Problem(1, 0, 1, 0, 1, 0, -1, 0, _U0, _U0, _Q0, _Q0, _MU, _MQ, _E0),
+        (_U0, _Q0),
+    ),
+    # u >= 1 and u^2 <= 1 (m_u = 2, e_max = 1): the edge u = 1 touches the ellipse at (1, 0)
+    "edge_tangent": (make(lo_u=1.0, hi_u=2.0, lo_q=-1.0, hi_q=1.0), (1.0, 0.0)),
+    # e_max = 0 with 0 in the box: the origin
+    "e_max_zero": (make(e_max=0.0), (0.0, 0.0)),
+    # lo == hi in u at 0.5 and e_max = m_u 0.5^2 / 2 = 0.25: q must be 0
+    "point_u_tangent": (make(lo_u=0.5, hi_u=0.5, e_max=0.25), (0.5, 0.0)),
+}
+
+
+def test_the_point_box_case_is_what_the_comment_says():
+    exact = Fraction(_MU) * Fraction(_U0) ** 2 / 2 + Fraction(_MQ) * Fraction(_Q0) ** 2 / 2
+    g = exact - Fraction(_E0)
+    assert -1e-16 < float(g) < 0 and SINGLE_POINT["point_box_on_ellipse"][0].energy((_U0, _Q0)) > 0
+
+
+@pytest.mark.parametrize("name", ["exact", "explicit", "pnn"])
+@pytest.mark.parametrize("case", SINGLE_POINT)
+def test_single_point_feasible_sets(name, case):
+    p, rho = SINGLE_POINT[case]
+    s = make_solver(name).solve(p)
+    if name == "pnn" and case != "point_box_on_ellipse":
+        # no Slater point: the network has no equilibrium (y grows without bound); what it
+        # must not do is call a wrong point optimal or the problem infeasible
+        assert s.status is not Status.INFEASIBLE and s.raw_status != "infeasible"
+        assert s.status is not Status.OPTIMAL or np.array_equal(s.rho, rho)
+        return
+    assert s.status is Status.OPTIMAL, (case, s)
+    np.testing.assert_array_equal(s.rho, rho)  # the only feasible point, exactly
