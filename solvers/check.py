@@ -3,19 +3,39 @@
 Every solver's answer passes :func:`verdict` before it leaves :mod:`solvers`:
 
 * ``infeasible`` stands only when the exact certificate (:meth:`Problem.infeasibility`) agrees;
-  a back-end that calls a feasible problem infeasible gets ``error``;
+  a back-end that calls a feasible problem infeasible gets ``error`` (its own word stays in
+  ``raw_status``, which is what :mod:`solvers.verify` counts);
 * ``optimal`` stands only when the point is finite, violates no constraint by more than
   :data:`FEAS_RTOL` of the problem's own scale (the box of a channel against the extent of its
   feasible range, :func:`solvers.packed.rho_scales`; the ellipse against
-  ``max(e_max, energy at the point)``), and its objective exceeds a certified lower bound by at
-  most :data:`GAP_RTOL`, channel by channel, of the scale of each part of the gap
+  ``max(e_max, energy at the point)``), and loses at most :data:`GAP_RTOL` of what is at stake
   (:func:`check_kernel`). Otherwise it becomes ``inaccurate``, with the measured figures in the
   :class:`~solvers.problem.Solution`.
 
-The lower bound is the Lagrangian dual ``D(y)`` (:func:`solvers.packed.dual_function`) at the
-best of the solver's own multiplier, the oracle's and zero. Weak duality makes ``D(y) <= J*`` for
-every ``y >= 0`` whoever computed it, so the bound is certified even if the oracle were wrong:
-a wrong oracle multiplier only weakens it.
+**What is at stake.** J is measured from the unconstrained minimum,
+``Jt(rho) = J(rho) - min J = 1/2 sum_i L_i (rho_i - a_i / L_i)^2 >= 0``: the constant part of
+J is the same for every answer and is not at stake (this is stricter than measuring J itself,
+since ``Jt* <= J*``). The box point nearest the origin ``c0 = clip(0)`` is always feasible
+when the problem is, so a trivial solver can always answer ``Jt(c0)``. The relative gap is
+
+    rel_gap = (Jt(rho) - D) / max(D, Jt(c0) - D, R / GAP_RTOL)
+
+with ``D = max(Dt(y), 0)`` a certified lower bound on ``Jt*``: the Lagrangian dual
+(:func:`solvers.packed.dual_function`, shifted like Jt) at the best of y = 0, the solver's own
+multiplier and the oracle's; weak duality makes ``Dt(y) <= Jt*`` for every ``y >= 0`` whoever
+computed y, so the bound is certified even if the oracle were wrong (a wrong multiplier only
+weakens it). The first two terms are the optimum's own size and the improvement over the trivial
+answer; either would do alone but for the cases where it vanishes: ``D = 0`` when the
+unconstrained minimiser is feasible, ``Jt(c0) - D = 0`` when ``c0`` is itself optimal. Because
+``D + (Jt(c0) - D) = Jt(c0)``, the denominator lies between ``Jt(c0) / 2`` and ``Jt(c0)``: an
+answer that loses more than ``2 GAP_RTOL`` of the trivial answer's excess is never optimal,
+however wide the feasible range. Where both vanish (``Jt(c0) = 0``: ``c0`` is the unconstrained
+minimiser) only rounding is left: ``R = ROUNDOFF * T`` with ``T`` the magnitude of the terms of
+the Lagrangian at the answer, ``sum_i ((L_i + y m_i) rho_i^2 + |a_i rho_i|) + y e_max`` with y
+the oracle's multiplier (never the solver's claim, which could be made as large as one likes),
+so an answer whose gap is within a few dozen ulps of those terms passes and nothing larger does
+(what a correctly rounded optimum can be off by: its gradient times one ulp of rho). With no Slater
+point (``g(c0) = 0``: the feasible set is ``{c0}``) the bound is ``Jt(c0)`` itself.
 """
 
 from __future__ import annotations
@@ -30,31 +50,76 @@ from solvers import packed as pk
 from solvers.exact import NO_SLATER, exact_kernel
 from solvers.problem import Problem, Solution, Status
 
-__all__ = ["FEAS_RTOL", "GAP_RTOL", "check_kernel", "verdict"]
+__all__ = ["FEAS_RTOL", "GAP_RTOL", "ROUNDOFF", "check_kernel", "verdict"]
 
 # An optimal answer violates no constraint by more than this fraction of the problem's scale.
 # Interior-point methods at their default tolerances (1e-8) stay well below it after prescaling.
 FEAS_RTOL = 1e-7
-# ... and is within this fraction of the magnitude of J's terms above the certified bound: the
-# default accuracy profile of the comparison (1e-6).
+# ... and loses at most this share of what is at stake (module docstring): the default accuracy
+# profile of the comparison (1e-6).
 GAP_RTOL = 1e-6
+# Rounding allowance of the gap, in units of the magnitude of its terms: 64 ulps. The oracle's
+# gap is its multiplier's few-ulp error times the energy's terms (seen: under 4 ulps).
+ROUNDOFF = 64.0 * 2.0**-52
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _gap_at(d: np.ndarray, r: tuple, y: float, s: tuple, no_slater: bool, c: tuple) -> float:
-    """The largest relative part of ``J(rho) - D(y)`` (see :func:`check_kernel`)."""
-    gap = 0.0
-    total = 0.0
+def _rel_gap_at(
+    d: np.ndarray,
+    r0: float,
+    r1: float,
+    y: float,
+    no_slater: bool,
+    c0: float,
+    c1: float,
+    floor: float,
+) -> tuple[float, float]:
+    """``(rel_gap, D)`` of (r0, r1) certified by the multiplier ``y`` (see the module docstring).
+
+    The gap ``Jt(rho) - Dt(y)`` is summed from parts that keep full relative accuracy: channel
+    i's Lagrangian ``1/2 k (x - f)^2 + const`` (``k = L + y m``, ``f = a / k``) at rho_i less its
+    value at the dual's minimiser b_i, ``1/2 k (r - b)(r + b - 2 f)``, plus ``-y g(rho)``.
+    """
+    r = (r0, r1)
+    c = (c0, c1)
+    if no_slater:
+        y = 0.0
+    jt = 0.0  # Jt(rho)
+    jc = 0.0  # Jt(c0)
+    dt = -y * d[pk.E_MAX]  # Dt(y)
+    parts = 0.0
     for i in range(2):
         L, a, m = d[pk.L_U + i], d[pk.A_U + i], d[pk.M_U + i]
+        f0 = a / L
+        jt += 0.5 * L * (r[i] - f0) * (r[i] - f0)
+        jc += 0.5 * L * (c[i] - f0) * (c[i] - f0)
         k = L + y * m
-        best = c[i] if no_slater else pk.clip(a / k, d[pk.LO_U + i], d[pk.HI_U + i])
-        part = (0.5 * k * r[i] * r[i] - a * r[i]) - (0.5 * k * best * best - a * best)
-        scale = 0.5 * k * s[i] * s[i] + abs(a) * s[i] + 0.5 * a * (a / L)
-        total += scale
-        gap = max(gap, part / max(scale, pk.TINY))
-    g = pk.energy(d, r[0], r[1])
-    return max(gap, -y * g / max(total, pk.TINY))
+        f = a / k
+        b = c[i] if no_slater else pk.clip(f, d[pk.LO_U + i], d[pk.HI_U + i])
+        # 1/2 a^2 / L - 1/2 a^2 / k = 1/2 y m f0 f: the shift of the channel's Lagrangian
+        dt += 0.5 * k * (b - f) * (b - f) + 0.5 * y * m * f0 * f
+        parts += 0.5 * k * (r[i] - b) * (r[i] + b - 2.0 * f)
+    g = pk.energy(d, r0, r1)
+    lower = max(dt, 0.0)
+    gap = parts - y * g if dt > 0.0 else jt  # J >= 0 is the better bound when Dt(y) < 0
+    scale = max(lower, jc - lower, floor / GAP_RTOL, pk.TINY)
+    rel = gap / scale
+    if not math.isfinite(rel):
+        return math.inf, lower
+    return rel, lower
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _roundoff(d: np.ndarray, r0: float, r1: float, y: float) -> float:
+    """``R`` of the module docstring: :data:`ROUNDOFF` times the terms of J + y g at rho.
+
+    ``y`` is the oracle's multiplier (0 without a Slater point), never the solver's claim: a
+    claimed multiplier of 1e10 must not widen the allowance.
+    """
+    terms = y * d[pk.E_MAX]
+    for i, r in enumerate((r0, r1)):
+        terms += (d[pk.L_U + i] + y * d[pk.M_U + i]) * r * r + abs(d[pk.A_U + i] * r)
+    return ROUNDOFF * terms
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -63,17 +128,10 @@ def check_kernel(
 ) -> tuple[float, float, float]:
     """``(rel_violation, rel_gap, lower_bound)`` of the point (r0, r1) for packed problem d.
 
-    For any ``y >= 0`` the gap ``J(rho) - D(y)`` over the Lagrangian dual splits exactly into
-    nonnegative parts, one per channel, ``l_i(rho_i) - min l_i`` with
-    ``l_i = 1/2 (L_i + y m_i) r^2 - a_i r`` the channel's Lagrangian, plus the complementarity
-    ``-y g(rho)``, and bounds ``J(rho) - J*`` (weak duality): every y gives a certificate.
-    ``rel_gap`` is the largest part relative to its own scale (the channel's Lagrangian over its
-    feasible range, ``1/2 (L_i + y m_i) s_i^2 + |a_i| s_i + a_i^2 / (2 L_i)``, and for the
-    complementarity the sum of the two), at the best of y = 0, the solver's and the oracle's.
-    Part by part, a channel whose terms are 1e20 times smaller than the other's is still held to
-    the tolerance, and no rounding of the large channel hides it. ``lower_bound`` is ``D`` at
-    the oracle's multiplier, on the reduced objective (J without its constant); a non-finite
-    point gives ``(inf, inf, -inf)``.
+    ``rel_gap`` is the share of what is at stake that the answer loses (module docstring), at
+    the best of y = 0, the solver's multiplier ``y_claim`` and the oracle's ``y_ref`` (``inf``
+    when there is no Slater point). ``lower_bound`` is the certified bound ``D`` on
+    ``Jt* = min J - J(a / L)`` at that y. A non-finite point gives ``(inf, inf, -inf)``.
     """
     if not (math.isfinite(r0) and math.isfinite(r1)):
         return math.inf, math.inf, -math.inf
@@ -85,25 +143,69 @@ def check_kernel(
         viol = max(viol, v / max(s[i], pk.TINY))
     g = pk.energy(d, r0, r1)
     viol = max(viol, max(g, 0.0) / max(pk.energy_scale(d, r0, r1), pk.TINY))
-    c = (pk.clip(0.0, d[pk.LO_U], d[pk.HI_U]), pk.clip(0.0, d[pk.LO_Q], d[pk.HI_Q]))
-    if pk.energy(d, c[0], c[1]) >= 0.0:
-        # no Slater point: the feasible set is the single point clip(0), its J is the optimum
-        return viol, max(_gap_at(d, r, 0.0, s, True, c), 0.0), pk.reduced_objective(d, c[0], c[1])
-    gap = _gap_at(d, r, 0.0, s, False, c)
+    c0 = pk.clip(0.0, d[pk.LO_U], d[pk.HI_U])
+    c1 = pk.clip(0.0, d[pk.LO_Q], d[pk.HI_Q])
+    if pk.energy_sign(d, c0, c1) >= 0:
+        # no Slater point: the feasible set is the single point clip(0), its Jt is the optimum
+        gap, lb = _rel_gap_at(d, r0, r1, 0.0, True, c0, c1, _roundoff(d, r0, r1, 0.0))
+        return viol, max(gap, 0.0), lb
+    floor = _roundoff(d, r0, r1, y_ref if (y_ref >= 0.0 and math.isfinite(y_ref)) else 0.0)
+    gap, lb = _rel_gap_at(d, r0, r1, 0.0, False, c0, c1, floor)
     for y in (y_claim, y_ref):
         if y >= 0.0 and math.isfinite(y):
-            gap = min(gap, _gap_at(d, r, y, s, False, c))
-    lb = pk.dual_function(d, y_ref) if y_ref >= 0.0 else pk.dual_function(d, 0.0)
+            gy, ly = _rel_gap_at(d, r0, r1, y, False, c0, c1, floor)
+            if gy < gap:
+                gap, lb = gy, ly
     return viol, max(gap, 0.0), lb
 
 
-def verdict(problem: Problem, sol: Solution) -> Solution:
+_RECORD = "Solution(solver, status, rho=(u_o, q_o) of two real numbers, y=a real number or None)"
+
+
+def _malformed(sol, name: str) -> str | None:
+    """Why ``sol`` is not a well-formed answer record, or ``None`` if it is."""
+    if not isinstance(sol, Solution):
+        return f"{name} returned {type(sol).__name__}, not a Solution; expected {_RECORD}"
+    if not isinstance(sol.status, Status):
+        try:
+            Status(sol.status)
+        except (ValueError, TypeError):
+            known = ", ".join(s.value for s in Status)
+            return f"{name}: unknown status {sol.status!r}; expected one of {known}"
+    try:
+        rho = np.asarray(sol.rho)
+        bad_rho = rho.shape not in ((2,), (2, 1), (1, 2)) or rho.dtype.kind not in "biuf"
+    except Exception:  # noqa: BLE001 - any object that is not an array of numbers
+        bad_rho = True
+    if bad_rho:
+        return f"{name} returned a Solution whose rho is {sol.rho!r}; expected {_RECORD}"
+    y = sol.y
+    if y is not None and (
+        isinstance(y, bool | complex | np.complexfloating)
+        or not isinstance(y, int | float | np.number)
+    ):
+        return f"{name} returned a Solution whose y is {y!r}; expected {_RECORD}"
+    return None
+
+
+def verdict(problem: Problem, sol: Solution, name: str | None = None) -> Solution:
     """The project's status for ``sol``, with the measured figures filled in.
 
     ``sol.status`` is taken as the back-end's claim (kept in ``raw_status``); ``objective``,
     ``max_violation``, ``rel_violation`` and ``rel_gap`` are computed here the same way for every
-    solver.
+    solver. A record of the wrong type or shape (a rho of three numbers, a string y, an unknown
+    status) becomes an ``error`` that names the solver (``name``, else ``sol.solver``) and the
+    record expected.
     """
+    label = name or str(getattr(sol, "solver", "") or "solver")
+    why = _malformed(sol, label)
+    if why is not None:
+        nan = math.nan
+        return Solution(
+            label, Status.ERROR, np.array([nan, nan]), nan, message=why, raw_status="malformed"
+        )
+    if not isinstance(sol.status, Status):
+        sol = dataclasses.replace(sol, status=Status(sol.status))
     raw = sol.status
     claim = sol.raw_status or raw.value
     reason = problem.infeasibility()

@@ -36,6 +36,10 @@ Two integrators of the same vector field (:func:`field`):
 * :class:`PNNSolver`, production: fixed-step forward Euler in fast time, compiled by numba,
   with step ``h``, an iteration budget, a tolerance on the residual and a warm start.
 
+Both, scaled and converged, answer the projection ``P(rho - D grad L)`` of the final state (the
+Lagrangian's minimiser over the box at the network's multiplier, :func:`_projected`) rather
+than the state itself: a refinement that removes what the stopping rule leaves.
+
 The network cannot tell an infeasible problem (y just grows); both wrappers first check the exact
 infeasibility certificate of :meth:`Problem.infeasibility` and report ``infeasible`` from it.
 """
@@ -115,6 +119,21 @@ def _residual(d, r0, r1, y, f0, f1, fy) -> float:
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _projected(d: np.ndarray, r0: float, r1: float, y: float) -> tuple[float, float]:
+    """The answer of a converged scaled network: ``P(rho - D grad_rho L(rho, y))``.
+
+    With the scaled metric ``D = 1 / (L + y m)`` this projection is the Lagrangian's minimiser
+    over the box at the network's multiplier, ``clip(a / (L + y m))``, the point the rho
+    dynamics head for: at an equilibrium it is rho itself. Taken at the stop, it removes the
+    part of the residual the stopping rule allows (``tol (1 + |x|)``, coarse for a channel
+    whose nondimensional answer is far below one: with an inactive ``e_max = 1e40`` the state
+    stopped 1.6 % off). A refinement of the answer, not a change of the network.
+    """
+    f0, f1, _ = field(d, True, r0, r1, y)
+    return r0 + f0, r1 + f1
+
+
+@numba.njit(cache=True, error_model="numpy")
 def euler_kernel(
     d: np.ndarray,
     r0: float,
@@ -184,6 +203,8 @@ def solve_packed(
     x0, x1, ys, it, res = euler_kernel(
         ds, r0 / s_u, r1 / s_q, max(y0, 0.0) * c_e / c_j, h, max_iter, tol, True
     )
+    if res <= tol:
+        x0, x1 = _projected(ds, x0, x1, ys)
     u_o, q_o, y = unscale(x0, x1, ys, s_u, s_q, c_j, c_e)
     return u_o, q_o, y, it, res
 
@@ -296,6 +317,10 @@ class PNNSolver:
         )
 
 
+class _OutOfBudget(Exception):
+    """Raised from inside the integration when the evaluation or time budget is spent."""
+
+
 class PNNReferenceSolver:
     """Faithful PNN: the continuous network (23) integrated by SciPy's adaptive ``solve_ivp``.
 
@@ -311,7 +336,13 @@ class PNNReferenceSolver:
     horizon : float
         Largest fast time to integrate; ``max_iterations`` beyond it.
     max_fev : int
-        Largest number of field evaluations (checked between chunks); ``max_iterations`` beyond.
+        Largest number of field evaluations, counted at every evaluation inside the
+        integration; ``max_iterations`` beyond.
+    time_limit : float or None
+        Wall-clock seconds one solve may take, checked at every field evaluation inside the
+        integration (an adaptive step on a stiff stretch can take minutes between two chunk
+        ends); beyond it the answer is ``error`` with ``raw_status = "timeout"``. ``None``: no
+        limit.
     scaling : bool
         As for :class:`PNNSolver`; the default (scaled) makes it the same network as the
         production path, ``False`` gives the paper's literal network (stiff on badly scaled data:
@@ -329,12 +360,16 @@ class PNNReferenceSolver:
         horizon: float = 1e4,
         scaling: bool = True,
         max_fev: int = 200_000,
+        time_limit: float | None = 10.0,
     ) -> None:
         if not (tol > 0.0 and horizon > 0.0 and rtol > 0.0 and atol > 0.0):
             raise InvalidSettings("pnn-reference tolerances and horizon must be > 0")
+        if time_limit is not None and not (time_limit > 0.0):
+            raise InvalidSettings(f"pnn-reference time_limit must be > 0, got {time_limit}")
         self.method, self.rtol, self.atol = method, float(rtol), float(atol)
         self.tol, self.horizon, self.scaling = float(tol), float(horizon), bool(scaling)
         self.max_fev = int(max_fev)
+        self.time_limit = None if time_limit is None else float(time_limit)
 
     def solve(self, problem: Problem, warm_start=None) -> Solution:
         """Integrate the network on ``problem`` until its residual is below ``tol``."""
@@ -350,7 +385,13 @@ class PNNReferenceSolver:
             x = np.array([rho0[0], rho0[1], y0])
         d = sc.packed if sc is not None else problem.packed
 
+        deadline = math.inf if self.time_limit is None else t0 + self.time_limit
+        count = [0]
+
         def rhs(_tau, v):
+            count[0] += 1  # the budget is checked here, inside the integrator's steps
+            if count[0] > self.max_fev or time.perf_counter() > deadline:
+                raise _OutOfBudget
             return np.array(field(d, scaled, v[0], v[1], v[2]))
 
         def residual(v):
@@ -358,25 +399,43 @@ class PNNReferenceSolver:
             return _residual(d, v[0], v[1], v[2], f[0], f[1], f[2])
 
         t1 = time.perf_counter()
-        tau, chunk, nfev, res = 0.0, 10.0, 0, residual(x)
-        while res > self.tol and tau < self.horizon and nfev < self.max_fev:
+        tau, chunk, res = 0.0, 10.0, residual(x)
+        while res > self.tol and tau < self.horizon:
             # only the chunk's end is kept: a stiff run takes millions of steps
-            sol = solve_ivp(
-                rhs,
-                (tau, tau + chunk),
-                x,
-                method=self.method,
-                t_eval=[tau + chunk],
-                rtol=self.rtol,
-                atol=self.atol,
-            )
+            try:
+                sol = solve_ivp(
+                    rhs,
+                    (tau, tau + chunk),
+                    x,
+                    method=self.method,
+                    t_eval=[tau + chunk],
+                    rtol=self.rtol,
+                    atol=self.atol,
+                )
+            except _OutOfBudget:
+                break
             if not sol.success:
                 return failed(self.name, Status.ERROR, f"solve_ivp: {sol.message}")
-            x, tau, nfev = sol.y[:, -1], tau + chunk, nfev + sol.nfev
+            x, tau = sol.y[:, -1], tau + chunk
             res = residual(x)
             chunk = min(2.0 * chunk, self.horizon - tau) if tau < self.horizon else chunk
+        nfev = count[0]
+        if res > self.tol and time.perf_counter() > deadline:
+            out = failed(
+                self.name,
+                Status.ERROR,
+                f"pnn-reference: time limit of {self.time_limit:g} s reached at fast time "
+                f"{tau:g} ({nfev} field evaluations)",
+                iterations=nfev,
+                build_time_s=t1 - t0,
+                solve_time_s=time.perf_counter() - t1,
+            )
+            out.raw_status = "timeout"
+            return out
         t2 = time.perf_counter()
         status = Status.OPTIMAL if res <= self.tol else Status.MAX_ITERATIONS
+        if scaled and res <= self.tol:  # the same refinement as the Euler path's
+            x = np.array([*_projected(d, x[0], x[1], x[2]), x[2]])
         rho, y = sc.to_problem_units(x[:2], x[2]) if sc is not None else (x[:2], x[2])
         return result(
             self.name,
