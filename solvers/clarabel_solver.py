@@ -1,7 +1,10 @@
 """Clarabel's own Python API on the second-order-cone form of problem (22).
 
-The cone form is :mod:`solvers.conic`'s: one structure for every instance, so one solver object
-serves every call through ``DefaultSolver.update``. Clarabel is handed the nondimensional
+The cone form is :mod:`solvers.conic`'s: one structure for every instance. A new
+``DefaultSolver`` is built for every call: one object reused through ``DefaultSolver.update``
+carries state from solve to solve (with equilibration off as well: over 3,000 verify rows, 66
+statuses changed with the rows before, 14 of them to ``error``), so the same instance got another
+answer depending on what was solved before it. Clarabel is handed the nondimensional
 problem of :mod:`solvers.scaling` and its answer is mapped back: its tolerances are absolute,
 and on unscaled data with weights of 1e-8 it reported ``Solved`` far from the optimum and
 ``PrimalInfeasible`` on feasible problems.
@@ -36,13 +39,14 @@ def _status(name: str) -> Status:
 
 
 class ClarabelSolver:
-    """Problem (22) through ``clarabel.DefaultSolver``, reused across calls with ``update()``.
+    """Problem (22) through ``clarabel.DefaultSolver``, a new one per call (no memory).
 
     Parameters
     ----------
     reuse : bool
-        Keep one solver object and ``update()`` its data (default). ``False`` builds a new solver
-        per call (for measuring what the reuse buys).
+        Keep one solver object and ``update()`` its data. Off by default: the reused object's
+        answers depend on the solves before (module docstring); on, for measuring what the reuse
+        would buy.
     **settings
         Any ``clarabel.DefaultSettings`` attribute (``tol_gap_abs``, ``max_iter``, ...).
         ``presolve_enable`` and ``input_sparse_dropzeros`` are forced off so updates stay allowed.
@@ -59,7 +63,7 @@ class ClarabelSolver:
 
     name = "clarabel"
 
-    def __init__(self, reuse: bool = True, **settings) -> None:
+    def __init__(self, reuse: bool = False, **settings) -> None:
         import clarabel  # deferred: the package imports without the back-end installed
 
         self._clarabel = clarabel

@@ -10,6 +10,10 @@ each call only sets parameter values and re-solves. The energy constraint's dual
 multiplier y directly. Infinite bounds are replaced by bounds the ellipse already implies
 (:func:`solvers.base.finite_box`), since parameters must be finite. The parameters hold the
 nondimensional problem of :mod:`solvers.scaling`; the answer is mapped back.
+
+What is reused is the structure only: every solve passes ``warm_start=False`` (cvxpy's default
+is True, which hands the back-end the previous solution, or for Clarabel the previous solver
+object), so the same instance gets the same answer whatever was solved before it.
 """
 
 from __future__ import annotations
@@ -53,7 +57,7 @@ class CvxpySolver:
         self._cp = cp
         self.backend = backend
         self.name = f"cvxpy-{backend.lower()}"
-        self.options = options
+        self.options = {"warm_start": False, **options}
         self._x = cp.Variable(2)
         self._L = cp.Parameter(2, nonneg=True)
         self._a = cp.Parameter(2)

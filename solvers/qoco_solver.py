@@ -2,10 +2,11 @@
 
 QOCO (Chari and Acikmese, 2025) is an interior-point solver for second-order-cone programs with
 quadratic objectives, made for small problems. The cone form is :mod:`solvers.conic`'s, handed
-over in nondimensional units (:mod:`solvers.scaling`); one solver object is set up once and
-reused through ``update_vector_data`` / ``update_matrix_data`` (the sparsity never changes).
-Its Ruiz equilibration is switched off for the same reason as Clarabel's: an update keeps the
-first problem's scaling (a test checks the reused object against a fresh one).
+over in nondimensional units (:mod:`solvers.scaling`). A new solver object is set up for every
+call: one object reused through ``update_vector_data`` / ``update_matrix_data`` answered the same
+instance differently depending on the rows before it (557 of 3,000 verify statuses changed, 152
+to ``inaccurate`` where a fresh object said ``optimal``). Its Ruiz equilibration stays off (the
+setting under which this back-end was measured).
 """
 
 from __future__ import annotations
@@ -32,13 +33,13 @@ _STATUS = {
 
 
 class QocoSolver:
-    """Problem (22) through ``qoco.QOCO``, reused across calls.
+    """Problem (22) through ``qoco.QOCO``, a new object per call (no memory between solves).
 
     Parameters
     ----------
     reuse : bool
-        Keep one solver object and update its data (default); ``False`` sets up a new one per
-        call.
+        Keep one solver object and update its data; off by default because the reused object's
+        answers depend on the solves before (module docstring).
     **settings
         Any QOCO setting (``abstol``, ``reltol``, ``max_iters``, ...).
 
@@ -50,7 +51,7 @@ class QocoSolver:
 
     name = "qoco"
 
-    def __init__(self, reuse: bool = True, **settings) -> None:
+    def __init__(self, reuse: bool = False, **settings) -> None:
         import qoco
         from qoco import qoco_ext
 

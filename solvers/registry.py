@@ -2,11 +2,25 @@
 
 Every solver :func:`make_solver` returns, built-in or registered with :func:`register_solver`,
 is wrapped in :class:`CheckedSolver`: its answers pass the project's check
-(:func:`solvers.check.verdict`) and an exception it raises becomes an ``error`` Solution.
+(:func:`solvers.check.verdict`), an exception it raises, or a record of the wrong shape, becomes
+an ``error`` Solution, and a solve that runs longer than its wall-clock limit becomes an
+``error`` with ``raw_status = "timeout"``.
+
+**Time limit.** User-registered solvers and ``pnn-reference`` get :data:`DEFAULT_SOLVE_TIMEOUT`
+seconds per solve unless ``make_solver(..., solve_timeout=...)`` says otherwise (``None``: no
+limit); the compiled and conic built-ins have none by default (their own iteration limits bound
+them, and a timer would cost more than some of their solves). In the main thread the limit is a
+``SIGALRM`` interval timer (the previous handler and timer are restored afterwards), which
+interrupts Python code; elsewhere, or where ``SIGALRM`` does not exist, the solve runs in a
+helper thread that is abandoned at the limit (it cannot be stopped, only no longer waited for).
+Neither interrupts a C extension that never returns to the interpreter.
 """
 
 from __future__ import annotations
 
+import math
+import signal
+import threading
 import time
 from collections.abc import Callable
 from functools import partial
@@ -19,6 +33,7 @@ from solvers.pnn import PNNReferenceSolver, PNNSolver
 from solvers.problem import Problem, Solution, Status
 
 __all__ = [
+    "DEFAULT_SOLVE_TIMEOUT",
     "SOLVER_NAMES",
     "CheckedSolver",
     "available_solvers",
@@ -77,6 +92,16 @@ _BUILTIN: dict[str, Callable[..., Solver]] = {
 _USER: dict[str, Callable[..., Solver]] = {}
 
 SOLVER_NAMES: tuple[str, ...] = tuple(_BUILTIN)
+
+# Wall-clock seconds per solve for user solvers and pnn-reference (module docstring): a
+# thousand times the slowest built-in conic solve seen, and far below a stuck run's minutes.
+DEFAULT_SOLVE_TIMEOUT = 10.0
+_TIMED_BUILTINS = ("pnn-reference",)
+
+
+class SolveTimeout(BaseException):
+    """Raised inside a solve by the time limit's timer (a BaseException: a plugin's
+    ``except Exception`` does not swallow it)."""
 
 
 def _installed(name: str) -> bool:
@@ -154,26 +179,88 @@ def unregister_solver(name: str) -> None:
 class CheckedSolver:
     """A solver whose answers pass the project's check before they are returned.
 
+    Parameters
+    ----------
+    inner : Solver
+        The back-end.
+    name : str
+        Its registry name (the ``solver`` of every Solution returned).
+    solve_timeout : float or None
+        Wall-clock limit of one solve in seconds (module docstring); ``None`` for none.
+
     Attributes of the wrapped solver (``step``, ``tol``, ``solve_packed``, ...) are reachable
     through the wrapper; ``inner`` is the wrapped object.
     """
 
-    def __init__(self, inner: Solver, name: str) -> None:
+    def __init__(self, inner: Solver, name: str, solve_timeout: float | None = None) -> None:
+        if solve_timeout is not None and not (solve_timeout > 0.0 and math.isfinite(solve_timeout)):
+            raise InvalidSettings(f"solve_timeout must be a positive number, got {solve_timeout}")
         self.inner = inner
         self.name = name
+        self.solve_timeout = solve_timeout
 
     def __getattr__(self, key: str):
+        if key == "inner":  # not set yet (copy, pickle): no recursion
+            raise AttributeError(key)
         return getattr(self.inner, key)
+
+    def _call(self, problem: Problem, warm_start, kwargs: dict):
+        if warm_start is not None or kwargs:
+            return self.inner.solve(problem, warm_start, **kwargs)
+        return self.inner.solve(problem)
+
+    def _call_timed(self, problem: Problem, warm_start, kwargs: dict):
+        limit = self.solve_timeout
+        if limit is None:
+            return self._call(problem, warm_start, kwargs)
+        if hasattr(signal, "SIGALRM") and threading.current_thread() is threading.main_thread():
+
+            def alarm(_signum, _frame):
+                raise SolveTimeout
+
+            previous = signal.signal(signal.SIGALRM, alarm)
+            old_delay, _ = signal.setitimer(signal.ITIMER_REAL, limit)
+            t0 = time.perf_counter()
+            try:
+                return self._call(problem, warm_start, kwargs)
+            finally:
+                signal.setitimer(signal.ITIMER_REAL, 0.0)
+                signal.signal(signal.SIGALRM, previous)
+                if old_delay > 0.0:  # someone else's timer: give it back what is left of it
+                    signal.setitimer(
+                        signal.ITIMER_REAL, max(old_delay - (time.perf_counter() - t0), 1e-6)
+                    )
+        box: dict = {}
+
+        def run():
+            try:
+                box["out"] = self._call(problem, warm_start, kwargs)
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller below
+                box["exc"] = exc
+
+        worker = threading.Thread(target=run, name=f"solve-{self.name}", daemon=True)
+        worker.start()
+        worker.join(limit)
+        if worker.is_alive():
+            raise SolveTimeout
+        if "exc" in box:
+            raise box["exc"]
+        return box["out"]
 
     def solve(self, problem: Problem, warm_start=None, **kwargs) -> Solution:
         """The inner solver's answer, checked; an exception becomes an ``error`` Solution."""
         t0 = time.perf_counter()
         try:
-            sol = (
-                self.inner.solve(problem, warm_start, **kwargs)
-                if (warm_start is not None or kwargs)
-                else self.inner.solve(problem)
+            sol = self._call_timed(problem, warm_start, kwargs)
+        except SolveTimeout:
+            out = failed(
+                self.name,
+                Status.ERROR,
+                f"{self.name} exceeded its time limit of {self.solve_timeout:g} s per solve",
+                solve_time_s=time.perf_counter() - t0,
             )
+            out.raw_status = "timeout"
+            return out
         except Exception as exc:  # a back-end's failure is a result, not a crash of the caller
             out = failed(
                 self.name,
@@ -183,29 +270,22 @@ class CheckedSolver:
             )
             out.extras["exception"] = repr(exc)
             return out
-        if not isinstance(sol, Solution):
-            return failed(
-                self.name,
-                Status.ERROR,
-                f"{self.name} returned {type(sol).__name__}, not a Solution",
-            )
-        if not isinstance(sol.status, Status):
-            try:
-                sol.status = Status(sol.status)
-            except ValueError:
-                return failed(
-                    self.name, Status.ERROR, f"{self.name}: unknown status {sol.status!r}"
-                )
-        return verdict(problem, sol)
+        return verdict(problem, sol, self.name)
 
 
-def make_solver(name: str, **settings) -> CheckedSolver:
+def make_solver(
+    name: str, *, solve_timeout: float | None | str = "default", **settings
+) -> CheckedSolver:
     """A new, checked solver object for the registry name ``name``.
 
     Parameters
     ----------
     name : str
         One of :func:`available_solvers`.
+    solve_timeout : float, None or "default"
+        Wall-clock limit of one solve in seconds; ``None`` for none. ``"default"``:
+        :data:`DEFAULT_SOLVE_TIMEOUT` for user solvers and ``pnn-reference``, none for the other
+        built-ins (module docstring).
     **settings
         Passed to the back-end (``step``, ``max_iter``, ``tol``, ``scaling`` for ``pnn``; solver
         options for the conic ones).
@@ -231,7 +311,12 @@ def make_solver(name: str, **settings) -> CheckedSolver:
         inner = factory(**settings)
     except TypeError as exc:
         raise InvalidSettings(f"{name}: {exc}") from None
-    return CheckedSolver(inner, name)
+    if isinstance(solve_timeout, str):
+        if solve_timeout != "default":
+            raise InvalidSettings(f"solve_timeout must be a number or None, got {solve_timeout!r}")
+        timed = name in _USER or name in _TIMED_BUILTINS
+        solve_timeout = DEFAULT_SOLVE_TIMEOUT if timed else None
+    return CheckedSolver(inner, name, solve_timeout)
 
 
 _DEFAULT_INSTANCES: dict[str, CheckedSolver] = {}

@@ -13,13 +13,26 @@ The generator draws problems in five categories, interleaved so that any prefix 
 
 The judge shares no code with the solvers or with :mod:`solvers.check`: feasibility is decided
 in rational arithmetic, the energy multiplier comes from its own bisection in long double on the
-monotone curve ``phi(y) = g(r(y))``, and the optimality gap is measured against the Lagrangian
-dual at that multiplier, in long double, part by part as the check documents it (each channel's
-Lagrangian suboptimality against its scale, the complementarity against their sum). An ``optimal``
-answer is wrong when the point is not finite, the problem is infeasible, or a violation or the
-gap exceeds twice the check's tolerance (between one and two times it is reported apart as
-``near_tol``: a different rounding of the same measure). A problem within 1e-14 relative of the
-feasibility boundary is ``borderline``: its verdicts are reported apart.
+monotone curve ``phi(y) = g(r(y))``, and the loss is measured in long double against the
+optimum at that multiplier: ``(Jt(rho) - Jt*) / max(Jt*, Jt(c0) - Jt*, floor)`` with ``Jt`` the
+objective less its unconstrained minimum, ``c0`` the box point nearest the origin (the trivial
+feasible answer) and ``floor`` the check's rounding allowance (the definition of
+:mod:`solvers.check`, computed here independently). An ``optimal`` answer is wrong when the
+point is not finite, the problem is infeasible, or a violation or the loss exceeds twice the
+check's tolerance (between one and two times it is reported apart as ``near_tol``: a different
+rounding of the same measure). A problem within 1e-14 relative of the feasibility boundary is
+``borderline``: its verdicts are reported apart.
+
+**Targets** (:data:`TARGETS`; :func:`targets_met` and :meth:`VerifyResult.report`): for every
+solver, no wrong ``optimal``, no false ``infeasible`` (counted from the back-end's own word,
+``raw_status``, against the exact certificate: the check turns such a claim into ``error``), no
+crash, no timeout, and at most :data:`UNSOLVED_MAX_SHARE` of the feasible, well-posed problems
+(categories :data:`WELL_POSED`: a Slater point and data of governor-like magnitudes) left
+without an ``optimal`` answer. ``error``, ``inaccurate`` and ``max_iterations`` on feasible
+problems are counted in every category (``unsolved_feasible``); only the well-posed share has a
+target, because the ``wide`` and ``degenerate`` categories hold problems that interior-point
+methods cannot be asked to solve (no Slater point, coefficients over 24 decades), where
+``inaccurate`` is the honest answer.
 """
 
 from __future__ import annotations
@@ -27,23 +40,29 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 
 import numpy as np
 import pandas as pd
 
-from solvers.check import FEAS_RTOL, GAP_RTOL
+from solvers.check import FEAS_RTOL, GAP_RTOL, ROUNDOFF
 from solvers.problem import FIELDS, Problem, Status
 
 __all__ = [
     "CATEGORIES",
+    "DEFAULT_COLUMNS",
+    "TARGETS",
+    "UNSOLVED_MAX_SHARE",
+    "WELL_POSED",
+    "targets_met",
     "Judged",
     "VerifyResult",
     "generate",
     "judge",
     "run_verify",
     "summary_table",
+    "targets_line",
 ]
 
 CATEGORIES = ("random", "badly_scaled", "wide", "degenerate", "infeasible")
@@ -60,6 +79,12 @@ BORDERLINE_RTOL = 1e-14
 FAST_SOLVERS = ("exact", "explicit", "pnn")
 SLOW_FRACTION = 5
 _LD = np.longdouble
+# The well-posed categories and the share of their feasible problems a solver may leave
+# without an optimal answer: one in a hundred (an interior-point method stalls on a few).
+WELL_POSED = ("random", "badly_scaled")
+UNSOLVED_MAX_SHARE = 0.01
+# Counts whose target is zero for every solver.
+TARGETS = ("wrong_optimal", "false_infeasible", "crashes", "timeouts")
 
 
 def _random(rng: np.random.Generator, spread: float) -> list[float]:
@@ -240,7 +265,7 @@ def _multipliers(A: dict[str, np.ndarray], feasible: np.ndarray) -> np.ndarray:
 def _measures(
     A: dict[str, np.ndarray], y: np.ndarray, ru: np.ndarray, rq: np.ndarray, yc: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Relative violation and relative gap of the points (ru, rq), in long double."""
+    """Relative violation and loss (module docstring) of the points (ru, rq), in long double."""
     au = A["lam1_u"] * A["u_c"] + A["lam2_u"] * A["u"]
     aq = A["lam1_q"] * A["q_c"] + A["lam2_q"] * A["q"]
     Lu, Lq = A["lam1_u"] + A["lam2_u"], A["lam1_q"] + A["lam2_q"]
@@ -262,32 +287,32 @@ def _measures(
         energy = (A["m_u"] * ru * ru + A["m_q"] * rq * rq) / 2
         ve = np.maximum(energy - e, 0) / np.maximum(np.maximum(e, energy), tiny)
         viol = np.maximum(np.maximum(vu, vq), ve)
-        # the dual bound at the better of the judge's and the solver's multiplier
+        # the loss against the judge's optimum r(y), relative to what is at stake
         cu = np.clip(np.zeros_like(ru), A["lo_u"], A["hi_u"])
         cq = np.clip(np.zeros_like(rq), A["lo_q"], A["hi_q"])
-        no_slater = (A["m_u"] * cu * cu + A["m_q"] * cq * cq) / 2 - e >= 0
-
-        def gap_at(yy, slater_free):
-            gap = np.zeros_like(ru)
-            total = np.zeros_like(ru)
-            for r, c, a, L, m, lo, hi, s in (
-                (ru, cu, au, Lu, A["m_u"], A["lo_u"], A["hi_u"], scales[0]),
-                (rq, cq, aq, Lq, A["m_q"], A["lo_q"], A["hi_q"], scales[1]),
-            ):
-                k = L + yy * m
-                best = np.where(slater_free, c, np.clip(a / k, lo, hi))
-                part = (k * r * r / 2 - a * r) - (k * best * best / 2 - a * best)
-                scale = k * s * s / 2 + np.abs(a) * s + a * (a / L) / 2
-                total = total + scale
-                gap = np.maximum(gap, part / np.maximum(scale, tiny))
-            return np.maximum(gap, -yy * (energy - e) / np.maximum(total, tiny))
-
-        # any y >= 0 certifies; take the best of 0, the judge's and the solver's multiplier
-        gap = gap_at(np.zeros_like(ru), no_slater)
-        for yy in (y, yc):
-            ok = (yy >= 0) & np.isfinite(yy) & ~no_slater
-            cand = gap_at(np.where(ok, yy, 0), no_slater)
-            gap = np.where(ok, np.minimum(gap, cand), gap)
+        no_slater = np.isinf(y)
+        yy = np.where(no_slater | ~np.isfinite(y), 0, y)
+        jt = np.zeros_like(ru)
+        jt_star = np.zeros_like(ru)
+        jt_c0 = np.zeros_like(ru)
+        terms = yy * e
+        for r, c, a, L, m, lo, hi in (
+            (ru, cu, au, Lu, A["m_u"], A["lo_u"], A["hi_u"]),
+            (rq, cq, aq, Lq, A["m_q"], A["lo_q"], A["hi_q"]),
+        ):
+            best = np.where(no_slater, c, np.clip(a / (L + yy * m), lo, hi))
+            jt = jt + L * (r - a / L) ** 2 / 2
+            jt_star = jt_star + L * (best - a / L) ** 2 / 2
+            jt_c0 = jt_c0 + L * (c - a / L) ** 2 / 2
+            terms = (
+                terms
+                + (L + yy * m) * (r * r + best * best)
+                + np.abs(a) * (np.abs(r) + np.abs(best))
+            )
+        floor = _LD(ROUNDOFF) * terms / _LD(GAP_RTOL)
+        scale = np.maximum(np.maximum(jt_star, jt_c0 - jt_star), np.maximum(floor, tiny))
+        gap = (jt - jt_star) / scale
+        del yc  # the judge needs no certificate from the solver: it has the optimum
         gap = np.maximum(gap, 0)
         finite = np.isfinite(ru) & np.isfinite(rq)
         viol = np.where(finite, viol, np.inf)
@@ -310,11 +335,13 @@ class Judged:
 
     solver: str
     status: list[str]
-    verdict: list[str]  # ok | wrong_optimal | near_tol | false_infeasible | borderline | other
+    # ok | near_tol | wrong_optimal | false_infeasible | unsolved | borderline | other
+    verdict: list[str]
     rel_violation: np.ndarray
     rel_gap: np.ndarray
     crashes: int
     seconds: float
+    raw_status: list[str] = field(default_factory=list)  # the back-end's own word
 
 
 def judge(
@@ -325,10 +352,16 @@ def judge(
     solve: Callable,
     progress: Callable | None = None,
 ) -> Judged:
-    """Solve every problem with ``solve`` and judge each answer against the reference."""
+    """Solve every problem with ``solve`` and judge each answer against the reference.
+
+    A false ``infeasible`` is the back-end's own claim (``raw_status``) on a feasible problem,
+    whatever status the check made of it; ``unsolved`` is any other status than ``optimal`` or
+    an infeasible claim on a feasible problem (``error``, ``inaccurate``, ``max_iterations``,
+    timeouts).
+    """
     n = len(problems)
     ru, rq, yc = (np.full(n, np.nan) for _ in range(3))
-    status, crashes = [], 0
+    status, raw, crashes = [], [], 0
     t0 = time.perf_counter()
     items = progress(range(n)) if progress is not None else range(n)
     for i in items:
@@ -337,10 +370,12 @@ def judge(
         except Exception:  # noqa: BLE001 - counted, not raised
             crashes += 1
             status.append("crash")
+            raw.append("crash")
             continue
         if "exception" in s.extras:
             crashes += 1
         status.append(s.status.value)
+        raw.append(s.raw_status or s.status.value)
         ru[i], rq[i] = s.rho[0], s.rho[1]
         yc[i] = s.y if s.y is not None else np.nan
     seconds = time.perf_counter() - t0
@@ -349,48 +384,100 @@ def judge(
     verdicts = []
     for i, st in enumerate(status):
         feas, border = bool(ref.feasible[i]), bool(ref.borderline[i])
-        if st == "optimal":
+        if border:
+            v = "borderline"
+        elif raw[i] == "infeasible" or st == "infeasible":
+            v = "false_infeasible" if feas else "ok"
+        elif st == "optimal":
             worst = max(viol[i] / FEAS_RTOL, gap[i] / GAP_RTOL)
-            if border:
-                v = "borderline"
-            elif not feas or not np.isfinite(worst) or worst > 2.0:
+            if not feas or not np.isfinite(worst) or worst > 2.0:
                 v = "wrong_optimal"
             else:
                 v = "near_tol" if worst > 1.0 else "ok"
-        elif st == "infeasible":
-            v = "borderline" if border else ("ok" if not feas else "false_infeasible")
+        elif feas:
+            v = "unsolved"
         else:
-            v = "other"
+            v = "other"  # an infeasible problem answered error/inaccurate: not detected, not wrong
         verdicts.append(v)
-    return Judged(name, status, verdicts, viol, gap, crashes, seconds)
+    return Judged(name, status, verdicts, viol, gap, crashes, seconds, raw)
 
 
-def summary_table(results: Iterable[Judged]) -> pd.DataFrame:
-    """One row per solver: the counts the verify target is stated in."""
+# Columns of the default verify table: every status count, every verdict count, the targets.
+DEFAULT_COLUMNS = (
+    "solver",
+    "instances",
+    "optimal",
+    "infeasible",
+    "inaccurate",
+    "max_iterations",
+    "error",
+    "wrong_optimal",
+    "false_infeasible",
+    "unsolved_feasible",
+    "unsolved_well_posed",
+    "timeouts",
+    "crashes",
+    "borderline",
+    "near_tol",
+    "max_rel_gap",
+    "us_per_solve",
+    "target",
+)
+
+
+def summary_table(
+    results: Iterable[Judged], categories: list[str] | np.ndarray | None = None
+) -> pd.DataFrame:
+    """One row per solver: every status count and the counts the targets are stated in.
+
+    ``categories`` (one per instance, as :func:`generate` gives them) lets the well-posed share
+    be counted; without it every instance counts as well-posed.
+    """
     rows = []
     for r in results:
-        v = pd.Series(r.verdict)
-        st = pd.Series(r.status)
+        v = pd.Series(r.verdict, dtype=object)
+        st = pd.Series(r.status, dtype=object)
+        raw = pd.Series(r.raw_status or r.status, dtype=object)
         opt = (st == "optimal").to_numpy()
         good = opt & (v.isin(["ok", "near_tol"])).to_numpy()
-        rows.append(
-            {
-                "solver": r.solver,
-                "instances": len(st),
-                "optimal": int(opt.sum()),
-                "wrong_optimal": int((v == "wrong_optimal").sum()),
-                "infeasible": int((st == "infeasible").sum()),
-                "false_infeasible": int((v == "false_infeasible").sum()),
-                "borderline": int((v == "borderline").sum()),
-                "near_tol": int((v == "near_tol").sum()),
-                "other_status": int((v == "other").sum()),
-                "crashes": r.crashes,
-                "max_rel_violation": float(r.rel_violation[good].max()) if good.any() else 0.0,
-                "max_rel_gap": float(r.rel_gap[good].max()) if good.any() else 0.0,
-                "us_per_solve": 1e6 * r.seconds / max(len(st), 1),
-            }
+        cats = (
+            np.array(categories[: len(st)])
+            if categories is not None
+            else np.full(len(st), WELL_POSED[0])
         )
+        well = np.isin(cats, WELL_POSED)
+        unsolved = (v == "unsolved").to_numpy()
+        feasible_well = well & v.isin(["ok", "near_tol", "wrong_optimal", "false_infeasible",
+                                       "unsolved"]).to_numpy()  # fmt: skip
+        share = float(unsolved[well].sum() / max(int(feasible_well.sum()), 1))
+        row = {
+            "solver": r.solver,
+            "instances": len(st),
+            **{s.value: int((st == s.value).sum()) for s in Status},
+            "wrong_optimal": int((v == "wrong_optimal").sum()),
+            "false_infeasible": int((v == "false_infeasible").sum()),
+            "unsolved_feasible": int(unsolved.sum()),
+            "unsolved_well_posed": share,
+            "timeouts": int((raw == "timeout").sum()),
+            "crashes": r.crashes,
+            "borderline": int((v == "borderline").sum()),
+            "near_tol": int((v == "near_tol").sum()),
+            "other_status": int((v == "other").sum()),
+            "max_rel_violation": float(r.rel_violation[good].max()) if good.any() else 0.0,
+            "max_rel_gap": float(r.rel_gap[good].max()) if good.any() else 0.0,
+            "us_per_solve": 1e6 * r.seconds / max(len(st), 1),
+        }
+        missed = [k for k in TARGETS if row[k] > 0]
+        if share > UNSOLVED_MAX_SHARE:
+            missed.append("unsolved_well_posed")
+        row["target"] = "met" if not missed else "NOT met: " + ", ".join(missed)
+        rows.append(row)
     return pd.DataFrame(rows)
+
+
+def targets_met(table: pd.DataFrame) -> bool:
+    """Whether every solver of a :func:`summary_table` meets every target (module docstring)."""
+    return bool((table["target"] == "met").all()) if len(table) else False
 
 
 @dataclass(frozen=True)
@@ -402,6 +489,32 @@ class VerifyResult:
     instances: int
     seed: int
 
+    @property
+    def met(self) -> bool:
+        """Whether every solver meets every target (module docstring)."""
+        return targets_met(self.table)
+
+    def report(self, columns: Iterable[str] = DEFAULT_COLUMNS) -> str:
+        """The default verify table (every status count) and the targets line, as text."""
+        t = self.table[list(columns)].copy()
+        for c in ("max_rel_gap", "unsolved_well_posed"):
+            if c in t:
+                t[c] = t[c].map(lambda v: f"{v:.3g}")
+        if "us_per_solve" in t:
+            t["us_per_solve"] = t["us_per_solve"].map(lambda v: f"{v:.1f}")
+        lines = [t.to_string(index=False), "", targets_line(self.table)]
+        return "\n".join(lines)
+
+
+def targets_line(table: pd.DataFrame) -> str:
+    """One line: the targets and whether every solver of ``table`` meets them."""
+    verdict = "met" if targets_met(table) else "NOT met"
+    return (
+        f"target: 0 {', 0 '.join(TARGETS)} and at most {UNSOLVED_MAX_SHARE:.0%} of the feasible "
+        f"well-posed problems ({', '.join(WELL_POSED)}) without an optimal answer, for every "
+        f"solver: {verdict}"
+    )
+
 
 def run_verify(
     n: int,
@@ -410,8 +523,13 @@ def run_verify(
     slow_n: int | None = None,
     progress: Callable | None = None,
     say: Callable[[str], None] = lambda _s: None,
+    solve_timeout: float | None | str = "default",
 ) -> VerifyResult:
-    """Generate ``n`` problems and judge every solver; slow solvers get the first ``slow_n``."""
+    """Generate ``n`` problems and judge every solver; slow solvers get the first ``slow_n``.
+
+    ``solve_timeout`` is each solve's wall-clock limit (:func:`solvers.registry.make_solver`;
+    ``"default"``: 10 s for user solvers and ``pnn-reference``, none for the other built-ins).
+    """
     from solvers.registry import make_solver
 
     slow_n = max(1, n // SLOW_FRACTION) if slow_n is None else min(slow_n, n)
@@ -422,27 +540,28 @@ def run_verify(
     results = []
     for name in solvers:
         k = n if name in FAST_SOLVERS else slow_n
-        solver = make_solver(name)
+        solver = make_solver(name, solve_timeout=solve_timeout)
         for _, p in problems[:10]:  # load kernels / canonicalise outside the timing
             solver.solve(p)
         results.append(judge(name, [p for _, p in problems[:k]], ref, A, solver.solve, progress))
         say(f"{name}: {k} instances in {results[-1].seconds:.1f} s")
-    table = summary_table(results)
-    by_cat = []
     cats = np.array([c for c, _ in problems])
+    table = summary_table(results, cats)
+    by_cat = []
     for r in results:
         k = len(r.status)
         for cat in CATEGORIES:
             mask = cats[:k] == cat
-            v = np.array(r.verdict)[mask]
+            v = np.array(r.verdict, dtype=object)[mask]
             by_cat.append(
                 {
                     "solver": r.solver,
                     "category": cat,
                     "instances": int(mask.sum()),
+                    "optimal": int((np.array(r.status)[mask] == Status.OPTIMAL.value).sum()),
                     "wrong_optimal": int((v == "wrong_optimal").sum()),
                     "false_infeasible": int((v == "false_infeasible").sum()),
-                    "optimal": int((np.array(r.status)[mask] == Status.OPTIMAL.value).sum()),
+                    "unsolved_feasible": int((v == "unsolved").sum()),
                 }
             )
     return VerifyResult(table, pd.DataFrame(by_cat), n, seed)

@@ -90,9 +90,13 @@ def test_exact_matches_tight_cvxpy_clarabel_on_every_case():
             continue
         assert e.status is Status.OPTIMAL
         # gap tolerance 1e-10: objective to 1e-7 (worst seen 2e-8, on badly scaled data) and
-        # rho to 5e-5 relative (about sqrt(1e-10) times the conditioning; worst seen 2e-5)
+        # rho to 5e-5 relative (about sqrt(1e-10) times the conditioning; worst seen 2e-5) in
+        # the objective's own metric sqrt(L_i) |drho_i|: a channel whose weight is 1e-5 of the
+        # other's is as loosely determined as it matters (seen: q 0.5 % off at L_q = 4.5e-4
+        # against L_u = 20, costing 7e-9 of the stake, which the check rightly calls optimal)
         assert rel_gap(e.objective, c.objective) <= 1e-7
-        np.testing.assert_allclose(e.rho, c.rho, atol=5e-5 * (1 + np.abs(e.rho)).max())
+        w = np.sqrt(p.curvature / p.curvature.max())
+        np.testing.assert_allclose(w * e.rho, w * c.rho, atol=5e-5 * (1 + np.abs(e.rho)).max())
         # the oracle is never beaten, except by what the competitor's own violation buys:
         # |grad J| times a box violation (seen: 1e-11 from 1.3e-12), y times an energy violation
         # (seen: 2e-9 from 6e-14 at y = 3.4e4)
@@ -296,26 +300,16 @@ def test_no_solver_says_optimal_on_badly_scaled_infeasible(name):
             assert solver.solve(p).status is not Status.OPTIMAL
 
 
-def test_clarabel_update_path_matches_fresh_solver():
-    reused, fresh = make_solver("clarabel"), make_solver("clarabel", reuse=False)
-    for _case, p in INSTANCES[::7]:
-        a, b = reused.solve(p), fresh.solve(p)
-        assert a.status is b.status
-        if a.ok:
-            # equilibration off: update() carries no state between problems, so the reused solver
-            # answers exactly as a fresh one (with it on, rho drifted by 2.8e-3)
-            np.testing.assert_array_equal(a.rho, b.rho)
-
-
 def test_clarabel_exception_becomes_error_status(monkeypatch):
     s = make_solver("clarabel")
     s.solve(make())
 
-    class Boom:
-        def update(self, **_):
+    class Boom:  # a clarabel module whose solver cannot be built
+        @staticmethod
+        def DefaultSolver(*_a, **_k):  # noqa: N802 - clarabel's name
             raise RuntimeError("simulated failure")
 
-    monkeypatch.setattr(s.inner, "_solver", Boom())
+    monkeypatch.setattr(s.inner, "_clarabel", Boom)
     out = s.solve(make())
     assert out.status is Status.ERROR
     assert "simulated failure" in out.message
