@@ -8,7 +8,9 @@ sets, and each has a closed-form candidate. This solver enumerates them:
 * the energy constraint active, each channel free or at one of its bounds (nine cases):
   with one channel free, the multiplier solves a quadratic; with both free,
   ``sum_i m_i a_i^2 / (L_i + y m_i)^2 = 2 (e_max - clamped energy)`` is a quartic in y, whose
-  real roots come from the companion matrix (``numpy.roots``);
+  real roots come from the companion matrix (``numpy.roots``), each polished by Newton steps
+  on the equation itself (a refinement: the companion matrix loses digits when the data span
+  decades);
 
 and keeps the candidate that satisfies the KKT conditions (nonnegative multipliers of the
 active bounds, free channels inside their box, y >= 0) with the least objective.
@@ -31,7 +33,18 @@ import time
 import numpy as np
 
 from solvers.base import infeasible, result
-from solvers.packed import A_U, E_MAX, HI_U, L_U, LO_U, M_U, clip, energy, energy_sign
+from solvers.packed import (
+    A_U,
+    E_MAX,
+    HI_U,
+    L_U,
+    LO_U,
+    M_U,
+    clip,
+    energy,
+    energy_scale,
+    energy_sign,
+)
 from solvers.packed import infeasible as infeasible_kernel
 from solvers.problem import Problem, Solution, Status
 from solvers.scaling import Scales
@@ -49,7 +62,8 @@ def _roots_energy(d: np.ndarray, free: tuple[int, ...], rest: float) -> list[flo
         i = free[0]
         a, L, m = d[A_U + i], d[L_U + i], d[M_U + i]
         y = (abs(a) * math.sqrt(m / (2.0 * rest)) - L) / m
-        return [y] if y >= 0.0 else []
+        # a root a rounding below 0 is y = 0: the minimiser on the ellipse to within rounding
+        return [max(y, 0.0)] if y >= -_KKT_TOL else []
     (a0, L0, m0), (a1, L1, m1) = ((d[A_U + i], d[L_U + i], d[M_U + i]) for i in (0, 1))
     # m0 a0^2 (L1 + m1 y)^2 + m1 a1^2 (L0 + m0 y)^2 - 2 rest (L0 + m0 y)^2 (L1 + m1 y)^2 = 0
     q0 = np.polymul([m0, L0], [m0, L0])  # (L0 + m0 y)^2
@@ -59,9 +73,35 @@ def _roots_energy(d: np.ndarray, free: tuple[int, ...], rest: float) -> list[flo
     )
     out = []
     for r in np.roots(poly):
-        if abs(r.imag) <= 1e-9 * max(1.0, abs(r.real)) and r.real >= 0.0:
-            out.append(float(r.real))
+        # the companion matrix's roots lose digits when the coefficients span decades (a mass
+        # of 1e-60 beside one of 2): each nearly real root is polished by Newton on the
+        # equation itself, sum m f^2 = 2 rest with f = a / (L + y m)
+        if abs(r.imag) <= 1e-6 * max(1.0, abs(r.real)) and r.real >= -_KKT_TOL:
+            y = _polish(max(float(r.real), 0.0), ((a0, L0, m0), (a1, L1, m1)), rest)
+            if y >= -_KKT_TOL:
+                out.append(max(y, 0.0))
     return out
+
+
+def _polish(y: float, channels: tuple, rest: float) -> float:
+    """A few Newton steps on ``sum m f^2 - 2 rest = 0`` from y (f = a / (L + y m))."""
+    for _ in range(20):
+        h, dh = -2.0 * rest, 0.0
+        for a, L, m in channels:
+            k = L + y * m
+            f = a / k
+            h += m * f * f
+            dh -= 2.0 * m * m * f * f / k
+        if dh == 0.0 or not math.isfinite(h / dh):
+            break
+        step = h / dh
+        y_new = y - step
+        if y_new < 0.0:
+            y_new = 0.5 * y  # stay on y >= 0, where the function is convex and decreasing
+        if abs(y_new - y) <= 4e-16 * abs(y_new):
+            return y_new
+        y = y_new
+    return y
 
 
 def explicit_candidates(d: np.ndarray) -> list[tuple[float, float, float]]:
@@ -69,7 +109,7 @@ def explicit_candidates(d: np.ndarray) -> list[tuple[float, float, float]]:
     lo = (d[LO_U], d[LO_U + 1])
     hi = (d[HI_U], d[HI_U + 1])
     r0 = tuple(clip(d[A_U + i] / d[L_U + i], lo[i], hi[i]) for i in (0, 1))
-    if energy(d, r0[0], r0[1]) <= 0.0:
+    if energy_sign(d, r0[0], r0[1]) <= 0:  # exact: a minimiser on the ellipse is inside
         return [(r0[0], r0[1], 0.0)]
     out = []
     for case in itertools.product(("free", "lo", "hi"), repeat=2):
@@ -99,8 +139,11 @@ def explicit_candidates(d: np.ndarray) -> list[tuple[float, float, float]]:
                 else:
                     r[i] = f
                     ok = ok and lo[i] - _KKT_TOL * span <= f <= hi[i] + _KKT_TOL * span
-            if ok:
-                out.append((clip(r[0], lo[0], hi[0]), clip(r[1], lo[1], hi[1]), y))
+            x = (clip(r[0], lo[0], hi[0]), clip(r[1], lo[1], hi[1]))
+            # a root moved by rounding (or clamped to 0) must still leave the point on the
+            # ellipse: otherwise its lower objective would win the comparison below
+            if ok and energy(d, x[0], x[1]) <= _KKT_TOL * energy_scale(d, x[0], x[1]):
+                out.append((x[0], x[1], y))
     return out
 
 
@@ -127,6 +170,11 @@ class ExplicitSolver:
                 solve_time_s=time.perf_counter() - t0,
                 message="no Slater point: the feasible set is a single point on the ellipse",
             )
+        r0 = np.clip(problem.linear / problem.curvature, problem.lo, problem.hi)
+        if energy_sign(problem.packed, float(r0[0]), float(r0[1])) <= 0:
+            # the energy constraint inactive, decided in the problem's own units: the scaled
+            # problem's masses can lose the ellipse to underflow on data over 24 decades
+            return result(self.name, r0, 0.0, Status.OPTIMAL, solve_time_s=time.perf_counter() - t0)
         sc = Scales(problem.packed)
         d = sc.packed
         t1 = time.perf_counter()

@@ -22,6 +22,8 @@ from solvers.verify import reference as judge_reference
 from .conftest import make, wide_problems
 from .reference import objective_scale, reference
 
+INF = math.inf
+
 # Rounding of J in float64 is a few 1e-16 of the magnitude of its terms; the oracle's root is
 # accurate to a few ulps, which moves J by as much again. 1e-12 leaves three decades of margin
 # (worst seen over the examples below: 3e-15).
@@ -176,3 +178,28 @@ def test_single_point_feasible_sets(name, case):
         return
     assert s.status is Status.OPTIMAL, (case, s)
     np.testing.assert_array_equal(s.rho, rho)  # the only feasible point, exactly
+
+
+@pytest.mark.parametrize("name", ["exact", "explicit"])
+def test_a_negligible_mass_leaves_its_channel_free(name):
+    # m_q = 1e-60: q's energy (1e-60 * 16 / 2) is nothing, q = q_c = 4 inside its box, and
+    # u^2 <= 1 (m_u = 2, e_max = 1) with the free value 3 / (1 + 2y) = 1 gives u = 1, y = 1.
+    # The quartic's coefficients span 60 decades here (explicit said error before its roots
+    # were polished by Newton)
+    s = make_solver(name).solve(make(m_q=1e-60))
+    assert s.status is Status.OPTIMAL
+    np.testing.assert_allclose(s.rho, [1.0, 4.0], rtol=1e-15)  # closed form, a few ulps
+    assert s.y == pytest.approx(1.0, rel=1e-14)
+
+
+def test_explicit_on_a_minimiser_a_rounding_outside_the_ellipse():
+    # u = u_c, q = q_c and e_max = g's terms at that point in float: the minimiser is outside
+    # by a rounding (exact sign +1), so y is a rounding above 0; the quartic's root comes out a
+    # rounding below 0 and was rejected, leaving no case (error). Now it is the minimiser.
+    p = Problem(*[2.242820603509656, 2.022635887281695, 0.0, 0.5576975990496169,
+                  0.23612874005481768, 0.23612874005481768, -1.8318240463146396,
+                  -1.8318240463146396, -INF, INF, -INF, INF, 113.357746549201,
+                  0.7181213518328858, 4.36508815908016])  # fmt: skip
+    s = make_solver("explicit").solve(p)
+    assert s.status is Status.OPTIMAL
+    np.testing.assert_allclose(s.rho, [0.23612874005481768, -1.8318240463146396], rtol=1e-14)
