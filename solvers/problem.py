@@ -341,8 +341,9 @@ class Solution:
         Largest constraint violation relative to the problem's own scale (box bounds, reach on
         the ellipse, energy scale).
     rel_gap : float
-        ``(J(rho) - LB) / scale`` with LB a certified lower bound (the Lagrangian dual) and
-        scale the magnitude of J's terms; at most the check's tolerance for ``optimal``.
+        The share of what is at stake that rho loses, ``(J(rho) - LB) / scale`` with LB a
+        certified lower bound (the Lagrangian dual) and scale the improvement a trivial feasible
+        answer leaves (:mod:`solvers.check`); at most the check's tolerance for ``optimal``.
     """
 
     solver: str

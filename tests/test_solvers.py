@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 
 from solvers import InvalidSettings, Status, UnknownSolver, available_solvers, make_solver, solve
-from solvers.check import FEAS_RTOL
+from solvers.check import FEAS_RTOL, GAP_RTOL
 from solvers.instances import CASES, active_set, instance_set
 from solvers.packed import objective_scale
 from solvers.pnn import field
@@ -281,10 +281,14 @@ def test_conic_solvers_on_well_scaled_cases(name):
             assert s.status is Status.INFEASIBLE, (name, p, s)
             continue
         if s.status is Status.OPTIMAL:
-            # the verdict holds each channel's gap to 1e-6 of its Lagrangian over the whole
-            # feasible range (check_kernel), a larger scale than J's terms at the point: the
-            # test allows 1e-5 of the latter (seen: qoco 1.3e-6 on |J*| = 0.19)
+            # the verdict's promise, against the oracle: the answer loses at most GAP_RTOL of
+            # the stake, which is at most J(c0) - min J <= J(c0) (c0 = clip(0), a trivial
+            # answer); 1e-12 of J's terms covers the oracle's own rounding
             scale = max(1.0, objective_scale(p.packed, *e.rho))
+            stake = p.objective(p.closest_to_origin())
+            assert s.objective - e.objective <= GAP_RTOL * stake + 1e-12 * scale, (name, p)
+            # and from below only by what its violation (<= 1e-7) buys: 1e-5 of J's terms
+            # (seen: qoco 1.3e-6 on |J*| = 0.19)
             assert abs(s.objective - e.objective) <= 1e-5 * scale, (name, p)
             assert s.rel_violation <= FEAS_RTOL
         else:
