@@ -3,11 +3,12 @@
 The cone form is :mod:`solvers.conic`'s: one structure for every instance. A new
 ``DefaultSolver`` is built for every call: one object reused through ``DefaultSolver.update``
 carries state from solve to solve (with equilibration off as well: over 3,000 verify rows, 66
-statuses changed with the rows before, 14 of them to ``error``), so the same instance got another
-answer depending on what was solved before it. Clarabel is handed the nondimensional
-problem of :mod:`solvers.scaling` and its answer is mapped back: its tolerances are absolute,
-and on unscaled data with weights of 1e-8 it reported ``Solved`` far from the optimum and
-``PrimalInfeasible`` on feasible problems.
+statuses changed with the rows before, 14 of them to ``error``), so the same instance got
+another answer depending on what was solved before it. Rebuilding costs 330 us per solve
+against 170 reused (measured here on governor-like data; the matrices are built straight from
+CSC arrays). Clarabel is handed the nondimensional problem of :mod:`solvers.scaling` and its
+answer is mapped back: its tolerances are absolute, and on unscaled data with weights of 1e-8
+it reported ``Solved`` far from the optimum and ``PrimalInfeasible`` on feasible problems.
 """
 
 from __future__ import annotations
@@ -15,10 +16,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy import sparse
 
 from solvers.base import failed, infeasible, result
-from solvers.conic import G_COLS, G_ROWS, cone_form
+from solvers.conic import cone_form, cone_matrices
 from solvers.errors import InvalidSettings
 from solvers.problem import Problem, Solution, Status
 from solvers.scaling import Scales
@@ -87,8 +87,7 @@ class ClarabelSolver:
             sc = Scales(problem.packed)
             cf = cone_form(sc.packed)
             if self._solver is None or not self.reuse:
-                P = sparse.csc_matrix((cf.P_diag, ([0, 1], [0, 1])), shape=(2, 2))
-                A = sparse.csc_matrix((cf.G_vals, (G_ROWS, G_COLS)), shape=(8, 2))
+                P, A = cone_matrices(cf)
                 self._solver = self._clarabel.DefaultSolver(
                     P, cf.c, A, cf.h, self._cones, self._settings
                 )

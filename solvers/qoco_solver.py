@@ -6,7 +6,9 @@ over in nondimensional units (:mod:`solvers.scaling`). A new solver object is se
 call: one object reused through ``update_vector_data`` / ``update_matrix_data`` answered the same
 instance differently depending on the rows before it (557 of 3,000 verify statuses changed, 152
 to ``inaccurate`` where a fresh object said ``optimal``). Its Ruiz equilibration stays off (the
-setting under which this back-end was measured).
+setting under which this back-end was measured). Rebuilding costs 630 us per solve against
+110 reused (measured here on governor-like data): the price of answers that do not depend on
+history.
 """
 
 from __future__ import annotations
@@ -14,10 +16,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy import sparse
 
 from solvers.base import failed, infeasible, result
-from solvers.conic import G_COLS, G_ROWS, cone_form
+from solvers.conic import cone_form, cone_matrices
 from solvers.errors import InvalidSettings
 from solvers.packed import infeasible as infeasible_kernel
 from solvers.problem import Problem, Solution, Status
@@ -79,8 +80,7 @@ class QocoSolver:
             sc = Scales(problem.packed)
             cf = cone_form(sc.packed)
             if self._solver is None or not self.reuse:
-                P = sparse.csc_matrix((cf.P_diag, ([0, 1], [0, 1])), shape=(2, 2))
-                G = sparse.csc_matrix((cf.G_vals, (G_ROWS, G_COLS)), shape=(8, 2))
+                P, G = cone_matrices(cf)
                 s = self._qoco.QOCO()
                 s.setup(2, 8, 0, P, cf.c, None, None, G, cf.h, 4, 1, np.array([4]), **self.settings)
                 self._solver = s
