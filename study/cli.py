@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -48,6 +49,16 @@ def _pos_int(text: str) -> int:
     v = _nonneg_int(text)
     if v < 1:
         raise argparse.ArgumentTypeError(f"{text} must be >= 1")
+    return v
+
+
+def _pos_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0")
     return v
 
 
@@ -93,6 +104,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     solve.add_argument("--input", required=True, type=Path, metavar="IN.csv")
     solve.add_argument("--output", required=True, type=Path, metavar="OUT.csv")
+    _add_solve_timeout(solve)
 
     bench = sub.add_parser(
         "bench",
@@ -224,8 +236,9 @@ def _parser() -> argparse.ArgumentParser:
             "Generate random and adversarial problems (22) (governor-like, badly scaled, every "
             "field from 1e-12 to 1e12, degenerate, infeasible), solve them with every solver and "
             "judge each answer independently (rational feasibility, long-double multiplier, dual "
-            "bound). Prints per solver: wrong 'optimal', false 'infeasible', borderline ties, the "
-            "largest relative violation and gap of the optimal answers, crashes."
+            "bound). Prints per solver every status count, wrong 'optimal', false 'infeasible' "
+            "(from the back-end's own word), unsolved feasible problems, timeouts and crashes; "
+            "exit status 1 when a target is missed."
         ),
     )
     verify.add_argument("--instances", type=_pos_int, default=100_000, metavar="N")
@@ -244,6 +257,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     verify.add_argument("--json", type=Path, metavar="FILE", help="also write the tables")
     verify.add_argument("--wide", action="store_true", help="print full-width tables")
+    _add_solve_timeout(verify)
 
     campaign = sub.add_parser(
         "campaign",
@@ -381,7 +395,7 @@ def _cmd_solve(args) -> int:
     from solvers.batch import read_batch, solve_batch
     from study.files import write_csv
 
-    solver = make_solver(args.solver)
+    solver = make_solver(args.solver, solve_timeout=_timeout(args.solve_timeout))
     _out_file(args.output, [args.input])
     frame, problems = read_batch(args.input)
     result = solve_batch(frame, problems, solver)
@@ -611,9 +625,24 @@ def _load(tw: dict) -> str:
     return "?" if b is None else f"{b:.2f} -> {a:.2f}"
 
 
+def _add_solve_timeout(p) -> None:
+    p.add_argument(
+        "--solve-timeout",
+        type=_pos_float,
+        metavar="S",
+        help="wall-clock limit of one solve for plugin solvers and pnn-reference "
+        "(default 10 s; a solve over it is an error with raw status timeout)",
+    )
+
+
+def _timeout(value: float | None):
+    """The CLI's --solve-timeout for solvers.registry.make_solver (None: its default)."""
+    return "default" if value is None else value
+
+
 def _cmd_verify(args) -> int:
-    from solvers.verify import run_verify
-    from study.report.tables import TERMINAL_WIDTH, markdown_table
+    from solvers.verify import DEFAULT_COLUMNS, run_verify, targets_line
+    from study.report.tables import markdown_table
 
     solvers = args.solvers or [s for s in available_solvers() if s != "pnn-reference"]
     _check_solvers(solvers)
@@ -622,38 +651,19 @@ def _cmd_verify(args) -> int:
     def say(line: str) -> None:
         print(f"verify: {line}", file=sys.stderr, flush=True)
 
-    r = run_verify(args.instances, args.seed, solvers, args.slow_instances, say=say)
-    width = None if args.wide else TERMINAL_WIDTH
+    r = run_verify(
+        args.instances,
+        args.seed,
+        solvers,
+        args.slow_instances,
+        say=say,
+        solve_timeout=_timeout(args.solve_timeout),
+    )
     print(f"auv-study verify: {r.instances} problems, seed {r.seed}")
-    print(
-        markdown_table(
-            r.table[
-                [
-                    "solver",
-                    "instances",
-                    "optimal",
-                    "wrong_optimal",
-                    "false_infeasible",
-                    "borderline",
-                    "crashes",
-                    "max_rel_violation",
-                    "max_rel_gap",
-                    "us_per_solve",
-                ]
-            ],
-            max_width=width,
-            full="--wide or --json",
-        )
-    )
-    bad = int(
-        r.table["wrong_optimal"].sum()
-        + r.table["false_infeasible"].sum()
-        + r.table["crashes"].sum()
-    )
-    print(
-        f"\ntarget: 0 wrong optimal, 0 false infeasible, 0 crashes for every solver: "
-        f"{'met' if bad == 0 else 'NOT met'}"
-    )
+    # every status count and every target's count, whatever the terminal's width
+    cols = list(r.table.columns) if args.wide else list(DEFAULT_COLUMNS)
+    print(markdown_table(r.table[cols]))
+    print("\n" + targets_line(r.table))
     if args.json is not None:
         from study.files import write_text
 
@@ -665,10 +675,11 @@ def _cmd_verify(args) -> int:
                     "by_category": r.by_category.to_dict(orient="records"),
                     "instances": r.instances,
                     "seed": r.seed,
+                    "met": r.met,
                 }
             ),
         )
-    return 0
+    return 0 if r.met else 1  # a target missed is a finding, not bad input (that is 2)
 
 
 def _cmd_campaign(args) -> int:
