@@ -17,7 +17,7 @@ import tempfile
 from functools import cache
 from pathlib import Path
 
-__all__ = ["code_version", "configure_numba_cache"]
+__all__ = ["cache_folder", "code_version", "configure_numba_cache"]
 
 # The distribution's packages, siblings in one source tree (see pyproject.toml).
 _PACKAGES = ("solvers", "study")
@@ -47,6 +47,20 @@ def _writable(folder: Path) -> bool:
         return True
     except OSError:
         return False
+
+
+def cache_folder(*parts: str) -> Path:
+    """A writable folder of the project's cache (``$XDG_CACHE_HOME`` or ``~/.cache``, else the
+    temporary folder), for generated code that must never land in the working directory."""
+    home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    candidates = [
+        Path(home).joinpath("auv-governor-study", *parts),
+        Path(tempfile.gettempdir()).joinpath(f"auv-governor-study-{os.getuid()}", *parts),
+    ]
+    for folder in candidates:
+        if _writable(folder):
+            return folder
+    raise OSError(f"no writable cache folder among {', '.join(map(str, candidates))}")
 
 
 def configure_numba_cache() -> None:

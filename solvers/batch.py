@@ -14,6 +14,7 @@ import csv
 import io
 import os
 import re
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +54,11 @@ def parse_number(text: str) -> float:
     return float(t)
 
 
+# A batch file larger than this is refused before reading (1.6 million rows of 15 numbers at
+# 17 digits): /dev/zero or a runaway file cannot fill the memory.
+MAX_BATCH_BYTES = 512 << 20
+
+
 def read_batch(path: str | os.PathLike) -> tuple[pd.DataFrame, list[Problem]]:
     """Read and validate a batch file.
 
@@ -70,6 +76,16 @@ def read_batch(path: str | os.PathLike) -> tuple[pd.DataFrame, list[Problem]]:
     path = Path(path)
     if path.is_dir():
         raise BatchError([f"{path}: is a folder, not a CSV file"])
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise BatchError([f"{path}: no such file"]) from None
+    except OSError as exc:
+        raise BatchError([f"{path}: cannot read ({exc.strerror})"]) from None
+    if not stat.S_ISREG(st.st_mode):
+        raise BatchError([f"{path}: is not a regular file (a device or a FIFO)"])
+    if st.st_size > MAX_BATCH_BYTES:
+        raise BatchError([f"{path}: {st.st_size} bytes, more than the limit {MAX_BATCH_BYTES}"])
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
@@ -90,10 +106,17 @@ def read_batch(path: str | os.PathLike) -> tuple[pd.DataFrame, list[Problem]]:
         raise BatchError([f"{path}: missing column(s): {', '.join(missing)}"])
     if len(set(header)) != len(header):
         raise BatchError([f"{path}: repeated column name(s) in the header"])
+    taken = [c for c in header if c in OUTPUT_COLUMNS]
+    if taken:  # the answer would replace them: refuse rather than drop the user's data
+        raise BatchError(
+            [f"{path}: column(s) {', '.join(taken)} are names of the answer's columns; rename them"]
+        )
     col = {h: i for i, h in enumerate(header)}
     problems: list[Problem] = []
     errors: list[str] = []
     body = rows[1:]
+    if not body:
+        raise BatchError([f"{path}: a header and no rows (no problem to solve)"])
     for i, row in enumerate(body):
         rid = (
             row[col["id"]].strip()

@@ -407,8 +407,8 @@ def _cmd_solve(args) -> int:
 
 
 def _cmd_simulate(args) -> int:
-    from study.files import prepare_folder, write_csv, write_text
-    from study.model.scenario import dump_toml
+    from study.files import claim_folder, write_csv, write_text
+    from study.model.scenario import dump_toml, scenario_files
     from study.sim.metrics import summarise_run
     from study.sim.simulate import simulate
 
@@ -418,9 +418,12 @@ def _cmd_simulate(args) -> int:
     sc = _scenario(args.scenario, sets)
     _check_solvers([args.solver] if args.solver else [])
     check_controllers([args.controller], sc)
-    out = prepare_folder(args.out)
-    for name in ("timeseries.csv", "summary.json", "scenario.toml"):
-        _out_file(out / name)
+    out = claim_folder(
+        args.out,
+        "simulate",
+        ("timeseries.csv", "summary.json", "scenario.toml"),
+        scenario_files(args.scenario),
+    )
     run = simulate(
         sc,
         args.controller,
@@ -473,7 +476,8 @@ def _bar(desc: str):
 
 
 def _cmd_analyse(args) -> int:
-    from study.files import prepare_folder, write_text
+    from study.files import claim_folder, write_text
+    from study.model.scenario import scenario_files
     from study.report.analysis_figures import (
         STAGES,
         analyse_scenario,
@@ -483,9 +487,9 @@ def _cmd_analyse(args) -> int:
     from study.report.progress import Progress
 
     sc = _scenario(args.scenario, args.set)
-    _out_file(args.json)
+    _out_file(args.json, scenario_files(args.scenario))
     if args.figures is not None:
-        prepare_folder(args.figures)
+        claim_folder(args.figures, "analyse", (), scenario_files(args.scenario))
     prog = Progress("analyse" + (" --quick" if args.quick else ""), STAGES)
     state: dict = {}
 
@@ -510,7 +514,7 @@ def _cmd_analyse(args) -> int:
 def _cmd_compare(args) -> int:
     from study.experiments.compare import run_compare
     from study.experiments.harness import HARNESS_SOLVERS
-    from study.files import prepare_folder
+    from study.files import claim_folder
     from study.report.tables import TERMINAL_WIDTH
 
     names = list(dict.fromkeys(args.scenarios or _scenario_names()))
@@ -519,7 +523,7 @@ def _cmd_compare(args) -> int:
     _check_solvers(solvers)
     if "exact" not in solvers:
         solvers = ["exact", *solvers]
-    prepare_folder(args.out)
+    claim_folder(args.out, "compare", ("results.csv", "inloop.csv", "eps.csv", "summary.md"))
 
     def say(unit: str) -> None:
         print(f"compare: {unit}", file=sys.stderr, flush=True)
@@ -537,7 +541,7 @@ def _cmd_bench(args) -> int:
 
     _check_solvers(args.solvers)
     _out_file(args.json)
-    _out_file(args.csv)
+    _out_file(args.csv, [args.json] if args.json is not None else [])  # two outputs, two files
     from study.experiments.machine import timing_window
 
     with timing_window() as tw:
@@ -707,10 +711,12 @@ def _cmd_campaign(args) -> int:
 
 def _cmd_sensitivity(args) -> int:
     from study.experiments.sensitivity import run_sensitivity
-    from study.files import prepare_folder
+    from study.files import claim_folder
+    from study.model.scenario import scenario_files
 
     sc = _scenario(args.scenario, args.set)
-    prepare_folder(args.out)
+    names = ("sensitivity.csv", "flips.csv", "summary.md", "sensitivity.json")
+    claim_folder(args.out, "sensitivity", names, scenario_files(args.scenario))
     result = run_sensitivity(sc, quick=args.quick, workers=args.workers)
     from study.report.sensitivity import write_sensitivity
 
@@ -722,9 +728,9 @@ def _cmd_testset(args) -> int:
     from study.experiments import testset
 
     if args.testset_command == "export":
-        from study.files import prepare_folder
+        from study.files import claim_folder
 
-        prepare_folder(args.out)
+        claim_folder(args.out, "testset export", ("instances.csv", "README.md", "manifest.json"))
         from study.report.testset import render_export, write_testset
 
         exported = testset.export(quick=args.quick)
@@ -733,7 +739,7 @@ def _cmd_testset(args) -> int:
         return 0
     solvers = args.solvers or testset.DEFAULT_SOLVERS
     _check_solvers(solvers)
-    _out_file(args.json)
+    _out_file(args.json, [p for p in Path(args.dir).glob("*") if p.is_file()])
     from study.report.tables import TERMINAL_WIDTH
     from study.report.testset import render_run
 

@@ -31,6 +31,7 @@ from study.errors import StudyError
 __all__ = [
     "OutputError",
     "check_output_file",
+    "claim_folder",
     "prepare_folder",
     "replace_folder",
     "write_bytes",
@@ -95,6 +96,11 @@ def write_bytes(
             os.fsync(fh.fileno())
         os.chmod(tmp, mode)
         os.replace(tmp, target)
+    except OSError as exc:  # a full disk, a quota, an I/O error: the old file stays whole
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        kept = "the earlier file is kept" if target.exists() else "nothing was written"
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc}); {kept}") from None
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
@@ -137,6 +143,62 @@ def prepare_folder(path: os.PathLike | str) -> Path:
     if not os.access(p, os.W_OK | os.X_OK):
         raise OutputError(f"{path}: folder is not writable")
     return p
+
+
+OUTPUT_MARKER = ".auv-study-output"
+
+
+def claim_folder(
+    path: os.PathLike | str,
+    command: str,
+    outputs: Iterable[str] = (),
+    inputs: Iterable[os.PathLike | str] = (),
+) -> Path:
+    """An output folder ``command`` may write into, claimed before any work.
+
+    The folder may be missing or empty (it is created and marked with :data:`OUTPUT_MARKER`,
+    which names the command), or carry the marker of the same command (its earlier output,
+    which a rerun updates or resumes). Anything else is refused, so no command writes its
+    fixed file names into a folder of the user's. ``outputs`` are the names the command will
+    write there: each must be writable as a file (:func:`check_output_file`) and none may be
+    one of ``inputs``.
+
+    Raises
+    ------
+    OutputError
+        With the folder's name and the reason, before anything is written.
+    """
+    p = Path(path)
+    target = p.resolve() if p.is_symlink() else p
+    marker = target / OUTPUT_MARKER
+    if target.exists():
+        if not target.is_dir():
+            raise OutputError(f"{path}: exists and is not a folder")
+        if marker.is_file():
+            owner = marker.read_text(errors="replace").strip()
+            if owner != command:
+                raise OutputError(
+                    f"{path}: is the output of `auv-study {owner}`, not of `{command}`; "
+                    "choose another folder"
+                )
+        elif any(target.iterdir()):
+            raise OutputError(
+                f"{path}: holds files this command did not write (no {OUTPUT_MARKER} marker); "
+                "choose another folder or empty it"
+            )
+    inputs = list(inputs)
+    for name in outputs:
+        out = target / name
+        if out.exists() or out.is_symlink():
+            check_output_file(out, inputs)
+        else:
+            for i in inputs:
+                if Path(i).resolve() == out.resolve():
+                    raise OutputError(f"{out}: is the input file {i}; choose another output")
+    prepare_folder(target)
+    if not marker.is_file():
+        write_text(marker, command + "\n")
+    return target
 
 
 # -- folders built aside and swapped in ------------------------------------------------------

@@ -45,8 +45,11 @@ out of the loop. Each period logs its status and its largest slack.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import time
+import uuid
 
 import numpy as np
 
@@ -246,14 +249,26 @@ class MpcController:
         opts = {"print_time": False, "ipopt": ipopt}
         if self.solver_kind == "realtime" and m.jit and _compiler_available():
             # the problem's functions compiled to C once (a few seconds): about 20 % faster
+            from solvers._version import cache_folder
+
+            folder = cache_folder("casadi-jit")
+            # CasADi writes the generated C into the working directory (whatever jit_name or
+            # the compiler's directory say): build it with the cache as the working directory,
+            # never the user's (which may be read-only); a name unique per build
             opts.update(
                 {
                     "jit": True,
                     "compiler": "shell",
+                    "jit_name": f"mpc_{os.getpid()}_{uuid.uuid4().hex[:12]}",
+                    "jit_temp_suffix": False,
+                    "jit_cleanup": True,
                     "jit_options": {"flags": ["-O2"], "verbose": False},
                 }
             )
-        self.solver = ca.nlpsol("mpc", "ipopt", nlp, opts)
+            with contextlib.chdir(folder):
+                self.solver = ca.nlpsol("mpc", "ipopt", nlp, opts)
+        else:
+            self.solver = ca.nlpsol("mpc", "ipopt", nlp, opts)
         self.n_w = w.shape[0]
 
     # -- one period -----------------------------------------------------------------------

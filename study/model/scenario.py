@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import math
 import os
+import stat
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import MISSING, dataclass, field
@@ -52,6 +54,9 @@ SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 # Control periods a run may have: 2e6 is 5.5 h at 100 Hz and a 0.8 GB log; beyond it a typing
 # slip (duration = 1e7) would allocate tens of GB before failing.
 MAX_STEPS = 2_000_000
+# MPC prediction steps: 500 is 250 s at the 0.5 s grid, far past any useful horizon here; the
+# NLP grows with it (a horizon of 1e6 builds gigabytes before the first period).
+MAX_HORIZON = 500
 # Euler steps of the PNN one control period may give (dt / epsilon / h): the kernel's loop
 # counter and the run time stay bounded.
 MAX_PNN_BUDGET = 1_000_000
@@ -304,7 +309,26 @@ def scenario_names() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 
 
+# A scenario file larger than this is not one (the shipped ones are under 10 kB): refused before
+# reading, so /dev/zero or a huge file cannot fill the memory.
+MAX_SCENARIO_BYTES = 1 << 20
+
+
 def _read(path: Path) -> dict:
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read ({exc.strerror})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ScenarioError(f"{path}: is a folder, not a scenario file")
+    if not stat.S_ISREG(st.st_mode):
+        raise ScenarioError(f"{path}: is not a regular file (a device or a FIFO)")
+    if st.st_size > MAX_SCENARIO_BYTES:
+        raise ScenarioError(
+            f"{path}: {st.st_size} bytes, more than a scenario's {MAX_SCENARIO_BYTES}"
+        )
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
@@ -321,6 +345,20 @@ def _read(path: Path) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+
+
+def scenario_files(ref: str) -> tuple[Path, ...]:
+    """The files a scenario reference reads: the file itself and its ``base`` chain (a shipped
+    name's file included), for the outputs that must not overwrite them."""
+    out: list[Path] = []
+    path = _resolve(ref)
+    while path.resolve() not in out:
+        out.append(path.resolve())
+        base = _read(path).get("base")
+        if not isinstance(base, str) or not base:
+            break
+        path = _resolve(base, relative_to=path.parent)
+    return tuple(out)
 
 
 def _is_file_ref(ref: str) -> bool:
@@ -523,10 +561,17 @@ def _validate(sc: Scenario, source: str) -> None:
     sim, gov, b, dist = sc.simulation, sc.governor, sc.bounds, sc.disturbance
     if sim.dt > sim.duration:
         fail(f"simulation.dt = {sim.dt} must be <= simulation.duration = {sim.duration}")
-    if sc.n_steps > MAX_STEPS:
-        fail(f"simulation.duration / simulation.dt gives {sc.n_steps} steps, more than {MAX_STEPS}")
+    ratio = sim.duration / sim.dt  # a float first: 1e308 / 0.01 is inf, no integer
+    if not ratio + 1 <= MAX_STEPS:
+        fail(f"simulation.duration / simulation.dt gives {ratio:.3g} steps, more than {MAX_STEPS}")
     if sim.substeps > 1000:
         fail(f"simulation.substeps = {sim.substeps} must be <= 1000")
+    for key in ("horizon", "rt_horizon"):
+        if getattr(sc.mpc, key) > MAX_HORIZON:
+            fail(f"mpc.{key} = {getattr(sc.mpc, key)} must be <= {MAX_HORIZON}")
+    for key in ("max_iter", "rt_max_iter"):
+        if getattr(sc.mpc, key) > 10_000:
+            fail(f"mpc.{key} = {getattr(sc.mpc, key)} must be <= 10000")
     if sim.dt / gov.epsilon / 0.5 > MAX_PNN_BUDGET:
         fail(
             f"governor.epsilon = {gov.epsilon} gives the network more than {MAX_PNN_BUDGET} "
@@ -576,7 +621,7 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, float):
         return repr(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return json.dumps(v)  # a TOML basic string: JSON's escapes (\\n, \\", \\uXXXX) are TOML's
     return "[" + ", ".join(_toml_value(x) for x in v) + "]"
 
 
