@@ -266,7 +266,9 @@ def _parser() -> argparse.ArgumentParser:
             "Run a Monte Carlo campaign (a shipped spec name or a .toml spec) on a Dask "
             "LocalCluster of N worker processes, or on an existing cluster at ADDRESS. Writes "
             "DIR/runs.parquet (one row per run and controller), DIR/summary.md, "
-            "DIR/summary.json and figures; a rerun computes only missing runs."
+            "DIR/summary.json and figures; a rerun computes only missing runs and those that "
+            "failed for reasons of the machine (exit 1 while any is left). DIR must be missing, "
+            "empty or an earlier campaign's (its .auv-study-campaign marker)."
         ),
     )
     campaign.add_argument("spec", metavar="SPEC", help="shipped: " + ", ".join(_campaigns()))
@@ -286,6 +288,13 @@ def _parser() -> argparse.ArgumentParser:
     campaign.add_argument("--rerun", action="store_true", help="recompute every run")
     campaign.add_argument(
         "--keep-logs", action="store_true", help="also store every run's time series as Parquet"
+    )
+    campaign.add_argument(
+        "--no-worker-timeout",
+        type=_pos_float,
+        metavar="S",
+        help="end the campaign (runs written so far kept) after S s without a live worker "
+        "(default 60)",
     )
 
     sens = sub.add_parser(
@@ -683,12 +692,18 @@ def _cmd_verify(args) -> int:
 
 
 def _cmd_campaign(args) -> int:
-    from study.experiments.campaign import load_spec, run_campaign
+    from study.experiments.campaign import (
+        NO_WORKER_TIMEOUT_S,
+        check_folder,
+        load_spec,
+        run_campaign,
+    )
 
-    spec = load_spec(args.spec, runs=args.runs)
-    from study.files import prepare_folder
+    def say(line: str) -> None:
+        print(f"campaign: {line}", file=sys.stderr, flush=True)
 
-    prepare_folder(args.out)
+    spec = load_spec(args.spec, runs=args.runs, say=say)
+    check_folder(args.out, spec, args.keep_logs)  # before any work; run_campaign checks again
     result = run_campaign(
         spec,
         args.out,
@@ -698,10 +713,22 @@ def _cmd_campaign(args) -> int:
         rerun=args.rerun,
         keep_logs=args.keep_logs,
         progress=True,
+        no_worker_timeout=args.no_worker_timeout or NO_WORKER_TIMEOUT_S,
+        say=say,
     )
     from study.report.campaign import write_campaign
 
     print(write_campaign(args.out, result))
+    retry = result.statistics.get("retryable", 0) + result.statistics.get("missing", 0)
+    if retry:
+        first = result.table.loc[result.table["transient"], "message"]
+        why = f" (first: {str(first.iloc[0]).splitlines()[0][:200]})" if len(first) else ""
+        print(
+            f"auv-study campaign: {retry} runs failed for reasons of the machine{why}; "
+            "left out of the statistics, run the same command again to compute them",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 

@@ -4,22 +4,49 @@ A spec (TOML; shipped ones in ``study/campaigns/``) names a base scenario, a num
 master seed, the controllers, fixed overrides (``[set]``) and distributions for dotted scenario
 keys (``[sample]``). Run i draws from a generator seeded by ``(seed, i)``, so a run's scenario
 does not depend on how many runs there are or which worker runs it. Every draw is validated like
-a scenario file before any run; a bad spec is one line naming the key.
+a scenario file before any run; a bad spec is one line naming the key. At most
+:data:`MAX_RUNS` runs.
 
-Each (run, controller) has a key: the hash of its resolved scenario, controller, solver and the
-code version (:func:`study.model.scenario.scenario_key`). Work goes to Dask in batches; each
-finished batch is written at once as one Parquet file of ``DIR/runs.parquet/`` (written aside
-and renamed: a kill at any moment leaves whole files only). A rerun reads the keys already
-there and computes only the missing ones; rows are deduplicated by key on reading. A run that
-fails is a row with ``status = "error"`` and the message, never a missing row.
+**Whose rows.** A spec has a key (:func:`spec_key`): the hash of its resolved base scenario,
+name, seed, controllers, solver, ``[set]``, ``[sample]`` and the code version, but not
+``runs``: runs 0..N-1 of a spec are the first N of the same sequence, so a 5-run campaign into
+the folder of a 200-run one reuses its first 5 runs. Each Parquet part of ``DIR/runs.parquet/``
+carries its spec's key in its metadata; the statistics are over exactly the rows of this spec
+with ``run < runs``. A part of another spec (or of another code version), or a file there that
+is not a readable keyed part, is refused in one line before any run, never deleted; ``--rerun``
+deletes only this spec's own parts. Each (run, controller) has a key: the hash of its resolved
+scenario, controller, solver, run index and the code version, so each draw is one row even when
+two draws give the same scenario.
+
+**The folder.** ``DIR`` is used only if it is missing, empty, or carries :data:`MARKER`
+(written when a campaign first claims it); ``runs.parquet``, ``logs`` (with ``keep_logs``),
+``summary.md``, ``summary.json`` and the figures must be of the right kind. All of it is
+checked before any run (:func:`check_folder`).
+
+**Failures.** A run that fails is a row with ``status = "error"`` and the message, never a
+missing row. Its ``transient`` column says whether a rerun retries it:
+
+* final (``transient = False``): a :class:`~study.errors.StudyError` or ``ValueError`` from the
+  scenario or the model, an arithmetic error, any other exception of the code (the same code
+  and draw fail the same way), and a diverged run (``status = "diverged"``, not an error);
+* transient (``transient = True``): ``OSError`` (a full disk writing the run's log, a lost
+  file), ``MemoryError``, a worker killed under the batch (``KilledWorker``): the machine, not
+  the model. These rows are left out of the statistics (counted as ``retryable``) and the
+  command exits 1 naming them; a rerun computes them again.
+
+Work goes to Dask in batches; each finished batch is written at once as one Parquet file (written
+aside and renamed: a kill at any moment leaves whole files only). A rerun reads the keys already
+there and computes only the missing and the transient ones. A campaign with no live worker for
+``no_worker_timeout`` seconds (:data:`NO_WORKER_TIMEOUT_S`) ends with what was written kept; an
+external scheduler that does not answer like Dask within :data:`CONNECT_TIMEOUT_S` is refused.
 
 :func:`run_campaign` returns a :class:`CampaignResult` (the table and its statistics);
 :func:`study.report.campaign.write_campaign` writes ``summary.json``, ``summary.md`` and the
 figures.
 
-Distributions: ``integers`` (low, high: [low, high)), ``uniform`` (low, high), ``loguniform``
-(low, high > 0), ``normal`` (mean, std, optional low/high: truncated by rejection), ``choice``
-(values).
+Distributions: ``integers`` (low, high: [low, high), both within int64), ``uniform`` (low,
+high), ``loguniform`` (low, high > 0), ``normal`` (mean, std, optional low/high: truncated by
+rejection), ``choice`` (values). Bounds are finite and their widths representable.
 """
 
 from __future__ import annotations
@@ -31,6 +58,7 @@ import os
 import sys
 import time
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,19 +70,34 @@ from study.errors import StudyError
 from study.model.scenario import ScenarioError, load_scenario, scenario_key
 
 __all__ = [
+    "CONNECT_TIMEOUT_S",
+    "MARKER",
+    "MAX_RUNS",
+    "NO_WORKER_TIMEOUT_S",
     "CampaignResult",
     "CampaignSpec",
     "SpecError",
     "campaign_names",
+    "check_folder",
     "draw",
     "load_spec",
     "run_campaign",
     "runs_table",
+    "spec_key",
     "statistics",
 ]
 
 CAMPAIGN_DIR = Path(__file__).resolve().parents[1] / "campaigns"
 _BATCH = 25  # runs per Dask task: amortises task overhead, keeps a kill's loss small
+MARKER = ".auv-study-campaign"  # a folder a campaign claimed (module docstring)
+# Validating a draw costs about 1.2 ms: a million runs is 20 minutes of validation (with
+# progress on stderr) and a plan of tens of MB; beyond it a typing slip would run for days.
+MAX_RUNS = 1_000_000
+NO_WORKER_TIMEOUT_S = 60.0  # no live Dask worker for this long ends the campaign
+CONNECT_TIMEOUT_S = 10.0  # an external scheduler must answer like Dask within this
+_SPEC_META = b"auv-study-campaign-spec"  # the Parquet metadata key of a part's spec key
+_INT64 = (-(2**63), 2**63 - 1)
+_FIGURES = ("ecdf", "final_norm_vs_samples")  # study.report.campaign.draw_figures
 _KINDS = {
     "integers": {"low", "high"},
     "uniform": {"low", "high"},
@@ -133,9 +176,29 @@ class CampaignResult:
     statistics: dict
 
 
+class _Ticker:
+    """Calls ``say`` with ``what: i/n`` at most every 5 s (nothing for short loops)."""
+
+    def __init__(self, say: Callable[[str], None] | None, what: str, n: int) -> None:
+        self.say, self.what, self.n = say, what, n
+        self.last = time.monotonic()
+
+    def __call__(self, i: int) -> None:
+        if self.say is not None and i % 256 == 0 and time.monotonic() - self.last >= 5.0:
+            self.last = time.monotonic()
+            self.say(f"{self.what}: {i:,}/{self.n:,}")
+
+
 def campaign_names() -> list[str]:
     """Names of the shipped campaign specs."""
     return sorted(p.stem for p in CAMPAIGN_DIR.glob("*.toml"))
+
+
+def _finite(v: float) -> bool:
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:  # an int beyond any float
+        return False
 
 
 def _distribution(source: str, key: str, spec: Any) -> dict:
@@ -159,12 +222,26 @@ def _distribution(source: str, key: str, spec: Any) -> dict:
         return dict(spec)
     for k in _KINDS[kind] & set(spec):
         v = spec[k]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not _finite(v):
             raise SpecError(f"{source}: sample.{key}.{k} must be a finite number, got {v!r}")
     if kind in ("integers", "uniform", "loguniform") and not spec["low"] < spec["high"]:
         raise SpecError(f"{source}: sample.{key}: low must be < high")
     if kind == "integers" and not all(isinstance(spec[k], int) for k in ("low", "high")):
         raise SpecError(f"{source}: sample.{key}: integers needs integer low and high")
+    if kind == "integers" and not (_INT64[0] <= spec["low"] and spec["high"] <= _INT64[1]):
+        raise SpecError(f"{source}: sample.{key}: integers bounds must lie within int64 (+-2^63)")
+    if kind in ("uniform", "normal") and not all(
+        math.isfinite(w)
+        for w in (
+            spec.get("high", 0.0) - spec.get("low", 0.0),
+            spec.get("mean", 0.0) + 10.0 * spec.get("std", 0.0),
+            spec.get("mean", 0.0) - 10.0 * spec.get("std", 0.0),
+        )
+    ):
+        raise SpecError(
+            f"{source}: sample.{key}: the range is too wide to draw from (its width or "
+            "mean +- 10 std overflows a float)"
+        )
     if kind == "loguniform" and spec["low"] <= 0:
         raise SpecError(f"{source}: sample.{key}: loguniform needs low > 0")
     if kind == "normal" and spec["std"] <= 0:
@@ -174,8 +251,12 @@ def _distribution(source: str, key: str, spec: Any) -> dict:
     return dict(spec)
 
 
-def load_spec(name_or_file: str, runs: int | None = None) -> CampaignSpec:
+def load_spec(
+    name_or_file: str, runs: int | None = None, say: Callable[[str], None] | None = None
+) -> CampaignSpec:
     """Read and validate a spec; every run's draw is built and validated here, before any run.
+
+    ``say`` gets a line about every 5 s while the draws of a long spec are validated.
 
     Raises
     ------
@@ -218,6 +299,8 @@ def load_spec(name_or_file: str, runs: int | None = None) -> CampaignSpec:
     n = runs if runs is not None else get("runs", int)
     if n < 1:
         raise SpecError(f"{source}: runs must be >= 1")
+    if n > MAX_RUNS:
+        raise SpecError(f"{source}: runs = {n} is over the limit of {MAX_RUNS:,} runs")
     seed = get("seed", int, 0)
     if seed < 0:
         raise SpecError(f"{source}: seed must be >= 0")
@@ -254,7 +337,9 @@ def load_spec(name_or_file: str, runs: int | None = None) -> CampaignSpec:
         base_sc = load_scenario(base_ref, fixed)
     except ScenarioError as exc:
         raise SpecError(f"{source}: base/set: {exc}") from None
+    tick = _Ticker(say, "validating draws", spec.runs)
     for i in range(spec.runs):  # every draw validated before any run
+        tick(i)
         values = draw(spec, i)
         try:
             base_sc.with_overrides(values)
@@ -299,6 +384,24 @@ def _label(v: Any) -> Any:
     return v.get("kind", str(v)) if isinstance(v, dict) else v
 
 
+def _transient(exc: BaseException) -> bool:
+    """Whether a failure is of the machine (retried by a rerun), not of the model (final)."""
+    return isinstance(exc, OSError | MemoryError) and not isinstance(exc, StudyError)
+
+
+def _write_log(folder: str, key: str, log: pd.DataFrame) -> None:
+    """A run's log, atomically: a failure (a full disk) leaves no truncated file."""
+    target = Path(folder) / f"{key}.parquet"
+    tmp = Path(folder) / f".{key}.{os.getpid()}.tmp"
+    try:
+        log.to_parquet(tmp, index=False)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
 def _run_batch(
     spec: CampaignSpec,
     items: list[tuple[int, str, str]],
@@ -308,7 +411,8 @@ def _run_batch(
     """Simulate ``(run, controller, key)`` items; one summary row each (errors as rows).
 
     ``plugins`` (the client's loaded modules) are imported first: a worker process starts
-    without the client's registered solvers.
+    without the client's registered solvers. A failure's ``transient`` is :func:`_transient`
+    (module docstring).
     """
     from study.plugins import load_plugins
 
@@ -335,27 +439,100 @@ def _run_batch(
             s = summarise_run(run)
             row["status"] = "diverged" if run.diverged_at_s is not None else "ok"
             row["message"] = ""
+            row["transient"] = False
             flat = jsonable(s.flat())  # columns from RunSummary's fields
             for k in ("scenario", "controller", "solver", "seed", "loop", "summary_version"):
                 flat.pop(k)  # the row's own columns say these
             row.update({f"m.{k}": v for k, v in flat.items()})
             row.update({f"p.{k}": v for k, v in run_properties(s).items()})
             if keep_logs:
-                run.log.to_parquet(Path(keep_logs) / f"{key}.parquet", index=False)
+                try:
+                    _write_log(keep_logs, key, run.log)
+                except Exception as exc:  # noqa: BLE001 - a run without its log is redone
+                    row.update(
+                        status="error",
+                        transient=True,
+                        message=f"cannot write the log: {type(exc).__name__}: {exc}"[:500],
+                    )
         except Exception as exc:  # noqa: BLE001 - a failed run is a row, never a dead campaign
             row["status"] = "error"
             row["message"] = f"{type(exc).__name__}: {exc}"[:500]
+            row["transient"] = _transient(exc)
         row["wall_s"] = time.perf_counter() - t0
         rows.append(row)
     return pd.DataFrame(rows)
 
 
-def runs_table(folder: Path) -> pd.DataFrame:
-    """Every row written so far (deduplicated by key), or an empty table."""
+def _lost_batch(spec: CampaignSpec, items: list[tuple[int, str, str]], why: str) -> pd.DataFrame:
+    """Transient error rows for a batch whose worker died under it (a rerun redoes them)."""
+    rows = []
+    for i, controller, key in items:
+        rows.append(
+            {
+                "run": i,
+                "key": key,
+                "controller": controller,
+                "solver": spec.solver if controller == "proposed" else None,
+                **{f"sample.{k}": _label(v) for k, v in draw(spec, i).items()},
+                "status": "error",
+                "message": why[:500],
+                "transient": True,
+                "wall_s": math.nan,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def spec_key(spec: CampaignSpec) -> str:
+    """The hash of what defines a campaign's rows, without ``runs`` (module docstring)."""
+    import json
+
+    from solvers import code_version
+    from study.model.scenario import dump_toml
+
+    base = dump_toml(load_scenario(spec.base, spec.fixed))
+    record = {
+        "name": spec.name,
+        "base": base,
+        "seed": spec.seed,
+        "controllers": list(spec.controllers),
+        "solver": spec.solver,
+        "set": spec.fixed,
+        "sample": spec.sample,
+        "code": code_version(),
+    }
+    text = json.dumps(record, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def _part_key(path: Path) -> str | None:
+    """The spec key a part carries, or None for a file that is not a readable keyed part."""
+    import pyarrow.parquet as pq
+
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except Exception:  # noqa: BLE001 - anything unreadable is not ours
+        return None
+    key = meta.get(_SPEC_META)
+    return key.decode() if key else None
+
+
+def _parts(folder: Path) -> list[Path]:
     d = Path(folder) / "runs.parquet"
-    parts = sorted(d.glob("part-*.parquet")) if d.is_dir() else []
+    return sorted(d.glob("part-*.parquet")) if d.is_dir() else []
+
+
+def runs_table(folder: Path, spec: CampaignSpec | None = None) -> pd.DataFrame:
+    """The rows written so far, one per key, or an empty table.
+
+    With ``spec``: only its parts' rows (:func:`spec_key`) with ``run < spec.runs``. A key
+    written twice (a transient failure retried) keeps its final row.
+    """
+    key = spec_key(spec) if spec is not None else None
     frames = []
-    for f in parts:
+    for f in _parts(folder):
+        if key is not None and _part_key(f) != key:
+            continue
         try:
             frames.append(pd.read_parquet(f))
         except Exception:  # noqa: BLE001 - a part that cannot be read is redone
@@ -363,38 +540,212 @@ def runs_table(folder: Path) -> pd.DataFrame:
     if not frames:
         return pd.DataFrame()
     df = pd.concat(frames, ignore_index=True)
+    if spec is not None:
+        df = df[df["run"] < spec.runs]
+    if "transient" not in df:
+        df["transient"] = False
+    df["transient"] = df["transient"].astype("boolean").fillna(False).astype(bool)
+    df = df.sort_values("transient", kind="stable")  # a final row before a retried failure
     return df.drop_duplicates("key", keep="first").sort_values(
         ["run", "controller"], ignore_index=True
     )
 
 
-def _write_part(folder: Path, df: pd.DataFrame) -> None:
+def _write_part(folder: Path, df: pd.DataFrame, key: str, kept: int) -> None:
+    """One batch's rows as a part carrying the spec ``key``; a full disk is one line."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from study.files import OutputError
+
     d = folder / "runs.parquet"
-    d.mkdir(exist_ok=True)
-    name = hashlib.sha256("".join(df["key"]).encode()).hexdigest()[:16]
+    name = hashlib.sha256((key + "".join(df["key"])).encode()).hexdigest()[:16]
     tmp = d / f".part-{name}.{os.getpid()}.tmp"
-    df.to_parquet(tmp, index=False)
-    os.replace(tmp, d / f"part-{name}.parquet")
+    try:
+        d.mkdir(exist_ok=True)
+        table = pa.Table.from_pandas(df, preserve_index=False)
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}), _SPEC_META: key})
+        pq.write_table(table, tmp)
+        os.replace(tmp, d / f"part-{name}.parquet")
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise OutputError(
+            f"{d}: cannot write a part ({exc.strerror or exc}); the {kept} parts written "
+            "before are kept, a rerun resumes from them"
+        ) from None
 
 
-def _remove_stale_parts(folder: Path) -> None:
-    """Delete half-written parts left by a campaign that was killed (its pid is gone)."""
+def _remove_stale(folder: Path) -> None:
+    """Delete half-written parts and logs left by a campaign that was killed (pid gone)."""
     from study.files import pid_alive
 
-    for tmp in (folder / "runs.parquet").glob(".part-*.tmp"):
+    for tmp in [*(folder / "runs.parquet").glob(".part-*.tmp"), *(folder / "logs").glob(".*.tmp")]:
         with contextlib.suppress(OSError, ValueError):
             if not pid_alive(int(tmp.name.rsplit(".", 2)[-2])):
                 tmp.unlink()
 
 
-def _plan(spec: CampaignSpec) -> list[tuple[int, str, str]]:
+def check_folder(out: Path, spec: CampaignSpec, keep_logs: bool = False) -> None:
+    """Every check on the output folder, before any run; nothing is written (module docstring).
+
+    Raises
+    ------
+    OutputError
+        If ``out`` is not a folder a campaign may write, one of its names is of the wrong
+        kind, or ``runs.parquet`` holds a file that is not a part of this spec.
+    """
+    from study.files import OutputError, folder_target
+
+    target = folder_target(out, MARKER)
+    if not target.exists():
+        return
+    names = {"runs.parquet": "a folder"}
+    if keep_logs:
+        names["logs"] = "a folder"
+    for n in (
+        "summary.md",
+        "summary.json",
+        *(f"{f}.{e}" for f in _FIGURES for e in ("png", "svg")),
+    ):
+        names[n] = "a file"
+    for n, kind in names.items():
+        p = target / n
+        if not (p.exists() or p.is_symlink()):
+            continue
+        if (kind == "a folder") != p.is_dir() or (kind == "a file" and not p.is_file()):
+            raise OutputError(f"{out / n}: exists and is not {kind}; refusing to replace it")
+    key = spec_key(spec)
+    d = target / "runs.parquet"
+    if not d.is_dir():
+        return
+    for f in sorted(d.iterdir()):
+        if f.name.startswith(".part-") and f.name.endswith(".tmp"):
+            continue  # a half-written part: removed when its writer is gone
+        if not (f.name.startswith("part-") and f.name.endswith(".parquet")) or not f.is_file():
+            raise OutputError(f"{out / 'runs.parquet' / f.name}: not a campaign part; remove it")
+        k = _part_key(f)
+        if k is None:
+            raise OutputError(
+                f"{out / 'runs.parquet' / f.name}: not a readable part of a campaign (no spec "
+                "key); remove it or choose another --out"
+            )
+        if k != key:
+            raise OutputError(
+                f"{out / 'runs.parquet' / f.name}: a part of another campaign spec or code "
+                f"version (spec key {k}, this one's {key}); choose another --out or remove it"
+            )
+
+
+def _claim(out: Path) -> None:
+    from study.files import OutputError, write_text
+
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        if not (out / MARKER).is_file():
+            write_text(out / MARKER, "written by auv-study campaign: its output folder\n")
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot claim the folder ({exc.strerror or exc})") from None
+
+
+def _plan(
+    spec: CampaignSpec, say: Callable[[str], None] | None = None
+) -> list[tuple[int, str, str]]:
     items = []
     base = load_scenario(spec.base, spec.fixed)
+    tick = _Ticker(say, "planning runs", spec.runs)
     for i in range(spec.runs):
+        tick(i)
         sc = base.with_overrides(draw(spec, i))
         for c in spec.controllers:
-            items.append((i, c, scenario_key(sc, c, spec.solver if c == "proposed" else None)))
+            items.append(
+                (i, c, scenario_key(sc, c, spec.solver if c == "proposed" else None, "run", i))
+            )
     return items
+
+
+def _check_scheduler(address: str, timeout: float) -> None:
+    """Refuse, in one line and within about ``timeout`` s, an address that is not a scheduler.
+
+    The format first (``tcp://HOST:PORT`` or ``HOST:PORT``; ``tls://`` is passed to Dask as it
+    is); then, for TCP, a Dask server sends its handshake unasked on connection: no bytes (an
+    HTTP server waits for a request) or bytes that are not one (a length beyond 1 MiB, no
+    ``compression`` field) is refused.
+    """
+    import re
+    import socket
+
+    m = re.fullmatch(r"(?:(tcp|tls)://)?(\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})", address)
+    if m is None or not 0 < int(m.group(3)) < 65536:
+        raise StudyError(
+            f"--scheduler {address!r}: expected tcp://HOST:PORT (e.g. tcp://10.0.0.1:8786)"
+        )
+    if m.group(1) == "tls":
+        return
+    host, port = m.group(2).strip("[]"), int(m.group(3))
+    try:
+        so = socket.create_connection((host, port), timeout=timeout)
+    except TimeoutError:
+        raise StudyError(f"--scheduler {address}: no answer within {timeout:g} s") from None
+    except OSError as exc:
+        raise StudyError(f"--scheduler {address}: cannot connect ({exc.strerror or exc})") from None
+    head = b""
+    with so:
+        so.settimeout(timeout)
+        with contextlib.suppress(OSError):  # silence (an HTTP server) or a reset: checked below
+            while len(head) < 64:
+                chunk = so.recv(64 - len(head))
+                if not chunk:
+                    break
+                head += chunk
+    if len(head) < 16 or int.from_bytes(head[:8], "little") > 2**20 or b"compression" not in head:
+        raise StudyError(
+            f"--scheduler {address}: answers, but not as a Dask scheduler (no Dask handshake "
+            f"within {timeout:g} s)"
+        )
+
+
+def _connect(scheduler: str | None, workers: int | None, timeout: float):
+    """A Dask client (and the LocalCluster it runs on, or None); failures are one line."""
+    import threading
+
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        _check_scheduler(scheduler, timeout)
+        box: dict = {}
+
+        def connect():
+            try:
+                box["client"] = Client(scheduler, timeout=timeout)
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller below
+                box["exc"] = exc
+
+        t = threading.Thread(target=connect, daemon=True, name="campaign-connect")
+        t.start()
+        t.join(timeout + 5.0)
+        if "client" in box:
+            return box["client"], None
+        why = box.get("exc")
+        raise StudyError(
+            f"--scheduler {scheduler}: "
+            + (f"cannot connect ({type(why).__name__}: {why})" if why else "no Dask handshake")
+        )
+    n = workers or os.cpu_count() or 1
+    try:
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=40,
+        )
+        return Client(cluster), cluster
+    except Exception as exc:  # noqa: BLE001 - a cluster that does not start is one line
+        raise StudyError(
+            f"the local Dask cluster of {n} workers did not start ({type(exc).__name__}: "
+            f"{str(exc).splitlines()[0] if str(exc) else ''})"
+        ) from None
 
 
 def run_campaign(
@@ -406,61 +757,91 @@ def run_campaign(
     keep_logs: bool = False,
     progress: bool = False,
     plugins: list[str] | None = None,
+    no_worker_timeout: float = NO_WORKER_TIMEOUT_S,
+    say: Callable[[str], None] | None = None,
 ) -> CampaignResult:
     """Run (or resume) the campaign into ``out/runs.parquet``; returns its table and figures.
 
-    :func:`study.report.campaign.write_campaign` writes the summary.
+    The folder is checked (:func:`check_folder`) and the plan built before any run; the folder
+    is claimed (:data:`MARKER`) just before the first. :func:`study.report.campaign.write_campaign`
+    writes the summary.
+
+    Raises
+    ------
+    StudyError
+        For a folder that may not be written, a scheduler that is not one, a cluster that does
+        not start, no live worker for ``no_worker_timeout`` s, or a part that cannot be written
+        (the parts written before are kept).
     """
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import wait
 
     out = Path(out)
-    if rerun and (out / "runs.parquet").is_dir():
-        for f in (out / "runs.parquet").glob("part-*.parquet"):
-            f.unlink()
+    check_folder(out, spec, keep_logs)
+    key = spec_key(spec)
+    plan = _plan(spec, say)
+    _claim(out)
+    if rerun:
+        for f in _parts(out):
+            if _part_key(f) == key:
+                f.unlink()
     logs = None
     if keep_logs:
         (out / "logs").mkdir(exist_ok=True)
         logs = str(out / "logs")
-    _remove_stale_parts(out)
-    plan = _plan(spec)
-    done = set(runs_table(out).get("key", pd.Series(dtype=str)))
+    _remove_stale(out)
+    have = runs_table(out, spec)
+    done = set(have.loc[~have["transient"], "key"]) if not have.empty else set()
     todo = [it for it in plan if it[2] not in done]
     t0 = time.perf_counter()
     failures = 0
     if todo:
-        cluster = None
-        if scheduler:
-            client = Client(scheduler)
-        else:
-            n = workers or os.cpu_count() or 1
-            cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                silence_logs=40,
-            )
-            client = Client(cluster)
+        client, cluster = _connect(scheduler, workers, CONNECT_TIMEOUT_S)
         try:
             batches = [todo[k : k + _BATCH] for k in range(0, len(todo), _BATCH)]
-            futures = [
-                client.submit(_run_batch, spec, b, logs, plugins or [], pure=False) for b in batches
-            ]
+            futures = {
+                client.submit(_run_batch, spec, b, logs, plugins or [], pure=False): b
+                for b in batches
+            }
             bar = _progress_bar(len(todo)) if progress else None
-            for fut in as_completed(futures):
-                df = fut.result()
-                _write_part(out, df)
-                failures += int((df["status"] == "error").sum())
+            pending = set(futures)
+            written = 0
+            seen = time.monotonic()
+            while pending:
+                try:
+                    finished, pending = wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    finished = set()
+                for fut in finished:
+                    try:
+                        df = fut.result()
+                    except Exception as exc:  # noqa: BLE001 - a killed worker: redone later
+                        df = _lost_batch(spec, futures[fut], f"{type(exc).__name__}: {exc}")
+                    _write_part(out, df, key, written)
+                    written += 1
+                    failures += int((df["status"] == "error").sum())
+                    if bar is not None:
+                        bar(len(df), failures)
                 if bar is not None:
-                    bar(len(df), failures)
+                    bar(0, failures)  # a line every 5 s even while nothing finishes
+                now = time.monotonic()
+                if client.nthreads():
+                    seen = now
+                elif now - seen > no_worker_timeout:
+                    raise StudyError(
+                        f"no live Dask worker for {no_worker_timeout:g} s; stopped with "
+                        f"{written} of {len(batches)} batches written to {out / 'runs.parquet'} "
+                        "(kept: a rerun resumes from them)"
+                    )
             if bar is not None:
                 bar(0, failures, close=True)
         finally:
-            client.close()
+            with contextlib.suppress(Exception):
+                client.close(timeout=10)
             if cluster is not None:
-                cluster.close()
+                with contextlib.suppress(Exception):
+                    cluster.close(timeout=10)
     wall = time.perf_counter() - t0
-    table = runs_table(out)
+    table = runs_table(out, spec)
     stats = statistics(table, spec)
     stats["wall_s_this_invocation"] = wall
     stats["computed_this_invocation"] = len(todo)
@@ -550,14 +931,33 @@ def _auc(x: np.ndarray, bad: np.ndarray) -> float:
 
 
 def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
-    """Hold rates with Wilson intervals, metric quantiles, and parameters tied to failures."""
+    """Hold rates with Wilson intervals, metric quantiles, and parameters tied to failures.
+
+    Over the final rows of ``table`` (the rows of this spec with ``run < runs``:
+    :func:`runs_table`); transient failures are counted (``retryable``) and left out, as are
+    rows never written (``missing``).
+    """
+    expected = spec.runs * len(spec.controllers)
+    if table.empty:
+        final = table
+        retry = 0
+    else:
+        tr = table["transient"] if "transient" in table else pd.Series(False, index=table.index)
+        tr = tr.astype("boolean").fillna(False).to_numpy(dtype=bool)
+        final, retry = table[~tr], int(tr.sum())
     out: dict[str, Any] = {
         "name": spec.name,
+        "spec_key": spec_key(spec),
         "runs": spec.runs,
         "seed": spec.seed,
         "base": spec.base,
+        "expected_rows": expected,
+        "rows": len(final),
+        "retryable": retry,
+        "missing": expected - len(final) - retry,
         "controllers": {},
     }
+    table = final
     if table.empty:
         return out
     props = [c for c in table.columns if c.startswith("p.")]

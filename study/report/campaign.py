@@ -4,19 +4,25 @@
 folder: ``summary.json`` (the statistics), the figures (:func:`draw_figures`: ECDFs of the
 largest input excess and the final error, and the final error against each sampled number) and
 ``summary.md`` (:func:`render_summary`). :func:`hold_rates` is the hold-rate table of both.
+Every file is written aside and renamed; a full disk is one line (:class:`OutputError`), the
+runs already in ``runs.parquet`` kept.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from study.experiments.campaign import CampaignResult
-from study.files import write_text
+from study.files import OutputError, write_text
 from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
 from study.report.tables import fmt, markdown_table
 from study.sim.metrics import jsonable
@@ -64,11 +70,27 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
         "",
         f"{spec.runs} runs of {spec.base} x {len(spec.controllers)} controllers "
         f"({', '.join(spec.controllers)}), master seed {spec.seed}; sampled: "
-        f"{', '.join(spec.sample) or 'nothing'}. {len(table)} rows in runs.parquet; "
+        f"{', '.join(spec.sample) or 'nothing'}. {stats.get('rows', len(table))} of "
+        f"{stats.get('expected_rows', len(table))} rows (spec key {stats.get('spec_key', '?')}: "
+        f"this spec's rows with run < {spec.runs}); "
         f"{stats.get('computed_this_invocation', 0)} computed in this invocation in "
         f"{fmt(stats.get('wall_s_this_invocation', 0.0))} s.",
         "",
     ]
+    retry, missing = stats.get("retryable", 0), stats.get("missing", 0)
+    lines += [
+        "A failed run is final when the model failed (a StudyError or ValueError from the "
+        "scenario, any other exception of the code, a diverged run) and counts as a failure "
+        "below; it is transient when the machine failed (OSError such as a full disk, "
+        "MemoryError, a killed worker): left out of these statistics and retried by a rerun.",
+        "",
+    ]
+    if retry or missing:
+        lines += [
+            f"**Incomplete:** {retry} transient failures and {missing} rows never written are "
+            "left out; run the same command again to compute them.",
+            "",
+        ]
     lines += ["## Hold rates (Wilson 95 % intervals)", "", markdown_table(hold_rates(stats)), ""]
     qrows = []
     for c, e in stats["controllers"].items():
@@ -104,11 +126,34 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
 
 
 def write_campaign(out: Path, result: CampaignResult) -> str:
-    """``summary.json``, the figures and ``summary.md`` into ``out``; returns the Markdown."""
+    """``summary.json``, the figures and ``summary.md`` into ``out``; returns the Markdown.
+
+    The figures are drawn into a temporary folder inside ``out`` and renamed into place.
+
+    Raises
+    ------
+    OutputError
+        If a file cannot be written (a full disk): one line; ``runs.parquet`` is untouched.
+    """
     out = Path(out)
-    write_text(out / "summary.json", json.dumps(jsonable(result.statistics), indent=2) + "\n")
-    text = render_summary(result, draw_figures(out, result))
-    write_text(out / "summary.md", text)
+    work = None
+    try:
+        write_text(out / "summary.json", json.dumps(jsonable(result.statistics), indent=2) + "\n")
+        work = Path(tempfile.mkdtemp(prefix=".figures-", dir=out))
+        figures = draw_figures(work, result)
+        for f in sorted(work.iterdir()):
+            os.replace(f, out / f.name)
+        text = render_summary(result, figures)
+        write_text(out / "summary.md", text)
+    except OSError as exc:
+        raise OutputError(
+            f"{out}: cannot write the summary ({exc.strerror or exc}); the runs in "
+            f"{out / 'runs.parquet'} are kept, a rerun writes it without recomputing them"
+        ) from None
+    finally:
+        if work is not None:
+            with contextlib.suppress(OSError):
+                shutil.rmtree(work)
     return text
 
 
