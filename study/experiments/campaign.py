@@ -97,6 +97,7 @@ NO_WORKER_TIMEOUT_S = 60.0  # no live Dask worker for this long ends the campaig
 CONNECT_TIMEOUT_S = 10.0  # an external scheduler must answer like Dask within this
 _SPEC_META = b"auv-study-campaign-spec"  # the Parquet metadata key of a part's spec key
 _INT64 = (-(2**63), 2**63 - 1)
+_TICK_S = 5.0  # seconds between progress lines of a long validation or plan
 _FIGURES = ("ecdf", "final_norm_vs_samples")  # study.report.campaign.draw_figures
 _KINDS = {
     "integers": {"low", "high"},
@@ -184,7 +185,7 @@ class _Ticker:
         self.last = time.monotonic()
 
     def __call__(self, i: int) -> None:
-        if self.say is not None and i % 256 == 0 and time.monotonic() - self.last >= 5.0:
+        if self.say is not None and i % 256 == 0 and time.monotonic() - self.last >= _TICK_S:
             self.last = time.monotonic()
             self.say(f"{self.what}: {i:,}/{self.n:,}")
 
