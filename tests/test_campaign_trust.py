@@ -233,7 +233,34 @@ def test_a_scheduler_that_is_not_one_is_one_line(tmp_path, capsys, monkeypatch):
         # generous: 2 s of waiting plus the plan; a hang would never return
         assert time.monotonic() - t0 < 60
     assert "not as a Dask scheduler" in _one_line(capsys)
+    with _garbage_server() as port:  # bytes, but no Dask handshake (was: "3.07 EiB")
+        assert main([*base, f"127.0.0.1:{port}"]) == 2
+    assert "not as a Dask scheduler" in _one_line(capsys)
     assert not (out / "runs.parquet").exists()
+
+
+@contextlib.contextmanager
+def _garbage_server():
+    srv = socket.create_server(("127.0.0.1", 0))
+    stop = threading.Event()
+
+    def serve():
+        srv.settimeout(0.2)
+        while not stop.is_set():
+            with contextlib.suppress(OSError):
+                conn, _ = srv.accept()
+                with conn:
+                    conn.sendall(b"\xff" * 64)
+                    time.sleep(0.5)
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    try:
+        yield srv.getsockname()[1]
+    finally:
+        stop.set()
+        t.join(5)
+        srv.close()
 
 
 def test_a_cluster_that_does_not_start_is_one_line(tmp_path, capsys, monkeypatch):
@@ -292,6 +319,30 @@ def test_a_full_disk_writing_the_summary_is_one_line_and_keeps_the_runs(tmp_path
         assert "cannot write the summary" in err and "kept" in err
         assert {f: f.read_bytes() for f in (out / "runs.parquet").glob("part-*")} == parts
         assert not [p for p in out.iterdir() if p.name.startswith(".figures-")]
+    finally:
+        _umount(out)
+
+
+def test_a_full_disk_writing_a_part_is_one_line_and_keeps_the_earlier_parts(tmp_path):
+    from study.files import OutputError
+
+    out = tmp_path / "c"
+    if not _mount_tmpfs(out, "4m"):
+        pytest.skip("needs root and tmpfs")
+    try:
+        spec_file = _spec(tmp_path)
+        _fill(spec_file, out, runs=2)
+        parts = {f: f.read_bytes() for f in (out / "runs.parquet").glob("part-*")}
+        with contextlib.suppress(OSError), open(out / "filler", "wb") as fh:
+            while True:
+                fh.write(b"\0" * 4096)
+                fh.flush()
+        spec = cp.load_spec(spec_file, runs=4)
+        df = cp._run_batch(spec, cp._plan(spec)[2:], None)
+        with pytest.raises(OutputError, match="cannot write a part .* 1 parts written before"):
+            cp._write_part(out, df, cp.spec_key(spec), 1)
+        assert {f: f.read_bytes() for f in (out / "runs.parquet").glob("part-*")} == parts
+        assert not list((out / "runs.parquet").glob(".part-*"))  # no half-written part
     finally:
         _umount(out)
 
