@@ -84,6 +84,10 @@ _BUILTIN: dict[str, Callable[..., Solver]] = {
     "pnn-reference": PNNReferenceSolver,
     "clarabel": _clarabel,
     "qoco": _qoco,
+    # one object updated solve after solve: how a control loop deploys them, fastest; answers
+    # may depend on the solves before, and are judged one by one like every other solver's
+    "clarabel-reuse": partial(_clarabel, reuse=True),
+    "qoco-reuse": partial(_qoco, reuse=True),
     "ecosgen": _codegen,
     "cvxpy-clarabel": partial(_cvxpy, "CLARABEL", {}),
     "cvxpy-ecos": partial(_cvxpy, "ECOS", {}),
@@ -92,6 +96,8 @@ _BUILTIN: dict[str, Callable[..., Solver]] = {
 _USER: dict[str, Callable[..., Solver]] = {}
 
 SOLVER_NAMES: tuple[str, ...] = tuple(_BUILTIN)
+# the in-loop variants whose answers depend on history: not in the default offline batches
+HISTORY_DEPENDENT: tuple[str, ...] = ("clarabel-reuse", "qoco-reuse")
 
 # Wall-clock seconds per solve for user solvers and pnn-reference (module docstring): a
 # thousand times the slowest built-in conic solve seen, and far below a stuck run's minutes.

@@ -654,10 +654,12 @@ def _timeout(value: float | None):
 
 
 def _cmd_verify(args) -> int:
+    from solvers.registry import HISTORY_DEPENDENT
     from solvers.verify import DEFAULT_COLUMNS, run_verify, targets_line
     from study.report.tables import markdown_table
 
-    solvers = args.solvers or [s for s in available_solvers() if s != "pnn-reference"]
+    skip = ("pnn-reference", *HISTORY_DEPENDENT)
+    solvers = args.solvers or [s for s in available_solvers() if s not in skip]
     _check_solvers(solvers)
     _out_file(args.json)
 

@@ -20,6 +20,7 @@ from solvers import (
     register_solver,
     unregister_solver,
 )
+from solvers.registry import HISTORY_DEPENDENT
 from solvers.verify import generate, reference, run_verify, targets_met
 
 from .conftest import make
@@ -165,7 +166,8 @@ def test_a_malformed_plugin_answer_is_a_one_line_error(returned, why):
 
 
 # -- no memory between solves --------------------------------------------------------------
-MEMORYLESS = [s for s in available_solvers() if s not in ("pnn-reference",)]
+# every solver but the labelled in-loop variants that keep one object (by design)
+MEMORYLESS = [s for s in available_solvers() if s not in ("pnn-reference", *HISTORY_DEPENDENT)]
 
 
 @pytest.mark.parametrize("name", MEMORYLESS)

@@ -28,8 +28,9 @@ __all__ = ["METHODS", "Headline", "measure"]
 METHODS = (
     ("PNN (the paper's governor)", "proposed", "pnn"),
     ("exact oracle", "proposed", "exact"),
-    ("Clarabel, own API", "proposed", "clarabel"),
-    ("QOCO, own API", "proposed", "qoco"),
+    # the conic solvers as a loop deploys them: one object, its data updated each period
+    ("Clarabel, own API", "proposed", "clarabel-reuse"),
+    ("QOCO, own API", "proposed", "qoco-reuse"),
     ("ECOS, generated code", "proposed", "ecosgen"),
     ("cvxpy + Clarabel", "proposed", "cvxpy-clarabel"),
     ("MPC, real-time config.", "mpc", "realtime"),
