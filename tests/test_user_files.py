@@ -14,6 +14,7 @@ import tomllib
 import pytest
 
 from study.cli import main
+from study.errors import StudyError
 from study.model.scenario import dump_toml, load_scenario
 
 
@@ -185,3 +186,26 @@ def test_an_mpc_horizon_past_the_cap_is_one_line(tmp_path, capsys):
         [*SIM, "--set", "mpc.horizon=1000000", "--controller", "mpc", "--out", str(tmp_path)]
     )
     _one_line_error(capsys, code, expect="mpc.horizon = 1000000 must be <= 500")
+
+
+def test_a_governor_solver_past_its_limit_stops_the_run_in_one_line(tmp_path):
+    import time
+
+    from solvers import Solution, Status, register_solver, unregister_solver
+
+    class Stuck:
+        name = "stuck"
+
+        def solve(self, problem, warm_start=None):
+            time.sleep(3.0)  # far past the 0.2 s limit below; the helper thread ends by itself
+            return Solution(self.name, Status.OPTIMAL, problem.lo.copy(), 0.0)
+
+    register_solver("stuck", Stuck, replace=True)
+    try:
+        sc = load_scenario("paper", {"simulation.duration": 1.0})
+        import study
+
+        with pytest.raises(StudyError, match="exceeded its time limit"):
+            study.simulate(sc, "proposed", solver="stuck", solve_timeout=0.2)
+    finally:
+        unregister_solver("stuck")

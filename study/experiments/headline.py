@@ -29,8 +29,8 @@ METHODS = (
     ("PNN (the paper's governor)", "proposed", "pnn"),
     ("exact oracle", "proposed", "exact"),
     # the conic solvers as a loop deploys them: one object, its data updated each period
-    ("Clarabel, own API", "proposed", "clarabel-reuse"),
-    ("QOCO, own API", "proposed", "qoco-reuse"),
+    ("Clarabel, own API, object reused", "proposed", "clarabel-reuse"),
+    ("QOCO, own API, object reused", "proposed", "qoco-reuse"),
     ("ECOS, generated code", "proposed", "ecosgen"),
     ("cvxpy + Clarabel", "proposed", "cvxpy-clarabel"),
     ("MPC, real-time config.", "mpc", "realtime"),

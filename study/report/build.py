@@ -29,6 +29,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from solvers.registry import HISTORY_DEPENDENT
 from solvers.verify import VerifyResult
 from study.experiments.campaign import CampaignResult
 from study.experiments.claims import Claim, evaluate_claims
@@ -692,6 +693,10 @@ def _first_screen(d: ReportData) -> list[str]:
     solve_pnn = float(ts.loc["pnn", "p50_us"]) if "pnn" in ts.index else float("nan")
 
     def solve_us(which):
+        """The test set's offline time; none for the in-loop variants that keep one object
+        (their figure is the loop time, like the MPC's)."""
+        if which in HISTORY_DEPENDENT:
+            return None
         return float(ts.loc[which, "p50_us"]) if which in ts.index else None
 
     def versus(which, label):
@@ -707,7 +712,7 @@ def _first_screen(d: ReportData) -> list[str]:
         return f"{fmt(q)}x faster than {label}" if q >= 1 else f"{fmt(1 / q)}x {label}'s time"
 
     rows = []
-    for which in ("pnn", "exact", "clarabel", "ecosgen", "realtime"):
+    for which in ("pnn", "exact", "clarabel-reuse", "ecosgen", "realtime"):
         r = h[h.which == which]
         if not len(r):
             continue
@@ -729,7 +734,7 @@ def _first_screen(d: ReportData) -> list[str]:
         c
         for c in (
             versus("exact", "the exact oracle"),
-            versus("clarabel", "Clarabel's own API"),
+            versus("clarabel-reuse", "Clarabel's own API (one object updated, whole periods)"),
             versus("ecosgen", "ECOS generated code"),
             versus("cvxpy-clarabel", "cvxpy"),
             versus("realtime", "nonlinear MPC"),

@@ -157,8 +157,9 @@ _GOVERNOR_NAMES = {int(s): s.label for s in GovernorStatus}
 class _PythonGovernor:
     """The proposed controller with a solver that runs in Python (cvxpy, Clarabel, user)."""
 
-    def __init__(self, solver: str) -> None:
-        self.solver = make_solver(solver)
+    def __init__(self, solver: str, solve_timeout: float | str = "default") -> None:
+        self.name = solver
+        self.solver = make_solver(solver, solve_timeout=solve_timeout)
         self.warm: tuple | None = None
 
     def control(
@@ -180,6 +181,11 @@ class _PythonGovernor:
         it, converged = 0, True
         if lp.governor_needs_solver(box, d):
             sol = self.solver.solve(Problem(*fields.tolist()), self.warm)
+            if sol.raw_status == "timeout":  # past its limit once, it would stall every period
+                raise StudyError(
+                    f"governor solver {self.name!r} exceeded its time limit for one solve; "
+                    "the run is stopped (--solve-timeout sets the limit)"
+                )
             it = sol.iterations
             if sol.status in (Status.OPTIMAL, Status.INACCURATE, Status.MAX_ITERATIONS):
                 r0, r1, y = float(sol.rho[0]), float(sol.rho[1]), float(sol.y)
@@ -356,6 +362,7 @@ def simulate(
     vehicle: VehicleProtocol | None = None,
     path: PathProtocol | None = None,
     progress: Callable[[int, int], None] | None = None,
+    solve_timeout: float | str = "default",
 ) -> Run:
     """Run one closed loop.
 
@@ -380,6 +387,10 @@ def simulate(
         (:class:`study.model.path.PathProtocol`); both run the Python loop.
     progress : callable, optional
         Called as ``progress(steps_done, steps_total)``.
+    solve_timeout : float or "default"
+        Wall-clock limit of one governor solve in the Python loop
+        (:func:`solvers.make_solver`); a solve past it stops the run with a
+        :class:`~study.errors.StudyError`.
 
     Raises
     ------
@@ -437,7 +448,20 @@ def simulate(
         done = k
     else:
         done, diverged = _run_python(
-            sc, P, rc, solver_name, X, dist, log, cap, names, vehicle, path, guidance, progress
+            sc,
+            P,
+            rc,
+            solver_name,
+            X,
+            dist,
+            log,
+            cap,
+            names,
+            vehicle,
+            path,
+            guidance,
+            progress,
+            solve_timeout,
         )
     wall = time.perf_counter() - t0
     diverged_at = done * sc.simulation.dt if diverged else None
@@ -542,6 +566,7 @@ def _run_python(
     path,
     guidance,
     progress,
+    solve_timeout: float | str = "default",
 ) -> tuple[int, bool]:
     """The same steps as :func:`study.sim.loop.run_steps`, with Python in the control slot."""
     empty = np.empty(0)
@@ -552,7 +577,7 @@ def _run_python(
         return cap[k] if cap.shape[0] else empty
 
     if rc.uses_governor and solver not in COMPILED_SOLVERS:
-        gov = _PythonGovernor(solver)
+        gov = _PythonGovernor(solver, solve_timeout)
 
         def control(s, k):
             cmd = guide.governor(s, k) if guide is not None else None
