@@ -39,7 +39,7 @@ PAPER = load_scenario("paper")
 @pytest.mark.parametrize("chi", [-10.0, 0.0, 30.0, 55.5, 100.0])
 def test_paper_parabola_theta_d_closed_form(chi):
     pt = DesiredPath(PAPER.path).point(chi)
-    # z_d = -chi^2/180 + chi/3 + 4, so theta_d = arctan(-z_d') = arctan(chi/90 - 1/3) (NOTES.md)
+    # z_d = -chi^2/180 + chi/3 + 4, so theta_d = arctan(-z_d') = arctan(chi/90 - 1/3) (study/reproduction_notes.md)
     assert pt.z_d == pytest.approx(-chi * chi / 180 + chi / 3 + 4, rel=1e-14, abs=1e-14)
     assert pt.theta_d == pytest.approx(math.atan(chi / 90 - 1 / 3), abs=1e-14)
     # d theta_d/d chi = (1/90) / (1 + (chi/90 - 1/3)^2)
