@@ -1,7 +1,7 @@
 """The projection neural network (23) for problem (22), with its sign corrected.
 
 The network of Xia and Wang, as the paper intends it (the printed sign of (23) is unstable; see
-``NOTES.md``), in fast time ``tau = t / eps``::
+``study/reproduction_notes.md``), in fast time ``tau = t / eps``::
 
     d rho / d tau = -rho + P(rho - D (grad J(rho) + s grad g(rho) yh))               (23)
     d yh  / d tau = -yh  + (yh + s g(rho))^+

@@ -209,3 +209,8 @@ def test_a_governor_solver_past_its_limit_stops_the_run_in_one_line(tmp_path):
             study.simulate(sc, "proposed", solver="stuck", solve_timeout=0.2)
     finally:
         unregister_solver("stuck")
+
+
+def test_a_device_as_a_campaign_spec_is_one_line(tmp_path, capsys):
+    code = main(["campaign", "/dev/zero", "--out", str(tmp_path / "mc")])
+    _one_line_error(capsys, code, expect="not a regular file")

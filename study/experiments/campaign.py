@@ -55,6 +55,7 @@ import contextlib
 import hashlib
 import math
 import os
+import stat
 import sys
 import time
 import tomllib
@@ -252,6 +253,10 @@ def _distribution(source: str, key: str, spec: Any) -> dict:
     return dict(spec)
 
 
+# A spec file larger than this is not one (the shipped ones are under 2 kB).
+MAX_SPEC_BYTES = 1 << 20
+
+
 def load_spec(
     name_or_file: str, runs: int | None = None, say: Callable[[str], None] | None = None
 ) -> CampaignSpec:
@@ -274,6 +279,12 @@ def load_spec(
                 f"{', '.join(campaign_names())} (a file must end in .toml)"
             )
     source = str(p)
+    with contextlib.suppress(OSError):  # a missing file is reported below
+        st = p.stat()
+        if not stat.S_ISREG(st.st_mode) and not stat.S_ISDIR(st.st_mode):
+            raise SpecError(f"{source}: is not a regular file (a device or a FIFO)")
+        if st.st_size > MAX_SPEC_BYTES:
+            raise SpecError(f"{source}: {st.st_size} bytes, more than a spec's {MAX_SPEC_BYTES}")
     try:
         data = tomllib.loads(p.read_bytes().decode("utf-8"))
     except FileNotFoundError:
