@@ -194,6 +194,29 @@ class _PythonGovernor:
         return lp.governor_apply(P, X, cmd, box, d, r0, r1, y, it, converged)
 
 
+def _sensed_fields(P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int) -> dict[str, float]:
+    """What both a controller's Measurement and a guidance law's input hold: time, the measured
+    states, the path point and the errors (5)."""
+    x, z, theta, u, w, q = X[: lp.S.CHI].tolist()
+    return {
+        "t": k * P.dt,
+        "dt": P.dt,
+        "x": x,
+        "z": z,
+        "theta": theta,
+        "u": u,
+        "w": w,
+        "q": q,
+        "chi": float(X[lp.S.CHI]),
+        "x_d": s.pp.x_d,
+        "z_d": s.pp.z_d,
+        "theta_d": s.pp.theta_d,
+        "x_e": s.geo.x_e,
+        "z_e": s.geo.z_e,
+        "beta": s.geo.beta,
+    }
+
+
 def _measurement(
     P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int, cmd: Commands | None = None
 ) -> Measurement:
@@ -203,23 +226,8 @@ def _measurement(
     else:  # a registered guidance law's: its own pitch reference
         theta_c = float(X[lp.S.THETA] - cmd.theta_e)
     b = P.bounds
-    x, z, theta, u, w, q = X[: lp.S.CHI].tolist()
     return Measurement(
-        t=k * P.dt,
-        dt=P.dt,
-        x=x,
-        z=z,
-        theta=theta,
-        u=u,
-        w=w,
-        q=q,
-        chi=float(X[lp.S.CHI]),
-        x_d=s.pp.x_d,
-        z_d=s.pp.z_d,
-        theta_d=s.pp.theta_d,
-        x_e=s.geo.x_e,
-        z_e=s.geo.z_e,
-        beta=s.geo.beta,
+        **_sensed_fields(P, X, s, k),
         u_c=cmd.u_c,
         q_c=cmd.q_c,
         theta_c=s.geo.theta_c if theta_c is None else theta_c,
@@ -507,25 +515,11 @@ class _Guided:
 
     def _commands(self, s: lp.Sensed, k: int, u_hat_e: float, q_hat_e: float) -> Commands:
         X, P = self.X, self.P
-        x, z, theta, u, w, q = X[: lp.S.CHI].tolist()
+        theta = float(X[lp.S.THETA])
         g = GuidanceInput(
-            t=k * P.dt,
-            dt=P.dt,
-            x=x,
-            z=z,
-            theta=theta,
-            u=u,
-            w=w,
-            q=q,
-            chi=float(X[lp.S.CHI]),
-            x_d=s.pp.x_d,
-            z_d=s.pp.z_d,
-            theta_d=s.pp.theta_d,
+            **_sensed_fields(P, X, s, k),
             dtheta_d=s.pp.dtheta_d,
             u_d_star=s.pp.u_d_star,
-            x_e=s.geo.x_e,
-            z_e=s.geo.z_e,
-            beta=s.geo.beta,
             v_s=P.guidance.v_s,
             u_hat_e=u_hat_e,
             q_hat_e=q_hat_e,
