@@ -145,9 +145,10 @@ def write_campaign(out: Path, result: CampaignResult) -> str:
             os.replace(f, out / f.name)
         text = render_summary(result, figures)
         write_text(out / "summary.md", text)
-    except OSError as exc:
+    except (OSError, OutputError) as exc:  # a full disk, from the writers or the figures
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
         raise OutputError(
-            f"{out}: cannot write the summary ({exc.strerror or exc}); the runs in "
+            f"{out}: cannot write the summary ({why}); the runs in "
             f"{out / 'runs.parquet'} are kept, a rerun writes it without recomputing them"
         ) from None
     finally:
