@@ -153,12 +153,14 @@ def claim_folder(
     command: str,
     outputs: Iterable[str] = (),
     inputs: Iterable[os.PathLike | str] = (),
+    marker: str = OUTPUT_MARKER,
 ) -> Path:
     """An output folder ``command`` may write into, claimed before any work.
 
     The folder may be missing or empty (it is created and marked with :data:`OUTPUT_MARKER`,
     which names the command), or carry the marker of the same command (its earlier output,
-    which a rerun updates or resumes). Anything else is refused, so no command writes its
+    which a rerun updates or resumes; a command with a marker of its own, ``marker``, is known
+    by the file's name). Anything else is refused, so no command writes its
     fixed file names into a folder of the user's. ``outputs`` are the names the command will
     write there: each must be writable as a file (:func:`check_output_file`) and none may be
     one of ``inputs``.
@@ -170,20 +172,20 @@ def claim_folder(
     """
     p = Path(path)
     target = p.resolve() if p.is_symlink() else p
-    marker = target / OUTPUT_MARKER
+    marker_name, marker = marker, target / marker
     if target.exists():
         if not target.is_dir():
             raise OutputError(f"{path}: exists and is not a folder")
         if marker.is_file():
             owner = marker.read_text(errors="replace").strip()
-            if owner != command:
+            if marker_name == OUTPUT_MARKER and owner != command:
                 raise OutputError(
                     f"{path}: is the output of `auv-study {owner}`, not of `{command}`; "
                     "choose another folder"
                 )
         elif any(target.iterdir()):
             raise OutputError(
-                f"{path}: holds files this command did not write (no {OUTPUT_MARKER} marker); "
+                f"{path}: holds files this command did not write (no {marker_name} marker); "
                 "choose another folder or empty it"
             )
     inputs = list(inputs)

@@ -81,7 +81,8 @@ class Registry:
     kind : str
         What the entries are ("controller", ...), for messages.
     builtins : dict
-        Built-in names to ``"module:attribute"`` references, imported on first use.
+        Built-in names to ``"module:attribute"`` references, imported on first use (an empty
+        reference: a built-in the compiled loop runs itself, with no Python factory).
     """
 
     def __init__(self, kind: str, builtins: dict[str, str]) -> None:
@@ -134,6 +135,11 @@ class Registry:
         self.check(name)
         if name in self._user:
             return self._user[name]
+        if not self._builtin[name]:
+            raise StudyError(
+                f"the built-in {self.kind} {name!r} is a compiled kernel of the loop; "
+                "it has no Python factory"
+            )
         if name not in self._loaded:
             module, attr = self._builtin[name].split(":")
             self._loaded[name] = getattr(importlib.import_module(module), attr)
@@ -154,8 +160,8 @@ CONTROLLERS = Registry(
         "mpc-oracle": "study.control.mpc:MpcOracle",
     },
 )
-# the built-in "los" is the compiled kernel (9); a registered law runs in the Python loop
-GUIDANCE = Registry("guidance", {"los": "study.control.guidance:commands"})
+# the built-in "los" is the compiled kernel (9) itself; a registered law runs in the Python loop
+GUIDANCE = Registry("guidance", {"los": ""})
 VEHICLES = Registry("vehicle", {"remus-vertical": "study.model.vehicle:ScenarioVehicle"})
 PATHS = Registry(
     "path",

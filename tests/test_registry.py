@@ -67,9 +67,8 @@ def test_a_registered_compiled_kernel_runs_compiled_and_matches_the_built_in_law
     sc = study.load_scenario("paper", SHORT)
     mine, ref = study.simulate(sc, "my-eso"), study.simulate(sc, "eso")
     assert mine.loop == "compiled" and mine.controller == "my-eso"
-    # the same law in the same order of operations: equal to round-off of the reordered sums
-    np.testing.assert_allclose(mine.log[["x", "z", "theta"]], ref.log[["x", "z", "theta"]],
-                               rtol=0, atol=1e-9)  # fmt: skip
+    # the same law (17) in the same order of operations, through the generic loop: bit for bit
+    np.testing.assert_array_equal(mine.raw[:, :-1], ref.raw[:, :-1])  # all but control time
     assert set(mine.log["controller_status"]) == {"mine"}
     assert (mine.log["governor_status"] == "none").all()
 
@@ -104,6 +103,8 @@ def test_unknown_names_are_one_line_with_a_suggestion(capsys, tmp_path):
     assert len(err) == 1 and "did you mean 'proposed'" in err[0]
     with pytest.raises(StudyError, match="did you mean 'sine'"):
         study.load_scenario("paper", {"path.kind": "sinus"})
+    with pytest.raises(StudyError, match="compiled kernel of the loop"):
+        GUIDANCE.factory("los")  # the LOS (9) is the loop's own kernel, no Python object
 
 
 class Heavier:
@@ -301,3 +302,40 @@ def test_report_runs_registered_controllers_beside_the_papers(registered, tmp_pa
     assert main(["report", "--out", str(tmp_path / "r"), "--controllers", "zer"]) == 2
     assert "did you mean 'zero'" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_the_built_in_controllers_track_a_path_start_and_seed_no_scenario_ships():
+    from study.sim.metrics import BAND, summarise_run
+
+    # a straight 5.7-degree descent from 3 m, the vehicle 2 m off it and pitched up, a new seed
+    over = {"simulation.duration": 80.0, "path.kind": "line", "path.depth": 3.0,
+            "path.slope": 0.1, "initial.z": 1.0, "initial.theta": 0.1,
+            "disturbance.seed": 4242}  # fmt: skip
+    sc = study.load_scenario("paper", over)
+    for c in ("proposed", "eso", "pi"):
+        s = summarise_run(study.simulate(sc, c))
+        # the paper's C1 property: in the band and staying there, never diverged
+        assert s.diverged_at_s is None and s.tracking.time_to_band_s is not None, c
+        assert s.tracking.final_norm < BAND / 5, c
+
+
+def test_a_user_controller_sees_the_guidance_laws_own_pitch_reference(registered):
+    seen = []
+
+    class Record:
+        name = "record"
+
+        def reset(self, setup):
+            pass
+
+        def step(self, m):
+            seen.append((m.theta_c, m.theta_d, m.u_c))
+            return (0.0, 0.0)
+
+    registered(GUIDANCE, "hold-speed", HoldSpeed)
+    registered(CONTROLLERS, "record", Record)
+    sc = study.load_scenario("paper", {**SHORT, "gains.guidance": "hold-speed"})
+    run = study.simulate(sc, "record")
+    # HoldSpeed asks for theta_c = theta_d and u_c = 0.2: exactly what the controller was shown
+    assert all(tc == td and uc == 0.2 for tc, td, uc in seen) and len(seen) == len(run.log)
+    np.testing.assert_array_equal(run.log["theta_c"], run.log["theta_d"])

@@ -65,7 +65,6 @@ __all__ = [
     "MpcController",
     "MpcOracle",
     "check_mpc_available",
-    "make_mpc",
 ]
 
 MPC_STATUSES = {200: "solved", 202: "not_converged", 203: "failed"}
@@ -90,12 +89,6 @@ def check_mpc_available(sc) -> None:
             "here (it cannot be installed from PyPI by this project's files); "
             "use ipopt or realtime"
         )
-
-
-def make_mpc(sc, truth: OraclePlant | None = None) -> MpcController:
-    """The MPC for scenario ``sc``; with ``truth`` (only the simulator has it) the oracle."""
-    check_mpc_available(sc)
-    return MpcController(truth=truth)
 
 
 class MpcController:

@@ -650,14 +650,9 @@ def check_folder(out: Path, spec: CampaignSpec, keep_logs: bool = False) -> None
 
 
 def _claim(out: Path) -> None:
-    from study.files import OutputError, write_text
+    from study.files import claim_folder
 
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        if not (out / MARKER).is_file():
-            write_text(out / MARKER, "written by auv-study campaign: its output folder\n")
-    except OSError as exc:
-        raise OutputError(f"{out}: cannot claim the folder ({exc.strerror or exc})") from None
+    claim_folder(out, "campaign", marker=MARKER)
 
 
 def _plan(

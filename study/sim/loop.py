@@ -253,12 +253,6 @@ def governor_commands(P: LoopParams, X: np.ndarray, s: Sensed) -> Commands:
 
 
 @numba.njit(cache=True)
-def governor_pose(P: LoopParams, X: np.ndarray, s: Sensed) -> tuple[Commands, Box, np.ndarray]:
-    """Guidance (9) with u_hat_e = u_hat - u_o, the box (21) and the packed problem (22)."""
-    return governor_pose_with(P, X, s, governor_commands(P, X, s))
-
-
-@numba.njit(cache=True)
 def governor_pose_with(
     P: LoopParams, X: np.ndarray, s: Sensed, cmd: Commands
 ) -> tuple[Commands, Box, np.ndarray]:

@@ -220,17 +220,16 @@ def _sensed_fields(P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int) -> dic
 def _measurement(
     P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int, cmd: Commands | None = None
 ) -> Measurement:
-    theta_c = None
+    """What a controller sees: ``cmd`` are a registered guidance law's commands (its pitch
+    reference then in ``s.geo.theta_c``), else the LOS (9) without the inner-loop errors."""
     if cmd is None:
         cmd = lp.baseline_commands(P, X, s)
-    else:  # a registered guidance law's: its own pitch reference
-        theta_c = float(X[lp.S.THETA] - cmd.theta_e)
     b = P.bounds
     return Measurement(
         **_sensed_fields(P, X, s, k),
         u_c=cmd.u_c,
         q_c=cmd.q_c,
-        theta_c=s.geo.theta_c if theta_c is None else theta_c,
+        theta_c=s.geo.theta_c,
         theta_e=cmd.theta_e,
         u_hat=float(X[lp.S.U_HAT]),
         q_hat=float(X[lp.S.Q_HAT]),
@@ -535,6 +534,10 @@ class _Guided:
         theta_e = wrap(theta - self.theta_c)  # (7)
         return Commands(float(out.u_c), float(out.q_c), theta_e, float(out.theta_dot_c))
 
+    def sensed(self, s: lp.Sensed) -> lp.Sensed:
+        """``s`` with the law's own pitch reference in place of the LOS angle."""
+        return s._replace(geo=s.geo._replace(theta_c=self.theta_c))
+
     def baseline(self, s: lp.Sensed, k: int) -> Commands:
         """The law's commands without the governor's estimated inner-loop errors."""
         return self._commands(s, k, 0.0, 0.0)
@@ -597,7 +600,10 @@ def _run_python(
         obj.reset(controller_setup(sc))
 
         def control(s, k):
-            return user.control(P, X, s, k, guide.baseline(s, k) if guide is not None else None)
+            if guide is None:
+                return user.control(P, X, s, k)
+            cmd = guide.baseline(s, k)
+            return user.control(P, X, guide.sensed(s), k, cmd)
 
     n = P.n_steps
     v = P.vehicle
@@ -609,7 +615,7 @@ def _run_python(
         c = control(s, k)
         ctime = time.perf_counter() - t0
         if guide is not None:  # the log's theta_c is the law's own reference
-            s = s._replace(geo=s.geo._replace(theta_c=guide.theta_c))
+            s = guide.sensed(s)
         tau_u, tau_q = lp.actuate(P, s, c.tau_u, c.tau_q)
         chi_rate = user.chi_rate if user is not None else math.nan
         if guide is not None and not math.isnan(guide.chi_rate):
