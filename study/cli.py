@@ -297,14 +297,36 @@ def _parser() -> argparse.ArgumentParser:
         "(default 60)",
     )
 
+    claims = sub.add_parser(
+        "claims",
+        help="the paper's claims as rates over disturbance seeds",
+        description=(
+            "Decide C1-C11 and the checks K1-K3 on N disturbance seeds (the scenario's own "
+            "seed and the next N-1) with the proposed, ESO-based and PI controllers, on a Dask "
+            "LocalCluster of N worker processes or an existing cluster at ADDRESS; resumable "
+            "like a campaign. Writes DIR/claims.md, DIR/claims.json (one record per claim), "
+            "DIR/claims.csv (one row per draw and claim) and DIR/runs.parquet."
+        ),
+    )
+    claims.add_argument("--scenario", default="paper", metavar="NAME_OR_FILE")
+    _add_set(claims)
+    claims.add_argument(
+        "--seeds", type=_pos_int, default=100, metavar="N", help="disturbance seeds (100)"
+    )
+    claims.add_argument("--workers", type=_pos_int, metavar="N", help="LocalCluster workers")
+    claims.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")
+    claims.add_argument("--out", required=True, type=Path, metavar="DIR")
+    claims.add_argument("--json", type=Path, metavar="FILE", help="also write the records")
+
     sens = sub.add_parser(
         "sensitivity",
         help="one-at-a-time study of the open choices",
         description=(
-            "Vary each choice the paper leaves open (weights, restoring moment, pitch damping, "
-            "disturbances, sudden changes, E_max, the beta_dot filter, dt, seed) one at a time and "
-            "record every claim's verdict per value. Writes DIR/sensitivity.csv, DIR/flips.csv "
-            "and DIR/summary.md."
+            "Vary each open choice (weights, hydrodynamic coefficients, disturbances, sudden "
+            "changes and their direction and timing, E_max, the beta_dot filter, dt, the path's "
+            "start, the gains) one at a time; every claim's hold rate over N seeds per value, "
+            "and each flip point located by bisection to 5 % of the range. Writes "
+            "DIR/sensitivity.csv, DIR/flips.csv and DIR/summary.md."
         ),
     )
     sens.add_argument("--scenario", default="paper", metavar="NAME_OR_FILE")
@@ -312,6 +334,9 @@ def _parser() -> argparse.ArgumentParser:
     sens.add_argument("--quick", action="store_true", help="fewer values, shorter runs")
     sens.add_argument("--out", required=True, type=Path, metavar="DIR")
     sens.add_argument("--workers", type=_pos_int, metavar="N", help="Dask workers")
+    sens.add_argument(
+        "--seeds", type=_pos_int, default=20, metavar="N", help="disturbance seeds per cell (20)"
+    )
 
     testset = sub.add_parser("testset", help="export the governor instances; run solvers on them")
     tsub = testset.add_subparsers(
@@ -738,6 +763,56 @@ def _cmd_campaign(args) -> int:
     return 0
 
 
+def _cmd_claims(args) -> int:
+    from study.experiments.campaign import MAX_RUNS, check_folder
+    from study.experiments.claimrun import claims_spec, run_claims
+    from study.model.scenario import scenario_files
+    from study.report.claims import CLAIMS_FILES, write_claims
+
+    if args.seeds > MAX_RUNS:
+        raise StudyError(f"--seeds {args.seeds} is over the limit of {MAX_RUNS:,}")
+    _scenario(args.scenario, args.set)  # one line naming a bad scenario or key
+    spec, _ = claims_spec(args.scenario, args.set, args.seeds)
+    check_folder(args.out, spec)
+    inputs = scenario_files(args.scenario)
+    if args.out.is_dir():
+        for name in CLAIMS_FILES:
+            _out_file(args.out / name, inputs)
+    if args.json is not None:
+        _out_file(args.json, inputs)
+
+    def say(line: str) -> None:
+        print(f"claims: {line}", file=sys.stderr, flush=True)
+
+    result = run_claims(
+        args.scenario,
+        args.out,
+        args.set,
+        args.seeds,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        plugins=args.plugins,
+        progress=True,
+        say=say,
+    )
+    text = write_claims(args.out, result)
+    print(text)
+    if args.json is not None:
+        from study.files import write_text
+
+        write_text(args.json, _json_text([r.record() for r in result.rates]))
+    stats = result.campaign.statistics
+    retry = stats.get("retryable", 0) + stats.get("missing", 0)
+    if retry:
+        print(
+            f"auv-study claims: {retry} runs failed for reasons of the machine; run the same "
+            "command again to compute them",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
 def _cmd_sensitivity(args) -> int:
     from study.experiments.sensitivity import run_sensitivity
     from study.files import claim_folder
@@ -746,7 +821,13 @@ def _cmd_sensitivity(args) -> int:
     sc = _scenario(args.scenario, args.set)
     names = ("sensitivity.csv", "flips.csv", "summary.md", "sensitivity.json")
     claim_folder(args.out, "sensitivity", names, scenario_files(args.scenario))
-    result = run_sensitivity(sc, quick=args.quick, workers=args.workers)
+    result = run_sensitivity(
+        sc,
+        quick=args.quick,
+        workers=args.workers,
+        seeds=args.seeds,
+        say=lambda line: print(f"sensitivity: {line}", file=sys.stderr, flush=True),
+    )
     from study.report.sensitivity import write_sensitivity
 
     print(write_sensitivity(args.out, result))
@@ -812,6 +893,7 @@ _COMMANDS = {
     "report": _cmd_report,
     "verify": _cmd_verify,
     "campaign": _cmd_campaign,
+    "claims": _cmd_claims,
     "sensitivity": _cmd_sensitivity,
     "testset": _cmd_testset,
 }

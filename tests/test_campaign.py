@@ -12,6 +12,7 @@ import pytest
 
 from study.cli import main
 from study.experiments import campaign as cp
+from study.experiments.claims import wilson
 
 
 def _spec(tmp_path, body: str, name: str = "mini") -> str:
@@ -40,12 +41,12 @@ MINI = """
 def test_wilson_interval_by_hand():
     # k = 0: the upper end is z^2 / (n + z^2) in closed form
     z = 1.959964
-    lo, hi = cp._wilson(0, 10)
+    lo, hi = wilson(0, 10)
     assert lo == 0.0 and hi == pytest.approx(z * z / (10 + z * z), rel=1e-12)
     # symmetric about 1/2 at k = n/2
-    lo, hi = cp._wilson(5, 10)
+    lo, hi = wilson(5, 10)
     assert lo + hi == pytest.approx(1.0, rel=1e-12) and lo < 0.5 < hi
-    assert all(math.isnan(v) for v in cp._wilson(0, 0))
+    assert all(math.isnan(v) for v in wilson(0, 0))
 
 
 def test_auc_by_hand():
@@ -167,7 +168,9 @@ def test_campaign_resumes_and_redoes_only_what_is_missing(campaign_run, capsys):
     assert main(args) == 0
     assert len(lost) == 2 and "; 2 computed in this invocation" in capsys.readouterr().out
     after = cp.runs_table(out)
+    # the stored summary JSON holds the run's wall time and control times too
     timing = [c for c in before.columns if "wall_s" in c or "control_time" in c]
+    timing += ["summary"]
     kept = ~before["key"].isin(lost["key"])
     # the kept rows are untouched (timings too); the redone ones agree except for timings
     pd.testing.assert_frame_equal(before[kept], after[kept])

@@ -36,32 +36,44 @@ def test_c1_follows_the_band_rule(base):
     assert verdicts(s)["C1"] == "fails"
 
 
-def test_c9_fails_as_soon_as_the_proposed_breaks_a_bound(base):
+def test_c9_is_the_baselines_and_k2_the_proposed(base):
     s = copy.deepcopy(base)
     for c in ("eso", "pi"):
         for w in ("transient", "window"):
             s[c]["input_violations"]["q"][w]["largest"] = 1.0
     s["proposed"]["governor"]["max_input_excess_when_feasible"] = 0.0
-    assert verdicts(s)["C9"] == "holds"
+    assert verdicts(s)["C9"] == "holds" and verdicts(s)["K2"] == "holds"
     s["pi"]["input_violations"]["u"]["window"]["largest"] = 0.0
     s["pi"]["input_violations"]["q"]["window"]["largest"] = 0.0  # PI inside in the window
     assert verdicts(s)["C9"] == "partly"
-    s["proposed"]["governor"]["max_input_excess_when_feasible"] = 2 * EXCESS_TOL
+    for c in ("eso", "pi"):
+        for ch in ("u", "q"):
+            s[c]["input_violations"][ch]["transient"]["largest"] = EXCESS_TOL  # not beyond
     assert verdicts(s)["C9"] == "fails"
+    # the proposed breaking (4) is the check's failure, whatever the baselines do
+    s["proposed"]["governor"]["max_input_excess_when_feasible"] = 2 * EXCESS_TOL
+    assert verdicts(s)["K2"] == "fails"
 
 
-def test_c8_ratio_thresholds(base):
+def test_c8_spread_against_the_figure_height(base):
+    # spread = (max - min of the steady RMS) / the largest ||e|| of the three runs
     s = copy.deepcopy(base)
-    for c, r in zip(("proposed", "eso", "pi"), (1.0, 2.9, 1.5), strict=True):
-        s[c]["tracking"]["norm_rms_last20"] = r
+    for c in ("proposed", "eso", "pi"):
+        s[c]["tracking"]["norm_max"] = 1.0
+    for c, r in zip(("proposed", "eso", "pi"), (0.001, 0.011, 0.005), strict=True):
+        s[c]["tracking"]["norm_rms_last20"] = r  # spread 0.010: on the holds edge
     assert verdicts(s)["C8"] == "holds"
-    s["eso"]["tracking"]["norm_rms_last20"] = 9.0
+    s["eso"]["tracking"]["norm_rms_last20"] = 0.0111
     assert verdicts(s)["C8"] == "partly"
-    s["eso"]["tracking"]["norm_rms_last20"] = 11.0
+    s["eso"]["tracking"]["norm_rms_last20"] = 0.051  # spread 0.050
+    assert verdicts(s)["C8"] == "partly"
+    s["eso"]["tracking"]["norm_rms_last20"] = 0.0512
     assert verdicts(s)["C8"] == "fails"
+    s["pi"]["tracking"]["norm_max"] = 2.0  # a taller axis: the same spread is half as much
+    assert verdicts(s)["C8"] == "partly"
 
 
-def test_c11_and_c12_come_from_the_analysis(base):
+def test_c11_and_k3_come_from_the_analysis(base):
     an = {
         "theorem1": {"observed": {"E1": 1.0, "E2": 1.0}, "bounds": {"E1": 50.0, "E2": 2.0}},
         "channels": {
@@ -70,7 +82,7 @@ def test_c11_and_c12_come_from_the_analysis(base):
         },
     }
     v = verdicts(base, an)
-    assert v["C11"] == "holds" and v["C12"] == "partly"
+    assert v["C11"] == "holds" and v["K3"] == "partly"
     an["theorem1"]["observed"]["E2"] = 3.0  # a bound broken
     assert verdicts(base, an)["C11"] == "fails"
     an["theorem1"]["observed"] = {"E1": 0.01, "E2": 0.001}  # margins 5000, 2000: uninformative
@@ -100,37 +112,44 @@ def test_c2_band_fifth_thresholds(base):
     assert verdicts(s)["C2"] == "fails"
 
 
-def _eso(s, overall, window):
-    for ch in ("u", "q"):
-        s["proposed"]["eso"][ch]["relative"] = overall
-        s["proposed"]["eso"][ch]["window"]["relative"] = window
+def _eso(s, u, q):
+    s["proposed"]["eso"]["u"]["relative_to_variation"] = u
+    s["proposed"]["eso"]["q"]["relative_to_variation"] = q
 
 
-def test_c3_relative_error_thresholds(base):
+def test_c3_relative_to_the_variation_thresholds(base):
     s = copy.deepcopy(base)
-    _eso(s, 0.2, 0.3)  # both on the holds edge
+    _eso(s, 0.2, 0.1)  # on the holds edge
     assert verdicts(s)["C3"] == "holds"
-    _eso(s, 0.2, 0.31)
+    _eso(s, 0.1, 0.21)
     assert verdicts(s)["C3"] == "partly"
-    _eso(s, 0.5, 0.6)
+    _eso(s, 0.5, 0.5)
     assert verdicts(s)["C3"] == "partly"
-    _eso(s, 0.51, 0.6)
+    _eso(s, 0.51, 0.1)
     assert verdicts(s)["C3"] == "fails"
-    _eso(s, None, 0.1)  # no sigma to compare with: not evidence of accuracy
+    _eso(s, None, 0.1)  # sigma never varies: no evidence of accuracy
     assert verdicts(s)["C3"] == "fails"
+    # the static part of sigma no longer counts: only relative_to_variation decides
+    _eso(s, 0.1, 0.1)
+    s["proposed"]["eso"]["q"]["relative"] = 0.9
+    assert verdicts(s)["C3"] == "holds"
 
 
-def test_c4_commands_against_governor_output(base):
+def test_c4_commands_and_k1_governor_output(base):
     s = copy.deepcopy(base)
     v, g = s["proposed"]["velocity"], s["proposed"]["governor"]
     v["u_c"]["transient"]["largest"] = 2 * EXCESS_TOL
     v["q_c"]["transient"]["largest"] = 0.0
     g["max_u_o_excess_of_20_when_feasible"] = g["max_q_o_excess_of_20_when_feasible"] = 0.0
-    assert verdicts(s)["C4"] == "holds"
+    g["q_o_outside_20_relaxed_steps"], g["max_q_o_excess_of_20_relaxed"] = 0, 0.0
+    assert verdicts(s)["C4"] == "holds" and verdicts(s)["K1"] == "holds"
     v["u_c"]["transient"]["largest"] = EXCESS_TOL  # not beyond the tolerance
-    assert verdicts(s)["C4"] == "partly"
-    g["max_q_o_excess_of_20_when_feasible"] = 2 * EXCESS_TOL
     assert verdicts(s)["C4"] == "fails"
+    # relaxed steps beyond (20) are counted: partly, not holds
+    g["q_o_outside_20_relaxed_steps"], g["max_q_o_excess_of_20_relaxed"] = 60, 0.04
+    assert verdicts(s)["K1"] == "partly"
+    g["max_q_o_excess_of_20_when_feasible"] = 2 * EXCESS_TOL  # a solved step outside
+    assert verdicts(s)["K1"] == "fails"
 
 
 def test_c5_window_rule(base):
@@ -143,13 +162,17 @@ def test_c5_window_rule(base):
     assert verdicts(s)["C5"] == "holds"
     g["window_max_modification_u"] = 1e-6  # the governor changed nothing that counts
     assert verdicts(s)["C5"] == "partly"
-    s["proposed"]["input_violations"]["q"]["window"]["largest"] = 2 * EXCESS_TOL
+    for ch in ("u", "q"):
+        s["eso"]["input_violations"][ch]["window"]["largest"] = EXCESS_TOL  # nothing to correct
     assert verdicts(s)["C5"] == "fails"
+    g["window_max_modification_q"] = 1e-3  # a correction without a need: partly
+    assert verdicts(s)["C5"] == "partly"
 
 
 def _bands(s, proposed, eso, pi):
     for c, t in (("proposed", proposed), ("eso", eso), ("pi", pi)):
-        s[c]["tracking"]["time_to_band_s"] = t
+        s[c]["tracking"]["settle_transient_s"] = t
+        s[c]["tracking"]["time_to_band_s"] = 99.0  # the last entry no longer decides C6, C7
 
 
 def test_c6_both_baselines_faster(base):

@@ -12,7 +12,7 @@ import pytest
 
 from solvers import Solution, Status
 from study.experiments.scoring import SUCCESS_DEFINITION, status_right, succeeded
-from study.experiments.sensitivity import Sensitivity, flip_table
+from study.experiments.sensitivity import Sensitivity
 from study.sim.timing import control_time_stats
 
 
@@ -60,39 +60,64 @@ def test_control_time_statistics_by_hand():
 
 def _sensitivity() -> Sensitivity:
     rows = []
-    for value, default, verdict in (("1", True, "holds"), ("2", False, "fails")):
-        for claim in ("C2", "C10"):
+    for value, own, verdict in ((0.01, True, "holds"), (0.02, False, "fails")):
+        for claim in ("C2", "C10", "K1"):
             rows.append(
                 {
-                    "choice": "dt",
+                    "factor": "simulation.dt",
                     "value": value,
-                    "scenario_value": default,
+                    "own": own,
+                    "stage": "grid",
                     "claim": claim,
+                    "n": 20,
+                    "holds": 20 if claim != "C2" or verdict == "holds" else 0,
+                    "partly": 0,
+                    "rate": 1.0,
+                    "ci_low": 0.84,
+                    "ci_high": 1.0,
                     "verdict": verdict if claim == "C2" else "holds",
-                    "figure": "",
                 }
             )
-    table = pd.DataFrame(rows)
-    return Sensitivity("paper", True, 2, table, flip_table(table))
+    flips = pd.DataFrame(
+        [
+            {
+                "factor": "simulation.dt",
+                "claim": "C2",
+                "from_verdict": "holds",
+                "to_verdict": "fails",
+                "low": 0.0145,
+                "high": 0.0152,
+                "at": 0.01485,
+                "width": 0.047,
+            }
+        ]
+    )
+    return Sensitivity("paper", False, 20, 3, pd.DataFrame(rows), flips)
 
 
 def test_sensitivity_is_rendered_from_its_record(tmp_path):
     from study.report import sensitivity as rs
 
     s = _sensitivity()
-    assert s.claims == ["C2", "C10"]  # in claim order, not text order
+    assert s.claims == ["C2", "C10", "K1"]  # claims in number order, then the checks
     grid = rs.claim_grid(s)
-    assert grid.loc[0, "C2"] == "H ↯ 2→F" and grid.loc[0, "C10"] == "H"
+    assert grid.loc[0, "C2"] == "H ↯ F at 0.0149" and grid.loc[0, "C10"] == "H"
+    fp = rs.flip_points(s)
+    assert fp.loc[0, "verdict changes"] == "holds → fails"
+    assert fp.loc[0, "between"] == "0.0145 and 0.0152"
     body = rs.render_body(s)
-    assert body.startswith("2 variants, each run with the three controllers for 40 s")
+    assert body.startswith(
+        "3 cells, each the proposed, ESO-based and PI controllers on the same 20"
+    )
+    assert "**Where each verdict flips**" in body
     title = "## Sensitivity of the claims to each open choice (paper)"
     assert rs.render(s, level=2) == f"{title}\n\n{body}"
     text = rs.write_sensitivity(tmp_path, s)
     assert (tmp_path / "summary.md").read_text() == text == rs.render(s)
-    assert json.loads((tmp_path / "sensitivity.json").read_text())["variants"] == 2
-    assert pd.read_csv(tmp_path / "flips.csv")["flips"].tolist() == [1, 0]
+    assert json.loads((tmp_path / "sensitivity.json").read_text())["cells"] == 3
+    assert pd.read_csv(tmp_path / "flips.csv")["claim"].tolist() == ["C2"]
     with pytest.raises(dataclasses.FrozenInstanceError):
-        s.quick = False  # type: ignore[misc]
+        s.quick = True  # type: ignore[misc]
 
 
 def test_campaign_summary_is_rendered_from_its_record(tmp_path):

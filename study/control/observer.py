@@ -11,6 +11,7 @@ update ``X+ = Ad X + Bd (v, tau/m)`` is exact, with Ad, Bd from one matrix expon
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numba
@@ -41,8 +42,10 @@ def eso_matrices(k1: float, k2: float) -> tuple[np.ndarray, np.ndarray]:
     return A, B
 
 
+@functools.lru_cache(maxsize=256)
 def eso_channel_params(k1: float, k2: float, mass: float, dt: float) -> EsoChannel:
-    """The zero-order-hold discretisation of (13) at period dt."""
+    """The zero-order-hold discretisation of (13) at period dt (cached: a matrix exponential
+    per channel and run is a third of a short run's set-up; the record is immutable)."""
     A, B = eso_matrices(k1, k2)
     M = np.zeros((4, 4))
     M[:2, :2], M[:2, 2:] = A * dt, B * dt

@@ -174,8 +174,9 @@ def vehicle_at_cruise(sc: Scenario) -> dict:
     and damping ratio. ``path_moment_max_Nm`` is the largest |tau_q| that holds the path's
     pitch with no disturbance: along chi from chi0 over the run, at theta = theta_d,
     q = theta_d' v_s, q' = theta_d'' v_s^2 (by differences), and w from the heave equilibrium.
-    The scenario is physically possible when that moment is inside tau_q_max at the path speed
-    and the pitch dynamics are stable.
+    ``window_moment_max_Nm`` is the same in the sudden-change window with the pitch step to
+    cancel as well. The scenario is physically possible when both moments are inside
+    tau_q_max at the path speed and the pitch dynamics are stable.
     """
     from scipy.optimize import brentq
 
@@ -205,7 +206,7 @@ def vehicle_at_cruise(sc: Scenario) -> dict:
     vs = sc.path.speed
     chis = np.linspace(sc.path.chi0, sc.path.chi0 + vs * sc.simulation.duration, 400)
     h = 1e-3
-    moments = []
+    moments = []  # signed: the tau_q that holds the path at chi
     for chi in chis:
         pt = path.point(chi)
         th = pt.theta_d
@@ -219,7 +220,15 @@ def vehicle_at_cruise(sc: Scenario) -> dict:
         w = brentq(heave, -1.0, 1.0) if heave(-1.0) * heave(1.0) < 0 else 0.0
         f_q = plant.hydrodynamics(th, u, w, q)[2]
         moments.append(plant.m_q * qdot - f_q)
-    moments = np.abs(np.array(moments))
+    signed = np.array(moments)
+    moments = np.abs(signed)
+    # In the sudden-change window the input must also cancel the pitch step (m_q q' = f_q +
+    # tau_q + d_q, (2)): tau_q = needed - step_q where the vehicle is on the path then.
+    d = sc.disturbance
+    t_chi = (chis - sc.path.chi0) / vs if vs else np.zeros_like(chis)
+    in_win = (t_chi >= d.step_start) & (t_chi < d.step_end)
+    win = np.abs(signed[in_win] - d.step_q) if in_win.any() else np.zeros(0)
+    win_max = float(win.max()) if win.size else 0.0
     tau_max = float(speed_bounds.py_func(bounds_params(sc.bounds), u0).tau_q_max)
     stable = bool(np.all(ev.real < 0))
     return {
@@ -234,7 +243,9 @@ def vehicle_at_cruise(sc: Scenario) -> dict:
         "path_moment_at_chi_Nm": float(chis[int(np.argmax(moments))]),
         "tau_q_max_at_cruise_Nm": tau_max,
         "moment_share_of_bound": float(moments.max() / tau_max),
-        "physically_possible": bool(stable and moments.max() < tau_max),
+        "window_moment_max_Nm": win_max,
+        "window_moment_share_of_bound": win_max / tau_max,
+        "physically_possible": bool(stable and max(moments.max(), win_max) < tau_max),
     }
 
 

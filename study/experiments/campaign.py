@@ -46,13 +46,15 @@ figures.
 
 Distributions: ``integers`` (low, high: [low, high), both within int64), ``uniform`` (low,
 high), ``loguniform`` (low, high > 0), ``normal`` (mean, std, optional low/high: truncated by
-rejection), ``choice`` (values). Bounds are finite and their widths representable.
+rejection), ``choice`` (values), ``index`` (start: run i takes start + i, not random; the
+claims command's seeds). Bounds are finite and their widths representable.
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import math
 import os
 import stat
@@ -68,6 +70,7 @@ import numpy as np
 import pandas as pd
 
 from study.errors import StudyError
+from study.experiments.claims import DRAW_CONTROLLERS, claim_rates, draw_claims, wilson
 from study.model.scenario import ScenarioError, load_scenario, scenario_key
 
 __all__ = [
@@ -84,6 +87,7 @@ __all__ = [
     "load_spec",
     "run_campaign",
     "runs_table",
+    "validate_draws",
     "spec_key",
     "statistics",
 ]
@@ -106,6 +110,7 @@ _KINDS = {
     "loguniform": {"low", "high"},
     "normal": {"mean", "std", "low", "high"},
     "choice": {"values"},
+    "index": {"start"},
 }
 _REQUIRED = {
     "integers": {"low", "high"},
@@ -113,6 +118,7 @@ _REQUIRED = {
     "loguniform": {"low", "high"},
     "normal": {"mean", "std"},
     "choice": {"values"},
+    "index": {"start"},
 }
 
 
@@ -221,6 +227,11 @@ def _distribution(source: str, key: str, spec: Any) -> dict:
     if kind == "choice":
         if not isinstance(spec["values"], list) or not spec["values"]:
             raise SpecError(f"{source}: sample.{key}: choice needs a non-empty list of values")
+        return dict(spec)
+    if kind == "index":
+        v = spec["start"]
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= _INT64[1] - MAX_RUNS:
+            raise SpecError(f"{source}: sample.{key}.start must be an integer >= 0, got {v!r}")
         return dict(spec)
     for k in _KINDS[kind] & set(spec):
         v = spec[k]
@@ -345,6 +356,18 @@ def load_spec(
     spec = CampaignSpec(
         name, source, base_ref, int(n), int(seed), tuple(ctrls), solver, dict(fixed), sample
     )
+    return validate_draws(spec, say)
+
+
+def validate_draws(spec: CampaignSpec, say: Callable[[str], None] | None = None) -> CampaignSpec:
+    """``spec`` after its base, ``[set]`` and every draw pass the scenario's validation.
+
+    Raises
+    ------
+    SpecError
+        Naming the key (and the run) that fails.
+    """
+    source, base_ref, fixed = spec.source, spec.base, spec.fixed
     try:
         base_sc = load_scenario(base_ref, fixed)
     except ScenarioError as exc:
@@ -373,6 +396,8 @@ def draw(spec: CampaignSpec, i: int) -> dict[str, Any]:
             out[key] = int(rng.integers(d["low"], d["high"]))
         elif kind == "uniform":
             out[key] = float(rng.uniform(d["low"], d["high"]))
+        elif kind == "index":  # run i takes start + i: the scenario's own value at run 0
+            out[key] = int(d["start"]) + i
         elif kind == "loguniform":
             out[key] = float(math.exp(rng.uniform(math.log(d["low"]), math.log(d["high"]))))
         elif kind == "normal":
@@ -429,7 +454,12 @@ def _run_batch(
     from study.plugins import load_plugins
 
     load_plugins(plugins or [])
-    from study.experiments.claims import run_properties
+    from study.experiments.claims import (
+        ANALYSIS_COLUMN,
+        SUMMARY_COLUMN,
+        claim_analysis,
+        run_properties,
+    )
     from study.sim.metrics import jsonable, summarise_run
     from study.sim.simulate import simulate
 
@@ -457,6 +487,10 @@ def _run_batch(
                 flat.pop(k)  # the row's own columns say these
             row.update({f"m.{k}": v for k, v in flat.items()})
             row.update({f"p.{k}": v for k, v in run_properties(s).items()})
+            # the whole summary (and the proposed run's analysis): every claim per draw
+            row[SUMMARY_COLUMN] = json.dumps(jsonable(s))
+            if controller == "proposed":
+                row[ANALYSIS_COLUMN] = json.dumps(claim_analysis(sc, run.log))
             if keep_logs:
                 try:
                     _write_log(keep_logs, key, run.log)
@@ -886,17 +920,6 @@ def _progress_bar(total: int):
     return update
 
 
-def _wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """The Wilson score 95 % interval of a proportion k/n."""
-    if n == 0:
-        return math.nan, math.nan
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return max(0.0, c - h), min(1.0, c + h)
-
-
 _QUANTILE_METRICS = {
     "m.tracking.final_norm": "final ||e||",
     "m.tracking.time_to_band_s": "time to band (s)",
@@ -967,6 +990,9 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
     table = final
     if table.empty:
         return out
+    if set(DRAW_CONTROLLERS) <= set(spec.controllers):
+        # every claim per draw, by the rules of study.experiments.claims
+        out["claims"] = [r.record() for r in claim_rates(draw_claims(table))]
     props = [c for c in table.columns if c.startswith("p.")]
     samples = [c for c in table.columns if c.startswith("sample.")]
     for c, g in table.groupby("controller", sort=False):
@@ -974,7 +1000,7 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
         rates = {}
         for p in props:
             v = g[p].astype("boolean").fillna(False).to_numpy(dtype=bool)
-            lo, hi = _wilson(int(v.sum()), v.size)
+            lo, hi = wilson(int(v.sum()), v.size)
             rates[p[2:]] = {"share": float(v.mean()), "ci95": [lo, hi], "n": int(v.size)}
         entry["hold_rates"] = rates
         q = {}

@@ -1,51 +1,117 @@
-"""The paper's claims C1-C12 as verdicts computed from a run's data by stated numeric rules.
+"""The paper's claims C1-C11 as verdicts computed from runs by stated numeric rules, and the
+checks that hold by construction, as rates over disturbance seeds.
 
 Each :class:`Claim` has the paper's words, the rule that decides ``holds`` / ``partly`` /
-``fails``, the verdict and the figure it rests on. Nothing here is fixed text about the result:
-the verdict and the figure come from the summaries given (``summarise_run`` of the proposed,
-ESO-based and PI runs of one scenario) and, for C11-C12, from the analyses.
+``fails``, the verdict and the figure it rests on, for one draw (one disturbance realisation:
+the proposed, ESO-based and PI runs of one scenario). Nothing here is fixed text about the
+result: the verdict and the figure come from the summaries given and, for C11 and the gain
+check, from :func:`claim_analysis`.
 
-The same rules, applied per run (:func:`run_properties`), give the hold rates of campaigns.
+**Claims and checks.** A *claim* (``Kind.CLAIM``) is an empirical statement of the paper that
+a run can contradict. A *check* (``Kind.CHECK``) holds by construction where the construction
+is right, and is counted so that a broken construction shows: the governor's output inside
+(20) (the box (21) is (20) intersected with what (4) allows, so only the steps where the two
+cannot both hold, ``relaxed_velocity``, may leave (20): they are counted), the proposed inputs
+inside (4) (the box (21) is built from (17) with the same sigma_hat the law uses), and the
+paper's gain guideline (constants of the scenario).
+
+**Rates.** :func:`claim_rates` turns the verdicts of many draws into a :class:`ClaimRate` per
+claim: the counts, the hold rate with its Wilson 95 % interval, the verdict of the scenario's
+own seed, and a verdict on the rate (:data:`RATE_RULE`): ``holds`` if the interval's lower
+end is >= 0.9, ``fails`` if the upper end of the interval of (holds + partly) is <= 0.5, and
+``depends`` otherwise. ``auv-study claims`` (:func:`study.experiments.claimrun.run_claims`)
+runs the draws as a campaign; campaigns evaluate the same rules per draw.
 """
 
 from __future__ import annotations
 
+import enum
+import json
 import math
 from dataclasses import dataclass
+from typing import Any
 
-from study.sim.metrics import BAND, EXCESS_TOL
+from study.sim.metrics import BAND, EXCESS_TOL, SETTLE_HOLD_S
 from study.sim.summary import RunSummary
 
-__all__ = ["CLAIM_TEXTS", "Claim", "evaluate_claims", "run_properties"]
+__all__ = [
+    "CHECK_WHY",
+    "CLAIM_TEXTS",
+    "DEPENDS",
+    "FAILS",
+    "HOLDS",
+    "PARTLY",
+    "RATE_RULE",
+    "Claim",
+    "ClaimRate",
+    "Kind",
+    "claim_analysis",
+    "claim_rates",
+    "draw_claims",
+    "evaluate_claims",
+    "evaluate_draw",
+    "rate_verdict",
+    "run_properties",
+    "wilson",
+]
 
-HOLDS, PARTLY, FAILS = "holds", "partly", "fails"
+HOLDS, PARTLY, FAILS, DEPENDS = "holds", "partly", "fails", "depends"
+# The verdict on a rate (module docstring).
+RATE_HOLDS_LOW, RATE_FAILS_HIGH = 0.9, 0.5
+RATE_RULE = (
+    f"holds if the Wilson 95 % interval of the hold rate starts at >= {RATE_HOLDS_LOW:g}; "
+    f"fails if that of the rate of holds or partly ends at <= {RATE_FAILS_HIGH:g}; "
+    "otherwise depends"
+)
+
+
+class Kind(enum.Enum):
+    """An empirical claim of the paper, or a check that holds by construction."""
+
+    CLAIM = "claim"
+    CHECK = "check"
+
 
 CLAIM_TEXTS = {
     "C1": "the AUV tracks the path despite the disturbances (Fig. 3)",
     "C2": "the errors converge to a small neighbourhood of the origin (Fig. 4)",
     "C3": "the ESO estimates the total uncertainty accurately, also through the sudden changes "
     "(Fig. 5)",
-    "C4": "in the transient the commands break the velocity bounds; the governor's output does "
-    "not (Fig. 6)",
+    "C4": "in the transient the guidance commands break the velocity bounds (Fig. 6)",
     "C5": "during 20-30 s the governor modifies the guidance to keep the input bounds (Fig. 6)",
     "C6": "PI and ESO-based control have faster transients (Fig. 7)",
     "C7": "ESO-based control performs better than PI (Fig. 7)",
     "C8": "in the steady phase the three methods track alike (Fig. 7)",
     "C9": "PI and ESO-based control break the input bounds, in the transient and under the "
-    "disturbances; the proposed method never does (Figs. 8, 9)",
+    "disturbances (Figs. 8, 9)",
     "C10": "the proposed method costs more computation, affordable in real time (Sec. IV)",
     "C11": "the tracking errors are ultimately bounded as Theorem 1 states",
-    "C12": "the gains follow the paper's own guideline omega_o/10 <= k <= omega_o/5",
+    "K1": "the governor's output keeps the velocity bounds (20) (Fig. 6)",
+    "K2": "the proposed method never breaks the input bounds (4) (Figs. 8, 9)",
+    "K3": "the gains follow the paper's own guideline omega_o/10 <= k <= omega_o/5",
+}
+# Why each check holds by construction (what a failure would reveal).
+CHECK_WHY = {
+    "K1": "the box (21) is (20) intersected with the speeds (4) allows, so the governor's "
+    "answer lies in (20) unless the two cannot both hold; then the project relaxes (20) "
+    "(status relaxed_velocity), and those steps are counted here",
+    "K2": "the box (21) maps (4) through the law (17) with the same sigma_hat the law then "
+    "uses, so any answer of (22) inside (21) gives inputs inside (4); a failure is a solver "
+    "answer outside its own box",
+    "K3": "the gains are constants of the scenario (the paper's), not an outcome of a run",
 }
 
 
 @dataclass(frozen=True)
 class Claim:
+    """One claim's (or check's) verdict on one draw."""
+
     id: str
     text: str
     rule: str
     verdict: str
     figure: str
+    kind: Kind = Kind.CLAIM
 
 
 def _fmt(v) -> str:
@@ -56,8 +122,8 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def _tb(s: RunSummary) -> float | None:
-    return s.tracking.time_to_band_s
+def _settle(s: RunSummary) -> float | None:
+    return s.tracking.settle_transient_s
 
 
 def _excess(s: RunSummary, ch: str, window: str) -> float:
@@ -65,16 +131,18 @@ def _excess(s: RunSummary, ch: str, window: str) -> float:
 
 
 def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = None) -> list[Claim]:
-    """C1-C12 for one scenario from the summaries of ``proposed``, ``eso`` and ``pi``."""
+    """C1-C11 and the checks K1-K3 for one draw, from the summaries of ``proposed``, ``eso``
+    and ``pi`` (and :func:`claim_analysis` of the proposed run for C11 and K3)."""
     p, e, pi = summaries["proposed"], summaries["eso"], summaries["pi"]
     g = p.governor
     out = []
 
     def add(cid, rule, verdict, figure):
-        out.append(Claim(cid, CLAIM_TEXTS[cid], rule, verdict, figure))
+        kind = Kind.CHECK if cid.startswith("K") else Kind.CLAIM
+        out.append(Claim(cid, CLAIM_TEXTS[cid], rule, verdict, figure, kind))
 
     fin = p.tracking.final_norm
-    tb = _tb(p)
+    tb = p.tracking.time_to_band_s
     add(
         "C1",
         f"holds if the proposed run enters and stays in ||e|| <= {BAND} (partly if its "
@@ -90,84 +158,90 @@ def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = No
         f"largest ||e|| over the last 20 %: {_fmt(mx)}",
     )
     eso = p.eso
-    rel = max(eso.u.relative or math.inf, eso.q.relative or math.inf)
-    relw = max((eso.u.window.relative or 0.0), (eso.q.window.relative or 0.0))
+    rel = max(eso.u.relative_to_variation or math.inf, eso.q.relative_to_variation or math.inf)
+    lags = [x for x in (eso.u.step_lag_s, eso.q.step_lag_s) if x is not None]
+    near = [x for x in (eso.u.near_step_error_share, eso.q.near_step_error_share) if x is not None]
     add(
         "C3",
-        "holds if RMS(sigma_hat - sigma)/RMS(sigma) after 5 s is <= 0.2 in both channels "
-        "and <= 0.3 within the sudden-change window (partly if <= 0.5 and <= 0.6)",
-        HOLDS if rel <= 0.2 and relw <= 0.3 else PARTLY if rel <= 0.5 and relw <= 0.6 else FAILS,
-        f"relative error {_fmt(rel)} overall, {_fmt(relw)} in the window",
+        "holds if RMS(sigma_hat - sigma) after 5 s is <= 0.2 of sigma's standard deviation "
+        "(its variation, what an estimator has to follow) in both channels (partly if <= 0.5); "
+        "the lag through the sudden changes is reported",
+        HOLDS if rel <= 0.2 else PARTLY if rel <= 0.5 else FAILS,
+        f"error / std(sigma) {_fmt(rel)}; lag at the sudden changes "
+        f"{_fmt(max(lags)) + ' s' if lags else 'n/a (no step)'}"
+        + (f", {max(near):.0%} of the error energy within 1 s of them" if near else ""),
     )
     v = p.velocity
     cmd_exc = max(v.u_c.transient.largest, v.q_c.transient.largest)
-    gov_exc = max(g.max_u_o_excess_of_20_when_feasible, g.max_q_o_excess_of_20_when_feasible)
     add(
         "C4",
-        f"holds if u_c or q_c exceed (20) in the first 10 s by > {EXCESS_TOL:g} and "
-        f"u_o, q_o never do on solved steps (partly if the commands stay inside)",
-        FAILS if gov_exc > EXCESS_TOL else HOLDS if cmd_exc > EXCESS_TOL else PARTLY,
-        f"commands beyond (20) by up to {_fmt(cmd_exc)}; governor output by {_fmt(gov_exc)}",
+        f"holds if u_c or q_c exceed (20) in the first 10 s by > {EXCESS_TOL:g} (the "
+        "governor's side is check K1)",
+        HOLDS if cmd_exc > EXCESS_TOL else FAILS,
+        f"commands beyond (20) by up to {_fmt(cmd_exc)} in the transient",
     )
     e_win = max(_excess(e, "u", "window"), _excess(e, "q", "window"))
-    p_win = max(_excess(p, "u", "window"), _excess(p, "q", "window"))
     mod = max(g.window_max_modification_u, g.window_max_modification_q)
+    need, moved = e_win > EXCESS_TOL, mod > 1e-6
     add(
         "C5",
-        "holds if the ESO law exceeds (4) in the window, the proposed does not, and "
-        "a constraint moves the governor's answer from (22)'s unconstrained minimiser "
-        "there by > 1e-6 (partly if the ESO law stays inside: nothing to correct)",
-        FAILS if p_win > EXCESS_TOL else HOLDS if e_win > EXCESS_TOL and mod > 1e-6 else PARTLY,
-        f"ESO law beyond (4) by {_fmt(e_win)} in the window; proposed by {_fmt(p_win)}; "
-        f"constraints moved the answer by up to {_fmt(mod)} there",
+        "holds if the ESO law exceeds (4) in the sudden-change window (there is something to "
+        "correct) and a constraint moves the governor's answer from (22)'s unconstrained "
+        "minimiser there by > 1e-6 (partly if only one of the two; the proposed side is "
+        "check K2)",
+        HOLDS if need and moved else PARTLY if need or moved else FAILS,
+        f"ESO law beyond (4) by {_fmt(e_win)} in the window; constraints moved the answer by "
+        f"up to {_fmt(mod)} there",
     )
 
-    def earlier(a, b):  # a reaches the band strictly before b
+    def earlier(a, b):  # a settles strictly before b
         return a is not None and (b is None or a < b)
 
-    faster = [earlier(_tb(e), tb), earlier(_tb(pi), tb)]
+    ts = _settle(p)
+    faster = [earlier(_settle(e), ts), earlier(_settle(pi), ts)]
     add(
         "C6",
-        "holds if the ESO-based and the PI run both enter the band before the proposed "
-        "(partly if one does)",
+        f"holds if the ESO-based and the PI run both settle (enter ||e|| <= {BAND} and stay "
+        f"{SETTLE_HOLD_S:g} s) before the proposed, on the transient before the sudden-change "
+        "window (partly if one does)",
         HOLDS if all(faster) else PARTLY if any(faster) else FAILS,
-        f"time to band: proposed {_fmt(tb)} s, ESO-based {_fmt(_tb(e))} s, PI {_fmt(_tb(pi))} s",
+        f"settled at: proposed {_fmt(ts)} s, ESO-based {_fmt(_settle(e))} s, "
+        f"PI {_fmt(_settle(pi))} s",
     )
     ie, ip = e.tracking.norm_iae, pi.tracking.norm_iae
-    better = [ie < ip, earlier(_tb(e), _tb(pi)) or _tb(e) == _tb(pi)]
+    better = [ie < ip, earlier(_settle(e), _settle(pi)) or _settle(e) == _settle(pi)]
     add(
         "C7",
-        "holds if the ESO-based run has the smaller IAE of ||e|| and enters the band no "
-        "later than PI (partly if one of the two)",
+        "holds if the ESO-based run has the smaller IAE of ||e|| and settles no later than "
+        "PI (partly if one of the two)",
         HOLDS if all(better) else PARTLY if any(better) else FAILS,
         f"IAE of ||e||: ESO-based {_fmt(ie)}, PI {_fmt(ip)}",
     )
     rms = [s.tracking.norm_rms_last20 for s in (p, e, pi)]
-    ratio = max(rms) / max(min(rms), 1e-300)
+    height = max(s.tracking.norm_max for s in (p, e, pi))
+    spread = (max(rms) - min(rms)) / height if height > 0 else 0.0
     add(
         "C8",
-        "holds if the RMS of ||e|| over the last 20 % of the three runs are within a "
-        "factor 3 (partly: 10)",
-        HOLDS if ratio <= 3 else PARTLY if ratio <= 10 else FAILS,
-        "RMS ||e|| last 20 %: " + ", ".join(_fmt(r) for r in rms) + f" (ratio {_fmt(ratio)})",
+        "holds if the RMS of ||e|| over the last 20 % of the three runs differ by <= 1 % of "
+        "the largest ||e|| of the three runs (partly: 5 %): 'alike' as Fig. 7 shows them, on "
+        "an axis as tall as the largest error, where 1 % is about a line's width",
+        HOLDS if spread <= 0.01 else PARTLY if spread <= 0.05 else FAILS,
+        "RMS ||e|| last 20 %: " + ", ".join(_fmt(r) for r in rms) + f"; spread {spread:.2%} "
+        f"of {_fmt(height)} (ratio {_fmt(max(rms) / max(min(rms), 1e-300))})",
     )
     base_t = min(max(_excess(s, "u", "transient"), _excess(s, "q", "transient")) for s in (e, pi))
     base_w = min(max(_excess(s, "u", "window"), _excess(s, "q", "window")) for s in (e, pi))
-    p_all = g.max_input_excess_when_feasible
     add(
         "C9",
-        f"holds if ESO-based and PI both exceed (4) by > {EXCESS_TOL:g} in the "
-        "transient and in the window while the proposed never does on solved steps "
-        "(partly if the baselines exceed in the transient only)",
-        FAILS
-        if p_all > EXCESS_TOL
-        else HOLDS
+        f"holds if ESO-based and PI both exceed (4) by > {EXCESS_TOL:g} in the transient and "
+        "in the sudden-change window (partly if in the transient only; the proposed side is "
+        "check K2)",
+        HOLDS
         if base_t > EXCESS_TOL and base_w > EXCESS_TOL
         else PARTLY
         if base_t > EXCESS_TOL
         else FAILS,
-        f"smallest baseline excess: {_fmt(base_t)} (transient), {_fmt(base_w)} (window); "
-        f"proposed {_fmt(p_all)}",
+        f"smallest baseline excess: {_fmt(base_t)} (transient), {_fmt(base_w)} (window)",
     )
     ct = p.control_time
     ce = e.control_time
@@ -179,7 +253,7 @@ def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = No
         "holds if the proposed controller's per-step time p99 is <= 10 % of the period "
         "(partly if <= the period); its ratio to the ESO law is the 'more computation'",
         FAILS if p99 is None else HOLDS if p99 <= 0.1 * dt else PARTLY if p99 <= dt else FAILS,
-        f"p99 {_fmt(p99 * 1e6 if p99 else None)} us of a {dt * 1e3:g} ms period; "
+        f"p99 {_fmt(p99 * 1e6 if p99 else None)} µs of a {dt * 1e3:g} ms period; "
         f"{_fmt(ratio_ct)}x the ESO law's median (measured in the {ct.measured_in} loop)",
     )
     if analysis is not None and "theorem1" in analysis:
@@ -194,17 +268,217 @@ def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = No
             FAILS if not holds_all else HOLDS if margin < 100 else PARTLY,
             f"smallest margin {_fmt(margin)}",
         )
+    u_o_exc, q_o_exc = g.max_u_o_excess_of_20_when_feasible, g.max_q_o_excess_of_20_when_feasible
+    relaxed = g.q_o_outside_20_relaxed_steps
+    solved_exc = max(u_o_exc, q_o_exc)
+    add(
+        "K1",
+        f"holds if u_o, q_o never leave (20) by > {EXCESS_TOL:g}; partly if they leave it only "
+        "on relaxed_velocity steps (where (20) and (4) cannot both hold); fails if on any "
+        "solved step",
+        FAILS
+        if solved_exc > EXCESS_TOL
+        else PARTLY
+        if relaxed and g.max_q_o_excess_of_20_relaxed > EXCESS_TOL
+        else HOLDS,
+        f"solved steps beyond (20) by {_fmt(solved_exc)}; {relaxed} relaxed steps beyond it by "
+        f"up to {_fmt(g.max_q_o_excess_of_20_relaxed)} rad/s; the energy bound binds in "
+        f"{g.energy_active_share:.1%} of periods"
+        + (
+            f" ({_fmt(g.energy_active_from_s)}-{_fmt(g.energy_active_to_s)} s), u_o at most "
+            f"{_fmt(g.u_o_range[1])} m/s"
+            if g.energy_active_steps
+            else ""
+        ),
+    )
+    p_all = g.max_input_excess_when_feasible
+    add(
+        "K2",
+        f"holds if the proposed inputs never exceed (4) by > {EXCESS_TOL:g} on the steps "
+        "the governor answered",
+        FAILS if p_all > EXCESS_TOL else HOLDS,
+        f"largest excess {_fmt(p_all)}",
+    )
     if analysis is not None and "channels" in analysis:
         ch = analysis["channels"]
         within = [bool(ch[c]["within_guideline"]) for c in ("u", "q")]
         add(
-            "C12",
+            "K3",
             "holds if k_u and k_q both lie in [omega_o/10, omega_o/5] (partly if one does)",
             HOLDS if all(within) else PARTLY if any(within) else FAILS,
             f"k_u = {_fmt(ch['u']['gain'])} {'inside' if within[0] else 'outside'} "
             f"[{_fmt(ch['u']['guideline_low'])}, {_fmt(ch['u']['guideline_high'])}], k_q = "
             f"{_fmt(ch['q']['gain'])} {'inside' if within[1] else 'outside'}",
         )
+    return out
+
+
+def claim_analysis(sc, proposed_log) -> dict:
+    """What C11 and K3 need beyond the summaries: the gain guideline of the scenario's gains
+    and :func:`study.experiments.analysis.theorem1_check` of the proposed run's log.
+
+    JSON-ready (plain floats and strings): campaigns store it per draw.
+    """
+    from study.experiments import analysis as an
+    from study.sim.metrics import jsonable
+
+    g = sc.gains
+    channels = {
+        ch: {**an.guideline(k1, k2, k), "gain": k}
+        for ch, (k1, k2, k) in {"u": (g.k1_u, g.k2_u, g.k_u), "q": (g.k1_q, g.k2_q, g.k_q)}.items()
+    }
+    out: dict[str, Any] = {"channels": channels}
+    try:
+        out["theorem1"] = an.theorem1_check(sc, proposed_log)
+    except (ValueError, FloatingPointError):
+        pass  # a run too short for the interval: C11 is not evaluated
+    return json.loads(json.dumps(jsonable(out)))
+
+
+def evaluate_draw(sc) -> list[Claim]:
+    """Run the proposed, ESO-based and PI controllers on ``sc`` and decide every claim."""
+    from study.sim.metrics import summarise_run
+    from study.sim.simulate import simulate
+
+    runs = {c: simulate(sc, c) for c in ("proposed", "eso", "pi")}
+    summaries = {c: summarise_run(r) for c, r in runs.items()}
+    return evaluate_claims(summaries, claim_analysis(sc, runs["proposed"].log))
+
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score 95 % interval of a proportion k/n (NaN for n = 0)."""
+    if n == 0:
+        return math.nan, math.nan
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, c - h), min(1.0, c + h)
+
+
+def rate_verdict(holds: int, partly: int, n: int) -> str:
+    """The verdict on a rate by :data:`RATE_RULE` (``depends`` for n = 0)."""
+    if n == 0:
+        return DEPENDS
+    if wilson(holds, n)[0] >= RATE_HOLDS_LOW:
+        return HOLDS
+    if wilson(holds + partly, n)[1] <= RATE_FAILS_HIGH:
+        return FAILS
+    return DEPENDS
+
+
+@dataclass(frozen=True)
+class ClaimRate:
+    """One claim's (or check's) verdicts over n draws.
+
+    ``rate`` is holds / n with its Wilson 95 % interval ``ci_low``-``ci_high``; ``verdict`` is
+    :func:`rate_verdict`; ``seed_verdict`` and ``seed_figure`` are those of the scenario's own
+    seed (None when it is not among the draws).
+    """
+
+    id: str
+    kind: Kind
+    text: str
+    rule: str
+    n: int
+    holds: int
+    partly: int
+    fails: int
+    rate: float
+    ci_low: float
+    ci_high: float
+    verdict: str
+    seed_verdict: str | None
+    seed_figure: str | None
+
+    def record(self) -> dict[str, Any]:
+        """The JSON record (``kind`` as its value)."""
+        return {
+            "id": self.id,
+            "kind": self.kind.value,
+            "text": self.text,
+            "rule": self.rule,
+            "n": self.n,
+            "holds": self.holds,
+            "partly": self.partly,
+            "fails": self.fails,
+            "rate": self.rate,
+            "ci_low": self.ci_low,
+            "ci_high": self.ci_high,
+            "verdict": self.verdict,
+            "seed_verdict": self.seed_verdict,
+            "seed_figure": self.seed_figure,
+        }
+
+
+def _order(cid: str) -> tuple[int, int]:
+    return (cid[0] == "K", int(cid[1:]))
+
+
+def claim_rates(draws: dict[Any, list[Claim]], own: Any = None) -> list[ClaimRate]:
+    """Per claim, the counts and rates over ``draws`` (draw key -> its claims); ``own`` is the
+    key of the scenario's own seed (its verdict is reported beside the rate)."""
+    by_id: dict[str, list[Claim]] = {}
+    for claims in draws.values():
+        for c in claims:
+            by_id.setdefault(c.id, []).append(c)
+    own_claims = {c.id: c for c in draws.get(own, [])} if own is not None else {}
+    out = []
+    for cid in sorted(by_id, key=_order):
+        cs = by_id[cid]
+        n = len(cs)
+        h = sum(c.verdict == HOLDS for c in cs)
+        pa = sum(c.verdict == PARTLY for c in cs)
+        lo, hi = wilson(h, n)
+        mine = own_claims.get(cid)
+        out.append(
+            ClaimRate(
+                cid,
+                cs[0].kind,
+                cs[0].text,
+                cs[0].rule,
+                n,
+                h,
+                pa,
+                n - h - pa,
+                h / n,
+                lo,
+                hi,
+                rate_verdict(h, pa, n),
+                mine.verdict if mine else None,
+                mine.figure if mine else None,
+            )
+        )
+    return out
+
+
+# The campaign columns a draw's claims are rebuilt from (study.experiments.campaign._run_batch).
+SUMMARY_COLUMN, ANALYSIS_COLUMN = "summary", "analysis"
+DRAW_CONTROLLERS = ("proposed", "eso", "pi")
+
+
+def draw_claims(table) -> dict[int, list[Claim]]:
+    """The claims of every draw of a campaign table (run -> claims) whose proposed, ESO-based
+    and PI rows all finished (``ok`` or ``diverged``), rebuilt from their stored summaries.
+
+    A draw with a missing or failed row is left out: its claims are not decided (the
+    campaign's error counts say how many).
+    """
+    out: dict[int, list[Claim]] = {}
+    if table.empty or SUMMARY_COLUMN not in table:
+        return out
+    rows = table[table["controller"].isin(DRAW_CONTROLLERS) & table["status"].ne("error")]
+    for run, g in rows.groupby("run", sort=True):
+        by = {r.controller: r for r in g.itertuples(index=False)}
+        if set(by) != set(DRAW_CONTROLLERS):
+            continue
+        summaries = {
+            c: RunSummary.from_dict(json.loads(getattr(by[c], SUMMARY_COLUMN)))
+            for c in DRAW_CONTROLLERS
+        }
+        raw = getattr(by["proposed"], ANALYSIS_COLUMN, None)
+        analysis = json.loads(raw) if isinstance(raw, str) else None
+        out[int(run)] = evaluate_claims(summaries, analysis)
     return out
 
 

@@ -1,27 +1,43 @@
-"""``auv-study sensitivity``: which conclusions hinge on which choice the paper leaves open.
+"""``auv-study sensitivity``: where each conclusion flips, as rates over seeds.
 
-One at a time, each choice moves over a stated range while everything else stays at the
-scenario's values; for each value the proposed, ESO-based and PI controllers run and the claims
-C1-C12 are decided by the same rules as the report's (:mod:`study.experiments.claims`). A verdict
-that differs from the one at the scenario's own value is a flip. The evaluations run on Dask
-(a LocalCluster here).
+Each *factor* (a choice the paper leaves open, or a value it gives that a practitioner would
+change) moves over a stated range while everything else stays at the scenario's values. Every
+evaluated value is a *cell*: the proposed, ESO-based and PI controllers run on the same
+``seeds`` disturbance seeds (the scenario's own and the next ones: common random numbers, so
+that two cells differ by the factor, not by the noise), every claim is decided per seed by
+:func:`study.experiments.claims.evaluate_claims`, and the cell's verdict is the verdict on the
+rate (:data:`study.experiments.claims.RATE_RULE`).
 
-The choices and their ranges (each range brackets the scenario's value and says why):
+**Flip points.** A scalar factor is first evaluated on a grid (its ends, the scenario's value,
+and points between); where two neighbouring cells give a claim different verdicts, the
+interval is bisected (each midpoint a new cell over the same seeds) until it is at most
+:data:`FLIP_PRECISION` of the factor's range wide (in the factor's own scale: logarithmic for
+the weight ratio and the time constants). The flip point is the interval's middle. A factor
+with a few named values (the beta_dot filter's dirty derivative) has cells and no bisection.
 
-* ``lam1/lam2``: the governor's weight ratio, a hidden gain on the kinetic loops (0.3 to 10;
-  10 was the project's earlier choice);
+The factors, with their ranges (each brackets the scenario's value and says why):
+
+* ``lam1/lam2`` (log scale): the governor's weight ratio, a hidden gain on the kinetic loops
+  (0.3 to 10; 10 was the project's earlier choice);
 * ``vehicle.BG_W``: the restoring moment, from the least that keeps pitch stable (1.2 N m) to
   REMUS's own 5.86 N m;
-* ``vehicle.M_qq``: the two values in public copies of Prestero's table;
-* ``vehicle.Z_uq``: the corrected heave term (25.3) against the earlier 31.4;
-* ``disturbance intensity``: the three sigmas times 0, 1, 2, 4;
-* ``disturbance time constant``: the Gauss-Markov correlation time, 2 to 30 s;
-* ``disturbance band``: first-order (0) against band-limited (2 s);
-* ``sudden-change size``: the 20-30 s steps times 0, 0.5, 1, 2;
-* ``governor.e_max``: 0.7 J (binds at cruise) to 1.5 J (the earlier value: never binds);
-* ``beta_dot filter``: 0.1 to 3 s, and the earlier dirty derivative of theta_c;
-* ``dt``: 5 to 20 ms;
-* ``disturbance seed``: five realisations.
+* ``vehicle.M_qq``, ``vehicle.Z_uq``: between the values in public copies of Prestero's table;
+* ``vehicle.M_uw``, ``vehicle.M_uq``, ``vehicle.Z_uw``, ``vehicle.X_uu``: the quoted REMUS
+  coefficients not checked against the thesis, from half to twice their values;
+* ``disturbance intensity x``: the three sigmas times 0 to 4;
+* ``disturbance time constant (s)`` (log scale): the Gauss-Markov correlation time, 2 to 30 s;
+* ``disturbance band (s)``: first-order (0) to band-limited (2 s);
+* ``sudden-change size x``: the steps times -2 to 2 (negative: the opposite direction, nose-down
+  and braking);
+* ``sudden-change start (s)``: the 10-s window moved from 15 s to 60 s;
+* ``governor.e_max``: 0.7 J (binds at cruise) to 1.5 J (never binds);
+* ``beta_dot filter (s)`` (log scale): 0.1 to 3 s, and the dirty derivative of theta_c;
+* ``simulation.dt``: 5 to 20 ms;
+* ``path.chi0``: where the path starts relative to the vehicle, -20 to 0;
+* ``bounds.speed_floor``: the speed at which the pitch bounds are evaluated near rest, 0.05 to
+  0.2 m/s;
+* gains ``k_x``, ``k_theta``, ``k_u``, ``k_q`` from half to twice the paper's, and the ESO
+  bandwidth omega_o (k1 = 2 omega_o, k2 = omega_o^2 in both channels) 5 to 20 rad/s.
 
 :func:`run_sensitivity` returns a :class:`Sensitivity` (data only);
 :mod:`study.report.sensitivity` writes and renders it.
@@ -29,170 +45,338 @@ The choices and their ranges (each range brackets the scenario's value and says 
 
 from __future__ import annotations
 
+import math
+import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import pandas as pd
 
+from study.experiments.claims import rate_verdict, wilson
 from study.model.scenario import Scenario
 
-__all__ = ["CHOICES", "Sensitivity", "evaluate", "flip_table", "run_sensitivity", "variants"]
-
-# (choice, label, value -> overrides) with the values run; quick runs keep the first and last
-# value of each range and the scenario's own.
-CHOICES: list[tuple[str, list]] = [
-    ("lam1/lam2", [0.3, 1.0, 3.0, 10.0]),
-    ("vehicle.BG_W", [1.2, 1.5, 2.0, 2.5, 5.86]),
-    ("vehicle.M_qq", [-9.4, -188.0]),
-    ("vehicle.Z_uq", [25.3, 31.4]),
-    ("disturbance intensity x", [0.0, 1.0, 2.0, 4.0]),
-    ("disturbance time constant (s)", [2.0, 10.0, 30.0]),
-    ("disturbance band (s)", [0.0, 2.0]),
-    ("sudden-change size x", [0.0, 0.5, 1.0, 2.0]),
-    ("governor.e_max", [0.7, 0.85, 1.0, 1.5]),
-    ("beta_dot filter (s)", [0.1, 0.3, 1.0, 3.0, "dirty 0.1"]),
-    ("simulation.dt", [0.005, 0.01, 0.02]),
-    ("disturbance.seed", [2019, 1, 2, 3, 4]),
+__all__ = [
+    "DEFAULT_SEEDS",
+    "FACTORS",
+    "FLIP_PRECISION",
+    "Factor",
+    "Sensitivity",
+    "evaluate_cell",
+    "locate_flips",
+    "run_sensitivity",
 ]
 
+DEFAULT_SEEDS = 20
+DEFAULT_GRID_POINTS = 5  # the ends and three points between; bisection does the rest
+FLIP_PRECISION = 0.05  # a flip point is located to this share of the factor's range
 
-def _overrides(sc: Scenario, choice: str, value: Any) -> dict[str, Any]:
+
+@dataclass(frozen=True)
+class Factor:
+    """One factor: its range, scale, grid, and how a value becomes scenario overrides.
+
+    ``overrides(sc, value)`` maps a value to dotted scenario keys. ``values`` (named values
+    only, no bisection) replaces the range for a factor such as the filter's dirty derivative.
+    """
+
+    name: str
+    low: float
+    high: float
+    overrides: Callable[[Scenario, Any], dict]
+    log: bool = False
+    values: tuple = ()
+
+    def to_unit(self, v: float) -> float:
+        if self.log:
+            return (math.log(v) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
+        return (v - self.low) / (self.high - self.low)
+
+    def from_unit(self, x: float) -> float:
+        if self.log:
+            return math.exp(math.log(self.low) + x * (math.log(self.high) - math.log(self.low)))
+        return self.low + x * (self.high - self.low)
+
+
+def _key(key: str) -> Callable[[Scenario, Any], dict]:
+    return lambda sc, v: {key: v}
+
+
+def _times(section: str, keys: tuple[str, ...]) -> Callable[[Scenario, Any], dict]:
+    def f(sc: Scenario, v: float) -> dict:
+        part = getattr(sc, section)
+        return {f"{section}.{k}": getattr(part, k) * v for k in keys}
+
+    return f
+
+
+def _ratio(sc: Scenario, v: float) -> dict:
+    return {"governor.lam1_u": v, "governor.lam2_u": 1.0, "governor.lam1_q": v,
+            "governor.lam2_q": 1.0}  # fmt: skip
+
+
+def _tau(sc: Scenario, v: float) -> dict:
+    return {"disturbance.tau_u": v, "disturbance.tau_w": v, "disturbance.tau_q": v}
+
+
+def _start(sc: Scenario, v: float) -> dict:
     d = sc.disturbance
-    if choice == "lam1/lam2":
-        return {
-            "governor.lam1_u": value,
-            "governor.lam2_u": 1.0,
-            "governor.lam1_q": value,
-            "governor.lam2_q": 1.0,
-        }
-    if choice == "disturbance intensity x":
-        return {
-            f"disturbance.{k}": getattr(d, k) * value for k in ("sigma_u", "sigma_w", "sigma_q")
-        }
-    if choice == "disturbance time constant (s)":
-        return {"disturbance.tau_u": value, "disturbance.tau_w": value, "disturbance.tau_q": value}
-    if choice == "disturbance band (s)":
-        return {"disturbance.band": value}
-    if choice == "sudden-change size x":
-        return {
-            "disturbance.step_u": d.step_u * value,
-            "disturbance.step_w": d.step_w * value,
-            "disturbance.step_q": d.step_q * value,
-        }
-    if choice == "beta_dot filter (s)":
-        if isinstance(value, str):
-            return {"gains.theta_dot_mode": "dirty", "gains.theta_dot_filter": 0.1}
-        return {"gains.theta_dot_mode": "analytic", "gains.beta_filter": value}
-    return {choice: value}
+    return {"disturbance.step_start": v, "disturbance.step_end": v + (d.step_end - d.step_start)}
 
 
-def _default_value(sc: Scenario, choice: str, values: list) -> Any:
-    """The value among ``values`` that is the scenario's own (None if none is)."""
-    for v in values:
-        ov = _overrides(sc, choice, v)
-        try:
-            if sc.with_overrides(ov) == sc:
-                return v
-        except ValueError:
-            continue
-    return None
+def _beta(sc: Scenario, v: Any) -> dict:
+    if isinstance(v, str):
+        return {"gains.theta_dot_mode": "dirty", "gains.theta_dot_filter": 0.1}
+    return {"gains.theta_dot_mode": "analytic", "gains.beta_filter": v}
 
 
-def variants(sc: Scenario, quick: bool) -> list[tuple[str, Any, bool, dict]]:
-    """``(choice, value, is_scenario_value, overrides)`` of every evaluation."""
-    out = []
-    for choice, values in CHOICES:
-        default = _default_value(sc, choice, values)
-        vals = (
-            values
-            if not quick
-            else list(
-                dict.fromkeys([values[0], *([default] if default is not None else []), values[-1]])
-            )
-        )
-        for v in vals:
-            out.append((choice, v, v == default, _overrides(sc, choice, v)))
+def _omega(sc: Scenario, w: float) -> dict:
+    return {"gains.k1_u": 2 * w, "gains.k2_u": w * w, "gains.k1_q": 2 * w, "gains.k2_q": w * w}
+
+
+def _scaled(key: str) -> Callable[[Scenario, Any], dict]:
+    section, name = key.split(".")
+    return lambda sc, v: {key: getattr(getattr(sc, section), name) * v}
+
+
+FACTORS: tuple[Factor, ...] = (
+    Factor("lam1/lam2", 0.3, 10.0, _ratio, log=True),
+    Factor("vehicle.BG_W", 1.2, 5.86, _key("vehicle.BG_W")),
+    Factor("vehicle.M_qq", -188.0, -9.4, _key("vehicle.M_qq")),
+    Factor("vehicle.Z_uq", 25.3, 31.4, _key("vehicle.Z_uq")),
+    Factor("vehicle.M_uw x", 0.5, 2.0, _scaled("vehicle.M_uw")),
+    Factor("vehicle.M_uq x", 0.5, 2.0, _scaled("vehicle.M_uq")),
+    Factor("vehicle.Z_uw x", 0.5, 2.0, _scaled("vehicle.Z_uw")),
+    Factor("vehicle.X_uu x", 0.5, 2.0, _scaled("vehicle.X_uu")),
+    Factor(
+        "disturbance intensity x",
+        0.0,
+        4.0,
+        _times("disturbance", ("sigma_u", "sigma_w", "sigma_q")),
+    ),  # fmt: skip
+    Factor("disturbance time constant (s)", 2.0, 30.0, _tau, log=True),
+    Factor("disturbance band (s)", 0.0, 2.0, _key("disturbance.band")),
+    Factor(
+        "sudden-change size x", -2.0, 2.0, _times("disturbance", ("step_u", "step_w", "step_q"))
+    ),  # fmt: skip
+    Factor("sudden-change start (s)", 15.0, 60.0, _start),
+    Factor("governor.e_max", 0.7, 1.5, _key("governor.e_max")),
+    Factor("beta_dot filter (s)", 0.1, 3.0, _beta, log=True),
+    Factor("theta_dot mode", 0.0, 1.0, _beta, values=(1.0, "dirty 0.1")),
+    Factor("simulation.dt", 0.005, 0.02, _key("simulation.dt")),
+    Factor("path.chi0", -20.0, 0.0, _key("path.chi0")),
+    Factor("bounds.speed_floor", 0.05, 0.2, _key("bounds.speed_floor")),
+    Factor("gains.k_x x", 0.5, 2.0, _scaled("gains.k_x")),
+    Factor("gains.k_theta x", 0.5, 2.0, _scaled("gains.k_theta")),
+    Factor("gains.k_u x", 0.5, 2.0, _scaled("gains.k_u")),
+    Factor("gains.k_q x", 0.5, 2.0, _scaled("gains.k_q")),
+    Factor("ESO omega_o (rad/s)", 5.0, 20.0, _omega),
+)
+
+
+def _own_value(sc: Scenario, f: Factor) -> float | None:
+    """The factor's value that leaves the scenario as it is (None if none in the range)."""
+    probes = {
+        "lam1/lam2": lambda: sc.governor.lam1_q / sc.governor.lam2_q,
+        "disturbance time constant (s)": lambda: sc.disturbance.tau_q,
+        "disturbance band (s)": lambda: sc.disturbance.band,
+        "sudden-change start (s)": lambda: sc.disturbance.step_start,
+        "beta_dot filter (s)": lambda: sc.gains.beta_filter,
+        "ESO omega_o (rad/s)": lambda: sc.gains.k1_q / 2,
+    }
+    if f.values:
+        return f.values[0]
+    if f.name.endswith(" x"):
+        v = 1.0
+    elif f.name in probes:
+        v = probes[f.name]()
+    else:
+        section, name = f.name.split(".")
+        v = getattr(getattr(sc, section), name)
+    return v if min(f.low, f.high) <= v <= max(f.low, f.high) else None
+
+
+def _grid(sc: Scenario, f: Factor, quick: bool, points: int = 5) -> list:
+    if f.values:
+        return list(f.values)
+    xs = [0.0, 1.0] if quick else [i / (points - 1) for i in range(points)]
+    vals = [f.from_unit(x) for x in xs]
+    own = _own_value(sc, f)
+    if own is not None:
+        vals.append(own)
+    out: list = []
+    for v in sorted(vals, key=f.to_unit):  # the own value once, even when rounded differently
+        if not out or f.to_unit(v) - f.to_unit(out[-1]) > 1e-9:
+            out.append(v)
     return out
 
 
-def evaluate(sc: Scenario, duration: float | None = None) -> list[dict]:
-    """The claims of one scenario variant: one row per claim (verdict and figure)."""
-    from study.experiments import analysis as an
-    from study.experiments.claims import evaluate_claims
-    from study.sim.metrics import summarise_run
-    from study.sim.simulate import simulate
+def evaluate_cell(sc: Scenario, overrides: dict, seeds: list[int]) -> dict[str, list[int]]:
+    """Per claim id, ``[holds, partly, n]`` over ``seeds`` (each a draw of
+    :func:`study.experiments.claims.evaluate_draw`); a draw that fails counts in ``n`` only."""
+    from study.experiments.claims import HOLDS, PARTLY, evaluate_draw
 
-    if duration is not None:
-        sc = sc.with_overrides({"simulation.duration": duration})
-    runs = {c: simulate(sc, c) for c in ("proposed", "eso", "pi")}
-    summaries = {c: summarise_run(r) for c, r in runs.items()}
-    g = sc.gains
-    channels = {
-        ch: {**an.guideline(k1, k2, k), "gain": k}
-        for ch, (k1, k2, k) in {"u": (g.k1_u, g.k2_u, g.k_u), "q": (g.k1_q, g.k2_q, g.k_q)}.items()
-    }
-    analysis = {"channels": channels}
-    try:
-        analysis["theorem1"] = an.theorem1_check(sc, runs["proposed"].log)
-    except (ValueError, FloatingPointError):
-        pass
-    return [
-        {"claim": c.id, "verdict": c.verdict, "figure": c.figure}
-        for c in evaluate_claims(summaries, analysis)
-    ]
-
-
-def _task(
-    sc: Scenario, choice: str, value: Any, default: bool, overrides: dict, duration: float | None
-) -> list[dict]:
-    try:
-        rows = evaluate(sc.with_overrides(overrides), duration)
-    except Exception as exc:  # noqa: BLE001 - a failed variant is a row, not a dead study
-        rows = [{"claim": "all", "verdict": "error", "figure": f"{type(exc).__name__}: {exc}"}]
-    return [{"choice": choice, "value": str(value), "scenario_value": default, **r} for r in rows]
+    counts: dict[str, list[int]] = {}
+    errors = 0
+    base = sc.with_overrides(overrides)
+    for s in seeds:
+        try:
+            claims = evaluate_draw(base.with_overrides({"disturbance.seed": s}))
+        except Exception:  # noqa: BLE001 - a failed draw decides nothing, and is counted
+            errors += 1
+            continue
+        for c in claims:
+            k = counts.setdefault(c.id, [0, 0, 0])
+            k[0] += c.verdict == HOLDS
+            k[1] += c.verdict == PARTLY
+            k[2] += 1
+    counts["errors"] = [errors, 0, len(seeds)]
+    return counts
 
 
 @dataclass(frozen=True)
 class Sensitivity:
-    """The claims' verdicts over every variant, and the flips.
+    """The claims' rates over every cell, and where each verdict flips.
 
     Attributes
     ----------
     scenario : str
         The scenario's name.
     quick : bool
-        Shortened runs (40 s) and three values per choice.
-    variants : int
-        How many variants ran.
+        Shortened runs (40 s), factor ends only, no bisection.
+    seeds : int
+        Draws per cell.
+    cells : int
+        How many cells ran (grid and bisection).
     table : pandas.DataFrame
-        One row per (variant, claim): ``choice``, ``value`` (as text), ``scenario_value``
-        (the scenario's own value), ``claim``, ``verdict``, ``figure`` (a failed variant is one
-        row, claim ``all``, verdict ``error``); ``sensitivity.csv``.
+        One row per (cell, claim): ``factor``, ``value``, ``own`` (the scenario's value),
+        ``stage`` (``grid`` or ``bisection``), ``claim``, ``n``, ``holds``, ``partly``,
+        ``rate``, ``ci_low``, ``ci_high``, ``verdict`` (on the rate); ``sensitivity.csv``.
     flips : pandas.DataFrame
-        :func:`flip_table` of ``table``; ``flips.csv``.
+        One row per located flip: ``factor``, ``claim``, ``from_verdict`` (on the side of
+        the scenario's value) and ``to_verdict``, the bracketing values ``low``, ``high``, the
+        flip point ``at`` (their middle) and ``width`` (share of the range); ``flips.csv``.
     """
 
     scenario: str
     quick: bool
-    variants: int
+    seeds: int
+    cells: int
     table: pd.DataFrame
     flips: pd.DataFrame
 
     @property
     def claims(self) -> list[str]:
-        """The claims evaluated, in order (C1, C2, ...)."""
-        return sorted({c for c in self.table["claim"] if c != "all"}, key=lambda c: int(c[1:]))
+        """The claims evaluated, in order (C1..C11, then K1..K3)."""
+        ids = {c for c in self.table["claim"] if c != "errors"}
+        return sorted(ids, key=lambda c: (c[0] == "K", int(c[1:])))
 
 
-def run_sensitivity(sc: Scenario, quick: bool = False, workers: int | None = None) -> Sensitivity:
-    """Run every variant on a Dask LocalCluster (``workers`` processes, at most 4 by default)."""
-    import os
+def _rows(f: Factor, value, own, stage: str, counts: dict) -> list[dict]:
+    rows = []
+    for cid, (h, pa, n) in counts.items():
+        if cid == "errors":
+            continue
+        lo, hi = wilson(h, n)
+        rows.append(
+            {
+                "factor": f.name,
+                "value": value,
+                "own": own,
+                "stage": stage,
+                "claim": cid,
+                "n": n,
+                "holds": h,
+                "partly": pa,
+                "rate": h / n if n else math.nan,
+                "ci_low": lo,
+                "ci_high": hi,
+                "verdict": rate_verdict(h, pa, n),
+            }
+        )
+    return rows
 
+
+def _verdicts(counts: dict) -> dict[str, str]:
+    return {cid: rate_verdict(*c) for cid, c in counts.items() if cid != "errors"}
+
+
+def locate_flips(
+    factors: list[Factor],
+    verdicts: dict[str, dict[Any, dict[str, str]]],
+    run: Callable[[list[tuple[Factor, Any]]], tuple[list[dict], list[dict]]],
+    say: Callable[[str], None] | None = None,
+    precision: float = FLIP_PRECISION,
+) -> tuple[list[list], int, list[dict]]:
+    """Bisect every flip of ``verdicts`` (factor -> value -> claim -> verdict on the grid).
+
+    For each factor and claim, every pair of neighbouring grid values with different verdicts
+    is halved (in the factor's own scale, :meth:`Factor.to_unit`) until it is at most
+    ``precision`` of the range wide; all open intervals of a round are evaluated together by
+    ``run(points) -> (counts per point, table rows)``. A midpoint with a third verdict keeps
+    the half towards the low end. Returns the brackets ``[factor, claim, x_lo, x_hi,
+    verdict_lo, verdict_hi]`` (unit scale), the number of cells run, and their rows.
+    """
+    brackets = []
+    for f in factors:
+        vals = sorted(verdicts[f.name], key=f.to_unit)
+        for a, b in zip(vals, vals[1:], strict=False):
+            va, vb = verdicts[f.name][a], verdicts[f.name][b]
+            for cid in va:
+                if cid in vb and va[cid] != vb[cid]:
+                    brackets.append([f, cid, f.to_unit(a), f.to_unit(b), va[cid], vb[cid]])
+    cells, rows, rounds = 0, [], 0
+    while True:
+        open_ = [br for br in brackets if br[3] - br[2] > precision + 1e-12]
+        if not open_:
+            break
+        rounds += 1
+        mids: dict[tuple[str, float], tuple[Factor, float]] = {}
+        for br in open_:
+            x = 0.5 * (br[2] + br[3])
+            mids[(br[0].name, round(x, 12))] = (br[0], br[0].from_unit(x))
+        if say:
+            say(f"bisection round {rounds}: {len(mids)} cells")
+        pts = list(mids.values())
+        res, new_rows = run(pts)
+        cells += len(pts)
+        rows += new_rows
+        got = {
+            (f.name, round(f.to_unit(v), 12)): _verdicts(c)
+            for (f, v), c in zip(pts, res, strict=True)
+        }
+        for br in open_:
+            x = 0.5 * (br[2] + br[3])
+            vm = got[(br[0].name, round(x, 12))].get(br[1])
+            if vm == br[4]:
+                br[2] = x
+            elif vm == br[5]:
+                br[3] = x
+            else:
+                br[3], br[5] = x, vm
+    return brackets, cells, rows
+
+
+def run_sensitivity(
+    sc: Scenario,
+    quick: bool = False,
+    workers: int | None = None,
+    seeds: int = DEFAULT_SEEDS,
+    say: Callable[[str], None] | None = None,
+    grid_points: int = DEFAULT_GRID_POINTS,
+) -> Sensitivity:
+    """Evaluate every factor's grid (``grid_points`` evenly over its range, and the
+    scenario's value), then bisect every flip, on a Dask LocalCluster."""
+    if grid_points < 2:
+        raise ValueError("grid_points must be >= 2")
     from dask.distributed import Client, LocalCluster
 
-    duration = 40.0 if quick else None
-    plan = variants(sc, quick)
+    if quick:
+        sc = sc.with_overrides({"simulation.duration": 40.0})
+    seed_list = [sc.disturbance.seed + i for i in range(seeds)]
     n = workers or min(os.cpu_count() or 1, 4)
+    rows: list[dict] = []
+    cells = 0
     with (
         LocalCluster(
             n_workers=n,
@@ -203,36 +387,55 @@ def run_sensitivity(sc: Scenario, quick: bool = False, workers: int | None = Non
         ) as cluster,
         Client(cluster) as client,
     ):
-        futures = [
-            client.submit(_task, sc, c, v, d, o, duration, pure=False) for c, v, d, o in plan
-        ]
-        rows = [r for f in futures for r in f.result()]
-    table = pd.DataFrame(rows)
-    return Sensitivity(sc.name, quick, len(plan), table, flip_table(table))
+        scattered = client.scatter(sc, broadcast=True)
 
+        def run(points: list[tuple[Factor, Any]]) -> list[dict]:
+            futs = [
+                client.submit(evaluate_cell, scattered, f.overrides(sc, v), seed_list, pure=False)
+                for f, v in points
+            ]
+            return [fut.result() for fut in futs]
 
-def flip_table(table: pd.DataFrame) -> pd.DataFrame:
-    """Per (choice, claim): the verdict at the scenario's value, and the values that flip it."""
-    rows = []
-    for (choice, claim), g in table.groupby(["choice", "claim"], sort=False):
-        if claim == "all":
-            continue
-        base = g[g["scenario_value"]]
-        ref = base["verdict"].iloc[0] if len(base) else g["verdict"].iloc[0]
-        other = g[g["verdict"] != ref]
-        flips = [f"{v}: {vd}" for v, vd in zip(other["value"], other["verdict"], strict=True)]
-        short = [
-            f"{v}→{vd[0].upper()}" for v, vd in zip(other["value"], other["verdict"], strict=True)
-        ]
-        cell = ref[0].upper() + (" ↯ " + ", ".join(short) if short else "")
-        rows.append(
+        def run_rows(points: list[tuple[Factor, Any]]) -> tuple[list[dict], list[dict]]:
+            res = run(points)
+            out_rows = [r for (f, v), c in zip(points, res, strict=True)
+                        for r in _rows(f, v, False, "bisection", c)]  # fmt: skip
+            return res, out_rows
+
+        # the grid of every factor, at once
+        plan = [(f, v) for f in FACTORS for v in _grid(sc, f, quick, grid_points)]
+        if say:
+            say(f"{len(plan)} grid cells x {seeds} seeds")
+        results = run(plan)
+        cells += len(plan)
+        verdicts: dict[str, dict[Any, dict[str, str]]] = {}
+        for (f, v), counts in zip(plan, results, strict=True):
+            own = v == _own_value(sc, f)
+            rows += _rows(f, v, own, "grid", counts)
+            verdicts.setdefault(f.name, {})[v] = _verdicts(counts)
+        brackets, more, extra = locate_flips(
+            [f for f in FACTORS if not f.values and not quick], verdicts, run_rows, say
+        )
+        rows += extra
+        cells += more
+    flips = []
+    for f, cid, xa, xb, va, vb in brackets:
+        own = _own_value(sc, f)
+        own_x = f.to_unit(own) if own is not None else -1.0
+        frm, to = (va, vb) if own_x <= xa else (vb, va)
+        lo, hi = f.from_unit(xa), f.from_unit(xb)
+        flips.append(
             {
-                "choice": choice,
-                "claim": claim,
-                "scenario_verdict": ref,
-                "flips": len(flips),
-                "flip_values": "; ".join(flips),
-                "cell": cell,
+                "factor": f.name,
+                "claim": cid,
+                "from_verdict": frm,
+                "to_verdict": to,
+                "low": lo,
+                "high": hi,
+                "at": f.from_unit(0.5 * (xa + xb)),
+                "width": xb - xa,
             }
         )
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    flip_cols = ["factor", "claim", "from_verdict", "to_verdict", "low", "high", "at", "width"]
+    return Sensitivity(sc.name, quick, seeds, cells, table, pd.DataFrame(flips, columns=flip_cols))

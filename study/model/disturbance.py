@@ -14,6 +14,8 @@ changes during 20-30 s).
 
 from __future__ import annotations
 
+import functools
+
 import numba
 import numpy as np
 from scipy.linalg import cholesky, expm, solve_continuous_lyapunov
@@ -23,12 +25,14 @@ from study.model.scenario import Disturbance
 __all__ = ["disturbance_sequence", "shaping_filter"]
 
 
+@functools.lru_cache(maxsize=256)
 def shaping_filter(
     T: float, band: float, dt: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """``(Ad, Ld, L0, gain)``: exact transition, noise factor, stationary factor, output scale.
 
-    The state is (b1, b2); the output is ``gain * b2``, whose stationary variance is 1.
+    The state is (b1, b2); the output is ``gain * b2``, whose stationary variance is 1. Cached
+    (its matrix exponentials were most of a short run's set-up); the arrays are read-only.
     """
     if band <= 0.0:
         A = np.array([[-1.0 / T]])
@@ -47,7 +51,9 @@ def shaping_filter(
     jitter = 1e-300  # Qd is positive definite; this only guards a rounded zero
     Ld = cholesky(0.5 * (Qd + Qd.T) + jitter * np.eye(n), lower=True)
     L0 = cholesky(0.5 * (P + P.T), lower=True)
-    return Ad, Ld, L0, 1.0 / np.sqrt(P[-1, -1])
+    for a in (Ad, Ld, L0):
+        a.flags.writeable = False
+    return Ad, Ld, L0, float(1.0 / np.sqrt(P[-1, -1]))
 
 
 @numba.njit(cache=True)

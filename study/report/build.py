@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
 import platform
 import sys
@@ -32,7 +33,8 @@ import pandas as pd
 from solvers.registry import HISTORY_DEPENDENT
 from solvers.verify import VerifyResult
 from study.experiments.campaign import CampaignResult
-from study.experiments.claims import Claim, evaluate_claims
+from study.experiments.claimrun import ClaimsResult
+from study.experiments.claims import RATE_RULE, Claim, Kind, evaluate_claims
 from study.experiments.compare import Comparison
 from study.experiments.headline import Headline
 from study.experiments.sensitivity import Sensitivity
@@ -68,6 +70,7 @@ STAGES = (
     "closed loops",
     "MPC",
     "analyses",
+    "claims over seeds",
     "headline timing",
     "solver benchmark",
     "verify",
@@ -86,7 +89,16 @@ _IGNORED = (
     "testset/instances.csv",
     "solver_benchmark_long.csv",
     "sensitivity/sensitivity.csv",
+    "claims/runs.parquet/",
 )
+# Seeds of the report's claims (auv-study claims defaults to 100 as well) and of each
+# sensitivity cell; --quick uses a few of each.
+# The sensitivity study costs cells x seeds draws (0.2 s each here): the report runs 10 seeds
+# per cell on a 3-point grid (ends and middle) and bisects from there, to stay within its
+# 10 minutes; `auv-study sensitivity` defaults to 20 seeds on a 5-point grid.
+REPORT_CLAIM_SEEDS = 100
+REPORT_SENSITIVITY_SEEDS = 10
+REPORT_SENSITIVITY_GRID = 3
 
 
 @dataclass(frozen=True)
@@ -112,7 +124,10 @@ class ReportData:
         Controller -> :func:`study.sim.metrics.summarise_run` record (JSON-ready): proposed,
         eso, pi, and mpc and mpc-oracle when CasADi is installed.
     claims : tuple of Claim
-        :func:`study.experiments.claims.evaluate_claims`'s verdicts, C1 to C12.
+        :func:`study.experiments.claims.evaluate_claims`'s verdicts on the scenario's own
+        seed: C1 to C11 and the checks K1 to K3.
+    claim_rates : ClaimsResult
+        :func:`study.experiments.claimrun.run_claims`: the same over many seeds.
     analysis : Analysis
         :func:`study.report.analysis_figures.analyse_scenario` of the scenario.
     figures : Figures
@@ -149,6 +164,7 @@ class ReportData:
     scenario: Scenario
     summaries: dict[str, dict]
     claims: tuple[Claim, ...]
+    claim_rates: ClaimsResult
     analysis: Analysis
     figures: Figures
     headline: Headline
@@ -185,11 +201,17 @@ def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
         ax.set(xlabel=r"$x$ (m)", ylabel=r"$z$ (m, down)", title="Fig. 3: path following")
         ax.legend()
         save(fig, folder, "fig3_path")
+    x0, z0 = float(p.x.iloc[0]), float(p.z.iloc[0])
+    xd, zd = float(p.x_d.iloc[0]), float(p.z_d.iloc[0])
+    gap = math.hypot(x0 - xd, z0 - zd)
+    th = math.degrees(float(p.theta_e.iloc[0]))
     out.append(
         (
             "fig3_path",
-            "The vehicle's path with each controller against the desired "
-            "parabola (the paper's Fig. 3). All start 10 m before the path's start point.",
+            "The vehicle's path with each controller against the desired path "
+            f"({sc.path.kind}; the paper's Fig. 3). Every run starts at x = {x0:.3g} m, "
+            f"z = {z0:.3g} m; the path starts at x = {xd:.3g} m, z = {zd:.3g} m, "
+            f"{gap:.2g} m away, with a pitch error of {th:.2g} degrees.",
         )
     )
     with style():
@@ -448,6 +470,21 @@ def _analyses(sc: Scenario, summaries: dict, work: Path, quick: bool):
     return an, an_figs, claims
 
 
+def _claim_rates(overrides: Sequence[str], work: Path, quick: bool) -> ClaimsResult:
+    """The claims over seeds (``auv-study claims``) into ``work/claims``."""
+    from study.experiments.claimrun import run_claims
+    from study.report.claims import write_claims
+
+    folder = work / "claims"
+    folder.mkdir()
+    over = list(overrides)
+    if quick:
+        over.append("simulation.duration=40.0")
+    result = run_claims("paper", folder, over, seeds=10 if quick else REPORT_CLAIM_SEEDS)
+    write_claims(folder, result)
+    return result
+
+
 def _headline(sc: Scenario, work: Path, quick: bool) -> Headline:
     from study.experiments.headline import measure
 
@@ -515,7 +552,12 @@ def _sensitivity(sc: Scenario, sets: dict, work: Path, quick: bool) -> Sensitivi
     from study.model.scenario import load_scenario
 
     (work / "sensitivity").mkdir()
-    result = run_sensitivity(sc if not quick else load_scenario("paper", sets), quick=quick)
+    result = run_sensitivity(
+        sc if not quick else load_scenario("paper", sets),
+        quick=quick,
+        seeds=4 if quick else REPORT_SENSITIVITY_SEEDS,
+        grid_points=REPORT_SENSITIVITY_GRID,
+    )
     write_sensitivity(work / "sensitivity", result)
     return result
 
@@ -588,6 +630,8 @@ def compute(
         summaries.update(mpc_summaries)
     with prog.stage("analyses"):
         an, an_figs, claims = _analyses(sc, summaries, work, quick)
+    with prog.stage("claims over seeds"):
+        rates = _claim_rates(overrides, work, quick)
     with prog.stage("headline timing"):
         head = _headline(sc, work, quick)
     with prog.stage("solver benchmark"):
@@ -610,6 +654,7 @@ def compute(
         scenario=sc,
         summaries=summaries,
         claims=tuple(claims),
+        claim_rates=rates,
         analysis=an,
         figures=Figures(paper=tuple(figs), analysis=tuple(an_figs), mpc=tuple(mpc_fig)),
         headline=head,
@@ -659,15 +704,17 @@ _SHORT = {
     "C1": "path tracked",
     "C2": "errors to a small neighbourhood",
     "C3": "ESO estimates sigma, also in 20-30 s",
-    "C4": "commands break (20), governor output not",
+    "C4": "commands break (20) in the transient",
     "C5": "governor acts in 20-30 s",
     "C6": "PI, ESO-based faster transients",
     "C7": "ESO-based beats PI",
     "C8": "steady states alike",
-    "C9": "PI, ESO-based break (4); proposed never",
+    "C9": "PI, ESO-based break (4)",
     "C10": "computation affordable",
     "C11": "Theorem 1 bounds hold",
-    "C12": "gains follow the guideline",
+    "K1": "governor output inside (20)",
+    "K2": "proposed inputs inside (4)",
+    "K3": "gains follow the guideline",
 }
 
 
@@ -752,26 +799,48 @@ def _first_screen(d: ReportData) -> list[str]:
         + "; solve times are the solvers' own on the same instances, loop times every "
         f"method's whole period measured the same way in one run on {tw['cpu']} "
         f"({tw['cores']} cores, load {fmt(tw['load_before'])} -> {fmt(tw['load_after'])}"
-        f"{'' if reliable else ': timing verdicts unreliable'}). The paper's claims, decided "
-        f"by the rules of section 3: {sum(c.verdict == 'holds' for c in d.claims)} hold, "
-        f"{sum(c.verdict == 'partly' for c in d.claims)} partly, "
-        f"{sum(c.verdict == 'fails' for c in d.claims)} fail.",
+        f"{'' if reliable else ': timing verdicts unreliable'}). " + _claims_sentence(d),
         "",
         markdown_table(pd.DataFrame(rows)),
         "",
-        markdown_table(
-            pd.DataFrame(
-                [
-                    {
-                        "claim": f"{c.id}: {_SHORT[c.id]}",
-                        "verdict": c.verdict,
-                        "rests on": c.figure,
-                    }
-                    for c in d.claims
-                ]
-            )
-        ),
+        markdown_table(_claims_rows(d)),
     ]
+
+
+def _claims_sentence(d: ReportData) -> str:
+    """How the paper's claims fare over the seeds, in one sentence from the rates."""
+    cr = d.claim_rates
+    rates = [r for r in cr.rates if r.kind is Kind.CLAIM]
+    n = {v: [r.id for r in rates if r.verdict == v] for v in ("holds", "depends", "fails")}
+    parts = [
+        f"{len(n['holds'])} hold",
+        f"{len(n['depends'])} depend on the seed"
+        + (f" ({', '.join(n['depends'])})" if n["depends"] else ""),
+        f"{len(n['fails'])} fail" + (f" ({', '.join(n['fails'])})" if n["fails"] else ""),
+    ]
+    return (
+        f"Of the paper's {len(rates)} claims, each decided on {cr.seeds} disturbance seeds by "
+        f"the rules of section 3 and judged on its hold rate ({RATE_RULE}): "
+        + ", ".join(parts)
+        + ". What holds by construction is checked apart (K1-K3, section 3)."
+    )
+
+
+def _claims_rows(d: ReportData) -> pd.DataFrame:
+    """The first screen's claims: the verdict over the seeds, the rate, the own seed."""
+    return pd.DataFrame(
+        [
+            {
+                "claim": f"{r.id}: {_SHORT.get(r.id, r.text)}",
+                f"over {r.n} seeds": r.verdict,
+                "hold rate [95 %]": f"{r.rate:.0%} [{r.ci_low:.0%}, {r.ci_high:.0%}]",
+                f"seed {d.claim_rates.own_seed}": r.seed_verdict or "–",
+                "rests on (that seed)": r.seed_figure or "–",
+            }
+            for r in d.claim_rates.rates
+            if r.kind is Kind.CLAIM
+        ]
+    )
 
 
 def _colophon(d: ReportData) -> list[str]:
@@ -862,7 +931,9 @@ def _section_setup(d: ReportData) -> list[str]:
         f"its pitch dynamics are {'stable' if veh['pitch_stable'] else 'unstable'} "
         f"(damping ratio {fmt(veh['pitch_damping_ratio'])}, period "
         f"{fmt(veh['pitch_period_s'])} s); holding the path needs up to "
-        f"{fmt(veh['path_moment_max_Nm'])} N m against tau_q_max = "
+        f"{fmt(veh['path_moment_max_Nm'])} N m, and in the sudden-change window, with the "
+        f"pitch step to cancel too, {fmt(veh['window_moment_max_Nm'])} N m "
+        f"({veh['window_moment_share_of_bound']:.0%} of it), against tau_q_max = "
         f"{fmt(veh['tau_q_max_at_cruise_Nm'])} N m: the scenario is "
         f"{'physically possible' if veh['physically_possible'] else 'not physically possible'}"
         ".",
@@ -877,20 +948,49 @@ def _section_setup(d: ReportData) -> list[str]:
         + ", ".join(f"{k} {v}" for k, v in g.status_counts.items())
         + ".",
         "",
-        "**Claims.** Each verdict follows the rule beside it, from this run's numbers "
-        "([claims.csv](claims.csv)).",
+        f"**Claims.** Each claim is decided per disturbance seed by the rule beside it; "
+        f"below, the verdicts of this run (seed {sc.disturbance.seed}; "
+        "[claims.csv](claims.csv)). Over "
+        f"{d.claim_rates.seeds} seeds ([claims/claims.md](claims/claims.md), "
+        "[claims/claims.json](claims/claims.json)) a claim holds if the Wilson 95 % interval "
+        f"of its hold rate starts at 0.9 or above, fails if that of its rate of holds or "
+        "partly ends at 0.5 or below, and otherwise depends on the seed.",
         "",
         markdown_table(
             pd.DataFrame(
                 [
                     {"claim": c.id, "rule": c.rule, "verdict": c.verdict, "figure": c.figure}
                     for c in d.claims
+                    if c.kind is Kind.CLAIM
                 ]
             )
         ),
         "",
+        "**Checks that hold by construction.** Counted over the same seeds so that a broken "
+        "construction shows; they are not evidence for the paper's claims.",
+        "",
+        markdown_table(_checks_rows(d)),
+        "",
     ]
     return doc
+
+
+def _checks_rows(d: ReportData) -> pd.DataFrame:
+    from study.experiments.claims import CHECK_WHY
+
+    return pd.DataFrame(
+        [
+            {
+                "check": f"{r.id}: {r.text}",
+                "why by construction": CHECK_WHY.get(r.id, ""),
+                "rule": r.rule,
+                f"over {r.n} seeds": f"{r.holds} / {r.partly} / {r.fails} (holds / partly / fails)",
+                f"seed {d.claim_rates.own_seed}": r.seed_figure or "–",
+            }
+            for r in d.claim_rates.rates
+            if r.kind is Kind.CHECK
+        ]
+    )
 
 
 def _section_figures(d: ReportData) -> list[str]:

@@ -1,9 +1,10 @@
 """The sensitivity study's files and Markdown (``auv-study sensitivity``, report section 10).
 
-:func:`claim_grid` is the table of verdicts and flips (one row per choice, one column per
-claim); :func:`render_body` the paragraph and that table, :func:`render` with its title;
-:func:`write_sensitivity` writes a :class:`~study.experiments.sensitivity.Sensitivity` into its
-folder.
+:func:`claim_grid` is the table of verdicts (one row per factor, one column per claim: the
+verdict on the rate at the scenario's own value, and the flip points), :func:`flip_points` the
+"where each verdict flips" table; :func:`render_body` the paragraph and both tables,
+:func:`render` with its title; :func:`write_sensitivity` writes a
+:class:`~study.experiments.sensitivity.Sensitivity` into its folder.
 """
 
 from __future__ import annotations
@@ -13,40 +14,94 @@ from pathlib import Path
 
 import pandas as pd
 
-from study.experiments.sensitivity import Sensitivity
+from study.experiments.claims import RATE_RULE
+from study.experiments.sensitivity import FLIP_PRECISION, Sensitivity
 from study.files import write_csv, write_text
-from study.report.tables import markdown_table
+from study.report.tables import fmt, markdown_table
 
-__all__ = ["claim_grid", "render", "render_body", "write_sensitivity"]
+__all__ = ["claim_grid", "flip_points", "render", "render_body", "write_sensitivity"]
+
+_LETTER = {"holds": "H", "depends": "D", "fails": "F"}
+
+
+def _v(x) -> str:
+    return fmt(x) if isinstance(x, float) else str(x)
 
 
 def claim_grid(s: Sensitivity) -> pd.DataFrame:
-    """Per choice: its values, and per claim the cell of :func:`flip_table` ('–' if none)."""
-    flips = s.flips
+    """Per factor: its range, and per claim the verdict at the scenario's value (H holds,
+    D depends, F fails) with, after ↯, each flip point and the verdict beyond it."""
+    t, flips = s.table, s.flips
     grid = []
-    for choice, g in s.table.groupby("choice", sort=False):
-        row = {"choice": choice, "values": ", ".join(dict.fromkeys(g["value"]))}
+    for factor, g in t.groupby("factor", sort=False):
+        vals = list(dict.fromkeys(g[g["stage"] == "grid"]["value"]))
+        row = {"factor": factor, "values run": f"{_v(vals[0])} to {_v(vals[-1])}"}
+        own = g[g["own"]]
         for c in s.claims:
-            f = flips[(flips.choice == choice) & (flips.claim == c)]
-            row[c] = f["cell"].iloc[0] if len(f) else "–"
+            base = own[own["claim"] == c]
+            if not len(base):
+                row[c] = "–"
+                continue
+            cell = _LETTER.get(base["verdict"].iloc[0], "?")
+            fl = flips[(flips["factor"] == factor) & (flips["claim"] == c)]
+            if len(fl):
+                cell += " ↯ " + ", ".join(
+                    f"{_LETTER.get(r.to_verdict, '?')} at {_v(r.at)}" for r in fl.itertuples()
+                )
+            elif not len(flips) or factor not in set(flips["factor"]):
+                other = g[(g["claim"] == c) & (g["verdict"] != base["verdict"].iloc[0])]
+                if len(other):  # named values: no bisection, the values that differ
+                    cell += " ↯ " + ", ".join(
+                        f"{_LETTER.get(r.verdict, '?')} at {_v(r.value)}"
+                        for r in other.itertuples()
+                    )
+            row[c] = cell
         grid.append(row)
     return pd.DataFrame(grid)
 
 
+def flip_points(s: Sensitivity) -> pd.DataFrame:
+    """One row per located flip: the factor, the claim, the verdicts either side, the flip
+    point and the interval it lies in."""
+    rows = [
+        {
+            "factor": r.factor,
+            "claim": r.claim,
+            "verdict changes": f"{r.from_verdict} → {r.to_verdict}",
+            "at about": _v(r.at),
+            "between": f"{_v(r.low)} and {_v(r.high)}",
+        }
+        for r in s.flips.itertuples()
+    ]
+    return pd.DataFrame(rows, columns=["factor", "claim", "verdict changes", "at about", "between"])
+
+
 def render_body(s: Sensitivity) -> str:
-    """What the study found, without a title: the paragraph and the grid."""
-    return "\n".join(
-        [
-            f"{s.variants} variants, each run with the three controllers"
-            + (" for 40 s (--quick)" if s.quick else "")
-            + ". A cell shows the verdict at the "
-            "scenario's own value (H holds, P partly, F fails) and, after ↯, each value that "
-            "flips it with its verdict; flips.csv has the figures.",
-            "",
-            markdown_table(claim_grid(s)),
-            "",
-        ]
+    """What the study found, without a title: the paragraph and the tables."""
+    located = (
+        f"where two neighbouring values disagree the interval is bisected until it is at most "
+        f"{FLIP_PRECISION:.0%} of the factor's range wide"
+        if not s.quick
+        else "no bisection (--quick: the ends of each range only)"
     )
+    text = [
+        f"{s.cells} cells, each the proposed, ESO-based and PI controllers on the same "
+        f"{s.seeds} disturbance seeds"
+        + (" for 40 s (--quick)" if s.quick else "")
+        + f". A cell's verdict is decided on the rate: {RATE_RULE}. Each factor is run on a "
+        f"grid over its range; {located}. A cell of the first table shows the verdict at the "
+        "scenario's own value (H holds, D depends, F fails) and, after ↯, where it flips and "
+        "to what; sensitivity.csv has every cell's counts and interval.",
+        "",
+        markdown_table(claim_grid(s)),
+        "",
+    ]
+    fp = flip_points(s)
+    if len(fp):
+        text += ["**Where each verdict flips**", "", markdown_table(fp), ""]
+    else:
+        text += ["No verdict flips anywhere in the ranges run.", ""]
+    return "\n".join(text)
 
 
 def render(s: Sensitivity, level: int = 1) -> str:
@@ -67,6 +122,9 @@ def write_sensitivity(out: Path, s: Sensitivity) -> str:
     write_text(out / "summary.md", text)
     write_text(
         out / "sensitivity.json",
-        json.dumps({"scenario": s.scenario, "quick": s.quick, "variants": s.variants}, indent=2),
+        json.dumps(
+            {"scenario": s.scenario, "quick": s.quick, "seeds": s.seeds, "cells": s.cells},
+            indent=2,
+        ),
     )
     return text

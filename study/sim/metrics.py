@@ -34,6 +34,15 @@ BAND = 0.05
 # omega_o = 10 rad/s; the loop takes longer).
 ESO_SETTLE = 5.0
 TRANSIENT_END = 10.0  # s
+# "Settled" in the transient (claim C6): the first time ||e|| enters the band and stays in it
+# for this long, before the sudden-change window. 2 s is about a tenth of the pitch period
+# (17 s): a pass through the band on the way to an overshoot does not count.
+SETTLE_HOLD_S = 2.0
+# The ESO's lag at a sudden change is the shift that best aligns sigma_hat with sigma, searched
+# up to this far (the ESO's time constant is 1/omega_o = 0.1 s at the paper's gains).
+LAG_SEARCH_S = 2.0
+# Error energy "at a step": within this long after an onset or offset of a sudden change.
+NEAR_STEP_S = 1.0
 # An input or speed beyond its bound by more than this counts as a violation (rounding of the
 # governor's answer is at 1e-15).
 EXCESS_TOL = 1e-6
@@ -87,7 +96,21 @@ def actuator_realism(tau: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float)
     }
 
 
-def _tracking(t: np.ndarray, cols: dict, dt: float) -> dict:
+def settle_time(t: np.ndarray, norm: np.ndarray, before: float, hold: float = SETTLE_HOLD_S):
+    """The first time ``t0 < before`` from which ``norm <= BAND`` holds for ``hold`` seconds
+    (None if there is none): the transient's settling time, blind to what follows ``before``."""
+    inside = norm <= BAND
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    k = max(1, int(round(hold / dt)))
+    # run lengths of consecutive inside samples, read backwards
+    run = np.zeros(t.size + 1, dtype=np.int64)
+    for i in range(t.size - 1, -1, -1):
+        run[i] = run[i + 1] + 1 if inside[i] else 0
+    ok = np.nonzero((run[:-1] >= k) & (t < before))[0]
+    return float(t[ok[0]]) if ok.size else None
+
+
+def _tracking(t: np.ndarray, cols: dict, dt: float, before: float) -> dict:
     out: dict[str, Any] = {}
     n = t.size
     tail = slice(int(0.8 * n), n)
@@ -100,6 +123,7 @@ def _tracking(t: np.ndarray, cols: dict, dt: float) -> dict:
         }
     norm = error_norm(cols["x_e"], cols["z_e"], cols["theta_e"])
     out["norm_iae"] = float(norm.sum() * dt)
+    out["norm_max"] = float(norm.max())
     out["final_norm"] = float(norm[-1])
     out["norm_max_last20"] = float(norm[tail].max())
     out["norm_rms_last20"] = float(np.sqrt(np.mean(norm[tail] ** 2)))
@@ -112,7 +136,21 @@ def _tracking(t: np.ndarray, cols: dict, dt: float) -> dict:
         enter = float(t[outside[-1] + 1])
     out["band"] = BAND
     out["time_to_band_s"] = enter
+    out["settle_transient_s"] = settle_time(t, norm, before)
     return out
+
+
+def _lag(t: np.ndarray, s: np.ndarray, sh: np.ndarray, at: float, dt: float) -> float | None:
+    """The shift tau in [0, LAG_SEARCH_S] minimising RMS(sigma_hat(t) - sigma(t - tau)) over
+    [at - 1 s, at + LAG_SEARCH_S + 1 s]: the ESO's delay through a sudden change."""
+    m = (t >= at - 1.0) & (t < at + LAG_SEARCH_S + 1.0)
+    idx = np.nonzero(m)[0]
+    kmax = int(round(LAG_SEARCH_S / dt))
+    if idx.size < 2 or idx[0] - kmax < 0:
+        return None
+    shifted = s[idx[None, :] - np.arange(kmax + 1)[:, None]]  # row k: sigma(t - k dt)
+    errs = np.mean((sh[idx][None, :] - shifted) ** 2, axis=1)
+    return float(np.argmin(errs) * dt)
 
 
 def summarise_run(run) -> RunSummary:
@@ -167,7 +205,25 @@ def summarise_run(run) -> RunSummary:
                 "rms_sigma": rms,
                 "relative": rms_err / rms if rms > 0 else None,
             }
-        eso[ch] = {**entry["settled"], "window": entry["window"]}
+        extra: dict[str, Any] = {"std_sigma": None, "relative_to_variation": None}
+        if settled.sum() >= 2:
+            std = float(np.std(s[settled]))
+            extra["std_sigma"] = std
+            if std > 0:
+                extra["relative_to_variation"] = entry["settled"]["rms_error"] / std
+        size = abs(getattr(d, f"step_{ch}"))
+        edges = [e for e in (w0, w1) if size > 0 and t[0] + 1.0 <= e < t[-1] - 1.0]
+        lags = [lag for e in edges if (lag := _lag(t, s, sh, e, dt)) is not None]
+        extra["step_lag_s"] = max(lags) if lags else None
+        err2 = (sh - s) ** 2
+        near = np.zeros(t.size, bool)
+        for e in edges:
+            near |= (t >= e) & (t < e + NEAR_STEP_S)
+        total = float(err2[settled].sum())
+        extra["near_step_error_share"] = (
+            float(err2[settled & near].sum()) / total if edges and total > 0 else None
+        )
+        eso[ch] = {**entry["settled"], **extra, "window": entry["window"]}
     steady = t >= steady_from
     actuator = {
         "from_s": steady_from,
@@ -201,7 +257,7 @@ def summarise_run(run) -> RunSummary:
         "loop": run.loop,
         "diverged_at_s": run.diverged_at_s,
         "wall_s": run.wall_s,
-        "tracking": _tracking(t, cols, dt),
+        "tracking": _tracking(t, cols, dt, w0),
         "input_violations": viol,
         "velocity": velocity,
         "eso": eso,
@@ -245,20 +301,23 @@ def _governor(sc, cols, exc, speed, masks) -> dict:
     du = np.abs(cols["u_o"] - free_u)
     dq = np.abs(cols["q_o"] - free_q)
     shares = {k: v / st.size for k, v in _counts(st).items()}
+    active = np.nonzero(cols["governor_energy_active"].astype(bool))[0]
+    relaxed = st == GovernorStatus.RELAXED_VELOCITY.label
     return {
         "status_counts": _counts(st),
         "status_shares": shares,
         "energy_active_share": float(cols["governor_energy_active"].mean()),
         "energy_active_steps": int(cols["governor_energy_active"].sum()),
+        "energy_active_from_s": float(cols["t"][active[0]]) if active.size else None,
+        "energy_active_to_s": float(cols["t"][active[-1]]) if active.size else None,
         "max_input_excess_when_feasible": float(
             max(exc["u"][feasible].max(initial=0.0), exc["q"][feasible].max(initial=0.0))
         ),
         "max_u_o_excess_of_20_when_feasible": float(speed["u_o"][ok].max(initial=0.0)),
         "max_q_o_excess_of_20_when_feasible": float(speed["q_o"][ok].max(initial=0.0)),
         "q_o_outside_20_steps": int((speed["q_o"] > EXCESS_TOL).sum()),
-        "q_o_outside_20_relaxed_steps": int(
-            ((speed["q_o"] > EXCESS_TOL) & (st == GovernorStatus.RELAXED_VELOCITY.label)).sum()
-        ),
+        "q_o_outside_20_relaxed_steps": int(((speed["q_o"] > EXCESS_TOL) & relaxed).sum()),
+        "max_q_o_excess_of_20_relaxed": float(speed["q_o"][relaxed].max(initial=0.0)),
         "u_o_range": [float(cols["u_o"].min()), float(cols["u_o"].max())],
         "gap_max": float(np.nanmax(gap)) if np.isfinite(gap).any() else None,
         "gap_median": float(np.nanmedian(gap)) if np.isfinite(gap).any() else None,

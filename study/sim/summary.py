@@ -44,7 +44,7 @@ __all__ = [
 ]
 
 # Bumped whenever a field is added, removed or changes meaning.
-SUMMARY_VERSION = 1
+SUMMARY_VERSION = 2
 
 
 class SummaryError(ValueError):
@@ -68,11 +68,14 @@ class Tracking:
     z_e: ErrorStats
     theta_e: ErrorStats
     norm_iae: float
+    norm_max: float  # the largest ||e|| of the run: the height of Fig. 7's axis
     final_norm: float
     norm_max_last20: float
     norm_rms_last20: float
     band: float
     time_to_band_s: float | None  # last entry into the band; None if it ends outside
+    # first entry before the sudden-change window after which it stays 2 s (metrics.settle_time)
+    settle_transient_s: float | None
 
 
 @dataclass(frozen=True)
@@ -124,11 +127,22 @@ class EsoAccuracy:
 
 @dataclass(frozen=True)
 class EsoChannel:
-    """The ESO's accuracy after it settles (5 s), and within the sudden-change window."""
+    """The ESO's accuracy after it settles (5 s), and within the sudden-change window.
+
+    ``relative`` divides by the RMS of sigma (its static part included);
+    ``relative_to_variation`` by its standard deviation, what an estimator has to follow.
+    ``step_lag_s`` is the ESO's delay through the sudden changes (the larger of onset and
+    offset; None without a step in this channel) and ``near_step_error_share`` the share of the
+    error energy after 5 s that lies within 1 s after an onset or offset.
+    """
 
     rms_error: float | None
     rms_sigma: float | None
     relative: float | None
+    std_sigma: float | None
+    relative_to_variation: float | None
+    step_lag_s: float | None
+    near_step_error_share: float | None
     window: EsoAccuracy
 
 
@@ -191,11 +205,14 @@ class GovernorSummary:
     status_shares: dict[str, float]
     energy_active_share: float
     energy_active_steps: int
+    energy_active_from_s: float | None  # first and last period the energy bound binds
+    energy_active_to_s: float | None
     max_input_excess_when_feasible: float
     max_u_o_excess_of_20_when_feasible: float
     max_q_o_excess_of_20_when_feasible: float
     q_o_outside_20_steps: int
     q_o_outside_20_relaxed_steps: int
+    max_q_o_excess_of_20_relaxed: float  # on the steps the governor relaxed (20) to be feasible
     u_o_range: tuple[float, float]
     gap_max: float | None
     gap_median: float | None
