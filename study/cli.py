@@ -819,7 +819,7 @@ def _cmd_sensitivity(args) -> int:
     from study.model.scenario import scenario_files
 
     sc = _scenario(args.scenario, args.set)
-    names = ("sensitivity.csv", "flips.csv", "summary.md", "sensitivity.json")
+    names = ("sensitivity.csv", "flips.csv", "c5.csv", "summary.md", "sensitivity.json")
     claim_folder(args.out, "sensitivity", names, scenario_files(args.scenario))
     result = run_sensitivity(
         sc,

@@ -48,11 +48,11 @@ def test_the_first_screen_answers_the_question(report):
     screen = "\n".join(lines[:25])
     # the answer's numbers and the claims table fit in the first 25 lines
     assert "PNN" in screen and "faster than" in screen
-    for cid in [f"C{i}:" for i in range(1, 13)]:
+    for cid in [f"C{i}:" for i in range(1, 12)]:  # the paper's claims; checks are in section 3
         assert cid in screen, cid
-    assert all(
-        v in ("holds", "partly", "fails") for v in re.findall(r"\| C\d+: [^|]+\| (\w+)", screen)
-    )
+    verdicts = re.findall(r"\| C\d+: [^|]+\| (\w+)", screen)
+    assert len(verdicts) == 11 and all(v in ("holds", "depends", "fails") for v in verdicts)
+    assert "disturbance seeds" in screen  # the verdicts are rates over seeds, and say so
     assert len(first) <= 3
     # no table on the first screen wider than 8 columns
     for line in lines[:25]:

@@ -62,6 +62,9 @@ __all__ = [
     "FLIP_PRECISION",
     "Factor",
     "Sensitivity",
+    "C5Map",
+    "run_c5_map",
+    "c5_plan",
     "evaluate_cell",
     "locate_flips",
     "run_sensitivity",
@@ -264,6 +267,7 @@ class Sensitivity:
     cells: int
     table: pd.DataFrame
     flips: pd.DataFrame
+    c5: C5Map | None = None
 
     @property
     def claims(self) -> list[str]:
@@ -418,6 +422,11 @@ def run_sensitivity(
         )
         rows += extra
         cells += more
+        c5 = None
+        if not quick:
+            if say:
+                say(f"C5 map: {len(c5_plan(sc))} cells x {seeds} seeds")
+            c5 = run_c5_map(sc, seeds, client=client)
     flips = []
     for f, cid, xa, xb, va, vb in brackets:
         own = _own_value(sc, f)
@@ -438,4 +447,98 @@ def run_sensitivity(
         )
     table = pd.DataFrame(rows)
     flip_cols = ["factor", "claim", "from_verdict", "to_verdict", "low", "high", "at", "width"]
-    return Sensitivity(sc.name, quick, seeds, cells, table, pd.DataFrame(flips, columns=flip_cols))
+    return Sensitivity(
+        sc.name, quick, seeds, cells, table, pd.DataFrame(flips, columns=flip_cols), c5
+    )
+
+
+# -- C5 over the sudden change's size, direction, the restoring moment and the window -------
+# The step's size as a fraction of each actuator's authority at the path speed (the rule of
+# paper.toml: half of the smaller side of the surge bounds, half of tau_q_max), both
+# directions, three restoring moments (the least that keeps pitch stable, the scenario's,
+# and a stiffer trim) and the window early or late.
+C5_FRACTIONS = (0.25, 0.5, 0.75, 1.0)
+C5_DIRECTIONS = (1.0, -1.0)  # +1: forward and nose-up as in paper.toml; -1: the opposite
+C5_BGW = (1.2, 1.5, 2.5)
+C5_STARTS = (20.0, 40.0)
+
+
+def c5_plan(sc: Scenario) -> list[tuple[dict, dict]]:
+    """``(labels, overrides)`` of every C5 cell: fraction x direction x B_G W x window."""
+    from study.control.governor import bounds_params, speed_bounds
+    from study.experiments.analysis import path_speed
+
+    out = []
+    span = sc.disturbance.step_end - sc.disturbance.step_start
+    for bgw in C5_BGW:
+        for start in C5_STARTS:
+            for frac in C5_FRACTIONS:
+                for sign in C5_DIRECTIONS:
+                    trial = sc.with_overrides({"vehicle.BG_W": bgw})
+                    sb = speed_bounds.py_func(bounds_params(trial.bounds), path_speed(trial))
+                    b = trial.bounds
+                    surge = min(abs(b.tau_u_min), abs(b.tau_u_max))
+                    labels = {"fraction": frac, "direction": "+" if sign > 0 else "-",
+                              "BG_W": bgw, "start_s": start}  # fmt: skip
+                    out.append(
+                        (
+                            labels,
+                            {
+                                "vehicle.BG_W": bgw,
+                                "disturbance.step_start": start,
+                                "disturbance.step_end": start + span,
+                                "disturbance.step_u": sign * frac * surge,
+                                "disturbance.step_w": 0.0,
+                                "disturbance.step_q": float(sign * frac * sb.tau_q_max),
+                            },
+                        )
+                    )
+    return out
+
+
+@dataclass(frozen=True)
+class C5Map:
+    """C5's hold rate over every cell of :func:`c5_plan` (``table``: ``fraction``,
+    ``direction``, ``BG_W``, ``start_s``, ``n``, ``holds``, ``partly``, ``rate``, ``ci_low``,
+    ``ci_high``, ``verdict``)."""
+
+    scenario: str
+    seeds: int
+    table: pd.DataFrame
+
+
+def run_c5_map(sc: Scenario, seeds: int = 10, workers: int | None = None, client=None) -> C5Map:
+    """Evaluate :func:`c5_plan` over ``seeds`` seeds each (on ``client`` or a new cluster)."""
+    plan = c5_plan(sc)
+    seed_list = [sc.disturbance.seed + i for i in range(seeds)]
+
+    def go(cl) -> list[dict]:
+        scattered = cl.scatter(sc, broadcast=True)
+        futs = [cl.submit(evaluate_cell, scattered, o, seed_list, pure=False) for _, o in plan]
+        return [f.result() for f in futs]
+
+    if client is not None:
+        results = go(client)
+    else:
+        from dask.distributed import Client, LocalCluster
+
+        n = workers or min(os.cpu_count() or 1, 4)
+        with (
+            LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=40,
+            ) as cluster,  # fmt: skip
+            Client(cluster) as cl,
+        ):
+            results = go(cl)
+    rows = []
+    for (labels, _), counts in zip(plan, results, strict=True):
+        h, pa, n_ = counts.get("C5", [0, 0, 0])
+        lo, hi = wilson(h, n_)
+        rows.append({**labels, "n": n_, "holds": h, "partly": pa,
+                     "rate": h / n_ if n_ else math.nan, "ci_low": lo, "ci_high": hi,
+                     "verdict": rate_verdict(h, pa, n_)})  # fmt: skip
+    return C5Map(sc.name, seeds, pd.DataFrame(rows))

@@ -42,7 +42,7 @@ from study.experiments.testset import TestSet, TestsetRun
 from study.files import replace_folder, write_csv, write_text
 from study.model.scenario import Scenario
 from study.report.analysis_figures import Analysis
-from study.report.campaign import hold_rates, write_campaign
+from study.report.campaign import claims_table, hold_rates, write_campaign
 from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
 from study.report.harness import render_comparison, write_comparison
 from study.report.progress import Progress
@@ -480,7 +480,7 @@ def _claim_rates(overrides: Sequence[str], work: Path, quick: bool) -> ClaimsRes
     over = list(overrides)
     if quick:
         over.append("simulation.duration=40.0")
-    result = run_claims("paper", folder, over, seeds=10 if quick else REPORT_CLAIM_SEEDS)
+    result = run_claims("paper", folder, over, seeds=5 if quick else REPORT_CLAIM_SEEDS)
     write_claims(folder, result)
     return result
 
@@ -555,7 +555,7 @@ def _sensitivity(sc: Scenario, sets: dict, work: Path, quick: bool) -> Sensitivi
     result = run_sensitivity(
         sc if not quick else load_scenario("paper", sets),
         quick=quick,
-        seeds=4 if quick else REPORT_SENSITIVITY_SEEDS,
+        seeds=2 if quick else REPORT_SENSITIVITY_SEEDS,
         grid_points=REPORT_SENSITIVITY_GRID,
     )
     write_sensitivity(work / "sensitivity", result)
@@ -1174,6 +1174,17 @@ def _section_campaigns(d: ReportData) -> list[str]:
             "",
             markdown_table(hold_rates(stats, display_names=True)),
             "",
+            *(
+                [
+                    "The paper's claims decided on each draw (the rules of section 3; "
+                    "verdict on the rate as on the first screen):",
+                    "",
+                    markdown_table(ct),
+                    "",
+                ]
+                if (ct := claims_table(stats)) is not None
+                else []
+            ),
             f"Details, quantiles and the parameters tied to failures: "
             f"[campaigns/{name}/summary.md](campaigns/{name}/summary.md).",
             "",

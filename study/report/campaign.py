@@ -22,12 +22,13 @@ import numpy as np
 import pandas as pd
 
 from study.experiments.campaign import CampaignResult
+from study.experiments.claims import RATE_RULE
 from study.files import OutputError, write_text
 from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
 from study.report.tables import fmt, markdown_table
 from study.sim.metrics import jsonable
 
-__all__ = ["draw_figures", "hold_rates", "render_summary", "write_campaign"]
+__all__ = ["claims_table", "draw_figures", "hold_rates", "render_summary", "write_campaign"]
 
 
 def hold_rates(stats: dict, display_names: bool = False) -> pd.DataFrame:
@@ -62,6 +63,24 @@ def hold_rates(stats: dict, display_names: bool = False) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def claims_table(stats: dict) -> pd.DataFrame | None:
+    """Per claim of ``stats["claims"]``: the verdict on the rate, counts and the interval."""
+    recs = stats.get("claims")
+    if not recs:
+        return None
+    return pd.DataFrame(
+        [
+            {
+                "claim": f"{r['id']}: {r['text']}",
+                "verdict": r["verdict"],
+                "holds / partly / fails": f"{r['holds']} / {r['partly']} / {r['fails']}",
+                "hold rate [95 %]": f"{r['rate']:.0%} [{r['ci_low']:.0%}, {r['ci_high']:.0%}]",
+            }
+            for r in recs
+        ]
+    )
+
+
 def render_summary(result: CampaignResult, figures: list[str]) -> str:
     """``summary.md``: hold rates, quantiles, parameters tied to failures, ``figures`` linked."""
     spec, table, stats = result.spec, result.table, result.statistics
@@ -92,6 +111,17 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
             "",
         ]
     lines += ["## Hold rates (Wilson 95 % intervals)", "", markdown_table(hold_rates(stats)), ""]
+    ct = claims_table(stats)
+    if ct is not None:
+        lines += [
+            "## The paper's claims, decided per draw",
+            "",
+            "Each draw's proposed, ESO-based and PI runs decide C1-C11 and the checks K1-K3 by "
+            f"the rules of `auv-study claims`; the verdict on the rate: {RATE_RULE}.",
+            "",
+            markdown_table(ct),
+            "",
+        ]
     qrows = []
     for c, e in stats["controllers"].items():
         for m, q in e["quantiles"].items():

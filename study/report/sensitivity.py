@@ -19,7 +19,7 @@ from study.experiments.sensitivity import FLIP_PRECISION, Sensitivity
 from study.files import write_csv, write_text
 from study.report.tables import fmt, markdown_table
 
-__all__ = ["claim_grid", "flip_points", "render", "render_body", "write_sensitivity"]
+__all__ = ["c5_table", "claim_grid", "flip_points", "render", "render_body", "write_sensitivity"]
 
 _LETTER = {"holds": "H", "depends": "D", "fails": "F"}
 
@@ -76,6 +76,21 @@ def flip_points(s: Sensitivity) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["factor", "claim", "verdict changes", "at about", "between"])
 
 
+def c5_table(s: Sensitivity) -> pd.DataFrame | None:
+    """C5's hold rate per restoring moment and window (rows) and step size and direction
+    (columns), with the verdict on the rate's letter."""
+    if s.c5 is None or s.c5.table.empty:
+        return None
+    t = s.c5.table
+    rows = []
+    for (bgw, start), g in t.groupby(["BG_W", "start_s"], sort=True):
+        row = {"B_G W (N m)": fmt(bgw), "window": f"{fmt(start)}-{fmt(start + 10)} s"}
+        for r in g.sort_values(["fraction", "direction"]).itertuples():
+            row[f"{r.fraction:g} {r.direction}"] = f"{r.rate:.0%} {_LETTER.get(r.verdict, '?')}"
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def render_body(s: Sensitivity) -> str:
     """What the study found, without a title: the paragraph and the tables."""
     located = (
@@ -101,6 +116,19 @@ def render_body(s: Sensitivity) -> str:
         text += ["**Where each verdict flips**", "", markdown_table(fp), ""]
     else:
         text += ["No verdict flips anywhere in the ranges run.", ""]
+    c5 = c5_table(s)
+    if c5 is not None:
+        text += [
+            "**C5 over the sudden change.** The steps sized as a fraction of each actuator's "
+            "authority at the path speed (0.5 is the rule the paper scenario states: half of "
+            "the surge braking bound and half of tau_q_max), in both directions (+ forward and "
+            "nose-up, - the opposite), for three restoring moments and an early and a late "
+            f"window; each cell C5's hold rate over {s.c5.seeds} seeds and the verdict on it "
+            "(c5.csv).",
+            "",
+            markdown_table(c5),
+            "",
+        ]
     return "\n".join(text)
 
 
@@ -118,6 +146,8 @@ def write_sensitivity(out: Path, s: Sensitivity) -> str:
     out = Path(out)
     write_csv(out / "sensitivity.csv", s.table)
     write_csv(out / "flips.csv", s.flips)
+    if s.c5 is not None:
+        write_csv(out / "c5.csv", s.c5.table)
     text = render(s)
     write_text(out / "summary.md", text)
     write_text(
