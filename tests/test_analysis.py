@@ -12,6 +12,7 @@ import pytest
 from study.cli import main
 from study.experiments import analysis as an
 from study.model.scenario import load_scenario
+from study.sim.simulate import simulate
 
 PAPER = load_scenario("paper")
 
@@ -77,6 +78,55 @@ def test_theorem1_bounds_by_hand():
     assert b["E2"] == pytest.approx(0.8, rel=1e-14)
     # E3 = 2 (3/1 + 0.5) 2*0.5*0.2/(1*0.25) + 0.3/(1*0.5) = 5.6 + 0.6
     assert b["E3"] == pytest.approx(6.2, rel=1e-14)
+
+
+def test_theorem1_bounds_decrease_in_theta_bar_to_the_limit_one():
+    ly = an.lyapunov(20.0, 100.0, 20.0, 100.0)
+    args = (0.1, (2.0, 4.0), (18.0, 16.0), 0.2, 0.01, 0.03)
+    rows = [an.theorem1_bounds(ly, *args, tb) for tb in an.THETA_BARS]
+    for k in ("E1", "E2", "E3"):
+        vals = [r[k] for r in rows]
+        assert all(a > b for a, b in zip(vals, vals[1:], strict=False)), k
+    # the admissible range is 0 < theta_bar < 1 (Lemmas 1-3); 1 is accepted as the limit
+    for bad in (0.0, -0.5, 1.5):
+        with pytest.raises(ValueError, match="theta_bar"):
+            an.theorem1_bounds(ly, *args, bad)
+
+
+def _c11(dt: float) -> dict:
+    sc = load_scenario("paper", {"simulation.dt": dt, "simulation.duration": 40.0})
+    return an.theorem1_check(sc, simulate(sc, "proposed").log)
+
+
+def test_c11_figure_does_not_depend_on_the_control_period():
+    """sigma* and the smallest margin of C11 at dt = 0.005, 0.01, 0.02 within 10 %.
+
+    The hard step made sigma* a difference quotient across a jump, 1/dt: a factor 2 per
+    halving, 4 across these periods. With the raised-cosine ramp the figure is a property of
+    the continuous-time loop; what remains is the zero-order holds' first-order error (the
+    cross-check's order 1): the ESO's error peaks during the offset ramp, and a hold of dt
+    against its time constant 1/omega_o = 0.1 s moves the peak by a few per cent (5.5 %
+    from 0.005 to 0.02 s when this test was written). 10 % passes that O(dt) drift with a
+    margin of about 2 and fails any 1/dt or 1/sqrt(dt) scaling (a factor 4 or 2).
+    The 40 s run holds the claim's whole interval: from the onset at 20 s past the offset
+    at 30 s, where every bound's input and error peaks on the paper scenario.
+    """
+    checks = {dt: _c11(dt) for dt in (0.005, 0.01, 0.02)}
+    for th in checks.values():
+        assert th["after_s"] == 20.0 and th["theta_bar"] == 1.0
+        assert all(th["observed"][k] <= th["bounds"][k] for k in th["bounds"])
+        assert 20.0 < th["observed_at_s"][th["smallest_margin_of"]] < 31.0
+    for figure in (
+        lambda th: min(th["margin"].values()),
+        lambda th: th["sigma_star"],
+    ):
+        vals = [figure(th) for th in checks.values()]
+        assert max(vals) <= 1.10 * min(vals), vals
+    # the reported bound is the table's theta_bar = 1 row, and the table's others are larger
+    th = checks[0.01]
+    last = th["by_theta_bar"][-1]
+    assert last["theta_bar"] == 1.0
+    assert last["bound_E2"] == th["bounds"]["E2"] < th["by_theta_bar"][0]["bound_E2"]
 
 
 def test_bandwidths_increase_from_outer_to_inner():

@@ -76,6 +76,12 @@ def test_c11_and_c12_come_from_the_analysis(base):
     an["theorem1"]["observed"] = {"E1": 0.01, "E2": 0.001}  # margins 5000, 2000: uninformative
     assert verdicts(base, an)["C11"] == "partly"
     assert "C11" not in verdicts(base)  # no analysis, no verdict
+    # the rule names the interval, the figure the error with the smallest margin and sigma*
+    an["theorem1"] |= {"after_s": 20.0, "sigma_star": 0.2, "observed": {"E1": 1.0, "E2": 1.0}}
+    records = {c: RunSummary.from_dict(v) for c, v in base.items()}
+    (c11,) = [c for c in evaluate_claims(records, an) if c.id == "C11"]
+    assert "from 20 s" in c11.rule and "theta_bar -> 1" in c11.rule
+    assert c11.figure == "smallest margin 2 (E2), sigma* 0.2" and c11.verdict == "holds"
 
 
 def test_run_properties_use_the_governor_figure_for_the_proposed(base):

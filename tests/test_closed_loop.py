@@ -36,6 +36,19 @@ def test_every_shipped_scenario_loads_and_round_trips_through_its_dump(tmp_path)
         assert back.path == sc.path and back.disturbance == sc.disturbance
 
 
+def test_shipped_sudden_changes_have_a_finite_rate_and_a_file_without_the_key_a_hard_step(tmp_path):
+    # Assumption 2 needs a bounded disturbance rate: every shipped scenario inherits the paper's
+    # raised-cosine onset and offset
+    for n in scenario_names():
+        assert load_scenario(n).disturbance.step_ramp == PAPER.disturbance.step_ramp > 0
+    # a resolved file of an earlier version (no step_ramp) keeps meaning the hard step
+    text = dump_toml(PAPER).replace(f"step_ramp = {PAPER.disturbance.step_ramp!r}\n", "")
+    assert "step_ramp" not in text
+    f = tmp_path / "old.toml"
+    f.write_text(text)
+    assert load_scenario(str(f)).disturbance.step_ramp == 0.0
+
+
 def test_inheritance_overrides_only_given_keys():
     tight = load_scenario("tight-energy")
     assert tight.governor.e_max == 0.5
@@ -78,6 +91,15 @@ def test_inheritance_overrides_only_given_keys():
         ('base = "paper"\n[governor]\nepsilon = 1e-12\n', r"governor\.epsilon = 1e-12 gives"),
         ('base = "paper"\n[simulation]\nduration = 1e7\n', rf"more than {MAX_STEPS}"),
         ('base = "paper"\n[disturbance]\nseed = -1\n', r"disturbance\.seed must be an integer in"),
+        ('base = "paper"\n[disturbance]\nstep_ramp = -1\n', r"disturbance\.step_ramp must be >= 0"),
+        (
+            'base = "paper"\n[disturbance]\nstep_ramp = 5.0\n',
+            r"disturbance\.step_ramp = 5\.0 must be < half the window",
+        ),
+        (
+            'base = "paper"\n[disturbance]\nstep_end = 20.0\n',
+            r"disturbance\.step_ramp = 0\.5 must be < half the window .* = 0 s, or 0",
+        ),
     ],
 )
 def test_malformed_scenarios_name_file_and_key(tmp_path, body, match):

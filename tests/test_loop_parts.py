@@ -27,7 +27,7 @@ from study.control.guidance import (
 )
 from study.control.laws import eso_law, pi_law
 from study.control.observer import eso_channel_params, eso_update
-from study.model.disturbance import disturbance_sequence
+from study.model.disturbance import disturbance_sequence, sudden_change_envelope
 from study.model.path import DesiredPath
 from study.model.scenario import PathSpec, load_scenario
 from study.model.vehicle import hydrodynamics, rk4, vehicle_params
@@ -305,6 +305,60 @@ def test_disturbance_statistics_do_not_depend_on_dt():
     # band-limited: the largest rate does not grow as dt shrinks fourfold (a first-order
     # Gauss-Markov process's would, by about sqrt(4) = 2: its rate is white noise)
     assert rates[1] < 1.3 * rates[0]
+
+
+def test_sudden_change_ramp_is_the_raised_cosine():
+    import dataclasses
+
+    # the paper's window 20-30 s with a 0.5 s ramp, at instants with known cosines
+    r = 0.5
+    c = math.sqrt(2.0) / 2.0  # cos(pi/4)
+    cases = {
+        19.9: 0.0,
+        20.0: 0.0,  # (1 - cos 0)/2
+        20.125: (1 - c) / 2,  # a quarter into the onset
+        20.25: 0.5,
+        20.375: (1 + c) / 2,
+        20.5: 1.0,  # the plateau, exactly
+        25.0: 1.0,
+        29.5: 1.0,
+        29.75: 0.5,  # the offset mirrors the onset
+        29.875: (1 - c) / 2,
+        30.0: 0.0,  # the window is [20, 30): zero at its end
+        31.0: 0.0,
+    }
+    env = sudden_change_envelope(np.array(list(cases)), 20.0, 30.0, r)
+    np.testing.assert_allclose(env, list(cases.values()), rtol=0, atol=1e-15)
+    assert env[5] == env[6] == env[7] == 1.0
+    # in a sequence (no random part): the steps times the envelope at t_k = k dt, held
+    dt = 0.005
+    quiet = dataclasses.replace(PAPER.disturbance, sigma_u=0.0, sigma_w=0.0, sigma_q=0.0)
+    seq = disturbance_sequence(quiet, int(40 / dt) + 1, dt)
+    for t_k, want in cases.items():
+        k = round(t_k / dt)
+        assert seq[k, 0] == pytest.approx(quiet.step_u * want, abs=1e-12)
+        assert seq[k, 1] == 0.0  # step_w = 0
+        assert seq[k, 2] == pytest.approx(quiet.step_q * want, abs=1e-12)
+    # C1 with the stated peak rate pi/(2 r) x size: finite, and independent of dt
+    rate = np.abs(np.diff(seq[:, 2])).max() / dt
+    assert rate == pytest.approx(math.pi / (2 * r) * quiet.step_q, rel=1e-3)
+    assert rate <= math.pi / (2 * r) * quiet.step_q
+
+
+def test_step_ramp_zero_is_the_earlier_hard_step_exactly():
+    import dataclasses
+
+    d = dataclasses.replace(PAPER.disturbance, step_ramp=0.0)
+    dt = 0.01
+    n = int(40 / dt) + 1
+    seq = disturbance_sequence(d, n, dt)
+    # the earlier code: the random part, then the constant added in [step_start, step_end)
+    old = disturbance_sequence(dataclasses.replace(d, step_u=0.0, step_w=0.0, step_q=0.0), n, dt)
+    t = np.arange(n) * dt
+    window = (t >= d.step_start) & (t < d.step_end)
+    old[window] += (d.step_u, d.step_w, d.step_q)
+    np.testing.assert_array_equal(seq, old)
+    assert np.array_equal(sudden_change_envelope(t, 20.0, 30.0, 0.0), window.astype(float))
 
 
 def test_same_seed_same_disturbance_other_seed_other():

@@ -37,6 +37,7 @@ from study.sim.metrics import error_norm
 
 __all__ = [
     "HALF_POWER_DB",
+    "THETA_BARS",
     "bandwidth_table",
     "cross_check",
     "effective_gains",
@@ -262,6 +263,10 @@ def lyapunov(k1_u: float, k2_u: float, k1_q: float, k2_q: float, eps_lyap: float
     }
 
 
+# theta_bar values of the table of bounds against theta_bar; 1 is the limit (not admissible)
+THETA_BARS = (0.25, 0.5, 0.75, 0.9, 0.99, 1.0)
+
+
 def theorem1_bounds(
     ly: dict,
     lam_min_K: float,
@@ -278,7 +283,22 @@ def theorem1_bounds(
     E_2 <= 2 c ||PB|| s*/(eps tb),
     E_3 <= 2 (max K_rho / min K_c + tb) c ||PB|| s*/(eps tb^2) + l_b*/(min K_c tb),
     with c = sqrt(lambda_max(P)/lambda_min(P)).
+
+    The gains are Lemma 1's gamma^{l_o}(s) = s/(l_K tb) of subsystem (11), Lemma 2's
+    gamma^sigma(s) = 2 c ||PB|| s/(eps tb) of the ESO error (14) with A, B of (15), and
+    Lemma 3's gamma^{E_2}(s) = max K_rho s/(min K_c tb), gamma^{l_b}(s) = s/(min K_c tb) of
+    (19), composed as in the proof of Theorem 1 (with ||E_3|| <= ||E_3_hat|| + ||E_2||).
+    Each bound is a/tb^2 + b/tb with a, b >= 0: decreasing in tb. The lemmas need
+    0 < tb < 1 (their V' <= -(1 - tb) ...); ``theta_bar = 1`` gives the limit tb -> 1, the
+    infimum over that range.
+
+    Raises
+    ------
+    ValueError
+        For ``theta_bar`` outside (0, 1].
     """
+    if not 0.0 < theta_bar <= 1.0:
+        raise ValueError(f"theta_bar = {theta_bar} must be in (0, 1) (or 1, the limit)")
     c = math.sqrt(ly["lambda_max"] / ly["lambda_min"])
     pb, eps, tb = ly["PB_norm"], ly["eps_lyap"], theta_bar
     kc_min, kr_max = min(k_c), max(k_rho)
@@ -291,21 +311,43 @@ def theorem1_bounds(
 
 
 def theorem1_check(
-    sc: Scenario, log: pd.DataFrame, theta_bar: float = 0.5, after: float = 30.0
+    sc: Scenario,
+    log: pd.DataFrame,
+    after: float | None = None,
+    theta_bars: tuple[float, ...] = THETA_BARS,
 ) -> dict:
     """Estimate sigma*, l_o*, l_b* from a proposed-controller log and compare the bounds.
 
-    sigma* = max ||(d sigma_u/dt, d sigma_q/dt)|| (finite differences of the true sigma),
-    l_o* = max ||(u_o - u_c, q_o - q_c)||, l_b* = max ||(d u_o/dt, d q_o/dt)||, all after
-    ``after`` seconds; lambda_min(K) at cruise (k_z = U/Delta is the smallest rate).
+    Everything comes from one interval, ``t >= after`` (default: the onset of the sudden
+    changes, ``disturbance.step_start``): the inputs' sizes, sigma* = max ||(d sigma_u/dt,
+    d sigma_q/dt)|| (the input of (14): finite differences of the true sigma of (12)),
+    l_o* = max ||(u_o - u_c, q_o - q_c)|| and l_b* = max ||(d u_o/dt, d q_o/dt)|| (the inputs
+    of (11) and (19)), and the observed max ||E_1||, ||E_2||, ||E_3||. The rates are
+    differences of the interval's own samples (one-sided at its first one), so nothing
+    before it leaks in. The interval holds the sudden changes with their onset and offset, the
+    causes of the errors it measures (an interval starting after the offset would hold the
+    errors' tails but not their cause), and starts when the initial catch-up transient is
+    down to its tail (on the paper scenario ||e|| has entered the 0.05 band before 20 s); that tail,
+    the KL terms alpha_i of Lemmas 1-3, is not covered by the bounds, and an error that peaks
+    at the interval's first sample (``observed_at_s``) is that tail.
+    lambda_min(K) at cruise (k_z = U/Delta is the smallest rate).
+
+    theta_bar is not a free choice: each bound decreases in theta_bar (see
+    :func:`theorem1_bounds`), and since the ultimate bound holds for every admissible
+    0 < theta_bar < 1, it holds for their infimum, the limit theta_bar -> 1. ``bounds`` and
+    ``margin`` are that limit; ``by_theta_bar`` gives the bounds and margins at
+    ``theta_bars`` (the paper leaves theta_bar open; the earlier check used 0.5).
     """
     g = sc.gains
+    after = sc.disturbance.step_start if after is None else after
     t = log["t"].to_numpy()
     dt = t[1] - t[0]
     m = t >= after
+    if m.sum() < 2:
+        raise ValueError(f"theorem1_check: fewer than two samples after {after} s")
 
     def rate(col):
-        return np.gradient(log[col].to_numpy(), dt)[m]
+        return np.gradient(log[col].to_numpy()[m], dt)
 
     sigma_star = float(np.hypot(rate("sigma_u"), rate("sigma_q")).max())
     lo_star = float(np.hypot((log.u_o - log.u_c)[m], (log.q_o - log.q_c)[m]).max())
@@ -315,28 +357,48 @@ def theorem1_check(
     # Theorem 1 for the proposed controller: the kinetic gains it acts with (effective_gains)
     eff = effective_gains(sc)
     k_c = (min(eff["u"], 1e300), min(eff["q"], 1e300))
-    b = theorem1_bounds(
-        ly, lam_K, k_c, (g.k1_u - k_c[0], g.k1_q - k_c[1]), sigma_star, lo_star, lb_star, theta_bar
-    )
+    k_rho = (g.k1_u - k_c[0], g.k1_q - k_c[1])
+
+    def bounds(tb):
+        return theorem1_bounds(ly, lam_K, k_c, k_rho, sigma_star, lo_star, lb_star, tb)
+
     e1 = error_norm(log.x_e, log.z_e, log.theta_e)[m]  # E_1 of Theorem 1 is Fig. 7's ||e||
-    e2 = np.sqrt(
+    e2 = np.sqrt(  # E_2 of (14)
         (log.u_hat - log.u) ** 2
         + (log.sigma_u_hat - log.sigma_u) ** 2
         + (log.q_hat - log.q) ** 2
         + (log.sigma_q_hat - log.sigma_q) ** 2
     )[m]
-    e3 = np.hypot(log.u - log.u_o, log.q - log.q_o)[m]
-    observed = {"E1": float(e1.max()), "E2": float(e2.max()), "E3": float(e3.max())}
+    e3 = np.hypot(log.u - log.u_o, log.q - log.q_o)[m]  # E_3 of (19)
+    errors = {"E1": np.asarray(e1), "E2": np.asarray(e2), "E3": np.asarray(e3)}
+    observed = {k: float(e.max()) for k, e in errors.items()}
+    observed_at = {k: float(t[m][np.argmax(e)]) for k, e in errors.items()}  # when it peaks
+    b = bounds(1.0)
+    table = []
+    for tb in theta_bars:
+        bt = bounds(tb)
+        table.append(
+            {"theta_bar": tb}
+            | {f"bound_{k}": v for k, v in bt.items()}
+            | {f"margin_{k}": v / observed[k] for k, v in bt.items()}
+        )
+    margin = {k: b[k] / observed[k] for k in b}
     return {
-        "theta_bar": theta_bar,
+        "theta_bar": 1.0,
+        "theta_bar_rule": "infimum over 0 < theta_bar < 1: the limit theta_bar -> 1",
         "after_s": after,
+        "first_sample_s": float(t[m][0]),
+        "until_s": float(t[-1]),
         "sigma_star": sigma_star,
         "lo_star": lo_star,
         "lb_star": lb_star,
         "lambda_min_K": lam_K,
         "bounds": b,
         "observed": observed,
-        "margin": {k: b[k] / observed[k] for k in b},
+        "observed_at_s": observed_at,
+        "margin": margin,
+        "smallest_margin_of": min(margin, key=margin.get),
+        "by_theta_bar": table,
     }
 
 

@@ -183,16 +183,25 @@ def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = No
         f"{_fmt(ratio_ct)}x the ESO law's median (measured in the {ct.measured_in} loop)",
     )
     if analysis is not None and "theorem1" in analysis:
+        # theorem1_check: bounds at theta_bar -> 1 (the infimum over 0 < theta_bar < 1), the
+        # inputs' sizes and the observed errors from one interval
         th = analysis["theorem1"]
         holds_all = all(th["observed"][k] <= th["bounds"][k] for k in th["bounds"])
-        margin = min(th["bounds"][k] / th["observed"][k] for k in th["bounds"])
+        margins = {k: th["bounds"][k] / th["observed"][k] for k in th["bounds"]}
+        worst = min(margins, key=margins.get)
+        since = th.get("after_s")
         add(
             "C11",
-            "holds if every observed ||E_i|| after 30 s is within its bound and the "
+            "holds if every observed ||E_i|| from "
+            + (f"{_fmt(since)} s" if since is not None else "the onset")
+            + " (the onset of the sudden changes) to the end is within its Theorem 1 "
+            "bound, taken at theta_bar -> 1 (the infimum over the admissible "
+            "0 < theta_bar < 1) with sigma*, l_o*, l_b* from the same interval, and the "
             "smallest margin (bound / observed) is < 100 (partly: within, but the bound "
             "is uninformative)",
-            FAILS if not holds_all else HOLDS if margin < 100 else PARTLY,
-            f"smallest margin {_fmt(margin)}",
+            FAILS if not holds_all else HOLDS if margins[worst] < 100 else PARTLY,
+            f"smallest margin {_fmt(margins[worst])} ({worst})"
+            + (f", sigma* {_fmt(th['sigma_star'])}" if "sigma_star" in th else ""),
         )
     if analysis is not None and "channels" in analysis:
         ch = analysis["channels"]

@@ -18,6 +18,8 @@ The choices and their ranges (each range brackets the scenario's value and says 
 * ``disturbance time constant``: the Gauss-Markov correlation time, 2 to 30 s;
 * ``disturbance band``: first-order (0) against band-limited (2 s);
 * ``sudden-change size``: the 20-30 s steps times 0, 0.5, 1, 2;
+* ``disturbance.step_ramp``: the sudden changes' raised-cosine onset and offset, from the hard
+  step (0) to 2 s;
 * ``governor.e_max``: 0.7 J (binds at cruise) to 1.5 J (the earlier value: never binds);
 * ``beta_dot filter``: 0.1 to 3 s, and the earlier dirty derivative of theta_c;
 * ``dt``: 5 to 20 ms;
@@ -49,6 +51,7 @@ CHOICES: list[tuple[str, list]] = [
     ("disturbance time constant (s)", [2.0, 10.0, 30.0]),
     ("disturbance band (s)", [0.0, 2.0]),
     ("sudden-change size x", [0.0, 0.5, 1.0, 2.0]),
+    ("disturbance.step_ramp", [0.0, 0.1, 0.5, 1.0, 2.0]),
     ("governor.e_max", [0.7, 0.85, 1.0, 1.5]),
     ("beta_dot filter (s)", [0.1, 0.3, 1.0, 3.0, "dirty 0.1"]),
     ("simulation.dt", [0.005, 0.01, 0.02]),

@@ -8,8 +8,17 @@ rate of Theorem 1 (sigma*) is a property of the process, not of the sampling per
 ``band = 0`` the process is the plain first-order one. The two-state linear system is sampled
 exactly (zero-order hold of nothing: the exact transition and the exact covariance of the noise
 over one period, Van Loan's method), from its stationary distribution, so the statistics are the
-same for any dt. A constant change is added in ``[step_start, step_end)`` (the paper's sudden
-changes during 20-30 s).
+same for any dt.
+
+The sudden changes (the paper's, during 20-30 s) are ``(step_u, step_w, step_q)`` times the
+envelope :func:`sudden_change_envelope`: zero outside ``[step_start, step_end)``, one inside,
+entered and left by a raised cosine of ``step_ramp`` seconds inside the window,
+``(1 - cos(pi s / step_ramp)) / 2`` at ``s`` seconds into the onset (and as far before the end
+in the offset). The envelope is C1 (its rate, at most ``pi / (2 step_ramp)``, is zero at both
+ends of each ramp), so the disturbance's rate is bounded as Assumption 2 asks and sigma* of
+Theorem 1 is a property of the disturbance, not of the sampling period. ``step_ramp = 0`` is
+the hard step of the earlier versions, sample for sample. The envelope is evaluated in closed
+form at every sample instant ``k dt`` and held over the period, like the random part.
 """
 
 from __future__ import annotations
@@ -20,7 +29,7 @@ from scipy.linalg import cholesky, expm, solve_continuous_lyapunov
 
 from study.model.scenario import Disturbance
 
-__all__ = ["disturbance_sequence", "shaping_filter"]
+__all__ = ["disturbance_sequence", "shaping_filter", "sudden_change_envelope"]
 
 
 def shaping_filter(
@@ -70,6 +79,22 @@ def _propagate(
     return out
 
 
+def sudden_change_envelope(t: np.ndarray, start: float, end: float, ramp: float) -> np.ndarray:
+    """The sudden changes' shape at the instants ``t``: 0 outside ``[start, end)``, 1 inside.
+
+    With ``ramp > 0`` (and ``2 ramp < end - start``) the onset over ``[start, start + ramp)`` is
+    ``(1 - cos(pi (t - start) / ramp)) / 2`` and the offset over ``[end - ramp, end)`` is
+    ``(1 - cos(pi (end - t) / ramp)) / 2``; ``ramp = 0`` is the indicator of ``[start, end)``.
+    """
+    t = np.asarray(t, dtype=float)
+    inside = (t >= start) & (t < end)
+    if ramp <= 0.0:
+        return inside.astype(float)
+    # the distance into the window from its nearer edge, capped at the ramp: the plateau is 1
+    s = np.clip(np.minimum(t - start, end - t), 0.0, ramp)
+    return np.where(inside, 0.5 * (1.0 - np.cos(np.pi * s / ramp)), 0.0)
+
+
 def disturbance_sequence(d: Disturbance, n_steps: int, dt: float) -> np.ndarray:
     """(n_steps, 3) array of (tau_du, tau_dw, tau_dq), held over each control period.
 
@@ -92,6 +117,6 @@ def disturbance_sequence(d: Disturbance, n_steps: int, dt: float) -> np.ndarray:
         normals = rng.standard_normal((n_steps, k))
         out[:, j] = s * _propagate(Ad, Ld, x0, normals, gain)
     t = np.arange(n_steps) * dt
-    window = (t >= d.step_start) & (t < d.step_end)
-    out[window] += (d.step_u, d.step_w, d.step_q)
+    env = sudden_change_envelope(t, d.step_start, d.step_end, d.step_ramp)
+    out += env[:, None] * np.array([d.step_u, d.step_w, d.step_q])  # 1.0 x step: exact
     return out

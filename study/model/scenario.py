@@ -122,7 +122,10 @@ class PathSpec:
 
 @dataclass(frozen=True)
 class Disturbance:
-    """Band-limited Gauss-Markov processes per channel plus sudden changes in a window."""
+    """Band-limited Gauss-Markov processes per channel plus sudden changes in a window.
+
+    The changes' shape is :func:`study.model.disturbance.sudden_change_envelope`.
+    """
 
     seed: int = _f("seed")
     tau_u: float = _f("positive", "s")  # Gauss-Markov correlation time, surge
@@ -137,6 +140,9 @@ class Disturbance:
     step_u: float = _f("finite", "N")  # added in the window
     step_w: float = _f("finite", "N")
     step_q: float = _f("finite", "N m")
+    # raised-cosine onset and offset of the sudden changes, inside the window (0: a hard step,
+    # the value of a file that does not give it)
+    step_ramp: float = _f("nonnegative", "s", 0.0)
 
 
 @dataclass(frozen=True)
@@ -594,6 +600,12 @@ def _validate(sc: Scenario, source: str) -> None:
         fail("bounds.speed_floor must be > 0 unless bounds.as_printed = true")
     if dist.step_end < dist.step_start:
         fail(f"disturbance.step_end = {dist.step_end} must be >= disturbance.step_start")
+    half = (dist.step_end - dist.step_start) / 2
+    if dist.step_ramp > 0 and not dist.step_ramp < half:
+        fail(
+            f"disturbance.step_ramp = {dist.step_ramp} must be < half the window "
+            f"(step_end - step_start) / 2 = {half:g} s, or 0 (a hard step)"
+        )
     for k in ("u", "w", "q"):
         if getattr(dist, f"tau_{k}") < sim.dt:
             fail(f"disturbance.tau_{k} = {getattr(dist, f'tau_{k}')} must be >= simulation.dt")

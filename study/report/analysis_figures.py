@@ -179,10 +179,13 @@ def format_analysis(a: Analysis, level: int = 2, wide: bool = False) -> str:
         prose(
             f"P of A'P + PA = -I: eigenvalues "
             f"{', '.join(fmt(v) for v in ly['P_eigenvalues'])}; ||PB|| = "
-            f"{fmt(ly['PB_norm'])}; residual {fmt(ly['residual'])}. From the simulation "
-            f"after {fmt(th['after_s'])} s: sigma* = {fmt(th['sigma_star'])}, l_o* = "
-            f"{fmt(th['lo_star'])}, l_b* = {fmt(th['lb_star'])}; theta_bar = "
-            f"{fmt(th['theta_bar'])}, lambda_min(K) = {fmt(th['lambda_min_K'])}.",
+            f"{fmt(ly['PB_norm'])}; residual {fmt(ly['residual'])}. From the simulation, "
+            f"from {fmt(th['after_s'])} s (the onset of the sudden changes) to "
+            f"{fmt(th['until_s'])} s, the inputs' sizes and the errors alike: sigma* = "
+            f"{fmt(th['sigma_star'])}, l_o* = {fmt(th['lo_star'])}, l_b* = "
+            f"{fmt(th['lb_star'])}; lambda_min(K) = {fmt(th['lambda_min_K'])}. Every bound "
+            "decreases in theta_bar, and the lemmas hold for any 0 < theta_bar < 1, so the "
+            "bounds below are the infimum, the limit theta_bar -> 1.",
             width,
         ),
         "",
@@ -192,15 +195,38 @@ def format_analysis(a: Analysis, level: int = 2, wide: bool = False) -> str:
                     "error": list(th["bounds"]),
                     "bound": list(th["bounds"].values()),
                     "observed max": list(th["observed"].values()),
+                    "at (s)": list(th["observed_at_s"].values()),
                     "margin (bound / observed)": list(th["margin"].values()),
                 }
             ),
             max_width=width,
         ),
         "",
-        f"The bounds {'hold' if min(th['margin'].values()) >= 1 else 'do NOT hold'}, with "
-        f"margins from {fmt(min(th['margin'].values()))} to "
-        f"{fmt(max(th['margin'].values()))}.",
+        prose(
+            f"The bounds {'hold' if min(th['margin'].values()) >= 1 else 'do NOT hold'}, "
+            f"with margins from {fmt(min(th['margin'].values()))} to "
+            f"{fmt(max(th['margin'].values()))}."
+            + "".join(
+                f" {k} peaks at the interval's first sample: the tail of the initial "
+                "transient (a KL term of Lemmas 1-3), which the ultimate bound does not cover."
+                for k, at in th["observed_at_s"].items()
+                if at == th["first_sample_s"]
+            ),
+            width,
+        ),
+        "",
+        prose(
+            "The margins against theta_bar (the paper leaves it open; the lemmas need "
+            "0 < theta_bar < 1, and 1 is the limit):",
+            width,
+        ),
+        "",
+        markdown_table(
+            pd.DataFrame(th["by_theta_bar"])[
+                ["theta_bar"] + [f"margin_{k}" for k in th["bounds"]]
+            ].rename(columns={f"margin_{k}": f"margin {k}" for k in th["bounds"]}),
+            max_width=width,
+        ),
         "",
         _h(level, "Pitch-gain sweep (proposed controller)"),
         markdown_table(a.sweep, max_width=width, full="--wide"),
