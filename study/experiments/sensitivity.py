@@ -30,6 +30,8 @@ The factors, with their ranges (each brackets the scenario's value and says why)
 * ``sudden-change size x``: the steps times -2 to 2 (negative: the opposite direction, nose-down
   and braking);
 * ``sudden-change start (s)``: the 10-s window moved from 15 s to 60 s;
+* ``disturbance.step_ramp``: the sudden changes' raised-cosine onset and offset, from the hard
+  step (0) to 2 s;
 * ``governor.e_max``: 0.7 J (binds at cruise) to 1.5 J (never binds);
 * ``beta_dot filter (s)`` (log scale): 0.1 to 3 s, and the dirty derivative of theta_c;
 * ``simulation.dt``: 5 to 20 ms;
@@ -163,6 +165,7 @@ FACTORS: tuple[Factor, ...] = (
         "sudden-change size x", -2.0, 2.0, _times("disturbance", ("step_u", "step_w", "step_q"))
     ),  # fmt: skip
     Factor("sudden-change start (s)", 15.0, 60.0, _start),
+    Factor("disturbance.step_ramp", 0.0, 2.0, _key("disturbance.step_ramp")),
     Factor("governor.e_max", 0.7, 1.5, _key("governor.e_max")),
     Factor("beta_dot filter (s)", 0.1, 3.0, _beta, log=True),
     Factor("theta_dot mode", 0.0, 1.0, _beta, values=(1.0, "dirty 0.1")),
