@@ -26,7 +26,9 @@ fixed step, not at all. ``scaling=True`` (the default) does two things:
   (:data:`_KAPPA_FLOOR`), which makes the coupling between rho and y of order one on ``g = 0``.
 
 For any positive D and s the equilibria are still exactly the KKT points, so the scaling
-changes the trajectory and the fast time to converge, not the answer.
+changes the trajectory and the fast time to converge, not the answer. The paper's network
+itself, D = I on the raw data, is the registry's ``pnn-paper`` (:mod:`solvers.pnn_paper`:
+the same :func:`field`, integrated by classic RK4).
 
 Two integrators of the same vector field (:func:`field`):
 

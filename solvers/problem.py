@@ -244,11 +244,14 @@ class Problem:
         full relative accuracy when J is small against its constant.
         """
         u_o, q_o = float(rho[0]), float(rho[1])
+        # products, not ** 2: a float power raises OverflowError on a huge finite point (a
+        # diverged integrator's), where the product gives inf like every other measure
+        du_c, du, dq_c, dq = u_o - self.u_c, u_o - self.u, q_o - self.q_c, q_o - self.q
         return 0.5 * (
-            self.lam1_u * (u_o - self.u_c) ** 2
-            + self.lam2_u * (u_o - self.u) ** 2
-            + self.lam1_q * (q_o - self.q_c) ** 2
-            + self.lam2_q * (q_o - self.q) ** 2
+            self.lam1_u * du_c * du_c
+            + self.lam2_u * du * du
+            + self.lam1_q * dq_c * dq_c
+            + self.lam2_q * dq * dq
         )
 
     def gradient(self, rho: np.ndarray) -> np.ndarray:

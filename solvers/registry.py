@@ -30,14 +30,17 @@ from solvers.check import verdict
 from solvers.errors import InvalidSettings, UnknownSolver
 from solvers.exact import ExactSolver
 from solvers.pnn import PNNReferenceSolver, PNNSolver
+from solvers.pnn_paper import PNNPaperSolver
 from solvers.problem import Problem, Solution, Status
 
 __all__ = [
     "DEFAULT_SOLVE_TIMEOUT",
     "SOLVER_NAMES",
     "CheckedSolver",
+    "SOLVER_LABELS",
     "available_solvers",
     "make_solver",
+    "solver_key",
     "register_solver",
     "solve",
     "unregister_solver",
@@ -80,7 +83,9 @@ def _explicit(**settings) -> Solver:
 _BUILTIN: dict[str, Callable[..., Solver]] = {
     "exact": ExactSolver,
     "explicit": _explicit,
+    # the project's preconditioned network (a redesign of (23)) and the paper's network itself
     "pnn": PNNSolver,
+    "pnn-paper": PNNPaperSolver,
     "pnn-reference": PNNReferenceSolver,
     "clarabel": _clarabel,
     "qoco": _qoco,
@@ -96,6 +101,11 @@ _BUILTIN: dict[str, Callable[..., Solver]] = {
 _USER: dict[str, Callable[..., Solver]] = {}
 
 SOLVER_NAMES: tuple[str, ...] = tuple(_BUILTIN)
+# What the two networks are, for every table whose rows are registry names (solver_key)
+SOLVER_LABELS: dict[str, str] = {
+    "pnn": "the project's preconditioned network (design: metric, multiplier gain, prescaling)",
+    "pnn-paper": "the paper's network (23) as printed (D = I on the raw data, RK4)",
+}
 # the in-loop variants whose answers depend on history: not in the default offline batches
 HISTORY_DEPENDENT: tuple[str, ...] = ("clarabel-reuse", "qoco-reuse")
 
@@ -125,6 +135,12 @@ def _installed(name: str) -> bool:
     import importlib.util
 
     return importlib.util.find_spec(module) is not None
+
+
+def solver_key(names) -> str:
+    """One line naming what the labelled solvers among ``names`` are ('' if none is)."""
+    shown = [n for n in SOLVER_LABELS if n in set(names)]
+    return "; ".join(f"{n}: {SOLVER_LABELS[n]}" for n in shown)
 
 
 def available_solvers() -> list[str]:
@@ -293,8 +309,8 @@ def make_solver(
         :data:`DEFAULT_SOLVE_TIMEOUT` for user solvers and ``pnn-reference``, none for the other
         built-ins (module docstring).
     **settings
-        Passed to the back-end (``step``, ``max_iter``, ``tol``, ``scaling`` for ``pnn``; solver
-        options for the conic ones).
+        Passed to the back-end (``step``, ``max_iter``, ``tol``, ``scaling`` for ``pnn``;
+        ``step``, ``max_iter``, ``tol`` for ``pnn-paper``; solver options for the conic ones).
 
     Raises
     ------

@@ -32,7 +32,10 @@ without an ``optimal`` answer. ``error``, ``inaccurate`` and ``max_iterations`` 
 problems are counted in every category (``unsolved_feasible``); only the well-posed share has a
 target, because the ``wide`` and ``degenerate`` categories hold problems that interior-point
 methods cannot be asked to solve (no Slater point, coefficients over 24 decades), where
-``inaccurate`` is the honest answer.
+``inaccurate`` is the honest answer. For :data:`REPRODUCTIONS` (``pnn-paper``, the paper's
+network as printed) the well-posed share is reported in the target column, not held to the
+target: what the paper's method leaves unsolved is a finding about it, not a defect of the
+toolkit; its other targets (no wrong ``optimal``, ...) hold as for every solver.
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ from solvers.problem import FIELDS, Problem, Status
 __all__ = [
     "CATEGORIES",
     "DEFAULT_COLUMNS",
+    "REPRODUCTIONS",
     "TARGETS",
     "UNSOLVED_MAX_SHARE",
     "WELL_POSED",
@@ -76,7 +80,7 @@ _DEGENERATE = (
 )
 BORDERLINE_RTOL = 1e-14
 # Solvers run on every instance; the others on the first N / SLOW_FRACTION (see run_verify).
-FAST_SOLVERS = ("exact", "explicit", "pnn")
+FAST_SOLVERS = ("exact", "explicit", "pnn", "pnn-paper")
 SLOW_FRACTION = 5
 _LD = np.longdouble
 # The well-posed categories and the share of their feasible problems a solver may leave
@@ -85,6 +89,11 @@ WELL_POSED = ("random", "badly_scaled")
 UNSOLVED_MAX_SHARE = 0.01
 # Counts whose target is zero for every solver.
 TARGETS = ("wrong_optimal", "false_infeasible", "crashes", "timeouts")
+# Reproductions of a published method as printed, not answers the project offers: their share
+# of unsolved well-posed problems is reported, not held to UNSOLVED_MAX_SHARE (the paper's
+# network running out of its period's fast time on stiff problems is the finding); every
+# target of TARGETS holds for them as for any solver.
+REPRODUCTIONS = ("pnn-paper",)
 
 
 def _random(rng: np.random.Generator, spread: float) -> list[float]:
@@ -468,16 +477,20 @@ def summary_table(
             "us_per_solve": 1e6 * r.seconds / max(len(st), 1),
         }
         missed = [k for k in TARGETS if row[k] > 0]
-        if share > UNSOLVED_MAX_SHARE:
+        reproduction = r.solver in REPRODUCTIONS and share > UNSOLVED_MAX_SHARE
+        if share > UNSOLVED_MAX_SHARE and not reproduction:
             missed.append("unsolved_well_posed")
         row["target"] = "met" if not missed else "NOT met: " + ", ".join(missed)
+        if reproduction and not missed:
+            row["target"] = f"met (a reproduction: unsolved {share:.1%} not a target)"
+
         rows.append(row)
     return pd.DataFrame(rows)
 
 
 def targets_met(table: pd.DataFrame) -> bool:
     """Whether every solver of a :func:`summary_table` meets every target (module docstring)."""
-    return bool((table["target"] == "met").all()) if len(table) else False
+    return bool(table["target"].str.startswith("met").all()) if len(table) else False
 
 
 @dataclass(frozen=True)
@@ -512,7 +525,7 @@ def targets_line(table: pd.DataFrame) -> str:
     return (
         f"target: 0 {', 0 '.join(TARGETS)} and at most {UNSOLVED_MAX_SHARE:.0%} of the feasible "
         f"well-posed problems ({', '.join(WELL_POSED)}) without an optimal answer, for every "
-        f"solver: {verdict}"
+        f"solver (the unsolved share reported only for {', '.join(REPRODUCTIONS)}): {verdict}"
     )
 
 

@@ -580,6 +580,7 @@ def _cmd_bench(args) -> int:
             full="--wide or --json",
         )
     )
+    _print_key(table["solver"])
     loop = None
     if not args.no_loop:
         from study.experiments.harness import closed_loop_benchmark
@@ -633,6 +634,15 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _print_key(names) -> None:
+    """What the networks among the rows ``names`` are (pnn, pnn-paper), one line."""
+    from solvers.registry import solver_key
+
+    key = solver_key(names)
+    if key:
+        print(key)
+
+
 def _load(tw: dict) -> str:
     b, a = tw.get("load_before"), tw.get("load_after")
     return "?" if b is None else f"{b:.2f} -> {a:.2f}"
@@ -678,6 +688,7 @@ def _cmd_verify(args) -> int:
     # every status count and every target's count, whatever the terminal's width
     cols = list(r.table.columns) if args.wide else list(DEFAULT_COLUMNS)
     print(markdown_table(r.table[cols]))
+    _print_key(r.table["solver"])
     print("\n" + targets_line(r.table))
     if args.json is not None:
         from study.files import write_text

@@ -45,8 +45,9 @@ def test_every_section_in_order(report):
 def test_the_first_screen_answers_the_question(report):
     lines = (report / "index.md").read_text().splitlines()
     first = lines[: lines.index("") + 1]
-    screen = "\n".join(lines[:25])
-    # the answer's numbers and the claims table fit in the first 25 lines
+    screen = "\n".join(lines[:26])
+    # the answer's numbers and the claims table fit in the first 26 lines (25 before the
+    # paper's network (23) got its own row beside the project's preconditioned one)
     assert "PNN" in screen and "faster than" in screen
     for cid in [f"C{i}:" for i in range(1, 13)]:
         assert cid in screen, cid
@@ -55,7 +56,7 @@ def test_the_first_screen_answers_the_question(report):
     )
     assert len(first) <= 3
     # no table on the first screen wider than 8 columns
-    for line in lines[:25]:
+    for line in lines[:26]:
         if line.startswith("|"):
             assert line.count("|") - 1 <= 8
 

@@ -8,8 +8,10 @@ one control period gives it (or to its tolerance), as the paper's running networ
 One step is three kernels, shared by the compiled and the Python loop:
 
 * :func:`pose`: the box (21) and the packed problem (22), with the infeasibility policy;
-* :func:`solve_compiled`: the exact oracle or the PNN on packed data (the Python loop puts any
-  registered solver here instead);
+* :func:`solve_compiled`: the exact oracle, the PNN (``pnn``, the project's preconditioned
+  network) or the paper's network (``pnn-paper``, :mod:`solvers.pnn_paper`) on packed data,
+  the very kernels their registry solvers call (the Python loop puts any other registered
+  solver here instead);
 * :func:`finish`: the project's check of the answer (:func:`solvers.check.check_kernel`)
   against the oracle on the same instance, and the step's :class:`GovernorStatus`.
 
@@ -38,6 +40,7 @@ from solvers.check import FEAS_RTOL, GAP_RTOL, check_kernel
 from solvers.exact import NO_SLATER, exact_kernel
 from solvers.pnn import cold_start
 from solvers.pnn import solve_packed as pnn_packed
+from solvers.pnn_paper import solve_packed as pnn_paper_packed
 from study.model.scenario import Bounds, Gains, GovernorSettings
 
 __all__ = [
@@ -86,8 +89,8 @@ _OPTIMAL, _RELAXED_VELOCITY, _RELAXED_ENERGY, _UNSOLVABLE, _BUDGET, _FALLBACK, _
 )
 
 # Solvers the compiled governor runs itself; every other name goes through the Python loop.
-SOLVER_CODES = {"exact": 0, "pnn": 1}
-PYTHON_SOLVER = 2
+SOLVER_CODES = {"exact": 0, "pnn": 1, "pnn-paper": 2}
+PYTHON_SOLVER = 3
 
 
 class BoundsParams(NamedTuple):
@@ -151,19 +154,22 @@ class GovernorParams(NamedTuple):
     k_q: float
     solver: int  # SOLVER_CODES, or PYTHON_SOLVER
     warm: bool
-    step: float  # PNN Euler step in fast time
-    budget: int  # PNN Euler steps a period: dt / epsilon / step
-    tol: float  # PNN residual tolerance
-    scaled: bool  # PNN variable-metric scaling
+    step: float  # the network's step in fast time (pnn: Euler; pnn-paper: RK4)
+    budget: int  # the network's steps a period: dt / epsilon / step
+    tol: float  # the network's residual tolerance
+    scaled: bool  # PNN variable-metric scaling (False for pnn-paper)
 
 
 def governor_params(
     s: GovernorSettings, g: Gains, m_u: float, m_q: float, dt: float, solver: str
 ) -> GovernorParams:
-    """The kernel record; the PNN's step, tolerance and scaling are the solver's defaults."""
+    """The kernel record; the network's step, tolerance and scaling are its solver's defaults
+    (``pnn-paper``'s for that solver, ``pnn``'s otherwise), its budget the fast time
+    ``dt / eps`` of one period."""
     from solvers.pnn import PNNSolver
+    from solvers.pnn_paper import PNNPaperSolver
 
-    pnn = PNNSolver()
+    pnn = PNNPaperSolver() if solver == "pnn-paper" else PNNSolver()
     budget = max(1, round(dt / s.epsilon / pnn.step))
     return GovernorParams(
         s.lam1_u,
@@ -245,10 +251,11 @@ def pose(gp: GovernorParams, box: Box, u: float, q: float, u_c: float, q_c: floa
 
 @numba.njit(cache=True)
 def solve_compiled(gp: GovernorParams, d: np.ndarray, warm: np.ndarray) -> tuple:
-    """The oracle or the PNN on packed data: ``(u_o, q_o, y, iterations, converged)``.
+    """The oracle or a network on packed data: ``(u_o, q_o, y, iterations, converged)``.
 
     ``warm = (r0, r1, y, valid)`` is the network's state from the previous period; it is used
-    when ``gp.warm`` and valid, else the network starts cold (clip(0), y = 0).
+    when ``gp.warm`` and valid, else the network starts cold (clip(0), y = 0). Either network
+    (``pnn``, ``pnn-paper``) gets ``gp.budget`` steps of ``gp.step``.
     """
     if gp.solver == 0:
         r0, r1, y, code, it = exact_kernel(d)
@@ -257,7 +264,10 @@ def solve_compiled(gp: GovernorParams, d: np.ndarray, warm: np.ndarray) -> tuple
         s0, s1, sy = warm[0], warm[1], warm[2]
     else:
         s0, s1, sy = cold_start(d)
-    r0, r1, y, it, res = pnn_packed(d, s0, s1, sy, gp.step, gp.budget, gp.tol, gp.scaled)
+    if gp.solver == 2:
+        r0, r1, y, it, res = pnn_paper_packed(d, s0, s1, sy, gp.step, gp.budget, gp.tol)
+    else:
+        r0, r1, y, it, res = pnn_packed(d, s0, s1, sy, gp.step, gp.budget, gp.tol, gp.scaled)
     return r0, r1, y, it, res <= gp.tol
 
 

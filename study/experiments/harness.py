@@ -46,6 +46,7 @@ __all__ = [
     "RESULT_DTYPES",
     "SGM_SHIFT_US",
     "TIME_LIMIT_S",
+    "WARM_SOLVERS",
     "capture",
     "closed_loop_benchmark",
     "eps_sweep",
@@ -63,6 +64,7 @@ def _settings(t: float, pnn_tol: float) -> dict:
     ecos = {"abstol": t, "reltol": t, "feastol": t}
     return {
         "pnn": {"tol": pnn_tol},
+        "pnn-paper": {"tol": pnn_tol},
         "clarabel": clarabel,
         "cvxpy-clarabel": clarabel,
         "cvxpy-ecos": ecos,
@@ -84,6 +86,7 @@ _CANDIDATES = (
     "exact",
     "explicit",
     "pnn",
+    "pnn-paper",
     "clarabel",
     "qoco",
     "ecosgen",
@@ -92,6 +95,8 @@ _CANDIDATES = (
     "cvxpy-scs",
 )
 HARNESS_SOLVERS = tuple(s for s in _CANDIDATES if s in available_solvers())
+# the networks, which take a warm start (the previous step's answer) as well as a cold one
+WARM_SOLVERS = ("pnn", "pnn-paper")
 
 RESULT_DTYPES = {
     "scenario": "string",
@@ -125,8 +130,9 @@ def offline(sc_name: str, fields: np.ndarray, solver: str, stride: int) -> pd.Da
     pandas.DataFrame
         One row per solve, columns and dtypes :data:`RESULT_DTYPES`: ``scenario``, ``solver``,
         ``profile`` (a key of :data:`PROFILES`), ``mode`` (``cold``, or ``warm`` from the
-        previous step's exact answer, PNN only), ``instance`` (the captured step), ``status``
-        (after the project's check) and ``raw_status`` (the back-end's), ``status_right``
+        previous step's exact answer, the networks of :data:`WARM_SOLVERS` only),
+        ``instance`` (the captured step), ``status`` (after the project's check) and
+        ``raw_status`` (the back-end's), ``status_right``
         (:func:`~study.experiments.scoring.status_right` against the exact oracle),
         ``success`` (:func:`~study.experiments.scoring.succeeded` at the profile's tolerance),
         ``rel_gap``, ``rel_violation``, ``iterations``, ``build_time_s``, ``solve_time_s``.
@@ -145,7 +151,7 @@ def offline(sc_name: str, fields: np.ndarray, solver: str, stride: int) -> pd.Da
         s = make_solver(solver, **spec["settings"].get(solver, {}))
         for p in list(probs.values())[:3]:  # compile / canonicalise outside the timing
             s.solve(p)
-        for mode in ("cold", "warm") if solver == "pnn" else ("cold",):
+        for mode in ("cold", "warm") if solver in WARM_SOLVERS else ("cold",):
             for k in picks:
                 p, ref = probs[k], refs[k]
                 w = prev.get(k)

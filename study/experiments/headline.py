@@ -26,7 +26,10 @@ __all__ = ["METHODS", "Headline", "measure"]
 
 # (label, controller, governor solver or MPC configuration)
 METHODS = (
-    ("PNN (the paper's governor)", "proposed", "pnn"),
+    # the project's redesign of (23) (metric, multiplier gain, prescaling: solvers.pnn) and
+    # the paper's network itself (D = I on the raw data, RK4: solvers.pnn_paper)
+    ("PNN, the project's preconditioned network (design)", "proposed", "pnn"),
+    ("the paper's network (23), D = I, RK4", "proposed", "pnn-paper"),
     ("exact oracle", "proposed", "exact"),
     # the conic solvers as a loop deploys them: one object, its data updated each period
     ("Clarabel, own API, object reused", "proposed", "clarabel-reuse"),
@@ -48,8 +51,9 @@ class Headline:
         configuration), ``p50_us``, ``p50_min_us``, ``p50_max_us``, ``p99_us``,
         ``p99_min_us``, ``p99_max_us`` (median, min and max over repeats of each repeat's
         :func:`~study.sim.timing.control_time_stats`), ``max_us``, ``max_rel_gap``,
-        ``input_excess``, ``final_norm``, ``x_pnn`` (p50 over the PNN's), ``fits_100Hz`` and
-        ``fits_1kHz`` (p99 within the period, within 1 ms).
+        ``input_excess``, ``final_norm``, ``periods`` and ``budget_periods`` (the governor's
+        periods, and those its network ended out of budget; NaN for the MPC), ``x_pnn`` (p50
+        over the PNN's), ``fits_100Hz`` and ``fits_1kHz`` (p99 within the period, within 1 ms).
     timing : dict
         :func:`~study.experiments.machine.timing_window`'s record: cpu, cores, loads, reliable.
     duration_s : float
@@ -85,6 +89,7 @@ def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3, methods=METHO
             else:
                 run_sc, kw = sc, {"solver": which}
             p50s, p99s, maxs, gap, summary = [], [], [], math.nan, None
+            periods = budget = math.nan
             for _ in range(repeat):
                 run = simulate(run_sc, controller, loop="python", **kw)
                 ct = control_time_stats(run.log)
@@ -94,6 +99,8 @@ def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3, methods=METHO
                 summary = summarise_run(run)
             if controller == "proposed":
                 gap = summary.governor.gap_max
+                periods = len(run.log)
+                budget = summary.governor.status_counts.get("budget", 0)
             exc = max(
                 summary.input_violations.u.all.largest,
                 summary.input_violations.q.all.largest,
@@ -113,6 +120,8 @@ def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3, methods=METHO
                     "max_rel_gap": gap,
                     "input_excess": exc,
                     "final_norm": summary.tracking.final_norm,
+                    "periods": periods,
+                    "budget_periods": budget,
                 }
             )
     table = pd.DataFrame(rows)

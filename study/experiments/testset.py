@@ -33,8 +33,8 @@ from study.experiments.scoring import SGM_SHIFT_US, TIME_LIMIT_S, shifted_geomea
 
 __all__ = ["DEFAULT_SOLVERS", "TestSet", "TestsetRun", "export", "run"]
 
-DEFAULT_SOLVERS = ["exact", "explicit", "pnn", "clarabel", "qoco", "ecosgen"]
-_WARM = {"pnn"}
+DEFAULT_SOLVERS = ["exact", "explicit", "pnn", "pnn-paper", "clarabel", "qoco", "ecosgen"]
+_WARM = {"pnn", "pnn-paper"}
 
 
 @dataclass(frozen=True)

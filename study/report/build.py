@@ -29,7 +29,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from solvers.registry import HISTORY_DEPENDENT
+from solvers.registry import HISTORY_DEPENDENT, solver_key
 from solvers.verify import VerifyResult
 from study.experiments.campaign import CampaignResult
 from study.experiments.claims import Claim, evaluate_claims
@@ -685,8 +685,23 @@ def _timing(d: ReportData):
     return h, tw, bool(tw["reliable"]), h[h.which == "pnn"].iloc[0]
 
 
+def _paper_network(h: pd.DataFrame, solve: float | None) -> str:
+    """The paper's network (23) itself, in the loop and offline: one clause of the answer."""
+    r = h[h.which == "pnn-paper"]
+    if not len(r):
+        return ""
+    r = r.iloc[0]
+    from solvers.pnn_paper import STEP
+
+    return (
+        f"; the paper's network (23) itself (D = I on the raw data, RK4 at h = {STEP:g}) takes "
+        f"{fmt(solve)} us a problem, ends {int(r.budget_periods)} of {int(r.periods)} loop "
+        f"periods out of budget and its answers are within {fmt(r.max_rel_gap)}"
+    )
+
+
 def _first_screen(d: ReportData) -> list[str]:
-    """Title, the answer in one paragraph, the methods' table and the claims: 25 lines."""
+    """Title, the answer in one paragraph, the methods' table and the claims: 26 lines."""
     h, tw, reliable, pnn = _timing(d)
     ts = d.testset_run.results
     ts = ts[(ts.profile == "default") & (ts["mode"] == "cold")].set_index("solver")
@@ -712,7 +727,7 @@ def _first_screen(d: ReportData) -> list[str]:
         return f"{fmt(q)}x faster than {label}" if q >= 1 else f"{fmt(1 / q)}x {label}'s time"
 
     rows = []
-    for which in ("pnn", "exact", "clarabel-reuse", "ecosgen", "realtime"):
+    for which in ("pnn", "pnn-paper", "exact", "clarabel-reuse", "ecosgen", "realtime"):
         r = h[h.which == which]
         if not len(r):
             continue
@@ -744,11 +759,13 @@ def _first_screen(d: ReportData) -> list[str]:
     return [
         "# What is a neural-network governor worth? AUV path following under constraints",
         "The question of Peng, Wang and Han (2019), tested in the 10 ms loop of the paper "
-        f"scenario: the PNN governor solves a period's problem in {fmt(solve_pnn)} us (p50 "
+        "scenario: the PNN governor (the project's preconditioned network, a redesign of the "
+        f"paper's (23)) solves a period's problem in {fmt(solve_pnn)} us (p50 "
         f"over the test set; a whole control period takes {fmt(pnn.p50_us)} us, p99 "
         f"{fmt(pnn.p99_us)} us, in the Python loop), its answers within "
         f"{fmt(pnn.max_rel_gap)} of the certified optimum: "
         + ", ".join(comparisons)
+        + _paper_network(h, solve_us("pnn-paper"))
         + "; solve times are the solvers' own on the same instances, loop times every "
         f"method's whole period measured the same way in one run on {tw['cpu']} "
         f"({tw['cores']} cores, load {fmt(tw['load_before'])} -> {fmt(tw['load_after'])}"
@@ -827,6 +844,7 @@ def _section_timing(d: ReportData) -> list[str]:
                     "max_us",
                     "input_excess",
                     "final_norm",
+                    "budget_periods",
                 ]
             ]
         ),
@@ -1012,7 +1030,8 @@ def _section_solvers(d: ReportData) -> list[str]:
         "",
         "Median time of each solver's own build and solve over 600 instances (100 per "
         "active-set case, infeasible and badly scaled ones included); x_pnn is the "
-        "PNN's median over this solver's, from the same run.",
+        "PNN's median over this solver's, from the same run."
+        + "".join(f" {k}." for k in [solver_key(b["solver"])] if k),
         "",
         markdown_table(
             b[

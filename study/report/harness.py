@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from solvers.registry import solver_key
 from study.experiments.compare import Comparison
 from study.experiments.harness import offline_table
 from study.experiments.scoring import SGM_SHIFT_US, SUCCESS_DEFINITION, TIME_LIMIT_S
@@ -84,6 +85,7 @@ def render_summary(
         f"{len(results)} offline solves over {n_sc} scenario{'s' if n_sc != 1 else ''}; the "
         f"control period is {dt * 1e3:g} ms.",
         "",
+        *([key, ""] if (key := solver_key(results["solver"].unique())) else []),
         f"{h}# Offline, default profile (tolerance 1e-6)",
         markdown_table(narrow, max_width=width, full="results.csv"),
         "",

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from solvers.registry import solver_key
 from study.experiments.scoring import SGM_SHIFT_US, SUCCESS_DEFINITION, TIME_LIMIT_S
 from study.experiments.testset import TestSet, TestsetRun
 from study.files import write_csv, write_text
@@ -88,5 +89,6 @@ def render_run(r: TestsetRun, shown: str | Path, width: int | None = None, level
                 max_width=width,
                 full="--json",
             ),
+            *(["", key] if (key := solver_key(r.results.solver)) else []),
         ]
     )

@@ -1,11 +1,11 @@
 """The closed loop: compiled for the built-in controllers, in Python for everything else.
 
 :func:`simulate` runs a scenario with a controller and returns a :class:`Run`. With a built-in
-controller (``proposed``, ``eso``, ``pi``) and a compiled governor solver (``exact``, ``pnn``)
-the whole loop runs compiled (:func:`study.sim.loop.run_compiled`). Any other solver (cvxpy,
-Clarabel, QOCO, a registered one), the MPC, a user's controller, vehicle or path runs the Python
-loop, which calls the same step kernels one by one with the Python part in between. Both give
-the same log (a test holds them to 1e-9).
+controller (``proposed``, ``eso``, ``pi``) and a compiled governor solver (``exact``, ``pnn``,
+``pnn-paper``) the whole loop runs compiled (:func:`study.sim.loop.run_compiled`). Any other
+solver (cvxpy, Clarabel, QOCO, a registered one), the MPC, a user's controller, vehicle or path
+runs the Python loop, which calls the same step kernels one by one with the Python part in
+between. Both give the same log (a test holds them to 1e-9).
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ __all__ = [
 
 LOG_COLUMNS = (*lp.LOG_COLUMNS, "governor_status")
 # the governor solvers with compiled kernels (the rest run in Python)
-COMPILED_SOLVERS = ("exact", "pnn")
+COMPILED_SOLVERS = ("exact", "pnn", "pnn-paper")
 _CHUNK = 2000  # compiled steps between progress reports
 
 
