@@ -58,7 +58,7 @@ def test_the_first_screen_answers_the_question(report):
     # no table on the first screen wider than 8 columns
     for line in lines[:26]:
         if line.startswith("|"):
-            assert line.count("|") - 1 <= 8
+            assert len(re.findall(r"(?<!\\)\|", line)) - 1 <= 8  # escaped pipes are text
 
 
 def test_every_link_resolves(report):
