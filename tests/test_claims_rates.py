@@ -68,6 +68,13 @@ def test_summary_eso_relative_to_variation_by_hand(monkeypatch):
 
 
 # -- the rate rule ---------------------------------------------------------------------------
+def test_cell_verdict_on_the_rates_themselves():
+    assert cl.cell_verdict(18, 0, 20) == cl.HOLDS  # 0.9 on the edge
+    assert cl.cell_verdict(17, 1, 20) == cl.PARTLY
+    assert cl.cell_verdict(5, 5, 20) == cl.FAILS  # 0.5 on the edge
+    assert cl.cell_verdict(6, 5, 20) == cl.DEPENDS
+
+
 def test_rate_verdict_by_the_wilson_interval():
     z = 1.959964
     # 100 of 100: lower end n / (n + z^2) = 0.9631 >= 0.9: holds
@@ -79,6 +86,12 @@ def test_rate_verdict_by_the_wilson_interval():
     assert cl.rate_verdict(0, 0, 100) == cl.FAILS
     # 30 hold + 30 partly of 100: the holds-or-partly interval straddles 0.5: depends
     assert cl.rate_verdict(30, 30, 100) == cl.DEPENDS
+    # 1 hold + 99 partly: at least in part on every seed, rarely whole: partly, not depends
+    assert cl.rate_verdict(1, 99, 100) == cl.PARTLY
+    # 93 hold + 7 partly: the hold interval [0.86, 0.97] is short of 0.9; partly
+    assert cl.wilson(93, 100)[0] < 0.9 and cl.rate_verdict(93, 7, 100) == cl.PARTLY
+    # 85 hold + 5 partly + 10 fail: neither interval reaches 0.9 nor falls to 0.5: depends
+    assert cl.rate_verdict(85, 5, 100) == cl.DEPENDS
     assert cl.rate_verdict(0, 0, 0) == cl.DEPENDS
 
 
@@ -147,18 +160,18 @@ def test_bisection_locates_a_known_flip_to_the_precision():
         return {"C1": [20, 0, 20] if v < flip else [0, 0, 20]}
 
     grid = [0.0, 2.5, 5.0, 7.5, 10.0]
-    verdicts = {"fake": {v: {"C1": cl.rate_verdict(*counts(v)["C1"])} for v in grid}}
+    verdicts = {"fake": {v: {"C1": cl.cell_verdict(*counts(v)["C1"])} for v in grid}}
     seen = []
 
     def run(points):
         seen.extend(v for _, v in points)
         return [counts(v) for _, v in points], []
 
-    # 20 of 20 is "depends" (lower end 0.84) and 0 of 20 "fails": the flip is between them
+    # a cell of 20 of 20 holds (on its rate), 0 of 20 fails: the flip is between them
     brackets, cells, _ = locate_flips([f], verdicts, run, precision=0.05)
     assert len(brackets) == 1
     _, cid, lo, hi, v_lo, v_hi = brackets[0]
-    assert cid == "C1" and (v_lo, v_hi) == ("depends", "fails")
+    assert cid == "C1" and (v_lo, v_hi) == ("holds", "fails")
     assert hi - lo <= 0.05 and lo <= flip / 10 <= hi
     # from a 0.25-wide bracket to <= 0.05: three halvings, one cell each
     assert cells == 3 == len(seen)

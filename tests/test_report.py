@@ -52,7 +52,9 @@ def test_the_first_screen_answers_the_question(report):
     for cid in [f"C{i}:" for i in range(1, 12)]:  # the paper's claims; checks are in section 3
         assert cid in screen, cid
     verdicts = re.findall(r"\| C\d+: [^|]+\| (\w+)", screen)
-    assert len(verdicts) == 11 and all(v in ("holds", "depends", "fails") for v in verdicts)
+    assert len(verdicts) == 11 and all(
+        v in ("holds", "partly", "depends", "fails") for v in verdicts
+    )
     assert "disturbance seeds" in screen  # the verdicts are rates over seeds, and say so
     assert len(first) <= 3
     # no table on the first screen wider than 8 columns

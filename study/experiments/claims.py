@@ -18,9 +18,10 @@ paper's gain guideline (constants of the scenario).
 **Rates.** :func:`claim_rates` turns the verdicts of many draws into a :class:`ClaimRate` per
 claim: the counts, the hold rate with its Wilson 95 % interval, the verdict of the scenario's
 own seed, and a verdict on the rate (:data:`RATE_RULE`): ``holds`` if the interval's lower
-end is >= 0.9, ``fails`` if the upper end of the interval of (holds + partly) is <= 0.5, and
-``depends`` otherwise. ``auv-study claims`` (:func:`study.experiments.claimrun.run_claims`)
-runs the draws as a campaign; campaigns evaluate the same rules per draw.
+end is >= 0.9, ``partly`` if that of (holds + partly) is, ``fails`` if the upper end of the
+interval of (holds + partly) is <= 0.5, and ``depends`` otherwise. ``auv-study claims``
+(:func:`study.experiments.claimrun.run_claims`) runs the draws as a campaign; campaigns
+evaluate the same rules per draw.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from study.sim.summary import RunSummary
 
 __all__ = [
     "CHECK_WHY",
+    "CELL_RULE",
     "CLAIM_TEXTS",
     "DEPENDS",
     "FAILS",
@@ -46,6 +48,7 @@ __all__ = [
     "ClaimRate",
     "Kind",
     "claim_analysis",
+    "cell_verdict",
     "claim_rates",
     "draw_claims",
     "evaluate_claims",
@@ -60,8 +63,14 @@ HOLDS, PARTLY, FAILS, DEPENDS = "holds", "partly", "fails", "depends"
 RATE_HOLDS_LOW, RATE_FAILS_HIGH = 0.9, 0.5
 RATE_RULE = (
     f"holds if the Wilson 95 % interval of the hold rate starts at >= {RATE_HOLDS_LOW:g}; "
-    f"fails if that of the rate of holds or partly ends at <= {RATE_FAILS_HIGH:g}; "
-    "otherwise depends"
+    f"partly if that of the rate of holds or partly does; fails if the latter ends at <= "
+    f"{RATE_FAILS_HIGH:g}; otherwise depends"
+)
+# A sensitivity cell has 10-20 seeds, too few for the interval rule to say "holds" (20 of 20
+# gives a lower end of 0.84; it takes 35 of 35): a cell is judged on its rates themselves.
+CELL_RULE = (
+    f"holds if the hold rate is >= {RATE_HOLDS_LOW:g}; partly if the rate of holds or partly "
+    f"is; fails if that rate is <= {RATE_FAILS_HIGH:g}; otherwise depends"
 )
 
 
@@ -371,7 +380,24 @@ def rate_verdict(holds: int, partly: int, n: int) -> str:
         return DEPENDS
     if wilson(holds, n)[0] >= RATE_HOLDS_LOW:
         return HOLDS
-    if wilson(holds + partly, n)[1] <= RATE_FAILS_HIGH:
+    lo, hi = wilson(holds + partly, n)
+    if lo >= RATE_HOLDS_LOW:
+        return PARTLY
+    if hi <= RATE_FAILS_HIGH:
+        return FAILS
+    return DEPENDS
+
+
+def cell_verdict(holds: int, partly: int, n: int) -> str:
+    """The verdict on a sensitivity cell's rates by :data:`CELL_RULE`."""
+    if n == 0:
+        return DEPENDS
+    if holds / n >= RATE_HOLDS_LOW:
+        return HOLDS
+    either = (holds + partly) / n
+    if either >= RATE_HOLDS_LOW:
+        return PARTLY
+    if either <= RATE_FAILS_HIGH:
         return FAILS
     return DEPENDS
 

@@ -6,7 +6,8 @@ evaluated value is a *cell*: the proposed, ESO-based and PI controllers run on t
 ``seeds`` disturbance seeds (the scenario's own and the next ones: common random numbers, so
 that two cells differ by the factor, not by the noise), every claim is decided per seed by
 :func:`study.experiments.claims.evaluate_claims`, and the cell's verdict is the verdict on the
-rate (:data:`study.experiments.claims.RATE_RULE`).
+rates (:data:`study.experiments.claims.CELL_RULE`: with 10-20 seeds a cell is judged on its
+rates themselves, the interval is reported beside them).
 
 **Flip points.** A scalar factor is first evaluated on a grid (its ends, the scenario's value,
 and points between); where two neighbouring cells give a claim different verdicts, the
@@ -47,6 +48,7 @@ The factors, with their ranges (each brackets the scenario's value and says why)
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from collections.abc import Callable
@@ -55,7 +57,8 @@ from typing import Any
 
 import pandas as pd
 
-from study.experiments.claims import rate_verdict, wilson
+from study.experiments.claims import cell_verdict as rate_verdict
+from study.experiments.claims import wilson
 from study.model.scenario import Scenario
 
 __all__ = [
@@ -202,6 +205,13 @@ def _own_value(sc: Scenario, f: Factor) -> float | None:
     return v if min(f.low, f.high) <= v <= max(f.low, f.high) else None
 
 
+def _is_own(sc: Scenario, f: Factor, v: Any) -> bool:
+    own = _own_value(sc, f)
+    if own is None or isinstance(v, str) or isinstance(own, str):
+        return v == own
+    return abs(f.to_unit(v) - f.to_unit(own)) <= 1e-9  # the grid's rounding of the own value
+
+
 def _grid(sc: Scenario, f: Factor, quick: bool, points: int = 5) -> list:
     if f.values:
         return list(f.values)
@@ -304,6 +314,25 @@ def _rows(f: Factor, value, own, stage: str, counts: dict) -> list[dict]:
     return rows
 
 
+@contextlib.contextmanager
+def _local_client(workers: int | None):
+    """A Dask client on a LocalCluster of ``workers`` processes (at most 4 by default)."""
+    from dask.distributed import Client, LocalCluster
+
+    n = workers or min(os.cpu_count() or 1, 4)
+    with (
+        LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=40,
+        ) as cluster,  # fmt: skip
+        Client(cluster) as client,
+    ):
+        yield client
+
+
 def _verdicts(counts: dict) -> dict[str, str]:
     return {cid: rate_verdict(*c) for cid, c in counts.items() if cid != "errors"}
 
@@ -376,24 +405,12 @@ def run_sensitivity(
     scenario's value), then bisect every flip, on a Dask LocalCluster."""
     if grid_points < 2:
         raise ValueError("grid_points must be >= 2")
-    from dask.distributed import Client, LocalCluster
-
     if quick:
         sc = sc.with_overrides({"simulation.duration": 40.0})
     seed_list = [sc.disturbance.seed + i for i in range(seeds)]
-    n = workers or min(os.cpu_count() or 1, 4)
     rows: list[dict] = []
     cells = 0
-    with (
-        LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=40,
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+    with _local_client(workers) as client:
         scattered = client.scatter(sc, broadcast=True)
 
         def run(points: list[tuple[Factor, Any]]) -> list[dict]:
@@ -417,7 +434,7 @@ def run_sensitivity(
         cells += len(plan)
         verdicts: dict[str, dict[Any, dict[str, str]]] = {}
         for (f, v), counts in zip(plan, results, strict=True):
-            own = v == _own_value(sc, f)
+            own = _is_own(sc, f, v)
             rows += _rows(f, v, own, "grid", counts)
             verdicts.setdefault(f.name, {})[v] = _verdicts(counts)
         brackets, more, extra = locate_flips(
@@ -523,19 +540,7 @@ def run_c5_map(sc: Scenario, seeds: int = 10, workers: int | None = None, client
     if client is not None:
         results = go(client)
     else:
-        from dask.distributed import Client, LocalCluster
-
-        n = workers or min(os.cpu_count() or 1, 4)
-        with (
-            LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                silence_logs=40,
-            ) as cluster,  # fmt: skip
-            Client(cluster) as cl,
-        ):
+        with _local_client(workers) as cl:
             results = go(cl)
     rows = []
     for (labels, _), counts in zip(plan, results, strict=True):

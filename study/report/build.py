@@ -523,8 +523,8 @@ def _cross_validation(work: Path, sets: dict, quick: bool) -> Comparison:
     from study.experiments.harness import HARNESS_SOLVERS
     from study.model.scenario import load_scenario
 
-    # two scenarios keep the report under 10 minutes; `auv-study compare` runs them all
-    names = ["paper"] if quick else ["paper", "tight-energy"]
+    # one scenario keeps the report under 10 minutes; `auv-study compare` runs them all
+    names = ["paper"]
     scen = [load_scenario(n, sets) for n in names]
     result = run_compare(work / "compare", scen, list(HARNESS_SOLVERS), quick, True)
     write_comparison(work / "compare", result, level=3)
@@ -536,7 +536,7 @@ def _campaigns(work: Path, quick: bool) -> dict[str, CampaignResult]:
 
     camps = {}
     for name, runs_n in (
-        ("paper-mc", 8 if quick else 1000),
+        ("paper-mc", 8 if quick else 500),  # the spec's 1000 with `auv-study campaign`
         ("paths-and-bounds", 6 if quick else 300),
     ):
         spec = load_spec(name, runs=runs_n)
@@ -828,9 +828,13 @@ def _claims_sentence(d: ReportData) -> str:
     """How the paper's claims fare over the seeds, in one sentence from the rates."""
     cr = d.claim_rates
     rates = [r for r in cr.rates if r.kind is Kind.CLAIM]
-    n = {v: [r.id for r in rates if r.verdict == v] for v in ("holds", "depends", "fails")}
+    n = {
+        v: [r.id for r in rates if r.verdict == v] for v in ("holds", "partly", "depends", "fails")
+    }
     parts = [
         f"{len(n['holds'])} hold",
+        f"{len(n['partly'])} hold partly on nearly every seed"
+        + (f" ({', '.join(n['partly'])})" if n["partly"] else ""),
         f"{len(n['depends'])} depend on the seed"
         + (f" ({', '.join(n['depends'])})" if n["depends"] else ""),
         f"{len(n['fails'])} fail" + (f" ({', '.join(n['fails'])})" if n["fails"] else ""),
@@ -971,8 +975,9 @@ def _section_setup(d: ReportData) -> list[str]:
         "[claims.csv](claims.csv)). Over "
         f"{d.claim_rates.seeds} seeds ([claims/claims.md](claims/claims.md), "
         "[claims/claims.json](claims/claims.json)) a claim holds if the Wilson 95 % interval "
-        f"of its hold rate starts at 0.9 or above, fails if that of its rate of holds or "
-        "partly ends at 0.5 or below, and otherwise depends on the seed.",
+        "of its hold rate starts at 0.9 or above, holds partly if that of its rate of holds "
+        "or partly does, fails if the latter ends at 0.5 or below, and otherwise depends on "
+        "the seed.",
         "",
         markdown_table(
             pd.DataFrame(

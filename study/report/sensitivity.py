@@ -14,14 +14,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from study.experiments.claims import RATE_RULE
+from study.experiments.claims import CELL_RULE
 from study.experiments.sensitivity import FLIP_PRECISION, Sensitivity
 from study.files import write_csv, write_text
 from study.report.tables import fmt, markdown_table
 
 __all__ = ["c5_table", "claim_grid", "flip_points", "render", "render_body", "write_sensitivity"]
 
-_LETTER = {"holds": "H", "depends": "D", "fails": "F"}
+_LETTER = {"holds": "H", "partly": "P", "depends": "D", "fails": "F"}
 
 
 def _v(x) -> str:
@@ -103,9 +103,11 @@ def render_body(s: Sensitivity) -> str:
         f"{s.cells} cells, each the proposed, ESO-based and PI controllers on the same "
         f"{s.seeds} disturbance seeds"
         + (" for 40 s (--quick)" if s.quick else "")
-        + f". A cell's verdict is decided on the rate: {RATE_RULE}. Each factor is run on a "
+        + f". A cell's verdict is decided on its rates: {CELL_RULE} (with this few seeds the "
+        "interval rule of the claims could never say holds). Each factor is run on a "
         f"grid over its range; {located}. A cell of the first table shows the verdict at the "
-        "scenario's own value (H holds, D depends, F fails) and, after ↯, where it flips and "
+        "scenario's own value (H holds, P partly, D depends, F fails) and, after ↯, where it "
+        "flips and "
         "to what; sensitivity.csv has every cell's counts and interval.",
         "",
         markdown_table(claim_grid(s)),
