@@ -18,6 +18,7 @@ from solvers import SolverPackageError, __version__, available_solvers
 from study.errors import StudyError
 
 EXIT_USAGE = 2
+EXIT_DIVERGED = 3  # simulate: the run diverged (its log and summary are written up to there)
 
 _DESCRIPTION = """\
 Constrained path following of an underactuated AUV in the vertical plane (Peng, Wang, Han 2019):
@@ -477,6 +478,13 @@ def _cmd_simulate(args) -> int:
         f"{vi.u.all.largest:.3g} N, tau_q {vi.q.all.largest:.3g} N m "
         f"-> {out}"
     )
+    if run.diverged_at_s is not None:
+        print(
+            f"auv-study simulate: the run diverged at {run.diverged_at_s:g} s (the state left "
+            f"the finite range); written up to there -> {out}",
+            file=sys.stderr,
+        )
+        return EXIT_DIVERGED
     return 0
 
 

@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from study.cli import main
+from study.errors import StudyError
 from study.experiments import claims as cl
 from study.experiments.sensitivity import Factor, locate_flips
 from study.sim import metrics
@@ -222,3 +223,40 @@ def test_claims_bad_input_is_one_line_exit_2(tmp_path, capsys, extra, needle):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) >= 1 and needle in err[-1]
     assert not (tmp_path / "o").exists()  # before any work
+
+
+# -- messages --------------------------------------------------------------------------------
+def test_a_controller_returning_a_float_is_one_line(tmp_path, capsys):
+    """A user controller whose step() returns one number: a StudyError naming it, exit 2."""
+    from study.model.scenario import load_scenario
+    from study.registry import CONTROLLERS, register_controller
+    from study.sim.simulate import simulate
+
+    class OneNumber:
+        def reset(self, setup):
+            pass
+
+        def step(self, m):
+            return 1.0
+
+    register_controller("one-number", OneNumber, replace=True)
+    try:
+        sc = load_scenario("paper", {"simulation.duration": 1.0})
+        with pytest.raises(StudyError) as info:
+            simulate(sc, "one-number")
+        assert "OneNumber" in str(info.value) and "returned 1.0 (float)" in str(info.value)
+    finally:
+        CONTROLLERS.unregister("one-number")
+
+
+def test_a_diverged_simulate_exits_3(tmp_path, capsys):
+    # a proportional pitch gain of 1e5 at 50 Hz: the sampled loop is unstable (its discrete
+    # pole lies far outside the unit circle), the state leaves the finite range in periods
+    out = tmp_path / "run"
+    args = ["simulate", "--scenario", "paper", "--controller", "pi", "--out", str(out)]
+    args += ["--set", "simulation.duration=20", "--set", "simulation.dt=0.02"]
+    assert main([*args, "--set", "gains.kp_q=1e5"]) == 3
+    err = capsys.readouterr().err
+    assert "diverged at" in err and (out / "summary.json").exists()
+    assert main([*args, "--set", "gains.kp_q=33.32"]) == 0  # the paper's gain: no divergence
+    assert "diverged" not in capsys.readouterr().err

@@ -263,8 +263,15 @@ class _UserControl:
         m = _measurement(P, X, s, k, cmd)
         out = self.c.step(m)
         if not isinstance(out, ControlOutput):
-            tau_u, tau_q = out
-            out = ControlOutput(float(tau_u), float(tau_q))
+            try:
+                tau_u, tau_q = out
+                out = ControlOutput(float(tau_u), float(tau_q))
+            except (TypeError, ValueError):
+                raise StudyError(
+                    f"controller {type(self.c).__name__}: step() returned {out!r} "
+                    f"({type(out).__name__}); it must return a ControlOutput or a pair "
+                    "(tau_u, tau_q)"
+                ) from None
         self.chi_rate = out.chi_rate
         code = self._codes.get(out.status)
         if code is None:
