@@ -99,14 +99,15 @@ def actuator_realism(tau: np.ndarray, lo: np.ndarray, hi: np.ndarray, dt: float)
 def settle_time(t: np.ndarray, norm: np.ndarray, before: float, hold: float = SETTLE_HOLD_S):
     """The first time ``t0 < before`` from which ``norm <= BAND`` holds for ``hold`` seconds
     (None if there is none): the transient's settling time, blind to what follows ``before``."""
-    inside = norm <= BAND
+    inside = (norm <= BAND).astype(np.int64)
     dt = float(t[1] - t[0]) if t.size > 1 else 1.0
     k = max(1, int(round(hold / dt)))
-    # run lengths of consecutive inside samples, read backwards
-    run = np.zeros(t.size + 1, dtype=np.int64)
-    for i in range(t.size - 1, -1, -1):
-        run[i] = run[i + 1] + 1 if inside[i] else 0
-    ok = np.nonzero((run[:-1] >= k) & (t < before))[0]
+    if t.size < k:
+        return None
+    # a window of k samples starting at i lies inside when its count of inside samples is k
+    c = np.concatenate(([0], np.cumsum(inside)))
+    full = (c[k:] - c[:-k]) == k
+    ok = np.nonzero(full & (t[: full.size] < before))[0]
     return float(t[ok[0]]) if ok.size else None
 
 
@@ -162,7 +163,7 @@ def summarise_run(run) -> RunSummary:
     sc = run.scenario
     allcols = run.columns
     finite = np.isfinite(allcols["x"])
-    cols = {c: v[finite] for c, v in allcols.items()}
+    cols = allcols if finite.all() else {c: v[finite] for c, v in allcols.items()}
     t = cols["t"]
     dt = sc.simulation.dt
     d = sc.disturbance
