@@ -95,7 +95,9 @@ class ControlOutput:
 
     ``u_o``, ``q_o`` default to the commands; ``status`` is a short label (logged per step);
     ``chi_rate`` lets a controller that owns the path parameter (the MPC) move it instead of
-    the guidance's update law; ``slack`` is the largest soft-constraint slack it used.
+    the guidance's update law; ``slack`` is the largest soft-constraint slack it used;
+    ``prep_time_s``, ``feedback_time_s``, ``qp_time_s`` a real-time controller's phases (the
+    run log's ``mpc_*_time_s`` columns; NaN where a phase did not run).
     """
 
     tau_u: float
@@ -108,6 +110,9 @@ class ControlOutput:
     slack: float = 0.0
     chi_rate: float = math.nan
     iterations: int = 0
+    prep_time_s: float = math.nan
+    feedback_time_s: float = math.nan
+    qp_time_s: float = math.nan
 
 
 @dataclass(frozen=True)

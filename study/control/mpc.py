@@ -1,46 +1,68 @@
 """Nonlinear model predictive path following: the practitioner's alternative to the governor.
 
-The problem, solved every control period by multiple shooting in CasADi::
+The problem, the same for every back-end (built once, stage by stage, in CasADi)::
 
-    states   X = (x, z, theta, u, w, q, chi)      chi: the path parameter, an extra state
-    inputs   U = (tau_u, tau_q, v)                v = chi': a virtual input
-    minimise sum_k  w_x x_e^2 + w_z z_e^2 + w_theta (theta - theta_d)^2 + w_progress (v - v_s)^2
-                    + w_tau_u tau_u^2 + w_tau_q tau_q^2
-                    + w_dtau_u ((tau_u,k - tau_u,k-1)/h)^2 + w_dtau_q (...)^2
-                    + slack_weight * sum(slacks)
-    subject to  X_0 = the measurement; X_k+1 = RK4 of the prediction model over h = dt_pred;
-                the input bounds (4), tau_q within +-tau_q_gain (s^2 + s) at the predicted
-                speed, hard; the velocity bounds (20) on X_1..X_N, softened by nonnegative
-                slacks with an exact (L1) penalty, since the measured state itself may lie
-                outside them (the paper's q(0) = 0.1 rad/s does); 0 <= v <= 2 v_s.
+    stage state  X = (x, z, theta, u, w, q, chi, sigma_u, sigma_q, tau_u^-, tau_q^-)
+    stage input  U = (tau_u, tau_q, v, s_u, s_q, s_E)   v = chi', s: slacks
+    minimise sum_k  w_x x_e^2 + w_z z_e^2 + w_theta (theta - beta - theta_d)^2
+                    + w_progress (v - v_s)^2 + w_dtau_u ((tau_u - tau_u^-)/h)^2 + w_dtau_q (...)^2
+                    + slack_quadratic |s|^2 / 2 + slack_weight sum(s)       (+ the path terms at N)
+    subject to  X_0 = the measurement; X_k+1 = F(X_k, U_k): RK4 of the prediction model over
+                h = dt_pred, sigma held, tau^- taking U_k; tau_u in its box (4) and tau_q within
+                +-tau_q_gain (s^2 + s) at the stage's speed, hard; on the next state the velocity
+                bounds (20) and the energy bound of (22), m_u u^2/2 + m_q q^2/2 <= e_max,
+                softened by nonnegative slacks with an exact (L1) penalty, since the measured
+                state itself may lie outside them (the paper's q(0) = 0.1 rad/s does);
+                0 <= v <= 2 v_s.
 
 (x_e, z_e) are the errors (5) at the predicted chi, computed by the same kernels as the loop's
 (``.py_func`` of :func:`study.control.guidance.path_errors` and
-:func:`study.model.path.path_point`).
+:func:`study.model.path.path_point`). **Offset-free**: no absolute input penalty (holding the
+path's pitch needs a steady moment; only input rates cost), the disturbance estimate held over
+the horizon, and the pitch term on the flight-path angle theta - beta (beta = atan2(w, u), u
+kept off zero by ``beta_speed``), which is the path's slope on the path at any heave speed.
 
 **What it knows of the plant** is what the proposed controller knows: the nominal masses and
 the ESO's estimates. The prediction model is (1) with the ESO's model (12),
-``u' = sigma_hat_u + tau_u / m_u``, ``q' = sigma_hat_q + tau_q / m_q``, sigma_hat held over the
-horizon (offset-free MPC), and the measured heave speed w held (nothing estimates it). This
-module never imports :mod:`study.model.vehicle`. ``mpc-oracle`` predicts with the true hydrodynamics
-and masses instead (handed in by the simulator, labelled as such), the external disturbance
-still unknown: what MPC could do with a perfect model.
+``u' = sigma_hat_u + tau_u / m_u``, ``q' = sigma_hat_q + tau_q / m_q``, and the measured heave
+speed w held (nothing estimates it). This module never imports :mod:`study.model.vehicle`.
+``mpc-oracle`` predicts with the true hydrodynamics and masses instead (handed in by the
+simulator, labelled as such) plus an offset-free disturbance estimate: the ESO's sigma_hat less
+what the true model explains at the measurement, held over the horizon.
 
-**Solvers.** ``ipopt``: IPOPT to convergence (``[mpc] horizon`` x ``dt_pred``), warm-started
-from the previous solution: the reference. ``realtime``: what a practitioner would deploy on
-this machine: the same horizon length on a coarser grid (``rt_horizon`` x ``rt_dt_pred``),
-IPOPT warm-started with an iteration cap (``rt_max_iter``), the problem's functions compiled
-to C by CasADi's JIT where a C compiler exists. A real-time iteration (one Gauss-Newton QP per
-period) was built and measured first; the QP solvers CasADi ships did not make it both fast and
-reliable on this problem (qrqp: p50 0.7 ms but 27 % failed QPs and a p99 of 306 ms; DAQP and
-OSQP: 30 to 150 ms; FATROP's structure detection rejected the formulation), so it is not
-offered. ``acados`` (SQP-RTI with HPIPM, the field's reference for speed) is not offered
-either: its Python interface cannot be installed from the registries by the project's own
-files.
+**Back-ends** (``[mpc] solver``; settings and reasons in ``paper.toml``'s ``[mpc]``):
 
-**Failures.** A solver exception, a failed status or a non-finite answer is a logged status
-(``failed``) and the previous plan shifted by one period gives the input: never an exception
-out of the loop. Each period logs its status and its largest slack.
+* ``rti`` (the default): the SQP real-time iteration. One QP per period with the Gauss-Newton
+  Hessian J'J of the residuals (plus ``regularisation``), solved by HPIPM (CasADi's
+  ``conic("hpipm")``, the OCP structure given: variables [X0 U0 X1 ... X_N], constraints
+  [gap0 G0 gap1 G1 ...], nu and ng of length N + 1, infinite bounds replaced by ``qp_inf``).
+  *Preparation* (after the input is out): the plan shifted by one control period (linear
+  interpolation within the coarser prediction grid) and the QP's matrices evaluated there.
+  *Feedback* (when the measurement arrives): the measured X_0 as the bounds of the first
+  stage's state, one HPIPM solve, the first input. Both are timed and logged per period
+  (``mpc_prep_time_s``, ``mpc_feedback_time_s``, HPIPM's own ``mpc_qp_time_s``), with the
+  status and the QP's iterations.
+* ``ipopt``: IPOPT to convergence on the same problem (``max_iter``), warm-started from the
+  shifted previous solution: the reference.
+* ``realtime``: the earlier deployment, kept labelled for what it is: IPOPT capped at
+  ``rt_max_iter`` iterations (``not_converged`` periods use the iterate).
+* ``acados`` is refused with one line: its Python interface is not on PyPI; the wheel
+  ``comma-deps-acados`` bundles libacados, HPIPM and an old acados_template (and a ``casadi``
+  package that would overwrite the project's), so it is not wired in here. Earlier attempts at
+  an RTI with CasADi's qrqp, DAQP and OSQP were slow or unreliable; HPIPM with the structure
+  given and finite bounds is neither.
+
+**First period**: the path parameter is the path point nearest the measured position
+(:func:`nearest_path_parameter`, whatever the scenario's chi0), the loop's path parameter is
+moved there by the first period's rate, and the first plan is a rollout of the prediction model
+from the measurement with the previous inputs held.
+
+**Failures.** A solver exception, a failed status or a non-finite answer is logged (``failed``)
+and the previous plan, shifted to the current time, gives the input, for as long as the plan
+reaches (N dt_pred); past that (``fallback``) a safe input: no thrust and the pitch rate damped
+by the ESO law with q_c = 0, and a fresh first plan from the measurement the next period.
+Never an exception out of the loop, never a move away on a stale or non-finite answer. Each
+period logs its status, iterations and largest slack.
 """
 
 from __future__ import annotations
@@ -62,13 +84,22 @@ from study.model.path import path_params, path_point
 
 __all__ = [
     "MPC_STATUSES",
+    "MPC_TIME_COLUMNS",
     "MpcController",
     "MpcOracle",
     "check_mpc_available",
+    "nearest_path_parameter",
 ]
 
-MPC_STATUSES = {200: "solved", 202: "not_converged", 203: "failed"}
-_CODES = {v: k for k, v in MPC_STATUSES.items()}
+MPC_STATUSES = {200: "solved", 202: "not_converged", 203: "failed", 204: "fallback"}
+# per-period times the MPC adds to the run log (NaN where a phase did not run)
+MPC_TIME_COLUMNS = ("mpc_prep_time_s", "mpc_feedback_time_s", "mpc_qp_time_s")
+
+NX, NU = 7, 6  # stage state and input sizes (see the module docstring)
+# slacks: surge-speed bounds (20) (one for both sides: they cannot both be broken), pitch-rate
+# bounds (20) (likewise), the energy bound of (22)
+N_SLACK = 3
+NG = 6  # stage constraints: tau_q within (4) (1, two-sided), the slacked bounds (5)
 
 
 def _compiler_available() -> bool:
@@ -80,15 +111,42 @@ def _compiler_available() -> bool:
 def check_mpc_available(sc) -> None:
     """Raise a one-line error where the configured MPC cannot run here (before any work)."""
     try:
-        import casadi  # noqa: F401
+        import casadi
     except ImportError:
         raise StudyError("the MPC needs casadi (pip install casadi)") from None
     if sc.mpc.solver == "acados":
         raise StudyError(
-            "mpc.solver = acados: the acados Python interface is not installed "
-            "here (it cannot be installed from PyPI by this project's files); "
-            "use ipopt or realtime"
+            "mpc.solver = acados is not built in: acados's Python interface is not on PyPI "
+            "(the wheel comma-deps-acados bundles it, see the README); use rti or ipopt"
         )
+    if sc.mpc.solver == "rti" and not casadi.has_conic("hpipm"):
+        raise StudyError("mpc.solver = rti needs CasADi's HPIPM plugin (casadi >= 3.6 wheels)")
+
+
+def nearest_path_parameter(path_spec, x: float, z: float, around: float, reach: float = 50.0):
+    """The path parameter of the path point nearest (x, z), searched within +-reach of around.
+
+    A grid of 0.05 m then a golden-section refinement on the best cell: the MPC's first path
+    parameter comes from the measurement, not from the scenario's chi0.
+    """
+    pp = path_params(path_spec)
+    grid = np.arange(around - reach, around + reach + 1e-9, 0.05)
+
+    def d2(c):
+        pt = path_point.py_func(pp, c)
+        return (x - pt.x_d) ** 2 + (z - pt.z_d) ** 2
+
+    vals = np.array([d2(c) for c in grid])
+    i = int(np.argmin(vals))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(30):
+        c1, c2 = b - g * (b - a), a + g * (b - a)
+        if d2(c1) < d2(c2):
+            b = c2
+        else:
+            a = c1
+    return 0.5 * (a + b)
 
 
 class MpcController:
@@ -115,19 +173,23 @@ class MpcController:
             pass
         self.setup = setup
         m = setup.mpc
-        if m.solver == "realtime":
-            self.N, self.h = m.rt_horizon, m.rt_dt_pred
-        else:
-            self.N, self.h = m.horizon, m.dt_pred
+        self.N, self.h = m.horizon, m.dt_pred
         self.v_s = setup.path.speed
         self.solver_kind = m.solver
-        self.chi = setup.path.chi0
-        self.u_prev = np.zeros(2)
-        self._build(ca)
-        self.warm = None
+        self.bp = bounds_params(setup.bounds)
+        self._stage_functions(ca)
+        if self.solver_kind == "rti":
+            self._build_rti(ca)
+        else:
+            self._build_nlp(ca)
+        self.w = None  # the current plan (rti: the linearisation point of the next QP)
+        self.lam = None
+        self.prep = None  # rti: the QP data prepared for the next period
+        self.failures = 0  # consecutive failed periods
+        self.started = False
 
     def _model(self, ca, X, U, sig_u, sig_q):
-        """d/dt X for the prediction model (nominal, or the oracle's true one)."""
+        """d/dt (x, z, theta, u, w, q, chi) for the prediction model (nominal, or the oracle's)."""
         x, z, th, u, w, q, chi = (X[i] for i in range(7))
         tau_u, tau_q, v = U[0], U[1], U[2]
         s = (x, z, th, u, w, q)
@@ -140,97 +202,157 @@ class MpcController:
             )
             dw = 0.0
         else:
+            # the true hydrodynamics and masses, plus an offset-free estimate of what they
+            # still miss (the external disturbance, an acceleration held over the horizon):
+            # from the ESO's sigma_hat less what the true model explains (see _sigma)
             t = self.truth
             fu, fw, fq = t.hydrodynamics(th, u, w, q)
-            d = kinetics.py_func(s, fu, fw, fq, t.m_u, t.m_w, t.m_q, tau_u, tau_q, 0.0, 0.0, 0.0)
+            d = kinetics.py_func(
+                s,
+                fu + t.m_u * sig_u,
+                fw,
+                fq + t.m_q * sig_q,
+                t.m_u,
+                t.m_w,
+                t.m_q,
+                tau_u,
+                tau_q,
+                0.0,
+                0.0,
+                0.0,
+            )
             dw = d[4]
         return ca.vertcat(d[0], d[1], d[2], d[3], dw, d[5], v)
 
-    def _build(self, ca) -> None:
-        su = self.setup
-        m = su.mpc
-        N, h = self.N, self.h
+    def _stage_functions(self, ca) -> None:
+        """The problem once, stage by stage: dynamics, residuals, constraints (CasADi SX).
+
+        Every back-end builds from these Functions, so all solve the same problem.
+        """
+        su, m, bp, h = self.setup, self.setup.mpc, self.bp, self.h
         pp = path_params(su.path)
-        bp = bounds_params(su.bounds)
-        P = ca.SX.sym("P", 6 + 1 + 2 + 2)  # x0 (6), chi0, sigma_hat (2), previous tau (2)
-        Xs = [ca.SX.sym(f"X{k}", 7) for k in range(N + 1)]
-        Us = [ca.SX.sym(f"U{k}", 3) for k in range(N)]
-        Ss = [ca.SX.sym(f"S{k}", 4) for k in range(N)]
-        sig_u, sig_q = P[7], P[8]
+        X = ca.SX.sym("X", NX)
+        U = ca.SX.sym("U", NU)
+        P = ca.SX.sym("P", 2)  # the disturbance held over the horizon (see _sigma)
 
-        def f(X, U):
-            return self._model(ca, X, U, sig_u, sig_q)
+        def f(Y, U=U):
+            return self._model(ca, Y, U, P[0], P[1])
 
-        g, lbg, ubg = [], [], []
-        res = []  # weighted residuals: the cost is 1/2 |res|^2 + slack_weight * sum(slacks)
-        g.append(Xs[0] - ca.vertcat(P[0:6], P[6]))
-        lbg += [0.0] * 7
-        ubg += [0.0] * 7
-        prev = ca.vertcat(P[9], P[10])
-        for k in range(N):
-            X, U = Xs[k], Us[k]
-            g.append(Xs[k + 1] - rk4_step(lambda x, U=U: f(x, U), X, h))
-            lbg += [0.0] * 7
-            ubg += [0.0] * 7
-            # input bounds (4): tau_q within the bound at this stage's speed (hard)
-            sb = speed_bounds.py_func(bp, X[3])
-            g.append(U[1] - sb.tau_q_max)
-            g.append(U[1] - sb.tau_q_min)
-            lbg += [-ca.inf, 0.0]
-            ubg += [0.0, ca.inf]
-            # velocity bounds (20) on the next state, softened by the slacks
-            Xn = Xs[k + 1]
-            sbn = speed_bounds.py_func(bp, Xn[3])
-            S = Ss[k]
-            g += [
-                Xn[3] - bp.u_upper - S[0],
-                bp.u_lower - Xn[3] - S[1],
-                Xn[5] - sbn.q_upper - S[2],
-                sbn.q_lower - Xn[5] - S[3],
-            ]
-            lbg += [-ca.inf] * 4
-            ubg += [0.0] * 4
-            pt = path_point.py_func(pp, X[6])
-            x_e, z_e = path_errors.py_func(X[0], X[1], pt.x_d, pt.z_d, pt.theta_d)
-            du = (U[0:2] - prev) / h
-            res += [
+        # discrete dynamics: RK4 of the prediction model over h
+        Xn = rk4_step(f, X, h)
+        self.F = ca.Function("F", [X, U, P], [Xn])
+
+        def path_terms(Y):
+            pt = path_point.py_func(pp, Y[6])
+            x_e, z_e = path_errors.py_func(Y[0], Y[1], pt.x_d, pt.z_d, pt.theta_d)  # (5)
+            # the flight-path angle against the path's slope: theta - beta with beta the angle
+            # of attack atan2(w, u) (u kept off zero smoothly): zero on the path at any heave
+            # speed, so this term does not fight z_e (theta - theta_d would: an offset)
+            beta = ca.atan2(Y[4], ca.sqrt(Y[3] ** 2 + m.beta_speed**2))
+            return [
                 math.sqrt(2 * m.w_x) * x_e,
                 math.sqrt(2 * m.w_z) * z_e,
-                math.sqrt(2 * m.w_theta) * (X[2] - pt.theta_d),
-                math.sqrt(2 * m.w_progress) * (U[2] - self.v_s),
-                math.sqrt(2 * m.w_tau_u) * U[0],
-                math.sqrt(2 * m.w_tau_q) * U[1],
-                math.sqrt(2 * m.w_dtau_u) * du[0],
-                math.sqrt(2 * m.w_dtau_q) * du[1],
+                math.sqrt(2 * m.w_theta) * (Y[2] - beta - pt.theta_d),
             ]
-            prev = U[0:2]
-        XN = Xs[N]
-        pt = path_point.py_func(pp, XN[6])
-        x_e, z_e = path_errors.py_func(XN[0], XN[1], pt.x_d, pt.z_d, pt.theta_d)
-        res += [
-            math.sqrt(2 * m.w_x) * x_e,
-            math.sqrt(2 * m.w_z) * z_e,
-            math.sqrt(2 * m.w_theta) * (XN[2] - pt.theta_d),
+
+        S = U[3:]
+        tau_ss = self._steady_input(X, P)
+        res = path_terms(X) + [
+            math.sqrt(2 * m.w_progress) * (U[2] - self.v_s),
+            # the inputs' deviation from the steady input of the prediction model, not the
+            # inputs themselves: holding the path costs nothing in steady state (offset-free)
+            math.sqrt(2 * m.w_tau_u) * (U[0] - tau_ss[0]),
+            math.sqrt(2 * m.w_tau_q) * (U[1] - tau_ss[1]),
+            # a unit quadratic on the slacks keeps the QP strictly convex (where they are zero
+            # it changes nothing; the L1 term below makes the penalty exact)
+            math.sqrt(m.slack_quadratic) * S,
         ]
-        # the slacks carry the exact (L1) penalty and, for a well-conditioned QP, a unit
-        # quadratic one (which does not change where they are zero)
-        Sv = ca.vertcat(*Ss)
-        r = ca.vertcat(*res, Sv)
-        slack_sum = ca.sum1(Sv)
-        cost = 0.5 * ca.dot(r, r) + m.slack_weight * slack_sum
-        w = ca.vertcat(*Xs, *Us, *Ss)
-        self.nx = 7 * (N + 1)
-        self.nu = 3 * N
-        lbw = [-ca.inf] * self.nx
-        ubw = [ca.inf] * self.nx
-        for _ in range(N):
-            lbw += [bp.tau_u_min, -ca.inf, 0.0]
-            ubw += [bp.tau_u_max, ca.inf, 2.0 * self.v_s]
-        lbw += [0.0] * (4 * N)
-        ubw += [ca.inf] * (4 * N)
-        self.lbw, self.ubw = np.array(lbw), np.array(ubw)
-        self.lbg, self.ubg = np.array(lbg), np.array(ubg)
-        nlp = {"x": w, "f": cost, "g": ca.vertcat(*g), "p": P}
+        self.R = ca.Function("R", [X, U, P], [ca.vertcat(*res)])
+        self.RN = ca.Function("RN", [X], [ca.vertcat(*path_terms(X))])
+        self.slack_cost = np.concatenate([np.zeros(3), np.full(N_SLACK, m.slack_weight)])
+        # stage constraints, lower <= G(X, U) <= upper
+        sb = speed_bounds.py_func(bp, X[3])
+        sbn = speed_bounds.py_func(bp, Xn[3])
+        m_u, m_q = su.m_u, su.m_q
+        energy = 0.5 * m_u * Xn[3] ** 2 + 0.5 * m_q * Xn[5] ** 2  # (22): m_u u^2/2 + m_q q^2/2
+        G = ca.vertcat(
+            U[1] / sb.tau_q_max,  # (4) at this stage's speed, hard: |tau_q| <= tau_q_max
+            Xn[3] - bp.u_upper - S[0],  # (20) on the next state, softened
+            bp.u_lower - Xn[3] - S[0],
+            Xn[5] - sbn.q_upper - S[1],
+            sbn.q_lower - Xn[5] - S[1],
+            energy - su.governor.e_max - S[2],  # the energy bound of (22), softened
+        )
+        self.G = ca.Function("G", [X, U, P], [G])
+        inf = np.inf
+        self.lbG = np.array([-1.0, -inf, -inf, -inf, -inf, -inf])
+        self.ubG = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        self.lbU = np.array([bp.tau_u_min, -inf, 0.0] + [0.0] * N_SLACK)
+        self.ubU = np.array([bp.tau_u_max, inf, 2.0 * self.v_s] + [inf] * N_SLACK)
+
+    def _steady_input(self, X, P):
+        """The inputs that hold u and q still in the prediction model (u' = q' = 0)."""
+        if self.truth is None:
+            return -self.setup.m_u * P[0], -self.setup.m_q * P[1]  # (12): sigma + tau/m = 0
+        t = self.truth
+        fu, _, fq = t.hydrodynamics(X[2], X[3], X[4], X[5])
+        return -fu - t.m_u * P[0], -fq - t.m_q * P[1]
+
+    def _stacked(self, ca):
+        """Decision vector [X0 U0 X1 U1 ... X_N], constraints [gap0 G0 gap1 G1 ...], cost."""
+        N = self.N
+        Xs = [ca.SX.sym(f"X{k}", NX) for k in range(N + 1)]
+        Us = [ca.SX.sym(f"U{k}", NU) for k in range(N)]
+        P = ca.SX.sym("P", 2)
+        self._P = P
+        w, g, r, lin = [], [], [], []
+        for k in range(N):
+            w += [Xs[k], Us[k]]
+            g += [self.F(Xs[k], Us[k], P) - Xs[k + 1], self.G(Xs[k], Us[k], P)]
+            r.append(self.R(Xs[k], Us[k], P))
+            lin.append(ca.dot(ca.DM(self.slack_cost), Us[k]))
+        w.append(Xs[N])
+        r.append(self.RN(Xs[N]))
+        W, Gv, Rv = ca.vertcat(*w), ca.vertcat(*g), ca.vertcat(*r)
+        n = W.shape[0]
+        self.n_w = n
+        self.ix = [k * (NX + NU) for k in range(N + 1)]  # where each X_k starts
+        self.iu = [k * (NX + NU) + NX for k in range(N)]
+        lbg = np.concatenate([np.concatenate([np.zeros(NX), self.lbG])] * N)
+        ubg = np.concatenate([np.concatenate([np.zeros(NX), self.ubG])] * N)
+        lbw = np.full(n, -np.inf)
+        ubw = np.full(n, np.inf)
+        for i in self.iu:
+            lbw[i : i + NU], ubw[i : i + NU] = self.lbU, self.ubU
+        self.lbw, self.ubw, self.lbg, self.ubg = lbw, ubw, lbg, ubg
+        return W, Gv, Rv, ca.sum1(ca.vertcat(*lin))
+
+    def _jit_options(self) -> dict:
+        """CasADi's JIT (the problem's functions compiled to C once, a few seconds), if on."""
+        if not (self.setup.mpc.jit and _compiler_available()):
+            return {}
+        return {
+            "jit": True,
+            "compiler": "shell",
+            "jit_name": f"mpc_{os.getpid()}_{uuid.uuid4().hex[:12]}",
+            "jit_temp_suffix": False,
+            "jit_cleanup": True,
+            "jit_options": {"flags": ["-O2"], "verbose": False},
+        }
+
+    def _in_cache(self):
+        """CasADi writes the generated C into the working directory (whatever jit_name or
+        the compiler's directory say): build with the cache as the working directory, never
+        the user's (which may be read-only)."""
+        from solvers._version import cache_folder
+
+        return contextlib.chdir(cache_folder("casadi-jit"))
+
+    def _build_nlp(self, ca) -> None:
+        """ipopt (to convergence, the reference) and realtime (IPOPT with an iteration cap)."""
+        m = self.setup.mpc
+        W, Gv, Rv, lin = self._stacked(ca)
+        nlp = {"x": W, "f": 0.5 * ca.dot(Rv, Rv) + lin, "g": Gv, "p": self._P}
         ipopt = {
             "print_level": 0,
             "tol": 1e-8,
@@ -239,99 +361,201 @@ class MpcController:
             "sb": "yes",
             "max_iter": m.max_iter if self.solver_kind == "ipopt" else m.rt_max_iter,
         }
-        opts = {"print_time": False, "ipopt": ipopt}
-        if self.solver_kind == "realtime" and m.jit and _compiler_available():
-            # the problem's functions compiled to C once (a few seconds): about 20 % faster
-            from solvers._version import cache_folder
-
-            folder = cache_folder("casadi-jit")
-            # CasADi writes the generated C into the working directory (whatever jit_name or
-            # the compiler's directory say): build it with the cache as the working directory,
-            # never the user's (which may be read-only); a name unique per build
-            opts.update(
-                {
-                    "jit": True,
-                    "compiler": "shell",
-                    "jit_name": f"mpc_{os.getpid()}_{uuid.uuid4().hex[:12]}",
-                    "jit_temp_suffix": False,
-                    "jit_cleanup": True,
-                    "jit_options": {"flags": ["-O2"], "verbose": False},
-                }
-            )
-            with contextlib.chdir(folder):
-                self.solver = ca.nlpsol("mpc", "ipopt", nlp, opts)
-        else:
+        opts = {"print_time": False, "ipopt": ipopt, **self._jit_options()}
+        with self._in_cache():
             self.solver = ca.nlpsol("mpc", "ipopt", nlp, opts)
-        self.n_w = w.shape[0]
+
+    def _build_rti(self, ca) -> None:
+        """The real-time iteration: one Gauss-Newton QP per period, HPIPM on its stages.
+
+        ``self.lin(w) -> (H, g, A, c)`` is the preparation phase: at the plan ``w`` the Gauss-
+        Newton Hessian H = J'J of the residuals (+ a small regularisation), the gradient
+        J'r + the slacks' L1 weights, the constraints' Jacobian A and values c.
+        """
+        m = self.setup.mpc
+        W, Gv, Rv, lin = self._stacked(ca)
+        J = ca.jacobian(Rv, W)
+        H = ca.mtimes(J.T, J) + m.regularisation * ca.SX.eye(self.n_w)  # block diagonal
+        grad = ca.mtimes(J.T, Rv) + ca.gradient(lin, W)
+        A = ca.jacobian(Gv, W)
+        with self._in_cache():
+            self.lin = ca.Function("lin", [W, self._P], [H, grad, A, Gv], self._jit_options())
+        N = self.N
+        opts = {
+            "N": N,
+            "nx": [NX] * (N + 1),
+            "nu": [NU] * N + [0],
+            "ng": [NG] * N + [0],
+            "inf": m.qp_inf,
+            "error_on_fail": False,
+            "print_time": False,
+            "hpipm": {
+                "mode": m.hpipm_mode,
+                "iter_max": m.qp_max_iter,
+                "warm_start": 0,
+            },
+        }
+        self.qp = ca.conic("rti_qp", "hpipm", {"h": H.sparsity(), "a": A.sparsity()}, opts)
+        self.qp_structure = {"N": N, "nx": opts["nx"], "nu": opts["nu"], "ng": opts["ng"]}
 
     # -- one period -----------------------------------------------------------------------
-    def _initial_guess(self, x0: np.ndarray) -> np.ndarray:
-        """Hold the state, apply no input, move the path parameter at v_s."""
+    def _sigma(self, meas: Measurement) -> tuple[float, float]:
+        """The disturbance the prediction holds over the horizon (offset-free).
+
+        Nominal: the ESO's sigma_hat, its model (12). Oracle: the true model explains
+        f(x)/m + tau/m of the measured acceleration; sigma_hat estimates
+        u' - tau/m_nominal, so the rest is sigma_hat + tau (1/m_nominal - 1/m) - f(x)/m.
+        """
+        if self.truth is None:
+            return meas.sigma_u_hat, meas.sigma_q_hat
+        t = self.truth
+        fu, _, fq = t.hydrodynamics(meas.theta, meas.u, meas.w, meas.q)
+        tu, tq = self.u_prev
+        su = meas.sigma_u_hat + tu / meas.m_u - (float(fu) + tu) / t.m_u
+        sq = meas.sigma_q_hat + tq / meas.m_q - (float(fq) + tq) / t.m_q
+        return su, sq
+
+    def _rollout(self, x0: np.ndarray, sig: np.ndarray) -> np.ndarray:
+        """A first plan from the measurement: the previous inputs held, chi at v_s."""
+        w = np.zeros(self.n_w)
+        x = x0.copy()
+        u = np.zeros(NU)
+        u[2] = self.v_s
+        u[0], u[1] = self.u_prev
+        for k in range(self.N):
+            w[self.ix[k] : self.ix[k] + NX] = x
+            w[self.iu[k] : self.iu[k] + NU] = u
+            x = np.asarray(self.F(x, u, sig)).ravel()
+        w[self.ix[self.N] :] = x
+        return w
+
+    def _tau_q_box(self, u: float) -> tuple[float, float]:
+        sb = speed_bounds.py_func(self.bp, u)
+        return sb.tau_q_min, sb.tau_q_max
+
+    def _shift(self, w: np.ndarray, a: float) -> np.ndarray:
+        """The plan a fraction a = dt / dt_pred of a stage later (linear interpolation)."""
         N = self.N
-        xs = np.tile(np.append(x0, self.chi), (N + 1, 1))
-        xs[:, 6] = self.chi + self.h * self.v_s * np.arange(N + 1)
-        us = np.tile([0.0, 0.0, self.v_s], (N, 1))
-        return np.concatenate([xs.ravel(), us.ravel(), np.zeros(4 * N)])
+        stages = w[: N * (NX + NU)].reshape(N, NX + NU)
+        X = np.vstack([stages[:, :NX], w[N * (NX + NU) :]])
+        U = stages[:, NX:]
+        out = np.empty_like(w)
+        st = out[: N * (NX + NU)].reshape(N, NX + NU)  # a view: writes go to out
+        st[:, :NX] = X[:N] + a * (X[1:] - X[:N])
+        out[N * (NX + NU) :] = X[N] + a * (X[N] - X[N - 1])
+        st[: N - 1, NX:] = U[: N - 1] + a * (U[1:] - U[: N - 1])
+        st[N - 1, NX:] = U[N - 1]
+        return out
+
+    def _solve_rti(self, x0: np.ndarray):
+        """Feedback: the prepared QP with the measured initial state; returns (w, ok, conv)."""
+        H, g, A, c = self.prep
+        w = self.w
+        lbx, ubx = self.lbw - w, self.ubw - w
+        lbx[:NX] = ubx[:NX] = x0 - w[:NX]
+        sol = self.qp(h=H, g=g, a=A, lbx=lbx, ubx=ubx, lba=self.lbg - c, uba=self.ubg - c)
+        st = self.qp.stats()
+        dw = np.asarray(sol["x"]).ravel()
+        self.last_iterations = int(st.get("iter_count", 0))
+        self.last_qp_time_s = float(st.get("t_wall_total", math.nan))
+        ok = bool(np.all(np.isfinite(dw)))
+        return (w + dw if ok else None), ok, bool(st.get("success", False))
+
+    def _solve_nlp(self, x0: np.ndarray, sig: np.ndarray):
+        lbw, ubw = self.lbw.copy(), self.ubw.copy()
+        lbw[:NX] = ubw[:NX] = x0
+        args = {"x0": self.w, "p": sig, "lbx": lbw, "ubx": ubw, "lbg": self.lbg, "ubg": self.ubg}
+        if self.lam is not None:
+            args["lam_x0"], args["lam_g0"] = self.lam
+        sol = self.solver(**args)
+        st = self.solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        self.last_iterations = int(st.get("iter_count", 0))
+        self.last_qp_time_s = math.nan
+        ok = bool(np.all(np.isfinite(w)))
+        if ok:
+            self.lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
+        return (w if ok else None), ok, bool(st.get("success", False))
 
     def step(self, meas: Measurement) -> ControlOutput:
-        x0 = np.array([meas.x, meas.z, meas.theta, meas.u, meas.w, meas.q])
-        p = np.concatenate([x0, [self.chi, meas.sigma_u_hat, meas.sigma_q_hat], self.u_prev])
-        if self.warm is None:
-            w0, lam_x, lam_g = self._initial_guess(x0), None, None
+        if not self.started:
+            # the first plan and the path parameter from the measurement: the path point
+            # nearest the vehicle, whatever the scenario's chi0 says
+            chi0 = nearest_path_parameter(self.setup.path, meas.x, meas.z, meas.chi)
+            self.u_prev = np.array([0.0, 0.0])
         else:
-            w0, lam_x, lam_g = self.warm
-        args = {
-            "x0": w0,
-            "p": p,
-            "lbx": self.lbw,
-            "ubx": self.ubw,
-            "lbg": self.lbg,
-            "ubg": self.ubg,
-        }
-        if lam_x is not None:
-            args["lam_x0"], args["lam_g0"] = lam_x, lam_g
+            chi0 = meas.chi  # the loop integrates the rate this controller returns
+        sig = np.array(self._sigma(meas))
+        x0 = np.array([meas.x, meas.z, meas.theta, meas.u, meas.w, meas.q, chi0])
+        prep_s = math.nan
+        if self.w is None:
+            self.w = self._rollout(x0, sig)
+            if self.solver_kind == "rti":
+                t0 = time.perf_counter()
+                self.prep = self.lin(self.w, sig)
+                prep_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        stats, sol = {}, None
         try:
-            sol = self.solver(**args)
-            stats = self.solver.stats()
-            w = np.asarray(sol["x"]).ravel()
-            ok = bool(np.all(np.isfinite(w)))
+            if self.solver_kind == "rti":
+                w, ok, conv = self._solve_rti(x0)
+            else:
+                w, ok, conv = self._solve_nlp(x0, sig)
         except Exception:  # noqa: BLE001 - a failed solve is a logged status
-            w, ok = None, False
-        self.last_time_s = time.perf_counter() - t0
-        iters = int(stats.get("iter_count", 0)) if stats else 0
-        if not ok:
-            status = "failed"
-        elif stats.get("success"):
-            status = "solved"
-        else:  # the iteration cap (realtime) or IPOPT's own limit: the iterate is used
-            status = "not_converged"
-        if status == "failed":
-            if self.warm is None:
-                w = self._initial_guess(x0)
-            else:  # the previous plan, one period on: its first input again
-                w = self.warm[0]
+            w, ok, conv = None, False, False
+            self.last_iterations, self.last_qp_time_s = 0, math.nan
+        feedback_s = time.perf_counter() - t0
+        plan_periods = int(self.N * self.h / meas.dt)
+        if ok:
+            status = "solved" if conv else "not_converged"
+            self.failures = 0
         else:
-            self.warm = (w, np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
-        U0 = w[self.nx : self.nx + 3]
-        slacks = w[self.nx + self.nu :]
-        tau_u = float(np.clip(U0[0], self.lbw[self.nx], self.ubw[self.nx]))
-        sb = speed_bounds.py_func(bounds_params(self.setup.bounds), meas.u)
-        # the first stage's bound is exact at the measured speed; a QP answer a hair outside it
-        # is clipped (the clip is logged in tau_*_cmd being equal to tau_*)
-        tau_q = float(np.clip(U0[1], sb.tau_q_min, sb.tau_q_max))
-        v = float(np.clip(U0[2], 0.0, 2.0 * self.v_s))
+            # Fallback: the previous plan, shifted to now (self.w), for as long as it reaches;
+            # past its end a safe input (no thrust, the pitch rate damped by the ESO law with
+            # q_c = 0) and a fresh first plan from the measurement
+            self.failures += 1
+            if self.failures <= plan_periods:
+                status, w = "failed", self.w
+            else:
+                status, w = "fallback", None
+        if w is not None:
+            U0 = w[self.iu[0] : self.iu[0] + NU]
+            tau_u_raw, tau_q_raw, v = U0[0], U0[1], U0[2]
+            stages = w[: self.N * (NX + NU)].reshape(self.N, NX + NU)
+            slack = float(max(0.0, stages[:, NX + 3 :].max()))
+        else:
+            g = self.setup.gains
+            tau_u_raw, v, slack = 0.0, 0.0, 0.0
+            tau_q_raw = meas.m_q * (-g.k_q * meas.q - meas.sigma_q_hat)
+        tau_u = float(np.clip(tau_u_raw, self.bp.tau_u_min, self.bp.tau_u_max))
+        # the first stage's bound is exact at the measured speed; a QP answer a hair outside
+        # it is clipped (the clip shows in tau_*_cmd being equal to tau_*)
+        tau_q = float(np.clip(tau_q_raw, *self._tau_q_box(meas.u)))
+        v = float(np.clip(v, 0.0, 2.0 * self.v_s))
         self.u_prev = np.array([tau_u, tau_q])
-        self.chi_rate = v
-        self.chi += meas.dt * v
+        chi_rate = v + (chi0 - meas.chi) / meas.dt  # the first period moves the loop's chi
+        self.started = True
+        # preparation for the next period: the plan shifted by one period, linearised there
+        t0 = time.perf_counter()
+        if w is None:
+            self.w, self.lam = None, None
+        else:
+            self.w = self._shift(w, meas.dt / self.h)
+            if self.solver_kind == "rti":
+                # the disturbance of this period: the next one's differs by one period's change
+                # of sigma_hat (RTI's preparation cannot wait for the measurement)
+                self.prep = self.lin(self.w, sig)
+        prep_next = time.perf_counter() - t0
+        self.chi_rate = chi_rate
         return ControlOutput(
             tau_u,
             tau_q,
             status=status,
-            slack=float(slacks.max(initial=0.0)),
-            chi_rate=v,
-            iterations=iters,
+            slack=slack,
+            chi_rate=chi_rate,
+            iterations=self.last_iterations,
+            prep_time_s=prep_next if math.isnan(prep_s) else prep_s + prep_next,
+            feedback_time_s=feedback_s,
+            qp_time_s=self.last_qp_time_s,
         )
 
 

@@ -223,23 +223,25 @@ class SimulationSettings:
 class MpcSettings:
     """Nonlinear MPC path following (:mod:`study.control.mpc`); each value's reason in the TOML."""
 
-    horizon: int = _f("int_positive", "", 20)  # prediction steps
-    dt_pred: float = _f("positive", "s", 0.25)  # prediction sampling period
+    horizon: int = _f("int_positive", "", 10)  # prediction steps (every back-end)
+    dt_pred: float = _f("positive", "s", 0.5)  # prediction sampling period
     w_x: float = _f("nonnegative", "1/m^2", 1.0)  # along-track error weight
-    w_z: float = _f("nonnegative", "1/m^2", 10.0)  # cross-track error weight
-    w_theta: float = _f("nonnegative", "1/rad^2", 1.0)  # pitch error (to theta_d) weight
-    w_progress: float = _f("nonnegative", "s^2", 10.0)  # (chi_dot - v_s)^2 weight
-    w_tau_u: float = _f("nonnegative", "1/N^2", 0.01)
+    w_z: float = _f("nonnegative", "1/m^2", 100.0)  # cross-track error weight
+    w_theta: float = _f("nonnegative", "1/rad^2", 1.0)  # flight-path angle error weight
+    w_progress: float = _f("nonnegative", "s^2/m^2", 10.0)  # (chi_dot - v_s)^2 weight
+    w_tau_u: float = _f("nonnegative", "1/N^2", 0.01)  # inputs less the steady input
     w_tau_q: float = _f("nonnegative", "1/(N m)^2", 0.01)
-    w_dtau_u: float = _f("nonnegative", "s^2/N^2", 0.1)  # input-rate weights
-    w_dtau_q: float = _f("nonnegative", "s^2/(N m)^2", 0.1)
-    slack_weight: float = _f("positive", "", 1e4)  # exact (L1) penalty on velocity slacks
-    solver: str = _f("mpc_solver", "", "realtime")  # ipopt | realtime | acados
-    max_iter: int = _f("int_positive", "", 100)  # IPOPT iterations (reference configuration)
-    rt_horizon: int = _f("int_positive", "", 10)  # realtime: prediction steps
-    rt_dt_pred: float = _f("positive", "s", 0.5)  # realtime: prediction sampling period
+    slack_weight: float = _f("positive", "", 100.0)  # exact (L1) penalty on the slacks
+    slack_quadratic: float = _f("nonnegative", "", 1.0)  # a unit quadratic on the slacks
+    beta_speed: float = _f("positive", "m/s", 0.02)  # u kept off zero in beta = atan2(w, u)
+    solver: str = _f("mpc_solver", "", "rti")  # rti | ipopt | realtime | acados
+    max_iter: int = _f("int_positive", "", 100)  # ipopt: iterations (the reference)
     rt_max_iter: int = _f("int_positive", "", 10)  # realtime: IPOPT iteration cap
-    jit: bool = _f("bool", "", True)  # realtime: compile the problem's functions to C
+    jit: bool = _f("bool", "", True)  # ipopt, realtime: compile the problem's functions to C
+    regularisation: float = _f("nonnegative", "", 1e-6)  # rti: added to the Gauss-Newton H
+    qp_max_iter: int = _f("int_positive", "", 50)  # rti: HPIPM iteration cap
+    qp_inf: float = _f("positive", "", 1e3)  # rti: what HPIPM gets for an infinite bound
+    hpipm_mode: str = _f("hpipm_mode", "", "speed")  # rti: HPIPM's preset
 
 
 @dataclass(frozen=True)
@@ -303,7 +305,8 @@ _PATH_KEYS = {
 _COMMON_PATH_KEYS = {"kind", "speed", "chi0"}
 _CHOICES = {
     "theta_dot_mode": ("analytic", "dirty"),
-    "mpc_solver": ("ipopt", "realtime", "acados"),
+    "mpc_solver": ("rti", "ipopt", "realtime", "acados"),
+    "hpipm_mode": ("speed", "speed_abs", "balance", "robust"),
 }
 _OPTIONAL_TABLES = {"mpc"}
 # rules whose values are registry names (plugins may add to them)
@@ -572,10 +575,9 @@ def _validate(sc: Scenario, source: str) -> None:
         fail(f"simulation.duration / simulation.dt gives {ratio:.3g} steps, more than {MAX_STEPS}")
     if sim.substeps > 1000:
         fail(f"simulation.substeps = {sim.substeps} must be <= 1000")
-    for key in ("horizon", "rt_horizon"):
-        if getattr(sc.mpc, key) > MAX_HORIZON:
-            fail(f"mpc.{key} = {getattr(sc.mpc, key)} must be <= {MAX_HORIZON}")
-    for key in ("max_iter", "rt_max_iter"):
+    if sc.mpc.horizon > MAX_HORIZON:
+        fail(f"mpc.horizon = {sc.mpc.horizon} must be <= {MAX_HORIZON}")
+    for key in ("max_iter", "rt_max_iter", "qp_max_iter"):
         if getattr(sc.mpc, key) > 10_000:
             fail(f"mpc.{key} = {getattr(sc.mpc, key)} must be <= 10000")
     if sim.dt / gov.epsilon / 0.5 > MAX_PNN_BUDGET:

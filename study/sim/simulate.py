@@ -56,6 +56,8 @@ __all__ = [
 ]
 
 LOG_COLUMNS = (*lp.LOG_COLUMNS, "governor_status")
+# a real-time controller's phases (ControlOutput.prep_time_s, ...), after the status columns
+PHASE_COLUMNS = ("mpc_prep_time_s", "mpc_feedback_time_s", "mpc_qp_time_s")
 # the governor solvers with compiled kernels (the rest run in Python)
 COMPILED_SOLVERS = ("exact", "pnn", "pnn-paper")
 _CHUNK = 2000  # compiled steps between progress reports
@@ -82,6 +84,8 @@ class Run:
     capture: np.ndarray | None = None
     # which log column the per-step status labels fill (None: the controller has none)
     status_column: str | None = "governor_status"
+    # a Python controller's phase times per step (columns PHASE_COLUMNS; None: none logged)
+    phases: np.ndarray | None = None
 
     @property
     def seed(self) -> int:
@@ -101,6 +105,9 @@ class Run:
         )
         if self.status_column is not None and not self.uses_governor:
             out[self.status_column] = self.status  # mpc_status, or a controller's own labels
+        if self.phases is not None:
+            for j, c in enumerate(PHASE_COLUMNS):
+                out[c] = self.phases[:, j]
         return out
 
     @cached_property
@@ -256,6 +263,7 @@ class _UserControl:
         self.names = status_names
         self._codes = {v: k for k, v in status_names.items()}
         self.chi_rate = math.nan
+        self.phases = (math.nan, math.nan, math.nan)
 
     def control(
         self, P: lp.LoopParams, X: np.ndarray, s: lp.Sensed, k: int, cmd: Commands | None = None
@@ -266,6 +274,7 @@ class _UserControl:
             tau_u, tau_q = out
             out = ControlOutput(float(tau_u), float(tau_q))
         self.chi_rate = out.chi_rate
+        self.phases = (out.prep_time_s, out.feedback_time_s, out.qp_time_s)
         code = self._codes.get(out.status)
         if code is None:
             code = 100 + len(self.names)
@@ -438,6 +447,7 @@ def simulate(
     X = initial_state(sc)
     log = np.full((n, len(lp.LOG_COLUMNS)), np.nan)
     cap = np.full((n if capture and rc.uses_governor else 0, lp.CAPTURE_WIDTH), np.nan)
+    phases = np.full((n, len(PHASE_COLUMNS)), np.nan)
     names = dict(_GOVERNOR_NAMES)
     if kernel is not None and kernel.status_names:
         names.update(kernel.status_names)
@@ -469,6 +479,7 @@ def simulate(
             guidance,
             progress,
             solve_timeout,
+            phases,
         )
     wall = time.perf_counter() - t0
     diverged_at = done * sc.simulation.dt if diverged else None
@@ -483,6 +494,7 @@ def simulate(
         wall_s=wall,
         capture=cap if cap.shape[0] else None,
         status_column=rc.status_column,
+        phases=phases if np.isfinite(phases).any() else None,
     )
 
 
@@ -564,6 +576,7 @@ def _run_python(
     guidance,
     progress,
     solve_timeout: float | str = "default",
+    phases: np.ndarray | None = None,
 ) -> tuple[int, bool]:
     """The same steps as :func:`study.sim.loop.run_steps`, with Python in the control slot."""
     empty = np.empty(0)
@@ -614,6 +627,8 @@ def _run_python(
         t0 = time.perf_counter()
         c = control(s, k)
         ctime = time.perf_counter() - t0
+        if user is not None and phases is not None:
+            phases[k] = user.phases
         if guide is not None:  # the log's theta_c is the law's own reference
             s = guide.sensed(s)
         tau_u, tau_q = lp.actuate(P, s, c.tau_u, c.tau_q)
