@@ -1,26 +1,46 @@
-"""The MPC: its prediction model by hand, its constraints in a short run, its failure modes."""
+"""The MPC: its prediction model by hand, one problem for every back-end, the real-time
+iteration against the converged IPOPT, its constraints in a short run, paths and starts no
+scenario file uses, and its failure modes."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from study.cli import main
-from study.control.controllers import controller_setup
-from study.control.mpc import MpcController
-from study.model.scenario import load_scenario
-from study.sim.simulate import simulate
+from study.control.controllers import Measurement, controller_setup
+from study.control.mpc import NG, NU, NX, MpcController, nearest_path_parameter
+from study.model.path import path_params, path_point
+from study.model.scenario import ScenarioError, load_scenario
+from study.sim.simulate import PHASE_COLUMNS, simulate
 
 casadi = pytest.importorskip("casadi")
 
 PAPER = load_scenario("paper")
+NOJIT = {"mpc.jit": False}
+
+
+def _measurement(**kw) -> Measurement:
+    """The paper's initial state as a controller sees it (estimates zero, as the ESO starts)."""
+    base = dict.fromkeys((f.name for f in dataclasses.fields(Measurement)), 0.0)
+    base.update(t=0.0, dt=0.01, x=-10.0, z=0.0, theta=0.0, u=0.0, w=0.0, q=0.1, chi=-10.0)
+    base.update(m_u=PAPER.vehicle.nominal_m_u, m_q=PAPER.vehicle.nominal_m_q)
+    base.update(tau_u_min=PAPER.bounds.tau_u_min, tau_u_max=PAPER.bounds.tau_u_max)
+    base.update(kw)
+    return Measurement(**base)
+
+
+def _controller(solver: str, **over) -> MpcController:
+    c = MpcController()
+    c.reset(controller_setup(PAPER.with_overrides({"mpc.solver": solver, **NOJIT, **over})))
+    return c
 
 
 def test_prediction_model_is_the_esos_model_by_hand():
-    c = MpcController()
-    c.reset(controller_setup(PAPER.with_overrides({"mpc.jit": False})))
+    c = _controller("rti")
     X = casadi.DM([1.0, -2.0, 0.3, 0.25, 0.04, -0.05, 7.0])
     U = casadi.DM([10.0, -0.5, 0.2])
     d = np.asarray(casadi.evalf(c._model(casadi, X, U, 0.7, -0.3))).ravel()
@@ -39,7 +59,7 @@ def test_prediction_model_is_the_esos_model_by_hand():
     np.testing.assert_allclose(d, expect, rtol=1e-14, atol=1e-15)  # the same arithmetic
 
 
-def test_the_oracle_predicts_with_the_hidden_plant():
+def _oracle():
     from study.control.controllers import OraclePlant
     from study.control.mpc import MpcOracle
     from study.model.vehicle import hydrodynamics, rhs, vehicle_params
@@ -51,7 +71,12 @@ def test_the_oracle_predicts_with_the_hidden_plant():
             vp.m_u, vp.m_w, vp.m_q, lambda th, u, w, q: hydrodynamics.py_func(vp, th, u, w, q)
         )
     )
-    c.reset(controller_setup(PAPER.with_overrides({"mpc.jit": False})))
+    c.reset(controller_setup(PAPER.with_overrides(NOJIT)))
+    return c, vp, rhs, hydrodynamics
+
+
+def test_the_oracle_predicts_with_the_hidden_plant():
+    c, vp, rhs, _ = _oracle()
     s = (1.0, -2.0, 0.3, 0.25, 0.04, -0.05)
     d = np.asarray(
         casadi.evalf(c._model(casadi, casadi.DM([*s, 7.0]), casadi.DM([10.0, -0.5, 0.2]), 0, 0))
@@ -61,12 +86,92 @@ def test_the_oracle_predicts_with_the_hidden_plant():
     assert c.name == "mpc-oracle"
 
 
+def test_the_oracle_keeps_an_offset_free_disturbance_estimate():
+    # a sigma_hat that is exactly what the true model explains gives a zero disturbance
+    # estimate; 0.1 m/s^2 more of it is a disturbance of 0.1 m/s^2 (the ESO's units)
+    c, vp, _, hydro = _oracle()
+    th, u, w, q = 0.2, 0.21, 0.01, -0.02
+    c.u_prev = np.array([1.5, -0.4])
+    fu, _, fq = hydro.py_func(vp, th, u, w, q)
+    m = _measurement(theta=th, u=u, w=w, q=q)
+    su = (fu + 1.5) / vp.m_u - 1.5 / m.m_u  # the ESO's sigma_u: u' - tau/m_nominal
+    sq = (fq - 0.4) / vp.m_q + 0.4 / m.m_q
+    got = c._sigma(dataclasses.replace(m, sigma_u_hat=su + 0.1, sigma_q_hat=sq - 0.05))
+    np.testing.assert_allclose(got, (0.1, -0.05), atol=1e-12)
+
+
+def test_the_rti_qp_has_the_stage_structure_hpipm_is_given():
+    c = _controller("rti")
+    N = PAPER.mpc.horizon
+    assert c.qp_structure == {
+        "N": N,
+        "nx": [NX] * (N + 1),
+        "nu": [NU] * N + [0],
+        "ng": [NG] * N + [0],
+    }
+    H, g, A, *_ = c.lin(c._rollout(np.zeros(NX), np.zeros(2)), np.zeros(2))
+    A = np.asarray(casadi.DM(A))
+    H = np.asarray(casadi.DM(H))
+    nz = NX + NU
+    row = 0
+    for k in range(N):
+        # gap_k: (A_k B_k) on stage k, -I on X_k+1, nothing else
+        gap = A[row : row + NX]
+        np.testing.assert_array_equal(gap[:, (k + 1) * nz : (k + 1) * nz + NX], -np.eye(NX))
+        outside = np.delete(gap, np.r_[k * nz : (k + 1) * nz + NX], axis=1)
+        assert not outside.any()
+        row += NX
+        # G_k: stage k only
+        con = A[row : row + NG]
+        assert not np.delete(con, np.r_[k * nz : (k + 1) * nz], axis=1).any()
+        row += NG
+    assert row == A.shape[0]
+    # the Gauss-Newton Hessian is block diagonal by stage (no coupling HPIPM cannot take)
+    for k in range(N):
+        blk = np.r_[k * nz : (k + 1) * nz]
+        assert not np.delete(H[blk], blk, axis=1).any()
+    np.testing.assert_allclose(H, H.T, atol=0)
+
+
+def test_the_converged_ipopt_optimum_is_a_fixed_point_of_the_real_time_iteration():
+    # A real-time iteration is one Gauss-Newton SQP step on the same NLP that IPOPT solves to
+    # tol 1e-8 (an independent solver): started at IPOPT's optimum, the QP's step must vanish
+    # (a KKT point is a fixed point of SQP with any positive definite Hessian). 1e-5 on the
+    # step allows for both solvers' tolerances scaled by the problem's weights.
+    m = _measurement(u=0.15, theta=-0.2, q=0.02, sigma_u_hat=0.01, sigma_q_hat=-0.02)
+    ref = _controller("ipopt")
+    assert ref.step(m).status == "solved"
+    c = _controller("rti")
+    c.step(m)
+    w_ref = ref.last_plan
+    x0 = w_ref[:NX]
+    np.testing.assert_array_equal(x0[:6], [m.x, m.z, m.theta, m.u, m.w, m.q])
+    sig = np.array([m.sigma_u_hat, m.sigma_q_hat])
+    c.w = w_ref.copy()
+    c.prep = c.lin(c.w, sig)
+    w, ok, conv = c._solve_rti(x0)
+    assert ok and conv
+    iu = c.iu[0]
+    np.testing.assert_allclose(w[iu : iu + 3], w_ref[iu : iu + 3], atol=1e-5)
+    np.testing.assert_allclose(w, w_ref, atol=1e-4)
+
+
+def test_the_path_parameter_starts_at_the_nearest_path_point():
+    # the path point nearest (x, z) by a closed-form check: the error vector is normal to
+    # the path there (x_d = chi, so the tangent is (1, z_d'))
+    pp = path_params(PAPER.path)
+    chi = nearest_path_parameter(PAPER.path, -15.0, 0.5, around=-10.0)
+    pt = path_point.py_func(pp, chi)
+    dz = -math.tan(pt.theta_d)  # theta_d = arctan(-z_d')
+    assert abs((-15.0 - pt.x_d) + (0.5 - pt.z_d) * dz) < 1e-6
+
+
 @pytest.fixture(scope="module")
 def short_run():
     return simulate(PAPER.with_overrides({"simulation.duration": 3.0}), "mpc")
 
 
-def test_mpc_keeps_the_input_bounds_and_logs_every_period(short_run):
+def test_rti_keeps_the_input_bounds_and_logs_every_period(short_run):
     log = short_run.log
     n = len(log)
     assert n == 301 and short_run.controller == "mpc"
@@ -76,9 +181,13 @@ def test_mpc_keeps_the_input_bounds_and_logs_every_period(short_run):
     assert (log.tau_q <= log.tau_q_max + 1e-12).all() and (log.tau_q >= log.tau_q_min - 1e-12).all()
     np.testing.assert_array_equal(log.tau_q, log.tau_q_cmd)
     st = short_run.columns["mpc_status"]
-    assert set(st) <= {"solved", "not_converged", "failed"}
-    assert (st != "failed").mean() >= 0.99
-    assert np.isfinite(log.control_time_s.iloc[:-1]).all()
+    assert set(st) <= {"solved", "not_converged", "failed", "fallback"}
+    assert (st == "solved").mean() >= 0.99
+    # every period's phases: preparation and feedback apart, HPIPM's own time inside feedback
+    for c in PHASE_COLUMNS:
+        assert np.isfinite(log[c]).all()
+    assert (log.mpc_qp_time_s <= log.mpc_feedback_time_s).all()
+    assert (log.governor_iterations >= 1).all()
 
 
 def test_the_slacks_take_up_a_start_outside_the_velocity_bounds(short_run):
@@ -87,9 +196,82 @@ def test_the_slacks_take_up_a_start_outside_the_velocity_bounds(short_run):
     log = short_run.log
     assert PAPER.initial.q > log.q_upper.iloc[0]
     assert log.slack.iloc[0] > 1e-4
-    # later the bounds hold without help: an interior-point iterate keeps the slacks about
-    # the barrier parameter off zero (seen 1.5e-6 rad/s), four orders below the start's
-    assert log.slack.iloc[-1] < 1e-5
+    # once the bounds can hold the exact penalty keeps the slacks at zero (an interior point
+    # stops about its tolerance off zero)
+    assert log.slack.iloc[-1] < 1e-6
+
+
+def _cubic_far_start():
+    """A cubic depth profile no scenario uses, the vehicle 5 m behind chi0 and 2 m above."""
+    over = {"path.coefficients": [4.0, 0.2, 0.004, -0.0002], "simulation.duration": 120.0}
+    sc = PAPER.with_overrides(over)
+    pt = path_point.py_func(path_params(sc.path), sc.path.chi0 - 5.0)
+    return sc.with_overrides({"initial.x": sc.path.chi0 - 5.0, "initial.z": pt.z_d - 2.0})
+
+
+def _line_other_start():
+    """A descending line no scenario uses, started 1.7 m above it and moving, nose up."""
+    over = {
+        "path.kind": "line",
+        "path.depth": 6.0,
+        "path.slope": -0.1,
+        "path.chi0": 0.0,
+        "initial.x": 3.0,
+        "initial.z": 4.0,
+        "initial.theta": 0.2,
+        "initial.u": 0.1,
+        "initial.q": 0.0,
+        "simulation.duration": 120.0,
+    }
+    return load_scenario("paper", over)
+
+
+@pytest.mark.parametrize("make", [_cubic_far_start, _line_other_start], ids=["cubic", "line"])
+def test_rti_reaches_paths_and_starts_it_has_not_seen(make):
+    sc = make()
+    log = simulate(sc, "mpc").log
+    e = np.hypot(log.x_e, log.z_e)
+    assert e.iloc[0] > 1.5  # it starts well off the path
+    # ends near the path: within 5 cm for the last 10 s (the band of the paper scenario's
+    # tracking is 1-2 cm; these starts are 2 m off and the run is 120 s)
+    assert e.iloc[-1000:].max() < 0.05
+    # never moves away: the surge speed stays at or above the MPC's forward bound, less the
+    # plant's own overshoot of a prediction 0.5 s coarse
+    assert log.u.min() > -0.02
+    assert (log.tau_u <= log.tau_u_max + 1e-12).all() and (log.tau_u >= log.tau_u_min - 1e-12).all()
+    assert (log.tau_q <= log.tau_q_max + 1e-12).all() and (log.tau_q >= log.tau_q_min - 1e-12).all()
+    assert (log.mpc_status == "solved").mean() > 0.99
+
+
+def test_a_failing_qp_falls_back_to_the_shifted_plan_then_a_safe_input(monkeypatch):
+    calls = {"n": 0}
+    orig = MpcController._solve_rti
+
+    def flaky(self, x0):
+        calls["n"] += 1
+        if calls["n"] > 50:
+            raise RuntimeError("the QP solver failed")
+        return orig(self, x0)
+
+    monkeypatch.setattr(MpcController, "_solve_rti", flaky)
+    sc = PAPER.with_overrides({"simulation.duration": 6.0})
+    log = simulate(sc, "mpc").log
+    st = log.mpc_status.to_numpy()
+    plan = int(sc.mpc.horizon * sc.mpc.dt_pred / sc.simulation.dt)  # periods the plan reaches
+    assert (st[:50] == "solved").all()
+    assert (st[50 : 50 + plan] == "failed").all()
+    assert (st[50 + plan :] == "fallback").all()
+    # the shifted plan's inputs continue the last solved plan (no jump beyond what the plan
+    # itself does in one period) and keep the bounds; the safe input has no thrust
+    assert abs(log.tau_u.iloc[50] - log.tau_u.iloc[49]) < 0.1
+    assert (log.tau_u.iloc[50 + plan :] == 0.0).all()
+    assert (log.tau_q <= log.tau_q_max + 1e-12).all() and (log.tau_q >= log.tau_q_min - 1e-12).all()
+    assert np.isfinite(log[["x", "z", "u", "q"]].to_numpy()).all()
+
+
+def test_an_unknown_mpc_solver_is_one_line_naming_it():
+    with pytest.raises(ScenarioError, match=r"mpc\.solver must be one of rti, ipopt"):
+        load_scenario("paper", {"mpc.solver": "nope"})
 
 
 def test_acados_is_refused_in_one_line_before_any_work(tmp_path, capsys):

@@ -2,25 +2,29 @@
 
 The problem, the same for every back-end (built once, stage by stage, in CasADi)::
 
-    stage state  X = (x, z, theta, u, w, q, chi, sigma_u, sigma_q, tau_u^-, tau_q^-)
+    stage state  X = (x, z, theta, u, w, q, chi)       sigma = sigma_hat: parameters
     stage input  U = (tau_u, tau_q, v, s_u, s_q, s_E)   v = chi', s: slacks
     minimise sum_k  w_x x_e^2 + w_z z_e^2 + w_theta (theta - beta - theta_d)^2
-                    + w_progress (v - v_s)^2 + w_dtau_u ((tau_u - tau_u^-)/h)^2 + w_dtau_q (...)^2
+                    + w_progress (v - v_s)^2 + w_speed (u_t - u_d* v)^2 + w_tau_u (tau_u + m_u sigma_u)^2 + w_tau_q (...)^2
                     + slack_quadratic |s|^2 / 2 + slack_weight sum(s)       (+ the path terms at N)
     subject to  X_0 = the measurement; X_k+1 = F(X_k, U_k): RK4 of the prediction model over
-                h = dt_pred, sigma held, tau^- taking U_k; tau_u in its box (4) and tau_q within
+                h = dt_pred, sigma held; tau_u in its box (4) and tau_q within
                 +-tau_q_gain (s^2 + s) at the stage's speed, hard; on the next state the velocity
-                bounds (20) and the energy bound of (22), m_u u^2/2 + m_q q^2/2 <= e_max,
-                softened by nonnegative slacks with an exact (L1) penalty, since the measured
+                bounds (20) (u >= max(u_lower, u_min): the MPC goes forwards) and the
+                energy bound of (22), m_u u^2/2 + m_q q^2/2 <= e_max,
+                softened by nonnegative slacks (the violation times slack_scale) with an exact
+                (L1) penalty, since the measured
                 state itself may lie outside them (the paper's q(0) = 0.1 rad/s does);
                 0 <= v <= 2 v_s.
 
 (x_e, z_e) are the errors (5) at the predicted chi, computed by the same kernels as the loop's
 (``.py_func`` of :func:`study.control.guidance.path_errors` and
-:func:`study.model.path.path_point`). **Offset-free**: no absolute input penalty (holding the
-path's pitch needs a steady moment; only input rates cost), the disturbance estimate held over
-the horizon, and the pitch term on the flight-path angle theta - beta (beta = atan2(w, u), u
-kept off zero by ``beta_speed``), which is the path's slope on the path at any heave speed.
+:func:`study.model.path.path_point`). **Offset-free**: the inputs are penalised against the
+steady input of the prediction model, -m sigma_hat (what holds u and q still), not against
+zero (holding the path's pitch needs a steady moment), the disturbance estimate held over the
+horizon, and the pitch term on the flight-path angle theta - beta (beta = atan2(w, u), u
+kept off zero by ``beta_speed``), which is the path's slope on the path at any heave speed;
+likewise u_t, the velocity along the path's tangent, against the path point's speed u_d* v.
 
 **What it knows of the plant** is what the proposed controller knows: the nominal masses and
 the ESO's estimates. The prediction model is (1) with the ESO's model (12),
@@ -177,6 +181,7 @@ class MpcController:
         self.v_s = setup.path.speed
         self.solver_kind = m.solver
         self.bp = bounds_params(setup.bounds)
+        self._ca = ca
         self._stage_functions(ca)
         if self.solver_kind == "rti":
             self._build_rti(ca)
@@ -187,6 +192,8 @@ class MpcController:
         self.prep = None  # rti: the QP data prepared for the next period
         self.failures = 0  # consecutive failed periods
         self.started = False
+        self.u_prev = np.zeros(2)  # the inputs applied in the previous period
+        self.last_plan = None
 
     def _model(self, ca, X, U, sig_u, sig_q):
         """d/dt (x, z, theta, u, w, q, chi) for the prediction model (nominal, or the oracle's)."""
@@ -257,7 +264,13 @@ class MpcController:
 
         S = U[3:]
         tau_ss = self._steady_input(X, P)
+        pt = path_point.py_func(pp, X[6])
+        # the velocity along the path's tangent against the path point's speed u_d* chi': zero
+        # on the path at any heave speed (offset-free); without it the vehicle can stop at the
+        # forward bound u_min while off the path (a local optimum of the short horizon)
+        along = X[3] * ca.cos(X[2] - pt.theta_d) + X[4] * ca.sin(X[2] - pt.theta_d)
         res = path_terms(X) + [
+            math.sqrt(2 * m.w_speed) * (along - pt.u_d_star * U[2]),
             math.sqrt(2 * m.w_progress) * (U[2] - self.v_s),
             # the inputs' deviation from the steady input of the prediction model, not the
             # inputs themselves: holding the path costs nothing in steady state (offset-free)
@@ -275,13 +288,17 @@ class MpcController:
         sbn = speed_bounds.py_func(bp, Xn[3])
         m_u, m_q = su.m_u, su.m_q
         energy = 0.5 * m_u * Xn[3] ** 2 + 0.5 * m_q * Xn[5] ** 2  # (22): m_u u^2/2 + m_q q^2/2
+        # the softened rows carry their violation times slack_scale: a violation v costs
+        # slack_weight * slack_scale * v (the exact penalty) while the rows' multipliers stay
+        # of order slack_weight, which keeps the interior point's iterations few
+        k = m.slack_scale
         G = ca.vertcat(
             U[1] / sb.tau_q_max,  # (4) at this stage's speed, hard: |tau_q| <= tau_q_max
-            Xn[3] - bp.u_upper - S[0],  # (20) on the next state, softened
-            bp.u_lower - Xn[3] - S[0],
-            Xn[5] - sbn.q_upper - S[1],
-            sbn.q_lower - Xn[5] - S[1],
-            energy - su.governor.e_max - S[2],  # the energy bound of (22), softened
+            k * (Xn[3] - bp.u_upper) - S[0],  # (20) on the next state, softened
+            k * (max(bp.u_lower, m.u_min) - Xn[3]) - S[0],
+            k * (Xn[5] - sbn.q_upper) - S[1],
+            k * (sbn.q_lower - Xn[5]) - S[1],
+            k * (energy - su.governor.e_max) - S[2],  # the energy bound of (22), softened
         )
         self.G = ca.Function("G", [X, U, P], [G])
         inf = np.inf
@@ -368,9 +385,10 @@ class MpcController:
     def _build_rti(self, ca) -> None:
         """The real-time iteration: one Gauss-Newton QP per period, HPIPM on its stages.
 
-        ``self.lin(w) -> (H, g, A, c)`` is the preparation phase: at the plan ``w`` the Gauss-
-        Newton Hessian H = J'J of the residuals (+ a small regularisation), the gradient
-        J'r + the slacks' L1 weights, the constraints' Jacobian A and values c.
+        ``self.lin(w, sigma) -> (H, g, A, lba, uba, lbx, ubx)`` is the preparation phase: at
+        the plan ``w`` the Gauss-Newton Hessian H = J'J of the residuals (+ a small
+        regularisation), the gradient J'r + the slacks' L1 weights, the constraints' Jacobian
+        A and the QP's bounds on the step (the first state's are set in the feedback).
         """
         m = self.setup.mpc
         W, Gv, Rv, lin = self._stacked(ca)
@@ -379,7 +397,12 @@ class MpcController:
         grad = ca.mtimes(J.T, Rv) + ca.gradient(lin, W)
         A = ca.jacobian(Gv, W)
         with self._in_cache():
-            self.lin = ca.Function("lin", [W, self._P], [H, grad, A, Gv], self._jit_options())
+            self.lin = ca.Function(
+                "lin",
+                [W, self._P],
+                [H, grad, A, self.lbg - Gv, self.ubg - Gv, self.lbw - W, self.ubw - W],
+                self._jit_options(),
+            )
         N = self.N
         opts = {
             "N": N,
@@ -449,15 +472,16 @@ class MpcController:
 
     def _solve_rti(self, x0: np.ndarray):
         """Feedback: the prepared QP with the measured initial state; returns (w, ok, conv)."""
-        H, g, A, c = self.prep
+        H, g, A, lba, uba, lbx, ubx = self.prep
         w = self.w
-        lbx, ubx = self.lbw - w, self.ubw - w
-        lbx[:NX] = ubx[:NX] = x0 - w[:NX]
-        sol = self.qp(h=H, g=g, a=A, lbx=lbx, ubx=ubx, lba=self.lbg - c, uba=self.ubg - c)
+        d0 = self._ca.DM(x0 - w[:NX])
+        lbx[:NX] = d0
+        ubx[:NX] = d0
+        sol = self.qp(h=H, g=g, a=A, lbx=lbx, ubx=ubx, lba=lba, uba=uba)
         st = self.qp.stats()
-        dw = np.asarray(sol["x"]).ravel()
+        dw = sol["x"].full().ravel()
         self.last_iterations = int(st.get("iter_count", 0))
-        self.last_qp_time_s = float(st.get("t_wall_total", math.nan))
+        self.last_qp_time_s = float(st.get("t_wall_solver", math.nan))
         ok = bool(np.all(np.isfinite(dw)))
         return (w + dw if ok else None), ok, bool(st.get("success", False))
 
@@ -482,7 +506,6 @@ class MpcController:
             # the first plan and the path parameter from the measurement: the path point
             # nearest the vehicle, whatever the scenario's chi0 says
             chi0 = nearest_path_parameter(self.setup.path, meas.x, meas.z, meas.chi)
-            self.u_prev = np.array([0.0, 0.0])
         else:
             chi0 = meas.chi  # the loop integrates the rate this controller returns
         sig = np.array(self._sigma(meas))
@@ -535,6 +558,7 @@ class MpcController:
         chi_rate = v + (chi0 - meas.chi) / meas.dt  # the first period moves the loop's chi
         self.started = True
         # preparation for the next period: the plan shifted by one period, linearised there
+        self.last_plan = w  # this period's plan (None after a fallback)
         t0 = time.perf_counter()
         if w is None:
             self.w, self.lam = None, None

@@ -229,10 +229,13 @@ class MpcSettings:
     w_z: float = _f("nonnegative", "1/m^2", 100.0)  # cross-track error weight
     w_theta: float = _f("nonnegative", "1/rad^2", 1.0)  # flight-path angle error weight
     w_progress: float = _f("nonnegative", "s^2/m^2", 10.0)  # (chi_dot - v_s)^2 weight
+    w_speed: float = _f("nonnegative", "s^2/m^2", 10.0)  # along-path speed - u_d* chi_dot
+    u_min: float = _f("finite", "m/s", 0.0)  # the MPC's own lower surge bound (with u_lower)
     w_tau_u: float = _f("nonnegative", "1/N^2", 0.01)  # inputs less the steady input
     w_tau_q: float = _f("nonnegative", "1/(N m)^2", 0.01)
     slack_weight: float = _f("positive", "", 100.0)  # exact (L1) penalty on the slacks
     slack_quadratic: float = _f("nonnegative", "", 1.0)  # a unit quadratic on the slacks
+    slack_scale: float = _f("positive", "", 100.0)  # softened rows: violation x this = slack
     beta_speed: float = _f("positive", "m/s", 0.02)  # u kept off zero in beta = atan2(w, u)
     solver: str = _f("mpc_solver", "", "rti")  # rti | ipopt | realtime | acados
     max_iter: int = _f("int_positive", "", 100)  # ipopt: iterations (the reference)
@@ -241,7 +244,7 @@ class MpcSettings:
     regularisation: float = _f("nonnegative", "", 1e-6)  # rti: added to the Gauss-Newton H
     qp_max_iter: int = _f("int_positive", "", 50)  # rti: HPIPM iteration cap
     qp_inf: float = _f("positive", "", 1e3)  # rti: what HPIPM gets for an infinite bound
-    hpipm_mode: str = _f("hpipm_mode", "", "speed")  # rti: HPIPM's preset
+    hpipm_mode: str = _f("hpipm_mode", "", "speed_abs")  # rti: HPIPM's preset
 
 
 @dataclass(frozen=True)
