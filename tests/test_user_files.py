@@ -169,8 +169,9 @@ def test_the_mpc_compiles_its_code_outside_the_working_directory(tmp_path, monke
         pytest.skip("no C compiler: the MPC runs without JIT")
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    sc = load_scenario("paper", {"mpc.solver": "realtime", "mpc.jit": True})
-    MpcController().reset(controller_setup(sc))
+    for solver in ("rti", "realtime"):  # rti compiles its preparation, realtime its NLP
+        sc = load_scenario("paper", {"mpc.solver": solver, "mpc.jit": True})
+        MpcController().reset(controller_setup(sc))
     # CasADi writes mpc*.c into the working directory unless told otherwise (it did before)
     assert [p.name for p in tmp_path.iterdir()] == ["cache"]
 

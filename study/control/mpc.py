@@ -5,7 +5,8 @@ The problem, the same for every back-end (built once, stage by stage, in CasADi)
     stage state  X = (x, z, theta, u, w, q, chi)       sigma = sigma_hat: parameters
     stage input  U = (tau_u, tau_q, v, s_u, s_q, s_E)   v = chi', s: slacks
     minimise sum_k  w_x x_e^2 + w_z z_e^2 + w_theta (theta - beta - theta_d)^2
-                    + w_progress (v - v_s)^2 + w_speed (u_t - u_d* v)^2 + w_tau_u (tau_u + m_u sigma_u)^2 + w_tau_q (...)^2
+                    + w_progress (v - v_s)^2 + w_speed (u_t - u_d* v)^2
+                    + w_tau_u (tau_u + m_u sigma_u)^2 + w_tau_q (tau_q + m_q sigma_q)^2
                     + slack_quadratic |s|^2 / 2 + slack_weight sum(s)       (+ the path terms at N)
     subject to  X_0 = the measurement; X_k+1 = F(X_k, U_k): RK4 of the prediction model over
                 h = dt_pred, sigma held; tau_u in its box (4) and tau_q within
