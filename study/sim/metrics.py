@@ -275,10 +275,28 @@ def summarise_run(run) -> RunSummary:
     if "mpc_status" in cols:
         st = cols["mpc_status"]
         slack = cols["slack"]
+        it = cols["governor_iterations"]  # the loop's iterations column, whoever fills it
+
+        def pct(name: str, q: float) -> float | None:
+            v = cols.get(name)
+            v = v[np.isfinite(v)] if v is not None else np.empty(0)
+            return float(np.percentile(v, q)) if v.size else None
+
+        m_u, m_q = sc.vehicle.nominal_m_u, sc.vehicle.nominal_m_q
+        energy = 0.5 * m_u * cols["u"] ** 2 + 0.5 * m_q * cols["q"] ** 2  # (22)
         out["mpc"] = {
             "status_counts": _counts(st),
             "slack_active_steps": int((slack > 1e-9).sum()),
             "slack_max": float(slack.max()) if slack.size else 0.0,
+            "iterations_p50": float(np.median(it)) if it.size else 0.0,
+            "iterations_max": int(it.max()) if it.size else 0,
+            **{
+                f"{phase}_time_{tag}_s": pct(f"mpc_{phase}_time_s", q)
+                for phase in ("prep", "feedback", "qp")
+                for tag, q in (("p50", 50), ("p99", 99))
+            },
+            "energy_excess_steps": int((energy > sc.governor.e_max + 1e-9).sum()),
+            "energy_max": float(energy.max()) if energy.size else 0.0,
         }
     return RunSummary.from_dict(out)
 

@@ -44,7 +44,7 @@ __all__ = [
 ]
 
 # Bumped whenever a field is added, removed or changes meaning.
-SUMMARY_VERSION = 2
+SUMMARY_VERSION = 3  # 3: the MPC's iterations, phase times and energy bound
 
 
 class SummaryError(ValueError):
@@ -226,9 +226,24 @@ class GovernorSummary:
 
 @dataclass(frozen=True)
 class MpcSummary:
+    """The MPC's periods: statuses, slacks, iterations, its phase times, the energy bound."""
+
     status_counts: dict[str, int]
     slack_active_steps: int
     slack_max: float
+    iterations_p50: float  # the QP's (rti) or the NLP's (ipopt) iterations per period
+    iterations_max: int
+    # per-period phase times (None where the back-end has no such phase: ipopt has no
+    # preparation, HPIPM's own time is rti's)
+    prep_time_p50_s: float | None
+    prep_time_p99_s: float | None
+    feedback_time_p50_s: float | None
+    feedback_time_p99_s: float | None
+    qp_time_p50_s: float | None
+    qp_time_p99_s: float | None
+    # the energy bound of (22) on the measured speeds, nominal masses
+    energy_excess_steps: int  # periods with m_u u^2/2 + m_q q^2/2 above e_max (1e-9 J)
+    energy_max: float  # J
 
 
 @dataclass(frozen=True)
