@@ -22,7 +22,7 @@ from study.sim.metrics import summarise_run
 from study.sim.simulate import simulate
 from study.sim.timing import control_time_stats
 
-__all__ = ["METHODS", "Headline", "measure"]
+__all__ = ["METHODS", "MPC_CONFIGS", "Headline", "fastest_mpc", "measure"]
 
 # (label, controller, governor solver or MPC configuration)
 METHODS = (
@@ -36,8 +36,13 @@ METHODS = (
     ("QOCO, own API, object reused", "proposed", "qoco-reuse"),
     ("ECOS, generated code", "proposed", "ecosgen"),
     ("cvxpy + Clarabel", "proposed", "cvxpy-clarabel"),
-    ("MPC, real-time config.", "mpc", "realtime"),
+    # the MPC as deployed (one Gauss-Newton QP per period, HPIPM) and the earlier deployment
+    # (IPOPT capped at [mpc] rt_max_iter iterations), both on the same problem
+    ("MPC, SQP real-time iteration (HPIPM)", "mpc", "rti"),
+    ("MPC, IPOPT capped at 10 iterations (earlier)", "mpc", "realtime"),
 )
+# the MPC configurations, fastest deployable first when several keep the bounds
+MPC_CONFIGS = ("rti", "realtime")
 
 
 @dataclass(frozen=True)
@@ -132,3 +137,16 @@ def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3, methods=METHO
     table["fits_100Hz"] = table["p99_us"] <= dt * 1e6
     table["fits_1kHz"] = table["p99_us"] <= 1e3
     return Headline(table, tw, duration, repeat)
+
+
+def fastest_mpc(table: pd.DataFrame, tol: float = 1e-9) -> str | None:
+    """The MPC configuration of ``table`` with the smallest p50 among those that keep the
+    input bounds (4) (largest excess within ``tol``) and end on the path as well as the best
+    of them (final ||e|| within 10 %); None without an MPC row."""
+    rows = table[table.which.isin(MPC_CONFIGS) & (table.controller == "mpc")]
+    rows = rows[rows.input_excess <= tol]
+    if not len(rows):
+        return None
+    best = float(rows.final_norm.min())
+    rows = rows[rows.final_norm <= 1.1 * best]
+    return str(rows.sort_values("p50_us").which.iloc[0])

@@ -773,8 +773,12 @@ def _first_screen(d: ReportData) -> list[str]:
         q = theirs / mine
         return f"{fmt(q)}x faster than {label}" if q >= 1 else f"{fmt(1 / q)}x {label}'s time"
 
+    from study.experiments.headline import fastest_mpc
+
+    # the governor against the fastest MPC that keeps the bounds and tracks as well, named
+    mpc_best = fastest_mpc(h)
     rows = []
-    for which in ("pnn", "pnn-paper", "exact", "clarabel-reuse", "ecosgen", "realtime"):
+    for which in ("pnn", "pnn-paper", "exact", "clarabel-reuse", "ecosgen", "rti", "realtime"):
         r = h[h.which == which]
         if not len(r):
             continue
@@ -799,7 +803,11 @@ def _first_screen(d: ReportData) -> list[str]:
             versus("clarabel-reuse", "Clarabel's own API (one object updated, whole periods)"),
             versus("ecosgen", "ECOS generated code"),
             versus("cvxpy-clarabel", "cvxpy"),
-            versus("realtime", "nonlinear MPC"),
+            *(
+                [versus(mpc_best, f"nonlinear MPC ({MPC_NAMES.get(mpc_best, mpc_best)})")]
+                if mpc_best
+                else []
+            ),
         )
         if c
     ]
@@ -1047,6 +1055,14 @@ def _section_controllers(d: ReportData) -> list[str]:
     return doc
 
 
+# the MPC back-ends as the report names them
+MPC_NAMES = {
+    "rti": "SQP real-time iteration, HPIPM",
+    "realtime": "IPOPT capped at 10 iterations",
+    "ipopt": "IPOPT to convergence",
+}
+
+
 def _section_mpc(d: ReportData) -> list[str]:
     """Section 6. Governor and network against MPC (when CasADi is installed)."""
     sc = d.scenario
@@ -1057,7 +1073,11 @@ def _section_mpc(d: ReportData) -> list[str]:
         rows = []
         for label, s, tuning in (
             ("proposed (governor + PNN)", p, "lam1, lam2, E_max, epsilon"),
-            ("MPC, real-time config.", m, "12 weights, horizon, grid, iteration cap"),
+            (
+                f"MPC ({MPC_NAMES.get(sc.mpc.solver, sc.mpc.solver)})",
+                m,
+                "9 weights, horizon, grid, solver settings ([mpc] of paper.toml)",
+            ),
             ("MPC with the true model (oracle)", mo, "as MPC"),
         ):
             rows.append(
@@ -1080,18 +1100,33 @@ def _section_mpc(d: ReportData) -> list[str]:
             "",
             "The MPC follows the path by multiple shooting with the same knowledge as the "
             "proposed controller (nominal masses, the ESO's sigma_hat held over the "
-            "horizon); the oracle variant predicts with the hidden hydrodynamics, a bound on "
-            "what a perfect model would buy, not a practical controller. Times are per "
+            "horizon) and the same bounds: (4), (20) and the energy bound of (22), the "
+            "velocity and energy bounds softened by an exact penalty; its cost penalises "
+            "the inputs against the steady input that holds the path (offset-free). "
+            f"{sc.mpc.horizon} x {sc.mpc.dt_pred:g} s horizon; back-end "
+            f"{MPC_NAMES.get(sc.mpc.solver, sc.mpc.solver)}. The oracle variant predicts "
+            "with the hidden hydrodynamics and masses plus an offset-free disturbance "
+            "estimate (the ESO's sigma_hat less what the true model explains): what a "
+            "perfect model would buy, not a practical controller. Times are per "
             f"period, against the {sc.simulation.dt * 1e3:g} ms period.",
             "",
             markdown_table(pd.DataFrame(rows)),
             "",
-            f"The MPC's velocity slacks were active in {mp.slack_active_steps} periods "
+            f"The MPC's slacks were active in {mp.slack_active_steps} periods "
             f"(largest {fmt(mp.slack_max)}); statuses "
             + ", ".join(f"{k} {v}" for k, v in mp.status_counts.items())
-            + "."
+            + f"; iterations p50 {fmt(mp.iterations_p50)}, at most {mp.iterations_max}"
             + (
-                f" IPOPT to convergence on the finer grid (the reference, "
+                f"; preparation p50 {fmt(mp.prep_time_p50_s * 1e3)} ms, feedback p50 "
+                f"{fmt(mp.feedback_time_p50_s * 1e3)} ms (p99 "
+                f"{fmt(mp.feedback_time_p99_s * 1e3)} ms)"
+                if mp.prep_time_p50_s is not None and mp.feedback_time_p50_s is not None
+                else ""
+            )
+            + f"; kinetic energy above E_max in {mp.energy_excess_steps} periods (largest "
+            f"{fmt(mp.energy_max)} J)."
+            + (
+                f" IPOPT to convergence on the same problem (the reference, "
                 f"{fmt(d.mpc_ipopt.steps * sc.simulation.dt)} s): p99 "
                 f"{fmt((d.mpc_ipopt.control_time.p99_s or 0) * 1e3)} ms per period."
                 if d.mpc_ipopt
