@@ -36,7 +36,7 @@ from study.experiments.campaign import CampaignResult
 from study.experiments.claimrun import ClaimsResult
 from study.experiments.claims import RATE_RULE, Claim, Kind, evaluate_claims
 from study.experiments.compare import Comparison
-from study.experiments.headline import Headline
+from study.experiments.headline import Headline, fastest_mpc
 from study.experiments.sensitivity import Sensitivity
 from study.experiments.testset import TestSet, TestsetRun
 from study.files import replace_folder, write_csv, write_text
@@ -772,8 +772,6 @@ def _first_screen(d: ReportData) -> list[str]:
             theirs, mine = float(r.p50_us.iloc[0]), float(pnn.p50_us)
         q = theirs / mine
         return f"{fmt(q)}x faster than {label}" if q >= 1 else f"{fmt(1 / q)}x {label}'s time"
-
-    from study.experiments.headline import fastest_mpc
 
     # the governor against the fastest MPC that keeps the bounds and tracks as well, named
     mpc_best = fastest_mpc(h)
