@@ -62,7 +62,8 @@ what the true model explains at the measurement, held over the horizon.
 moved there by the first period's rate, and the first plan is a rollout of the prediction model
 from the measurement with the previous inputs held.
 
-**Failures.** A solver exception, a failed status or a non-finite answer is logged (``failed``)
+**Failures.** A solver exception, a failed status, a non-finite answer or (rti) a QP that
+stopped at HPIPM's iteration cap is logged (``failed``)
 and the previous plan, shifted to the current time, gives the input, for as long as the plan
 reaches (N dt_pred); past that (``fallback``) a safe input: no thrust and the pitch rate damped
 by the ESO law with q_c = 0, and a fresh first plan from the measurement the next period.
@@ -529,6 +530,8 @@ class MpcController:
             self.last_iterations, self.last_qp_time_s = 0, math.nan
         feedback_s = time.perf_counter() - t0
         plan_periods = int(self.N * self.h / meas.dt)
+        if ok and not conv and self.solver_kind == "rti":
+            ok = False  # HPIPM at its iteration cap: its iterate is not trusted
         if ok:
             status = "solved" if conv else "not_converged"
             self.failures = 0
