@@ -55,7 +55,11 @@ what the true model explains at the measurement, held over the horizon.
   ``comma-deps-acados`` bundles libacados, HPIPM and an old acados_template (and a ``casadi``
   package that would overwrite the project's), so it is not wired in here. Earlier attempts at
   an RTI with CasADi's qrqp, DAQP and OSQP were slow or unreliable; HPIPM with the structure
-  given and finite bounds is neither.
+  given and finite bounds is neither. ``fatrop`` (CasADi's structure-exploiting interior
+  point) is not offered: tried on this problem (stage-wise variables and constraints, the
+  initial state as a constraint after the first gap, ``structure_detection = auto``) it
+  accepted the layout but raised in its first solve with the inputs' bounds as variable
+  bounds; making them path constraints was not done.
 
 **First period**: the path parameter is the path point nearest the measured position
 (:func:`nearest_path_parameter`, whatever the scenario's chi0), the loop's path parameter is
