@@ -54,6 +54,7 @@ __all__ = [
     "bounds_params",
     "finish",
     "governor_params",
+    "kinetic_energy",
     "pose",
     "solve_compiled",
     "speed_bounds",
@@ -322,3 +323,13 @@ def finish(
     else:
         status = _INACCURATE
     return GovernorOut(r0, r1, status, gap, iterations, y_ref, active)
+
+
+def kinetic_energy(m_u, m_q, u, q):
+    """``m_u u^2/2 + m_q q^2/2``, the energy of (22)'s ellipse, at speeds u, q.
+
+    Plain arithmetic, so one definition serves numpy arrays (the run metrics) and CasADi
+    expressions (the MPC's predicted speeds); the solvers' packed form is
+    :func:`solvers.packed.energy`.
+    """
+    return 0.5 * m_u * u * u + 0.5 * m_q * q * q

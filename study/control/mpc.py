@@ -86,7 +86,7 @@ import uuid
 import numpy as np
 
 from study.control.controllers import ControllerSetup, ControlOutput, Measurement, OraclePlant
-from study.control.governor import bounds_params, speed_bounds
+from study.control.governor import bounds_params, kinetic_energy, speed_bounds
 from study.control.guidance import path_errors
 from study.errors import StudyError
 from study.model.kinematics import kinetics, rk4_step
@@ -293,7 +293,7 @@ class MpcController:
         sb = speed_bounds.py_func(bp, X[3])
         sbn = speed_bounds.py_func(bp, Xn[3])
         m_u, m_q = su.m_u, su.m_q
-        energy = 0.5 * m_u * Xn[3] ** 2 + 0.5 * m_q * Xn[5] ** 2  # (22): m_u u^2/2 + m_q q^2/2
+        energy = kinetic_energy(m_u, m_q, Xn[3], Xn[5])  # (22): m_u u^2/2 + m_q q^2/2
         # the softened rows carry their violation times slack_scale: a violation v costs
         # slack_weight * slack_scale * v (the exact penalty) while the rows' multipliers stay
         # of order slack_weight, which keeps the interior point's iterations few

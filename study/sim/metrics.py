@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from study.control.governor import GovernorStatus
+from study.control.governor import GovernorStatus, kinetic_energy
 from study.sim.summary import RunSummary
 from study.sim.timing import control_time_stats
 
@@ -284,7 +284,7 @@ def summarise_run(run) -> RunSummary:
             return float(np.percentile(v, q)) if v.size else None
 
         m_u, m_q = sc.vehicle.nominal_m_u, sc.vehicle.nominal_m_q
-        energy = 0.5 * m_u * cols["u"] ** 2 + 0.5 * m_q * cols["q"] ** 2  # (22)
+        energy = kinetic_energy(m_u, m_q, cols["u"], cols["q"])  # (22)
         out["mpc"] = {
             "status_counts": _counts(st),
             "slack_active_steps": int((slack > 1e-9).sum()),
