@@ -106,14 +106,15 @@ class TestsetRun:
         return {"instances": self.instances, "results": self.results.to_dict(orient="records")}
 
 
-def export(quick: bool = False) -> TestSet:
-    """Capture the test set (:func:`study.report.testset.write_testset` writes it)."""
+def export(quick: bool = False, stride: int | None = None) -> TestSet:
+    """Capture the test set (:func:`study.report.testset.write_testset` writes it): one control
+    period in ``stride`` (default 10, 500 with ``quick``)."""
     from solvers import code_version
     from study.experiments.campaign import campaign_names, draw, load_spec
     from study.model.scenario import load_scenario, scenario_names
     from study.sim.simulate import simulate
 
-    stride = 500 if quick else 10
+    stride = stride or (500 if quick else 10)
     sources = [(name, load_scenario(name)) for name in scenario_names()]
     for cname in campaign_names():
         spec = load_spec(cname, runs=3 if quick else 5)

@@ -93,11 +93,12 @@ _IGNORED = (
 )
 # Seeds of the report's claims (auv-study claims defaults to 100 as well) and of each
 # sensitivity cell; --quick uses a few of each.
-# The sensitivity study costs cells x seeds draws (0.2 s each here): the report runs 10 seeds
-# per cell on a 3-point grid (ends and middle) and bisects from there, to stay within its
-# 10 minutes; `auv-study sensitivity` defaults to 20 seeds on a 5-point grid.
+# The sensitivity study costs cells x seeds draws (0.2-0.3 s each here): the report runs 5
+# seeds per cell on a 3-point grid (ends and middle) and bisects from there, to stay near its
+# 10 minutes (10 seeds took 4.4 min alone); `auv-study sensitivity` defaults to 20 seeds on a
+# 5-point grid (19 min here).
 REPORT_CLAIM_SEEDS = 100
-REPORT_SENSITIVITY_SEEDS = 10
+REPORT_SENSITIVITY_SEEDS = 5
 REPORT_SENSITIVITY_GRID = 3
 
 
@@ -488,7 +489,9 @@ def _claim_rates(overrides: Sequence[str], work: Path, quick: bool) -> ClaimsRes
 def _headline(sc: Scenario, work: Path, quick: bool) -> Headline:
     from study.experiments.headline import measure
 
-    head = measure(sc, duration=2.0 if quick else 20.0, repeat=2 if quick else 3)
+    # 10 s (the transient, where the governor works hardest) x 2 repeats: at 20 s x 3 the MPC
+    # rows alone cost a minute of wall time
+    head = measure(sc, duration=2.0 if quick else 10.0, repeat=2)
     write_csv(work / "timing.csv", head.table, float_format="%.6g")
     return head
 
@@ -512,7 +515,7 @@ def _verify(work: Path, quick: bool):
     from study.experiments.harness import HARNESS_SOLVERS
 
     ver = run_verify(
-        1000 if quick else 20_000, 0, [s for s in HARNESS_SOLVERS], 200 if quick else 2000
+        1000 if quick else 10_000, 0, [s for s in HARNESS_SOLVERS], 200 if quick else 1000
     )
     write_csv(work / "verify.csv", ver.table, float_format="%.6g")
     return ver
@@ -523,9 +526,10 @@ def _cross_validation(work: Path, sets: dict, quick: bool) -> Comparison:
     from study.experiments.harness import HARNESS_SOLVERS
     from study.model.scenario import load_scenario
 
-    # one scenario keeps the report under 10 minutes; `auv-study compare` runs them all
+    # one scenario, its first 40 s (the transient and the sudden changes), keeps the report
+    # near 10 minutes; `auv-study compare` runs every scenario in full
     names = ["paper"]
-    scen = [load_scenario(n, sets) for n in names]
+    scen = [load_scenario(n, {**sets, "simulation.duration": 40.0}) for n in names]
     result = run_compare(work / "compare", scen, list(HARNESS_SOLVERS), quick, True)
     write_comparison(work / "compare", result, level=3)
     return result
@@ -536,8 +540,8 @@ def _campaigns(work: Path, quick: bool) -> dict[str, CampaignResult]:
 
     camps = {}
     for name, runs_n in (
-        ("paper-mc", 8 if quick else 500),  # the spec's 1000 with `auv-study campaign`
-        ("paths-and-bounds", 6 if quick else 300),
+        ("paper-mc", 8 if quick else 300),  # the spec's 1000 with `auv-study campaign`
+        ("paths-and-bounds", 6 if quick else 150),  # the spec's 300
     ):
         spec = load_spec(name, runs=runs_n)
         folder = work / "campaigns" / name
@@ -567,7 +571,8 @@ def _testset(work: Path, quick: bool) -> tuple[TestSet, TestsetRun]:
 
     folder = work / "testset"
     folder.mkdir()
-    exported = testset.export(quick=quick)
+    # one period in 20 keeps the report near 10 minutes; `testset export` keeps one in 10
+    exported = testset.export(quick=quick, stride=None if quick else 20)
     write_testset(folder, exported)
     solved = testset.run(folder, testset.DEFAULT_SOLVERS)
     write_csv(folder / "results.csv", solved.results, float_format="%.6g")
