@@ -260,3 +260,24 @@ def test_a_diverged_simulate_exits_3(tmp_path, capsys):
     assert "diverged at" in err and (out / "summary.json").exists()
     assert main([*args, "--set", "gains.kp_q=33.32"]) == 0  # the paper's gain: no divergence
     assert "diverged" not in capsys.readouterr().err
+
+
+def test_bisection_finds_both_flips_when_a_third_verdict_lies_between():
+    """holds below 0.3, fails in [0.3, 0.42), partly above: a grid of 0 and 0.5 sees only
+    holds -> partly; the midpoints reveal the fails band and both of its edges are located."""
+    f = Factor("fake", 0.0, 1.0, lambda sc, v: {})
+
+    def counts(v):
+        return {"C1": [20, 0, 20] if v < 0.3 else [0, 0, 20] if v < 0.42 else [0, 20, 20]}
+
+    verdicts = {"fake": {v: {"C1": cl.cell_verdict(*counts(v)["C1"])} for v in (0.0, 0.5)}}
+
+    def run(points):
+        return [counts(v) for _, v in points], []
+
+    brackets, _, _ = locate_flips([f], verdicts, run, precision=0.05)
+    found = sorted((b[2], b[3], b[4], b[5]) for b in brackets)
+    assert len(found) == 2
+    (lo1, hi1, a1, b1), (lo2, hi2, a2, b2) = found
+    assert (a1, b1) == ("holds", "fails") and lo1 <= 0.3 <= hi1 and hi1 - lo1 <= 0.05
+    assert (a2, b2) == ("fails", "partly") and lo2 <= 0.42 <= hi2 and hi2 - lo2 <= 0.05

@@ -349,8 +349,8 @@ def locate_flips(
     For each factor and claim, every pair of neighbouring grid values with different verdicts
     is halved (in the factor's own scale, :meth:`Factor.to_unit`) until it is at most
     ``precision`` of the range wide; all open intervals of a round are evaluated together by
-    ``run(points) -> (counts per point, table rows)``. A midpoint with a third verdict keeps
-    the half towards the low end. Returns the brackets ``[factor, claim, x_lo, x_hi,
+    ``run(points) -> (counts per point, table rows)``. A midpoint with a third verdict splits
+    the bracket in two, each bisected on. Returns the brackets ``[factor, claim, x_lo, x_hi,
     verdict_lo, verdict_hi]`` (unit scale), the number of cells run, and their rows.
     """
     brackets = []
@@ -388,7 +388,8 @@ def locate_flips(
                 br[2] = x
             elif vm == br[5]:
                 br[3] = x
-            else:
+            else:  # a third verdict between: two flips, each bisected on
+                brackets.append([br[0], br[1], x, br[3], vm, br[5]])
                 br[3], br[5] = x, vm
     return brackets, cells, rows
 
