@@ -63,6 +63,7 @@ def test_summary_eso_relative_to_variation_by_hand(monkeypatch):
     m = cols["t"] >= metrics.ESO_SETTLE
     err = cols["sigma_q_hat"][m] - cols["sigma_q"][m]
     want = np.sqrt(np.mean(err**2)) / np.std(cols["sigma_q"][m])
+    # the same sums in another order: rounding only, far below 1e-12 of a ratio of order 0.1
     assert s.eso.q.relative_to_variation == pytest.approx(want, rel=1e-12)
     # the static part of sigma is not in it: relative (over the RMS) is the smaller ratio
     assert s.eso.q.relative <= s.eso.q.relative_to_variation

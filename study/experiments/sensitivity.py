@@ -57,8 +57,7 @@ from typing import Any
 
 import pandas as pd
 
-from study.experiments.claims import cell_verdict as rate_verdict
-from study.experiments.claims import wilson
+from study.experiments.claims import cell_verdict, wilson
 from study.model.scenario import Scenario
 
 __all__ = [
@@ -308,7 +307,7 @@ def _rows(f: Factor, value, own, stage: str, counts: dict) -> list[dict]:
                 "rate": h / n if n else math.nan,
                 "ci_low": lo,
                 "ci_high": hi,
-                "verdict": rate_verdict(h, pa, n),
+                "verdict": cell_verdict(h, pa, n),
             }
         )
     return rows
@@ -334,7 +333,7 @@ def _local_client(workers: int | None):
 
 
 def _verdicts(counts: dict) -> dict[str, str]:
-    return {cid: rate_verdict(*c) for cid, c in counts.items() if cid != "errors"}
+    return {cid: cell_verdict(*c) for cid, c in counts.items() if cid != "errors"}
 
 
 def locate_flips(
@@ -549,5 +548,5 @@ def run_c5_map(sc: Scenario, seeds: int = 10, workers: int | None = None, client
         lo, hi = wilson(h, n_)
         rows.append({**labels, "n": n_, "holds": h, "partly": pa,
                      "rate": h / n_ if n_ else math.nan, "ci_low": lo, "ci_high": hi,
-                     "verdict": rate_verdict(h, pa, n_)})  # fmt: skip
+                     "verdict": cell_verdict(h, pa, n_)})  # fmt: skip
     return C5Map(sc.name, seeds, pd.DataFrame(rows))

@@ -48,7 +48,7 @@ from study.report.harness import render_comparison, write_comparison
 from study.report.progress import Progress
 from study.report.sensitivity import render_body as render_sensitivity_body
 from study.report.sensitivity import write_sensitivity
-from study.report.tables import fmt, markdown_table
+from study.report.tables import fmt, interval_text, markdown_table
 from study.report.testset import render_export, render_run, write_testset
 from study.sim.metrics import error_norm, jsonable, summarise_run
 from study.sim.simulate import simulate
@@ -865,7 +865,7 @@ def _claims_rows(d: ReportData) -> pd.DataFrame:
             {
                 "claim": f"{r.id}: {_SHORT.get(r.id, r.text)}",
                 f"over {r.n} seeds": r.verdict,
-                "hold rate [95 %]": f"{r.rate:.0%} [{r.ci_low:.0%}, {r.ci_high:.0%}]",
+                "hold rate [95 %]": interval_text(r.rate, r.ci_low, r.ci_high),
                 f"seed {d.claim_rates.own_seed}": r.seed_verdict or "–",
                 "rests on (that seed)": r.seed_figure or "–",
             }

@@ -25,7 +25,7 @@ from study.experiments.campaign import CampaignResult
 from study.experiments.claims import RATE_RULE
 from study.files import OutputError, write_text
 from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
-from study.report.tables import fmt, markdown_table
+from study.report.tables import fmt, interval_text, markdown_table
 from study.sim.metrics import jsonable
 
 __all__ = ["claims_table", "draw_figures", "hold_rates", "render_summary", "write_campaign"]
@@ -74,7 +74,7 @@ def claims_table(stats: dict) -> pd.DataFrame | None:
                 "claim": f"{r['id']}: {r['text']}",
                 "verdict": r["verdict"],
                 "holds / partly / fails": f"{r['holds']} / {r['partly']} / {r['fails']}",
-                "hold rate [95 %]": f"{r['rate']:.0%} [{r['ci_low']:.0%}, {r['ci_high']:.0%}]",
+                "hold rate [95 %]": interval_text(r["rate"], r["ci_low"], r["ci_high"]),
             }
             for r in recs
         ]

@@ -18,7 +18,7 @@ import pandas as pd
 from study.experiments.claimrun import ClaimsResult
 from study.experiments.claims import CHECK_WHY, RATE_RULE, ClaimRate, Kind
 from study.files import write_text
-from study.report.tables import markdown_table
+from study.report.tables import interval_text, markdown_table
 from study.sim.metrics import jsonable
 
 __all__ = ["CLAIMS_FILES", "rates_table", "render_claims", "write_claims"]
@@ -27,7 +27,7 @@ CLAIMS_FILES = ("claims.json", "claims.csv", "claims.md")
 
 
 def _interval(r: ClaimRate) -> str:
-    return f"{r.rate:.0%} [{r.ci_low:.0%}, {r.ci_high:.0%}]"
+    return interval_text(r.rate, r.ci_low, r.ci_high)
 
 
 def rates_table(rates: Sequence[ClaimRate], kind: Kind = Kind.CLAIM) -> pd.DataFrame:

@@ -13,9 +13,14 @@ from collections.abc import Sequence
 
 import pandas as pd
 
-__all__ = ["TERMINAL_WIDTH", "fmt", "markdown_table", "prose"]
+__all__ = ["TERMINAL_WIDTH", "fmt", "interval_text", "markdown_table", "prose"]
 
 TERMINAL_WIDTH = 100
+
+
+def interval_text(rate: float, low: float, high: float) -> str:
+    """A hold rate and its 95 % interval as every table prints it: ``93% [86%, 97%]``."""
+    return f"{rate:.0%} [{low:.0%}, {high:.0%}]"
 
 
 def fmt(v, digits: int = 3) -> str:
