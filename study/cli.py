@@ -375,6 +375,12 @@ def _parser() -> argparse.ArgumentParser:
         ),
     )
     report.add_argument("--out", type=Path, default=Path("reports"), metavar="DIR")
+    report.add_argument(
+        "--scenario",
+        default="paper",
+        metavar="NAME_OR_FILE",
+        help="the scenario the study runs on: a shipped name or a .toml file (default: paper)",
+    )
     _add_set(report)
     report.add_argument("--quick", action="store_true", help="shortened runs (for tests)")
     report.add_argument(
@@ -883,15 +889,20 @@ def _cmd_testset(args) -> int:
 
 def _cmd_report(args) -> int:
     from study.files import folder_target
-    from study.report.build import MARKER, build_report
+    from study.report.build import MARKER, build_report, campaign_specs
 
     folder_target(args.out, MARKER)  # refuse a folder we did not write, before any work
     sets = list(args.set)
-    sc = _scenario("paper", sets)
+    sc = _scenario(args.scenario, sets)
     check_controllers(args.controllers, sc)
+    campaign_specs(args.scenario, args.quick)  # the campaigns' draws fit the scenario
     try:
         path = build_report(
-            args.out, quick=args.quick, overrides=sets, controllers=args.controllers
+            args.out,
+            quick=args.quick,
+            overrides=sets,
+            controllers=args.controllers,
+            scenario=args.scenario,
         )
     except StudyError:
         raise

@@ -42,13 +42,20 @@ def test_every_section_in_order(report):
     assert positions == sorted(positions)
 
 
+FIRST_SCREEN = 40  # lines: title, the answer, the terms, the methods and the claims tables
+
+
 def test_the_first_screen_answers_the_question(report):
     lines = (report / "index.md").read_text().splitlines()
     first = lines[: lines.index("") + 1]
-    screen = "\n".join(lines[:26])
-    # the answer's numbers and the claims table fit in the first 26 lines (25 before the
-    # paper's network (23) got its own row beside the project's preconditioned one)
-    assert "PNN" in screen and "faster than" in screen
+    screen = "\n".join(lines[:FIRST_SCREEN])
+    # a quick report says so in its title
+    assert "QUICK CHECK" in lines[0]
+    # the answer in plain words: what to deploy, the one ratio convention, the terms
+    assert "**Deploy " in screen and "times slower than the fastest" in screen
+    assert "faster than" not in screen and "x_pnn" not in screen
+    for term in ("PNN: projection neural network", "ESO: extended state observer", "the band:"):
+        assert term in screen, term
     for cid in [f"C{i}:" for i in range(1, 12)]:  # the paper's claims; checks are in section 3
         assert cid in screen, cid
     verdicts = re.findall(r"\| C\d+: [^|]+\| (\w+)", screen)
@@ -57,10 +64,28 @@ def test_the_first_screen_answers_the_question(report):
     )
     assert "disturbance seeds" in screen  # the verdicts are rates over seeds, and say so
     assert len(first) <= 3
+    # one p99 on the first screen (C10's, of the compiled loop); microseconds as µs
+    assert screen.count("p99") == 1 and " us " not in screen and "(us)" not in screen
     # no table on the first screen wider than 8 columns
-    for line in lines[:26]:
+    for line in lines[:FIRST_SCREEN]:
         if line.startswith("|"):
             assert len(re.findall(r"(?<!\\)\|", line)) - 1 <= 8  # escaped pipes are text
+
+
+def test_a_failing_shipped_scenario_shows_on_the_first_screen(report):
+    """Every shipped scenario where the proposed controller ends outside the band is named
+    in the answer (section 11's table is the reference)."""
+    import pandas as pd
+
+    text = (report / "index.md").read_text()
+    screen = "\n".join(text.splitlines()[:FIRST_SCREEN])
+    s = pd.read_csv(report / "scenarios.csv")
+    s = s[s.controller == "proposed"]
+    bad = s[s.time_to_band_s.isna() | (s.final_norm > 0.05) | s.diverged_at_s.notna()]
+    for name in bad.scenario:
+        assert f"{name} (" in screen, name
+    if bad.empty:
+        assert "ends in the band on every shipped scenario" in screen
 
 
 def test_every_link_resolves(report):
@@ -84,6 +109,15 @@ def test_the_html_page_renders_every_figure_and_table(report):
     )
     for href in re.findall(r'<a href="([^"#]+)"', html):
         assert (report / href).exists(), href
+    # a table of contents whose every entry is a heading's anchor
+    toc = re.search(r'<nav class="toc">(.*?)</nav>', html, re.S)
+    assert toc is not None
+    anchors = re.findall(r'href="#([^"]+)"', toc.group(1))
+    ids = set(re.findall(r'<h[23] id="([^"]+)"', html))
+    assert len(anchors) >= len(SECTIONS) and set(anchors) <= ids
+    # alt text from the caption, never the file name
+    for alt, src in re.findall(r'<img alt="([^"]*)" src="([^"]+)"', html):
+        assert alt and alt != Path(src).stem and len(alt) > 20, src
 
 
 def test_raw_tables_are_kept_out_of_version_control(report):
@@ -101,6 +135,46 @@ def test_a_users_folder_is_never_replaced(tmp_path, capsys):
     assert "did not write" in err and len(err.strip().splitlines()) == 1
     assert (mine / "thesis.txt").read_text() == "years of work"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mydata"]  # nothing left beside it
+
+
+@pytest.mark.parametrize(
+    ("scenario", "message"),
+    [("no-such-scenario", "no-such-scenario"), ("missing.toml", "missing.toml")],
+)
+def test_report_refuses_a_bad_scenario_before_any_work(tmp_path, capsys, scenario, message):
+    out = tmp_path / "rep"
+    assert (
+        main(
+            [
+                "report",
+                "--scenario",
+                str(tmp_path / scenario) if "." in scenario else scenario,
+                "--out",
+                str(out),
+            ]
+        )
+        == 2
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not out.exists()
+
+
+def test_report_runs_the_campaigns_on_the_users_scenario(tmp_path):
+    """The campaigns' base becomes the user's file (an absolute path, for the workers), and
+    each draw is validated against it."""
+    from study.report.build import campaign_specs
+
+    mine = tmp_path / "mine.toml"
+    mine.write_text('base = "paper"\n[governor]\ne_max = 0.7\n')
+    specs = campaign_specs(str(mine), quick=True)
+    assert {"paper-mc", "paths-and-bounds"} <= set(specs)
+    assert all(s.base == str(mine.resolve()) for s in specs.values())
+    # a scenario that does not validate is refused before any campaign is built
+    bad = tmp_path / "bad.toml"
+    bad.write_text('base = "paper"\n[governor]\nno_such_key = 1.0\n')
+    with pytest.raises(Exception, match="no_such_key"):
+        campaign_specs(str(bad), quick=True)
 
 
 def test_report_refuses_a_file_and_the_working_directory(tmp_path, monkeypatch, capsys):

@@ -920,14 +920,17 @@ def _progress_bar(total: int):
     return update
 
 
+# summary field -> (label, factor from the field's unit to the label's)
 _QUANTILE_METRICS = {
-    "m.tracking.final_norm": "final ||e||",
-    "m.tracking.time_to_band_s": "time to band (s)",
-    "m.input_violations.u.all.largest": "largest tau_u excess (N)",
-    "m.input_violations.q.all.largest": "largest tau_q excess (N m)",
-    "m.eso.q.relative": "ESO relative error, pitch",
-    "m.actuator.q.rms_above_1hz": "tau_q RMS above 1 Hz (N m)",
-    "m.control_time.p99_s": "control time p99 (s)",
+    "m.tracking.final_norm": ("final ||e||", 1.0),
+    "m.tracking.x_e.rms_last20": ("x_e RMS, last 20 % (m)", 1.0),
+    "m.tracking.z_e.rms_last20": ("z_e RMS, last 20 % (m)", 1.0),
+    "m.tracking.time_to_band_s": ("time to band (s)", 1.0),
+    "m.input_violations.u.all.largest": ("largest tau_u excess (N)", 1.0),
+    "m.input_violations.q.all.largest": ("largest tau_q excess (N m)", 1.0),
+    "m.eso.q.relative": ("ESO relative error, pitch", 1.0),
+    "m.actuator.q.rms_above_1hz": ("tau_q RMS above 1 Hz (N m)", 1.0),
+    "m.control_time.p99_s": ("control time p99 (µs)", 1e6),
 }
 
 
@@ -1004,9 +1007,9 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
             rates[p[2:]] = {"share": float(v.mean()), "ci95": [lo, hi], "n": int(v.size)}
         entry["hold_rates"] = rates
         q = {}
-        for m, label in _QUANTILE_METRICS.items():
+        for m, (label, factor) in _QUANTILE_METRICS.items():
             if m in g:  # absent only when no run of this controller finished
-                x = pd.to_numeric(g[m], errors="coerce").to_numpy(dtype=float)
+                x = factor * pd.to_numeric(g[m], errors="coerce").to_numpy(dtype=float)
                 x = x[np.isfinite(x)]
                 if x.size:
                     q[label] = {

@@ -120,7 +120,8 @@ class ReportData:
     quick : bool
         Shortened runs (``--quick``).
     scenario : Scenario
-        The paper scenario as run (``--set`` applied; 40 s with ``quick``).
+        The report's scenario as run (``--scenario``, ``--set`` applied; 40 s with
+        ``quick``).
     summaries : dict
         Controller -> :func:`study.sim.metrics.summarise_run` record (JSON-ready): proposed,
         eso, pi, and mpc and mpc-oracle when CasADi is installed.
@@ -435,6 +436,14 @@ def _closed_loops(sc: Scenario, work: Path, extra: Sequence[str] = ()) -> tuple[
     return runs, summaries, figs
 
 
+def _has_casadi() -> bool:
+    try:
+        import casadi  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def _mpc(sc: Scenario, proposed, work: Path, quick: bool) -> tuple[dict, dict | None, list]:
     """The MPC and its oracle (summaries), IPOPT's reference, the figure; none without CasADi."""
     summaries: dict = {}
@@ -471,7 +480,7 @@ def _analyses(sc: Scenario, summaries: dict, work: Path, quick: bool):
     return an, an_figs, claims
 
 
-def _claim_rates(overrides: Sequence[str], work: Path, quick: bool) -> ClaimsResult:
+def _claim_rates(ref: str, overrides: Sequence[str], work: Path, quick: bool) -> ClaimsResult:
     """The claims over seeds (``auv-study claims``) into ``work/claims``."""
     from study.experiments.claimrun import run_claims
     from study.report.claims import write_claims
@@ -481,7 +490,7 @@ def _claim_rates(overrides: Sequence[str], work: Path, quick: bool) -> ClaimsRes
     over = list(overrides)
     if quick:
         over.append("simulation.duration=40.0")
-    result = run_claims("paper", folder, over, seeds=5 if quick else REPORT_CLAIM_SEEDS)
+    result = run_claims(ref, folder, over, seeds=5 if quick else REPORT_CLAIM_SEEDS)
     write_claims(folder, result)
     return result
 
@@ -521,29 +530,68 @@ def _verify(work: Path, quick: bool):
     return ver
 
 
-def _cross_validation(work: Path, sets: dict, quick: bool) -> Comparison:
+def _cross_validation(ref: str, work: Path, sets: dict, quick: bool) -> Comparison:
     from study.experiments.compare import run_compare
     from study.experiments.harness import HARNESS_SOLVERS
     from study.model.scenario import load_scenario
 
     # one scenario, its first 40 s (the transient and the sudden changes), keeps the report
     # near 10 minutes; `auv-study compare` runs every scenario in full
-    names = ["paper"]
+    names = [ref]
     scen = [load_scenario(n, {**sets, "simulation.duration": 40.0}) for n in names]
     result = run_compare(work / "compare", scen, list(HARNESS_SOLVERS), quick, True)
     write_comparison(work / "compare", result, level=3)
     return result
 
 
-def _campaigns(work: Path, quick: bool) -> dict[str, CampaignResult]:
-    from study.experiments.campaign import load_spec, run_campaign
+def _scenario_ref(scenario: str) -> str:
+    """A shipped name as it is, a file as its absolute path (campaign workers resolve it)."""
+    if scenario.endswith(".toml") or os.sep in scenario:
+        return str(Path(scenario).resolve())
+    return scenario
+
+
+# The report's campaigns and their runs (the spec's own count in brackets)
+_CAMPAIGNS = (
+    ("paper-mc", 300, 8),  # (1000) with `auv-study campaign`
+    ("paths-and-bounds", 150, 6),  # (300)
+    # (100) the MPC costs about 7 s a 100 s run (the proposed loop 0.1 s): 50 runs, about
+    # 3 min on 2 cores; the quick report runs 2 of 20 s
+    ("mpc-paths", 50, 2),
+)
+
+
+def campaign_specs(scenario: str, quick: bool = False) -> dict:
+    """The report's campaign specs on ``scenario`` (their ``base`` replaced), validated.
+
+    Called by the command line before any work, so a scenario the campaigns' draws do not fit
+    ends in one line (:class:`~study.experiments.campaign.SpecError`).
+    """
+    from dataclasses import replace
+
+    from study.experiments.campaign import load_spec, validate_draws
+
+    ref = _scenario_ref(scenario)
+    specs = {}
+    for name, runs_n, quick_n in _CAMPAIGNS:
+        if name == "mpc-paths" and not _has_casadi():
+            continue
+        spec = load_spec(name, runs=quick_n if quick else runs_n)
+        changes: dict = {}
+        if spec.base != ref:
+            changes["base"] = ref
+        if quick and name == "mpc-paths":
+            changes["fixed"] = {**spec.fixed, "simulation.duration": 20.0}
+        specs[name] = validate_draws(replace(spec, **changes)) if changes else spec
+    return specs
+
+
+def _campaigns(ref: str, work: Path, quick: bool) -> dict[str, CampaignResult]:
+    """The shipped campaigns on the report's scenario."""
+    from study.experiments.campaign import run_campaign
 
     camps = {}
-    for name, runs_n in (
-        ("paper-mc", 8 if quick else 300),  # the spec's 1000 with `auv-study campaign`
-        ("paths-and-bounds", 6 if quick else 150),  # the spec's 300
-    ):
-        spec = load_spec(name, runs=runs_n)
+    for name, spec in campaign_specs(ref, quick).items():
         folder = work / "campaigns" / name
         folder.mkdir(parents=True)
         camps[name] = run_campaign(spec, folder)
@@ -551,13 +599,13 @@ def _campaigns(work: Path, quick: bool) -> dict[str, CampaignResult]:
     return camps
 
 
-def _sensitivity(sc: Scenario, sets: dict, work: Path, quick: bool) -> Sensitivity:
+def _sensitivity(ref: str, sc: Scenario, sets: dict, work: Path, quick: bool) -> Sensitivity:
     from study.experiments.sensitivity import run_sensitivity
     from study.model.scenario import load_scenario
 
     (work / "sensitivity").mkdir()
     result = run_sensitivity(
-        sc if not quick else load_scenario("paper", sets),
+        sc if not quick else load_scenario(ref, sets),
         quick=quick,
         seeds=2 if quick else REPORT_SENSITIVITY_SEEDS,
         grid_points=REPORT_SENSITIVITY_GRID,
@@ -615,17 +663,22 @@ def compute(
     overrides: Sequence[str] = (),
     progress: Progress | None = None,
     controllers: Sequence[str] = (),
+    scenario: str = "paper",
 ) -> ReportData:
     """Run every part of the study, stage by stage; figures and tables go into ``work``.
 
     ``controllers`` are registered controllers run beside the paper's three on the scenario
-    (section 5's table and ``controllers.csv``).
+    (section 5's table and ``controllers.csv``). ``scenario`` is a shipped name or a ``.toml``
+    file: the closed loops, claims, timing, cross-validation, campaigns (their ``base``) and
+    sensitivity study run on it; the solver benchmark, verify, the test set and the table of
+    shipped scenarios do not depend on it.
     """
     from study.model.scenario import load_scenario, parse_overrides
 
     prog = progress or Progress("report", STAGES, enabled=False)
     sets = parse_overrides(overrides)
-    sc = load_scenario("paper", sets)
+    ref = _scenario_ref(scenario)
+    sc = load_scenario(ref, sets)
     if quick:
         sc = sc.with_overrides({"simulation.duration": 40.0})
     with prog.stage("closed loops"):
@@ -636,7 +689,7 @@ def compute(
     with prog.stage("analyses"):
         an, an_figs, claims = _analyses(sc, summaries, work, quick)
     with prog.stage("claims over seeds"):
-        rates = _claim_rates(overrides, work, quick)
+        rates = _claim_rates(ref, overrides, work, quick)
     with prog.stage("headline timing"):
         head = _headline(sc, work, quick)
     with prog.stage("solver benchmark"):
@@ -644,11 +697,11 @@ def compute(
     with prog.stage("verify"):
         ver = _verify(work, quick)
     with prog.stage("cross-validation"):
-        comparison = _cross_validation(work, sets, quick)
+        comparison = _cross_validation(ref, work, sets, quick)
     with prog.stage("campaigns"):
-        camps = _campaigns(work, quick)
+        camps = _campaigns(ref, work, quick)
     with prog.stage("sensitivity"):
-        sens = _sensitivity(sc, sets, work, quick)
+        sens = _sensitivity(ref, sc, sets, work, quick)
     with prog.stage("test set"):
         exported, solved = _testset(work, quick)
     with prog.stage("scenarios"):
@@ -705,28 +758,31 @@ def _controllers_table(summaries: dict) -> pd.DataFrame:
 
 
 # -- render ---------------------------------------------------------------------------------
+# The claims in a few words, each phrased as the paper states it, so that "holds" reads as
+# "the paper is right", whichever controller that favours
 _SHORT = {
-    "C1": "path tracked",
-    "C2": "errors to a small neighbourhood",
-    "C3": "ESO estimates sigma, also in 20-30 s",
-    "C4": "commands break (20) in the transient",
-    "C5": "governor acts in 20-30 s",
-    "C6": "PI, ESO-based faster transients",
-    "C7": "ESO-based beats PI",
-    "C8": "steady states alike",
-    "C9": "PI, ESO-based break (4)",
-    "C10": "computation affordable",
-    "C11": "Theorem 1 bounds hold",
-    "K1": "governor output inside (20)",
-    "K2": "proposed inputs inside (4)",
-    "K3": "gains follow the guideline",
+    "C1": "the proposed controller tracks the path",
+    "C2": "its errors settle in a small neighbourhood",
+    "C3": "the ESO tracks sigma, also in the window",
+    "C4": "without the governor the commands break (20) in the transient",
+    "C5": "the governor changes its answer in the window",
+    "C6": "PI and ESO-based settle sooner than the proposed controller",
+    "C7": "ESO-based tracks better than PI",
+    "C8": "all three end with alike steady errors",
+    "C9": "PI and ESO-based break the input bounds (4)",
+    "C10": "the governor's computation fits the period",
+    "C11": "Theorem 1's bounds hold",
+    "K1": "the governor's output stays inside (20)",
+    "K2": "the proposed inputs stay inside (4)",
+    "K3": "the gains follow the guideline",
 }
 
 
 def _images(items) -> list[str]:
     out = []
     for name, caption in items:
-        out += [f"![{name}]({name}.png)", "", f"*{caption}* ([SVG]({name}.svg))", ""]
+        alt = caption.replace("[", "(").replace("]", ")").replace("\n", " ")
+        out += [f"![{alt}]({name}.png)", "", f"*{caption}* ([SVG]({name}.svg))", ""]
     return out
 
 
@@ -738,7 +794,7 @@ def _timing(d: ReportData):
 
 
 def _paper_network(h: pd.DataFrame, solve: float | None) -> str:
-    """The paper's network (23) itself, in the loop and offline: one clause of the answer."""
+    """The paper's network (23) itself, in the loop and offline: one sentence."""
     r = h[h.which == "pnn-paper"]
     if not len(r):
         return ""
@@ -746,18 +802,112 @@ def _paper_network(h: pd.DataFrame, solve: float | None) -> str:
     from solvers.pnn_paper import STEP
 
     return (
-        f"; the paper's network (23) itself (D = I on the raw data, RK4 at h = {STEP:g}) takes "
-        f"{fmt(solve)} us a problem, ends {int(r.budget_periods)} of {int(r.periods)} loop "
-        f"periods out of budget and its answers are within {fmt(r.max_rel_gap)}"
+        f"The paper's network (23) itself (D = I on the raw data, RK4 at h = {STEP:g}) takes "
+        f"{fmt(solve)} µs a problem, ends {int(r.budget_periods)} of {int(r.periods)} loop "
+        f"periods out of budget and its answers are within {fmt(r.max_rel_gap)}."
     )
 
 
+# Abbreviations and symbols of the first screen, spelled out there once
+GLOSSARY = (
+    "PNN: projection neural network, the paper's solver of the governor's problem (22); "
+    "ESO: extended state observer (12), which estimates the lumped disturbance sigma; "
+    "MPC: model predictive control; (4): the input bounds on the thrust tau_u and the "
+    "pitch moment tau_q; (20): the bounds on the surge speed and pitch rate the governor "
+    "gives the inner loop; ||e||: the size of the path errors (x_e, z_e, theta_e) of (5); "
+    "the band: ||e|| <= {band:g}; the window: the sudden changes of the disturbance, "
+    "{w0:g}-{w1:g} s."
+)
+_FIRST_METHODS = ("pnn", "pnn-paper", "exact", "clarabel-reuse", "ecosgen", "rti", "realtime")
+
+
+def _times(t: float, fastest: float) -> str:
+    """The one ratio convention of the report: 'N times slower than the fastest'."""
+    if not (math.isfinite(t) and math.isfinite(fastest)) or fastest <= 0:
+        return "–"
+    return "the fastest" if t <= fastest * (1 + 1e-12) else f"{fmt(t / fastest)}x slower"
+
+
+def _failing_scenarios(d: ReportData) -> list[str]:
+    """Shipped scenarios where the proposed controller does not end in the band, in words."""
+    s = d.scenarios
+    band = d.summaries["proposed"]["tracking"]["band"]
+    out = []
+    for r in s[s.controller == CONTROLLER_NAMES["proposed"]].itertuples():
+        if isinstance(r.diverged_at_s, float) and math.isfinite(r.diverged_at_s):
+            out.append(f"{r.scenario} (diverged at {fmt(r.diverged_at_s)} s)")
+        elif not (isinstance(r.time_to_band_s, float) and math.isfinite(r.time_to_band_s)):
+            why = "" if r.possible else "; holding its path is physically impossible"
+            out.append(f"{r.scenario} (never in the band, ends at ||e|| {fmt(r.final_norm)}{why})")
+        elif r.final_norm > band:
+            out.append(f"{r.scenario} (ends at ||e|| {fmt(r.final_norm)})")
+    return out
+
+
+def _answer(d: ReportData, solve: dict, pnn_row) -> str:
+    """The first screen's answer in plain words: what to deploy and why, from the data."""
+    h = d.headline.table
+    offline = {w: t for w, t in solve.items() if t is not None and math.isfinite(t)}
+    best = min(offline, key=offline.get)
+    best_row = h[h.which == best].iloc[0]
+    exactish = {w for w in offline if float(h[h.which == w].max_rel_gap.iloc[0]) < 1e-9}
+    budget = 1.0 / d.scenario.simulation.dt  # Hz of the paper's loop
+    p99 = {str(r.which): float(r.p99_us) for r in h.itertuples()}
+    fits_loop = [w for w in offline if p99.get(w, math.inf) <= 1e6 / budget]
+    fits_khz = [w for w in offline if p99.get(w, math.inf) <= 1e3]
+    names = {str(r.which): str(r.method) for r in h.itertuples()}
+    sm = d.summaries
+    pu = sm["proposed"]["input_violations"]
+    base_u = max(sm[c]["input_violations"]["u"]["all"]["largest"] for c in ("eso", "pi"))
+    base_q = max(sm[c]["input_violations"]["q"]["all"]["largest"] for c in ("eso", "pi"))
+    settle = {c: sm[c]["tracking"]["settle_transient_s"] for c in ("proposed", "eso", "pi")}
+    parts = [
+        f"**Deploy {names[best]}** for the governor's problem: it takes {fmt(offline[best])} µs "
+        "a problem (median over the test set), the fastest of the methods here"
+        + (
+            f", and its answers are exact to {fmt(float(best_row.max_rel_gap))} (relative gap "
+            "to the certified optimum)"
+            if best in exactish
+            else ""
+        )
+        + f"; the PNN takes {fmt(offline['pnn'] / offline[best])} times as long, within "
+        f"{fmt(float(pnn_row.max_rel_gap))} of the optimum.",
+        f"{len(fits_loop)} of the {len(offline)} solvers timed here fit the paper's "
+        f"{fmt(budget)} Hz loop and {len(fits_khz)} fit a 1 kHz one, by their p99 in the loop.",
+        "**The governor is worth its cost in the bounds it keeps**: with it the inputs stay "
+        f"within (4) (largest excess {fmt(pu['u']['all']['largest'])} N, "
+        f"{fmt(pu['q']['all']['largest'])} N m), which the ESO-based and PI controllers "
+        f"break by up to {fmt(base_u)} N and {fmt(base_q)} N m; the price is a slower "
+        f"transient (it settles at {fmt(settle['proposed'])} s, the ESO-based at "
+        f"{fmt(settle['eso'])} s, PI at {fmt(settle['pi'])} s).",
+    ]
+    mpc_best = fastest_mpc(h)
+    if mpc_best:
+        r = h[h.which == mpc_best].iloc[0]
+        parts.append(
+            f"Nonlinear MPC, the practitioner's alternative at its best here "
+            f"({MPC_NAMES.get(mpc_best, mpc_best)}), keeps the bounds too but its control period "
+            f"takes {fmt(float(r.p50_us))} µs, {fmt(float(r.p50_us) / float(pnn_row.p50_us))} "
+            "times the proposed controller's with the PNN (both in the Python loop)."
+        )
+    bad = _failing_scenarios(d)
+    parts.append(
+        (
+            "**Where the proposed controller fails** among the shipped scenarios: "
+            + "; ".join(bad)
+            + " (section 11)."
+        )
+        if bad
+        else "The proposed controller ends in the band on every shipped scenario (section 11)."
+    )
+    return " ".join(parts)
+
+
 def _first_screen(d: ReportData) -> list[str]:
-    """Title, the answer in one paragraph, the methods' table and the claims: 26 lines."""
+    """Title, the answer in plain words, the terms, the methods' table and the claims."""
     h, tw, reliable, pnn = _timing(d)
     ts = d.testset_run.results
     ts = ts[(ts.profile == "default") & (ts["mode"] == "cold")].set_index("solver")
-    solve_pnn = float(ts.loc["pnn", "p50_us"]) if "pnn" in ts.index else float("nan")
 
     def solve_us(which):
         """The test set's offline time; none for the in-loop variants that keep one object
@@ -766,70 +916,50 @@ def _first_screen(d: ReportData) -> list[str]:
             return None
         return float(ts.loc[which, "p50_us"]) if which in ts.index else None
 
-    def versus(which, label):
-        """'Nx faster than X' or 'N times X's time', from the same run's solver times."""
-        r = h[h.which == which]
-        if not len(r):
-            return None
-        theirs = solve_us(which)
-        mine = solve_pnn
-        if theirs is None:  # the MPC: its per-period time against the PNN's, in the loop
-            theirs, mine = float(r.p50_us.iloc[0]), float(pnn.p50_us)
-        q = theirs / mine
-        return f"{fmt(q)}x faster than {label}" if q >= 1 else f"{fmt(1 / q)}x {label}'s time"
-
-    # the governor against the fastest MPC that keeps the bounds and tracks as well, named
-    mpc_best = fastest_mpc(h)
+    present = [w for w in _FIRST_METHODS if (h.which == w).any()]
+    solve = {w: solve_us(w) for w in present}
+    solve_min = min((t for t in solve.values() if t is not None), default=math.nan)
+    loop_min = float(h[h.which.isin(present)].p50_us.min())
     rows = []
-    for which in ("pnn", "pnn-paper", "exact", "clarabel-reuse", "ecosgen", "rti", "realtime"):
-        r = h[h.which == which]
-        if not len(r):
-            continue
-        r = r.iloc[0]
-        sol = solve_us(which)
+    for which in present:
+        r = h[h.which == which].iloc[0]
+        sol = solve[which]
         rows.append(
             {
                 "method": r.method,
-                "solve p50 (us)": sol,
-                "loop p50 (us)": r.p50_us,
-                "loop p99 (us)": r.p99_us,
-                "time / PNN's": (sol / solve_pnn) if sol is not None else r.p50_us / pnn.p50_us,
+                "solve p50 (µs)": sol,
+                "solve": _times(sol, solve_min) if sol is not None else "–",
+                "period p50 (µs)": r.p50_us,
+                "period": _times(float(r.p50_us), loop_min),
                 "fits 100 Hz": bool(r.fits_100Hz) if reliable else "unreliable",
                 "fits 1 kHz": bool(r.fits_1kHz) if reliable else "unreliable",
                 "max rel. gap": r.max_rel_gap,
             }
         )
-    comparisons = [
-        c
-        for c in (
-            versus("exact", "the exact oracle"),
-            versus("clarabel-reuse", "Clarabel's own API (one object updated, whole periods)"),
-            versus("ecosgen", "ECOS generated code"),
-            versus("cvxpy-clarabel", "cvxpy"),
-            *(
-                [versus(mpc_best, f"nonlinear MPC ({MPC_NAMES.get(mpc_best, mpc_best)})")]
-                if mpc_best
-                else []
-            ),
-        )
-        if c
-    ]
+    sc = d.scenario
+    band = d.summaries["proposed"]["tracking"]["band"]
+    title = "# What is a neural-network governor worth? AUV path following under constraints"
+    if d.quick:
+        title += " (QUICK CHECK: shortened runs, not the study's numbers)"
     return [
-        "# What is a neural-network governor worth? AUV path following under constraints",
-        "The question of Peng, Wang and Han (2019), tested in the 10 ms loop of the paper "
-        "scenario: the PNN governor (the project's preconditioned network, a redesign of the "
-        f"paper's (23)) solves a period's problem in {fmt(solve_pnn)} us (p50 "
-        f"over the test set; a whole control period takes {fmt(pnn.p50_us)} us, p99 "
-        f"{fmt(pnn.p99_us)} us, in the Python loop), its answers within "
-        f"{fmt(pnn.max_rel_gap)} of the certified optimum: "
-        + ", ".join(comparisons)
-        + _paper_network(h, solve_us("pnn-paper"))
-        + "; solve times are the solvers' own on the same instances, loop times every "
-        f"method's whole period measured the same way in one run on {tw['cpu']} "
-        f"({tw['cores']} cores, load {fmt(tw['load_before'])} -> {fmt(tw['load_after'])}"
-        f"{'' if reliable else ': timing verdicts unreliable'}). " + _claims_sentence(d),
+        title,
+        f"The question of Peng, Wang and Han (2019), tested in the {fmt(sc.simulation.dt * 1e3)} "
+        f"ms loop of the **{sc.name}** scenario" + ". " + _answer(d, solve, pnn),
+        "",
+        "*Terms.* "
+        + GLOSSARY.format(band=band, w0=sc.disturbance.step_start, w1=sc.disturbance.step_end),
+        "",
+        "Solve: the median time of one problem over the test set (the solver's own call). "
+        "Period: the median time of a whole control period in the Python loop, every method "
+        f"measured the same way in one run on {tw['cpu']} ({tw['cores']} cores, load "
+        f"{fmt(tw['load_before'])} -> {fmt(tw['load_after'])}"
+        + ("" if reliable else ": the fit verdicts are unreliable")
+        + "). A ratio reads 'N times slower than the fastest' of its column. "
+        + _paper_network(h, solve_us("pnn-paper")),
         "",
         markdown_table(pd.DataFrame(rows)),
+        "",
+        _claims_sentence(d),
         "",
         markdown_table(_claims_rows(d)),
     ]
@@ -854,7 +984,9 @@ def _claims_sentence(d: ReportData) -> str:
         f"Of the paper's {len(rates)} claims, each decided on {cr.seeds} disturbance seeds by "
         f"the rules of section 3 and judged on its hold rate ({RATE_RULE}): "
         + ", ".join(parts)
-        + ". What holds by construction is checked apart (K1-K3, section 3)."
+        + ". A claim holds when what the paper says is borne out, whichever controller that "
+        "favours (C6 and C9 favour the baselines). What holds by construction is checked "
+        "apart (K1-K3, section 3)."
     )
 
 
@@ -864,7 +996,7 @@ def _claims_rows(d: ReportData) -> pd.DataFrame:
         [
             {
                 "claim": f"{r.id}: {_SHORT.get(r.id, r.text)}",
-                f"over {r.n} seeds": r.verdict,
+                f"the paper's claim, over {r.n} seeds": r.verdict,
                 "hold rate [95 %]": interval_text(r.rate, r.ci_low, r.ci_high),
                 f"seed {d.claim_rates.own_seed}": r.seed_verdict or "–",
                 "rests on (that seed)": r.seed_figure or "–",
@@ -882,7 +1014,7 @@ def _colophon(d: ReportData) -> list[str]:
         "",
         "Regenerated by `auv-study report`"
         + (" --quick (shortened runs: numbers are not the study's)" if d.quick else "")
-        + f"; paper scenario "
+        + f"; {sc.name} scenario "
         f"{sc.simulation.duration:g} s at {1 / sc.simulation.dt:g} Hz, disturbance seed "
         f"{sc.disturbance.seed}. Sections: 1 timing, 2 reproduction notes, 3 set-up and "
         "claims, 4 figures of Sec. IV, 5 controllers, 6 against MPC, 7 analyses, "
@@ -896,10 +1028,10 @@ def _section_timing(d: ReportData) -> list[str]:
     h, tw, reliable, pnn = _timing(d)
     doc: list[str] = []
     t = h.copy()
-    t["p50 spread (us)"] = [
+    t["p50 spread (µs)"] = [
         f"{fmt(a)}-{fmt(b)}" for a, b in zip(t.p50_min_us, t.p50_max_us, strict=True)
     ]
-    t["p99 spread (us)"] = [
+    t["p99 spread (µs)"] = [
         f"{fmt(a)}-{fmt(b)}" for a, b in zip(t.p99_min_us, t.p99_max_us, strict=True)
     ]
     compiled_us = d.loop_bench["per_period"]["proposed"]["p50_us"]
@@ -923,8 +1055,8 @@ def _section_timing(d: ReportData) -> list[str]:
             t[
                 [
                     "method",
-                    "p50 spread (us)",
-                    "p99 spread (us)",
+                    "p50 spread (µs)",
+                    "p99 spread (µs)",
                     "max_us",
                     "input_excess",
                     "final_norm",
@@ -934,7 +1066,7 @@ def _section_timing(d: ReportData) -> list[str]:
         ),
         "",
         f"([timing.csv](timing.csv)) In the compiled loop the PNN governor's whole step "
-        f"costs {fmt(compiled_us)} us (p50), {fmt(float(pnn.p50_us) / compiled_us)}x less "
+        f"costs {fmt(compiled_us)} µs (p50), {fmt(float(pnn.p50_us) / compiled_us)}x less "
         "than in the Python loop above; the compiled proposed loop runs "
         f"{fmt(d.loop_bench['proposed_compiled_sim_s_per_s'])} simulated s per wall s, "
         f"{fmt(d.loop_bench['compiled_speedup'])}x the Python loop.",
@@ -1172,17 +1304,19 @@ def _section_solvers(d: ReportData) -> list[str]:
         "### Benchmark on a seeded instance set",
         "",
         "Median time of each solver's own build and solve over 600 instances (100 per "
-        "active-set case, infeasible and badly scaled ones included); x_pnn is the "
-        "PNN's median over this solver's, from the same run."
+        "active-set case, infeasible and badly scaled ones included); 'vs fastest' reads N "
+        "times slower than the fastest solver's median, from the same run."
         + "".join(f" {k}." for k in [solver_key(b["solver"])] if k),
         "",
         markdown_table(
-            b[
+            b.assign(
+                vs_fastest=[_times(float(t), float(b.median_us.min())) for t in b.median_us]
+            ).rename(columns={"vs_fastest": "vs fastest"})[
                 [
                     "solver",
                     "median_us",
                     "p95_us",
-                    "x_pnn",
+                    "vs fastest",
                     "max_rel_gap",
                     "optimal_rate",
                     "infeasible_detected",
@@ -1322,10 +1456,15 @@ _HTML = """<!DOCTYPE html>
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{title}</title>
 <style>
-body {{ font-family: system-ui, sans-serif; max-width: 60rem; margin: 2rem auto;
+body {{ font-family: system-ui, sans-serif; max-width: 78rem; margin: 2rem auto;
         padding: 0 1rem; line-height: 1.45; color: #222; }}
-table {{ border-collapse: collapse; margin: 1rem 0; font-size: 0.9rem; display: block;
-         overflow-x: auto; }}
+p, ul, ol {{ max-width: 62rem; }}
+table {{ border-collapse: collapse; margin: 1rem 0; font-size: 0.85rem; display: block;
+         overflow-x: auto; max-width: 100%; }}
+td {{ vertical-align: top; }}
+nav.toc {{ border: 1px solid #ddd; background: #fafafa; padding: 0.5rem 1rem;
+           margin: 1rem 0; max-width: 62rem; }}
+.headerlink {{ color: #bbb; text-decoration: none; margin-left: 0.3rem; }}
 th, td {{ border: 1px solid #ccc; padding: 0.25rem 0.5rem; }}
 th {{ background: #f3f3f3; }}
 img {{ max-width: 100%; }}
@@ -1341,7 +1480,19 @@ def publish(work: Path, text: str) -> None:
     import markdown
 
     write_text(work / "index.md", text)
-    body = markdown.markdown(text, extensions=["tables", "fenced_code"], output_format="html")
+    # the HTML gets a table of contents before section 1 and an anchor on every heading
+    lines = text.splitlines()
+    first = next((i for i, ln in enumerate(lines) if ln.startswith("## ")), len(lines))
+    html_src = "\n".join(
+        [*lines[:first], '<nav class="toc" markdown="1">', "**Contents**", "", "[TOC]", "</nav>"]
+        + ["", *lines[first:]]
+    )
+    body = markdown.markdown(
+        html_src,
+        extensions=["tables", "fenced_code", "toc", "md_in_html"],
+        extension_configs={"toc": {"permalink": "#", "toc_depth": "2-3"}},
+        output_format="html",
+    )
     title = text.splitlines()[0].lstrip("# ").strip()
     write_text(work / "index.html", _HTML.format(title=title, body=body))
     write_text(
@@ -1356,13 +1507,22 @@ def build_report(
     quick: bool = False,
     overrides: Sequence[str] = (),
     controllers: Sequence[str] = (),
+    scenario: str = "paper",
 ) -> Path:
-    """Regenerate the study into ``target`` (replaced only as :func:`replace_folder` allows)."""
+    """Regenerate the study into ``target`` (replaced only as :func:`replace_folder` allows).
+
+    ``scenario`` (a shipped name or a ``.toml`` file) is the scenario the study runs on.
+    """
     prog = Progress("report" + (" --quick" if quick else ""), STAGES)
 
     def build(work: Path) -> None:
         data = compute(
-            work, quick=quick, overrides=overrides, progress=prog, controllers=controllers
+            work,
+            quick=quick,
+            overrides=overrides,
+            progress=prog,
+            controllers=controllers,
+            scenario=scenario,
         )
         with prog.stage("document"):
             publish(work, render(data))

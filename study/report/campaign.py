@@ -24,7 +24,15 @@ import pandas as pd
 from study.experiments.campaign import CampaignResult
 from study.experiments.claims import RATE_RULE
 from study.files import OutputError, write_text
-from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
+from study.report.figures import (
+    COLOURS,
+    CONTROLLER_NAMES,
+    LINES,
+    MARKERS,
+    new_figure,
+    save,
+    style,
+)
 from study.report.tables import fmt, interval_text, markdown_table
 from study.sim.metrics import jsonable
 
@@ -151,7 +159,14 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
             "",
         ]
     if figures:
-        lines += ["## Figures", ""] + [f"![{f}]({f}.png)" for f in figures] + [""]
+        lines += ["## Figures", ""]
+        for f in figures:
+            lines += [
+                f"![{FIGURE_CAPTIONS.get(f, f)}]({f}.png)",
+                "",
+                f"*{FIGURE_CAPTIONS.get(f, f)}*",
+                "",
+            ]
     return "\n".join(lines)
 
 
@@ -188,6 +203,14 @@ def write_campaign(out: Path, result: CampaignResult) -> str:
     return text
 
 
+FIGURE_CAPTIONS = {
+    "ecdf": "Share of runs (empirical CDF) of the largest input excess and of the final "
+    "error norm, per controller.",
+    "final_norm_vs_samples": "The final error norm of every run against each sampled number, "
+    "per controller.",
+}
+
+
 def draw_figures(out: Path, result: CampaignResult) -> list[str]:
     """``ecdf`` and ``final_norm_vs_samples`` (PNG and SVG) into ``out``; returns their names.
 
@@ -218,6 +241,7 @@ def draw_figures(out: Path, result: CampaignResult) -> list[str]:
                         where="post",
                         color=COLOURS.get(c),
                         label=CONTROLLER_NAMES.get(c, c),
+                        **LINES.get(c, {}),
                     )
         axs[0].set(xscale="log", xlabel="largest input excess (N, N m)", ylabel="share of runs")
         axs[1].set(xscale="log", xlabel=r"final $\|e\|$ (m, rad)")
@@ -234,18 +258,22 @@ def draw_figures(out: Path, result: CampaignResult) -> list[str]:
             fig, axs = new_figure(
                 3.0 * min(k, 3), 2.6 * math.ceil(k / 3), rows=math.ceil(k / 3), cols=min(k, 3)
             )
-            axs = np.atleast_1d(axs)
+            axs = np.atleast_1d(axs).ravel()
             for ax, s in zip(axs, samples, strict=False):
                 for c, g in table.groupby("controller", sort=False):
                     ax.plot(
                         pd.to_numeric(g[s]),
                         pd.to_numeric(g["m.tracking.final_norm"], errors="coerce"),
-                        ".",
-                        ms=2,
+                        MARKERS.get(c, "."),
+                        ms=3,
+                        mfc="none",
+                        alpha=0.7,
                         color=COLOURS.get(c),
                         label=CONTROLLER_NAMES.get(c, c),
                     )
                 ax.set(xlabel=s[7:], ylabel=r"final $\|e\|$", yscale="log")
+            for ax in axs[k:]:  # the grid's unused panels
+                ax.set_visible(False)
             axs[0].legend()
             save(fig, out, "final_norm_vs_samples")
             names.append("final_norm_vs_samples")

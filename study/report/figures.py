@@ -22,6 +22,15 @@ CONTROLLER_NAMES = {
     "mpc-oracle": "MPC (true model)",
 }
 COLOURS = {"proposed": "C0", "eso": "C1", "pi": "C2", "mpc": "C3", "mpc-oracle": "C4"}
+# line styles and markers per controller, so that no line hides another where two coincide
+LINES = {
+    "proposed": {"linestyle": "-", "linewidth": 1.6},
+    "eso": {"linestyle": "--", "linewidth": 1.4},
+    "pi": {"linestyle": ":", "linewidth": 1.8},
+    "mpc": {"linestyle": "-.", "linewidth": 1.4},
+    "mpc-oracle": {"linestyle": (0, (5, 1, 1, 1)), "linewidth": 1.2},
+}
+MARKERS = {"proposed": "o", "eso": "s", "pi": "^", "mpc": "D", "mpc-oracle": "v"}
 _STYLE = {
     "font.size": 9,
     "axes.labelsize": 9,

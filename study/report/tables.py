@@ -9,6 +9,7 @@ and says how many it left out and where the full table is.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 
 import pandas as pd
@@ -76,7 +77,7 @@ def markdown_table(
     cells = [[fmt(v).replace("|", "\\|") for v in row] for row in df[keep].itertuples(index=False)]
 
     def render(k: int) -> list[str]:
-        heads = [str(c).replace("|", "\\|") for c in keep[:k]]
+        heads = [_head(c).replace("|", "\\|") for c in keep[:k]]
         widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(heads)]
         numeric = [all(_numeric(r[i]) for r in cells) and cells for i in range(k)]
         lines = [
@@ -109,6 +110,11 @@ def markdown_table(
         where = f" (full table: {full})" if full else ""
         text += f"\n\n{left_out} more column{'s' * (left_out > 1)} not shown{where}."
     return text
+
+
+def _head(column) -> str:
+    """A column's header: a ``_us`` suffix (microseconds in the data) shown as ``(µs)``."""
+    return re.sub(r"_us\b", " (µs)", str(column))
 
 
 def _numeric(s: str) -> bool:
