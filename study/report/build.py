@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import math
 import os
 import platform
 import sys
@@ -46,6 +45,7 @@ from study.report.campaign import claims_table, hold_rates, write_campaign
 from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
 from study.report.harness import render_comparison, write_comparison
 from study.report.progress import Progress
+from study.report.runplots import plot_run
 from study.report.sensitivity import render_body as render_sensitivity_body
 from study.report.sensitivity import write_sensitivity
 from study.report.tables import fmt, interval_text, markdown_table
@@ -184,178 +184,9 @@ class ReportData:
 
 
 # -- figures ------------------------------------------------------------------------------------
-def _window(ax, sc) -> None:
-    d = sc.disturbance
-    if d.step_end > d.step_start:
-        ax.axvspan(d.step_start, d.step_end, color="0.88", zorder=0, label="sudden changes")
-
-
 def _paper_figures(sc, runs: dict, folder: Path) -> list[tuple[str, str]]:
-    out = []
-    p = runs["proposed"].log
-    with style():
-        fig, ax = new_figure(6.4, 3.4)
-        ax.plot(p.x_d, p.z_d, "k--", lw=1, label="desired path")
-        for c, run in runs.items():
-            ax.plot(run.log.x, run.log.z, color=COLOURS[c], label=CONTROLLER_NAMES[c])
-        ax.invert_yaxis()
-        ax.set(xlabel=r"$x$ (m)", ylabel=r"$z$ (m, down)", title="Fig. 3: path following")
-        ax.legend()
-        save(fig, folder, "fig3_path")
-    x0, z0 = float(p.x.iloc[0]), float(p.z.iloc[0])
-    xd, zd = float(p.x_d.iloc[0]), float(p.z_d.iloc[0])
-    gap = math.hypot(x0 - xd, z0 - zd)
-    th = math.degrees(float(p.theta_e.iloc[0]))
-    out.append(
-        (
-            "fig3_path",
-            "The vehicle's path with each controller against the desired path "
-            f"({sc.path.kind}; the paper's Fig. 3). Every run starts at x = {x0:.3g} m, "
-            f"z = {z0:.3g} m; the path starts at x = {xd:.3g} m, z = {zd:.3g} m, "
-            f"{gap:.2g} m away, with a pitch error of {th:.2g} degrees.",
-        )
-    )
-    with style():
-        fig, axs = new_figure(6.4, 4.8, rows=3, sharex=True)
-        for ax, col, lab in zip(
-            axs,
-            ("x_e", "z_e", "theta_e"),
-            (r"$x_e$ (m)", r"$z_e$ (m)", r"$\theta_e$ (rad)"),
-            strict=True,
-        ):
-            _window(ax, sc)
-            ax.plot(p.t, p[col])
-            ax.set(ylabel=lab)
-        axs[-1].set(xlabel=r"$t$ (s)")
-        axs[0].set_title("Fig. 4: path-following errors (proposed)")
-        save(fig, folder, "fig4_errors")
-    s = summarise_run(runs["proposed"])
-    out.append(
-        (
-            "fig4_errors",
-            f"Errors of the proposed controller (Fig. 4). ||e|| enters the "
-            f"{s.tracking.band} band at {fmt(s.tracking.time_to_band_s)} s and "
-            f"ends at {fmt(s.tracking.final_norm)}; the grey band is the sudden-change "
-            f"window.",
-        )
-    )
-    with style():
-        fig, axs = new_figure(6.4, 4.0, rows=2, sharex=True)
-        for ax, ch, lab in zip(
-            axs, ("u", "q"), (r"$\sigma_u$ (m/s$^2$)", r"$\sigma_q$ (rad/s$^2$)"), strict=True
-        ):
-            _window(ax, sc)
-            ax.plot(p.t, p[f"sigma_{ch}"], label=r"$\sigma$ (true, nominal masses)")
-            ax.plot(p.t, p[f"sigma_{ch}_hat"], "--", label=r"$\hat\sigma$ (ESO)")
-            ax.set(ylabel=lab)
-        axs[0].legend(loc="upper right")
-        axs[-1].set(xlabel=r"$t$ (s)")
-        axs[0].set_title("Fig. 5: total uncertainty and its estimate")
-        save(fig, folder, "fig5_sigma")
-    out.append(
-        (
-            "fig5_sigma",
-            f"The total uncertainty (12), with the nominal masses, against "
-            f"the ESO's estimate (Fig. 5): relative RMS error after 5 s "
-            f"{fmt(s.eso.u.relative)} (surge), {fmt(s.eso.q.relative)} "
-            f"(pitch).",
-        )
-    )
-    with style():
-        fig, axs = new_figure(6.4, 4.4, rows=2, sharex=True)
-        for ax, ch, lab in zip(axs, ("u", "q"), (r"$u$ (m/s)", r"$q$ (rad/s)"), strict=True):
-            _window(ax, sc)
-            ax.plot(p.t, p[f"{ch}_c"], lw=0.8, label="commanded (9)")
-            ax.plot(p.t, p[f"{ch}_o"], label="governor output")
-            ax.plot(p.t, p[ch], label="actual")
-            if ch == "u":
-                ax.axhline(sc.bounds.u_upper, color="r", ls=":", label="bounds (20)")
-                ax.axhline(sc.bounds.u_lower, color="r", ls=":")
-            else:
-                ax.plot(p.t, p.q_upper, "r:", label="bounds (20)")
-                ax.plot(p.t, p.q_lower, "r:")
-            ax.set(ylabel=lab)
-        axs[0].legend(ncol=2, loc="lower right")
-        axs[-1].set(xlabel=r"$t$ (s)")
-        axs[0].set_title("Fig. 6: commanded, optimal and actual speeds")
-        save(fig, folder, "fig6_speeds")
-    v, gov = s.velocity, s.governor
-    cmd_excess = max(v.u_c.transient.largest, v.q_c.transient.largest)
-    gov_excess = max(gov.max_u_o_excess_of_20_when_feasible, gov.max_q_o_excess_of_20_when_feasible)
-    out.append(
-        (
-            "fig6_speeds",
-            f"Commanded (9), governor and actual speeds (Fig. 6). The "
-            f"commands leave the velocity bounds (20) by up to {fmt(cmd_excess)}"
-            f" in the first 10 s; the governor's output by {fmt(gov_excess)}"
-            f" on solved steps.",
-        )
-    )
-    with style():
-        fig, ax = new_figure(6.4, 3.4)
-        _window(ax, sc)
-        for c, run in runs.items():
-            L = run.log
-            ax.semilogy(
-                L.t,
-                error_norm(L.x_e, L.z_e, L.theta_e) + 1e-12,
-                color=COLOURS[c],
-                label=CONTROLLER_NAMES[c],
-            )
-        ax.axhline(0.05, color="k", lw=0.6, ls=":", label="band 0.05")
-        ax.set(xlabel=r"$t$ (s)", ylabel=r"$\|e\|$ (m, rad)", title="Fig. 7: error norms")
-        ax.legend(ncol=2)
-        save(fig, folder, "fig7_error_norms")
-    tb = {c: summarise_run(r).tracking.time_to_band_s for c, r in runs.items()}
-    out.append(
-        (
-            "fig7_error_norms",
-            "Error norms of the three controllers (Fig. 7); time to "
-            "the band: "
-            + ", ".join(f"{CONTROLLER_NAMES[c]} {fmt(t)} s" for c, t in tb.items())
-            + ".",
-        )
-    )
-    for no, ch, unit in ((8, "u", "N"), (9, "q", "N m")):
-        with style():
-            fig, axs = new_figure(6.4, 4.8, rows=2, sharex=True)
-            for k, ax in enumerate(axs):
-                _window(ax, sc)
-                for c, run in runs.items():
-                    ax.plot(
-                        run.log.t,
-                        run.log[f"tau_{ch}"],
-                        color=COLOURS[c],
-                        lw=0.8,
-                        label=CONTROLLER_NAMES[c],
-                    )
-                ax.plot(p.t, p[f"tau_{ch}_max"], "r:", label="bounds (4)")
-                ax.plot(p.t, p[f"tau_{ch}_min"], "r:")
-                if k == 1:  # zoom on the bounds: the lower panel keeps the detail
-                    lim = 1.6 * max(abs(p[f"tau_{ch}_max"]).max(), abs(p[f"tau_{ch}_min"]).max())
-                    ax.set_ylim(-lim, lim)
-                ax.set(ylabel=rf"$\tau_{ch}$ ({unit})")
-            axs[0].set_title(
-                f"Fig. {no}: input " + rf"$\tau_{ch}$" + " (top: full range; "
-                "bottom: near the bounds)"
-            )
-            axs[0].legend(ncol=2, loc="upper right")
-            axs[-1].set(xlabel=r"$t$ (s)")
-            save(fig, folder, f"fig{no}_tau_{ch}")
-        exc = {
-            c: getattr(summarise_run(r).input_violations, ch).all.largest for c, r in runs.items()
-        }
-        out.append(
-            (
-                f"fig{no}_tau_{ch}",
-                f"The {'surge' if ch == 'u' else 'pitch'} input of "
-                f"the three controllers (Fig. {no}), with the bounds (4). The upper panel "
-                f"shows the whole excursion, the lower one the bounds: largest excess "
-                + ", ".join(f"{CONTROLLER_NAMES[c]} {fmt(x)} {unit}" for c, x in exc.items())
-                + ".",
-            )
-        )
-    return out
+    """Figs. 3-9 of the three controllers (:func:`study.report.runplots.plot_run`)."""
+    return [(f.name, f.caption) for f in plot_run(runs, out=folder)]
 
 
 def _mpc_figure(sc, runs: dict, folder: Path) -> tuple[str, str]:

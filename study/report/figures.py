@@ -56,11 +56,25 @@ def new_figure(
     return fig, ax
 
 
-def save(fig: Figure, folder: Path, name: str) -> list[Path]:
-    """``name.png`` (200 dpi) and ``name.svg``; returns both paths."""
+def save(fig: Figure, folder: Path, name: str, description: str | None = None) -> list[Path]:
+    """``name.png`` (200 dpi) and ``name.svg``, each written atomically; returns both paths.
+
+    ``description`` (a caption) goes into both files' metadata (PNG ``Description``, SVG
+    ``dc:description``): the figure's alt text travels with it.
+    """
+    import io
+
+    from study.files import write_bytes
+
+    extra = {"Description": description} if description else {}
     out = []
-    for ext, kw in (("png", {"dpi": 200}), ("svg", {"metadata": {"Date": None}})):
+    for ext, kw in (
+        ("png", {"dpi": 200, "metadata": extra}),
+        ("svg", {"metadata": {"Date": None, **extra}}),
+    ):
         path = Path(folder) / f"{name}.{ext}"
-        fig.savefig(path, **kw)
+        buf = io.BytesIO()
+        fig.savefig(buf, format=ext, **kw)
+        write_bytes(path, buf.getvalue())
         out.append(path)
     return out

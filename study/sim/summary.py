@@ -285,8 +285,13 @@ class RunSummary:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RunSummary:
-        """The record of a ``to_dict`` mapping (or ``summary.json``); strict about keys."""
+        """The record of a ``to_dict`` mapping (or ``summary.json``); strict about keys.
+
+        The ``provenance`` block ``simulate`` adds to ``summary.json`` (overrides, version,
+        code: :mod:`study.sim.results`) is not part of the record and is left out.
+        """
         data = dict(data)
+        data.pop("provenance", None)
         version = data.pop("summary_version", SUMMARY_VERSION)
         if version != SUMMARY_VERSION:
             raise SummaryError(f"summary version {version}, this code reads {SUMMARY_VERSION}")

@@ -1,0 +1,243 @@
+"""The column dictionary of a run's log: one record per column, with unit and meaning.
+
+Every column any controller's log can have is here: the loop's own (:data:`study.sim.loop.L`),
+the governor's status labels, the MPC's status and phase times
+(:data:`study.control.mpc.MPC_TIME_COLUMNS`) and a user controller's status labels
+(``controller_status``, or the ``status_column`` it declares: :func:`columns_of` describes such a
+column by :data:`STATUS_TEMPLATE`). ``tests/test_columns.py`` runs every built-in controller and
+fails on a column that is not described here.
+
+:func:`column_table` gives the dictionary as a DataFrame (the docs render it);
+``symbol`` is the paper's notation (LaTeX, empty where the paper has none) and ``equation``
+the paper's equation or section that defines the quantity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import pandas as pd
+
+__all__ = [
+    "COLUMNS",
+    "STATUS_TEMPLATE",
+    "Column",
+    "UndocumentedColumn",
+    "column",
+    "column_table",
+    "columns_of",
+]
+
+
+@dataclass(frozen=True)
+class Column:
+    """One log column.
+
+    Attributes
+    ----------
+    name : str
+        The column's name in the log.
+    unit : str
+        SI unit (``"1"`` for a dimensionless number, ``"label"`` for a text status).
+    description : str
+        One line: what the column holds.
+    symbol : str
+        The paper's symbol (LaTeX), or ``""``.
+    equation : str
+        The paper's equation or section, e.g. ``"(5)"``, or ``""``.
+    """
+
+    name: str
+    unit: str
+    description: str
+    symbol: str = ""
+    equation: str = ""
+
+
+class UndocumentedColumn(KeyError):
+    """A log column the dictionary does not describe."""
+
+
+def _c(name: str, unit: str, description: str, symbol: str = "", equation: str = "") -> Column:
+    return Column(name, unit, description, symbol, equation)
+
+
+COLUMNS: tuple[Column, ...] = (
+    _c("t", "s", "time at the start of the control period", "t"),
+    _c("x", "m", "surge position of the vehicle (inertial frame)", "x", "(1)"),
+    _c("z", "m", "depth of the vehicle (inertial frame, positive down)", "z", "(1)"),
+    _c("theta", "rad", "pitch angle", r"\theta", "(1)"),
+    _c("u", "m/s", "surge speed (body frame)", "u", "(1)"),
+    _c("w", "m/s", "heave speed (body frame)", "w", "(1)"),
+    _c("q", "rad/s", "pitch rate", "q", "(1)"),
+    _c("chi", "m", "path parameter of the reference point", r"\chi", "Sec. II-B"),
+    _c("x_d", "m", "surge position of the reference point on the path", "x_d", "Sec. II-B"),
+    _c("z_d", "m", "depth of the reference point on the path", "z_d", "Sec. II-B"),
+    _c("x_e", "m", "along-path error in the path frame", "x_e", "(5)"),
+    _c("z_e", "m", "cross-path error in the path frame", "z_e", "(5)"),
+    _c("theta_e", "rad", "pitch error theta - theta_c", r"\theta_e", "(7)"),
+    _c("theta_d", "rad", "path angle at the reference point", r"\theta_d", "Sec. II-B"),
+    _c(
+        "theta_c",
+        "rad",
+        "pitch reference: the LOS angle, or a guidance law's own",
+        r"\theta_c",
+        "(9)",
+    ),
+    _c("u_c", "m/s", "commanded surge speed of the guidance law", "u_c", "(9)"),
+    _c("q_c", "rad/s", "commanded pitch rate of the guidance law", "q_c", "(9)"),
+    _c(
+        "u_o",
+        "m/s",
+        "surge speed the inner loop tracks: the governor's output (u_c without one)",
+        "u_o",
+        "(22)",
+    ),
+    _c(
+        "q_o",
+        "rad/s",
+        "pitch rate the inner loop tracks: the governor's output (q_c without one)",
+        "q_o",
+        "(22)",
+    ),
+    _c(
+        "tau_u",
+        "N",
+        "surge input applied to the plant (after the actuator's clip, if any)",
+        r"\tau_u",
+        "(2)",
+    ),
+    _c(
+        "tau_q",
+        "N m",
+        "pitch input applied to the plant (after the actuator's clip, if any)",
+        r"\tau_q",
+        "(2)",
+    ),
+    _c(
+        "tau_u_cmd",
+        "N",
+        "surge input the controller commanded (before the clip)",
+        r"\tau_u",
+        "(17)",
+    ),
+    _c(
+        "tau_q_cmd",
+        "N m",
+        "pitch input the controller commanded (before the clip)",
+        r"\tau_q",
+        "(17)",
+    ),
+    _c("tau_u_min", "N", "lower surge input bound", r"\tau_u^{\min}", "(4)"),
+    _c("tau_u_max", "N", "upper surge input bound", r"\tau_u^{\max}", "(4)"),
+    _c("tau_q_min", "N m", "lower pitch input bound at the current speed", r"\tau_q^{\min}", "(4)"),
+    _c("tau_q_max", "N m", "upper pitch input bound at the current speed", r"\tau_q^{\max}", "(4)"),
+    _c("q_lower", "rad/s", "lower pitch-rate bound at the current speed", r"q^{\min}", "(20)"),
+    _c("q_upper", "rad/s", "upper pitch-rate bound at the current speed", r"q^{\max}", "(20)"),
+    _c(
+        "sigma_u",
+        "m/s^2",
+        "true total uncertainty of the surge channel (nominal masses)",
+        r"\sigma_u",
+        "(12)",
+    ),
+    _c(
+        "sigma_q",
+        "rad/s^2",
+        "true total uncertainty of the pitch channel (nominal masses)",
+        r"\sigma_q",
+        "(12)",
+    ),
+    _c("sigma_u_hat", "m/s^2", "ESO estimate of the surge uncertainty", r"\hat\sigma_u", "(13)"),
+    _c("sigma_q_hat", "rad/s^2", "ESO estimate of the pitch uncertainty", r"\hat\sigma_q", "(13)"),
+    _c("u_hat", "m/s", "ESO estimate of the surge speed", r"\hat u", "(13)"),
+    _c("q_hat", "rad/s", "ESO estimate of the pitch rate", r"\hat q", "(13)"),
+    _c("d_u", "N", "external disturbance force in surge", "d_u", "(2)"),
+    _c("d_w", "N", "external disturbance force in heave", "d_w", "(2)"),
+    _c("d_q", "N m", "external disturbance moment in pitch", "d_q", "(2)"),
+    _c(
+        "status_code",
+        "1",
+        "the controller's status as an integer code (labels in the status column)",
+    ),
+    _c(
+        "governor_gap",
+        "1",
+        "relative optimality gap of the governor answer used (NaN: none)",
+        "",
+        "(22)",
+    ),
+    _c("governor_iterations", "1", "iterations of the governor's solver (the MPC: of its solver)"),
+    _c(
+        "governor_y", "1", "multiplier of the energy constraint of the governor answer", "y", "(22)"
+    ),
+    _c(
+        "governor_energy_active",
+        "1",
+        "1 where the energy constraint of (22) is active, else 0",
+        "",
+        "(22)",
+    ),
+    _c("slack", "1", "largest constraint slack the controller used (the MPC's soft bounds)"),
+    _c("control_time_s", "s", "wall-clock time of the period's control computation"),
+    _c(
+        "governor_status",
+        "label",
+        "what the governor did: optimal, relaxed_velocity, "
+        "relaxed_energy, unsolvable, budget, fallback_exact, inaccurate; none without one",
+        "",
+        "(22)",
+    ),
+    _c("mpc_status", "label", "what the MPC did: solved, not_converged, failed, fallback"),
+    _c("controller_status", "label", "a registered controller's own status label"),
+    _c("mpc_prep_time_s", "s", "MPC preparation phase time (NaN where it did not run)"),
+    _c("mpc_feedback_time_s", "s", "MPC feedback phase time (NaN where it did not run)"),
+    _c("mpc_qp_time_s", "s", "MPC QP solve time within the period (NaN where none ran)"),
+)
+
+_BY_NAME = {c.name: c for c in COLUMNS}
+# A user controller's status column under a name of its own (``status_column = "mine"``).
+STATUS_TEMPLATE = Column("", "label", "the status label of the run's controller")
+
+
+def column(name: str) -> Column:
+    """The dictionary's record of one column.
+
+    Raises
+    ------
+    UndocumentedColumn
+        For a name the dictionary does not have.
+    """
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise UndocumentedColumn(name) from None
+
+
+def columns_of(names, status_column: str | None = None) -> list[Column]:
+    """The records of a log's columns, in order; ``status_column`` (a user controller's
+    declared status column) is described by :data:`STATUS_TEMPLATE`.
+
+    Raises
+    ------
+    UndocumentedColumn
+        Naming the first column that is neither in the dictionary nor ``status_column``.
+    """
+    out = []
+    for n in names:
+        if n in _BY_NAME:
+            out.append(_BY_NAME[n])
+        elif n == status_column:
+            out.append(replace(STATUS_TEMPLATE, name=n))
+        else:
+            raise UndocumentedColumn(n)
+    return out
+
+
+def column_table() -> pd.DataFrame:
+    """The dictionary as a table: columns ``name``, ``unit``, ``description``, ``symbol``,
+    ``equation``, one row per log column."""
+    return pd.DataFrame(
+        [(c.name, c.unit, c.description, c.symbol, c.equation) for c in COLUMNS],
+        columns=["name", "unit", "description", "symbol", "equation"],
+    )

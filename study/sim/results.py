@@ -1,0 +1,381 @@
+"""A run's folder: writing it (``simulate --out``) and loading it back (:func:`load_run`).
+
+A run folder holds
+
+* the log, ``timeseries.parquet`` (the default: every float exact, each column's unit,
+  description, symbol and equation in the Parquet schema's field metadata, the run's
+  provenance in the file metadata under ``auv-study``) or ``timeseries.csv`` (floats at
+  :data:`CSV_FLOAT_FORMAT`, nine significant digits, with the column dictionary beside it in
+  ``columns.csv``: name, unit, description, symbol, equation);
+* ``summary.json``: the run's summary (:class:`~study.sim.summary.RunSummary`) and a
+  ``provenance`` block (:class:`Provenance`): the scenario as named, the ``--set`` overrides,
+  the package version, the code identity (:func:`code_identity`) and which log file is the
+  run's;
+* ``scenario.toml``: the resolved scenario (every value that ran).
+
+Every file is written atomically (:mod:`study.files`), the summary last: a folder with a
+``summary.json`` is a whole run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import subprocess
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from study.errors import StudyError
+from study.model.scenario import Scenario, dump_toml, load_scenario
+from study.sim.columns import columns_of
+from study.sim.summary import RunSummary, SummaryError
+
+__all__ = [
+    "CSV_FLOAT_FORMAT",
+    "CodeIdentity",
+    "LOG_FILES",
+    "NotARunError",
+    "Provenance",
+    "RunResult",
+    "code_identity",
+    "load_run",
+    "run_outputs",
+    "write_run",
+]
+
+# Nine significant digits: every value within 5e-9 of itself (relative), a third of the size
+# of the 17-digit round trip; Parquet is the exact format.
+CSV_FLOAT_FORMAT = "%.9g"
+CSV_RTOL = 5e-9  # the relative error CSV_FLOAT_FORMAT allows (half a unit of the 9th digit)
+LOG_FILES = {"parquet": "timeseries.parquet", "csv": "timeseries.csv"}
+COLUMNS_FILE = "columns.csv"  # the CSV log's column dictionary
+META_KEY = b"auv-study"  # the Parquet file metadata entry of the provenance
+_PACKAGES = ("solvers", "study")
+
+
+class NotARunError(StudyError):
+    """A folder that is not a run folder written by ``simulate`` (one line: which and why)."""
+
+
+@dataclass(frozen=True)
+class CodeIdentity:
+    """Which code produced a run.
+
+    Attributes
+    ----------
+    source_hash : str
+        :func:`solvers.code_version`: the SHA-256 (16 hex digits) of every source and scenario
+        file of the installed packages; identifies the code in or out of a git checkout.
+    git_commit : str or None
+        ``HEAD`` of the git checkout the packages live in; None outside one (an installed
+        wheel) or without git.
+    git_dirty : bool or None
+        Whether ``solvers/``, ``study/`` or ``pyproject.toml`` differ from ``HEAD`` (untracked
+        files there included); None outside a checkout.
+    """
+
+    source_hash: str
+    git_commit: str | None = None
+    git_dirty: bool | None = None
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """What ``summary.json`` records beside the summary: how the run was asked for."""
+
+    scenario_ref: str  # the scenario as named (a shipped name or a file)
+    overrides: dict[str, Any]  # the --set keys and values, parsed (mpc.solver from --mpc-solver)
+    version: str  # solvers.__version__
+    code: CodeIdentity
+    log_file: str  # the run's log, relative to the folder
+    log_format: str  # "parquet" or "csv"
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Provenance:
+        return cls(
+            scenario_ref=str(d["scenario_ref"]),
+            overrides=dict(d.get("overrides") or {}),
+            version=str(d["version"]),
+            code=CodeIdentity(**d["code"]),
+            log_file=str(d["log_file"]),
+            log_format=str(d["log_format"]),
+        )
+
+
+def _git(root: Path, *args: str) -> str | None:
+    try:
+        r = subprocess.run(
+            ["git", "-C", str(root), *args],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return r.stdout if r.returncode == 0 else None
+
+
+@cache
+def code_identity() -> CodeIdentity:
+    """The code identity of this process (:class:`CodeIdentity`): always the source hash, and
+    the git commit and its dirtiness where the packages are in a git checkout."""
+    from solvers import code_version
+
+    root = Path(__file__).resolve().parents[2]
+    commit = _git(root, "rev-parse", "HEAD")
+    if commit is None or _git(root, "ls-files", "--error-unmatch", "study/__init__.py") is None:
+        return CodeIdentity(code_version())
+    status = _git(root, "status", "--porcelain", "--", *_PACKAGES, "pyproject.toml")
+    return CodeIdentity(code_version(), commit.strip(), None if status is None else bool(status))
+
+
+def run_outputs(log_format: str = "parquet") -> tuple[str, ...]:
+    """The file names a run folder of this log format gets (figures aside)."""
+    if log_format not in LOG_FILES:
+        raise StudyError(f"log format {log_format!r}: choose parquet or csv")
+    extra = (COLUMNS_FILE,) if log_format == "csv" else ()
+    return (LOG_FILES[log_format], *extra, "summary.json", "scenario.toml")
+
+
+def _column_frame(log: pd.DataFrame, status_column: str | None) -> pd.DataFrame:
+    cols = columns_of(log.columns, status_column)
+    return pd.DataFrame(
+        [dataclasses.asdict(c) for c in cols],
+        columns=["name", "unit", "description", "symbol", "equation"],
+    )
+
+
+def _parquet_bytes(log: pd.DataFrame, status_column: str | None, meta: dict) -> bytes:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(log, preserve_index=False)
+    docs = {c.name: c for c in columns_of(log.columns, status_column)}
+    fields = [
+        f.with_metadata(
+            {
+                "unit": docs[f.name].unit,
+                "description": docs[f.name].description,
+                "symbol": docs[f.name].symbol,
+                "equation": docs[f.name].equation,
+            }
+        )
+        for f in table.schema
+    ]
+    schema = pa.schema(fields, metadata={**(table.schema.metadata or {}), META_KEY: meta})
+    table = pa.Table.from_arrays(table.columns, schema=schema)
+    buf = io.BytesIO()
+    pq.write_table(table, buf)
+    return buf.getvalue()
+
+
+def write_run(
+    run,
+    folder: Path,
+    *,
+    scenario_ref: str | None = None,
+    overrides: dict[str, Any] | None = None,
+    log_format: str = "parquet",
+    inputs=(),
+) -> Provenance:
+    """Write a :class:`~study.sim.simulate.Run`'s folder (module docstring); returns what
+    ``summary.json`` records of its provenance. ``folder`` must exist (``claim_folder``).
+
+    Raises
+    ------
+    study.files.OutputError
+        For a file that cannot be written (the files written before it are whole).
+    """
+    from solvers import __version__
+    from study.files import write_bytes, write_csv, write_text
+    from study.sim.metrics import jsonable, summarise_run
+
+    names = run_outputs(log_format)
+    folder = Path(folder)
+    log = run.log
+    prov = Provenance(
+        scenario_ref=scenario_ref or run.scenario.name,
+        overrides=jsonable(dict(overrides or {})),
+        version=__version__,
+        code=code_identity(),
+        log_file=names[0],
+        log_format=log_format,
+    )
+    record = jsonable(
+        {
+            "scenario": run.scenario.name,
+            "controller": run.controller,
+            "status_column": run.status_column,
+            **prov.to_dict(),
+        }
+    )
+    if log_format == "parquet":
+        meta = json.dumps(record, allow_nan=False).encode()
+        write_bytes(folder / names[0], _parquet_bytes(log, run.status_column, meta), inputs)
+    else:
+        write_csv(folder / names[0], log, inputs, float_format=CSV_FLOAT_FORMAT)
+        write_csv(folder / COLUMNS_FILE, _column_frame(log, run.status_column), inputs)
+    write_text(folder / "scenario.toml", dump_toml(run.scenario), inputs)
+    summary = summarise_run(run).to_dict()
+    summary["provenance"] = {**prov.to_dict(), "status_column": run.status_column}
+    text = json.dumps(jsonable(summary), indent=2, allow_nan=False) + "\n"
+    write_text(folder / "summary.json", text, inputs)
+    return prov
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A run loaded from its folder (:func:`load_run`).
+
+    Attributes
+    ----------
+    folder : Path
+    log : pandas.DataFrame
+        One row per control period; the columns of :mod:`study.sim.columns`.
+    summary : RunSummary
+    scenario : Scenario
+        The resolved scenario (``scenario.toml``), named as the run named it.
+    provenance : Provenance or None
+        None for a folder written before provenance was recorded.
+    status_column : str or None
+        The log column of the controller's status labels.
+    """
+
+    folder: Path
+    log: pd.DataFrame = field(repr=False)
+    summary: RunSummary = field(repr=False)
+    scenario: Scenario = field(repr=False)
+    provenance: Provenance | None
+    status_column: str | None = "governor_status"
+
+    @property
+    def controller(self) -> str:
+        return self.summary.controller
+
+    @property
+    def overrides(self) -> dict[str, Any]:
+        return self.provenance.overrides if self.provenance else {}
+
+    @property
+    def version(self) -> str | None:
+        return self.provenance.version if self.provenance else None
+
+    @property
+    def code(self) -> CodeIdentity | None:
+        return self.provenance.code if self.provenance else None
+
+    @property
+    def uses_governor(self) -> bool:
+        return self.summary.governor is not None
+
+    def plot(self, figures=None, out=None):
+        """:func:`study.report.runplots.plot_run` of this run (the paper-style figures)."""
+        return _plot_run(self, figures, out)
+
+
+def _plot_run(run, figures, out):
+    # The one call from the sim layer up to the report layer, bound at call time so that the
+    # sim layer never loads matplotlib (tests/test_layering.py checks import statements).
+    from importlib import import_module
+
+    return import_module("study.report.runplots").plot_run(run, figures=figures, out=out)
+
+
+def _read_log(folder: Path, prov: Provenance | None) -> tuple[pd.DataFrame, str]:
+    if prov is not None:
+        candidates = [(prov.log_file, prov.log_format)]
+    else:  # a folder of an earlier version: whichever log is there
+        candidates = [(n, f) for f, n in LOG_FILES.items()]
+    for name, fmt in candidates:
+        p = folder / name
+        if not p.is_file():
+            continue
+        try:
+            if fmt == "parquet":
+                return pd.read_parquet(p), fmt
+            labels = _label_columns(folder)
+            log = pd.read_csv(
+                p, keep_default_na=False, na_values=[""], dtype=dict.fromkeys(labels, str)
+            )
+            for c in labels:
+                if c in log:
+                    log[c] = log[c].fillna("")
+            return log, fmt
+        except (OSError, ValueError) as exc:
+            raise NotARunError(f"{folder}: its log {name} cannot be read ({exc})") from None
+    names = " or ".join(n for n, _ in candidates)
+    raise NotARunError(f"{folder}: not a whole run folder (no {names})")
+
+
+def _label_columns(folder: Path) -> list[str]:
+    p = folder / COLUMNS_FILE
+    if p.is_file():
+        with_units = pd.read_csv(p, keep_default_na=False)
+        return list(with_units.loc[with_units["unit"] == "label", "name"])
+    return ["governor_status", "mpc_status", "controller_status"]
+
+
+def load_run(folder: str | Path) -> RunResult:
+    """Load a run folder written by ``auv-study simulate`` (or :func:`write_run`), either log
+    format.
+
+    Raises
+    ------
+    NotARunError
+        In one line, for a path that is not a folder, a folder without ``summary.json`` or a
+        log, or files that cannot be read as a run's.
+
+    Examples
+    --------
+    >>> load_run("/nonexistent")
+    Traceback (most recent call last):
+    ...
+    study.sim.results.NotARunError: /nonexistent: no such folder
+    """
+    folder = Path(folder)
+    if not folder.exists():
+        raise NotARunError(f"{folder}: no such folder")
+    if not folder.is_dir():
+        raise NotARunError(f"{folder}: not a folder (a run folder holds summary.json)")
+    sj = folder / "summary.json"
+    if not sj.is_file():
+        raise NotARunError(
+            f"{folder}: not a run folder (no summary.json; `auv-study simulate --out` writes one)"
+        )
+    try:
+        data = json.loads(sj.read_text())
+        prov_raw = data.pop("provenance", None) if isinstance(data, dict) else None
+        summary = RunSummary.from_dict(data)
+        prov = Provenance.from_dict(prov_raw) if prov_raw else None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, SummaryError) as exc:
+        raise NotARunError(f"{sj}: not a run summary ({exc})") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise NotARunError(f"{sj}: not a run summary (provenance: {exc!r})") from None
+    st = folder / "scenario.toml"
+    if not st.is_file():
+        raise NotARunError(f"{folder}: not a whole run folder (no scenario.toml)")
+    try:
+        sc = dataclasses.replace(load_scenario(st), name=summary.scenario)
+    except StudyError as exc:
+        raise NotARunError(f"{st}: not a resolved scenario ({exc})") from None
+    log, _ = _read_log(folder, prov)
+    status_column = (prov_raw or {}).get("status_column", _guess_status_column(log))
+    return RunResult(folder, log, summary, sc, prov, status_column)
+
+
+def _guess_status_column(log: pd.DataFrame) -> str | None:
+    for c in ("mpc_status", "controller_status"):
+        if c in log:
+            return c
+    if "governor_status" in log and (log["governor_status"] != "none").any():
+        return "governor_status"
+    return None
