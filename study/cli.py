@@ -155,8 +155,12 @@ def _parser() -> argparse.ArgumentParser:
         description=(
             "Simulate a scenario (a shipped name or a .toml file) with the proposed controller "
             "(reference governor + law (17)), the ESO-based law, the PI baseline, or nonlinear "
-            "MPC. Writes DIR/timeseries.csv (one row per control period), DIR/summary.json and "
-            "DIR/scenario.toml (the resolved scenario: every value that ran)."
+            "MPC. Writes DIR/timeseries.parquet (one row per control period; each column's "
+            "unit and meaning in the file's schema), DIR/summary.json (the summary, the --set "
+            "overrides, the version and the code's git commit or source hash) and "
+            "DIR/scenario.toml (the resolved scenario: every value that ran); with "
+            "--log-format csv, DIR/timeseries.csv (9 significant digits) and DIR/columns.csv "
+            "(the column dictionary). `study.load_run(DIR)` reads it back."
         ),
     )
     simulate.add_argument(
@@ -182,7 +186,38 @@ def _parser() -> argparse.ArgumentParser:
     )
     simulate.add_argument("--seed", type=_nonneg_int, help="disturbance seed")
     simulate.add_argument("--loop", choices=("auto", "compiled", "python"), default="auto")
+    simulate.add_argument(
+        "--log-format",
+        choices=("parquet", "csv"),
+        default="parquet",
+        help="the log's format (default parquet: exact, with units; csv: 9 digits, with "
+        "columns.csv)",
+    )
+    simulate.add_argument(
+        "--figures",
+        nargs="?",
+        const="all",
+        metavar="NAMES",
+        help="also draw the paper-style figures into DIR (all, or a comma-separated list)",
+    )
     simulate.add_argument("--out", required=True, type=Path, metavar="DIR")
+
+    plot = sub.add_parser(
+        "plot",
+        help="draw the paper-style figures of one or more run folders",
+        description=(
+            "Draw Figs. 3-9 of the paper (path, errors, uncertainty and its estimate, speeds, "
+            "error norms, inputs) for the runs in DIR (folders written by `simulate`; several "
+            "are overlaid, the first one's signals in Figs. 4-6). Writes NAME.png, NAME.svg and "
+            "figures.md (each figure with its caption as alt text) into --out (default: the "
+            "run folder). A figure whose columns the log lacks is skipped, saying why."
+        ),
+    )
+    plot.add_argument("dirs", nargs="+", type=Path, metavar="DIR")
+    plot.add_argument("--out", type=Path, metavar="DIR", help="default: the (one) run folder")
+    plot.add_argument(
+        "--figures", metavar="NAMES", help="a comma-separated subset (default: every figure)"
+    )
 
     analyse = sub.add_parser(
         "analyse",
@@ -441,10 +476,20 @@ def _cmd_solve(args) -> int:
     return 0
 
 
+def _figure_names(text: str | None):
+    """The figure names of ``--figures`` (None: none asked; "all": every one), checked."""
+    from study.report.runplots import check_figures
+
+    if text is None:
+        return None
+    return check_figures(None if text == "all" else text.split(","))
+
+
 def _cmd_simulate(args) -> int:
-    from study.files import claim_folder, write_csv, write_text
-    from study.model.scenario import dump_toml, scenario_files
+    from study.files import claim_folder
+    from study.model.scenario import parse_overrides, scenario_files
     from study.sim.metrics import summarise_run
+    from study.sim.results import run_outputs, write_run
     from study.sim.simulate import simulate
 
     sets = list(args.set)
@@ -453,12 +498,12 @@ def _cmd_simulate(args) -> int:
     sc = _scenario(args.scenario, sets)
     _check_solvers([args.solver] if args.solver else [])
     check_controllers([args.controller], sc)
-    out = claim_folder(
-        args.out,
-        "simulate",
-        ("timeseries.csv", "summary.json", "scenario.toml"),
-        scenario_files(args.scenario),
-    )
+    figures = _figure_names(args.figures)
+    names = [*run_outputs(args.log_format)]
+    if figures:
+        names += [f"{f}.{e}" for f in figures for e in ("png", "svg")] + ["figures.md"]
+    inputs = scenario_files(args.scenario)
+    out = claim_folder(args.out, "simulate", names, inputs)
     run = simulate(
         sc,
         args.controller,
@@ -467,10 +512,15 @@ def _cmd_simulate(args) -> int:
         loop=args.loop,
         progress=_bar(f"{sc.name}/{args.controller}"),
     )
+    write_run(
+        run,
+        out,
+        scenario_ref=args.scenario,
+        overrides=parse_overrides(sets),
+        log_format=args.log_format,
+        inputs=inputs,
+    )
     summary = summarise_run(run)
-    write_csv(out / "timeseries.csv", run.log)
-    write_text(out / "summary.json", _json_text(summary))
-    write_text(out / "scenario.toml", dump_toml(run.scenario))
     tr, vi = summary.tracking, summary.input_violations
     print(
         f"{sc.name}/{args.controller}: {summary.steps} steps ({run.loop} loop); final "
@@ -478,6 +528,8 @@ def _cmd_simulate(args) -> int:
         f"{vi.u.all.largest:.3g} N, tau_q {vi.q.all.largest:.3g} N m "
         f"-> {out}"
     )
+    if figures:
+        _write_figures(run, figures, out)
     if run.diverged_at_s is not None:
         print(
             f"auv-study simulate: the run diverged at {run.diverged_at_s:g} s (the state left "
@@ -485,6 +537,40 @@ def _cmd_simulate(args) -> int:
             file=sys.stderr,
         )
         return EXIT_DIVERGED
+    return 0
+
+
+def _write_figures(runs, figures, out: Path) -> None:
+    """Draw ``figures`` of ``runs`` into ``out`` with ``figures.md``; one line per figure."""
+    from study.files import write_text
+    from study.report.runplots import plot_run
+
+    drawn = plot_run(runs, figures=figures, out=out)
+    lines = ["# Figures", ""]
+    for f in drawn:
+        if f.skipped:
+            print(f"skipped {f.name}: {f.skipped}", file=sys.stderr)
+            continue
+        print(f"figure: {out / f.name}.png, .svg")
+        alt = f.caption.replace("[", "(").replace("]", ")")
+        lines += [f"![{alt}]({f.name}.png)", "", f.caption, ""]
+    write_text(out / "figures.md", "\n".join(lines))
+
+
+def _cmd_plot(args) -> int:
+    from study.files import claim_folder
+    from study.sim.results import load_run
+
+    runs = [load_run(d) for d in args.dirs]  # a folder that is not a run: one line, exit 2
+    figures = _figure_names(args.figures or "all")
+    if args.out is None and len(runs) > 1:
+        raise StudyError("several run folders: name the figures' folder with --out DIR")
+    out = args.out if args.out is not None else args.dirs[0]
+    names = [f"{f}.{e}" for f in figures for e in ("png", "svg")] + ["figures.md"]
+    inputs = [r.folder / n for r in runs for n in ("summary.json", "scenario.toml")]
+    command = "simulate" if args.out is None else "plot"
+    out = claim_folder(out, command, names, inputs)
+    _write_figures(runs, figures, out)
     return 0
 
 
@@ -907,6 +993,7 @@ _COMMANDS = {
     "solve": _cmd_solve,
     "bench": _cmd_bench,
     "simulate": _cmd_simulate,
+    "plot": _cmd_plot,
     "analyse": _cmd_analyse,
     "compare": _cmd_compare,
     "report": _cmd_report,

@@ -78,12 +78,15 @@ __all__ = [
     "MARKER",
     "MAX_RUNS",
     "NO_WORKER_TIMEOUT_S",
+    "CampaignData",
     "CampaignResult",
     "CampaignSpec",
+    "NotACampaignError",
     "SpecError",
     "campaign_names",
     "check_folder",
     "draw",
+    "load_campaign",
     "load_spec",
     "run_campaign",
     "runs_table",
@@ -569,7 +572,8 @@ def _parts(folder: Path) -> list[Path]:
 
 
 def runs_table(folder: Path, spec: CampaignSpec | None = None) -> pd.DataFrame:
-    """The rows written so far, one per key, or an empty table.
+    """The rows written so far, one per key, or an empty table (the rows of
+    :func:`load_campaign`, which also reads the statistics and the spec).
 
     With ``spec``: only its parts' rows (:func:`spec_key`) with ``run < spec.runs``. A key
     written twice (a transient failure retried) keeps its final row.
@@ -588,13 +592,7 @@ def runs_table(folder: Path, spec: CampaignSpec | None = None) -> pd.DataFrame:
     df = pd.concat(frames, ignore_index=True)
     if spec is not None:
         df = df[df["run"] < spec.runs]
-    if "transient" not in df:
-        df["transient"] = False
-    df["transient"] = df["transient"].astype("boolean").fillna(False).astype(bool)
-    df = df.sort_values("transient", kind="stable")  # a final row before a retried failure
-    return df.drop_duplicates("key", keep="first").sort_values(
-        ["run", "controller"], ignore_index=True
-    )
+    return _final_rows(df)
 
 
 def _write_part(folder: Path, df: pd.DataFrame, key: str, kept: int) -> None:
@@ -1043,3 +1041,95 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
         entry["associated_with_failure"] = sorted(assoc, key=lambda r: -r["strength"])[:5]
         out["controllers"][c] = entry
     return out
+
+
+# -- a campaign's folder, read back --------------------------------------------------------
+class NotACampaignError(StudyError):
+    """A folder that is not a campaign's output (one line: which and why)."""
+
+
+@dataclass(frozen=True)
+class CampaignData:
+    """A campaign folder read back (:func:`load_campaign`).
+
+    Attributes
+    ----------
+    folder : Path
+    table : pandas.DataFrame
+        The rows of the campaign's spec (:func:`runs_table`; columns as in
+        :class:`CampaignResult`), ``run < runs``; every row when the folder has no summary.
+    statistics : dict or None
+        ``summary.json`` (:func:`statistics` of the table, as the campaign wrote it); None
+        before the campaign first finished.
+    spec : CampaignSpec or None
+        The shipped spec of that name when its key matches the rows' (same spec, same code);
+        None for a spec file of the user's (only its key, name, base, runs and seed are in
+        ``statistics``) or a changed code version.
+    """
+
+    folder: Path
+    table: pd.DataFrame
+    statistics: dict | None
+    spec: CampaignSpec | None
+
+    @property
+    def spec_key(self) -> str | None:
+        return self.statistics.get("spec_key") if self.statistics else None
+
+
+def load_campaign(folder: str | Path) -> CampaignData:
+    """Read a campaign folder (``auv-study campaign --out`` or ``claims --out``): its rows,
+    statistics and, where it can be recovered, its spec.
+
+    The rows are :func:`runs_table`'s (a key written twice keeps its final row), restricted to
+    the parts whose spec key is the one ``summary.json`` names, and to ``run < runs``.
+
+    Raises
+    ------
+    NotACampaignError
+        In one line, for a path that is not a folder or a folder with no ``runs.parquet``.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise NotACampaignError(f"{folder}: no such folder")
+    if not (folder / "runs.parquet").is_dir():
+        raise NotACampaignError(
+            f"{folder}: not a campaign folder (no runs.parquet; `auv-study campaign --out` "
+            "writes one)"
+        )
+    stats = None
+    sj = folder / "summary.json"
+    if sj.is_file():
+        try:
+            stats = json.loads(sj.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise NotACampaignError(f"{sj}: not a campaign summary ({exc})") from None
+        if not isinstance(stats, dict) or "spec_key" not in stats:
+            raise NotACampaignError(f"{sj}: not a campaign summary (no spec_key)")
+    spec = None
+    if stats is not None and stats.get("name") in campaign_names():
+        with contextlib.suppress(StudyError):
+            s = load_spec(stats["name"], runs=int(stats["runs"]))
+            if spec_key(s) == stats["spec_key"]:
+                spec = s
+    if spec is not None:
+        table = runs_table(folder, spec)
+    elif stats is not None:
+        key = stats["spec_key"]
+        frames = [pd.read_parquet(f) for f in _parts(folder) if _part_key(f) == key]
+        table = _final_rows(pd.concat(frames, ignore_index=True)) if frames else pd.DataFrame()
+        if not table.empty:
+            table = table[table["run"] < int(stats["runs"])].reset_index(drop=True)
+    else:
+        table = runs_table(folder)
+    return CampaignData(folder, table, stats, spec)
+
+
+def _final_rows(df: pd.DataFrame) -> pd.DataFrame:
+    if "transient" not in df:
+        df["transient"] = False
+    df["transient"] = df["transient"].astype("boolean").fillna(False).astype(bool)
+    df = df.sort_values("transient", kind="stable")  # a final row before a retried failure
+    return df.drop_duplicates("key", keep="first").sort_values(
+        ["run", "controller"], ignore_index=True
+    )

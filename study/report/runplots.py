@@ -182,14 +182,20 @@ def _entries(runs) -> list[_Entry]:
     return out
 
 
-def _window(ax, sc) -> None:
+def _span(sc, t) -> tuple[float, float] | None:
+    """The sudden-change window within the run's time (None where it falls outside)."""
     d = sc.disturbance
-    if d.step_end > d.step_start:
-        ax.axvspan(d.step_start, d.step_end, color="0.88", zorder=0, label="sudden changes")
+    t = pd.to_numeric(pd.Series(t), errors="coerce").dropna()
+    if not len(t):
+        return None
+    lo, hi = max(d.step_start, float(t.min())), min(d.step_end, float(t.max()))
+    return (lo, hi) if hi > lo else None
 
 
-def _has_window(sc) -> bool:
-    return sc.disturbance.step_end > sc.disturbance.step_start
+def _window(ax, e: _Entry) -> None:
+    span = _span(e.scenario, e.log.t)
+    if span is not None:
+        ax.axvspan(*span, color="0.88", zorder=0, label="sudden changes")
 
 
 def _several(entries: list[_Entry], what: str) -> str:
@@ -237,13 +243,14 @@ def _fig4(es: list[_Entry], p: _Entry):
             (r"$x_e$ (m)", r"$z_e$ (m)", r"$\theta_e$ (rad)"),
             strict=True,
         ):
-            _window(ax, sc)
+            _window(ax, p)
             ax.plot(L.t, L[col])
             ax.set(ylabel=lab)
         axs[-1].set(xlabel=r"$t$ (s)")
         axs[0].set_title(f"Fig. 4: path-following errors ({p.name})")
     tr = p.summary.tracking
-    window = "; the grey band is the sudden-change window" if _has_window(sc) else ""
+    has = _span(sc, L.t) is not None
+    window = "; the grey band is the sudden-change window" if has else ""
     return fig, (
         f"Errors of the {p.name} controller (Fig. 4). ||e|| enters the "
         f"{tr.band} band at {fmt(tr.time_to_band_s)} s and "
@@ -252,13 +259,13 @@ def _fig4(es: list[_Entry], p: _Entry):
 
 
 def _fig5(es: list[_Entry], p: _Entry):
-    L, sc = p.log, p.scenario
+    L = p.log
     with style():
         fig, axs = new_figure(6.4, 4.0, rows=2, sharex=True)
         for ax, ch, lab in zip(
             axs, ("u", "q"), (r"$\sigma_u$ (m/s$^2$)", r"$\sigma_q$ (rad/s$^2$)"), strict=True
         ):
-            _window(ax, sc)
+            _window(ax, p)
             ax.plot(
                 L.t, L[f"sigma_{ch}"], lw=2.2, alpha=0.55, label=r"$\sigma$ (true, nominal masses)"
             )
@@ -282,7 +289,7 @@ def _fig6(es: list[_Entry], p: _Entry):
     with style():
         fig, axs = new_figure(6.4, 4.4, rows=2, sharex=True)
         for ax, ch, lab in zip(axs, ("u", "q"), (r"$u$ (m/s)", r"$q$ (rad/s)"), strict=True):
-            _window(ax, sc)
+            _window(ax, p)
             ax.plot(L.t, L[f"{ch}_c"], lw=2.2, alpha=0.45, label="commanded (9)")
             if gov:
                 ax.plot(L.t, L[f"{ch}_o"], ls=(0, (5, 2)), lw=1.2, label="governor output")
@@ -323,7 +330,7 @@ def _fig6(es: list[_Entry], p: _Entry):
 def _fig7(es: list[_Entry], p: _Entry):
     with style():
         fig, ax = new_figure(6.4, 3.4)
-        _window(ax, p.scenario)
+        _window(ax, p)
         for e in es:
             L = e.log
             ax.semilogy(L.t, error_norm(L.x_e, L.z_e, L.theta_e) + 1e-12, **e.line())
@@ -344,7 +351,7 @@ def _fig_tau(es: list[_Entry], p: _Entry, no: int, ch: str, unit: str):
     with style():
         fig, axs = new_figure(6.4, 4.8, rows=2, sharex=True)
         for k, ax in enumerate(axs):
-            _window(ax, p.scenario)
+            _window(ax, p)
             for e in es:
                 ax.plot(e.log.t, e.log[f"tau_{ch}"], **e.line())
             ax.plot(L.t, L[f"tau_{ch}_max"], "r:", label="bounds (4)")
