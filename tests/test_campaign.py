@@ -154,6 +154,37 @@ def test_campaign_rows_match_a_serial_simulation(campaign_run):
     assert "mini" in text and (out / "summary.json").is_file()
 
 
+def test_load_campaign_reads_the_rows_and_statistics_of_its_spec(campaign_run, tmp_path):
+    import json
+    import shutil
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    import study
+
+    spec_file, out, _ = campaign_run
+    data = study.load_campaign(out)
+    spec = cp.load_spec(spec_file)
+    pd.testing.assert_frame_equal(data.table, cp.runs_table(out, spec))
+    assert data.statistics == json.loads((out / "summary.json").read_text())
+    assert data.spec_key == cp.spec_key(spec)
+    assert data.spec is None  # a spec file of the user's: only its key is in the folder
+    # a part of another spec in a copy of the folder: its rows are not this campaign's
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    part = sorted((copy / "runs.parquet").glob("part-*.parquet"))[0]
+    other = pd.read_parquet(part)
+    other["key"] = other["key"] + "-other"  # rows of their own, which runs_table would keep
+    table = pa.Table.from_pandas(other, preserve_index=False)
+    meta = {**table.schema.metadata, cp._SPEC_META: b"another-spec"}
+    pq.write_table(table.replace_schema_metadata(meta), copy / "runs.parquet" / "part-z.parquet")
+    assert len(cp.runs_table(copy)) == len(data.table) + len(other)
+    assert len(study.load_campaign(copy).table) == len(data.table)
+    with pytest.raises(cp.NotACampaignError, match="no runs.parquet"):
+        study.load_campaign(tmp_path)
+
+
 def test_campaign_resumes_and_redoes_only_what_is_missing(campaign_run, capsys):
     _, out, args = campaign_run
     before = cp.runs_table(out)

@@ -7,6 +7,7 @@ import math
 import tomllib
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from study.cli import main
@@ -304,7 +305,7 @@ def test_simulate_command_writes_log_summary_and_resolved_scenario(tmp_path, cap
     resolved = tomllib.loads((out / "scenario.toml").read_text())
     assert resolved["simulation"]["duration"] == 20.0 and "base" not in resolved
     assert load_scenario(str(out / "scenario.toml")).vehicle == PAPER.vehicle
-    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    header = list(pd.read_parquet(out / "timeseries.parquet").columns)
     assert header[: len(LOG_COLUMNS)] == list(LOG_COLUMNS)
     assert "paper/eso: 2001 steps" in capsys.readouterr().out
 
