@@ -269,3 +269,13 @@ def test_cli_bad_input_is_one_line_and_exit_2(runs, tmp_path, capsys, args, patt
     assert main(args) == 2
     _one_line_error(capsys, pattern)
     assert not (tmp_path / "empty" / "o").exists()  # refused before any work
+
+
+def test_the_docs_table_and_the_top_level_names():
+    from study.report.tables import column_markdown
+
+    lines = column_markdown().splitlines()
+    assert len(lines) == len(COLUMNS) + 2  # header, rule, one row per column
+    assert all(f"`{c.name}`" in row for c, row in zip(COLUMNS, lines[2:], strict=True))
+    for name in ("load_run", "load_campaign", "plot_run", "RunResult", "NotARunError"):
+        assert hasattr(study, name), name

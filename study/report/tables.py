@@ -13,7 +13,14 @@ from collections.abc import Sequence
 
 import pandas as pd
 
-__all__ = ["TERMINAL_WIDTH", "fmt", "interval_text", "markdown_table", "prose"]
+__all__ = [
+    "TERMINAL_WIDTH",
+    "column_markdown",
+    "fmt",
+    "interval_text",
+    "markdown_table",
+    "prose",
+]
 
 TERMINAL_WIDTH = 100
 
@@ -123,3 +130,15 @@ def prose(text: str, width: int | None = TERMINAL_WIDTH) -> str:
     if width is None:
         return text
     return textwrap.fill(text, width=width, break_long_words=False, break_on_hyphens=False)
+
+
+def column_markdown() -> str:
+    """The run log's column dictionary (:func:`study.sim.columns.column_table`) as a Markdown
+    pipe table: name, unit, description, the paper's symbol (as inline math) and equation."""
+    from study.sim.columns import column_table
+
+    t = column_table()
+    t["name"] = "`" + t["name"] + "`"
+    t["symbol"] = t["symbol"].map(lambda s: f"${s}$" if s else "")
+    t = t.rename(columns={"symbol": "paper's symbol", "equation": "eq."})
+    return markdown_table(t)
