@@ -73,8 +73,9 @@ def _every_builtin_run():
         import casadi  # noqa: F401
     except ImportError:
         return out
-    short = load_scenario("paper", {"simulation.duration": 0.3})
-    return out + [simulate(short, c) for c in ("mpc", "mpc-oracle")]
+    # mpc-oracle is the same controller class with the true model (its log the same columns;
+    # 40 s of CasADi set-up more): the MPC stands for both
+    return out + [simulate(load_scenario("paper", {"simulation.duration": 0.3}), "mpc")]
 
 
 def test_every_column_of_every_controllers_log_is_documented():
@@ -211,6 +212,11 @@ def test_a_missing_column_skips_its_figure_with_the_reason(runs, tmp_path):
     assert figs["fig5_sigma"].skipped and "sigma_q_hat" in figs["fig5_sigma"].skipped
     assert figs["fig5_sigma"].figure is None
     assert all(f.skipped is None for n, f in figs.items() if n != "fig5_sigma")
+
+
+def test_a_run_plots_itself(runs):
+    (f,) = runs["pi"].plot(figures=["fig4_errors"])
+    assert f.name == "fig4_errors" and f.caption.startswith("Errors of the PI controller")
 
 
 def test_an_unknown_figure_name_lists_the_valid_ones(runs):

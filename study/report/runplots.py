@@ -210,7 +210,7 @@ def _fig3(es: list[_Entry], p: _Entry):
     L = p.log
     with style():
         fig, ax = new_figure(6.4, 3.4)
-        ax.plot(L.x_d, L.z_d, color="k", ls=(0, (4, 3)), lw=1, label="desired path")
+        ax.plot(L.x_d, L.z_d, color="k", lw=0.8, label="desired path")  # thin: runs show on it
         for e in es:
             ax.plot(e.log.x, e.log.z, **e.line())
         ax.invert_yaxis()

@@ -174,7 +174,7 @@ def _parquet_bytes(log: pd.DataFrame, status_column: str | None, meta: dict) -> 
     schema = pa.schema(fields, metadata={**(table.schema.metadata or {}), META_KEY: meta})
     table = pa.Table.from_arrays(table.columns, schema=schema)
     buf = io.BytesIO()
-    pq.write_table(table, buf)
+    pq.write_table(table, buf, compression="zstd")
     return buf.getvalue()
 
 
