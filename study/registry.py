@@ -8,19 +8,20 @@ looking a name up costs nothing and this module imports no layer of the study. A
 command line, campaigns (and their Dask workers), ``claims``, ``sensitivity`` and ``report``
 accept any registered name.
 
-============  ==================================================  =============================
-registry      factory(...) returns                                 selected by
-============  ==================================================  =============================
-controller    ``factory()``: a :class:`study.control.controllers.   ``--controller``, specs'
-              Controller` (Python loop) or a                       ``controllers``, ``report
-              :class:`study.sim.loop.CompiledController`            --controllers``
-vehicle       ``factory(scenario)``: a                             ``[vehicle] model``
-              :class:`study.model.vehicle.VehicleProtocol`
-path          ``factory(path_spec)``: a                            ``[path] kind``
-              :class:`study.model.path.PathProtocol`
-guidance      ``factory(scenario)``: a                             ``[gains] guidance``
-              :class:`study.control.guidance.GuidanceLaw`
-============  ==================================================  =============================
+==========  ================================================  ===========================
+registry    ``factory(...)`` returns                          selected by
+==========  ================================================  ===========================
+controller  ``factory()``: a                                  ``--controller``, specs'
+            :class:`~study.control.controllers.Controller`    ``controllers``,
+            (Python loop) or a                                ``report --controllers``
+            :class:`~study.sim.loop.CompiledController`
+vehicle     ``factory(scenario)``: a                          ``[vehicle] model``
+            :class:`~study.model.vehicle.VehicleProtocol`
+path        ``factory(path_spec)``: a                         ``[path] kind``
+            :class:`~study.model.path.PathProtocol`
+guidance    ``factory(scenario)``: a                          ``[gains] guidance``
+            :class:`~study.control.guidance.GuidanceLaw`
+==========  ================================================  ===========================
 
 Examples
 --------

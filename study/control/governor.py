@@ -134,7 +134,7 @@ def speed_bounds(b: BoundsParams, u: float) -> SpeedBounds:
     """The pitch bounds at surge speed u (Sec. IV).
 
     As printed, ``q_upper = q_gain (u^2 + u)`` and ``tau_q_max = tau_q_gain (u^2 + u)``: both
-    vanish at rest and change sign for u < 0. Unless ``as_printed``, s = max(|u|, speed_floor)
+    vanish at rest and change sign for u < 0. Unless ``as_printed``, ``s = max(|u|, speed_floor)``
     replaces u, which keeps the pitch authority positive and grows with speed as printed.
     NumPy math, so ``speed_bounds.py_func`` also evaluates on CasADi symbols (the MPC).
     """

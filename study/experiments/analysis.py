@@ -172,7 +172,7 @@ def vehicle_at_cruise(sc: Scenario) -> dict:
 
     The open-loop pitch dynamics linearised at ``u = u_d* v_s``, ``w = q = theta = 0`` (states
     w, q, theta; the quadratic damping has no linear part) give the oscillatory pair's period
-    and damping ratio. ``path_moment_max_Nm`` is the largest |tau_q| that holds the path's
+    and damping ratio. ``path_moment_max_Nm`` is the largest ``|tau_q|`` that holds the path's
     pitch with no disturbance: along chi from chi0 over the run, at theta = theta_d,
     q = theta_d' v_s, q' = theta_d'' v_s^2 (by differences), and w from the heave equilibrium.
     ``window_moment_max_Nm`` is the same in the sudden-change window with the pitch step to
