@@ -62,9 +62,11 @@ sphinx_gallery_conf = {
     "abort_on_example_error": False,  # every failure is listed, then the build fails
     "matplotlib_animations": False,
     "image_scrapers": ("matplotlib",),
+    "reset_modules": ("matplotlib", "auvdocs.reset_registries"),
 }
 
 # --- HTML ----------------------------------------------------------------------------------
 html_theme = "furo"
 html_title = f"auv-governor-study {release}"
-html_static_path: list[str] = []
+html_static_path = ["_static"]
+html_css_files = ["auvdocs.css"]

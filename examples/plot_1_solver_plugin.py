@@ -90,6 +90,6 @@ for k, (name, g) in enumerate(by.groupby("solver", sort=False)):
 ax.set_xticks(x, CATEGORIES)
 ax.set_ylabel("share answered optimal")
 ax.set_title("verify: optimal answers per problem category")
-ax.legend()
+ax.legend(loc="upper right", fontsize="small")
 fig.tight_layout()
 print("targets met by every solver:", result.met)

@@ -54,7 +54,7 @@ register_controller("eso-saturated", SaturatedEso, replace=True)
 
 work = Path(tempfile.mkdtemp(prefix="auv-docs-campaign-"))
 (work / "my_controllers.py").write_text(PLUGIN)
-sys.path.insert(0, str(work))  # importable here and in the workers (they start with this path)
+sys.path.insert(0, str(work))  # importable by name, as a plugin must be
 print("loaded:", load_plugins(["my_controllers"], entry_points=False))
 
 # %%

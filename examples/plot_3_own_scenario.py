@@ -50,7 +50,8 @@ for name, run in runs.items():
         f"over {iv.q.all.duration_s:.2f} s"
     )
 gov = summarise_run(runs["proposed"]).governor
-print(gov)
+print("governor:", gov.status_counts, f"energy bound active {gov.energy_active_share:.0%},",
+      f"median {gov.iterations_median:.0f} PNN iterations")  # fmt: skip
 
 # %%
 # The paths and the pitch input against its bounds

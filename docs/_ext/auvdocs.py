@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import importlib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from equation_index import index_rst, scan
-from sphinx.application import Sphinx
+
+if TYPE_CHECKING:
+    from sphinx.application import Sphinx
 
 ROOT = Path(__file__).resolve().parents[2]
 GENERATED = Path(__file__).resolve().parents[1] / "_generated"
@@ -68,6 +71,26 @@ def columns_rst() -> str:
         + "\n".join(lines)
         + "\n"
     )
+
+
+def reset_registries(gallery_conf: dict, fname: str, when: str | None = None) -> None:
+    """Forget what a gallery example registered (sphinx-gallery's ``reset_modules``).
+
+    The examples run in the Sphinx process: without this, a solver an example registers would
+    show in the command line page's list of solvers.
+    """
+    import sys
+
+    from solvers import SOLVER_NAMES, available_solvers, unregister_solver
+    from study.registry import CONTROLLERS, GUIDANCE, PATHS, VEHICLES
+
+    for name in set(available_solvers()) - set(SOLVER_NAMES):
+        unregister_solver(name)
+    for registry in (CONTROLLERS, GUIDANCE, PATHS, VEHICLES):
+        for name in registry.names():
+            if not registry.builtin(name):
+                registry.unregister(name)
+    sys.path[:] = [p for p in sys.path if "auv-docs-" not in p]  # the examples' plugin folders
 
 
 def generate(app: Sphinx) -> None:

@@ -220,7 +220,7 @@ def index_rst(citations: list[Citation]) -> str:
     lines = [
         ".. list-table::",
         "   :header-rows: 1",
-        "   :widths: 6 22 44 28",
+        "   :widths: 6 20 40 34",
         "   :class: equation-index",
         "",
         "   * - Eq.",
@@ -229,7 +229,8 @@ def index_rst(citations: list[Citation]) -> str:
         "     - Tests that cite it",
     ]
     for n in sorted(set(code) | set(tests)):
-        lines += [f"   * - ({n})", f"     - {TITLES.get(n, '')}"]
+        # a backslash: a cell that starts "(1)" would otherwise be an enumerated list
+        lines += [f"   * - \\({n})", f"     - {TITLES.get(n, '')}"]
         for cell in (_cell(code[n]), _cell(tests[n])):
             lines += ["     - " + cell[0]] + ["       " + line for line in cell[1:]]
     return "\n".join(lines) + "\n"
