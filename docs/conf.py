@@ -15,6 +15,9 @@ ROOT = DOCS.parent
 sys.path.insert(0, str(ROOT))  # the project's packages, installed or not
 sys.path.insert(0, str(DOCS / "_ext"))
 os.environ.setdefault("MPLBACKEND", "Agg")
+# The theme's accessible-pygments sets the root logger to INFO at import; keep the gallery's
+# local Dask clusters from printing their start-up lines into the build's output.
+os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
 
 import solvers  # noqa: E402
 
