@@ -90,7 +90,7 @@ print(spec.name, spec.runs, "runs x", spec.controllers)
 # running Dask scheduler the same way). Rerun into the same folder, a campaign computes only
 # what is missing.
 with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1",
-                  protocol="tcp", dashboard_address=None) as cluster:  # fmt: skip
+                  protocol="tcp", dashboard_address="127.0.0.1:0") as cluster:  # fmt: skip
     result = run_campaign(
         spec, work / "mc", scheduler=cluster.scheduler_address, plugins=["my_controllers"]
     )

@@ -44,7 +44,7 @@ controllers = ["proposed", "eso"]
 """)
 # one Dask worker, a thread of this process (see the example of your own controller)
 with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1",
-                  protocol="tcp", dashboard_address=None) as cluster:  # fmt: skip
+                  protocol="tcp", dashboard_address="127.0.0.1:0") as cluster:  # fmt: skip
     run_campaign(load_spec(str(folder / "small.toml")), folder / "mc",
                  scheduler=cluster.scheduler_address)  # fmt: skip
 

@@ -23,15 +23,16 @@ CITATION = re.compile(r"(?<![\w)\]])\((\d{1,2})\)(?:\s*[-\u2013]\s*\((\d{1,2})\)
 # The paper's numbered equations run from (1) to (23); a "(0)" is never one of them.
 FIRST, LAST = 1, 23
 
-# What each equation is, in the words of the code that implements it (short, for the table).
+# What each equation is, in the terms of the code that cites it (short, for the table; not the
+# paper's wording).
 TITLES = {
     1: "kinematics: x', z', theta'",
     2: "dynamics: surge, heave, pitch with the hydrodynamic forces",
     4: "input constraints on tau_u, tau_q",
     5: "path-following errors x_e, z_e in the path frame",
     6: "error kinematics",
-    7: "angle of attack beta, theta_e, the governed velocity errors",
-    8: "the error kinematics rearranged (w_bar after it)",
+    7: "beta = atan2(w, u), theta_e, the path update, the estimated velocity errors",
+    8: "(the code uses w_bar, defined after it)",
     9: "LOS guidance: theta_c, the commands u_c, q_c",
     10: "closed-loop error kinematics under (9)",
     11: "the kinematic subsystem (Lemma 1)",
