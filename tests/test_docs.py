@@ -109,8 +109,9 @@ def test_the_column_page_renders_the_table_once_the_module_exists(tmp_path, monk
     (tmp_path / "fake_columns_for_docs.py").write_text(
         "import pandas as pd\n"
         "def column_table():\n"
-        "    return pd.DataFrame({'column': ['tau_q', 'x_e'], 'unit': ['N m', 'm'],\n"
-        "                         'meaning': ['pitch moment | applied *after* clipping', None]})\n"
+        "    return pd.DataFrame({'column': ['tau_q', 'x_e'], 'unit': ['N m', '-'],\n"
+        "                         'meaning': ['pitch moment | applied *after* clipping', None],\n"
+        "                         'equation': ['(4)', '(5)']})\n"
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     auvdocs = _module("auvdocs")
@@ -118,7 +119,11 @@ def test_the_column_page_renders_the_table_once_the_module_exists(tmp_path, monk
     text = auvdocs.columns_rst()
     assert "(2 columns)" in text
     assert "   * - tau_q\n     - N m\n     - pitch moment \\| applied \\*after\\* clipping" in text
-    assert "   * - x_e\n     - m\n     - \n" in text  # a missing value is an empty cell
+    assert "   * - x_e\n     - \\-\n     - \n     - \\(5)\n" in text  # empty cell; no lists
     docutils_core = pytest.importorskip("docutils.core")  # with the docs extra: valid RST
     # any warning of the parser raises (halt_level 2), so a malformed table fails here
-    docutils_core.publish_doctree(text, settings_overrides={"halt_level": 2, "report_level": 5})
+    doc = docutils_core.publish_doctree(
+        text, settings_overrides={"halt_level": 2, "report_level": 5}
+    )
+    kinds = {type(node).__name__ for node in doc.findall()}
+    assert "table" in kinds and not kinds & {"bullet_list", "enumerated_list"}

@@ -12,6 +12,7 @@ only when their text changed (so an unchanged build stays incremental).
 from __future__ import annotations
 
 import importlib
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -24,6 +25,8 @@ ROOT = Path(__file__).resolve().parents[2]
 GENERATED = Path(__file__).resolve().parents[1] / "_generated"
 
 COLUMNS_MODULE = "study.sim.columns"
+# What starts a bullet or an enumerated list in reStructuredText: a cell must not start so.
+LIST_START = re.compile(r"[-+*\u2022](\s|$)|\(?(\d+|[a-zA-Z]|#)[.)](\s|$)")
 
 
 def _write(name: str, text: str) -> None:
@@ -38,7 +41,10 @@ def _cell(value: object) -> str:
     text = " ".join(str(value).split()) if value is not None else ""
     if text in ("", "nan", "None"):
         return ""
-    return text.replace("\\", "\\\\").replace("|", "\\|").replace("*", "\\*").replace("`", "\\`")
+    text = text.replace("\\", "\\\\").replace("|", "\\|").replace("*", "\\*").replace("`", "\\`")
+    if LIST_START.match(text):  # "(1)", "- ", "a." alone would open a list in the cell
+        text = "\\" + text
+    return text
 
 
 def columns_rst() -> str:
