@@ -7,8 +7,9 @@ parts written as batches finish; pandas reads the folder as one table. Columns: 
 ``controller``, ``status``, ``sample.KEY`` per sampled key, ``m.PATH`` per scalar of the run's
 summary (:func:`study.sim.metrics.summarise_run`), ``p.NAME`` per claim property, ``wall_s``.
 
-A folder can also hold the parts of other specs (each part carries its spec's key):
-:func:`study.experiments.campaign.runs_table` with the spec reads exactly one spec's rows.
+:func:`study.load_campaign` reads a campaign folder back: the rows of the spec that wrote it
+(a folder can also hold the parts of other specs; each part carries its spec's key), the
+statistics of ``summary.json`` and, for a shipped spec, the spec itself.
 
 This example first makes a small campaign (6 draws of the disturbance seed and of the
 controllers' belief about the pitch inertia, 20 s runs, one Dask worker), then reads it back as a
@@ -22,7 +23,6 @@ import tempfile
 from pathlib import Path
 
 import matplotlib.pyplot as plt
-import pandas as pd
 from dask.distributed import LocalCluster
 
 from study.experiments.campaign import load_spec, run_campaign
@@ -51,7 +51,11 @@ with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host="127.
 # %%
 # Read the table
 # --------------
-table = pd.read_parquet(folder / "mc" / "runs.parquet")
+import study
+
+camp = study.load_campaign(folder / "mc")
+table = camp.table
+print(sorted(camp.statistics["controllers"]), "in summary.json")
 print(len(table), "rows;", table["status"].value_counts().to_dict())
 print(sorted(c for c in table.columns if c.startswith("sample.")))
 cols = ["run", "controller", "sample.vehicle.nominal_m_q", "m.tracking.final_norm",
