@@ -25,6 +25,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 from dask.distributed import LocalCluster
 
+import study
 from study.experiments.campaign import load_spec, run_campaign
 
 folder = Path(tempfile.mkdtemp(prefix="auv-docs-load-"))
@@ -51,8 +52,6 @@ with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host="127.
 # %%
 # Read the table
 # --------------
-import study
-
 camp = study.load_campaign(folder / "mc")
 table = camp.table
 print(sorted(camp.statistics["controllers"]), "in summary.json")
