@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
 import platform
 import sys
@@ -662,7 +663,7 @@ def _times(t: float, fastest: float) -> str:
 def _failing_scenarios(d: ReportData) -> list[str]:
     """Shipped scenarios where the proposed controller does not end in the band, in words."""
     s = d.scenarios
-    band = d.summaries["proposed"]["tracking"]["band"]
+    band = d.summaries["proposed"].tracking.band
     out = []
     for r in s[s.controller == CONTROLLER_NAMES["proposed"]].itertuples():
         if isinstance(r.diverged_at_s, float) and math.isfinite(r.diverged_at_s):
@@ -683,15 +684,19 @@ def _answer(d: ReportData, solve: dict, pnn_row) -> str:
     best_row = h[h.which == best].iloc[0]
     exactish = {w for w in offline if float(h[h.which == w].max_rel_gap.iloc[0]) < 1e-9}
     budget = 1.0 / d.scenario.simulation.dt  # Hz of the paper's loop
-    p99 = {str(r.which): float(r.p99_us) for r in h.itertuples()}
-    fits_loop = [w for w in offline if p99.get(w, math.inf) <= 1e6 / budget]
-    fits_khz = [w for w in offline if p99.get(w, math.inf) <= 1e3]
-    names = {str(r.which): str(r.method) for r in h.itertuples()}
+    gov = h[h.controller == "proposed"]  # every governor solver timed in the loop
+    fits_loop = int((gov.p99_us <= 1e6 / budget).sum())
+    fits_khz = int((gov.p99_us <= 1e3).sum())
+    names = {
+        str(r.which): ("the " if str(r.method)[:1].islower() else "") + str(r.method)
+        for r in h.itertuples()
+    }
+    reliable = bool(d.headline.timing["reliable"])
     sm = d.summaries
-    pu = sm["proposed"]["input_violations"]
-    base_u = max(sm[c]["input_violations"]["u"]["all"]["largest"] for c in ("eso", "pi"))
-    base_q = max(sm[c]["input_violations"]["q"]["all"]["largest"] for c in ("eso", "pi"))
-    settle = {c: sm[c]["tracking"]["settle_transient_s"] for c in ("proposed", "eso", "pi")}
+    pu = sm["proposed"].input_violations
+    base_u = max(sm[c].input_violations.u.all.largest for c in ("eso", "pi"))
+    base_q = max(sm[c].input_violations.q.all.largest for c in ("eso", "pi"))
+    settle = {c: sm[c].tracking.settle_transient_s for c in ("proposed", "eso", "pi")}
     parts = [
         f"**Deploy {names[best]}** for the governor's problem: it takes {fmt(offline[best])} µs "
         "a problem (median over the test set), the fastest of the methods here"
@@ -701,13 +706,14 @@ def _answer(d: ReportData, solve: dict, pnn_row) -> str:
             if best in exactish
             else ""
         )
-        + f"; the PNN takes {fmt(offline['pnn'] / offline[best])} times as long, within "
+        + f"; the PNN is {fmt(offline['pnn'] / offline[best])}x slower and within "
         f"{fmt(float(pnn_row.max_rel_gap))} of the optimum.",
-        f"{len(fits_loop)} of the {len(offline)} solvers timed here fit the paper's "
-        f"{fmt(budget)} Hz loop and {len(fits_khz)} fit a 1 kHz one, by their p99 in the loop.",
+        f"{fits_loop} of the {len(gov)} governor solvers timed in the loop fit the paper's "
+        f"{fmt(budget)} Hz loop and {fits_khz} fit a 1 kHz one, by the p99 of a whole control "
+        "period" + ("." if reliable else " (on a loaded machine: the p99s are unreliable)."),
         "**The governor is worth its cost in the bounds it keeps**: with it the inputs stay "
-        f"within (4) (largest excess {fmt(pu['u']['all']['largest'])} N, "
-        f"{fmt(pu['q']['all']['largest'])} N m), which the ESO-based and PI controllers "
+        f"within (4) (largest excess {fmt(pu.u.all.largest)} N, "
+        f"{fmt(pu.q.all.largest)} N m), which the ESO-based and PI controllers "
         f"break by up to {fmt(base_u)} N and {fmt(base_q)} N m; the price is a slower "
         f"transient (it settles at {fmt(settle['proposed'])} s, the ESO-based at "
         f"{fmt(settle['eso'])} s, PI at {fmt(settle['pi'])} s).",
@@ -718,8 +724,8 @@ def _answer(d: ReportData, solve: dict, pnn_row) -> str:
         parts.append(
             f"Nonlinear MPC, the practitioner's alternative at its best here "
             f"({MPC_NAMES.get(mpc_best, mpc_best)}), keeps the bounds too but its control period "
-            f"takes {fmt(float(r.p50_us))} µs, {fmt(float(r.p50_us) / float(pnn_row.p50_us))} "
-            "times the proposed controller's with the PNN (both in the Python loop)."
+            f"takes {fmt(float(r.p50_us))} µs, {fmt(float(r.p50_us) / float(pnn_row.p50_us))}x "
+            "slower than the proposed controller's with the PNN (both in the Python loop)."
         )
     bad = _failing_scenarios(d)
     parts.append(
@@ -731,7 +737,12 @@ def _answer(d: ReportData, solve: dict, pnn_row) -> str:
         if bad
         else "The proposed controller ends in the band on every shipped scenario (section 11)."
     )
-    return " ".join(parts)
+    # the answer and the worth of the governor in one paragraph, the rest as a list
+    return (
+        " ".join(parts[:1] + parts[2:3])
+        + "\n\n"
+        + "\n".join(f"- {p}" for p in parts[1:2] + parts[3:])
+    )
 
 
 def _first_screen(d: ReportData) -> list[str]:
@@ -768,7 +779,7 @@ def _first_screen(d: ReportData) -> list[str]:
             }
         )
     sc = d.scenario
-    band = d.summaries["proposed"]["tracking"]["band"]
+    band = d.summaries["proposed"].tracking.band
     title = "# What is a neural-network governor worth? AUV path following under constraints"
     if d.quick:
         title += " (QUICK CHECK: shortened runs, not the study's numbers)"
