@@ -1066,6 +1066,8 @@ def _section_mpc(d: ReportData) -> list[str]:
                 {
                     "method": label,
                     "final ||e||": s.tracking.final_norm,
+                    "x_e, z_e RMS last 20 % (m)": f"{fmt(s.tracking.x_e.rms_last20)}, "
+                    f"{fmt(s.tracking.z_e.rms_last20)}",
                     "to band (s)": s.tracking.time_to_band_s,
                     "input excess": max(
                         s.input_violations.u.all.largest,
@@ -1116,8 +1118,52 @@ def _section_mpc(d: ReportData) -> list[str]:
             ),
             "",
             *_images(d.figures.mpc),
+            *_mpc_campaign(d),
         ]
     return doc
+
+
+def _mpc_campaign(d: ReportData) -> list[str]:
+    """Section 6's runs off the paper's path: the mpc-paths campaign's rates per controller."""
+    camp = d.campaigns.get("mpc-paths")
+    if camp is None:
+        return []
+    st = camp.statistics["controllers"]
+    rows = []
+    for c, e in st.items():
+        hr, q = e["hold_rates"], e["quantiles"]
+
+        def rate(key, hr=hr):
+            r = hr.get(key)
+            return interval_text(r["share"], *r["ci95"]) if r else "–"
+
+        def quant(label, which="p50", q=q):
+            return q.get(label, {}).get(which)
+
+        rows.append(
+            {
+                "controller": CONTROLLER_NAMES.get(c, c),
+                "runs": hr.get("tracked", {}).get("n"),
+                "tracked [95 %]": rate("tracked"),
+                "input bounds kept [95 %]": rate("input_bounds_kept"),
+                "z_e RMS last 20 %, p50 / p95 (m)": f"{fmt(quant('z_e RMS, last 20 % (m)'))} / "
+                f"{fmt(quant('z_e RMS, last 20 % (m)', 'p95'))}",
+                "time to band p50 (s)": quant("time to band (s)"),
+                "control time p99, p50 over runs (µs)": quant("control time p99 (µs)"),
+            }
+        )
+    return [
+        "### Off the paper's path",
+        "",
+        f"The campaign mpc-paths ({camp.spec.runs} runs): four path shapes (the paper's "
+        "parabola, a cubic, a steeper line, a shorter sine), starts up to about 3 m off the "
+        "path and 4 m behind or ahead of its start, fresh disturbance seeds; the MPC with the "
+        "scenario's back-end. Tracked: in the band by the end; rates with Wilson 95 % "
+        "intervals ([campaigns/mpc-paths/summary.md](campaigns/mpc-paths/summary.md)).",
+        "",
+        markdown_table(pd.DataFrame(rows)),
+        "",
+    ]
 
 
 def _section_analyses(d: ReportData) -> list[str]:

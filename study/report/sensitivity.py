@@ -116,6 +116,8 @@ def render_body(s: Sensitivity) -> str:
     fp = flip_points(s)
     if len(fp):
         text += ["**Where each verdict flips**", "", markdown_table(fp), ""]
+    elif "↯" in markdown_table(claim_grid(s)):
+        text += ["The flips in the table lie between grid points; none was bisected.", ""]
     else:
         text += ["No verdict flips anywhere in the ranges run.", ""]
     c5 = c5_table(s)
