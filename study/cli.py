@@ -177,7 +177,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     simulate.add_argument(
         "--mpc-solver",
-        choices=("rti", "ipopt", "realtime", "acados"),
+        choices=("rti", "ipopt", "realtime", "fatrop", "acados"),
         help="MPC configuration (default: the scenario's [mpc] solver)",
     )
     simulate.add_argument("--seed", type=_nonneg_int, help="disturbance seed")

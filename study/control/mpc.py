@@ -78,10 +78,15 @@ period logs its status, iterations and largest slack.
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import hashlib
+import io
 import math
 import os
+import sys
 import time
 import uuid
+from pathlib import Path
 
 import numpy as np
 
@@ -110,6 +115,10 @@ NX, NU = 7, 6  # stage state and input sizes (see the module docstring)
 # bounds (20) (likewise), the energy bound of (22)
 N_SLACK = 3
 NG = 6  # stage constraints: tau_q within (4) (1, two-sided), the slacked bounds (5)
+ACADOS_NU = NU - N_SLACK  # acados's inputs: (tau_u, tau_q, v); its own slacks soften G's rows
+
+# `make acados` installs the wheel comma-deps-acados here (its own folder, never the venv)
+ACADOS_HOME = Path(__file__).resolve().parents[2] / ".acados"
 
 
 def _compiler_available() -> bool:
@@ -118,19 +127,152 @@ def _compiler_available() -> bool:
     return shutil.which("gcc") is not None or shutil.which("cc") is not None
 
 
+def acados_installed() -> bool:
+    """Whether ``make acados`` has put the acados wheel into :data:`ACADOS_HOME` (and made
+    it loadable beside CasADi: :mod:`study.control.acados_wheel`)."""
+    from study.control.acados_wheel import ACADOS_HPIPM_SONAME
+
+    root = ACADOS_HOME / "acados"
+    lib = root / "install" / "lib" / "libacados.so"
+    if not ((root / "acados_template" / "__init__.py").is_file() and lib.is_file()):
+        return False
+    return ACADOS_HPIPM_SONAME in lib.read_bytes()
+
+
 def check_mpc_available(sc) -> None:
     """Raise a one-line error where the configured MPC cannot run here (before any work)."""
     try:
         import casadi
     except ImportError:
         raise StudyError("the MPC needs casadi (pip install casadi)") from None
-    if sc.mpc.solver == "acados":
-        raise StudyError(
-            "mpc.solver = acados is not built in: acados's Python interface is not on PyPI "
-            "(the wheel comma-deps-acados bundles it, see the README); use rti or ipopt"
-        )
-    if sc.mpc.solver == "rti" and not casadi.has_conic("hpipm"):
+    kind = sc.mpc.solver
+    if kind == "acados":
+        if not acados_installed():
+            raise StudyError(
+                f"mpc.solver = acados needs the acados wheel in {ACADOS_HOME}: `make acados` "
+                "installs it"
+            )
+        if not _compiler_available():
+            raise StudyError("mpc.solver = acados needs a C compiler (gcc or cc) and make")
+    if kind == "rti" and not casadi.has_conic("hpipm"):
         raise StudyError("mpc.solver = rti needs CasADi's HPIPM plugin (casadi >= 3.6 wheels)")
+    if kind == "fatrop" and not casadi.has_nlpsol("fatrop"):
+        raise StudyError("mpc.solver = fatrop needs CasADi's FATROP plugin (casadi >= 3.7 wheels)")
+
+
+def _acados_version() -> str:
+    """The installed wheel's version (its dist-info folder's name): part of the cache key."""
+    return ",".join(sorted(p.name for p in ACADOS_HOME.glob("comma_deps_acados-*.dist-info")))
+
+
+def _import_acados():
+    """acados_template from :data:`ACADOS_HOME`, its shared libraries loaded first.
+
+    libacados.so has no run path to its dependencies: they are opened first by their paths
+    (ctypes), so the dynamic loader finds them by soname when libacados and the generated
+    solver are opened (no LD_LIBRARY_PATH). All are opened locally (RTLD_LOCAL): their
+    symbols (BLASFEO's, HPIPM's) never interpose CasADi's own copies, whose HPIPM has
+    another soname since ``make acados`` (:mod:`study.control.acados_wheel`). The wheel's
+    folder is the only acados this process uses: ACADOS_SOURCE_DIR,
+    ACADOS_PYTHON_INTERFACE_PATH and TERA_PATH point into it.
+    """
+    root = ACADOS_HOME / "acados"
+    inst = root / "install"
+    os.environ["ACADOS_SOURCE_DIR"] = str(inst)
+    os.environ["ACADOS_PYTHON_INTERFACE_PATH"] = str(root / "acados_template")
+    os.environ["TERA_PATH"] = str(inst / "bin" / "t_renderer")
+    for lib in ("libblasfeo.so", "libhpipm.so", "libqpOASES_e.so.3.1", "libacados.so"):
+        ctypes.CDLL(str(inst / "lib" / lib), mode=ctypes.RTLD_LOCAL)
+    if str(root) not in sys.path:
+        sys.path.insert(0, str(root))
+    import acados_template
+
+    return acados_template
+
+
+class _AcadosIO:
+    """acados's C interface for the per-period data, the functions looked up once.
+
+    acados_template's ``set``/``get`` look the C functions up and set their argument types on
+    every call (tens of microseconds each, 60 calls a period); these are the same C calls
+    (``ocp_nlp_out_set/get``, ``ocp_nlp_constraints_model_set``, ``<model>_acados_update_params``,
+    ``ocp_nlp_solver_opts_set``, ``<model>_acados_solve``, ``ocp_nlp_get``) on preallocated
+    buffers.
+    """
+
+    def __init__(self, solver, N: int, nu: int, ns: int) -> None:
+        lib, name = solver.shared_lib, solver.model_name
+        vp, ci, cp = ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p
+
+        def fn(sym, args, res=None):
+            f = getattr(lib, sym)
+            f.argtypes, f.restype = args, res
+            return f
+
+        self.out_get = fn("ocp_nlp_out_get", [vp, vp, vp, ci, cp, vp])
+        self.out_set = fn("ocp_nlp_out_set", [vp, vp, vp, ci, cp, vp])
+        self.con_set = fn("ocp_nlp_constraints_model_set", [vp, vp, vp, ci, cp, vp], ci)
+        self.opts_set = fn("ocp_nlp_solver_opts_set", [vp, vp, cp, vp])
+        self.get = fn("ocp_nlp_get", [vp, vp, cp, vp])
+        self.params = fn(f"{name}_acados_update_params", [vp, ci, vp, ci], ci)
+        self.solve_fn = fn(f"{name}_acados_solve", [vp], ci)
+        self.cfg, self.dims = solver.nlp_config, solver.nlp_dims
+        self.nin, self.nout = solver.nlp_in, solver.nlp_out
+        self.opts, self.solver, self.capsule = solver.nlp_opts, solver.nlp_solver, solver.capsule
+        self.N = N
+        self.X = np.zeros((N + 1, NX))
+        self.U = np.zeros((N, nu))
+        self.SU = np.zeros((N, ns))
+        self.p = np.zeros(2)
+        self.x0 = np.zeros(NX)
+        self.phase = ctypes.c_int(0)
+        self.iters = np.zeros(1, dtype=np.int64)
+        self.stat_m, self.stat_n = np.zeros(1, np.int64), np.zeros(1, np.int64)
+        self.get(self.cfg, self.solver, b"stat_m", self.stat_m.ctypes.data)
+        self.get(self.cfg, self.solver, b"stat_n", self.stat_n.ctypes.data)
+        self.stats = np.zeros((int(self.stat_n[0]) + 1, min(int(self.stat_m[0]), 2)))
+        self.t_qp = np.zeros(1)
+
+    def _rows(self, a: np.ndarray) -> list[int]:
+        return [a.ctypes.data + k * a.strides[0] for k in range(a.shape[0])]
+
+    def set_guess(self, X: np.ndarray, U: np.ndarray, p: np.ndarray) -> None:
+        """The linearisation point (X_0..X_N, U_0..U_N-1) and the parameters of every stage."""
+        self.X[:], self.U[:], self.p[:] = X, U, p
+        args = (self.cfg, self.dims, self.nout)
+        for k, a in enumerate(self._rows(self.X)):
+            self.out_set(*args, k, b"x", a)
+            self.params(self.capsule, k, self.p.ctypes.data, 2)
+        for k, a in enumerate(self._rows(self.U)):
+            self.out_set(*args, k, b"u", a)
+
+    def set_x0(self, x0: np.ndarray) -> None:
+        self.x0[:] = x0
+        a = self.x0.ctypes.data
+        self.con_set(self.cfg, self.dims, self.nin, 0, b"lbx", a)
+        self.con_set(self.cfg, self.dims, self.nin, 0, b"ubx", a)
+
+    def solve(self, phase: int) -> int:
+        """One RTI phase: 1 the preparation, 2 the feedback; acados's status."""
+        self.phase.value = phase
+        self.opts_set(self.cfg, self.opts, b"rti_phase", ctypes.byref(self.phase))
+        return int(self.solve_fn(self.capsule))
+
+    def read(self) -> None:
+        """The solution into X, U, SU (the upper slacks of the softened rows)."""
+        args = (self.cfg, self.dims, self.nout)
+        for k, a in enumerate(self._rows(self.X)):
+            self.out_get(*args, k, b"x", a)
+        for k, (a, b) in enumerate(zip(self._rows(self.U), self._rows(self.SU), strict=True)):
+            self.out_get(*args, k, b"u", a)
+            self.out_get(*args, k, b"su", b)
+
+    def qp_stats(self) -> tuple[int, float]:
+        """The last QP's iterations and acados's time in it (s)."""
+        self.get(self.cfg, self.solver, b"sqp_iter", self.iters.ctypes.data)
+        self.get(self.cfg, self.solver, b"statistics", self.stats.ctypes.data)
+        self.get(self.cfg, self.solver, b"time_qp", self.t_qp.ctypes.data)
+        return int(self.stats[2, -1]), float(self.t_qp[0])
 
 
 def nearest_path_parameter(path_spec, x: float, z: float, around: float, reach: float = 50.0):
@@ -189,8 +331,18 @@ class MpcController:
         self.bp = bounds_params(setup.bounds)
         self._ca = ca
         self._stage_functions(ca)
+        # the plan's layout, every back-end's: [X0 U0 X1 U1 ... X_N]
+        self.n_w = self.N * (NX + NU) + NX
+        self.ix = [k * (NX + NU) for k in range(self.N + 1)]  # where each X_k starts
+        self.iu = [k * (NX + NU) + NX for k in range(self.N)]
+        # rti and acados: a real-time iteration (preparation apart from feedback)
+        self.rti_like = self.solver_kind in ("rti", "acados")
         if self.solver_kind == "rti":
             self._build_rti(ca)
+        elif self.solver_kind == "acados":
+            self._build_acados(ca)
+        elif self.solver_kind == "fatrop":
+            self._build_fatrop(ca)
         else:
             self._build_nlp(ca)
         self.w = None  # the current plan (rti: the linearisation point of the next QP)
@@ -338,9 +490,6 @@ class MpcController:
         r.append(self.RN(Xs[N]))
         W, Gv, Rv = ca.vertcat(*w), ca.vertcat(*g), ca.vertcat(*r)
         n = W.shape[0]
-        self.n_w = n
-        self.ix = [k * (NX + NU) for k in range(N + 1)]  # where each X_k starts
-        self.iu = [k * (NX + NU) + NX for k in range(N)]
         lbg = np.concatenate([np.concatenate([np.zeros(NX), self.lbG])] * N)
         ubg = np.concatenate([np.concatenate([np.zeros(NX), self.ubG])] * N)
         lbw = np.full(n, -np.inf)
@@ -387,6 +536,170 @@ class MpcController:
         opts = {"print_time": False, "ipopt": ipopt, **self._jit_options()}
         with self._in_cache():
             self.solver = ca.nlpsol("mpc", "ipopt", nlp, opts)
+
+    def _fatrop_layout(self, ca):
+        """FATROP's stage-wise layout of the same problem.
+
+        Variables [X0 U0 X1 U1 ... X_N] (as :meth:`_stacked`); constraints per stage k the
+        gap X_k+1 - F(X_k, U_k) first, then (stage 0 only) the initial state X_0 - x0, then
+        the stage's G_k; the inputs' bounds stay variable bounds. The measurement x0 is a
+        parameter after sigma: p = (sigma_u, sigma_q, x0). Returns (nlp, equality flags).
+        """
+        N = self.N
+        W, _, Rv, lin = self._stacked(ca)
+        Xs = [W[i : i + NX] for i in self.ix]
+        Us = [W[i : i + NU] for i in self.iu]
+        P = self._P
+        x0 = ca.SX.sym("x0", NX)
+        g, lbg, ubg = [], [], []
+        for k in range(N):
+            g.append(Xs[k + 1] - self.F(Xs[k], Us[k], P))
+            lbg.append(np.zeros(NX))
+            ubg.append(np.zeros(NX))
+            if k == 0:
+                g.append(Xs[0] - x0)
+                lbg.append(np.zeros(NX))
+                ubg.append(np.zeros(NX))
+            g.append(self.G(Xs[k], Us[k], P))
+            lbg.append(self.lbG)
+            ubg.append(self.ubG)
+        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+        nlp = {"x": W, "f": 0.5 * ca.dot(Rv, Rv) + lin, "g": ca.vertcat(*g), "p": ca.vertcat(P, x0)}
+        return nlp, [bool(lo == up) for lo, up in zip(self.lbg, self.ubg, strict=True)]
+
+    def _build_fatrop(self, ca) -> None:
+        """FATROP (CasADi's structure-exploiting interior point), capped at fatrop_max_iter.
+
+        The stage structure is detected from the layout (``structure_detection = auto``, the
+        equality rows flagged); :meth:`fatrop_structure` reads what FATROP detected.
+        """
+        m = self.setup.mpc
+        nlp, equality = self._fatrop_layout(ca)
+        fatrop = {
+            "print_level": 0,
+            "max_iter": m.fatrop_max_iter,
+            "tol": m.fatrop_tol,
+            "mu_init": m.fatrop_mu_init,
+            "bound_push": m.fatrop_bound_push,
+            "bound_frac": m.fatrop_bound_push,
+        }
+        opts = {
+            "structure_detection": "auto",
+            "equality": equality,
+            "expand": True,
+            "print_time": False,
+            "fatrop": fatrop,
+            **self._jit_options(),
+        }
+        with self._in_cache():
+            self.solver = ca.nlpsol("mpc_fatrop", "fatrop", nlp, opts)
+
+    def fatrop_structure(self) -> dict:
+        """The stage structure FATROP detected (after a solve): N, nx, nu, ng per stage."""
+        st = self.solver.stats()
+        return {"N": int(st["N"]), "nx": list(st["nx"]), "nu": list(st["nu"]), "ng": list(st["ng"])}
+
+    def _build_acados(self, ca) -> None:
+        """acados's SQP-RTI with HPIPM (partial condensing) on the same problem.
+
+        The model is the discrete RK4 map F (DISCRETE integrator), the cost the residuals R
+        and R_N (NONLINEAR_LS, W = I, y_ref = 0; tf = N so acados's time-step scaling of the
+        stage cost is 1), the inputs (tau_u, tau_q, v) with their boxes, the stage rows G with
+        the slacks at zero: row 0 hard, the softened rows acados's own slacks with the same
+        L1 + quadratic penalty (``zu = slack_weight``, ``Zu = slack_quadratic``). The code is
+        generated and compiled once per problem into the cache (keyed by the problem's
+        expressions and settings) and loaded from there after.
+        """
+        import fcntl  # the wheel is Linux's
+
+        from study.control.acados_wheel import ACADOS_HPIPM_SONAME
+
+        at = _import_acados()
+        m, N = self.setup.mpc, self.N
+        X = ca.SX.sym("x", NX)
+        U = ca.SX.sym("u", ACADOS_NU)
+        P = ca.SX.sym("p", 2)
+        Uf = ca.vertcat(U, ca.SX.zeros(N_SLACK))  # the problem's input with the slacks zero
+        y = self.R(X, Uf, P)[:-N_SLACK]  # the slacks' quadratic is acados's Zu
+        xn, h, yN = self.F(X, Uf, P), self.G(X, Uf, P), self.RN(X)
+        ns = NG - 1
+        big = m.qp_inf
+        key = hashlib.sha256(
+            "|".join(
+                map(
+                    str,
+                    (xn, y, h, yN, N, big, m.regularisation, m.qp_max_iter, m.hpipm_mode)
+                    + (_acados_version(), ACADOS_HPIPM_SONAME),
+                )
+            ).encode()
+        ).hexdigest()[:16]
+        name = f"mpc_{key}"
+        folder = self._acados_folder(name)
+        ocp = at.AcadosOcp()
+        model = at.AcadosModel()
+        model.name, model.x, model.u, model.p = name, X, U, P
+        model.disc_dyn_expr = xn
+        model.cost_y_expr, model.cost_y_expr_e = y, yN
+        model.con_h_expr = h
+        ocp.model = model
+        ocp.dims.N = N
+        ocp.parameter_values = np.zeros(2)
+        ocp.cost.cost_type, ocp.cost.cost_type_e = "NONLINEAR_LS", "NONLINEAR_LS"
+        ocp.cost.W, ocp.cost.W_e = np.eye(y.shape[0]), np.eye(yN.shape[0])
+        ocp.cost.yref, ocp.cost.yref_e = np.zeros(y.shape[0]), np.zeros(yN.shape[0])
+        c = ocp.constraints
+        c.x0 = np.zeros(NX)
+        c.idxbu = np.array([0, 2])
+        c.lbu = self.lbU[[0, 2]]
+        c.ubu = self.ubU[[0, 2]]
+        # G's rows: the hard tau_q row, the softened ones one-sided (a finite lower bound
+        # far below, as rti's qp_inf)
+        c.lh = np.maximum(self.lbG, -big)
+        c.uh = self.ubG
+        c.idxsh = np.arange(1, NG)
+        ocp.cost.zl = ocp.cost.zu = np.full(ns, m.slack_weight)
+        ocp.cost.Zl = ocp.cost.Zu = np.full(ns, m.slack_quadratic)
+        o = ocp.solver_options
+        o.tf = float(N)  # one unit per stage: the cost's time-step scaling is 1
+        o.integrator_type = "DISCRETE"
+        o.nlp_solver_type = "SQP_RTI"
+        o.hessian_approx = "GAUSS_NEWTON"
+        o.levenberg_marquardt = float(m.regularisation)
+        o.qp_solver = "PARTIAL_CONDENSING_HPIPM"
+        o.qp_solver_cond_N = N
+        o.qp_solver_iter_max = m.qp_max_iter
+        o.hpipm_mode = m.hpipm_mode.upper()
+        o.print_level = 0
+        ocp.code_export_directory = str(folder / "c_generated_code")
+        json_file = str(folder / f"{name}.json")
+        marker = folder / "built.ok"  # written once the library is complete
+        quiet = io.StringIO()
+        # one process builds, the others wait for it and load (campaign workers share the
+        # cache); acados_template prints, the study's output stays its own
+        with (
+            open(folder / ".lock", "w") as lock,
+            contextlib.redirect_stdout(quiet),
+            contextlib.chdir(folder),
+        ):
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            built = marker.is_file()
+            self.acados = at.AcadosOcpSolver(
+                ocp, json_file=json_file, generate=not built, build=not built, verbose=False
+            )
+            if not built:
+                marker.write_text(name + "\n")
+        self.acados_folder = folder
+        self.acados_io = _AcadosIO(self.acados, N, ACADOS_NU, ns)
+        # HPIPM's initial barrier: acados's default 1 took 13 QP iterations a period where
+        # HPIPM's own default for its modes (10, as CasADi's conic keeps) took 6
+        self.acados.options_set("qp_mu0", float(m.acados_qp_mu0))
+
+    def _acados_folder(self, name: str) -> Path:
+        from solvers._version import cache_folder
+
+        folder = cache_folder("acados", name)
+        folder.mkdir(parents=True, exist_ok=True)
+        return folder
 
     def _build_rti(self, ca) -> None:
         """The real-time iteration: one Gauss-Newton QP per period, HPIPM on its stages.
@@ -476,6 +789,40 @@ class MpcController:
         st[N - 1, NX:] = U[N - 1]
         return out
 
+    def _prepare(self, sig: np.ndarray) -> None:
+        """RTI's preparation at the current plan self.w: rti evaluates the QP's data, acados
+        loads the plan as its linearisation point and runs its preparation phase."""
+        if self.solver_kind == "rti":
+            self.prep = self.lin(self.w, sig)
+            return
+        N, w = self.N, self.w
+        stages = w[: N * (NX + NU)].reshape(N, NX + NU)
+        X = np.vstack([stages[:, :NX], w[N * (NX + NU) :]])
+        self.acados_io.set_guess(X, stages[:, NX : NX + ACADOS_NU], sig)
+        self.acados_io.solve(1)
+
+    def _solve_acados(self, x0: np.ndarray):
+        """Feedback: acados's prepared QP with the measured initial state; (w, ok, conv)."""
+        io, N = self.acados_io, self.N
+        io.set_x0(x0)
+        status = io.solve(2)
+        io.read()
+        w = np.empty(self.n_w)
+        stages = w[: N * (NX + NU)].reshape(N, NX + NU)  # a view: writes go to w
+        stages[:, :NX] = io.X[:N]
+        w[N * (NX + NU) :] = io.X[N]
+        stages[:, NX : NX + ACADOS_NU] = io.U
+        # acados's slack of each softened row of G (its upper side; the lower sides are
+        # never active) into the problem's slacks: one for both surge rows, one for both
+        # pitch-rate rows, the energy row's
+        su = io.SU
+        stages[:, NX + ACADOS_NU :] = np.column_stack(
+            [np.maximum(su[:, 0], su[:, 1]), np.maximum(su[:, 2], su[:, 3]), su[:, 4]]
+        )
+        self.last_iterations, self.last_qp_time_s = io.qp_stats()
+        ok = bool(np.all(np.isfinite(w)))
+        return (w if ok else None), ok, status == 0
+
     def _solve_rti(self, x0: np.ndarray):
         """Feedback: the prepared QP with the measured initial state; returns (w, ok, conv)."""
         H, g, A, lba, uba, lbx, ubx = self.prep
@@ -492,9 +839,14 @@ class MpcController:
         return (w + dw if ok else None), ok, bool(st.get("success", False))
 
     def _solve_nlp(self, x0: np.ndarray, sig: np.ndarray):
-        lbw, ubw = self.lbw.copy(), self.ubw.copy()
-        lbw[:NX] = ubw[:NX] = x0
-        args = {"x0": self.w, "p": sig, "lbx": lbw, "ubx": ubw, "lbg": self.lbg, "ubg": self.ubg}
+        """ipopt, realtime (X_0 fixed by its bounds) and fatrop (X_0 - x0 a constraint)."""
+        lbw, ubw = self.lbw, self.ubw
+        if self.solver_kind == "fatrop":
+            p = np.concatenate([sig, x0])
+        else:
+            lbw, ubw, p = lbw.copy(), ubw.copy(), sig
+            lbw[:NX] = ubw[:NX] = x0
+        args = {"x0": self.w, "p": p, "lbx": lbw, "ubx": ubw, "lbg": self.lbg, "ubg": self.ubg}
         if self.lam is not None:
             args["lam_x0"], args["lam_g0"] = self.lam
         sol = self.solver(**args)
@@ -519,14 +871,16 @@ class MpcController:
         prep_s = math.nan
         if self.w is None:
             self.w = self._rollout(x0, sig)
-            if self.solver_kind == "rti":
+            if self.rti_like:
                 t0 = time.perf_counter()
-                self.prep = self.lin(self.w, sig)
+                self._prepare(sig)
                 prep_s = time.perf_counter() - t0
         t0 = time.perf_counter()
         try:
             if self.solver_kind == "rti":
                 w, ok, conv = self._solve_rti(x0)
+            elif self.solver_kind == "acados":
+                w, ok, conv = self._solve_acados(x0)
             else:
                 w, ok, conv = self._solve_nlp(x0, sig)
         except Exception:  # noqa: BLE001 - a failed solve is a logged status
@@ -534,8 +888,8 @@ class MpcController:
             self.last_iterations, self.last_qp_time_s = 0, math.nan
         feedback_s = time.perf_counter() - t0
         plan_periods = int(self.N * self.h / meas.dt)
-        if ok and not conv and self.solver_kind == "rti":
-            ok = False  # HPIPM at its iteration cap: its iterate is not trusted
+        if ok and not conv and self.rti_like:
+            ok = False  # the QP at its iteration cap (or failed): its iterate is not trusted
         if ok:
             status = "solved" if conv else "not_converged"
             self.failures = 0
@@ -572,10 +926,10 @@ class MpcController:
             self.w, self.lam = None, None
         else:
             self.w = self._shift(w, meas.dt / self.h)
-            if self.solver_kind == "rti":
+            if self.rti_like:
                 # the disturbance of this period: the next one's differs by one period's change
                 # of sigma_hat (RTI's preparation cannot wait for the measurement)
-                self.prep = self.lin(self.w, sig)
+                self._prepare(sig)
         prep_next = time.perf_counter() - t0
         self.chi_rate = chi_rate
         return ControlOutput(

@@ -237,7 +237,7 @@ class MpcSettings:
     slack_quadratic: float = _f("nonnegative", "", 1.0)  # a unit quadratic on the slacks
     slack_scale: float = _f("positive", "", 100.0)  # softened rows: violation x this = slack
     beta_speed: float = _f("positive", "m/s", 0.02)  # u kept off zero in beta = atan2(w, u)
-    solver: str = _f("mpc_solver", "", "rti")  # rti | ipopt | realtime | acados
+    solver: str = _f("mpc_solver", "", "rti")  # rti | ipopt | realtime | fatrop | acados
     max_iter: int = _f("int_positive", "", 100)  # ipopt: iterations (the reference)
     rt_max_iter: int = _f("int_positive", "", 10)  # realtime: IPOPT iteration cap
     jit: bool = _f("bool", "", True)  # ipopt, realtime: compile the problem's functions to C
@@ -245,6 +245,11 @@ class MpcSettings:
     qp_max_iter: int = _f("int_positive", "", 50)  # rti: HPIPM iteration cap
     qp_inf: float = _f("positive", "", 1e3)  # rti: what HPIPM gets for an infinite bound
     hpipm_mode: str = _f("hpipm_mode", "", "speed_abs")  # rti: HPIPM's preset
+    fatrop_max_iter: int = _f("int_positive", "", 10)  # fatrop: iteration cap
+    fatrop_tol: float = _f("positive", "", 1e-6)  # fatrop: its convergence tolerance
+    fatrop_mu_init: float = _f("positive", "", 1e-5)  # fatrop: the warm start's barrier
+    fatrop_bound_push: float = _f("positive", "", 1e-6)  # fatrop: how far inside the bounds
+    acados_qp_mu0: float = _f("positive", "", 10.0)  # acados: HPIPM's initial barrier
 
 
 @dataclass(frozen=True)
@@ -308,7 +313,7 @@ _PATH_KEYS = {
 _COMMON_PATH_KEYS = {"kind", "speed", "chi0"}
 _CHOICES = {
     "theta_dot_mode": ("analytic", "dirty"),
-    "mpc_solver": ("rti", "ipopt", "realtime", "acados"),
+    "mpc_solver": ("rti", "ipopt", "realtime", "fatrop", "acados"),
     "hpipm_mode": ("speed", "speed_abs", "balance", "robust"),
 }
 _OPTIONAL_TABLES = {"mpc"}
@@ -580,7 +585,7 @@ def _validate(sc: Scenario, source: str) -> None:
         fail(f"simulation.substeps = {sim.substeps} must be <= 1000")
     if sc.mpc.horizon > MAX_HORIZON:
         fail(f"mpc.horizon = {sc.mpc.horizon} must be <= {MAX_HORIZON}")
-    for key in ("max_iter", "rt_max_iter", "qp_max_iter"):
+    for key in ("max_iter", "rt_max_iter", "qp_max_iter", "fatrop_max_iter"):
         if getattr(sc.mpc, key) > 10_000:
             fail(f"mpc.{key} = {getattr(sc.mpc, key)} must be <= 10000")
     if sim.dt / gov.epsilon / 0.5 > MAX_PNN_BUDGET:
