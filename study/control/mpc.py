@@ -83,6 +83,8 @@ import hashlib
 import io
 import math
 import os
+import shutil
+import subprocess
 import sys
 import time
 import uuid
@@ -122,8 +124,6 @@ ACADOS_HOME = Path(__file__).resolve().parents[2] / ".acados"
 
 
 def _compiler_available() -> bool:
-    import shutil
-
     return shutil.which("gcc") is not None or shutil.which("cc") is not None
 
 
@@ -190,89 +190,157 @@ def _import_acados():
     return acados_template
 
 
+# The per-period data in one C call each way: acados_template's set/get look the C functions
+# up and set their argument types on every call (tens of microseconds each, 60 calls a
+# period); this loops over the stages in C (compiled beside the generated solver, once).
+_ACADOS_IO_C = r"""
+typedef int (*update_params_t)(void *capsule, int stage, double *p, int np);
+typedef int (*solve_t)(void *capsule);
+void ocp_nlp_out_set(void *, void *, void *, int, const char *, void *);
+void ocp_nlp_out_get(void *, void *, void *, int, const char *, void *);
+int ocp_nlp_constraints_model_set(void *, void *, void *, int, const char *, void *);
+void ocp_nlp_solver_opts_set(void *, void *, const char *, void *);
+void ocp_nlp_get(void *, void *, const char *, void *);
+
+/* the preparation: the linearisation point and every stage's parameters, rti_phase 1 */
+int mpc_io_prepare(void **h, update_params_t upd, solve_t solve, int N, int nx, int nu,
+                   int np, double *X, double *U, double *p)
+{
+    int phase = 1;
+    for (int k = 0; k <= N; k++) {
+        ocp_nlp_out_set(h[0], h[1], h[3], k, "x", X + k * nx);
+        upd(h[6], k, p, np);
+        if (k < N) ocp_nlp_out_set(h[0], h[1], h[3], k, "u", U + k * nu);
+    }
+    ocp_nlp_solver_opts_set(h[0], h[4], "rti_phase", &phase);
+    return solve(h[6]);
+}
+
+/* the feedback: the measured x0, rti_phase 2, the solution and the QP's statistics */
+int mpc_io_feedback(void **h, solve_t solve, int N, int nx, int nu, int ns, double *x0,
+                    double *X, double *U, double *SU, double *stats, double *t_qp,
+                    long long *iters)
+{
+    int phase = 2;
+    ocp_nlp_constraints_model_set(h[0], h[1], h[2], 0, "lbx", x0);
+    ocp_nlp_constraints_model_set(h[0], h[1], h[2], 0, "ubx", x0);
+    ocp_nlp_solver_opts_set(h[0], h[4], "rti_phase", &phase);
+    int status = solve(h[6]);
+    for (int k = 0; k <= N; k++) {
+        ocp_nlp_out_get(h[0], h[1], h[3], k, "x", X + k * nx);
+        if (k < N) {
+            ocp_nlp_out_get(h[0], h[1], h[3], k, "u", U + k * nu);
+            ocp_nlp_out_get(h[0], h[1], h[3], k, "su", SU + k * ns);
+        }
+    }
+    *iters = 0;
+    ocp_nlp_get(h[0], h[5], "sqp_iter", iters);
+    ocp_nlp_get(h[0], h[5], "statistics", stats);
+    ocp_nlp_get(h[0], h[5], "time_qp", t_qp);
+    return status;
+}
+"""
+
+
 class _AcadosIO:
-    """acados's C interface for the per-period data, the functions looked up once.
+    """The per-period data of an acados solver through :data:`_ACADOS_IO_C`."""
 
-    acados_template's ``set``/``get`` look the C functions up and set their argument types on
-    every call (tens of microseconds each, 60 calls a period); these are the same C calls
-    (``ocp_nlp_out_set/get``, ``ocp_nlp_constraints_model_set``, ``<model>_acados_update_params``,
-    ``ocp_nlp_solver_opts_set``, ``<model>_acados_solve``, ``ocp_nlp_get``) on preallocated
-    buffers.
-    """
-
-    def __init__(self, solver, N: int, nu: int, ns: int) -> None:
+    def __init__(self, solver, N: int, nu: int, ns: int, folder: Path) -> None:
         lib, name = solver.shared_lib, solver.model_name
-        vp, ci, cp = ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p
-
-        def fn(sym, args, res=None):
-            f = getattr(lib, sym)
-            f.argtypes, f.restype = args, res
-            return f
-
-        self.out_get = fn("ocp_nlp_out_get", [vp, vp, vp, ci, cp, vp])
-        self.out_set = fn("ocp_nlp_out_set", [vp, vp, vp, ci, cp, vp])
-        self.con_set = fn("ocp_nlp_constraints_model_set", [vp, vp, vp, ci, cp, vp], ci)
-        self.opts_set = fn("ocp_nlp_solver_opts_set", [vp, vp, cp, vp])
-        self.get = fn("ocp_nlp_get", [vp, vp, cp, vp])
-        self.params = fn(f"{name}_acados_update_params", [vp, ci, vp, ci], ci)
-        self.solve_fn = fn(f"{name}_acados_solve", [vp], ci)
-        self.cfg, self.dims = solver.nlp_config, solver.nlp_dims
-        self.nin, self.nout = solver.nlp_in, solver.nlp_out
-        self.opts, self.solver, self.capsule = solver.nlp_opts, solver.nlp_solver, solver.capsule
-        self.N = N
+        so = folder / "libmpc_io.so"
+        if not so.is_file():  # under the caller's build lock
+            inst = ACADOS_HOME / "acados" / "install"
+            src = folder / "mpc_io.c"
+            src.write_text(_ACADOS_IO_C)
+            tmp = folder / f"libmpc_io.{os.getpid()}.so"
+            cc = shutil.which("gcc") or shutil.which("cc")
+            subprocess.run(
+                [cc, "-O2", "-shared", "-fPIC", str(src), "-o", str(tmp)]
+                + ["-L", str(inst / "lib"), "-lacados"],
+                check=True,
+                capture_output=True,
+            )
+            tmp.replace(so)
+        io = ctypes.CDLL(str(so), mode=ctypes.RTLD_LOCAL)
+        vp, ci = ctypes.c_void_p, ctypes.c_int
+        self._prepare = io.mpc_io_prepare
+        self._prepare.argtypes = [vp, vp, vp, ci, ci, ci, ci, vp, vp, vp]
+        self._prepare.restype = ci
+        self._feedback = io.mpc_io_feedback
+        self._feedback.argtypes = [vp, vp, ci, ci, ci, ci, vp, vp, vp, vp, vp, vp, vp]
+        self._feedback.restype = ci
+        self._upd = ctypes.cast(getattr(lib, f"{name}_acados_update_params"), vp).value
+        self._solve = ctypes.cast(getattr(lib, f"{name}_acados_solve"), vp).value
+        handles = (
+            solver.nlp_config,
+            solver.nlp_dims,
+            solver.nlp_in,
+            solver.nlp_out,
+            solver.nlp_opts,
+            solver.nlp_solver,
+            solver.capsule,
+        )
+        self._h = (ctypes.c_void_p * 7)(*handles)
+        self.N, self.nu, self.ns = N, nu, ns
         self.X = np.zeros((N + 1, NX))
         self.U = np.zeros((N, nu))
         self.SU = np.zeros((N, ns))
         self.p = np.zeros(2)
         self.x0 = np.zeros(NX)
-        self.phase = ctypes.c_int(0)
-        self.iters = np.zeros(1, dtype=np.int64)
-        self.stat_m, self.stat_n = np.zeros(1, np.int64), np.zeros(1, np.int64)
-        self.get(self.cfg, self.solver, b"stat_m", self.stat_m.ctypes.data)
-        self.get(self.cfg, self.solver, b"stat_n", self.stat_n.ctypes.data)
-        self.stats = np.zeros((int(self.stat_n[0]) + 1, min(int(self.stat_m[0]), 2)))
+        get = lib.ocp_nlp_get
+        get.argtypes = [vp, vp, ctypes.c_char_p, vp]
+        stat_m, stat_n = np.zeros(1, np.int64), np.zeros(1, np.int64)
+        get(solver.nlp_config, solver.nlp_solver, b"stat_m", stat_m.ctypes.data)
+        get(solver.nlp_config, solver.nlp_solver, b"stat_n", stat_n.ctypes.data)
+        # acados's statistics table, column-major with one row per iteration (n_row =
+        # min(stat_m, sqp_iter + 1)): column 0 the iteration, column 2 the QP's iterations;
+        # the table's full size so acados never writes past it
+        self.stat_m = int(stat_m[0])
+        self.stats = np.zeros((int(stat_n[0]) + 1) * self.stat_m)
         self.t_qp = np.zeros(1)
+        self.iters = np.zeros(1, np.int64)
+        self._ptr = {
+            k: getattr(self, k).ctypes.data
+            for k in ("X", "U", "SU", "p", "x0", "stats", "t_qp", "iters")
+        }
 
-    def _rows(self, a: np.ndarray) -> list[int]:
-        return [a.ctypes.data + k * a.strides[0] for k in range(a.shape[0])]
-
-    def set_guess(self, X: np.ndarray, U: np.ndarray, p: np.ndarray) -> None:
-        """The linearisation point (X_0..X_N, U_0..U_N-1) and the parameters of every stage."""
+    def prepare(self, X: np.ndarray, U: np.ndarray, p: np.ndarray) -> int:
+        """The preparation phase at (X_0..X_N, U_0..U_N-1) with parameters p everywhere."""
         self.X[:], self.U[:], self.p[:] = X, U, p
-        args = (self.cfg, self.dims, self.nout)
-        for k, a in enumerate(self._rows(self.X)):
-            self.out_set(*args, k, b"x", a)
-            self.params(self.capsule, k, self.p.ctypes.data, 2)
-        for k, a in enumerate(self._rows(self.U)):
-            self.out_set(*args, k, b"u", a)
+        q = self._ptr
+        return int(
+            self._prepare(
+                self._h, self._upd, self._solve, self.N, NX, self.nu, 2, q["X"], q["U"], q["p"]
+            )
+        )
 
-    def set_x0(self, x0: np.ndarray) -> None:
+    def feedback(self, x0: np.ndarray) -> int:
+        """The feedback phase from x0: the solution into X, U, SU (the softened rows' upper
+        slacks); acados's status."""
         self.x0[:] = x0
-        a = self.x0.ctypes.data
-        self.con_set(self.cfg, self.dims, self.nin, 0, b"lbx", a)
-        self.con_set(self.cfg, self.dims, self.nin, 0, b"ubx", a)
-
-    def solve(self, phase: int) -> int:
-        """One RTI phase: 1 the preparation, 2 the feedback; acados's status."""
-        self.phase.value = phase
-        self.opts_set(self.cfg, self.opts, b"rti_phase", ctypes.byref(self.phase))
-        return int(self.solve_fn(self.capsule))
-
-    def read(self) -> None:
-        """The solution into X, U, SU (the upper slacks of the softened rows)."""
-        args = (self.cfg, self.dims, self.nout)
-        for k, a in enumerate(self._rows(self.X)):
-            self.out_get(*args, k, b"x", a)
-        for k, (a, b) in enumerate(zip(self._rows(self.U), self._rows(self.SU), strict=True)):
-            self.out_get(*args, k, b"u", a)
-            self.out_get(*args, k, b"su", b)
+        q = self._ptr
+        return int(
+            self._feedback(
+                self._h,
+                self._solve,
+                self.N,
+                NX,
+                self.nu,
+                self.ns,
+                q["x0"],
+                q["X"],
+                q["U"],
+                q["SU"],
+                q["stats"],
+                q["t_qp"],
+                q["iters"],
+            )
+        )
 
     def qp_stats(self) -> tuple[int, float]:
         """The last QP's iterations and acados's time in it (s)."""
-        self.get(self.cfg, self.solver, b"sqp_iter", self.iters.ctypes.data)
-        self.get(self.cfg, self.solver, b"statistics", self.stats.ctypes.data)
-        self.get(self.cfg, self.solver, b"time_qp", self.t_qp.ctypes.data)
-        return int(self.stats[2, -1]), float(self.t_qp[0])
+        n_row = min(self.stat_m, int(self.iters[0]) + 1)
+        return int(self.stats[n_row - 1 + 2 * n_row]), float(self.t_qp[0])
 
 
 def nearest_path_parameter(path_spec, x: float, z: float, around: float, reach: float = 50.0):
@@ -688,8 +756,8 @@ class MpcController:
             )
             if not built:
                 marker.write_text(name + "\n")
+            self.acados_io = _AcadosIO(self.acados, N, ACADOS_NU, ns, folder)
         self.acados_folder = folder
-        self.acados_io = _AcadosIO(self.acados, N, ACADOS_NU, ns)
         # HPIPM's initial barrier: acados's default 1 took 13 QP iterations a period where
         # HPIPM's own default for its modes (10, as CasADi's conic keeps) took 6
         self.acados.options_set("qp_mu0", float(m.acados_qp_mu0))
@@ -798,15 +866,12 @@ class MpcController:
         N, w = self.N, self.w
         stages = w[: N * (NX + NU)].reshape(N, NX + NU)
         X = np.vstack([stages[:, :NX], w[N * (NX + NU) :]])
-        self.acados_io.set_guess(X, stages[:, NX : NX + ACADOS_NU], sig)
-        self.acados_io.solve(1)
+        self.acados_io.prepare(X, stages[:, NX : NX + ACADOS_NU], sig)
 
     def _solve_acados(self, x0: np.ndarray):
         """Feedback: acados's prepared QP with the measured initial state; (w, ok, conv)."""
         io, N = self.acados_io, self.N
-        io.set_x0(x0)
-        status = io.solve(2)
-        io.read()
+        status = io.feedback(x0)
         w = np.empty(self.n_w)
         stages = w[: N * (NX + NU)].reshape(N, NX + NU)  # a view: writes go to w
         stages[:, :NX] = io.X[:N]
