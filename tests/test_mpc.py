@@ -12,7 +12,17 @@ import pytest
 
 from study.cli import main
 from study.control.controllers import Measurement, controller_setup
-from study.control.mpc import NG, NU, NX, MpcController, nearest_path_parameter
+from study.control.mpc import (
+    ACADOS_NU,
+    NG,
+    NU,
+    NX,
+    MpcController,
+    acados_installed,
+    check_mpc_available,
+    nearest_path_parameter,
+)
+from study.errors import StudyError
 from study.model.path import path_params, path_point
 from study.model.scenario import ScenarioError, load_scenario
 from study.sim.simulate import PHASE_COLUMNS, simulate
@@ -274,9 +284,172 @@ def test_an_unknown_mpc_solver_is_one_line_naming_it():
         load_scenario("paper", {"mpc.solver": "nope"})
 
 
-def test_acados_is_refused_in_one_line_before_any_work(tmp_path, capsys):
+def test_without_the_acados_wheel_acados_is_one_line_before_any_work(tmp_path, capsys, monkeypatch):
+    # an empty folder where `make acados` would put the wheel: one line naming the command,
+    # exit 2, no output folder
+    monkeypatch.setattr("study.control.mpc.ACADOS_HOME", tmp_path / "no-acados")
     out = tmp_path / "run"
     args = ["simulate", "--scenario", "paper", "--controller", "mpc", "--mpc-solver", "acados"]
     assert main([*args, "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert "acados" in err and len(err.splitlines()) == 1 and not out.exists()
+    assert "make acados" in err and len(err.splitlines()) == 1 and not out.exists()
+
+
+# -- fatrop and acados: the same problem, other solvers ------------------------------------
+
+
+def test_fatrop_detects_the_stage_structure_of_the_layout():
+    # what FATROP itself detected from the layout (its stats), against the layout by hand:
+    # N stages of 7 states, 6 inputs and the 6 rows of G, stage 0 with the initial state's 7
+    # equality rows too, the terminal stage states only. A reordering of variables or
+    # constraints changes it (or FATROP refuses the layout).
+    c = _controller("fatrop")
+    assert c.step(_measurement()).status in ("solved", "not_converged")
+    N = PAPER.mpc.horizon
+    assert c.fatrop_structure() == {
+        "N": N,
+        "nx": [NX] * (N + 1),
+        "nu": [NU] * N + [0],
+        "ng": [NX + NG] + [NG] * (N - 1) + [0],
+    }
+
+
+def _ipopt_plan(m):
+    ref = _controller("ipopt")
+    assert ref.step(m).status == "solved"
+    return ref.last_plan
+
+
+def test_fatrop_converged_is_ipopts_optimum():
+    # FATROP uncapped at IPOPT's tolerance on the same NLP (an independent interior point):
+    # the same optimum; 1e-6 allows for both solvers' 1e-8 tolerances scaled by the weights
+    m = _measurement(u=0.15, theta=-0.2, q=0.02, sigma_u_hat=0.01, sigma_q_hat=-0.02)
+    w_ref = _ipopt_plan(m)
+    c = _controller("fatrop", **{"mpc.fatrop_max_iter": 200, "mpc.fatrop_tol": 1e-9})
+    assert c.step(m).status == "solved"
+    np.testing.assert_allclose(c.last_plan, w_ref, atol=1e-6)
+
+
+def test_fatrop_at_its_cap_uses_its_iterate():
+    # two iterations from the first plan cannot converge: not_converged, the iterate used
+    c = _controller("fatrop", **{"mpc.fatrop_max_iter": 2})
+    out = c.step(_measurement())
+    assert out.status == "not_converged" and c.last_plan is not None
+    assert out.iterations <= 3  # FATROP counts its initial iterate as well
+
+
+needs_acados = pytest.mark.skipif(
+    not acados_installed(), reason="acados is not installed here (`make acados` installs it)"
+)
+
+
+@needs_acados
+def test_the_ipopt_optimum_is_a_fixed_point_of_acados_rti():
+    # as for rti: acados's Gauss-Newton RTI step from IPOPT's optimum (an independent
+    # solver on this module's NLP) must vanish, its soft constraints included (q above the
+    # bound (20) at the start: slacks active). 1e-4 as for rti.
+    m = _measurement(u=0.15, theta=-0.2, q=0.02, sigma_u_hat=0.01, sigma_q_hat=-0.02)
+    w_ref = _ipopt_plan(m)
+    c = _controller("acados")
+    x0 = w_ref[:NX]
+    sig = np.array([m.sigma_u_hat, m.sigma_q_hat])
+    c.w = w_ref.copy()
+    c._prepare(sig)
+    w, ok, conv = c._solve_acados(x0)
+    assert ok and conv
+    iu = c.iu[0]
+    np.testing.assert_allclose(w[iu : iu + 3], w_ref[iu : iu + 3], atol=1e-5)
+    keep = np.ones(c.n_w, bool)
+    for i in c.iu:  # acados's slacks are per row, the problem's shared: compared apart
+        keep[i + ACADOS_NU : i + NU] = False
+    np.testing.assert_allclose(w[keep], w_ref[keep], atol=1e-4)
+    np.testing.assert_allclose(w[~keep], w_ref[~keep], atol=1e-4)
+
+
+@needs_acados
+def test_acados_is_refused_without_a_compiler(monkeypatch):
+    monkeypatch.setattr("study.control.mpc._compiler_available", lambda: False)
+    with pytest.raises(StudyError, match="C compiler"):
+        check_mpc_available(PAPER.with_overrides({"mpc.solver": "acados"}))
+
+
+# The closed loop against IPOPT to convergence: 50 s of the paper scenario (it reaches the
+# band at about 29 s; IPOPT's 100 s cost about 150 s of wall time here, 50 s half of it), the
+# tail errors (RMS of x_e and z_e over the last 20 %, 40-50 s) within 10 % of IPOPT's.
+TAIL = PAPER.with_overrides({"simulation.duration": 50.0})
+
+
+@pytest.fixture(scope="module")
+def ipopt_tail():
+    return _tail(simulate(TAIL.with_overrides({"mpc.solver": "ipopt"}), "mpc"))
+
+
+def _tail(run):
+    from study.sim.metrics import summarise_run
+
+    s = summarise_run(run)
+    log = run.log
+    # the input bounds (4), as the applied inputs met them
+    assert (log.tau_u <= log.tau_u_max + 1e-12).all() and (log.tau_u >= log.tau_u_min - 1e-12).all()
+    assert (log.tau_q <= log.tau_q_max + 1e-12).all() and (log.tau_q >= log.tau_q_min - 1e-12).all()
+    assert max(s.input_violations.u.all.largest, s.input_violations.q.all.largest) <= 0.0
+    return np.array([s.tracking.x_e.rms_last20, s.tracking.z_e.rms_last20]), log
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "solver", ["fatrop", pytest.param("acados", marks=needs_acados)], ids=["fatrop", "acados"]
+)
+def test_the_closed_loop_tracks_as_ipopt_does(solver, ipopt_tail):
+    ref, _ = ipopt_tail
+    got, log = _tail(simulate(TAIL.with_overrides({"mpc.solver": solver}), "mpc"))
+    assert ref.max() < 0.01  # on the path by then (the band is 2 cm)
+    np.testing.assert_array_less(np.abs(got - ref), 0.1 * ref)
+    st = log.mpc_status
+    assert set(st) <= {"solved", "not_converged", "failed", "fallback"}
+    assert (st == "fallback").sum() == 0 and (st == "solved").mean() > 0.95
+
+
+def test_make_acados_prepares_the_wheel_in_its_own_folder(tmp_path):
+    # a stand-in for the wheel's layout: the bundled casadi goes, HPIPM's soname is replaced
+    # by one of the same length in both libraries (nothing else changes), twice is once
+    from study.control.acados_wheel import ACADOS_HPIPM_SONAME, HPIPM_SONAME, prepare
+
+    lib = tmp_path / "acados" / "install" / "lib"
+    lib.mkdir(parents=True)
+    (tmp_path / "casadi").mkdir()
+    (tmp_path / "casadi" / "__init__.py").write_text("")
+    body = {
+        "libhpipm.so": b"\x7fELF..." + HPIPM_SONAME + b"libblasfeo.so\x00",
+        "libacados.so": b"\x7fELF..." + b"libblasfeo.so\x00" + HPIPM_SONAME + b"tail",
+    }
+    for name, data in body.items():
+        (lib / name).write_bytes(data)
+    assert len(prepare(tmp_path)) == 3
+    assert not (tmp_path / "casadi").exists()
+    for name, data in body.items():
+        got = (lib / name).read_bytes()
+        assert got == data.replace(HPIPM_SONAME, ACADOS_HPIPM_SONAME) and len(got) == len(data)
+    assert prepare(tmp_path) == []
+
+
+def test_the_headline_picks_the_fastest_mpc_that_keeps_the_bounds_and_tracks():
+    # by hand: acados is fastest but breaks a bound, realtime tracks 50 % worse; of the rest
+    # fatrop is the faster; the governor's rows are never candidates
+    import pandas as pd
+
+    from study.experiments.headline import MPC_CONFIGS, fastest_mpc
+
+    assert {"rti", "fatrop", "acados", "realtime"} <= set(MPC_CONFIGS)
+    rows = [
+        ("proposed", "pnn", 10.0, 0.0, 1e-3),
+        ("mpc", "acados", 300.0, 1e-3, 1e-3),
+        ("mpc", "realtime", 400.0, 0.0, 1.5e-3),
+        ("mpc", "fatrop", 500.0, 0.0, 1.05e-3),
+        ("mpc", "rti", 600.0, 0.0, 1e-3),
+    ]
+    table = pd.DataFrame(
+        rows, columns=["controller", "which", "p50_us", "input_excess", "final_norm"]
+    )
+    assert fastest_mpc(table) == "fatrop"
+    assert fastest_mpc(table[table.controller == "proposed"]) is None

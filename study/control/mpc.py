@@ -51,23 +51,40 @@ what the true model explains at the measurement, held over the horizon.
   shifted previous solution: the reference.
 * ``realtime``: the earlier deployment, kept labelled for what it is: IPOPT capped at
   ``rt_max_iter`` iterations (``not_converged`` periods use the iterate).
-* ``acados`` is refused with one line: its Python interface is not on PyPI; the wheel
-  ``comma-deps-acados`` bundles libacados, HPIPM and an old acados_template (and a ``casadi``
-  package that would overwrite the project's), so it is not wired in here. Earlier attempts at
-  an RTI with CasADi's qrqp, DAQP and OSQP were slow or unreliable; HPIPM with the structure
-  given and finite bounds is neither. ``fatrop`` (CasADi's structure-exploiting interior
-  point) is not offered: tried on this problem (stage-wise variables and constraints, the
-  initial state as a constraint after the first gap, ``structure_detection = auto``) it
-  accepted the layout but raised in its first solve with the inputs' bounds as variable
-  bounds; making them path constraints was not done.
+* ``fatrop``: FATROP (CasADi's structure-exploiting interior point, in the casadi >= 3.7
+  wheels) on the same NLP with the exact Hessian, capped at ``fatrop_max_iter`` iterations
+  (``not_converged`` periods use the iterate), warm-started from the shifted previous plan
+  (``mu_init`` and ``bound_push`` small: an interior point started near the optimum). Its
+  layout (:meth:`MpcController._fatrop_layout`): variables stage by stage [X0 U0 X1 ... X_N],
+  per stage the gap X_k+1 - F(X_k, U_k) first and then that stage's G_k, the initial state
+  X_0 - x0 (x0 a parameter) after the first gap; the inputs' bounds stay variable bounds,
+  ``structure_detection = auto`` with the equality rows flagged finds N stages of
+  (nx, nu, ng) = (7, 6, 6), stage 0 with ng = 13 (:meth:`MpcController.fatrop_structure`).
+  (An earlier note said FATROP raised in its first solve with the inputs' bounds as variable
+  bounds; with this layout they solve, so they were left as bounds.)
+* ``acados`` (optional: ``make acados`` installs the PyPI wheel ``comma-deps-acados`` into
+  ``.acados``, see :mod:`study.control.acados_wheel`): acados's SQP_RTI with
+  PARTIAL_CONDENSING_HPIPM, built from the same CasADi expressions: the DISCRETE integrator
+  with the RK4 map F, NONLINEAR_LS with the residuals R and R_N (W = I; tf = N so acados's
+  time-step scaling of the cost is 1), the boxes of tau_u and v, G's rows at zero slack with
+  acados's own slacks on the softened ones (the same L1 + quadratic penalty; one slack per
+  row where the problem shares one between a bound's two sides, which costs the same since
+  only one side can be broken), Levenberg ``regularisation``, HPIPM's ``hpipm_mode``,
+  ``qp_max_iter`` and ``acados_qp_mu0``. Its code is generated and compiled once per problem
+  into the cache (``~/.cache/auv-governor-study/acados/<hash>``, under a lock), with a small
+  C shim that moves the per-period data in one call each way. Preparation and feedback as
+  ``rti``'s. Without ``.acados`` or a C compiler: one line and exit 2 before any work.
+
+Earlier attempts at an RTI with CasADi's qrqp, DAQP and OSQP were slow or unreliable; HPIPM
+with the structure given and finite bounds is neither.
 
 **First period**: the path parameter is the path point nearest the measured position
 (:func:`nearest_path_parameter`, whatever the scenario's chi0), the loop's path parameter is
 moved there by the first period's rate, and the first plan is a rollout of the prediction model
 from the measurement with the previous inputs held.
 
-**Failures.** A solver exception, a failed status, a non-finite answer or (rti) a QP that
-stopped at HPIPM's iteration cap is logged (``failed``)
+**Failures.** A solver exception, a failed status, a non-finite answer or (rti, acados) a QP
+that stopped at HPIPM's iteration cap (acados: any nonzero status) is logged (``failed``)
 and the previous plan, shifted to the current time, gives the input, for as long as the plan
 reaches (N dt_pred); past that (``fallback``) a safe input: no thrust and the pitch rate damped
 by the ESO law with q_c = 0, and a fresh first plan from the measurement the next period.

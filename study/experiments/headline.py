@@ -36,13 +36,17 @@ METHODS = (
     ("QOCO, own API, object reused", "proposed", "qoco-reuse"),
     ("ECOS, generated code", "proposed", "ecosgen"),
     ("cvxpy + Clarabel", "proposed", "cvxpy-clarabel"),
-    # the MPC as deployed (one Gauss-Newton QP per period, HPIPM) and the earlier deployment
-    # (IPOPT capped at [mpc] rt_max_iter iterations), both on the same problem
+    # the MPC as deployed (one Gauss-Newton QP per period, HPIPM), FATROP capped at [mpc]
+    # fatrop_max_iter, acados's RTI (where `make acados` installed it) and the earlier
+    # deployment (IPOPT capped at [mpc] rt_max_iter iterations), all on the same problem
     ("MPC, SQP real-time iteration (HPIPM)", "mpc", "rti"),
+    ("MPC, FATROP capped at 10 iterations", "mpc", "fatrop"),
+    ("MPC, acados SQP-RTI (HPIPM)", "mpc", "acados"),
     ("MPC, IPOPT capped at 10 iterations (earlier)", "mpc", "realtime"),
 )
-# the MPC configurations, fastest deployable first when several keep the bounds
-MPC_CONFIGS = ("rti", "realtime")
+# the MPC configurations :func:`fastest_mpc` chooses among (the fastest that keeps the bounds
+# and tracks as well); those this machine cannot run are left out of the table
+MPC_CONFIGS = ("rti", "fatrop", "acados", "realtime")
 
 
 @dataclass(frozen=True)
@@ -85,11 +89,14 @@ def measure(sc: Scenario, duration: float = 20.0, repeat: int = 3, methods=METHO
             if controller == "proposed" and which not in have:
                 continue
             if controller == "mpc":
-                try:
-                    import casadi  # noqa: F401
-                except ImportError:
-                    continue
+                from study.control.mpc import check_mpc_available
+                from study.errors import StudyError
+
                 run_sc = sc.with_overrides({"mpc.solver": which})
+                try:
+                    check_mpc_available(run_sc)  # casadi, its plugins, acados's wheel
+                except StudyError:
+                    continue
                 kw = {}
             else:
                 run_sc, kw = sc, {"solver": which}

@@ -781,7 +781,17 @@ def _first_screen(d: ReportData) -> list[str]:
     # the governor against the fastest MPC that keeps the bounds and tracks as well, named
     mpc_best = fastest_mpc(h)
     rows = []
-    for which in ("pnn", "pnn-paper", "exact", "clarabel-reuse", "ecosgen", "rti", "realtime"):
+    for which in (
+        "pnn",
+        "pnn-paper",
+        "exact",
+        "clarabel-reuse",
+        "ecosgen",
+        "rti",
+        "fatrop",
+        "acados",
+        "realtime",
+    ):
         r = h[h.which == which]
         if not len(r):
             continue
@@ -1066,6 +1076,8 @@ def _section_controllers(d: ReportData) -> list[str]:
 # the MPC back-ends as the report names them
 MPC_NAMES = {
     "rti": "SQP real-time iteration, HPIPM",
+    "fatrop": "FATROP capped at 10 iterations",
+    "acados": "acados SQP-RTI, HPIPM",
     "realtime": "IPOPT capped at 10 iterations",
     "ipopt": "IPOPT to convergence",
 }
