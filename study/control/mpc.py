@@ -709,15 +709,14 @@ class MpcController:
         xn, h, yN = self.F(X, Uf, P), self.G(X, Uf, P), self.RN(X)
         ns = NG - 1
         big = m.qp_inf
-        key = hashlib.sha256(
-            "|".join(
-                map(
-                    str,
-                    (xn, y, h, yN, N, big, m.regularisation, m.qp_max_iter, m.hpipm_mode)
-                    + (_acados_version(), ACADOS_HPIPM_SONAME),
-                )
-            ).encode()
-        ).hexdigest()[:16]
+        # the cache key: everything the generated code bakes in (the expressions, exactly, by
+        # CasADi's serialisation; the bounds, weights and options) and the wheel itself
+        exprs = ca.Function("key", [X, U, P], [xn, y, h, yN]).serialize()
+        numbers = (self.lbU, self.ubU, self.lbG, self.ubG)
+        settings = (N, big, m.regularisation, m.qp_max_iter, m.hpipm_mode)
+        settings += (m.slack_weight, m.slack_quadratic, _acados_version(), ACADOS_HPIPM_SONAME)
+        text = "|".join([exprs, *(repr(a.tolist()) for a in numbers), repr(settings)])
+        key = hashlib.sha256(text.encode()).hexdigest()[:16]
         name = f"mpc_{key}"
         folder = self._acados_folder(name)
         ocp = at.AcadosOcp()
