@@ -70,9 +70,10 @@ what the true model explains at the measurement, held over the horizon.
   acados's own slacks on the softened ones (the same L1 + quadratic penalty; one slack per
   row where the problem shares one between a bound's two sides, which costs the same since
   only one side can be broken), Levenberg ``regularisation``, HPIPM's ``hpipm_mode``,
-  ``qp_max_iter`` and ``acados_qp_mu0``. Its code is generated and compiled once per problem
-  into the cache (``~/.cache/auv-governor-study/acados/<hash>``, under a lock), with a small
-  C shim that moves the per-period data in one call each way. Preparation and feedback as
+  ``qp_max_iter``, ``acados_qp_mu0`` and ``acados_cond_n`` (the partial condensing's
+  stages). Its code is generated and compiled once per problem into the cache
+  (``~/.cache/auv-governor-study/acados/<hash>``, under a lock), with a small C shim that
+  moves the per-period data in one call each way. Preparation and feedback as
   ``rti``'s. Without ``.acados`` or a C compiler: one line and exit 2 before any work.
 
 Earlier attempts at an RTI with CasADi's qrqp, DAQP and OSQP were slow or unreliable; HPIPM
@@ -713,7 +714,7 @@ class MpcController:
         # CasADi's serialisation; the bounds, weights and options) and the wheel itself
         exprs = ca.Function("key", [X, U, P], [xn, y, h, yN]).serialize()
         numbers = (self.lbU, self.ubU, self.lbG, self.ubG)
-        settings = (N, big, m.regularisation, m.qp_max_iter, m.hpipm_mode)
+        settings = (N, min(m.acados_cond_n, N), big, m.regularisation, m.qp_max_iter, m.hpipm_mode)
         settings += (m.slack_weight, m.slack_quadratic, _acados_version(), ACADOS_HPIPM_SONAME)
         text = "|".join([exprs, *(repr(a.tolist()) for a in numbers), repr(settings)])
         key = hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -750,7 +751,7 @@ class MpcController:
         o.hessian_approx = "GAUSS_NEWTON"
         o.levenberg_marquardt = float(m.regularisation)
         o.qp_solver = "PARTIAL_CONDENSING_HPIPM"
-        o.qp_solver_cond_N = N
+        o.qp_solver_cond_N = min(m.acados_cond_n, N)  # the stages HPIPM sees
         o.qp_solver_iter_max = m.qp_max_iter
         o.hpipm_mode = m.hpipm_mode.upper()
         o.print_level = 0

@@ -250,6 +250,7 @@ class MpcSettings:
     fatrop_mu_init: float = _f("positive", "", 1e-5)  # fatrop: the warm start's barrier
     fatrop_bound_push: float = _f("positive", "", 1e-6)  # fatrop: how far inside the bounds
     acados_qp_mu0: float = _f("positive", "", 10.0)  # acados: HPIPM's initial barrier
+    acados_cond_n: int = _f("int_positive", "", 2)  # acados: stages after partial condensing
 
 
 @dataclass(frozen=True)
