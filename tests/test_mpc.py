@@ -362,7 +362,14 @@ def test_the_ipopt_optimum_is_a_fixed_point_of_acados_rti():
     keep = np.ones(c.n_w, bool)
     for i in c.iu:  # acados's slacks are per row, the problem's shared: compared apart
         keep[i + ACADOS_NU : i + NU] = False
-    np.testing.assert_allclose(w[keep], w_ref[keep], atol=1e-4)
+    # tau_q weighs least (Hessian 2 w_tau_q = 0.02 per (N m)^2): a QP stopped at its
+    # tolerance leaves it the least determined, 1.1e-4 N m at the last stage with the
+    # condensing to 2 stages (6e-5 without); 5e-4 N m on it, 1e-4 as for rti on the rest
+    tau_q = np.zeros(c.n_w, bool)
+    tau_q[[i + 1 for i in c.iu]] = True
+    np.testing.assert_allclose(w[tau_q], w_ref[tau_q], atol=5e-4)
+    rest = keep & ~tau_q
+    np.testing.assert_allclose(w[rest], w_ref[rest], atol=1e-4)
     np.testing.assert_allclose(w[~keep], w_ref[~keep], atol=1e-4)
 
 
