@@ -231,10 +231,10 @@ class MpcSummary:
     status_counts: dict[str, int]
     slack_active_steps: int
     slack_max: float
-    iterations_p50: float  # the QP's (rti) or the NLP's (ipopt) iterations per period
+    iterations_p50: float  # the QP's (rti, acados) or the NLP's (ipopt, fatrop) per period
     iterations_max: int
     # per-period phase times (None where the back-end has no such phase: ipopt has no
-    # preparation, HPIPM's own time is rti's)
+    # preparation, the QP's own time is rti's and acados's)
     prep_time_p50_s: float | None
     prep_time_p99_s: float | None
     feedback_time_p50_s: float | None
