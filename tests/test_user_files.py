@@ -163,13 +163,15 @@ def test_a_full_disk_is_one_line_and_keeps_what_was_there(full_disk, capsys):
 def test_the_mpc_compiles_its_code_outside_the_working_directory(tmp_path, monkeypatch):
     pytest.importorskip("casadi")
     from study.control.controllers import controller_setup
-    from study.control.mpc import MpcController, _compiler_available
+    from study.control.mpc import MpcController, _compiler_available, acados_installed
 
     if not _compiler_available():
         pytest.skip("no C compiler: the MPC runs without JIT")
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    for solver in ("rti", "realtime"):  # rti compiles its preparation, realtime its NLP
+    # rti compiles its preparation, realtime and fatrop their NLP, acados its generated solver
+    solvers = ["rti", "realtime", "fatrop"] + (["acados"] if acados_installed() else [])
+    for solver in solvers:
         sc = load_scenario("paper", {"mpc.solver": solver, "mpc.jit": True})
         MpcController().reset(controller_setup(sc))
     # CasADi writes mpc*.c into the working directory unless told otherwise (it did before)
