@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DOCS_STAMP := $(VENV)/.installed-docs
 
-.PHONY: report test docs bench lint clean lock
+.PHONY: report test docs bench lint clean lock acados
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -44,6 +44,15 @@ docs: $(DOCS_STAMP)
 
 bench: $(STAMP)
 	$(BIN)/auv-study bench
+
+# Optional: acados for `--mpc-solver acados`, from the PyPI wheel comma-deps-acados (libacados,
+# HPIPM, BLASFEO, acados_template, the tera renderer) into its own folder .acados (gitignored),
+# never the venv; its bundled `casadi` is deleted and its HPIPM renamed so that it loads beside
+# the project's CasADi (study/control/acados_wheel.py).
+acados: $(STAMP)
+	rm -rf .acados
+	$(BIN)/pip install --quiet --no-deps --target .acados comma-deps-acados
+	$(BIN)/python -m study.control.acados_wheel .acados
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

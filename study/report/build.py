@@ -650,7 +650,17 @@ GLOSSARY = (
     "the band: ||e|| <= {band:g}; the window: the sudden changes of the disturbance, "
     "{w0:g}-{w1:g} s."
 )
-_FIRST_METHODS = ("pnn", "pnn-paper", "exact", "clarabel-reuse", "ecosgen", "rti", "realtime")
+_FIRST_METHODS = (
+    "pnn",
+    "pnn-paper",
+    "exact",
+    "clarabel-reuse",
+    "ecosgen",
+    "rti",
+    "fatrop",
+    "acados",
+    "realtime",
+)
 
 
 def _times(t: float, fastest: float) -> str:
@@ -1040,6 +1050,8 @@ def _section_controllers(d: ReportData) -> list[str]:
 # the MPC back-ends as the report names them
 MPC_NAMES = {
     "rti": "SQP real-time iteration, HPIPM",
+    "fatrop": "FATROP capped at 10 iterations",
+    "acados": "acados SQP-RTI, HPIPM",
     "realtime": "IPOPT capped at 10 iterations",
     "ipopt": "IPOPT to convergence",
 }
