@@ -4,6 +4,9 @@
 answer passes the project's own check (:mod:`solvers.check`) before a caller sees its status.
 The packed layout of (22) (:mod:`solvers.packed`) is the contract with compiled callers.
 
+The public names are imported on first use (PEP 562), so ``import solvers`` costs no numpy or
+numba: a command line that only parses its arguments stays fast.
+
 >>> from solvers import Problem, solve
 >>> p = Problem(1, 0, 1, 0, u_c=3, u=0, q_c=4, q=0, lo_u=-10, hi_u=10, lo_q=-10, hi_q=10,
 ...             m_u=2, m_q=2, e_max=1)
@@ -11,28 +14,14 @@ The packed layout of (22) (:mod:`solvers.packed`) is the contract with compiled 
 'optimal'
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from solvers._version import code_version, configure_numba_cache
 
-configure_numba_cache()  # before any kernel is defined  # noqa: E402
-
-from solvers import packed  # noqa: E402
-from solvers.check import verdict  # noqa: E402
-from solvers.errors import (  # noqa: E402
-    BatchError,
-    InvalidProblem,
-    InvalidSettings,
-    SolverPackageError,
-    UnknownSolver,
-)
-from solvers.problem import FIELDS, KKTResiduals, Problem, Solution, Status  # noqa: E402
-from solvers.registry import (  # noqa: E402
-    SOLVER_NAMES,
-    available_solvers,
-    make_solver,
-    register_solver,
-    solve,
-    unregister_solver,
-)
+configure_numba_cache()  # before any kernel is defined (every kernel module imports solvers)
 
 __version__ = "0.2.0"
 
@@ -58,3 +47,61 @@ __all__ = [
     "unregister_solver",
     "verdict",
 ]
+
+# public name -> the module that defines it (imported on first use)
+_LAZY = {
+    "packed": "solvers.packed",
+    "verdict": "solvers.check",
+    "BatchError": "solvers.errors",
+    "InvalidProblem": "solvers.errors",
+    "InvalidSettings": "solvers.errors",
+    "SolverPackageError": "solvers.errors",
+    "UnknownSolver": "solvers.errors",
+    "FIELDS": "solvers.problem",
+    "KKTResiduals": "solvers.problem",
+    "Problem": "solvers.problem",
+    "Solution": "solvers.problem",
+    "Status": "solvers.problem",
+    "SOLVER_NAMES": "solvers.registry",
+    "available_solvers": "solvers.registry",
+    "make_solver": "solvers.registry",
+    "register_solver": "solvers.registry",
+    "solve": "solvers.registry",
+    "unregister_solver": "solvers.registry",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's module on first use (PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'solvers' has no attribute {name!r}")
+    mod = importlib.import_module(module)
+    value = mod if name == "packed" else getattr(mod, name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:  # what type checkers and IDEs see
+    from solvers import packed
+    from solvers.check import verdict
+    from solvers.errors import (
+        BatchError,
+        InvalidProblem,
+        InvalidSettings,
+        SolverPackageError,
+        UnknownSolver,
+    )
+    from solvers.problem import FIELDS, KKTResiduals, Problem, Solution, Status
+    from solvers.registry import (
+        SOLVER_NAMES,
+        available_solvers,
+        make_solver,
+        register_solver,
+        solve,
+        unregister_solver,
+    )

@@ -53,7 +53,6 @@ import time
 
 import numba
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from solvers.base import failed, infeasible, result
 from solvers.errors import InvalidSettings
@@ -399,6 +398,8 @@ class PNNReferenceSolver:
         def residual(v):
             f = field(d, scaled, v[0], v[1], v[2])
             return _residual(d, v[0], v[1], v[2], f[0], f[1], f[2])
+
+        from scipy.integrate import solve_ivp  # here: SciPy costs 0.7 s to import
 
         t1 = time.perf_counter()
         tau, chunk, res = 0.0, 10.0, residual(x)

@@ -29,6 +29,7 @@ from solvers.base import Solver, failed
 from solvers.check import verdict
 from solvers.errors import InvalidSettings, UnknownSolver
 from solvers.exact import ExactSolver
+from solvers.names import unknown_solver_message
 from solvers.pnn import PNNReferenceSolver, PNNSolver
 from solvers.pnn_paper import PNNPaperSolver
 from solvers.problem import Problem, Solution, Status
@@ -326,7 +327,7 @@ def make_solver(
     """
     factory = _USER.get(name) or _BUILTIN.get(name)
     if factory is None:
-        raise UnknownSolver(f"unknown solver {name!r}; available: {', '.join(available_solvers())}")
+        raise UnknownSolver(unknown_solver_message(name, available_solvers()))
     if name in _BUILTIN and not _installed(name):
         raise UnknownSolver(f"solver {name!r} is not installed here")
     try:

@@ -1,6 +1,8 @@
 """The study of Peng, Wang and Han (2019): closed loop, analyses, harness, report, command line.
 
-It uses :mod:`solvers` for the governor problem; :mod:`solvers` never imports it.
+It uses :mod:`solvers` for the governor problem; :mod:`solvers` never imports it. The public
+names are imported on first use (PEP 562): ``import study`` (and so the command line's
+argument checks) costs no numpy, numba, pandas or python-control.
 
 >>> from study import load_scenario, simulate
 >>> run = simulate(load_scenario("paper", {"simulation.duration": 2.0}), "eso")
@@ -8,17 +10,12 @@ It uses :mod:`solvers` for the governor problem; :mod:`solvers` never imports it
 ('compiled', 201)
 """
 
-from solvers import __version__
-from study.control.controllers import Controller, ControllerSetup, ControlOutput, Measurement
-from study.model.scenario import Scenario, ScenarioError, load_scenario
-from study.registry import (
-    register_controller,
-    register_guidance,
-    register_path,
-    register_vehicle,
-)
-from study.sim.interconnect import build_loop
-from study.sim.simulate import Run, simulate
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from solvers import __version__  # also points numba's cache before any kernel is defined
 
 __all__ = [
     "ControlOutput",
@@ -37,3 +34,53 @@ __all__ = [
     "register_vehicle",
     "simulate",
 ]
+
+# public name -> the module that defines it (imported on first use)
+_LAZY = {
+    "ControlOutput": "study.control.controllers",
+    "Controller": "study.control.controllers",
+    "ControllerSetup": "study.control.controllers",
+    "Measurement": "study.control.controllers",
+    "Scenario": "study.model.scenario",
+    "ScenarioError": "study.model.scenario",
+    "load_scenario": "study.model.scenario",
+    "register_controller": "study.registry",
+    "register_guidance": "study.registry",
+    "register_path": "study.registry",
+    "register_vehicle": "study.registry",
+    "build_loop": "study.sim.interconnect",
+    "Run": "study.sim.simulate",
+    "simulate": "study.sim.simulate",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's module on first use (PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'study' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:  # what type checkers and IDEs see
+    from study.control.controllers import (
+        Controller,
+        ControllerSetup,
+        ControlOutput,
+        Measurement,
+    )
+    from study.model.scenario import Scenario, ScenarioError, load_scenario
+    from study.registry import (
+        register_controller,
+        register_guidance,
+        register_path,
+        register_vehicle,
+    )
+    from study.sim.interconnect import build_loop
+    from study.sim.simulate import Run, simulate

@@ -14,8 +14,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from solvers import SolverPackageError, __version__, available_solvers
+from solvers import __version__
+from solvers.errors import SolverPackageError
 from study.errors import StudyError
+
+# Nothing above imports numpy, numba, pandas or a solver: building the parser, --help and every
+# argument check stay fast; each command imports what it needs inside its function.
 
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3  # simulate: the run diverged (its log and summary are written up to there)
@@ -101,7 +105,11 @@ def _parser() -> argparse.ArgumentParser:
         ),
     )
     solve.add_argument(
-        "--solver", required=True, metavar="NAME", help=f"one of: {', '.join(available_solvers())}"
+        "--solver",
+        required=True,
+        metavar="NAME",
+        help="a registered solver: exact, explicit, pnn, pnn-paper, clarabel, qoco, ecosgen, "
+        "cvxpy-clarabel, ... or a plugin's (an unknown name is refused with the list)",
     )
     solve.add_argument("--input", required=True, type=Path, metavar="IN.csv")
     solve.add_argument("--output", required=True, type=Path, metavar="OUT.csv")
@@ -394,9 +402,21 @@ def _scenario_names() -> list[str]:
 
 
 def _campaigns() -> list[str]:
-    from study.experiments.campaign import campaign_names
+    # the folder study.experiments.campaign.CAMPAIGN_DIR lists, read without importing it
+    # (numpy, pandas): the parser's help is built on every call
+    return sorted(p.stem for p in (Path(__file__).resolve().parent / "campaigns").glob("*.toml"))
 
-    return campaign_names()
+
+def _check_campaign_name(spec: str) -> None:
+    """A shipped campaign's name, or a file (checked when read): one line, before imports."""
+    if spec.endswith(".toml") or "/" in spec or spec in _campaigns():
+        return
+    from study.registry import did_you_mean
+
+    raise StudyError(
+        f"unknown campaign {spec!r}{did_you_mean(spec, _campaigns())}; shipped: "
+        f"{', '.join(_campaigns())} (a file must end in .toml)"
+    )
 
 
 def _scenario(name: str, sets: list[str]):
@@ -406,10 +426,21 @@ def _scenario(name: str, sets: list[str]):
 
 
 def _check_solvers(names) -> None:
+    """Unknown names and missing back-ends fail before the long run."""
+    names = list(names or [])
+    if not names:
+        return
+    if "solvers.registry" not in sys.modules:  # no plugin registered a solver: names suffice
+        from solvers.errors import UnknownSolver
+        from solvers.names import BUILTIN_SOLVER_NAMES, unknown_solver_message
+
+        for n in names:
+            if n not in BUILTIN_SOLVER_NAMES:
+                raise UnknownSolver(unknown_solver_message(n, list(BUILTIN_SOLVER_NAMES)))
     from solvers import make_solver
 
-    for n in names or []:
-        make_solver(n)  # unknown names and missing back-ends fail before the long run
+    for n in names:
+        make_solver(n)
 
 
 def _json_text(obj) -> str:
@@ -426,6 +457,7 @@ def _out_file(path: Path | None, inputs=()) -> None:
 
 
 def _cmd_solve(args) -> int:
+    _check_solvers([args.solver])  # a misspelt name in one line before the back-ends load
     from solvers import make_solver
     from solvers.batch import read_batch, solve_batch
     from study.files import write_csv
@@ -444,8 +476,6 @@ def _cmd_solve(args) -> int:
 def _cmd_simulate(args) -> int:
     from study.files import claim_folder, write_csv, write_text
     from study.model.scenario import dump_toml, scenario_files
-    from study.sim.metrics import summarise_run
-    from study.sim.simulate import simulate
 
     sets = list(args.set)
     if args.mpc_solver:
@@ -459,6 +489,9 @@ def _cmd_simulate(args) -> int:
         ("timeseries.csv", "summary.json", "scenario.toml"),
         scenario_files(args.scenario),
     )
+    from study.sim.metrics import summarise_run
+    from study.sim.simulate import simulate
+
     run = simulate(
         sc,
         args.controller,
@@ -493,6 +526,8 @@ def check_controllers(names, sc) -> None:
     from study.registry import CONTROLLERS
 
     for name in names:
+        CONTROLLERS.check(name)  # every misspelt name before any import of a controller
+    for name in names:
         check = getattr(CONTROLLERS.factory(CONTROLLERS.check(name)), "check_available", None)
         if check is not None:
             check(sc)
@@ -520,6 +555,11 @@ def _bar(desc: str):
 def _cmd_analyse(args) -> int:
     from study.files import claim_folder, write_text
     from study.model.scenario import scenario_files
+
+    sc = _scenario(args.scenario, args.set)
+    _out_file(args.json, scenario_files(args.scenario))
+    if args.figures is not None:
+        claim_folder(args.figures, "analyse", (), scenario_files(args.scenario))
     from study.report.analysis_figures import (
         STAGES,
         analyse_scenario,
@@ -528,10 +568,6 @@ def _cmd_analyse(args) -> int:
     )
     from study.report.progress import Progress
 
-    sc = _scenario(args.scenario, args.set)
-    _out_file(args.json, scenario_files(args.scenario))
-    if args.figures is not None:
-        claim_folder(args.figures, "analyse", (), scenario_files(args.scenario))
     prog = Progress("analyse" + (" --quick" if args.quick else ""), STAGES)
     state: dict = {}
 
@@ -554,13 +590,15 @@ def _cmd_analyse(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from study.experiments.compare import run_compare
-    from study.experiments.harness import HARNESS_SOLVERS
     from study.files import claim_folder
-    from study.report.tables import TERMINAL_WIDTH
 
     names = list(dict.fromkeys(args.scenarios or _scenario_names()))
     scenarios = [_scenario(n, args.set) for n in names]
+    _check_solvers(args.solvers)
+    from study.experiments.compare import run_compare
+    from study.experiments.harness import HARNESS_SOLVERS
+    from study.report.tables import TERMINAL_WIDTH
+
     solvers = list(dict.fromkeys(args.solvers or HARNESS_SOLVERS))
     _check_solvers(solvers)
     if "exact" not in solvers:
@@ -578,13 +616,12 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from solvers.benchmark import run_benchmark, summarise
-    from study.report.tables import TERMINAL_WIDTH, markdown_table
-
     _check_solvers(args.solvers)
     _out_file(args.json)
     _out_file(args.csv, [args.json] if args.json is not None else [])  # two outputs, two files
+    from solvers.benchmark import run_benchmark, summarise
     from study.experiments.machine import timing_window
+    from study.report.tables import TERMINAL_WIDTH, markdown_table
 
     with timing_window() as tw:
         results = run_benchmark(args.cases, args.seed, args.repeat, args.solvers)
@@ -697,14 +734,15 @@ def _timeout(value: float | None):
 
 
 def _cmd_verify(args) -> int:
-    from solvers.registry import HISTORY_DEPENDENT
+    _check_solvers(args.solvers)
+    _out_file(args.json)
+    from solvers.registry import HISTORY_DEPENDENT, available_solvers
     from solvers.verify import DEFAULT_COLUMNS, run_verify, targets_line
     from study.report.tables import markdown_table
 
     skip = ("pnn-reference", *HISTORY_DEPENDENT)
     solvers = args.solvers or [s for s in available_solvers() if s not in skip]
     _check_solvers(solvers)
-    _out_file(args.json)
 
     def say(line: str) -> None:
         print(f"verify: {line}", file=sys.stderr, flush=True)
@@ -742,6 +780,7 @@ def _cmd_verify(args) -> int:
 
 
 def _cmd_campaign(args) -> int:
+    _check_campaign_name(args.spec)
     from study.experiments.campaign import (
         NO_WORKER_TIMEOUT_S,
         check_folder,
@@ -783,6 +822,7 @@ def _cmd_campaign(args) -> int:
 
 
 def _cmd_claims(args) -> int:
+    _scenario(args.scenario, args.set)  # one line naming a bad scenario or key
     from study.experiments.campaign import MAX_RUNS, check_folder
     from study.experiments.claimrun import claims_spec, run_claims
     from study.model.scenario import scenario_files
@@ -790,7 +830,6 @@ def _cmd_claims(args) -> int:
 
     if args.seeds > MAX_RUNS:
         raise StudyError(f"--seeds {args.seeds} is over the limit of {MAX_RUNS:,}")
-    _scenario(args.scenario, args.set)  # one line naming a bad scenario or key
     spec, _ = claims_spec(args.scenario, args.set, args.seeds)
     check_folder(args.out, spec)
     inputs = scenario_files(args.scenario)
@@ -833,13 +872,14 @@ def _cmd_claims(args) -> int:
 
 
 def _cmd_sensitivity(args) -> int:
-    from study.experiments.sensitivity import run_sensitivity
     from study.files import claim_folder
     from study.model.scenario import scenario_files
 
     sc = _scenario(args.scenario, args.set)
     names = ("sensitivity.csv", "flips.csv", "c5.csv", "summary.md", "sensitivity.json")
     claim_folder(args.out, "sensitivity", names, scenario_files(args.scenario))
+    from study.experiments.sensitivity import run_sensitivity
+
     result = run_sensitivity(
         sc,
         quick=args.quick,
@@ -883,12 +923,13 @@ def _cmd_testset(args) -> int:
 
 def _cmd_report(args) -> int:
     from study.files import folder_target
-    from study.report.build import MARKER, build_report
 
-    folder_target(args.out, MARKER)  # refuse a folder we did not write, before any work
     sets = list(args.set)
     sc = _scenario("paper", sets)
     check_controllers(args.controllers, sc)
+    from study.report.build import MARKER, build_report
+
+    folder_target(args.out, MARKER)  # refuse a folder we did not write, before any work
     try:
         path = build_report(
             args.out, quick=args.quick, overrides=sets, controllers=args.controllers

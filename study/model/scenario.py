@@ -64,7 +64,48 @@ _SEED_MAX = 2**63
 
 
 class ScenarioError(StudyError):
-    """A scenario that cannot be loaded; the message names the file and the key."""
+    """A scenario that cannot be loaded; the message names the file and the key.
+
+    One load reports every error it finds: ``lines`` holds a one-line summary first, then one
+    line per error (the command line prints them all); the message itself is one line.
+    """
+
+    def __init__(self, message: str, lines: list[str] | None = None) -> None:
+        super().__init__(message)
+        self.lines = list(lines) if lines else [message]
+
+
+class _Errors:
+    """The errors of one scenario load, gathered so that all are reported at once."""
+
+    def __init__(self, source: str) -> None:
+        self.source, self.items = source, []
+
+    def add(self, message: str) -> None:
+        if message not in self.items:
+            self.items.append(message)
+
+    def check(self, fn, *args: Any) -> Any:
+        """``fn(*args)``; a :class:`ScenarioError` it raises is recorded (returns None)."""
+        try:
+            return fn(*args)
+        except ScenarioError as exc:
+            for line in exc.lines if len(exc.lines) == 1 else exc.lines[1:]:
+                self.add(line)
+            return None
+
+    def raise_any(self) -> None:
+        """Raise one :class:`ScenarioError` with every error recorded, if any."""
+        if len(self.items) == 1:
+            raise ScenarioError(self.items[0])
+        if self.items:
+            n = len(self.items)
+            own = f"{self.source}: "
+            short = [m.removeprefix(own) for m in self.items]
+            raise ScenarioError(
+                f"{self.source}: {n} errors: " + "; ".join(short),
+                [f"{self.source}: {n} errors (each below)", *self.items],
+            )
 
 
 def _f(rule: str, unit: str = "", default: Any = MISSING) -> Any:
@@ -387,28 +428,39 @@ def _resolve(ref: str, relative_to: Path | None = None) -> Path:
     shipped = SCENARIO_DIR / f"{ref}.toml"
     if not shipped.is_file():
         raise ScenarioError(
-            f"unknown scenario {ref!r}; shipped: {', '.join(scenario_names())} "
-            "(a file must end in .toml)"
+            f"unknown scenario {ref!r}{did_you_mean(ref, scenario_names())}; shipped: "
+            f"{', '.join(scenario_names())} (a file must end in .toml)"
         )
     return shipped
 
 
-def _merged(path: Path, seen: tuple[Path, ...] = ()) -> dict:
+def _merged(path: Path, seen: tuple[Path, ...] = (), errors: _Errors | None = None) -> dict:
+    """The file's tables over its ``base`` chain's; a table that is not one is recorded in
+    ``errors`` (and left out) when given, else raised."""
+    own = errors is None
+    errors = errors if errors is not None else _Errors(str(path))
     if path.resolve() in seen:
         raise ScenarioError(f"{path}: base chain loops back to itself")
     data = _read(path)
     base = data.pop("base", None)
-    for table, body in data.items():
+    for table, body in list(data.items()):
         if table not in _TABLES:
-            raise ScenarioError(f"{path}: unknown table [{table}]")
-        if not isinstance(body, dict):
-            raise ScenarioError(f"{path}: {table} must be a table")
+            errors.add(f"{path}: unknown table [{table}]{did_you_mean(table, list(_TABLES))}")
+            del data[table]
+        elif not isinstance(body, dict):
+            errors.add(f"{path}: {table} must be a table")
+            del data[table]
+    if base is not None and (not isinstance(base, str) or not base):
+        errors.add(f"{path}: base must be a scenario name or a .toml file")
+        base = None
     if base is None:
+        if own:
+            errors.raise_any()
         return data
-    if not isinstance(base, str) or not base:
-        raise ScenarioError(f"{path}: base must be a scenario name or a .toml file")
     parent = _resolve(base, relative_to=path.parent)
-    merged = _merged(parent, (*seen, path.resolve()))
+    merged = _merged(parent, (*seen, path.resolve()), errors)
+    if own:
+        errors.raise_any()
     for table, body in data.items():
         old_kind = merged.get("path", {}).get("kind")
         if table == "path" and "kind" in body and body["kind"] != old_kind:
@@ -466,10 +518,13 @@ def _check(source: str, where: str, rule: str, value: Any) -> Any:
     return value
 
 
-def apply_overrides(data: dict, overrides: Mapping[str, Any], source: str) -> None:
+def apply_overrides(
+    data: dict, overrides: Mapping[str, Any], source: str, errors: _Errors | None = None
+) -> None:
     """Apply dotted-key overrides (``{"vehicle.BG_W": 1.5}``) to merged TOML data in place.
 
-    A key naming a whole table (``"path"``) with a table as value replaces that table.
+    A key naming a whole table (``"path"``) with a table as value replaces that table. A key
+    whose table does not exist is recorded in ``errors`` when given, else raised.
     """
     for key, value in overrides.items():
         table, _, name = key.partition(".")
@@ -477,9 +532,18 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any], source: str) -> No
             data[table] = dict(value)  # a whole table (a campaign's choice of paths)
             continue
         if not name or table not in _TABLES:
-            raise ScenarioError(
-                f"{source}: --set {key}: expected TABLE.KEY with TABLE one of {', '.join(_TABLES)}"
+            hint = did_you_mean(table, list(_TABLES)) if name else ""
+            msg = (
+                f"{source}: --set {key}: unknown table {table!r}{hint}; expected TABLE.KEY "
+                f"with TABLE one of {', '.join(_TABLES)}"
+                if name
+                else f"{source}: --set {key}: expected TABLE.KEY with TABLE one of "
+                f"{', '.join(_TABLES)}"
             )
+            if errors is None:
+                raise ScenarioError(msg)
+            errors.add(msg)
+            continue
         if table == "path" and name == "kind" and value != data.get("path", {}).get("kind"):
             data["path"] = {k: v for k, v in data.get("path", {}).items() if k in _COMMON_PATH_KEYS}
         data.setdefault(table, {})[name] = value
@@ -526,7 +590,10 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
     return out
 
 
-def _build(name: str, data: dict, source: str) -> Scenario:
+def _build(name: str, data: dict, source: str, errors: _Errors | None = None) -> Scenario:
+    """The scenario of merged TOML ``data``; raises one :class:`ScenarioError` naming every
+    bad key and value (the checks across values run once every value passes its own)."""
+    errors = errors if errors is not None else _Errors(source)
     tables = {}
     for table, cls in _TABLES.items():
         body = dict(data.get(table, {}))
@@ -539,36 +606,51 @@ def _build(name: str, data: dict, source: str) -> Scenario:
             if not isinstance(kind, str) or kind not in PATHS:
                 names = list(PATHS.names())
                 hint = did_you_mean(kind, names) if isinstance(kind, str) else ""
-                raise ScenarioError(
+                errors.add(
                     f"{source}: path.kind must be one of {', '.join(names)}{hint}, got {kind!r}"
                 )
+                continue
             # a registered path kind reads whichever PathSpec fields it documents
             allowed = _PATH_KEYS.get(kind, set(fields)) | _COMMON_PATH_KEYS
             for key in body:
                 if key not in allowed and key in fields:
-                    raise ScenarioError(f"{source}: unknown key path.{key} for kind {kind!r}")
+                    errors.add(f"{source}: unknown key path.{key} for kind {kind!r}")
             for key in _PATH_KEYS.get(kind, ()):
                 if key not in body:
-                    raise ScenarioError(f"{source}: missing value path.{key}")
+                    errors.add(f"{source}: missing value path.{key}")
         values = {}
         for key, value in body.items():
             if key not in fields:
-                raise ScenarioError(f"{source}: unknown key {table}.{key}")
-            values[key] = _check(source, f"{table}.{key}", fields[key].metadata["rule"], value)
+                hint = did_you_mean(key, list(fields))
+                errors.add(f"{source}: unknown key {table}.{key}{hint}")
+                continue
+            rule = fields[key].metadata["rule"]
+            checked = errors.check(_check, source, f"{table}.{key}", rule, value)
+            if checked is not None:
+                values[key] = checked
         for key, f in fields.items():
-            if key not in values and f.default is MISSING:
-                raise ScenarioError(f"{source}: missing value {table}.{key}")
-        tables[table] = cls(**values)
+            if key not in body and f.default is MISSING:
+                errors.add(f"{source}: missing value {table}.{key}")
+        if not errors.items:
+            tables[table] = cls(**values)
+    errors.raise_any()
     sc = Scenario(name=name, **tables)
     _validate(sc, source)
     return sc
 
 
 def _validate(sc: Scenario, source: str) -> None:
-    """The checks that involve more than one value."""
+    """The checks that involve more than one value; every one that fails is reported."""
+    errors = _Errors(source)
+    try:
+        _cross_checks(sc, source, errors)
+    finally:
+        errors.raise_any()
 
+
+def _cross_checks(sc: Scenario, source: str, errors: _Errors) -> None:
     def fail(msg: str):
-        raise ScenarioError(f"{source}: {msg}")
+        errors.add(f"{source}: {msg}")
 
     sim, gov, b, dist = sc.simulation, sc.governor, sc.bounds, sc.disturbance
     if sim.dt > sim.duration:
@@ -687,9 +769,11 @@ def load_scenario(
     """
     ref = os.fspath(name_or_file)
     path = _resolve(ref) if not isinstance(name_or_file, Path) else name_or_file
-    data = _merged(path)
     source = str(path)
+    errors = _Errors(source)
+    data = _merged(path, errors=errors)
     if overrides:
-        apply_overrides(data, overrides, source + " (--set)")
+        apply_overrides(data, overrides, source + " (--set)", errors)
         source += " (with --set)"
-    return _build(path.stem if path.suffix == ".toml" else ref, data, source)
+        errors.source = source
+    return _build(path.stem if path.suffix == ".toml" else ref, data, source, errors)
