@@ -1,9 +1,12 @@
 """Timing and accuracy of every solver on the seeded instance set of :mod:`solvers.instances`.
 
 For each solver and instance the solve is repeated and the fastest repetition kept (the least
-disturbed by a shared machine). Time is the solver's own ``build_time_s + solve_time_s``: from a
-validated :class:`~solvers.problem.Problem` to the answer, excluding the common post-processing
-(objective and violation). ``call_us`` is the wall time of the whole ``solve()`` call.
+disturbed by a shared machine). Time (``time_us``) is measured from outside: the wall time of
+the back-end's ``solve()`` call (:attr:`~solvers.problem.Solution.wall_time_s`,
+``time.perf_counter_ns`` around it), from a validated :class:`~solvers.problem.Problem` to the
+answer, excluding the project's check. ``reported_us`` is the solver's own ``build_time_s +
+solve_time_s``, shown beside it and never trusted alone (a plugin may report 0);
+``call_us`` is the wall time of the whole checked call, the check included.
 """
 
 from __future__ import annotations
@@ -42,8 +45,9 @@ def run_benchmark(
     -------
     pandas.DataFrame
         Columns ``solver, case, instance, status, rel_gap, rel_violation, feasible,
-        iterations, time_us, call_us``: the check's relative gap and violation (where the
-        status is optimal), and whether the oracle finds the instance feasible.
+        iterations, time_us, reported_us, call_us`` (module docstring): the check's relative
+        gap and violation (where the status is optimal), and whether the oracle finds the
+        instance feasible.
     """
     instances = instance_set(n_per_case, seed)
     labels = list(solvers) if solvers is not None else available_solvers()
@@ -61,12 +65,13 @@ def run_benchmark(
         for k, (case, p) in enumerate(instances):
             if keep is not None and k % n_per_case >= keep:
                 continue
-            best, best_call, sol = np.inf, np.inf, None
+            best, best_reported, best_call, sol = np.inf, np.inf, np.inf, None
             for _ in range(1 if keep else repeat):
-                t0 = time.perf_counter()
+                t0 = time.perf_counter_ns()
                 sol = solver.solve(p)
-                best_call = min(best_call, time.perf_counter() - t0)
-                best = min(best, sol.build_time_s + sol.solve_time_s)
+                best_call = min(best_call, (time.perf_counter_ns() - t0) * 1e-9)
+                best = min(best, sol.wall_time_s)
+                best_reported = min(best_reported, sol.build_time_s + sol.solve_time_s)
             ref = reference[k]
             ok = sol.status is Status.OPTIMAL
             rows.append(
@@ -80,6 +85,7 @@ def run_benchmark(
                     ref.ok,
                     sol.iterations,
                     best * 1e6,
+                    best_reported * 1e6,
                     best_call * 1e6,
                 )
             )
@@ -95,6 +101,7 @@ def run_benchmark(
             "feasible",
             "iterations",
             "time_us",
+            "reported_us",
             "call_us",
         ],
     )
@@ -102,6 +109,9 @@ def run_benchmark(
 
 def summarise(results: pd.DataFrame) -> pd.DataFrame:
     """One row per solver: timing percentiles, accuracy, status correctness, ratios.
+
+    ``median_us``, ``p95_us``, ``max_us`` are of the external time ``time_us``;
+    ``reported_median_us`` is the median of the solver's own figure, beside it.
 
     ``x_pnn`` and ``x_cvxpy_clarabel`` are the median time of the PNN (of cvxpy-clarabel)
     over this solver's, measured in the same run: above 1 this solver is faster.
@@ -121,6 +131,7 @@ def summarise(results: pd.DataFrame) -> pd.DataFrame:
                 "median_us": g["time_us"].median(),
                 "p95_us": g["time_us"].quantile(0.95),
                 "max_us": g["time_us"].max(),
+                "reported_median_us": g["reported_us"].median(),
                 "call_median_us": g["call_us"].median(),
                 "iterations_median": g["iterations"].median(),
                 "optimal_rate": (f["status"] == "optimal").mean() if len(f) else np.nan,

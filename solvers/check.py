@@ -191,7 +191,8 @@ def _malformed(sol, name: str) -> str | None:
 def verdict(problem: Problem, sol: Solution, name: str | None = None) -> Solution:
     """The project's status for ``sol``, with the measured figures filled in.
 
-    ``sol.status`` is taken as the back-end's claim (kept in ``raw_status``); ``objective``,
+    ``sol.status`` is taken as the back-end's claim (kept in ``raw_status``; where the check
+    changes it, the claimed status is kept in ``extras["claimed_status"]``); ``objective``,
     ``max_violation``, ``rel_violation`` and ``rel_gap`` are computed here the same way for every
     solver. A record of the wrong type or shape (a rho of three numbers, a string y, an unknown
     status) becomes an ``error`` that names the solver (``name``, else ``sol.solver``) and the
@@ -213,6 +214,7 @@ def verdict(problem: Problem, sol: Solution, name: str | None = None) -> Solutio
     finite = bool(np.all(np.isfinite(rho)))
     nan2 = np.array([math.nan, math.nan])
     fields = dict(raw_status=claim)
+    changed = dict(raw_status=claim, extras={**sol.extras, "claimed_status": raw.value})
     if reason is not None:  # the problem has no feasible point: only "infeasible" is right
         if raw is Status.INFEASIBLE or raw is Status.OPTIMAL:
             msg = reason if raw is Status.INFEASIBLE else f"solver said optimal; {reason}"
@@ -224,7 +226,7 @@ def verdict(problem: Problem, sol: Solution, name: str | None = None) -> Solutio
                 objective=math.nan,
                 max_violation=math.nan,
                 message=msg,
-                **fields,
+                **(fields if raw is Status.INFEASIBLE else changed),
             )
         return dataclasses.replace(sol, rho=rho, **fields)
     if raw is Status.INFEASIBLE:
@@ -236,7 +238,7 @@ def verdict(problem: Problem, sol: Solution, name: str | None = None) -> Solutio
             message=f"solver said infeasible, but the problem is feasible ({sol.message})"
             if sol.message
             else "solver said infeasible, but the problem is feasible",
-            **fields,
+            **changed,
         )
     if not finite:
         status = Status.INACCURATE if raw is Status.OPTIMAL else raw
@@ -249,7 +251,7 @@ def verdict(problem: Problem, sol: Solution, name: str | None = None) -> Solutio
             rel_violation=math.inf,
             rel_gap=math.inf,
             message=_join(sol.message, "no finite point"),
-            **fields,
+            **(changed if status is not raw else fields),
         )
     d = problem.packed
     _, _, y_ref, code, _ = exact_kernel(d)
@@ -273,7 +275,7 @@ def verdict(problem: Problem, sol: Solution, name: str | None = None) -> Solutio
         rel_violation=viol,
         rel_gap=gap,
         message=message,
-        **fields,
+        **(changed if status is not raw else fields),
     )
 
 

@@ -329,7 +329,12 @@ class Solution:
         Iterations of the method (Euler steps for the PNN, interior-point iterations, ...).
     build_time_s, solve_time_s : float
         Time to turn the problem into the solver's data, and time in the solver proper
-        (``time.perf_counter``).
+        (``time.perf_counter``), as the solver itself reports them (a plugin may leave 0).
+    wall_time_s : float
+        The wall time of the back-end's ``solve()`` call measured around it by the toolkit
+        (:class:`solvers.registry.CheckedSolver`, ``time.perf_counter_ns``), the project's
+        check excluded: the time every table reports first, the solver's own figures beside
+        it. NaN on a Solution no wrapper timed.
     objective : float
         J(rho) evaluated by :meth:`Problem.objective` (the same formula for every solver).
     max_violation : float
@@ -363,6 +368,7 @@ class Solution:
     raw_status: str = ""
     rel_violation: float = math.nan
     rel_gap: float = math.nan
+    wall_time_s: float = math.nan
 
     @property
     def u_o(self) -> float:

@@ -271,29 +271,37 @@ class CheckedSolver:
         return box["out"]
 
     def solve(self, problem: Problem, warm_start=None, **kwargs) -> Solution:
-        """The inner solver's answer, checked; an exception becomes an ``error`` Solution."""
-        t0 = time.perf_counter()
+        """The inner solver's answer, checked; an exception becomes an ``error`` Solution.
+
+        ``wall_time_s`` of the answer is the inner call's wall time, measured here.
+        """
+        t0 = time.perf_counter_ns()
         try:
             sol = self._call_timed(problem, warm_start, kwargs)
         except SolveTimeout:
+            wall = (time.perf_counter_ns() - t0) * 1e-9
             out = failed(
                 self.name,
                 Status.ERROR,
                 f"{self.name} exceeded its time limit of {self.solve_timeout:g} s per solve",
-                solve_time_s=time.perf_counter() - t0,
+                solve_time_s=wall,
             )
-            out.raw_status = "timeout"
+            out.raw_status, out.wall_time_s = "timeout", wall
             return out
         except Exception as exc:  # a back-end's failure is a result, not a crash of the caller
+            wall = (time.perf_counter_ns() - t0) * 1e-9
             out = failed(
                 self.name,
                 Status.ERROR,
                 f"{self.name} raised {type(exc).__name__}: {exc}",
-                solve_time_s=time.perf_counter() - t0,
+                solve_time_s=wall,
             )
-            out.extras["exception"] = repr(exc)
+            out.extras["exception"], out.wall_time_s = repr(exc), wall
             return out
-        return verdict(problem, sol, self.name)
+        wall = (time.perf_counter_ns() - t0) * 1e-9
+        out = verdict(problem, sol, self.name)  # a new Solution: setting its field is safe
+        out.wall_time_s = wall
+        return out
 
 
 def make_solver(

@@ -351,6 +351,8 @@ class Judged:
     crashes: int
     seconds: float
     raw_status: list[str] = field(default_factory=list)  # the back-end's own word
+    # the status the solver claimed before the check (Solution.extras["claimed_status"])
+    claimed: list[str] = field(default_factory=list)
 
 
 def judge(
@@ -370,7 +372,7 @@ def judge(
     """
     n = len(problems)
     ru, rq, yc = (np.full(n, np.nan) for _ in range(3))
-    status, raw, crashes = [], [], 0
+    status, raw, claimed, crashes = [], [], [], 0
     t0 = time.perf_counter()
     items = progress(range(n)) if progress is not None else range(n)
     for i in items:
@@ -380,11 +382,13 @@ def judge(
             crashes += 1
             status.append("crash")
             raw.append("crash")
+            claimed.append("crash")
             continue
         if "exception" in s.extras:
             crashes += 1
         status.append(s.status.value)
         raw.append(s.raw_status or s.status.value)
+        claimed.append(str(s.extras.get("claimed_status", s.status.value)))
         ru[i], rq[i] = s.rho[0], s.rho[1]
         yc[i] = s.y if s.y is not None else np.nan
     seconds = time.perf_counter() - t0
@@ -408,7 +412,7 @@ def judge(
         else:
             v = "other"  # an infeasible problem answered error/inaccurate: not detected, not wrong
         verdicts.append(v)
-    return Judged(name, status, verdicts, viol, gap, crashes, seconds, raw)
+    return Judged(name, status, verdicts, viol, gap, crashes, seconds, raw, claimed)
 
 
 # Columns of the default verify table: every status count, every verdict count, the targets.
@@ -420,6 +424,7 @@ DEFAULT_COLUMNS = (
     "inaccurate",
     "max_iterations",
     "error",
+    "downgraded",
     "wrong_optimal",
     "false_infeasible",
     "unsolved_feasible",
@@ -428,6 +433,7 @@ DEFAULT_COLUMNS = (
     "crashes",
     "borderline",
     "near_tol",
+    "other_status",
     "max_rel_gap",
     "us_per_solve",
     "target",
@@ -447,6 +453,7 @@ def summary_table(
         v = pd.Series(r.verdict, dtype=object)
         st = pd.Series(r.status, dtype=object)
         raw = pd.Series(r.raw_status or r.status, dtype=object)
+        claimed = pd.Series(r.claimed or r.status, dtype=object)
         opt = (st == "optimal").to_numpy()
         good = opt & (v.isin(["ok", "near_tol"])).to_numpy()
         cats = (
@@ -463,6 +470,8 @@ def summary_table(
             "solver": r.solver,
             "instances": len(st),
             **{s.value: int((st == s.value).sum()) for s in Status},
+            # the solver said optimal and the check refused it (inaccurate, infeasible, error)
+            "downgraded": int(((claimed == "optimal") & (st != "optimal")).sum()),
             "wrong_optimal": int((v == "wrong_optimal").sum()),
             "false_infeasible": int((v == "false_infeasible").sum()),
             "unsolved_feasible": int(unsolved.sum()),

@@ -443,6 +443,25 @@ def _check_solvers(names) -> None:
         make_solver(n)
 
 
+def _compile_first() -> None:
+    """Compile the closed loop now if numba's cache lacks it, saying so (first run only).
+
+    Before any progress bar (none sits at 0 % while numba works), and in this process before
+    a Dask cluster starts (its workers then load the cache instead of compiling at once).
+    """
+    from study.sim.warmup import compile_loop, expected_compile_s, loop_cached
+
+    if loop_cached():
+        return
+    print(
+        f"compiling the closed loop (first run only, about {expected_compile_s():.0f} s)...",
+        file=sys.stderr,
+        flush=True,
+    )
+    took = compile_loop()
+    print(f"compiled in {took:.0f} s; later runs load it", file=sys.stderr, flush=True)
+
+
 def _json_text(obj) -> str:
     from study.sim.metrics import jsonable
 
@@ -489,6 +508,7 @@ def _cmd_simulate(args) -> int:
         ("timeseries.csv", "summary.json", "scenario.toml"),
         scenario_files(args.scenario),
     )
+    _compile_first()
     from study.sim.metrics import summarise_run
     from study.sim.simulate import simulate
 
@@ -533,10 +553,55 @@ def check_controllers(names, sc) -> None:
             check(sc)
 
 
+def _stage_progress(command: str):
+    """A callback ``(stage, done, total)``: a tqdm bar per stage when stderr is a terminal,
+    else one line as each stage ends (with its time)."""
+    import time
+
+    tty = sys.stderr.isatty()
+    state: dict = {}
+
+    def update(stage: str, done: int, total: int) -> None:
+        if state.get("stage") != stage:
+            if "bar" in state:
+                state.pop("bar").close()
+            state.update(stage=stage, t0=time.perf_counter())
+            if tty:
+                from tqdm import tqdm
+
+                state["bar"] = tqdm(total=total, desc=f"{command}: {stage}", unit="cell")
+        if "bar" in state:
+            state["bar"].update(done - state["bar"].n)
+        if done >= total and "stage" in state:
+            if "bar" in state:
+                state.pop("bar").close()
+            else:
+                took = time.perf_counter() - state["t0"]
+                print(
+                    f"{command}: {stage}: {total} cells done in {took:.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            state.pop("stage")
+
+    return update
+
+
 def _bar(desc: str):
-    """A tqdm progress callback ``(done, total)`` when stderr is a terminal, else None."""
+    """A progress callback ``(done, total)``: a tqdm bar when stderr is a terminal, else one
+    line as the run starts and one as it ends."""
     if not sys.stderr.isatty():
-        return None
+        import time
+
+        t0 = time.perf_counter()
+
+        def line(done: int, total: int) -> None:
+            if done >= total:
+                took = time.perf_counter() - t0
+                print(f"{desc}: {total} steps in {took:.1f} s", file=sys.stderr, flush=True)
+
+        print(f"{desc}: running ...", file=sys.stderr, flush=True)
+        return line
     from tqdm import tqdm
 
     state: dict = {}
@@ -568,6 +633,7 @@ def _cmd_analyse(args) -> int:
     )
     from study.report.progress import Progress
 
+    _compile_first()
     prog = Progress("analyse" + (" --quick" if args.quick else ""), STAGES)
     state: dict = {}
 
@@ -604,6 +670,7 @@ def _cmd_compare(args) -> int:
     if "exact" not in solvers:
         solvers = ["exact", *solvers]
     claim_folder(args.out, "compare", ("results.csv", "inloop.csv", "eps.csv", "summary.md"))
+    _compile_first()
 
     def say(unit: str) -> None:
         print(f"compare: {unit}", file=sys.stderr, flush=True)
@@ -639,16 +706,27 @@ def _cmd_bench(args) -> int:
                     "solver",
                     "median_us",
                     "p95_us",
+                    "reported_median_us",
                     "x_pnn",
                     "x_cvxpy_clarabel",
                     "max_rel_gap",
                     "optimal_rate",
                     "infeasible_detected",
                 ]
-            ],
+            ].rename(
+                columns={
+                    "median_us": "external p50 µs",
+                    "p95_us": "external p95 µs",
+                    "reported_median_us": "solver-reported p50 µs",
+                }
+            ),
             max_width=width,
             full="--wide or --json",
         )
+    )
+    print(
+        "external: the wall time of each solve call measured around it (the check excluded); "
+        "solver-reported: the solver's own build + solve time, never trusted alone"
     )
     _print_key(table["solver"])
     loop = None
@@ -656,6 +734,7 @@ def _cmd_bench(args) -> int:
         from study.experiments.harness import closed_loop_benchmark
         from study.model.scenario import load_scenario
 
+        _compile_first()
         sc = load_scenario("paper")
         mpc = None
         if not args.no_mpc:
@@ -758,7 +837,12 @@ def _cmd_verify(args) -> int:
     print(f"auv-study verify: {r.instances} problems, seed {r.seed}")
     # every status count and every target's count, whatever the terminal's width
     cols = list(r.table.columns) if args.wide else list(DEFAULT_COLUMNS)
-    print(markdown_table(r.table[cols]))
+    print(markdown_table(r.table[cols].rename(columns={"us_per_solve": "external µs per solve"})))
+    print(
+        "downgraded: answers the solver called optimal that the project's check refused "
+        "(inaccurate, infeasible or error); external µs per solve: wall time around each call, "
+        "the check included"
+    )
     _print_key(r.table["solver"])
     print("\n" + targets_line(r.table))
     if args.json is not None:
@@ -793,6 +877,7 @@ def _cmd_campaign(args) -> int:
 
     spec = load_spec(args.spec, runs=args.runs, say=say)
     check_folder(args.out, spec, args.keep_logs)  # before any work; run_campaign checks again
+    _compile_first()
     result = run_campaign(
         spec,
         args.out,
@@ -838,6 +923,7 @@ def _cmd_claims(args) -> int:
             _out_file(args.out / name, inputs)
     if args.json is not None:
         _out_file(args.json, inputs)
+    _compile_first()
 
     def say(line: str) -> None:
         print(f"claims: {line}", file=sys.stderr, flush=True)
@@ -878,6 +964,7 @@ def _cmd_sensitivity(args) -> int:
     sc = _scenario(args.scenario, args.set)
     names = ("sensitivity.csv", "flips.csv", "c5.csv", "summary.md", "sensitivity.json")
     claim_folder(args.out, "sensitivity", names, scenario_files(args.scenario))
+    _compile_first()
     from study.experiments.sensitivity import run_sensitivity
 
     result = run_sensitivity(
@@ -886,6 +973,7 @@ def _cmd_sensitivity(args) -> int:
         workers=args.workers,
         seeds=args.seeds,
         say=lambda line: print(f"sensitivity: {line}", file=sys.stderr, flush=True),
+        progress=_stage_progress("sensitivity"),
     )
     from study.report.sensitivity import write_sensitivity
 
@@ -900,6 +988,7 @@ def _cmd_testset(args) -> int:
         from study.files import claim_folder
 
         claim_folder(args.out, "testset export", ("instances.csv", "README.md", "manifest.json"))
+        _compile_first()
         from study.report.testset import render_export, write_testset
 
         exported = testset.export(quick=args.quick)
@@ -930,6 +1019,7 @@ def _cmd_report(args) -> int:
     from study.report.build import MARKER, build_report
 
     folder_target(args.out, MARKER)  # refuse a folder we did not write, before any work
+    _compile_first()
     try:
         path = build_report(
             args.out, quick=args.quick, overrides=sets, controllers=args.controllers

@@ -113,6 +113,7 @@ RESULT_DTYPES = {
     "iterations": "int64",
     "build_time_s": "float64",
     "solve_time_s": "float64",
+    "wall_time_s": "float64",
 }
 
 
@@ -135,7 +136,9 @@ def offline(sc_name: str, fields: np.ndarray, solver: str, stride: int) -> pd.Da
         ``raw_status`` (the back-end's), ``status_right``
         (:func:`~study.experiments.scoring.status_right` against the exact oracle),
         ``success`` (:func:`~study.experiments.scoring.succeeded` at the profile's tolerance),
-        ``rel_gap``, ``rel_violation``, ``iterations``, ``build_time_s``, ``solve_time_s``.
+        ``rel_gap``, ``rel_violation``, ``iterations``, ``build_time_s``, ``solve_time_s`` (as
+        the solver reports them) and ``wall_time_s`` (the solve call's wall time measured
+        around it, :attr:`solvers.Solution.wall_time_s`: the time the tables report first).
     """
     exact = make_solver("exact")
     picks = [k for k in range(stride, len(fields), stride) if np.all(np.isfinite(fields[k]))]
@@ -175,6 +178,7 @@ def offline(sc_name: str, fields: np.ndarray, solver: str, stride: int) -> pd.Da
                         sol.iterations,
                         sol.build_time_s,
                         sol.solve_time_s,
+                        sol.wall_time_s,
                     )
                 )
     return pd.DataFrame(rows, columns=list(RESULT_DTYPES)).astype(RESULT_DTYPES)
@@ -338,13 +342,17 @@ def offline_table(results: pd.DataFrame) -> pd.DataFrame:
     pandas.DataFrame
         ``solver``, ``profile``, ``mode``, ``instances``, ``success_rate`` (share of
         ``success``), ``status_right`` (share), ``rel_gap_max``, ``rel_violation_max``,
-        ``iterations_median``, ``build_median_us``, ``solve_median_us``, ``time_p50_us``,
-        ``time_p95_us``, ``time_p99_us``, ``time_max_us`` (build + solve) and ``time_sgm_us``
-        (shifted geometric mean, failures charged :data:`TIME_LIMIT_S`).
+        ``iterations_median``, ``build_median_us``, ``solve_median_us``, ``reported_p50_us``
+        (the solver's own build + solve time), ``time_p50_us``, ``time_p95_us``,
+        ``time_p99_us``, ``time_max_us`` (the external wall time of the call, ``wall_time_s``;
+        the solver's own figure where a row has none) and ``time_sgm_us`` (shifted geometric
+        mean of it, failures charged :data:`TIME_LIMIT_S`).
     """
     rows = []
     for (solver, profile, mode), g in results.groupby(["solver", "profile", "mode"], sort=False):
-        t = (g["build_time_s"] + g["solve_time_s"]).to_numpy() * 1e6
+        reported = (g["build_time_s"] + g["solve_time_s"]).to_numpy() * 1e6
+        wall = g["wall_time_s"].to_numpy() * 1e6 if "wall_time_s" in g else reported + np.nan
+        t = np.where(np.isfinite(wall), wall, reported)
         charged = np.where(g["success"].to_numpy(), t, TIME_LIMIT_S * 1e6)
         rows.append(
             {
@@ -359,6 +367,7 @@ def offline_table(results: pd.DataFrame) -> pd.DataFrame:
                 "iterations_median": g["iterations"].median(),
                 "build_median_us": g["build_time_s"].median() * 1e6,
                 "solve_median_us": g["solve_time_s"].median() * 1e6,
+                "reported_p50_us": float(np.median(reported)),
                 "time_p50_us": np.percentile(t, 50),
                 "time_p95_us": np.percentile(t, 95),
                 "time_p99_us": np.percentile(t, 99),

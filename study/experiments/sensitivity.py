@@ -332,6 +332,17 @@ def _local_client(workers: int | None):
         yield client
 
 
+def _gather(futs: list, stage: str, progress: Callable[[str, int, int], None] | None) -> list:
+    """The futures' results in their order; ``progress(stage, done, total)`` as each ends."""
+    if progress is not None:
+        from dask.distributed import as_completed
+
+        progress(stage, 0, len(futs))
+        for k, _ in enumerate(as_completed(futs), 1):
+            progress(stage, k, len(futs))
+    return [f.result() for f in futs]
+
+
 def _verdicts(counts: dict) -> dict[str, str]:
     return {cid: cell_verdict(*c) for cid, c in counts.items() if cid != "errors"}
 
@@ -400,9 +411,14 @@ def run_sensitivity(
     seeds: int = DEFAULT_SEEDS,
     say: Callable[[str], None] | None = None,
     grid_points: int = DEFAULT_GRID_POINTS,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> Sensitivity:
     """Evaluate every factor's grid (``grid_points`` evenly over its range, and the
-    scenario's value), then bisect every flip, on a Dask LocalCluster."""
+    scenario's value), then bisect every flip, on a Dask LocalCluster.
+
+    ``say`` gets one line as each stage starts; ``progress(stage, cells_done, cells)`` is
+    called as each cell of a stage (``grid``, ``bisection 1``, ..., ``C5 map``) finishes.
+    """
     if grid_points < 2:
         raise ValueError("grid_points must be >= 2")
     if quick:
@@ -410,17 +426,22 @@ def run_sensitivity(
     seed_list = [sc.disturbance.seed + i for i in range(seeds)]
     rows: list[dict] = []
     cells = 0
+    if say:
+        say(f"starting a Dask cluster of {workers or min(os.cpu_count() or 1, 4)} workers")
     with _local_client(workers) as client:
         scattered = client.scatter(sc, broadcast=True)
+        stage = {"name": "grid", "round": 0}
 
         def run(points: list[tuple[Factor, Any]]) -> list[dict]:
             futs = [
                 client.submit(evaluate_cell, scattered, f.overrides(sc, v), seed_list, pure=False)
                 for f, v in points
             ]
-            return [fut.result() for fut in futs]
+            return _gather(futs, stage["name"], progress)
 
         def run_rows(points: list[tuple[Factor, Any]]) -> tuple[list[dict], list[dict]]:
+            stage["round"] += 1
+            stage["name"] = f"bisection {stage['round']}"
             res = run(points)
             out_rows = [r for (f, v), c in zip(points, res, strict=True)
                         for r in _rows(f, v, False, "bisection", c)]  # fmt: skip
@@ -446,7 +467,7 @@ def run_sensitivity(
         if not quick:
             if say:
                 say(f"C5 map: {len(c5_plan(sc))} cells x {seeds} seeds")
-            c5 = run_c5_map(sc, seeds, client=client)
+            c5 = run_c5_map(sc, seeds, client=client, progress=progress)
     flips = []
     for f, cid, xa, xb, va, vb in brackets:
         own = _own_value(sc, f)
@@ -527,15 +548,22 @@ class C5Map:
     table: pd.DataFrame
 
 
-def run_c5_map(sc: Scenario, seeds: int = 10, workers: int | None = None, client=None) -> C5Map:
-    """Evaluate :func:`c5_plan` over ``seeds`` seeds each (on ``client`` or a new cluster)."""
+def run_c5_map(
+    sc: Scenario,
+    seeds: int = 10,
+    workers: int | None = None,
+    client=None,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> C5Map:
+    """Evaluate :func:`c5_plan` over ``seeds`` seeds each (on ``client`` or a new cluster);
+    ``progress("C5 map", cells_done, cells)`` as each cell finishes."""
     plan = c5_plan(sc)
     seed_list = [sc.disturbance.seed + i for i in range(seeds)]
 
     def go(cl) -> list[dict]:
         scattered = cl.scatter(sc, broadcast=True)
         futs = [cl.submit(evaluate_cell, scattered, o, seed_list, pure=False) for _, o in plan]
-        return [f.result() for f in futs]
+        return _gather(futs, "C5 map", progress)
 
     if client is not None:
         results = go(client)

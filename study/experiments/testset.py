@@ -91,9 +91,11 @@ class TestsetRun:
         One row per (solver, profile, mode): ``solver``, ``profile``, ``mode`` (``cold``, or
         ``warm`` from the previous instance's reference answer), ``instances``,
         ``success_rate`` (share of solves that :func:`~study.experiments.scoring.succeeded` at
-        the profile's tolerance), ``sgm_us`` (shifted geometric mean of build + solve time,
+        the profile's tolerance), ``sgm_us`` (shifted geometric mean of the external time,
         failures charged :data:`~study.experiments.scoring.TIME_LIMIT_S`), ``p50_us``,
-        ``p95_us``, ``p99_us``, ``max_us``, ``build_p50_us``, ``solve_p50_us``.
+        ``p95_us``, ``p99_us``, ``max_us`` (the external wall time of each solve call,
+        :attr:`solvers.Solution.wall_time_s`), ``reported_p50_us`` (the solver's own build +
+        solve time, shown beside it, never alone), ``build_p50_us``, ``solve_p50_us``.
     """
 
     __test__ = False  # not a pytest class, whatever its name
@@ -167,7 +169,7 @@ def run(folder: Path, solvers: list[str]) -> TestsetRun:
             for p in problems[:3]:
                 s.solve(p)
             for mode in ("cold", "warm") if name in _WARM else ("cold",):
-                ok, t_build, t_solve = [], [], []
+                ok, t_build, t_solve, t_wall = [], [], [], []
                 for i, p in enumerate(problems):
                     warm = None
                     if mode == "warm" and i > 0 and src[i] == src[i - 1] and refs[i - 1].ok:
@@ -176,8 +178,10 @@ def run(folder: Path, solvers: list[str]) -> TestsetRun:
                     ok.append(succeeded(sol, tol))
                     t_build.append(sol.build_time_s)
                     t_solve.append(sol.solve_time_s)
+                    t_wall.append(sol.wall_time_s)
                 ok_a = np.array(ok)
-                t = (np.array(t_build) + np.array(t_solve)) * 1e6
+                reported = (np.array(t_build) + np.array(t_solve)) * 1e6
+                t = np.array(t_wall) * 1e6
                 charged = np.where(ok_a, t, TIME_LIMIT_S * 1e6)
                 rows.append(
                     {
@@ -191,6 +195,7 @@ def run(folder: Path, solvers: list[str]) -> TestsetRun:
                         "p95_us": float(np.percentile(t, 95)),
                         "p99_us": float(np.percentile(t, 99)),
                         "max_us": float(t.max()),
+                        "reported_p50_us": float(np.percentile(reported, 50)),
                         "build_p50_us": float(np.median(t_build) * 1e6),
                         "solve_p50_us": float(np.median(t_solve) * 1e6),
                     }

@@ -790,7 +790,7 @@ def _first_screen(d: ReportData) -> list[str]:
         rows.append(
             {
                 "method": r.method,
-                "solve p50 (us)": sol,
+                "solve p50 (µs)": sol,
                 "loop p50 (us)": r.p50_us,
                 "loop p99 (us)": r.p99_us,
                 "time / PNN's": (sol / solve_pnn) if sol is not None else r.p50_us / pnn.p50_us,
@@ -824,7 +824,8 @@ def _first_screen(d: ReportData) -> list[str]:
         f"{fmt(pnn.max_rel_gap)} of the certified optimum: "
         + ", ".join(comparisons)
         + _paper_network(h, solve_us("pnn-paper"))
-        + "; solve times are the solvers' own on the same instances, loop times every "
+        + "; solve times are each solver's call timed from outside (its own figure is in "
+        "the test set's table) on the same instances, loop times every "
         f"method's whole period measured the same way in one run on {tw['cpu']} "
         f"({tw['cores']} cores, load {fmt(tw['load_before'])} -> {fmt(tw['load_after'])}"
         f"{'' if reliable else ': timing verdicts unreliable'}). " + _claims_sentence(d),
@@ -1171,8 +1172,9 @@ def _section_solvers(d: ReportData) -> list[str]:
         "",
         "### Benchmark on a seeded instance set",
         "",
-        "Median time of each solver's own build and solve over 600 instances (100 per "
-        "active-set case, infeasible and badly scaled ones included); x_pnn is the "
+        "Median wall time of each solver's call, measured around it (the project's check "
+        "excluded), over 600 instances (100 per active-set case, infeasible and badly "
+        "scaled ones included), the solver's own reported median beside it; x_pnn is the "
         "PNN's median over this solver's, from the same run."
         + "".join(f" {k}." for k in [solver_key(b["solver"])] if k),
         "",
@@ -1182,12 +1184,19 @@ def _section_solvers(d: ReportData) -> list[str]:
                     "solver",
                     "median_us",
                     "p95_us",
+                    "reported_median_us",
                     "x_pnn",
                     "max_rel_gap",
                     "optimal_rate",
                     "infeasible_detected",
                 ]
-            ]
+            ].rename(
+                columns={
+                    "median_us": "external p50 µs",
+                    "p95_us": "external p95 µs",
+                    "reported_median_us": "solver-reported p50 µs",
+                }
+            )
         ),
         "",
         "([solver_benchmark.csv](solver_benchmark.csv))",

@@ -21,6 +21,15 @@ from study.report.tables import fmt, markdown_table
 
 __all__ = ["inloop_summary", "render_comparison", "render_summary", "write_comparison"]
 
+# printed names of the timing columns: the external wall time first, the solver's own beside it
+TIME_LABELS = {
+    "time_p50_us": "external p50 µs",
+    "time_p99_us": "external p99 µs",
+    "time_sgm_us": "external sgm µs",
+    "reported_p50_us": "solver-reported p50 µs",
+}
+_LOOP_LABELS = {"time_p50_us": "in-loop p50 µs", "time_p99_us": "in-loop p99 µs"}
+
 
 def inloop_summary(loop: pd.DataFrame) -> pd.DataFrame:
     """Per solver over scenarios: largest deviation, median p50, largest p99, fits everywhere."""
@@ -73,9 +82,10 @@ def render_summary(
             "rel_gap_max",
             "time_p50_us",
             "time_p99_us",
+            "reported_p50_us",
             "time_sgm_us",
         ]
-    ]
+    ].rename(columns=TIME_LABELS)
     loop_sum = inloop_summary(loop)
     unreliable = not bool(loop["timing_reliable"].all()) if len(loop) else False
     n_sc = results["scenario"].nunique()
@@ -91,8 +101,10 @@ def render_summary(
         "",
         f"{SUCCESS_DEFINITION}; "
         "status_right: optimal on a feasible instance or infeasible on an infeasible one; "
-        f"time_sgm_us: shifted geometric mean (shift {SGM_SHIFT_US:g} us), failures charged "
-        f"{TIME_LIMIT_S * 1e3:g} ms.",
+        "external: the wall time of each solve call measured around it (the project's check "
+        "excluded); solver-reported: the solver's own build + solve time, never trusted alone; "
+        f"external sgm µs: shifted geometric mean (shift {SGM_SHIFT_US:g} µs), failures "
+        f"charged {TIME_LIMIT_S * 1e3:g} ms.",
         "",
         f"{h}# Offline, every profile and mode",
         markdown_table(
@@ -104,16 +116,19 @@ def render_summary(
                     "success_rate",
                     "status_right",
                     "time_p50_us",
+                    "reported_p50_us",
                     "time_sgm_us",
                 ]
-            ],
+            ].rename(columns=TIME_LABELS),
             max_width=width,
             full="results.csv",
         ),
         "",
         f"{h}# In the loop: same trajectory, fits the period (over scenarios)",
         markdown_table(
-            loop_sum.drop(columns=["timing_reliable"]), max_width=width, full="inloop.csv"
+            loop_sum.drop(columns=["timing_reliable"]).rename(columns=_LOOP_LABELS),
+            max_width=width,
+            full="inloop.csv",
         ),
         "",
     ]

@@ -69,9 +69,11 @@ def render_run(r: TestsetRun, shown: str | Path, width: int | None = None, level
         [
             f"{'#' * level} Test set {shown}: {r.instances} instances",
             "",
-            f"{SUCCESS_DEFINITION}; sgm_us: shifted geometric mean, shift {SGM_SHIFT_US:g} us, "
-            f"failures charged {TIME_LIMIT_S * 1e3:g} ms; warm: from the previous instance's "
-            "reference answer.",
+            f"{SUCCESS_DEFINITION}; external: the wall time of each solve call measured around "
+            "it (the project's check excluded); solver-reported: the solver's own build + "
+            f"solve time, never trusted alone; external sgm µs: shifted geometric mean, shift "
+            f"{SGM_SHIFT_US:g} µs, failures charged {TIME_LIMIT_S * 1e3:g} ms; warm: from the "
+            "previous instance's reference answer.",
             "",
             markdown_table(
                 r.results[
@@ -84,8 +86,17 @@ def render_run(r: TestsetRun, shown: str | Path, width: int | None = None, level
                         "p50_us",
                         "p99_us",
                         "max_us",
+                        "reported_p50_us",
                     ]
-                ],
+                ].rename(
+                    columns={
+                        "sgm_us": "external sgm µs",
+                        "p50_us": "external p50 µs",
+                        "p99_us": "external p99 µs",
+                        "max_us": "external max µs",
+                        "reported_p50_us": "solver-reported p50 µs",
+                    }
+                ),
                 max_width=width,
                 full="--json",
             ),

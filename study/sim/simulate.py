@@ -275,10 +275,11 @@ class _UserControl:
                 tau_u, tau_q = out
                 out = ControlOutput(float(tau_u), float(tau_q))
             except (TypeError, ValueError):
+                label = getattr(self.c, "name", None) or type(self.c).__name__
                 raise StudyError(
-                    f"controller {type(self.c).__name__}: step() returned {out!r} "
-                    f"({type(out).__name__}); it must return a ControlOutput or a pair "
-                    "(tau_u, tau_q)"
+                    f"controller {label!r} ({type(self.c).__name__}): step() returned "
+                    f"{out!r:.80} ({type(out).__name__}); expected a study.ControlOutput "
+                    "(tau_u, tau_q, ...) or a pair of numbers (tau_u, tau_q)"
                 ) from None
         self.chi_rate = out.chi_rate
         self.phases = (out.prep_time_s, out.feedback_time_s, out.qp_time_s)
