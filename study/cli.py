@@ -826,11 +826,19 @@ def _cmd_verify(args) -> int:
     def say(line: str) -> None:
         print(f"verify: {line}", file=sys.stderr, flush=True)
 
+    bar = None
+    if sys.stderr.isatty():  # a bar per solver in a terminal; one line per solver always
+        from tqdm import tqdm
+
+        def bar(items):
+            return tqdm(items, desc="verify", unit="problem", leave=False, file=sys.stderr)
+
     r = run_verify(
         args.instances,
         args.seed,
         solvers,
         args.slow_instances,
+        progress=bar,
         say=say,
         solve_timeout=_timeout(args.solve_timeout),
     )

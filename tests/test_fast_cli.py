@@ -243,6 +243,19 @@ def test_the_loop_is_cached_once_it_ran():
     assert loop_cached()  # compiled in this process, or loaded from numba's cache
 
 
+def test_an_empty_numba_cache_holds_no_loop(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": str(tmp_path / "nb")}
+    r = subprocess.run(
+        [sys.executable, "-c", "from study.sim.warmup import loop_cached; print(loop_cached())"],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=300,
+    )
+    assert r.stdout.strip() == "False", r.stderr
+
+
 def test_the_kernel_cache_key_covers_every_module_a_kernel_imports():
     """The static closure of :func:`solvers._version.kernel_files` against the modules that
     importing every kernel module really loads (an independent reference)."""

@@ -57,6 +57,7 @@ RESULTS_CONTRACT = {
     "iterations": "int64",
     "build_time_s": "float64",
     "solve_time_s": "float64",
+    "wall_time_s": "float64",  # the call's wall time measured around it (issue 22, item 6)
 }
 # each profile's success tolerance, as the module docstring states them
 TOLERANCES = {"default": 1e-6, "high": 1e-9, "low": 1e-3}
@@ -160,7 +161,7 @@ def test_compare_resumes_redoes_a_damaged_unit_and_reruns(compared, capsys):
     assert main(args) == 0
     assert len(_kept(capsys.readouterr().err)) == n_units - 1
     after = pd.read_csv(out / "results.csv")
-    timing = ["build_time_s", "solve_time_s"]
+    timing = ["build_time_s", "solve_time_s", "wall_time_s"]
     pd.testing.assert_frame_equal(before.drop(columns=timing), after.drop(columns=timing))
     assert main([*args, "--rerun"]) == 0
     assert _kept(capsys.readouterr().err) == []

@@ -26,15 +26,18 @@ _TIMES = "compile_time.json"
 def loop_cached() -> bool:
     """Whether numba's cache holds the compiled loop (:func:`study.sim.loop.run_compiled`).
 
-    Reads the index file numba would load; False where it is missing or cannot be told.
+    Compiled in this process already, or numba's index file holds fresh entries for it (its
+    numba version and the source file's stamp match: numba's own test, ``_load_index``);
+    False where that cannot be told (another numba's internals).
     """
     from study.sim import loop as lp
 
+    if lp.run_compiled.signatures:
+        return True
     try:
-        index = Path(lp.run_compiled._cache._cache_file._index_path)  # numba's own cache file
-    except AttributeError:  # another numba's internals: say nothing is cached
+        return bool(lp.run_compiled._cache._cache_file._load_index())
+    except Exception:  # noqa: BLE001 - a private API: unknown means "say we compile"
         return False
-    return bool(lp.run_compiled.signatures) or index.is_file()
 
 
 def _times_file() -> Path | None:
