@@ -1,11 +1,11 @@
-"""The compiled loop's first use in a code version: is it in numba's cache, and compiling it.
+"""The compiled loop's first use: is it in numba's cache, and compiling it ahead.
 
 numba compiles the loop's kernels (:mod:`study.sim.loop`) on their first call and keeps them in
-its on-disk cache (``cache=True``; the folder is keyed by the code version, see
-:mod:`solvers._version`), so every later process loads them in about a second. The first call
-costs about a minute on two cores. :func:`compile_loop` pays it up front, so that a command can
-say so before its progress bar starts, and so that a Dask cluster's workers load the cache
-instead of each compiling the same kernels at the same time.
+its on-disk cache (``cache=True``; the folder is keyed by the kernels' own files,
+:func:`solvers._version.kernel_version`), so every later process loads them in about a
+second. The first call costs about a minute on two cores. :func:`compile_loop` pays it up
+front, so that a command can say so before its progress bar starts, and so that a Dask
+cluster's workers load the cache instead of each compiling the same kernels at the same time.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from pathlib import Path
 
 __all__ = ["COMPILE_ESTIMATE_S", "compile_loop", "expected_compile_s", "loop_cached"]
 
-# s: the first compilation of the closed loop measured on this project's 2-core machine (39 to
-# 66 s with other work beside it); used until this machine has measured its own
+# s: the first compilation of the closed loop measured on this project's 2-core machine (39 s
+# quiet, 66 to 96 s with other work beside it); used until this machine has measured its own
 COMPILE_ESTIMATE_S = 60.0
 _TIMES = "compile_time.json"
 
