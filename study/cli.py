@@ -588,20 +588,10 @@ def _stage_progress(command: str):
 
 
 def _bar(desc: str):
-    """A progress callback ``(done, total)``: a tqdm bar when stderr is a terminal, else one
-    line as the run starts and one as it ends."""
+    """A tqdm progress callback ``(done, total)`` when stderr is a terminal, else None (off a
+    terminal a run's one stage is its summary line on stdout; the compile notice comes first)."""
     if not sys.stderr.isatty():
-        import time
-
-        t0 = time.perf_counter()
-
-        def line(done: int, total: int) -> None:
-            if done >= total:
-                took = time.perf_counter() - t0
-                print(f"{desc}: {total} steps in {took:.1f} s", file=sys.stderr, flush=True)
-
-        print(f"{desc}: running ...", file=sys.stderr, flush=True)
-        return line
+        return None
     from tqdm import tqdm
 
     state: dict = {}
