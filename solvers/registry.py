@@ -29,6 +29,7 @@ from solvers.base import Solver, failed
 from solvers.check import verdict
 from solvers.errors import InvalidSettings, UnknownSolver
 from solvers.exact import ExactSolver
+from solvers.names import unknown_solver_message
 from solvers.pnn import PNNReferenceSolver, PNNSolver
 from solvers.pnn_paper import PNNPaperSolver
 from solvers.problem import Problem, Solution, Status
@@ -270,29 +271,37 @@ class CheckedSolver:
         return box["out"]
 
     def solve(self, problem: Problem, warm_start=None, **kwargs) -> Solution:
-        """The inner solver's answer, checked; an exception becomes an ``error`` Solution."""
-        t0 = time.perf_counter()
+        """The inner solver's answer, checked; an exception becomes an ``error`` Solution.
+
+        ``wall_time_s`` of the answer is the inner call's wall time, measured here.
+        """
+        t0 = time.perf_counter_ns()
         try:
             sol = self._call_timed(problem, warm_start, kwargs)
         except SolveTimeout:
+            wall = (time.perf_counter_ns() - t0) * 1e-9
             out = failed(
                 self.name,
                 Status.ERROR,
                 f"{self.name} exceeded its time limit of {self.solve_timeout:g} s per solve",
-                solve_time_s=time.perf_counter() - t0,
+                solve_time_s=wall,
             )
-            out.raw_status = "timeout"
+            out.raw_status, out.wall_time_s = "timeout", wall
             return out
         except Exception as exc:  # a back-end's failure is a result, not a crash of the caller
+            wall = (time.perf_counter_ns() - t0) * 1e-9
             out = failed(
                 self.name,
                 Status.ERROR,
                 f"{self.name} raised {type(exc).__name__}: {exc}",
-                solve_time_s=time.perf_counter() - t0,
+                solve_time_s=wall,
             )
-            out.extras["exception"] = repr(exc)
+            out.extras["exception"], out.wall_time_s = repr(exc), wall
             return out
-        return verdict(problem, sol, self.name)
+        wall = (time.perf_counter_ns() - t0) * 1e-9
+        out = verdict(problem, sol, self.name)  # a new Solution: setting its field is safe
+        out.wall_time_s = wall
+        return out
 
 
 def make_solver(
@@ -326,7 +335,7 @@ def make_solver(
     """
     factory = _USER.get(name) or _BUILTIN.get(name)
     if factory is None:
-        raise UnknownSolver(f"unknown solver {name!r}; available: {', '.join(available_solvers())}")
+        raise UnknownSolver(unknown_solver_message(name, available_solvers()))
     if name in _BUILTIN and not _installed(name):
         raise UnknownSolver(f"solver {name!r} is not installed here")
     try:

@@ -14,8 +14,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from solvers import SolverPackageError, __version__, available_solvers
+from solvers import __version__
+from solvers.errors import SolverPackageError
 from study.errors import StudyError
+
+# Nothing above imports numpy, numba, pandas or a solver: building the parser, --help and every
+# argument check stay fast; each command imports what it needs inside its function.
 
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3  # simulate: the run diverged (its log and summary are written up to there)
@@ -101,7 +105,11 @@ def _parser() -> argparse.ArgumentParser:
         ),
     )
     solve.add_argument(
-        "--solver", required=True, metavar="NAME", help=f"one of: {', '.join(available_solvers())}"
+        "--solver",
+        required=True,
+        metavar="NAME",
+        help="a registered solver: exact, explicit, pnn, pnn-paper, clarabel, qoco, ecosgen, "
+        "cvxpy-clarabel, ... or a plugin's (an unknown name is refused with the list)",
     )
     solve.add_argument("--input", required=True, type=Path, metavar="IN.csv")
     solve.add_argument("--output", required=True, type=Path, metavar="OUT.csv")
@@ -435,9 +443,21 @@ def _scenario_names() -> list[str]:
 
 
 def _campaigns() -> list[str]:
-    from study.experiments.campaign import campaign_names
+    # the folder study.experiments.campaign.CAMPAIGN_DIR lists, read without importing it
+    # (numpy, pandas): the parser's help is built on every call
+    return sorted(p.stem for p in (Path(__file__).resolve().parent / "campaigns").glob("*.toml"))
 
-    return campaign_names()
+
+def _check_campaign_name(spec: str) -> None:
+    """A shipped campaign's name, or a file (checked when read): one line, before imports."""
+    if spec.endswith(".toml") or "/" in spec or spec in _campaigns():
+        return
+    from study.registry import did_you_mean
+
+    raise StudyError(
+        f"unknown campaign {spec!r}{did_you_mean(spec, _campaigns())}; shipped: "
+        f"{', '.join(_campaigns())} (a file must end in .toml)"
+    )
 
 
 def _scenario(name: str, sets: list[str]):
@@ -447,10 +467,40 @@ def _scenario(name: str, sets: list[str]):
 
 
 def _check_solvers(names) -> None:
+    """Unknown names and missing back-ends fail before the long run."""
+    names = list(names or [])
+    if not names:
+        return
+    if "solvers.registry" not in sys.modules:  # no plugin registered a solver: names suffice
+        from solvers.errors import UnknownSolver
+        from solvers.names import BUILTIN_SOLVER_NAMES, unknown_solver_message
+
+        for n in names:
+            if n not in BUILTIN_SOLVER_NAMES:
+                raise UnknownSolver(unknown_solver_message(n, list(BUILTIN_SOLVER_NAMES)))
     from solvers import make_solver
 
-    for n in names or []:
-        make_solver(n)  # unknown names and missing back-ends fail before the long run
+    for n in names:
+        make_solver(n)
+
+
+def _compile_first() -> None:
+    """Compile the closed loop now if numba's cache lacks it, saying so (first run only).
+
+    Before any progress bar (none sits at 0 % while numba works), and in this process before
+    a Dask cluster starts (its workers then load the cache instead of compiling at once).
+    """
+    from study.sim.warmup import compile_loop, expected_compile_s, loop_cached
+
+    if loop_cached():
+        return
+    print(
+        f"compiling the closed loop (first run only, about {expected_compile_s():.0f} s)...",
+        file=sys.stderr,
+        flush=True,
+    )
+    took = compile_loop()
+    print(f"compiled in {took:.0f} s; later runs load it", file=sys.stderr, flush=True)
 
 
 def _json_text(obj) -> str:
@@ -467,6 +517,7 @@ def _out_file(path: Path | None, inputs=()) -> None:
 
 
 def _cmd_solve(args) -> int:
+    _check_solvers([args.solver])  # a misspelt name in one line before the back-ends load
     from solvers import make_solver
     from solvers.batch import read_batch, solve_batch
     from study.files import write_csv
@@ -494,9 +545,7 @@ def _figure_names(text: str | None):
 def _cmd_simulate(args) -> int:
     from study.files import claim_folder
     from study.model.scenario import parse_overrides, scenario_files
-    from study.sim.metrics import summarise_run
     from study.sim.results import run_outputs, write_run
-    from study.sim.simulate import simulate
 
     sets = list(args.set)
     if args.mpc_solver:
@@ -510,6 +559,10 @@ def _cmd_simulate(args) -> int:
         names += [f"{f}.{e}" for f in figures for e in ("png", "svg")] + ["figures.md"]
     inputs = scenario_files(args.scenario)
     out = claim_folder(args.out, "simulate", names, inputs)
+    _compile_first()
+    from study.sim.metrics import summarise_run
+    from study.sim.simulate import simulate
+
     run = simulate(
         sc,
         args.controller,
@@ -585,13 +638,50 @@ def check_controllers(names, sc) -> None:
     from study.registry import CONTROLLERS
 
     for name in names:
+        CONTROLLERS.check(name)  # every misspelt name before any import of a controller
+    for name in names:
         check = getattr(CONTROLLERS.factory(CONTROLLERS.check(name)), "check_available", None)
         if check is not None:
             check(sc)
 
 
+def _stage_progress(command: str):
+    """A callback ``(stage, done, total)``: a tqdm bar per stage when stderr is a terminal,
+    else one line as each stage ends (with its time)."""
+    import time
+
+    tty = sys.stderr.isatty()
+    state: dict = {}
+
+    def update(stage: str, done: int, total: int) -> None:
+        if state.get("stage") != stage:
+            if "bar" in state:
+                state.pop("bar").close()
+            state.update(stage=stage, t0=time.perf_counter())
+            if tty:
+                from tqdm import tqdm
+
+                state["bar"] = tqdm(total=total, desc=f"{command}: {stage}", unit="cell")
+        if "bar" in state:
+            state["bar"].update(done - state["bar"].n)
+        if done >= total and "stage" in state:
+            if "bar" in state:
+                state.pop("bar").close()
+            else:
+                took = time.perf_counter() - state["t0"]
+                print(
+                    f"{command}: {stage}: {total} cells done in {took:.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            state.pop("stage")
+
+    return update
+
+
 def _bar(desc: str):
-    """A tqdm progress callback ``(done, total)`` when stderr is a terminal, else None."""
+    """A tqdm progress callback ``(done, total)`` when stderr is a terminal, else None (off a
+    terminal a run's one stage is its summary line on stdout; the compile notice comes first)."""
     if not sys.stderr.isatty():
         return None
     from tqdm import tqdm
@@ -612,6 +702,11 @@ def _bar(desc: str):
 def _cmd_analyse(args) -> int:
     from study.files import claim_folder, write_text
     from study.model.scenario import scenario_files
+
+    sc = _scenario(args.scenario, args.set)
+    _out_file(args.json, scenario_files(args.scenario))
+    if args.figures is not None:
+        claim_folder(args.figures, "analyse", (), scenario_files(args.scenario))
     from study.report.analysis_figures import (
         STAGES,
         analyse_scenario,
@@ -620,10 +715,7 @@ def _cmd_analyse(args) -> int:
     )
     from study.report.progress import Progress
 
-    sc = _scenario(args.scenario, args.set)
-    _out_file(args.json, scenario_files(args.scenario))
-    if args.figures is not None:
-        claim_folder(args.figures, "analyse", (), scenario_files(args.scenario))
+    _compile_first()
     prog = Progress("analyse" + (" --quick" if args.quick else ""), STAGES)
     state: dict = {}
 
@@ -646,18 +738,21 @@ def _cmd_analyse(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from study.experiments.compare import run_compare
-    from study.experiments.harness import HARNESS_SOLVERS
     from study.files import claim_folder
-    from study.report.tables import TERMINAL_WIDTH
 
     names = list(dict.fromkeys(args.scenarios or _scenario_names()))
     scenarios = [_scenario(n, args.set) for n in names]
+    _check_solvers(args.solvers)
+    from study.experiments.compare import run_compare
+    from study.experiments.harness import HARNESS_SOLVERS
+    from study.report.tables import TERMINAL_WIDTH
+
     solvers = list(dict.fromkeys(args.solvers or HARNESS_SOLVERS))
     _check_solvers(solvers)
     if "exact" not in solvers:
         solvers = ["exact", *solvers]
     claim_folder(args.out, "compare", ("results.csv", "inloop.csv", "eps.csv", "summary.md"))
+    _compile_first()
 
     def say(unit: str) -> None:
         print(f"compare: {unit}", file=sys.stderr, flush=True)
@@ -670,13 +765,12 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from solvers.benchmark import run_benchmark, summarise
-    from study.report.tables import TERMINAL_WIDTH, markdown_table
-
     _check_solvers(args.solvers)
     _out_file(args.json)
     _out_file(args.csv, [args.json] if args.json is not None else [])  # two outputs, two files
+    from solvers.benchmark import run_benchmark, summarise
     from study.experiments.machine import timing_window
+    from study.report.tables import TERMINAL_WIDTH, markdown_table
 
     with timing_window() as tw:
         results = run_benchmark(args.cases, args.seed, args.repeat, args.solvers)
@@ -694,16 +788,27 @@ def _cmd_bench(args) -> int:
                     "solver",
                     "median_us",
                     "p95_us",
+                    "reported_median_us",
                     "x_pnn",
                     "x_cvxpy_clarabel",
                     "max_rel_gap",
                     "optimal_rate",
                     "infeasible_detected",
                 ]
-            ],
+            ].rename(
+                columns={
+                    "median_us": "external p50 µs",
+                    "p95_us": "external p95 µs",
+                    "reported_median_us": "solver-reported p50 µs",
+                }
+            ),
             max_width=width,
             full="--wide or --json",
         )
+    )
+    print(
+        "external: the wall time of each solve call measured around it (the check excluded); "
+        "solver-reported: the solver's own build + solve time, never trusted alone"
     )
     _print_key(table["solver"])
     loop = None
@@ -711,6 +816,7 @@ def _cmd_bench(args) -> int:
         from study.experiments.harness import closed_loop_benchmark
         from study.model.scenario import load_scenario
 
+        _compile_first()
         sc = load_scenario("paper")
         mpc = None
         if not args.no_mpc:
@@ -789,30 +895,44 @@ def _timeout(value: float | None):
 
 
 def _cmd_verify(args) -> int:
-    from solvers.registry import HISTORY_DEPENDENT
+    _check_solvers(args.solvers)
+    _out_file(args.json)
+    from solvers.registry import HISTORY_DEPENDENT, available_solvers
     from solvers.verify import DEFAULT_COLUMNS, run_verify, targets_line
     from study.report.tables import markdown_table
 
     skip = ("pnn-reference", *HISTORY_DEPENDENT)
     solvers = args.solvers or [s for s in available_solvers() if s not in skip]
     _check_solvers(solvers)
-    _out_file(args.json)
 
     def say(line: str) -> None:
         print(f"verify: {line}", file=sys.stderr, flush=True)
+
+    bar = None
+    if sys.stderr.isatty():  # a bar per solver in a terminal; one line per solver always
+        from tqdm import tqdm
+
+        def bar(items):
+            return tqdm(items, desc="verify", unit="problem", leave=False, file=sys.stderr)
 
     r = run_verify(
         args.instances,
         args.seed,
         solvers,
         args.slow_instances,
+        progress=bar,
         say=say,
         solve_timeout=_timeout(args.solve_timeout),
     )
     print(f"auv-study verify: {r.instances} problems, seed {r.seed}")
     # every status count and every target's count, whatever the terminal's width
     cols = list(r.table.columns) if args.wide else list(DEFAULT_COLUMNS)
-    print(markdown_table(r.table[cols]))
+    print(markdown_table(r.table[cols].rename(columns={"us_per_solve": "external µs per solve"})))
+    print(
+        "downgraded: answers the solver called optimal that the project's check refused "
+        "(inaccurate, infeasible or error); external µs per solve: wall time around each call, "
+        "the check included"
+    )
     _print_key(r.table["solver"])
     print("\n" + targets_line(r.table))
     if args.json is not None:
@@ -834,6 +954,7 @@ def _cmd_verify(args) -> int:
 
 
 def _cmd_campaign(args) -> int:
+    _check_campaign_name(args.spec)
     from study.experiments.campaign import (
         NO_WORKER_TIMEOUT_S,
         check_folder,
@@ -846,6 +967,7 @@ def _cmd_campaign(args) -> int:
 
     spec = load_spec(args.spec, runs=args.runs, say=say)
     check_folder(args.out, spec, args.keep_logs)  # before any work; run_campaign checks again
+    _compile_first()
     result = run_campaign(
         spec,
         args.out,
@@ -875,6 +997,7 @@ def _cmd_campaign(args) -> int:
 
 
 def _cmd_claims(args) -> int:
+    _scenario(args.scenario, args.set)  # one line naming a bad scenario or key
     from study.experiments.campaign import MAX_RUNS, check_folder
     from study.experiments.claimrun import claims_spec, run_claims
     from study.model.scenario import scenario_files
@@ -882,7 +1005,6 @@ def _cmd_claims(args) -> int:
 
     if args.seeds > MAX_RUNS:
         raise StudyError(f"--seeds {args.seeds} is over the limit of {MAX_RUNS:,}")
-    _scenario(args.scenario, args.set)  # one line naming a bad scenario or key
     spec, _ = claims_spec(args.scenario, args.set, args.seeds)
     check_folder(args.out, spec)
     inputs = scenario_files(args.scenario)
@@ -891,6 +1013,7 @@ def _cmd_claims(args) -> int:
             _out_file(args.out / name, inputs)
     if args.json is not None:
         _out_file(args.json, inputs)
+    _compile_first()
 
     def say(line: str) -> None:
         print(f"claims: {line}", file=sys.stderr, flush=True)
@@ -925,19 +1048,22 @@ def _cmd_claims(args) -> int:
 
 
 def _cmd_sensitivity(args) -> int:
-    from study.experiments.sensitivity import run_sensitivity
     from study.files import claim_folder
     from study.model.scenario import scenario_files
 
     sc = _scenario(args.scenario, args.set)
     names = ("sensitivity.csv", "flips.csv", "c5.csv", "summary.md", "sensitivity.json")
     claim_folder(args.out, "sensitivity", names, scenario_files(args.scenario))
+    _compile_first()
+    from study.experiments.sensitivity import run_sensitivity
+
     result = run_sensitivity(
         sc,
         quick=args.quick,
         workers=args.workers,
         seeds=args.seeds,
         say=lambda line: print(f"sensitivity: {line}", file=sys.stderr, flush=True),
+        progress=_stage_progress("sensitivity"),
     )
     from study.report.sensitivity import write_sensitivity
 
@@ -952,6 +1078,7 @@ def _cmd_testset(args) -> int:
         from study.files import claim_folder
 
         claim_folder(args.out, "testset export", ("instances.csv", "README.md", "manifest.json"))
+        _compile_first()
         from study.report.testset import render_export, write_testset
 
         exported = testset.export(quick=args.quick)
@@ -975,13 +1102,15 @@ def _cmd_testset(args) -> int:
 
 def _cmd_report(args) -> int:
     from study.files import folder_target
-    from study.report.build import MARKER, build_report, campaign_specs
 
-    folder_target(args.out, MARKER)  # refuse a folder we did not write, before any work
     sets = list(args.set)
     sc = _scenario(args.scenario, sets)
     check_controllers(args.controllers, sc)
+    from study.report.build import MARKER, build_report, campaign_specs
+
+    folder_target(args.out, MARKER)  # refuse a folder we did not write, before any work
     campaign_specs(args.scenario, args.quick)  # the campaigns' draws fit the scenario
+    _compile_first()
     try:
         path = build_report(
             args.out,

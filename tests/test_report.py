@@ -64,8 +64,9 @@ def test_the_first_screen_answers_the_question(report):
     )
     assert "disturbance seeds" in screen  # the verdicts are rates over seeds, and say so
     assert len(first) <= 3
-    # one p99 on the first screen (C10's, of the compiled loop); microseconds as µs
-    assert screen.count("p99") == 1 and " us " not in screen and "(us)" not in screen
+    # one p99 figure on the first screen (C10's, of the compiled loop); microseconds as µs
+    assert len(re.findall(r"p99 \d", screen)) == 1
+    assert " us " not in screen and "(us)" not in screen
     # no table on the first screen wider than 8 columns
     for line in lines[:FIRST_SCREEN]:
         if line.startswith("|"):

@@ -801,7 +801,8 @@ def _first_screen(d: ReportData) -> list[str]:
         "*Terms.* "
         + GLOSSARY.format(band=band, w0=sc.disturbance.step_start, w1=sc.disturbance.step_end),
         "",
-        "Solve: the median time of one problem over the test set (the solver's own call). "
+        "Solve: the median time of one problem over the test set, each call timed from "
+        "outside (the solver's own figure is in the test set's table). "
         "Period: the median time of a whole control period in the Python loop, every method "
         f"measured the same way in one run on {tw['cpu']} ({tw['cores']} cores, load "
         f"{fmt(tw['load_before'])} -> {fmt(tw['load_after'])}"
@@ -1203,25 +1204,33 @@ def _section_solvers(d: ReportData) -> list[str]:
         "",
         "### Benchmark on a seeded instance set",
         "",
-        "Median time of each solver's own build and solve over 600 instances (100 per "
-        "active-set case, infeasible and badly scaled ones included); 'vs fastest' reads N "
-        "times slower than the fastest solver's median, from the same run."
+        "Median wall time of each solver's call, measured around it (the project's check "
+        "excluded), over 600 instances (100 per active-set case, infeasible and badly "
+        "scaled ones included), the solver's own reported median beside it; 'vs fastest' "
+        "reads N times slower than the fastest solver's median, from the same run."
         + "".join(f" {k}." for k in [solver_key(b["solver"])] if k),
         "",
         markdown_table(
-            b.assign(
-                vs_fastest=[_times(float(t), float(b.median_us.min())) for t in b.median_us]
-            ).rename(columns={"vs_fastest": "vs fastest"})[
+            b.assign(vs_fastest=[_times(float(t), float(b.median_us.min())) for t in b.median_us])
+            .rename(columns={"vs_fastest": "vs fastest"})[
                 [
                     "solver",
                     "median_us",
                     "p95_us",
+                    "reported_median_us",
                     "vs fastest",
                     "max_rel_gap",
                     "optimal_rate",
                     "infeasible_detected",
                 ]
             ]
+            .rename(
+                columns={
+                    "median_us": "external p50 µs",
+                    "p95_us": "external p95 µs",
+                    "reported_median_us": "solver-reported p50 µs",
+                }
+            )
         ),
         "",
         "([solver_benchmark.csv](solver_benchmark.csv))",
