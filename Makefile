@@ -31,7 +31,9 @@ $(DOCS_STAMP): $(STAMP)
 	touch $(DOCS_STAMP)
 
 lock: $(STAMP)
-	$(BIN)/pip freeze --exclude-editable | grep -v '^auv-governor-study' > $(LOCK)
+	{ echo '# The exact versions of the environment the committed report was made with:'; \
+	  echo '# `make report` installs them (pip -c); `make lock` rewrites this file.'; \
+	  $(BIN)/pip freeze --exclude-editable | grep -v '^auv-governor-study'; } > $(LOCK)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
