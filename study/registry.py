@@ -55,12 +55,14 @@ __all__ = [
     "GUIDANCE",
     "PATHS",
     "VEHICLES",
+    "VEHICLES6",
     "Registry",
     "UnknownName",
     "register_controller",
     "register_guidance",
     "register_path",
     "register_vehicle",
+    "register_vehicle6",
 ]
 
 
@@ -164,6 +166,10 @@ CONTROLLERS = Registry(
 # the built-in "los" is the compiled kernel (9) itself; a registered law runs in the Python loop
 GUIDANCE = Registry("guidance", {"los": ""})
 VEHICLES = Registry("vehicle", {"remus-vertical": "study.model.vehicle:ScenarioVehicle"})
+# 6-DOF plants (issue 23): not VehicleProtocol objects (that protocol is the vertical plane's);
+# ``factory(params=None)`` returns an object with ``derivatives(eta, nu, tau)`` and ``step``.
+# No loop runs them yet.
+VEHICLES6 = Registry("6-DOF vehicle", {"remus100-6dof": "study.model.vehicle6:Remus6"})
 PATHS = Registry(
     "path",
     {
@@ -182,6 +188,12 @@ def register_controller(name: str, factory: Callable[[], Any], *, replace: bool 
 def register_vehicle(name: str, factory: Callable[[Any], Any], *, replace: bool = False) -> None:
     """Register a plant: ``factory(scenario)`` returns a ``VehicleProtocol`` object."""
     VEHICLES.register(name, factory, replace=replace)
+
+
+def register_vehicle6(name: str, factory: Callable[..., Any], *, replace: bool = False) -> None:
+    """Register a 6-DOF plant: ``factory(params=None)`` returns an object like
+    :class:`~study.model.vehicle6.Remus6` (issue 23; no loop runs these yet)."""
+    VEHICLES6.register(name, factory, replace=replace)
 
 
 def register_path(name: str, factory: Callable[[Any], Any], *, replace: bool = False) -> None:
