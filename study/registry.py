@@ -21,6 +21,8 @@ path        ``factory(path_spec)``: a                         ``[path] kind``
             :class:`~study.model.path.PathProtocol`
 guidance    ``factory(scenario)``: a                          ``[gains] guidance``
             :class:`~study.control.guidance.GuidanceLaw`
+vehicle6    ``factory(params=None)``: a 6-DOF plant like      nothing yet (issue 23)
+            :class:`~study.model.vehicle6.Remus6`
 ==========  ================================================  ===========================
 
 Examples

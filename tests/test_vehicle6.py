@@ -503,3 +503,14 @@ def test_registry_exposes_the_6dof_vehicle_beside_the_vertical_one():
     eta_dot, nu_dot = veh.derivatives(np.zeros(6), np.array([1.5, 0, 0, 0, 0, 0.0]), np.zeros(6))
     assert np.allclose(eta_dot, kinematics6(np.zeros(6), np.array([1.5, 0, 0, 0, 0, 0.0])))
     assert nu_dot[0] < 0  # drag decelerates
+
+
+@pytest.mark.parametrize(
+    "change,word",
+    [({"m": 0.0}, "m"), ({"B": float("nan")}, "B"), ({"Z_qdot": -2.0}, "symmetric"),
+     ({"thrust_min": 20.0}, "thrust_min")],
+)  # fmt: skip
+def test_bad_parameters_are_refused_in_one_line(change, word):
+    with pytest.raises(ValueError, match=word) as err:
+        dataclasses.replace(P, **change)
+    assert "\n" not in str(err.value)

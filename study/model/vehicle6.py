@@ -153,6 +153,26 @@ class Remus6Params:
     thrust_max: float = 1.62 * 2.5**2
     thrust_min: float = 0.0  # N, Prestero's propeller model has no reverse thrust
 
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            if not np.isfinite(getattr(self, f.name)):
+                raise ValueError(
+                    f"Remus6Params.{f.name} must be finite, got {getattr(self, f.name)}"
+                )
+        for name in ("m", "W", "B", "I_xx", "I_yy", "I_zz", "delta_max"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"Remus6Params.{name} must be positive, got {getattr(self, name)}")
+        if self.X_prop == 0:
+            raise ValueError("Remus6Params.X_prop must be nonzero (it scales the propeller torque)")
+        if self.thrust_min > self.thrust_max:
+            raise ValueError(
+                f"Remus6Params.thrust_min {self.thrust_min} exceeds thrust_max {self.thrust_max}"
+            )
+        if self.Y_rdot != self.N_vdot or self.Z_qdot != self.M_wdot:
+            raise ValueError(
+                "Remus6Params: M_A must be symmetric (Y_rdot = N_vdot, Z_qdot = M_wdot)"
+            )
+
 
 @dataclass(frozen=True)
 class FinCommand:
