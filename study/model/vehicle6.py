@@ -21,18 +21,16 @@ matrix (Fossen 2021, Ch. 3); S5: the added-mass Coriolis-centripetal matrix of F
 Theorem 3.2, the form of MSS ``m2c.m``), expanded by hand below. Both are skew-symmetric, so
 with D = g = tau = 0 the kinetic energy 1/2 nu^T M nu is a constant of the motion.
 
-Coefficients
-------------
-T. Prestero, *Verification of a six-degree of freedom simulation model for the REMUS
-autonomous underwater vehicle*, MS thesis, MIT/WHOI (2001). The table numbers below are those
-of a public transcription of his Appendices A-C (his simulation code with the tables as
-comments), not re-read against the thesis; the values agree with the combined coefficients the
-vertical-plane scenario quotes (``study/scenarios/paper.toml``). Prestero lumps the added-mass
-cross terms (his Tables C.6 and C.8: ``X_wq``, ``Z_uq,a``, the Munk moment ``M_uw,a``, ...) into
-his force equations; here they come from C_A of S5 instead, computed from his added masses
-(Table C.5), and only the non-added-mass remainder (body and fin lift, Tables C.4 and C.10)
-is in D. Fossen's formula reproduces his cross terms to their three printed digits except
-``M_rp`` and ``N_pq``: ``K_pdot - N_rdot = 4.81`` against his 4.86 kg m^2
+The coefficients are those of T. Prestero, *Verification of a six-degree of freedom simulation
+model for the REMUS autonomous underwater vehicle*, MS thesis, MIT/WHOI (2001). The table
+numbers below are those of a public transcription of his Appendices A-C (his simulation code
+with the tables as comments), not re-read against the thesis; the values agree with the combined
+coefficients the vertical-plane scenario quotes (``study/scenarios/paper.toml``). Prestero lumps
+the added-mass cross terms (his Tables C.6 and C.8: ``X_wq``, ``Z_uq,a``, the Munk moment
+``M_uw,a``, ...) into his force equations; here they come from C_A of S5 instead, computed from
+his added masses (Table C.5), and only the non-added-mass remainder (body and fin lift, Tables
+C.4 and C.10) is in D. Fossen's formula reproduces his cross terms to their three printed digits
+except ``M_rp`` and ``N_pq``: ``K_pdot - N_rdot = 4.81`` against his 4.86 kg m^2
 (``tests/test_vehicle6.py`` checks each).
 
 Fossen's own REMUS 100 (MSS ``remus100.m``, PythonVehicleSimulator ``remus100.py``) uses none
@@ -42,6 +40,10 @@ zeroes some C_A terms (the Munk moments) to keep that model stable. We keep Pres
 derivative set, so the vertical-plane restriction maps onto the study's coefficients, which are
 Prestero's; from Fossen we take the equations (S1-S5, S7), the sign conventions, and the
 actuator limits where Prestero's code gives none usable (see :class:`Remus6Params`).
+
+With these coefficients the open-loop vehicle is unstable at Prestero's 1.5 m/s trim: the
+linearised heave-pitch dynamics have eigenvalues 0.46 +- 0.16i (the Munk moment against the fin
+lift and z_G W), and a fin step ends in a pitch limit cycle bounded by the quadratic damping.
 """
 
 from __future__ import annotations
