@@ -1293,7 +1293,8 @@ def _section_campaigns(d: ReportData) -> list[str]:
             f"Details, quantiles and the parameters tied to failures: "
             f"[campaigns/{name}/summary.md](campaigns/{name}/summary.md).",
             "",
-            f"![{name} ECDF](campaigns/{name}/ecdf.png)",
+            f"![Empirical CDFs of the largest input excess and the final error over the "
+            f"{stats['runs']} runs of {name}, per controller](campaigns/{name}/ecdf.png)",
             "",
             f"*Empirical CDFs of the largest input excess and the final error over the "
             f"{stats['runs']} runs of {name}, per controller.*",
