@@ -545,7 +545,6 @@ def _figure_names(text: str | None):
 def _cmd_simulate(args) -> int:
     from study.files import claim_folder
     from study.model.scenario import parse_overrides, scenario_files
-    from study.sim.results import run_outputs, write_run
 
     sets = list(args.set)
     if args.mpc_solver:
@@ -554,6 +553,8 @@ def _cmd_simulate(args) -> int:
     _check_solvers([args.solver] if args.solver else [])
     check_controllers([args.controller], sc)
     figures = _figure_names(args.figures)
+    from study.sim.results import run_outputs, write_run
+
     names = [*run_outputs(args.log_format)]
     if figures:
         names += [f"{f}.{e}" for f in figures for e in ("png", "svg")] + ["figures.md"]

@@ -70,7 +70,7 @@ def test_inheritance_overrides_only_given_keys():
             'base = "paper"\n[path]\nkind = "line"\ndepth = 1.0\n',
             r"bad\.toml: missing value path\.slope",
         ),
-        ("[gains]\nk_x = 1.0\n", r"bad\.toml: missing value vehicle\."),
+        ("[gains]\nk_x = 1.0\n", r"bad\.toml: \d+ errors: missing value vehicle\."),
         (
             'base = "paper"\n[simulation]\nsubsteps = 1.5\n',
             r"bad\.toml: simulation\.substeps must be an integer",
