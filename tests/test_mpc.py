@@ -100,6 +100,43 @@ def test_the_oracle_keeps_an_offset_free_disturbance_estimate():
     np.testing.assert_allclose(got, (0.1, -0.05), atol=1e-12)
 
 
+def test_the_pitch_residual_is_the_flight_path_angle_against_the_los_approach_angle():
+    # by hand: theta - atan2(w, sqrt(u^2 + beta_speed^2)) against theta_d + atan(z_e / delta)
+    # of (9), z_e from (5) at the stage's chi, times sqrt(2 w_theta)
+    c = _controller("rti")
+    m = PAPER.mpc
+    x, z, th, u, w, chi = -7.0, -1.0, 0.2, 0.05, -0.01, -8.0
+    pt = path_point.py_func(path_params(PAPER.path), chi)
+    z_e = math.sin(pt.theta_d) * (x - pt.x_d) + math.cos(pt.theta_d) * (z - pt.z_d)
+    beta = math.atan2(w, math.sqrt(u * u + m.beta_speed**2))
+    expect = math.sqrt(2 * m.w_theta) * (th - beta - pt.theta_d - math.atan(z_e / m.delta))
+    X = [x, z, th, u, w, 0.0, chi]
+    r = np.asarray(c.R(X, np.zeros(NU), np.zeros(2))).ravel()
+    rn = np.asarray(c.RN(X)).ravel()
+    assert abs(z_e) > 1.0  # far enough off the path that the approach angle matters
+    np.testing.assert_allclose([r[2], rn[2]], expect, rtol=1e-13)  # the same arithmetic
+
+
+def test_rti_leaves_rest_well_above_the_path():
+    # A start at rest 2.2 m above the paper's path, nose up of the path's -0.41 rad: before the
+    # approach angle in the pitch target the MPC stalled here (u < 0.002 m/s for 100 s, the
+    # nose held up at tau_q's bound, |z_e| growing from 2.19 to 2.8 m). With it, after 40 s
+    # the vehicle was 4.3 m further along and |z_e| 0.1 m; the thresholds (1 m, half the
+    # initial |z_e|) lie far from both.
+    over = {
+        "initial.x": -8.053541,
+        "initial.z": -1.423681,
+        "initial.theta": -0.149506,
+        "disturbance.seed": 844359,
+        "simulation.duration": 40.0,
+    }
+    log = simulate(PAPER.with_overrides({**over, **NOJIT}), "mpc").log
+    assert log.x.iloc[-1] - log.x.iloc[0] > 1.0
+    assert abs(log.z_e.iloc[-1]) < 0.5 * abs(log.z_e.iloc[0])
+    assert log.u.min() > -0.02  # forwards (the MPC's bound u >= 0, less a coarse prediction)
+    assert (log.mpc_status == "solved").mean() > 0.99
+
+
 def test_the_rti_qp_has_the_stage_structure_hpipm_is_given():
     c = _controller("rti")
     N = PAPER.mpc.horizon

@@ -4,7 +4,7 @@ The problem, the same for every back-end (built once, stage by stage, in CasADi)
 
     stage state  X = (x, z, theta, u, w, q, chi)       sigma = sigma_hat: parameters
     stage input  U = (tau_u, tau_q, v, s_u, s_q, s_E)   v = chi', s: slacks
-    minimise sum_k  w_x x_e^2 + w_z z_e^2 + w_theta (theta - beta - theta_d)^2
+    minimise sum_k  w_x x_e^2 + w_z z_e^2 + w_theta (theta - beta - theta_d - atan(z_e/delta))^2
                     + w_progress (v - v_s)^2 + w_speed (u_t - u_d* v)^2
                     + w_tau_u (tau_u + m_u sigma_u)^2 + w_tau_q (tau_q + m_q sigma_q)^2
                     + slack_quadratic |s|^2 / 2 + slack_weight sum(s)       (+ the path terms at N)
@@ -24,8 +24,17 @@ The problem, the same for every back-end (built once, stage by stage, in CasADi)
 steady input of the prediction model, -m sigma_hat (what holds u and q still), not against
 zero (holding the path's pitch needs a steady moment), the disturbance estimate held over the
 horizon, and the pitch term on the flight-path angle theta - beta (beta = atan2(w, u), u
-kept off zero by ``beta_speed``), which is the path's slope on the path at any heave speed;
-likewise u_t, the velocity along the path's tangent, against the path point's speed u_d* v.
+kept off zero by ``beta_speed``) against the LOS approach angle of (9), theta_d + atan(z_e /
+delta), which is the path's slope on the path at any heave speed; likewise u_t, the velocity
+along the path's tangent, against the path point's speed u_d* v.
+
+**The approach angle.** Without atan(z_e / delta) the target was the path's slope alone, and
+from rest well off the path the 5 s horizon had a stall for its optimum: with the pitch the
+vehicle can reach at rest (the bounds (4) and (20) at the speed floor, the restoring moment
+in sigma_hat_q held over the horizon) any forward motion first opened z_e, so the MPC stayed
+at u = u_min and held the nose up at tau_q's bound (a start 2.2 m above the paper's path sat
+there for 100 s). With the approach angle the pitch that closes z_e is asked for from the
+first period, as the proposed controller's theta_c of (9) asks for it.
 
 **What it knows of the plant** is what the proposed controller knows: the nominal masses and
 the ESO's estimates. The prediction model is (1) with the ESO's model (12),
@@ -258,14 +267,18 @@ class MpcController:
         def path_terms(Y):
             pt = path_point.py_func(pp, Y[6])
             x_e, z_e = path_errors.py_func(Y[0], Y[1], pt.x_d, pt.z_d, pt.theta_d)  # (5)
-            # the flight-path angle against the path's slope: theta - beta with beta the angle
-            # of attack atan2(w, u) (u kept off zero smoothly): zero on the path at any heave
-            # speed, so this term does not fight z_e (theta - theta_d would: an offset)
+            # the flight-path angle theta - beta (beta the angle of attack atan2(w, u), u kept
+            # off zero smoothly) against the LOS approach angle of (9), theta_d + atan(z_e /
+            # delta): off the path it asks for the pitch that closes z_e, which the cross-track
+            # term alone does not within the horizon (from rest, moving forwards at a pitch the
+            # vehicle can reach there first opens z_e); on the path it is the path's slope at
+            # any heave speed, so this term does not fight z_e (theta - theta_d would: an offset)
             beta = ca.atan2(Y[4], ca.sqrt(Y[3] ** 2 + m.beta_speed**2))
+            approach = ca.atan(z_e / m.delta)
             return [
                 math.sqrt(2 * m.w_x) * x_e,
                 math.sqrt(2 * m.w_z) * z_e,
-                math.sqrt(2 * m.w_theta) * (Y[2] - beta - pt.theta_d),
+                math.sqrt(2 * m.w_theta) * (Y[2] - beta - pt.theta_d - approach),
             ]
 
         S = U[3:]

@@ -237,6 +237,7 @@ class MpcSettings:
     slack_quadratic: float = _f("nonnegative", "", 1.0)  # a unit quadratic on the slacks
     slack_scale: float = _f("positive", "", 100.0)  # softened rows: violation x this = slack
     beta_speed: float = _f("positive", "m/s", 0.02)  # u kept off zero in beta = atan2(w, u)
+    delta: float = _f("positive", "m", 2.0)  # look-ahead of the approach angle atan(z_e/delta)
     solver: str = _f("mpc_solver", "", "rti")  # rti | ipopt | realtime | acados
     max_iter: int = _f("int_positive", "", 100)  # ipopt: iterations (the reference)
     rt_max_iter: int = _f("int_positive", "", 10)  # realtime: IPOPT iteration cap
