@@ -21,7 +21,7 @@ path        ``factory(path_spec)``: a                         ``[path] kind``
             :class:`~study.model.path.PathProtocol`
 guidance    ``factory(scenario)``: a                          ``[gains] guidance``
             :class:`~study.control.guidance.GuidanceLaw`
-vehicle6    ``factory(params=None)``: a 6-DOF plant like      nothing yet (issue 23)
+vehicle6    ``factory(params=None)``: a 6-DOF plant like      nothing yet (6-DOF)
             :class:`~study.model.vehicle6.Remus6`
 ==========  ================================================  ===========================
 
@@ -168,7 +168,7 @@ CONTROLLERS = Registry(
 # the built-in "los" is the compiled kernel (9) itself; a registered law runs in the Python loop
 GUIDANCE = Registry("guidance", {"los": ""})
 VEHICLES = Registry("vehicle", {"remus-vertical": "study.model.vehicle:ScenarioVehicle"})
-# 6-DOF plants (issue 23): not VehicleProtocol objects (that protocol is the vertical plane's);
+# 6-DOF plants (the paper's future work): not VehicleProtocol objects (the vertical plane's);
 # ``factory(params=None)`` returns an object with ``derivatives(eta, nu, tau)`` and ``step``.
 # No loop runs them yet.
 VEHICLES6 = Registry("6-DOF vehicle", {"remus100-6dof": "study.model.vehicle6:Remus6"})
@@ -194,7 +194,7 @@ def register_vehicle(name: str, factory: Callable[[Any], Any], *, replace: bool 
 
 def register_vehicle6(name: str, factory: Callable[..., Any], *, replace: bool = False) -> None:
     """Register a 6-DOF plant: ``factory(params=None)`` returns an object like
-    :class:`~study.model.vehicle6.Remus6` (issue 23; no loop runs these yet)."""
+    :class:`~study.model.vehicle6.Remus6` (no loop runs these yet)."""
     VEHICLES6.register(name, factory, replace=replace)
 
 

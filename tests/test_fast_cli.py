@@ -1,4 +1,4 @@
-"""A fast, talkative command line and honest summaries (issue 22, items 5 and 6).
+"""A fast, talkative command line and honest summaries.
 
 Properties, never timings: what building the parser imports, what a bad input imports before
 it is refused, the messages, every error of a file at once, the compile notice, verify's

@@ -57,7 +57,7 @@ RESULTS_CONTRACT = {
     "iterations": "int64",
     "build_time_s": "float64",
     "solve_time_s": "float64",
-    "wall_time_s": "float64",  # the call's wall time measured around it (issue 22, item 6)
+    "wall_time_s": "float64",  # the call's wall time measured around it
 }
 # each profile's success tolerance, as the module docstring states them
 TOLERANCES = {"default": 1e-6, "high": 1e-9, "low": 1e-3}

@@ -1,4 +1,4 @@
-"""A 6-DOF model of REMUS 100 (issue 23, item 1): Fossen's matrix equations with Prestero's data.
+"""A 6-DOF model of REMUS 100: Fossen's matrix equations with Prestero's data.
 
 Self-contained: the vertical-plane study (:mod:`study.model.vehicle`, :mod:`study.model.kinematics`
 and the loop of :mod:`study.sim`) neither imports nor calls it. The equations, in Fossen's
