@@ -27,6 +27,7 @@ from dask.distributed import LocalCluster
 
 import study
 from study.experiments.campaign import load_spec, run_campaign
+from study.report.campaign import write_campaign
 
 folder = Path(tempfile.mkdtemp(prefix="auv-docs-load-"))
 (folder / "small.toml").write_text("""
@@ -46,8 +47,10 @@ controllers = ["proposed", "eso"]
 # one Dask worker, a thread of this process (see the example of your own controller)
 with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1",
                   protocol="tcp", dashboard_address="127.0.0.1:0") as cluster:  # fmt: skip
-    run_campaign(load_spec(str(folder / "small.toml")), folder / "mc",
-                 scheduler=cluster.scheduler_address)  # fmt: skip
+    result = run_campaign(load_spec(str(folder / "small.toml")), folder / "mc",
+                          scheduler=cluster.scheduler_address)  # fmt: skip
+# the summary, figures and summary.json, as `auv-study campaign` writes them
+write_campaign(folder / "mc", result)
 
 # %%
 # Read the table
