@@ -266,3 +266,20 @@ def test_folder_target_names_why_it_refuses(tmp_path):
             folder_target(tmp_path / "new", MARKER)
     finally:
         os.chmod(tmp_path, 0o700)
+
+
+def test_a_campaigns_sample_is_described_from_its_distributions():
+    """The report's description of a campaign's draws is built from the spec, not written by
+    hand: each distribution's numbers appear as written in this hand-made sample."""
+    from study.report.campaign import describe_sample
+
+    sample = {
+        "initial.x": {"kind": "uniform", "low": -14.0, "high": -6.0},
+        "initial.z": {"kind": "normal", "mean": 0.0, "std": 1.5, "low": -3.0, "high": 3.0},
+        "path": {"kind": "choice", "values": [{"kind": "line"}, {"kind": "sine"}]},
+        "disturbance.seed": {"kind": "integers", "low": 0, "high": 10},
+    }
+    assert describe_sample(sample) == (
+        "initial.x uniform in [-14, -6]; initial.z normal (mean 0, std 1.5) within [-3, 3]; "
+        "path one of 2 (line, sine); disturbance.seed integers in [0, 10)"
+    )

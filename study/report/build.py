@@ -42,7 +42,7 @@ from study.experiments.testset import TestSet, TestsetRun
 from study.files import replace_folder, write_csv, write_text
 from study.model.scenario import Scenario
 from study.report.analysis_figures import Analysis
-from study.report.campaign import claims_table, hold_rates, write_campaign
+from study.report.campaign import claims_table, describe_sample, hold_rates, write_campaign
 from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
 from study.report.harness import render_comparison, write_comparison
 from study.report.progress import Progress
@@ -280,9 +280,7 @@ def _mpc(sc: Scenario, proposed, work: Path, quick: bool) -> tuple[dict, dict | 
     """The MPC and its oracle (summaries), IPOPT's reference, the figure; none without CasADi."""
     summaries: dict = {}
     mpc_runs = {}
-    try:
-        import casadi  # noqa: F401
-
+    if _has_casadi():
         msc = sc.with_overrides({"simulation.duration": 5.0}) if quick else sc
         for c in ("mpc", "mpc-oracle"):
             mpc_runs[c] = simulate(msc, c)
@@ -295,7 +293,7 @@ def _mpc(sc: Scenario, proposed, work: Path, quick: bool) -> tuple[dict, dict | 
         )
         ipopt = summarise_run(simulate(isc, "mpc"))
         mpc_fig = [_mpc_figure(sc, {"proposed": proposed, **mpc_runs}, work)]
-    except ImportError:
+    else:
         ipopt, mpc_fig = None, []
     return summaries, ipopt, mpc_fig
 
@@ -1168,10 +1166,10 @@ def _mpc_campaign(d: ReportData) -> list[str]:
     return [
         "### Off the paper's path",
         "",
-        f"The campaign mpc-paths ({camp.spec.runs} runs): four path shapes (the paper's "
-        "parabola, a cubic, a steeper line, a shorter sine), starts up to about 3 m off the "
-        "path and 4 m behind or ahead of its start, fresh disturbance seeds; the MPC with the "
-        "scenario's back-end. Tracked: in the band by the end; rates with Wilson 95 % "
+        f"The campaign mpc-paths ({camp.spec.runs} runs of {camp.spec.base}): "
+        f"{describe_sample(camp.spec.sample)}; the MPC with the scenario's back-end "
+        f"({MPC_NAMES.get(d.scenario.mpc.solver, d.scenario.mpc.solver)}). Tracked: in the "
+        "band by the end; rates with Wilson 95 % "
         "intervals ([campaigns/mpc-paths/summary.md](campaigns/mpc-paths/summary.md)).",
         "",
         markdown_table(pd.DataFrame(rows)),

@@ -36,7 +36,37 @@ from study.report.figures import (
 from study.report.tables import fmt, interval_text, markdown_table
 from study.sim.metrics import jsonable
 
-__all__ = ["claims_table", "draw_figures", "hold_rates", "render_summary", "write_campaign"]
+__all__ = [
+    "claims_table",
+    "describe_sample",
+    "draw_figures",
+    "hold_rates",
+    "render_summary",
+    "write_campaign",
+]
+
+
+def describe_sample(sample: dict) -> str:
+    """A spec's ``[sample]`` in words, from the distributions themselves."""
+    parts = []
+    for key, d in sample.items():
+        kind = d.get("kind")
+        if kind == "uniform":
+            parts.append(f"{key} uniform in [{fmt(d['low'])}, {fmt(d['high'])}]")
+        elif kind == "normal":
+            parts.append(
+                f"{key} normal (mean {fmt(d['mean'])}, std {fmt(d['std'])}) within "
+                f"[{fmt(d.get('low', -math.inf))}, {fmt(d.get('high', math.inf))}]"
+            )
+        elif kind == "choice":
+            vals = d["values"]
+            kinds = [v.get("kind", "?") if isinstance(v, dict) else fmt(v) for v in vals]
+            parts.append(f"{key} one of {len(vals)} ({', '.join(kinds)})")
+        elif kind == "integers":
+            parts.append(f"{key} integers in [{d['low']}, {d['high']})")
+        else:
+            parts.append(f"{key} ({kind})")
+    return "; ".join(parts)
 
 
 def hold_rates(stats: dict, display_names: bool = False) -> pd.DataFrame:
