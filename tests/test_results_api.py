@@ -208,14 +208,14 @@ def test_a_missing_column_skips_its_figure_with_the_reason(runs, tmp_path):
     write_run(runs["eso"], tmp_path)
     loaded = load_run(tmp_path)
     cut = dataclasses.replace(loaded, log=loaded.log.drop(columns=["sigma_q_hat"]))
-    figs = {f.name: f for f in cut.plot()}
+    figs = {f.name: f for f in plot_run(cut)}
     assert figs["fig5_sigma"].skipped and "sigma_q_hat" in figs["fig5_sigma"].skipped
     assert figs["fig5_sigma"].figure is None
     assert all(f.skipped is None for n, f in figs.items() if n != "fig5_sigma")
 
 
-def test_a_run_plots_itself(runs):
-    (f,) = runs["pi"].plot(figures=["fig4_errors"])
+def test_one_figure_of_one_run_has_its_caption(runs):
+    (f,) = plot_run(runs["pi"], figures=["fig4_errors"])
     assert f.name == "fig4_errors" and f.caption.startswith("Errors of the PI controller")
 
 

@@ -277,18 +277,6 @@ class RunResult:
     def uses_governor(self) -> bool:
         return self.summary.governor is not None
 
-    def plot(self, figures=None, out=None):
-        """:func:`study.report.runplots.plot_run` of this run (the paper-style figures)."""
-        return _plot_run(self, figures, out)
-
-
-def _plot_run(run, figures, out):
-    # The one call from the sim layer up to the report layer, bound at call time so that the
-    # sim layer never loads matplotlib (tests/test_layering.py checks import statements).
-    from importlib import import_module
-
-    return import_module("study.report.runplots").plot_run(run, figures=figures, out=out)
-
 
 def _read_log(folder: Path, prov: Provenance | None) -> tuple[pd.DataFrame, str]:
     if prov is not None:

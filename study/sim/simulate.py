@@ -114,12 +114,6 @@ class Run:
     def log(self) -> pd.DataFrame:
         return pd.DataFrame(self.columns)
 
-    def plot(self, figures=None, out=None):
-        """The paper-style figures of this run: :func:`study.report.runplots.plot_run`."""
-        from study.sim.results import _plot_run
-
-        return _plot_run(self, figures, out)
-
 
 def loop_params(sc: Scenario, solver: str) -> lp.LoopParams:
     """The kernels' record of a scenario (the hidden vehicle included: for the plant only)."""
