@@ -1,6 +1,6 @@
 """The reference governor's problem (22) for n channels, its exact oracle and a Clarabel check.
 
-With rho in R^n the problem is
+With rho in R^n the problem is::
 
     minimise   J(rho) = sum_i lam1_i/2 (rho_i - c_i)^2 + lam2_i/2 (rho_i - v_i)^2     (22n)
     subject to lo_i <= rho_i <= hi_i                                                (21n)
@@ -11,7 +11,7 @@ the n-channel form of (21)-(22) (:mod:`solvers.problem` is n = 2). Channel i has
 channels. Nothing here knows what the channels mean physically.
 
 The oracle (:func:`solve_exact_n`) is :mod:`solvers.exact`'s method with the channel loop
-unrolled to n: for an energy multiplier ``mu >= 0`` the Lagrangian's minimiser over the box is
+unrolled to n: for an energy multiplier ``mu >= 0`` the Lagrangian's minimiser over the box is::
 
     rho_i(mu) = clip(a_i / (L_i + mu m_i), lo_i, hi_i),                             (K1)
 

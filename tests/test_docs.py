@@ -127,3 +127,38 @@ def test_the_column_page_renders_the_table_once_the_module_exists(tmp_path, monk
     )
     kinds = {type(node).__name__ for node in doc.findall()}
     assert "table" in kinds and not kinds & {"bullet_list", "enumerated_list"}
+
+
+def _literal_role(name, rawtext, text, lineno, inliner, options=None, content=None):
+    from docutils import nodes
+
+    return [nodes.literal(rawtext, text)], []
+
+
+def test_every_module_docstring_is_valid_rst():
+    # Sphinx builds these pages with -W in `make docs`; parsing the module docstrings here
+    # (Sphinx's cross-reference roles read as literals) makes a malformed one fail `make test`
+    # too. Class and function docstrings are numpydoc, which only Sphinx's build can parse.
+    import importlib
+    import inspect
+    import io
+    import pkgutil
+
+    core = pytest.importorskip("docutils.core")
+    from docutils.parsers.rst import roles
+
+    for role in ("mod", "func", "class", "data", "meth", "attr", "exc", "obj", "ref", "doc"):
+        roles.register_local_role(role, _literal_role)
+    bad = []
+    for top in ("study", "solvers"):
+        package = importlib.import_module(top)
+        names = [top] + [m.name for m in pkgutil.walk_packages(package.__path__, f"{top}.")]
+        for name in names:
+            text = inspect.cleandoc(importlib.import_module(name).__doc__ or "")
+            stream = io.StringIO()
+            core.publish_doctree(
+                text, settings_overrides={"warning_stream": stream, "report_level": 2}
+            )
+            if stream.getvalue():
+                bad.append(f"{name}: {stream.getvalue().splitlines()[0]}")
+    assert not bad, "\n".join(bad)
