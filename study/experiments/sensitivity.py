@@ -40,7 +40,11 @@ The factors, with their ranges (each brackets the scenario's value and says why)
 * ``bounds.speed_floor``: the speed at which the pitch bounds are evaluated near rest, 0.05 to
   0.2 m/s;
 * gains ``k_x``, ``k_theta``, ``k_u``, ``k_q`` from half to twice the paper's, and the ESO
-  bandwidth omega_o (k1 = 2 omega_o, k2 = omega_o^2 in both channels) 5 to 20 rad/s.
+  bandwidth omega_o (k1 = 2 omega_o, k2 = omega_o^2 in both channels) 5 to 20 rad/s;
+* the links (:mod:`study.model.link`, the paper's future work; the paper's loop is perfect, 0):
+  ``link.sensor_loss`` and ``link.actuator_loss``, the share of independent (Bernoulli) packet
+  losses, 0 to 0.6; ``link quantisation (x base)``, every measured signal's step as a multiple
+  of :data:`QUANT_BASE`, 0 to 50; ``link.delay``, 0 to 30 periods (0.3 s at 100 Hz).
 
 :func:`run_sensitivity` returns a :class:`Sensitivity` (data only);
 :mod:`study.report.sensitivity` writes and renders it.
@@ -146,6 +150,28 @@ def _scaled(key: str) -> Callable[[Scenario, Any], dict]:
     return lambda sc, v: {key: getattr(getattr(sc, section), name) * v}
 
 
+# One step of each measured signal at ``link quantisation (x base) = 1``: representative sensor
+# resolutions (no value from the paper, which has none): 1 cm of position and depth (a pressure
+# sensor's 0.01 % of a 100 m range), 0.1 deg of pitch (an AHRS's display resolution), 1 mm/s of
+# velocity (a DVL's) and 0.01 deg/s of pitch rate (a MEMS gyro's least significant bit).
+QUANT_BASE = {
+    "x": 0.01,
+    "z": 0.01,
+    "theta": math.radians(0.1),
+    "u": 0.001,
+    "w": 0.001,
+    "q": math.radians(0.01),
+}
+
+
+def _quant(sc: Scenario, v: float) -> dict:
+    return {f"link.quant_{k}": step * v for k, step in QUANT_BASE.items()}
+
+
+def _delay(sc: Scenario, v: float) -> dict:
+    return {"link.delay": int(round(v))}
+
+
 FACTORS: tuple[Factor, ...] = (
     Factor("lam1/lam2", 0.3, 10.0, _ratio, log=True),
     Factor("vehicle.BG_W", 1.2, 5.86, _key("vehicle.BG_W")),
@@ -179,6 +205,10 @@ FACTORS: tuple[Factor, ...] = (
     Factor("gains.k_u x", 0.5, 2.0, _scaled("gains.k_u")),
     Factor("gains.k_q x", 0.5, 2.0, _scaled("gains.k_q")),
     Factor("ESO omega_o (rad/s)", 5.0, 20.0, _omega),
+    Factor("link.sensor_loss", 0.0, 0.6, _key("link.sensor_loss")),
+    Factor("link.actuator_loss", 0.0, 0.6, _key("link.actuator_loss")),
+    Factor("link quantisation (x base)", 0.0, 50.0, _quant),
+    Factor("link.delay", 0.0, 30.0, _delay),
 )
 
 
@@ -191,6 +221,8 @@ def _own_value(sc: Scenario, f: Factor) -> float | None:
         "sudden-change start (s)": lambda: sc.disturbance.step_start,
         "beta_dot filter (s)": lambda: sc.gains.beta_filter,
         "ESO omega_o (rad/s)": lambda: sc.gains.k1_q / 2,
+        # the steps' common multiple of the base (NaN, so no own value, when they have none)
+        "link quantisation (x base)": lambda: _quant_scale(sc),
     }
     if f.values:
         return f.values[0]
@@ -202,6 +234,12 @@ def _own_value(sc: Scenario, f: Factor) -> float | None:
         section, name = f.name.split(".")
         v = getattr(getattr(sc, section), name)
     return v if min(f.low, f.high) <= v <= max(f.low, f.high) else None
+
+
+def _quant_scale(sc: Scenario) -> float:
+    steps = {k: getattr(sc.link, f"quant_{k}") for k in QUANT_BASE}
+    scales = {steps[k] / b for k, b in QUANT_BASE.items()}
+    return scales.pop() if len(scales) == 1 else math.nan
 
 
 def _is_own(sc: Scenario, f: Factor, v: Any) -> bool:

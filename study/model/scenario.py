@@ -36,6 +36,7 @@ __all__ = [
     "Gains",
     "GovernorSettings",
     "Initial",
+    "Link",
     "MpcSettings",
     "PathSpec",
     "Scenario",
@@ -61,6 +62,9 @@ MAX_HORIZON = 500
 # counter and the run time stay bounded.
 MAX_PNN_BUDGET = 1_000_000
 _SEED_MAX = 2**63
+# Sensor-to-controller delay a scenario may ask for, in control periods: 100 is 1 s at 100 Hz,
+# five times the fastest loop's time constant; the loop keeps this many past packets.
+MAX_DELAY = 100
 
 
 class ScenarioError(StudyError):
@@ -296,6 +300,38 @@ class MpcSettings:
 
 
 @dataclass(frozen=True)
+class Link:
+    """The sensor and actuator links: quantisation, delay and packet loss (none by default).
+
+    Each period the sensor samples the plant, rounds each signal to the nearest multiple of its
+    step (0: exact) and sends one packet, which reaches the controller ``delay`` periods later
+    unless it is lost; the controller's command reaches the actuator in the same period unless
+    it is lost. On a lost measurement the controller holds the last one it received
+    (``on_sensor_loss = "hold"``) or predicts it one period on: the kinematics (1) from its
+    last state, u and q from the ESO's estimates, w held (``"predict"``); on a lost command the
+    actuator holds the last input it applied (zero before the first). Neither end
+    is told of a loss (no acknowledgements): the ESO is fed the input the controller sent.
+    Losses are Bernoulli or Gilbert-Elliott bursts (:mod:`study.model.link`), drawn from the
+    disturbance seed and ``seed``. The paper leaves this as future work; the defaults are a
+    perfect link, which gives the earlier runs sample for sample.
+    """
+
+    seed: int = _f("seed", "", 0)  # added to the disturbance seed for the loss draws
+    quant_x: float = _f("nonnegative", "m", 0.0)  # quantisation step of each measured signal
+    quant_z: float = _f("nonnegative", "m", 0.0)
+    quant_theta: float = _f("nonnegative", "rad", 0.0)
+    quant_u: float = _f("nonnegative", "m/s", 0.0)
+    quant_w: float = _f("nonnegative", "m/s", 0.0)
+    quant_q: float = _f("nonnegative", "rad/s", 0.0)
+    delay: int = _f("int_nonnegative", "periods", 0)  # sensor-to-controller delay
+    sensor_loss: float = _f("probability", "", 0.0)  # long-run share of measurements lost
+    actuator_loss: float = _f("probability", "", 0.0)  # long-run share of commands lost
+    loss_model: str = _f("loss_model", "", "bernoulli")  # bernoulli | gilbert-elliott
+    burst: float = _f("at_least_one", "periods", 1.0)  # gilbert-elliott: mean loss-burst length
+    on_sensor_loss: str = _f("on_loss", "", "hold")  # hold | predict
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     vehicle: Vehicle
@@ -307,6 +343,7 @@ class Scenario:
     governor: GovernorSettings
     simulation: SimulationSettings
     mpc: MpcSettings = MpcSettings()
+    link: Link = Link()
 
     @property
     def n_steps(self) -> int:
@@ -347,6 +384,7 @@ _TABLES: dict[str, type] = {
     "governor": GovernorSettings,
     "simulation": SimulationSettings,
     "mpc": MpcSettings,
+    "link": Link,
 }
 _PATH_KEYS = {
     "polynomial": {"coefficients"},
@@ -358,8 +396,10 @@ _CHOICES = {
     "theta_dot_mode": ("analytic", "dirty"),
     "mpc_solver": ("rti", "ipopt", "realtime", "fatrop", "acados"),
     "hpipm_mode": ("speed", "speed_abs", "balance", "robust"),
+    "loss_model": ("bernoulli", "gilbert-elliott"),
+    "on_loss": ("hold", "predict"),
 }
-_OPTIONAL_TABLES = {"mpc"}
+_OPTIONAL_TABLES = {"mpc", "link"}
 # rules whose values are registry names (plugins may add to them)
 _REGISTERED = {"path_kind": PATHS, "vehicle_model": VEHICLES, "guidance_law": GUIDANCE}
 
@@ -499,11 +539,13 @@ def _check(source: str, where: str, rule: str, value: Any) -> Any:
         if rule in _CHOICES and value not in _CHOICES[rule]:
             fail("one of " + ", ".join(_CHOICES[rule]))
         return value
-    if rule in ("int_positive", "seed"):
+    if rule in ("int_positive", "int_nonnegative", "seed"):
         if isinstance(value, bool) or not isinstance(value, int):
             fail("an integer")
         if rule == "int_positive" and value < 1:
             fail("an integer >= 1")
+        if rule == "int_nonnegative" and value < 0:
+            fail("an integer >= 0")
         if rule == "seed" and not 0 <= value < _SEED_MAX:
             fail("an integer in [0, 2^63)")
         return value
@@ -522,6 +564,10 @@ def _check(source: str, where: str, rule: str, value: Any) -> Any:
         fail(">= 0")
     if rule == "nonpositive" and not value <= 0:
         fail("<= 0 (a damping coefficient)")
+    if rule == "probability" and not 0 <= value < 1:
+        fail("a probability in [0, 1)")
+    if rule == "at_least_one" and not value >= 1:
+        fail(">= 1")
     return value
 
 
@@ -706,6 +752,19 @@ def _cross_checks(sc: Scenario, source: str, errors: _Errors) -> None:
     for key in ("beta_filter", "theta_dot_filter"):
         if getattr(sc.gains, key) < sim.dt:
             fail(f"gains.{key} = {getattr(sc.gains, key)} must be >= simulation.dt")
+    link = sc.link
+    if link.delay > MAX_DELAY:
+        fail(f"link.delay = {link.delay} must be <= {MAX_DELAY} periods")
+    if link.loss_model == "bernoulli" and link.burst != 1.0:
+        fail(f'link.burst = {link.burst} needs link.loss_model = "gilbert-elliott"')
+    for key in ("sensor_loss", "actuator_loss"):
+        p = getattr(link, key)
+        # Gilbert-Elliott: P(good -> bad) = p / (burst (1 - p)) must be a probability
+        if link.loss_model == "gilbert-elliott" and p > 0 and p / (link.burst * (1 - p)) > 1:
+            fail(
+                f"link.{key} = {p} with link.burst = {link.burst}: a burst that short cannot "
+                f"lose that share (burst must be >= {p / (1 - p):.3g})"
+            )
 
 
 def _as_dict(sc: Scenario) -> dict:

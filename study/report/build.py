@@ -45,6 +45,7 @@ from study.report.analysis_figures import Analysis
 from study.report.campaign import claims_table, describe_sample, hold_rates, write_campaign
 from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
 from study.report.harness import render_comparison, write_comparison
+from study.report.links import render_links
 from study.report.progress import Progress
 from study.report.runplots import plot_run
 from study.report.sensitivity import render_body as render_sensitivity_body
@@ -110,6 +111,7 @@ class Figures:
     paper: tuple[tuple[str, str], ...]  # section 4: the paper's Figs. 3-9
     analysis: tuple[tuple[str, str], ...]  # section 7: python-control's analyses
     mpc: tuple[tuple[str, str], ...]  # section 6: against MPC (empty without CasADi)
+    links: tuple[tuple[str, str], ...] = ()  # section 10: the claims against the links
 
 
 @dataclass(frozen=True)
@@ -388,6 +390,8 @@ _CAMPAIGNS = (
     # (100) the MPC costs about 7 s a 100 s run (the proposed loop 0.1 s): 50 runs, about
     # 3 min on 2 cores; the quick report runs 2 of 20 s
     ("mpc-paths", 50, 2),
+    # (300) the three controllers over link losses, delays and quantisation: compiled runs
+    ("links", 120, 4),
 )
 
 
@@ -532,6 +536,7 @@ def compute(
         camps = _campaigns(ref, work, quick)
     with prog.stage("sensitivity"):
         sens = _sensitivity(ref, sc, sets, work, quick)
+        link_figs = _links(work, camps, sens)
     with prog.stage("test set"):
         exported, solved = _testset(work, quick)
     with prog.stage("scenarios"):
@@ -544,7 +549,9 @@ def compute(
         claims=tuple(claims),
         claim_rates=rates,
         analysis=an,
-        figures=Figures(paper=tuple(figs), analysis=tuple(an_figs), mpc=tuple(mpc_fig)),
+        figures=Figures(
+            paper=tuple(figs), analysis=tuple(an_figs), mpc=tuple(mpc_fig), links=link_figs
+        ),
         headline=head,
         bench=bench,
         loop_bench=loop,
@@ -558,6 +565,19 @@ def compute(
         environment=_env({"argv": list(argv)}),
         mpc_ipopt=ipopt,
         argv=argv,
+    )
+
+
+def _links(work: Path, camps: dict, sens: Sensitivity) -> tuple[tuple[str, str], ...]:
+    """The claims against the links: the sensitivity study's link factors and the links
+    campaign, drawn into ``links/``."""
+    from study.report.links import campaign_rates, draw_links, sensitivity_rates
+
+    camp = camps.get("links")
+    return draw_links(
+        sensitivity_rates(sens),
+        campaign_rates(camp.table) if camp is not None else None,
+        work / "links",
     )
 
 
@@ -1309,6 +1329,7 @@ def _section_sensitivity(d: ReportData) -> list[str]:
         "",
         render_sensitivity_body(d.sensitivity),
         "",
+        *render_links(d.sensitivity, d.campaigns.get("links"), d.figures.links),
     ]
     return doc
 

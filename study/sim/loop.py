@@ -2,11 +2,16 @@
 
 A step (Fig. 2 of the paper)::
 
+    measure:  the sensor link: the plant sampled, quantised, delayed, maybe lost (study.model.link)
     sense:    path point, errors (5), the angles of (7)-(9), the derivative filter, bounds
     control:  guidance (9) -> governor (20)-(22) -> law (17)   (or a baseline, the MPC, ...)
-    actuate:  the actuator's clip to (4) when the scenario saturates
+    actuate:  the actuator's clip to (4) when the scenario saturates; the actuator link
     log:      one row, by named column
     advance:  ESO (13), the filter, the path update (7), the plant (1)-(2) by RK4 over the period
+
+The controllers read the measured state in ``X[0:6]`` (what the sensor link delivered); the
+plant's own state is in the ``TRUE_*`` slots, which only the plant, the link and the log read.
+With a perfect link (the default) the two are equal.
 
 Every function here is a numba kernel on :class:`LoopParams` and the loop state ``X`` (a float
 array with named slots). :func:`run_compiled` strings them together for the built-in
@@ -46,10 +51,13 @@ from study.control.guidance import (
     commands,
     filter_step,
     geometry,
+    path_errors,
     path_update,
 )
 from study.control.laws import eso_law, pi_law
 from study.control.observer import EsoChannel, eso_update
+from study.model.kinematics import kinetics
+from study.model.link import quantise
 from study.model.path import PathParams, PathPoint, path_point
 from study.model.vehicle import VehicleParams, hydrodynamics, rk4
 from study.sim.clock import monotonic
@@ -57,6 +65,7 @@ from study.sim.clock import monotonic
 __all__ = [
     "LOG_COLUMNS",
     "STATE_SLOTS",
+    "LinkParams",
     "L",
     "S",
     "CompiledController",
@@ -102,9 +111,26 @@ class S(IntEnum):
     WARM_Y = 19
     WARM_VALID = 20
     XI_READY = 21
+    # the plant's state (the measured one, what the controllers read, is in slots 0-5)
+    TRUE_X = 22
+    TRUE_Z = 23
+    TRUE_THETA = 24
+    TRUE_U = 25
+    TRUE_W = 26
+    TRUE_Q = 27
+    # the input the actuator applies when a command is lost (the last one it received)
+    HELD_TAU_U = 28
+    HELD_TAU_Q = 29
 
 
 STATE_SLOTS = tuple(m.name.lower() for m in S)
+# after the named slots: the sensor's last delay + 1 packets (6 values each), a ring buffer
+BUFFER = len(S)
+
+
+def state_width(delay: int) -> int:
+    """Length of the loop state ``X`` for a sensor delay of ``delay`` periods."""
+    return BUFFER + 6 * (delay + 1)
 
 
 # The log: one row per control period, columns by name.
@@ -155,12 +181,33 @@ class L(IntEnum):
     GOVERNOR_Y = 41
     GOVERNOR_ENERGY_ACTIVE = 42
     SLACK = 43
-    CONTROL_TIME_S = 44
+    SENSOR_LOST = 44
+    ACTUATOR_LOST = 45
+    CONTROL_TIME_S = 46  # last: tests compare logs without it (wall-clock time)
 
 
 LOG_COLUMNS = tuple(m.name.lower() for m in L)
 # The captured governor instance: the fields of problem (22) in the batch order.
 CAPTURE_WIDTH = 15
+
+
+class LinkParams(NamedTuple):
+    """The links of :class:`study.model.scenario.Link` the kernels apply."""
+
+    q_x: float  # quantisation steps of the measured signals (0: exact)
+    q_z: float
+    q_theta: float
+    q_u: float
+    q_w: float
+    q_q: float
+    delay: int  # sensor-to-controller delay, periods
+    predict: bool  # on a lost measurement: predict it (True) or hold the last one
+
+
+def link_params(quant: tuple[float, ...], delay: int, predict: bool = False) -> LinkParams:
+    """:class:`LinkParams` from the six quantisation steps (x, z, theta, u, w, q), the delay
+    and what a lost measurement becomes."""
+    return LinkParams(*(float(q) for q in quant), int(delay), bool(predict))
 
 
 class LoopParams(NamedTuple):
@@ -182,6 +229,7 @@ class LoopParams(NamedTuple):
     dt: float
     substeps: int
     n_steps: int
+    link: LinkParams
 
 
 class Sensed(NamedTuple):
@@ -211,6 +259,44 @@ class Control(NamedTuple):
     y: float
     energy_active: bool
     slack: float
+
+
+@numba.njit(cache=True)
+def measure(P: LoopParams, X: np.ndarray, k: int, lost: bool) -> None:
+    """The sensor link: sample and quantise the plant into the buffer, and deliver the packet
+    sent ``delay`` periods ago unless it is lost. Then ``X[0:6]`` keeps the last one, or, with
+    ``predict``, the controller moves it one period on: the kinematics (1) from the last
+    measured state, u and q from the ESO's estimates (13), w held."""
+    lk = P.link
+    width = lk.delay + 1
+    slot = BUFFER + (k % width) * 6
+    X[slot] = quantise(X[S.TRUE_X], lk.q_x)
+    X[slot + 1] = quantise(X[S.TRUE_Z], lk.q_z)
+    X[slot + 2] = quantise(X[S.TRUE_THETA], lk.q_theta)
+    X[slot + 3] = quantise(X[S.TRUE_U], lk.q_u)
+    X[slot + 4] = quantise(X[S.TRUE_W], lk.q_w)
+    X[slot + 5] = quantise(X[S.TRUE_Q], lk.q_q)
+    if not lost:
+        sent = BUFFER + ((k + 1) % width) * 6  # the slot of period k - delay
+        for j in range(6):
+            X[j] = X[sent + j]
+    elif lk.predict and k > 0:
+        # (1) alone: kinetics with unit masses and no forces returns (1) in its first three
+        rate = kinetics((X[0], X[1], X[2], X[3], X[4], X[5]), 0.0, 0.0, 0.0, 1.0, 1.0, 1.0,
+                        0.0, 0.0, 0.0, 0.0, 0.0)  # fmt: skip
+        X[0] += P.dt * rate[0]
+        X[1] += P.dt * rate[1]
+        X[2] += P.dt * rate[2]
+        X[3], X[5] = X[S.U_HAT], X[S.Q_HAT]
+
+
+@numba.njit(cache=True)
+def deliver(X: np.ndarray, tau_u: float, tau_q: float, lost: bool) -> tuple[float, float]:
+    """The actuator link: the input the plant gets; a lost command leaves the last one."""
+    if lost:
+        return X[S.HELD_TAU_U], X[S.HELD_TAU_Q]
+    X[S.HELD_TAU_U], X[S.HELD_TAU_Q] = tau_u, tau_q
+    return tau_u, tau_q
 
 
 @numba.njit(cache=True)
@@ -424,20 +510,17 @@ def write_log(
     b = P.bounds
     row[L.T] = k * P.dt
     for j in range(6):
-        row[L.X + j] = X[j]
+        row[L.X + j] = X[S.TRUE_X + j]  # the plant's state, not the measured one
     row[L.CHI] = X[S.CHI]
     row[L.X_D], row[L.Z_D], row[L.THETA_D] = s.pp.x_d, s.pp.z_d, s.pp.theta_d
-    row[L.X_E], row[L.Z_E], row[L.THETA_E], row[L.THETA_C] = (
-        s.geo.x_e,
-        s.geo.z_e,
-        c.theta_e,
-        s.geo.theta_c,
-    )
+    x_e, z_e = path_errors(X[S.TRUE_X], X[S.TRUE_Z], s.pp.x_d, s.pp.z_d, s.pp.theta_d)  # (5)
+    row[L.X_E], row[L.Z_E], row[L.THETA_E], row[L.THETA_C] = x_e, z_e, c.theta_e, s.geo.theta_c
+    sb = speed_bounds(b, X[S.TRUE_U])  # (4), (20) at the true speed: what the plant must keep
     row[L.U_C], row[L.Q_C], row[L.U_O], row[L.Q_O] = c.u_c, c.q_c, c.u_o, c.q_o
     row[L.TAU_U], row[L.TAU_Q], row[L.TAU_U_CMD], row[L.TAU_Q_CMD] = tau_u, tau_q, c.tau_u, c.tau_q
     row[L.TAU_U_MIN], row[L.TAU_U_MAX] = b.tau_u_min, b.tau_u_max
-    row[L.TAU_Q_MIN], row[L.TAU_Q_MAX] = s.sb.tau_q_min, s.sb.tau_q_max
-    row[L.Q_LOWER], row[L.Q_UPPER] = s.sb.q_lower, s.sb.q_upper
+    row[L.TAU_Q_MIN], row[L.TAU_Q_MAX] = sb.tau_q_min, sb.tau_q_max
+    row[L.Q_LOWER], row[L.Q_UPPER] = sb.q_lower, sb.q_upper
     row[L.SIGMA_U] = (f_u + d[0] + tau_u) / m_u - tau_u / P.m_u
     row[L.SIGMA_Q] = (f_q + d[2] + tau_q) / m_q - tau_q / P.m_q
     row[L.SIGMA_U_HAT], row[L.SIGMA_Q_HAT], row[L.U_HAT], row[L.Q_HAT] = (
@@ -458,6 +541,7 @@ def write_log(
         c.slack,
     )
     row[L.CONTROL_TIME_S] = control_time
+    row[L.SENSOR_LOST], row[L.ACTUATOR_LOST] = d[3], d[4]
 
 
 @numba.njit(cache=True)
@@ -484,7 +568,7 @@ def set_plant_state(X: np.ndarray, st: tuple) -> bool:
     """Store the plant state; False when it is not finite or the surge speed has diverged."""
     ok = True
     for j in range(6):
-        X[j] = st[j]
+        X[S.TRUE_X + j] = st[j]
         if not math.isfinite(st[j]):
             ok = False
     return ok and abs(st[3]) <= DIVERGED_SPEED
@@ -497,15 +581,18 @@ def advance(
     s: Sensed,
     tau_u: float,
     tau_q: float,
+    applied_u: float,
+    applied_q: float,
     d: np.ndarray,
     chi_rate: float,
 ) -> bool:
-    """:func:`advance_controller`, then the plant by RK4 over the period; False if diverged."""
+    """:func:`advance_controller` on the sent input ``tau``, then the plant by RK4 over the
+    period on the ``applied`` one (they differ when a command is lost); False if diverged."""
     advance_controller(P, X, s, tau_u, tau_q, chi_rate)
-    st = (X[0], X[1], X[2], X[3], X[4], X[5])
+    st = (X[S.TRUE_X], X[S.TRUE_Z], X[S.TRUE_THETA], X[S.TRUE_U], X[S.TRUE_W], X[S.TRUE_Q])
     h = P.dt / P.substeps
     for _ in range(P.substeps):
-        st = rk4(P.vehicle, st, h, tau_u, tau_q, d[0], d[1], d[2])
+        st = rk4(P.vehicle, st, h, applied_u, applied_q, d[0], d[1], d[2])
     return set_plant_state(X, st)
 
 
@@ -520,12 +607,15 @@ def finish_step(
     log: np.ndarray,
     ctime: float,
 ) -> bool:
-    """After the control slot: actuate, log row ``k``, advance; False when the run diverged."""
+    """After the control slot: actuate, log row ``k``, advance; False when the run diverged.
+
+    ``dist[k]`` is (d_u, d_w, d_q, measurement lost, command lost)."""
     tau_u, tau_q = actuate(P, s, c.tau_u, c.tau_q)
+    a_u, a_q = deliver(X, tau_u, tau_q, dist[k, 4] != 0.0)
     v = P.vehicle
-    f_u, _, f_q = hydrodynamics(v, X[S.THETA], X[S.U], X[S.W], X[S.Q])
-    write_log(P, log[k], k, X, s, c, tau_u, tau_q, dist[k], ctime, f_u, f_q, v.m_u, v.m_q)
-    return advance(P, X, s, tau_u, tau_q, dist[k], math.nan)
+    f_u, _, f_q = hydrodynamics(v, X[S.TRUE_THETA], X[S.TRUE_U], X[S.TRUE_W], X[S.TRUE_Q])
+    write_log(P, log[k], k, X, s, c, a_u, a_q, dist[k], ctime, f_u, f_q, v.m_u, v.m_q)
+    return advance(P, X, s, tau_u, tau_q, a_u, a_q, dist[k], math.nan)
 
 
 @numba.njit(cache=True)
@@ -546,6 +636,7 @@ def run_compiled(
     """
     empty = np.empty(0)
     for k in range(k0, k1):
+        measure(P, X, k, dist[k, 3] != 0.0)
         s = sense(P, X)
         row = capture[k] if capture.shape[0] > 0 else empty
         t0 = monotonic()
@@ -580,6 +671,7 @@ def run_steps(
     """
     empty = np.empty(0)
     for k in range(k0, k1):
+        measure(P, X, k, dist[k, 3] != 0.0)
         s = sense(P, X)
         row = capture[k] if capture.shape[0] > 0 else empty
         t0 = monotonic()

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from study.control.governor import GovernorStatus, kinetic_energy
+from study.model.link import perfect
 from study.sim.summary import RunSummary
 from study.sim.timing import control_time_stats
 
@@ -299,7 +300,21 @@ def summarise_run(run) -> RunSummary:
             "energy_excess_steps": int((energy > sc.governor.e_max + 1e-9).sum()),
             "energy_max": float(energy.max()) if energy.size else 0.0,
         }
+    if not perfect(sc.link):
+        out["link"] = {
+            "sensor_lost_share": float(np.mean(cols["sensor_lost"])),
+            "actuator_lost_share": float(np.mean(cols["actuator_lost"])),
+            "longest_sensor_burst_s": _longest_run(cols["sensor_lost"]) * dt,
+            "longest_actuator_burst_s": _longest_run(cols["actuator_lost"]) * dt,
+        }
     return RunSummary.from_dict(out)
+
+
+def _longest_run(flags: np.ndarray) -> int:
+    """The longest run of nonzero entries."""
+    edges = np.diff(np.concatenate(([0], (flags != 0).astype(int), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return int((ends - starts).max()) if starts.size else 0
 
 
 def _counts(values: np.ndarray) -> dict[str, int]:

@@ -40,6 +40,7 @@ from study.control.observer import eso_channel_params
 from study.errors import StudyError
 from study.model.disturbance import disturbance_sequence
 from study.model.kinematics import kinetics, rk4_step
+from study.model.link import link_losses, quantise
 from study.model.path import PathProtocol, path_params
 from study.model.scenario import Scenario
 from study.model.vehicle import VehicleProtocol, hydrodynamics, vehicle_params
@@ -136,14 +137,27 @@ def loop_params(sc: Scenario, solver: str) -> lp.LoopParams:
         sim.dt,
         sim.substeps,
         sc.n_steps,
+        lp.link_params(_quant_steps(sc), sc.link.delay, sc.link.on_sensor_loss == "predict"),
     )
 
 
+def _quant_steps(sc: Scenario) -> tuple[float, ...]:
+    k = sc.link
+    return (k.quant_x, k.quant_z, k.quant_theta, k.quant_u, k.quant_w, k.quant_q)
+
+
 def initial_state(sc: Scenario) -> np.ndarray:
-    """The loop state at t = 0: the paper's initial vehicle, ESO at (v(0), 0), path at chi0."""
-    X = np.zeros(len(lp.STATE_SLOTS))
+    """The loop state at t = 0: the paper's initial vehicle, ESO at (v(0), 0), path at chi0.
+
+    The first measurement (and every packet "sent" before t = 0, for a delayed link) is the
+    quantised initial state; the actuator holds zero input until its first command."""
+    X = np.zeros(lp.state_width(sc.link.delay))
     i0 = sc.initial
-    X[: lp.S.CHI] = (i0.x, i0.z, i0.theta, i0.u, i0.w, i0.q)
+    true = (i0.x, i0.z, i0.theta, i0.u, i0.w, i0.q)
+    X[lp.S.TRUE_X : lp.S.TRUE_Q + 1] = true
+    measured = [quantise(v, q) for v, q in zip(true, _quant_steps(sc), strict=True)]
+    X[: lp.S.CHI] = measured
+    X[lp.BUFFER :] = np.tile(measured, sc.link.delay + 1)
     X[lp.S.CHI] = sc.path.chi0
     X[lp.S.U_HAT], X[lp.S.Q_HAT] = i0.u, i0.q
     X[lp.S.U_O], X[lp.S.Q_O] = i0.u, i0.q
@@ -451,7 +465,7 @@ def simulate(
     use_compiled = compiled_ok and loop != "python"
     P = loop_params(sc, solver_name if rc.uses_governor else "exact")
     n = sc.n_steps
-    dist = disturbance_sequence(sc.disturbance, n, sc.simulation.dt)
+    dist = exogenous(sc, n)
     X = initial_state(sc)
     log = np.full((n, len(lp.LOG_COLUMNS)), np.nan)
     cap = np.full((n if capture and rc.uses_governor else 0, lp.CAPTURE_WIDTH), np.nan)
@@ -504,6 +518,13 @@ def simulate(
         status_column=rc.status_column,
         phases=phases if np.isfinite(phases).any() else None,
     )
+
+
+def exogenous(sc: Scenario, n: int) -> np.ndarray:
+    """``(n, 5)`` per period: the disturbance (d_u, d_w, d_q) and the links' loss flags
+    (measurement lost, command lost), all seeded by the scenario."""
+    dist = disturbance_sequence(sc.disturbance, n, sc.simulation.dt)
+    return np.hstack((dist, link_losses(sc.link, n, sc.disturbance.seed)))
 
 
 def scenario_vehicle(sc: Scenario) -> VehicleProtocol | None:
@@ -630,6 +651,7 @@ def _run_python(
     v = P.vehicle
     report = max(1, n // 50)
     for k in range(n):
+        lp.measure(P, X, k, dist[k, 3] != 0.0)
         pp = path.point(float(X[lp.S.CHI])) if path is not None else None
         s = lp.sense(P, X) if pp is None else lp.sense_at(P, X, pp)
         t0 = time.perf_counter()
@@ -640,23 +662,23 @@ def _run_python(
         if guide is not None:  # the log's theta_c is the law's own reference
             s = guide.sensed(s)
         tau_u, tau_q = lp.actuate(P, s, c.tau_u, c.tau_q)
+        a_u, a_q = lp.deliver(X, tau_u, tau_q, dist[k, 4] != 0.0)
         chi_rate = user.chi_rate if user is not None else math.nan
         if guide is not None and not math.isnan(guide.chi_rate):
             chi_rate = guide.chi_rate  # the guidance law moves the path parameter itself
+        true = X[lp.S.TRUE_X : lp.S.TRUE_Q + 1].tolist()
         if vehicle is None:
-            f_u, _, f_q = hydrodynamics(v, X[lp.S.THETA], X[lp.S.U], X[lp.S.W], X[lp.S.Q])
+            f_u, _, f_q = hydrodynamics(v, *true[2:])
             masses = (v.m_u, v.m_q)
         else:
-            f_u, _, f_q = vehicle.hydrodynamics(*X[lp.S.THETA : lp.S.Q + 1].tolist())
+            f_u, _, f_q = vehicle.hydrodynamics(*true[2:])
             masses = (vehicle.m_u, vehicle.m_q)
-        lp.write_log(P, log[k], k, X, s, c, tau_u, tau_q, dist[k], ctime, f_u, f_q, *masses)
+        lp.write_log(P, log[k], k, X, s, c, a_u, a_q, dist[k], ctime, f_u, f_q, *masses)
         if vehicle is None:
-            ok = lp.advance(P, X, s, tau_u, tau_q, dist[k], chi_rate)
+            ok = lp.advance(P, X, s, tau_u, tau_q, a_u, a_q, dist[k], chi_rate)
         else:
             lp.advance_controller(P, X, s, tau_u, tau_q, chi_rate)
-            ok = lp.set_plant_state(
-                X, _rk4_user(vehicle, tuple(X[:6].tolist()), P, tau_u, tau_q, dist[k])
-            )
+            ok = lp.set_plant_state(X, _rk4_user(vehicle, tuple(true), P, a_u, a_q, dist[k]))
         if progress is not None and (k % report == 0 or k == n - 1):
             progress(k + 1, n)
         if not ok:

@@ -32,6 +32,7 @@ __all__ = [
     "EsoChannel",
     "GovernorSummary",
     "InputViolations",
+    "LinkSummary",
     "MpcSummary",
     "Realism",
     "RunSummary",
@@ -247,6 +248,16 @@ class MpcSummary:
 
 
 @dataclass(frozen=True)
+class LinkSummary:
+    """What the links did (a run whose scenario has a ``[link]`` that is not perfect)."""
+
+    sensor_lost_share: float  # share of periods whose measurement was lost
+    actuator_lost_share: float  # share of periods whose command was lost
+    longest_sensor_burst_s: float  # the longest run of lost measurements
+    longest_actuator_burst_s: float
+
+
+@dataclass(frozen=True)
 class RunSummary:
     """The summary of one closed-loop run (``summary.json``)."""
 
@@ -269,12 +280,13 @@ class RunSummary:
     windows: Windows
     governor: GovernorSummary | None = None  # the proposed controller's family only
     mpc: MpcSummary | None = None  # an MPC only
+    link: LinkSummary | None = None  # an imperfect link only
     version: int = SUMMARY_VERSION
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form: nested mappings by field name; absent parts left out."""
         out = dataclasses.asdict(self)
-        for part in ("governor", "mpc"):
+        for part in ("governor", "mpc", "link"):
             if out[part] is None:
                 del out[part]
         out["windows"]["window_s"] = list(out["windows"]["window_s"])
