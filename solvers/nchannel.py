@@ -47,6 +47,8 @@ __all__ = [
     "SolutionN",
     "energy_sign_n",
     "exact_kernel_n",
+    "exact_packed_n",
+    "exact_work_size",
     "random_problem_n",
     "solve_clarabel_n",
     "solve_exact_n",
@@ -121,6 +123,7 @@ class ProblemN:
     e_max: float
     curvature: np.ndarray = field(init=False, repr=False)
     linear: np.ndarray = field(init=False, repr=False)
+    packed: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         setter = object.__setattr__
@@ -175,6 +178,10 @@ class ProblemN:
         lin.flags.writeable = False
         setter(self, "curvature", total)
         setter(self, "linear", lin)
+        # the layout of solvers.packed_n (at n = 2 that of Problem.packed)
+        packed = np.concatenate([total, lin, arrays["lo"], arrays["hi"], arrays["m"], [e]])
+        packed.flags.writeable = False
+        setter(self, "packed", packed)
 
     # -- the 2-channel problem -----------------------------------------------------------
     @classmethod
@@ -267,13 +274,39 @@ class SolutionN:
     multiplier : float
         The energy multiplier mu of (K1); ``inf`` with no Slater point, NaN where there is none.
     iterations : int
-        Newton/bisection steps of the oracle, interior-point iterations of Clarabel.
+        Newton/bisection steps of the oracle, interior-point iterations of Clarabel, steps of a
+        network.
+    solver : str
+        Registry name (:mod:`solvers.registry_n`); empty from the bare functions.
+    raw_status : str
+        The back-end's own word before the project's check (:func:`solvers.check_n.verdict_n`).
+    message : str
+        Free text: the infeasibility reason, the check's figures, a back-end's error.
+    objective, rel_violation, rel_gap : float
+        J(rho) and the check's measures (:mod:`solvers.check`); NaN until checked.
+    residual : float
+        A network's residual at its stop; NaN for the other solvers.
+    wall_time_s : float
+        Wall time of the back-end's call measured by the registry's wrapper; NaN otherwise.
     """
 
     status: Status
     rho: np.ndarray
     multiplier: float
     iterations: int
+    solver: str = ""
+    raw_status: str = ""
+    message: str = ""
+    objective: float = math.nan
+    rel_violation: float = math.nan
+    rel_gap: float = math.nan
+    residual: float = math.nan
+    wall_time_s: float = math.nan
+
+    @property
+    def ok(self) -> bool:
+        """``True`` when the status is optimal."""
+        return self.status is Status.OPTIMAL
 
 
 # -- the exact sign of g ------------------------------------------------------------------
@@ -317,92 +350,110 @@ def energy_sign_n(m: np.ndarray, e_max: float, rho: np.ndarray) -> int:
 
 # -- the oracle ---------------------------------------------------------------------------
 @numba.njit(cache=True, error_model="numpy")
-def _point(L, a, lo, hi, m, y, out):
-    for i in range(L.size):
-        out[i] = min(max(a[i] / (L[i] + y * m[i]), lo[i]), hi[i])  # (K1)
+def _point_packed(d, y, out):
+    n = (d.size - 1) // 5
+    for i in range(n):
+        out[i] = min(max(d[n + i] / (d[i] + y * d[4 * n + i]), d[2 * n + i]), d[3 * n + i])  # (K1)
     return out
 
 
 @numba.njit(cache=True, error_model="numpy")
-def exact_kernel_n(L, a, lo, hi, m, e_max):
-    """Solve (22n) from curvature, linear term, box, masses and e_max (module docstring).
+def exact_packed_n(d: np.ndarray, rho: np.ndarray, work: np.ndarray) -> tuple[float, int, int]:
+    """The oracle on a packed problem (:mod:`solvers.packed_n`), allocating nothing.
+
+    The compiled fast path: ``rho`` (length n) receives the point, ``work`` is scratch of
+    length at least :func:`exact_work_size` ``(n)``. At n = 2, ``d`` is
+    :attr:`Problem.packed <solvers.problem.Problem.packed>` and the answer is
+    :func:`solvers.exact.exact_kernel`'s, bit for bit.
 
     Returns
     -------
-    (rho, mu, code, iterations)
+    (mu, code, iterations)
         ``code`` is :data:`OPTIMAL`, :data:`INFEASIBLE` (NaN point) or :data:`NO_SLATER`.
     """
-    n = L.size
-    rho = np.empty(n)
+    n = (d.size - 1) // 5
+    m = d[4 * n : 5 * n]
+    e_max = d[5 * n]
+    c0 = work[0:n]
+    bp = work[n : 3 * n + 1]
+    free = work[3 * n + 1 : 4 * n + 1]  # 1.0 where the channel is free on the root's piece
+    tmp = work[4 * n + 1 : 5 * n + 1]
     for i in range(n):
-        if lo[i] > hi[i]:
+        if d[2 * n + i] > d[3 * n + i]:
             rho[:] = math.nan
-            return rho, math.nan, INFEASIBLE, 0
+            return math.nan, INFEASIBLE, 0
     if e_max < 0.0:
         rho[:] = math.nan
-        return rho, math.nan, INFEASIBLE, 0
-    c0 = np.empty(n)
+        return math.nan, INFEASIBLE, 0
     for i in range(n):
-        c0[i] = min(max(0.0, lo[i]), hi[i])
+        c0[i] = min(max(0.0, d[2 * n + i]), d[3 * n + i])
     if _energy_sign(m, e_max, c0) > 0:
         rho[:] = math.nan
-        return rho, math.nan, INFEASIBLE, 0
-    _point(L, a, lo, hi, m, 0.0, rho)
+        return math.nan, INFEASIBLE, 0
+    _point_packed(d, 0.0, rho)
     if _energy_sign(m, e_max, rho) <= 0:
-        return rho, 0.0, OPTIMAL, 0
+        return 0.0, OPTIMAL, 0
     if _energy_sign(m, e_max, c0) == 0:
-        return c0, math.inf, NO_SLATER, 0
+        rho[:] = c0
+        return math.inf, NO_SLATER, 0
 
     # Breakpoints mu > 0 where a channel's free value a/(L + mu m) reaches a finite bound.
-    bp = np.empty(2 * n + 1)
     k = 0
     for i in range(n):
-        for b in (lo[i], hi[i]):
+        for j in range(2):
+            b = d[(2 + j) * n + i]
             if b != 0.0 and math.isfinite(b):
-                q = a[i] / b
-                if q > L[i]:
-                    y_b = (q - L[i]) / m[i]
+                q = d[n + i] / b
+                if q > d[i]:
+                    y_b = (q - d[i]) / m[i]
                     if math.isfinite(y_b):
                         bp[k] = y_b
                         k += 1
     bp[k] = 0.0
     k += 1
-    pts = np.sort(bp[:k])
+    for j in range(1, k):  # insertion sort: a handful of entries, no allocation
+        v = bp[j]
+        t = j - 1
+        while t >= 0 and bp[t] > v:
+            bp[t + 1] = bp[t]
+            t -= 1
+        bp[t + 1] = v
     left = 0.0
     right = math.inf
-    work = np.empty(n)
     for j in range(k):
-        if _energy(m, e_max, _point(L, a, lo, hi, m, pts[j], work)) > 0.0:
-            left = pts[j]
+        if _energy(m, e_max, _point_packed(d, bp[j], tmp)) > 0.0:
+            left = bp[j]
         else:
-            right = pts[j]
+            right = bp[j]
             break
     # Which channels are free inside (left, right), and the energy left for them.
     mid = 2.0 * left + 1.0 if right == math.inf else left + 0.5 * (right - left)
     rest = e_max
-    free = np.zeros(n, dtype=np.bool_)
     n_free = 0
+    last = -1
     for i in range(n):
-        f = a[i] / (L[i] + mid * m[i])
-        if lo[i] < f < hi[i]:
-            free[i] = True
+        f = d[n + i] / (d[i] + mid * m[i])
+        if d[2 * n + i] < f < d[3 * n + i]:
+            free[i] = 1.0
             n_free += 1
+            last = i
         else:
-            v = min(max(f, lo[i]), hi[i])
+            free[i] = 0.0
+            v = min(max(f, d[2 * n + i]), d[3 * n + i])
             rest -= 0.5 * m[i] * v * v
     it = 0
     if rest <= 0.0 or n_free == 0:  # only through rounding at a breakpoint: the left end
         y = left
     elif n_free == 1:
-        i = _first_true(free)
-        y = (abs(a[i]) * math.sqrt(m[i] / (2.0 * rest)) - L[i]) / m[i]
+        i = last
+        y = (abs(d[n + i]) * math.sqrt(m[i] / (2.0 * rest)) - d[i]) / m[i]
     else:
         # F(y) = S^(-1/2) rises towards target = rest^(-1/2); the bracket is always finite
         target = 1.0 / math.sqrt(rest)
         up = 0.0
         for i in range(n):
-            if free[i]:
-                up += 0.5 * (a[i] / m[i]) * a[i]
+            if free[i] != 0.0:
+                up += 0.5 * (d[n + i] / m[i]) * d[n + i]
         lo_b = left
         hi_b = min(right, math.sqrt(up / rest) * (1.0 + 1e-12))
         y = lo_b
@@ -411,9 +462,9 @@ def exact_kernel_n(L, a, lo, hi, m, e_max):
             S = 0.0
             dS = 0.0  # -dS/dy
             for i in range(n):
-                if free[i]:
-                    s = L[i] + y * m[i]
-                    f = a[i] / s  # through the free value: a^2 alone underflows
+                if free[i] != 0.0:
+                    s = d[i] + y * m[i]
+                    f = d[n + i] / s  # through the free value: a^2 alone underflows
                     S += m[i] * f * f
                     dS += m[i] * m[i] * f * f / s
             S *= 0.5
@@ -434,16 +485,39 @@ def exact_kernel_n(L, a, lo, hi, m, e_max):
                     y_new = lo_b + 0.5 * (hi_b - lo_b)
             y = y_new
     y = min(max(y, left), right)
-    _point(L, a, lo, hi, m, y, rho)
-    return rho, y, OPTIMAL, it
+    _point_packed(d, y, rho)
+    return y, OPTIMAL, it
 
 
-@numba.njit(cache=True)
-def _first_true(mask):
-    for i in range(mask.size):
-        if mask[i]:
-            return i
-    return -1
+@numba.njit(cache=True, error_model="numpy")
+def exact_work_size(n: int) -> int:
+    """Length of the scratch array :func:`exact_packed_n` needs for n channels."""
+    return 5 * n + 1
+
+
+@numba.njit(cache=True, error_model="numpy")
+def exact_kernel_n(L, a, lo, hi, m, e_max):
+    """Solve (22n) from curvature, linear term, box, masses and e_max (module docstring).
+
+    Packs the data and calls :func:`exact_packed_n` (new arrays: for single calls; loops use
+    the packed kernel with their own arrays).
+
+    Returns
+    -------
+    (rho, mu, code, iterations)
+        ``code`` is :data:`OPTIMAL`, :data:`INFEASIBLE` (NaN point) or :data:`NO_SLATER`.
+    """
+    n = L.size
+    d = np.empty(5 * n + 1)
+    d[0:n] = L
+    d[n : 2 * n] = a
+    d[2 * n : 3 * n] = lo
+    d[3 * n : 4 * n] = hi
+    d[4 * n : 5 * n] = m
+    d[5 * n] = e_max
+    rho = np.empty(n)
+    mu, code, it = exact_packed_n(d, rho, np.empty(exact_work_size(n)))
+    return rho, mu, code, it
 
 
 def solve_exact_n(p: ProblemN) -> SolutionN:
@@ -455,7 +529,8 @@ def solve_exact_n(p: ProblemN) -> SolutionN:
     >>> s.status.value, s.rho.tolist(), s.multiplier
     ('optimal', [1.0], 1.0)
     """
-    rho, mu, code, it = exact_kernel_n(p.curvature, p.linear, p.lo, p.hi, p.m, p.e_max)
+    rho = np.empty(p.n)
+    mu, code, it = exact_packed_n(p.packed, rho, np.empty(exact_work_size(p.n)))
     status = Status.INFEASIBLE if code == INFEASIBLE else Status.OPTIMAL
     return SolutionN(status, rho, float(mu), int(it))
 
