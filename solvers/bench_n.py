@@ -178,7 +178,10 @@ def bench_channels(n_problems: int = 2000, seed: int = 0, repeats: int = 7) -> C
         "paper_2ch": lambda: _pnn_2ch(D2, hp, budget_p, tol_p, True),
     }
     for n, D in ((2, D2), (3, D3)):
-        rho, w = np.empty(n), np.empty(max(pnn_work_size(n), paper_work_size(n), exact_work_size(n)))
+        rho, w = (
+            np.empty(n),
+            np.empty(max(pnn_work_size(n), paper_work_size(n), exact_work_size(n))),
+        )
         runs[f"exact_n{n}"] = lambda D=D, r=rho, w=w: _exact_n(D, r, w)
         runs[f"pnn_n{n}"] = lambda D=D, r=rho, w=w: _pnn_n(D, r, w, h, budget, tol, False)
         runs[f"paper_n{n}"] = lambda D=D, r=rho, w=w: _pnn_n(D, r, w, hp, budget_p, tol_p, True)

@@ -280,6 +280,8 @@ class SolutionN:
         Registry name (:mod:`solvers.registry_n`); empty from the bare functions.
     raw_status : str
         The back-end's own word before the project's check (:func:`solvers.check_n.verdict_n`).
+    claimed_status : str
+        Where the check changed the status, the status the solver claimed; empty otherwise.
     message : str
         Free text: the infeasibility reason, the check's figures, a back-end's error.
     objective, rel_violation, rel_gap : float
@@ -296,6 +298,7 @@ class SolutionN:
     iterations: int
     solver: str = ""
     raw_status: str = ""
+    claimed_status: str = ""
     message: str = ""
     objective: float = math.nan
     rel_violation: float = math.nan

@@ -136,7 +136,7 @@ def euler_kernel_n(
     f: np.ndarray,
     t: np.ndarray,
 ) -> tuple[float, int, float]:
-    """Forward Euler on (23n) from ``(r, y0)``, ``r`` updated in place (:func:`solvers.pnn.euler_kernel`).
+    """Forward Euler on (23n) from ``(r, y0)``, ``r`` in place (:func:`solvers.pnn.euler_kernel`).
 
     Returns ``(y, iterations, residual)``; ``iterations`` is -1 (and ``r`` NaN) for an
     infeasible problem, checked first, exactly. ``f`` and ``t`` (length n) are scratch.
@@ -275,7 +275,10 @@ def solve_paper_packed_n(
     tol: float,
     work: np.ndarray,
 ) -> tuple[float, int, float]:
-    """The paper's network on packed data from ``(r, y0)`` (:func:`solvers.pnn_paper.solve_packed`)."""
+    """The paper's network on packed data from ``(r, y0)`` (:func:`solvers.pnn_paper.solve_packed`).
+
+    The compiled fast path of :class:`PNNPaperSolverN`; returns what :func:`rk4_kernel_n` returns.
+    """
     return rk4_kernel_n(d, r, max(y0, 0.0), h, max_iter, tol, work)
 
 
@@ -376,9 +379,7 @@ class PNNPaperSolverN:
         r, y0 = _start(problem, warm_start)
         budget = self.max_iter if max_iter is None else int(max_iter)
         work = np.empty(paper_work_size(problem.n))
-        y, it, res = solve_paper_packed_n(
-            problem.packed, r, y0, self.step, budget, self.tol, work
-        )
+        y, it, res = solve_paper_packed_n(problem.packed, r, y0, self.step, budget, self.tol, work)
         if it < 0:
             return _infeasible(self.name, problem.n)
         if not (np.all(np.isfinite(r)) and math.isfinite(y)):
