@@ -62,6 +62,7 @@ __all__ = [
     "targets_met",
     "Judged",
     "VerifyResult",
+    "by_category",
     "generate",
     "judge",
     "run_verify",
@@ -504,12 +505,16 @@ def targets_met(table: pd.DataFrame) -> bool:
 
 @dataclass(frozen=True)
 class VerifyResult:
-    """The per-solver table and the same counts per problem category."""
+    """The per-solver table and the same counts per problem category.
+
+    ``channels`` is the number of channels of the problems (:mod:`solvers.verify_n`).
+    """
 
     table: pd.DataFrame
     by_category: pd.DataFrame
     instances: int
     seed: int
+    channels: int = 2
 
     @property
     def met(self) -> bool:
@@ -568,7 +573,11 @@ def run_verify(
         results.append(judge(name, [p for _, p in problems[:k]], ref, A, solver.solve, progress))
         say(f"{name}: {k} instances in {results[-1].seconds:.1f} s")
     cats = np.array([c for c, _ in problems])
-    table = summary_table(results, cats)
+    return VerifyResult(summary_table(results, cats), by_category(results, cats), n, seed)
+
+
+def by_category(results: Iterable[Judged], cats: np.ndarray) -> pd.DataFrame:
+    """Per solver and category: instances, optimal answers and the counts of the targets."""
     by_cat = []
     for r in results:
         k = len(r.status)
@@ -586,4 +595,4 @@ def run_verify(
                     "unsolved_feasible": int((v == "unsolved").sum()),
                 }
             )
-    return VerifyResult(table, pd.DataFrame(by_cat), n, seed)
+    return pd.DataFrame(by_cat)

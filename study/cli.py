@@ -57,6 +57,13 @@ def _pos_int(text: str) -> int:
     return v
 
 
+def _channels(text: str) -> int:
+    v = _nonneg_int(text)
+    if v < 2:
+        raise argparse.ArgumentTypeError(f"must be >= 2, got {text}")
+    return v
+
+
 def _pos_float(text: str) -> float:
     try:
         v = float(text)
@@ -293,6 +300,13 @@ def _parser() -> argparse.ArgumentParser:
         help="instances for the slower solvers (default N/5)",
     )
     verify.add_argument("--seed", type=_nonneg_int, default=0)
+    verify.add_argument(
+        "--channels",
+        type=_channels,
+        metavar="N",
+        help="problems (22n) with N >= 2 channels and the n-channel solvers (solvers.verify_n); "
+        "default: the 2-channel problem (22) and its solvers",
+    )
     verify.add_argument(
         "--solvers",
         nargs="+",
@@ -895,16 +909,30 @@ def _timeout(value: float | None):
     return "default" if value is None else value
 
 
+def _check_solvers_n(names) -> None:
+    """Unknown n-channel solver names fail before the long run."""
+    from solvers.registry_n import make_solver_n
+
+    for n in names or []:
+        make_solver_n(n)
+
+
 def _cmd_verify(args) -> int:
-    _check_solvers(args.solvers)
+    channels = args.channels
+    (_check_solvers if channels is None else _check_solvers_n)(args.solvers)
     _out_file(args.json)
     from solvers.registry import HISTORY_DEPENDENT, available_solvers
     from solvers.verify import DEFAULT_COLUMNS, run_verify, targets_line
     from study.report.tables import markdown_table
 
     skip = ("pnn-reference", *HISTORY_DEPENDENT)
-    solvers = args.solvers or [s for s in available_solvers() if s not in skip]
-    _check_solvers(solvers)
+    if channels is None:
+        solvers = args.solvers or [s for s in available_solvers() if s not in skip]
+        _check_solvers(solvers)
+    else:
+        from solvers.registry_n import available_solvers_n
+
+        solvers = args.solvers or available_solvers_n()
 
     def say(line: str) -> None:
         print(f"verify: {line}", file=sys.stderr, flush=True)
@@ -916,16 +944,31 @@ def _cmd_verify(args) -> int:
         def bar(items):
             return tqdm(items, desc="verify", unit="problem", leave=False, file=sys.stderr)
 
-    r = run_verify(
-        args.instances,
-        args.seed,
-        solvers,
-        args.slow_instances,
-        progress=bar,
-        say=say,
-        solve_timeout=_timeout(args.solve_timeout),
-    )
-    print(f"auv-study verify: {r.instances} problems, seed {r.seed}")
+    if channels is None:
+        r = run_verify(
+            args.instances,
+            args.seed,
+            solvers,
+            args.slow_instances,
+            progress=bar,
+            say=say,
+            solve_timeout=_timeout(args.solve_timeout),
+        )
+        print(f"auv-study verify: {r.instances} problems, seed {r.seed}")
+    else:
+        from solvers.verify_n import run_verify_n
+
+        r = run_verify_n(
+            args.instances,
+            channels,
+            args.seed,
+            solvers,
+            args.slow_instances,
+            progress=bar,
+            say=say,
+            solve_timeout=_timeout(args.solve_timeout),
+        )
+        print(f"auv-study verify: {r.instances} problems with {channels} channels, seed {r.seed}")
     # every status count and every target's count, whatever the terminal's width
     cols = list(r.table.columns) if args.wide else list(DEFAULT_COLUMNS)
     print(markdown_table(r.table[cols].rename(columns={"us_per_solve": "external µs per solve"})))
@@ -947,6 +990,7 @@ def _cmd_verify(args) -> int:
                     "by_category": r.by_category.to_dict(orient="records"),
                     "instances": r.instances,
                     "seed": r.seed,
+                    "channels": r.channels,
                     "met": r.met,
                 }
             ),
