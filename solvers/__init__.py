@@ -29,6 +29,9 @@ __all__ = [
     "FIELDS",
     "SOLVER_NAMES",
     "BatchError",
+    "ChannelTiming",
+    "ProblemN",
+    "SolutionN",
     "InvalidProblem",
     "InvalidSettings",
     "KKTResiduals",
@@ -40,12 +43,19 @@ __all__ = [
     "__version__",
     "code_version",
     "available_solvers",
+    "available_solvers_n",
+    "bench_channels",
     "make_solver",
+    "make_solver_n",
     "packed",
     "register_solver",
+    "register_solver_n",
     "solve",
+    "solve_n",
     "unregister_solver",
+    "unregister_solver_n",
     "verdict",
+    "verdict_n",
 ]
 
 # public name -> the module that defines it (imported on first use)
@@ -68,6 +78,17 @@ _LAZY = {
     "register_solver": "solvers.registry",
     "solve": "solvers.registry",
     "unregister_solver": "solvers.registry",
+    # the n-channel problem (22n)
+    "ProblemN": "solvers.nchannel",
+    "SolutionN": "solvers.nchannel",
+    "verdict_n": "solvers.check_n",
+    "available_solvers_n": "solvers.registry_n",
+    "make_solver_n": "solvers.registry_n",
+    "register_solver_n": "solvers.registry_n",
+    "solve_n": "solvers.registry_n",
+    "unregister_solver_n": "solvers.registry_n",
+    "ChannelTiming": "solvers.bench_n",
+    "bench_channels": "solvers.bench_n",
 }
 
 
@@ -88,7 +109,9 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # what type checkers and IDEs see
     from solvers import packed
+    from solvers.bench_n import ChannelTiming, bench_channels
     from solvers.check import verdict
+    from solvers.check_n import verdict_n
     from solvers.errors import (
         BatchError,
         InvalidProblem,
@@ -96,6 +119,7 @@ if TYPE_CHECKING:  # what type checkers and IDEs see
         SolverPackageError,
         UnknownSolver,
     )
+    from solvers.nchannel import ProblemN, SolutionN
     from solvers.problem import FIELDS, KKTResiduals, Problem, Solution, Status
     from solvers.registry import (
         SOLVER_NAMES,
@@ -104,4 +128,11 @@ if TYPE_CHECKING:  # what type checkers and IDEs see
         register_solver,
         solve,
         unregister_solver,
+    )
+    from solvers.registry_n import (
+        available_solvers_n,
+        make_solver_n,
+        register_solver_n,
+        solve_n,
+        unregister_solver_n,
     )

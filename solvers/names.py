@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import difflib
 
-__all__ = ["BUILTIN_SOLVER_NAMES", "unknown_solver_message"]
+__all__ = ["BUILTIN_SOLVER_NAMES", "BUILTIN_SOLVER_NAMES_N", "unknown_solver_message"]
 
 BUILTIN_SOLVER_NAMES: tuple[str, ...] = (
     "exact",
@@ -22,6 +22,18 @@ BUILTIN_SOLVER_NAMES: tuple[str, ...] = (
     "clarabel-reuse",
     "qoco-reuse",
     "ecosgen",
+    "cvxpy-clarabel",
+    "cvxpy-ecos",
+    "cvxpy-scs",
+)
+
+# The n-channel registry's built-ins (solvers.registry_n), in its order.
+BUILTIN_SOLVER_NAMES_N: tuple[str, ...] = (
+    "exact",
+    "pnn",
+    "pnn-paper",
+    "clarabel",
+    "qoco",
     "cvxpy-clarabel",
     "cvxpy-ecos",
     "cvxpy-scs",

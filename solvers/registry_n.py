@@ -112,7 +112,7 @@ _BUILTIN: dict[str, Callable] = {
 }
 _USER: dict[str, Callable] = {}
 
-SOLVER_NAMES_N: tuple[str, ...] = tuple(_BUILTIN)
+SOLVER_NAMES_N: tuple[str, ...] = tuple(_BUILTIN)  # == solvers.names.BUILTIN_SOLVER_NAMES_N
 
 
 def available_solvers_n() -> list[str]:

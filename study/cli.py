@@ -910,7 +910,15 @@ def _timeout(value: float | None):
 
 
 def _check_solvers_n(names) -> None:
-    """Unknown n-channel solver names fail before the long run."""
+    """Unknown n-channel solver names fail before the long run (cheaply, as _check_solvers)."""
+    names = list(names or [])
+    if names and "solvers.registry_n" not in sys.modules:  # no plugin registered one
+        from solvers.errors import UnknownSolver
+        from solvers.names import BUILTIN_SOLVER_NAMES_N, unknown_solver_message
+
+        for n in names:
+            if n not in BUILTIN_SOLVER_NAMES_N:
+                raise UnknownSolver(unknown_solver_message(n, list(BUILTIN_SOLVER_NAMES_N)))
     from solvers.registry_n import make_solver_n
 
     for n in names or []:
