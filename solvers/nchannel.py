@@ -28,6 +28,15 @@ brackets, whenever Newton leaves it).
 as scalars, not arrays, so the exact sign is replicated here for n channels from the same
 error-free building blocks (:func:`solvers.packed._two_prod`, :func:`solvers.packed._grow`,
 imported, not copied).
+
+The kernel is :func:`exact_packed_n` on the packed layout of :mod:`solvers.packed_n`
+(:attr:`ProblemN.packed`), writing into arrays the caller owns (breakpoints sorted in place),
+so a loop of solves allocates nothing; :func:`exact_kernel_n` packs and calls it. The rest of
+the n-channel toolkit: both networks (:mod:`solvers.pnn_n`), the conic back-ends
+(:mod:`solvers.conic_n`), the status check (:mod:`solvers.check_n`), the registry
+(:mod:`solvers.registry_n`), ``verify --channels`` (:mod:`solvers.verify_n`) and the timing of
+n = 2 and 3 against the 2-channel kernels (:mod:`solvers.bench_n`, also reachable here as
+``bench_channels``).
 """
 
 from __future__ import annotations
@@ -625,3 +634,12 @@ def random_problem_n(rng: np.random.Generator, n: int) -> ProblemN:
     m = rng.uniform(1.0, 40.0, n)
     e = float(rng.uniform(0.0, 3.0))
     return ProblemN(lam[0], lam[1], cv[0], cv[1], lo, hi, m, e)
+
+
+def __getattr__(name: str):
+    """``bench_channels`` and ``ChannelTiming`` from :mod:`solvers.bench_n`, imported on use."""
+    if name in ("bench_channels", "ChannelTiming"):
+        from solvers import bench_n
+
+        return getattr(bench_n, name)
+    raise AttributeError(f"module 'solvers.nchannel' has no attribute {name!r}")
