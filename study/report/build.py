@@ -17,6 +17,7 @@ folder that is not an earlier report is never replaced.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import json
 import math
@@ -30,6 +31,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from solvers.bench_n import ChannelTiming
 from solvers.registry import HISTORY_DEPENDENT, solver_key
 from solvers.verify import VerifyResult
 from study.experiments.campaign import CampaignResult
@@ -159,6 +161,10 @@ class ReportData:
         Every shipped scenario with the proposed and ESO-based controllers (scenarios.csv).
     environment : pandas.DataFrame
         ``item``, ``value``: Python, platform, CPU, load, date, command, package versions.
+    verify3 : VerifyResult or None
+        :func:`solvers.verify_n.run_verify_n` with three channels (surge, pitch, yaw).
+    channel_timing : ChannelTiming or None
+        :func:`solvers.bench_n.bench_channels`: the 3-channel kernels against the 2-channel.
     mpc_ipopt : dict or None
         The IPOPT reference run's summary (None without CasADi).
     argv : tuple of str
@@ -185,6 +191,8 @@ class ReportData:
     environment: pd.DataFrame
     mpc_ipopt: dict | None = None
     argv: Sequence[str] = field(default=())
+    verify3: VerifyResult | None = None  # verify with three channels
+    channel_timing: ChannelTiming | None = None  # the kernels at n = 3 against n = 2
 
 
 # -- figures ------------------------------------------------------------------------------------
@@ -362,6 +370,21 @@ def _verify(work: Path, quick: bool):
     return ver
 
 
+def _verify3(work: Path, quick: bool) -> tuple[VerifyResult, ChannelTiming]:
+    """verify with three channels on every n-channel solver, and the kernels' timing."""
+    from solvers.bench_n import bench_channels
+    from solvers.registry_n import available_solvers_n
+    from solvers.verify_n import run_verify_n
+
+    ver = run_verify_n(300 if quick else 2000, 3, 0, available_solvers_n(), 60 if quick else 400)
+    write_csv(work / "verify_3_channels.csv", ver.table, float_format="%.6g")
+    timing = bench_channels(200 if quick else 2000, 0, 3 if quick else 7)
+    record = {**dataclasses.asdict(timing), "exact_ratio": timing.exact_ratio,
+              "pnn_ratio": timing.pnn_ratio, "paper_ratio": timing.paper_ratio}  # fmt: skip
+    write_text(work / "channel_timing.json", json.dumps(jsonable(record), indent=2) + "\n")
+    return ver, timing
+
+
 def _cross_validation(ref: str, work: Path, sets: dict, quick: bool) -> Comparison:
     from study.experiments.compare import run_compare
     from study.experiments.harness import HARNESS_SOLVERS
@@ -530,6 +553,7 @@ def compute(
         bench, loop = _solver_benchmark(sc, work, quick)
     with prog.stage("verify"):
         ver = _verify(work, quick)
+        ver3, channel_timing = _verify3(work, quick)
     with prog.stage("cross-validation"):
         comparison = _cross_validation(ref, work, sets, quick)
     with prog.stage("campaigns"):
@@ -565,6 +589,8 @@ def compute(
         environment=_env({"argv": list(argv)}),
         mpc_ipopt=ipopt,
         argv=argv,
+        verify3=ver3,
+        channel_timing=channel_timing,
     )
 
 
@@ -1274,6 +1300,7 @@ def _section_solvers(d: ReportData) -> list[str]:
             ]
         ),
         "",
+        *_verify3_text(d),
         render_comparison(d.comparison, level=3),
         "",
         "### The public test set",
@@ -1283,6 +1310,45 @@ def _section_solvers(d: ReportData) -> list[str]:
         render_run(d.testset_run, "testset", level=4),
         "",
     ]
+    return doc
+
+
+def _verify3_text(d: ReportData) -> list[str]:
+    """verify with three channels (the 3-D governor's problem) and the kernels' n = 3 timing."""
+    if d.verify3 is None:
+        return []
+    v = d.verify3.table
+    doc = [
+        "### verify with three channels (surge, pitch and yaw: the governor in 3-D)",
+        "",
+        f"The same categories with a third channel, {d.verify3.instances} problems, every "
+        f"n-channel solver; the slower ones get the first {int(v.instances.min())}.",
+        "",
+        markdown_table(
+            v[
+                [
+                    "solver",
+                    "instances",
+                    "optimal",
+                    "wrong_optimal",
+                    "false_infeasible",
+                    "borderline",
+                    "crashes",
+                ]
+            ]  # fmt: skip
+        ),
+        "",
+    ]
+    t = d.channel_timing
+    if t is not None:
+        doc += [
+            f"Per solve, on {t.n_problems} seeded problems in one process (median of "
+            f"{t.repeats} interleaved repeats), the 3-channel kernels against the 2-channel "
+            f"ones: the exact oracle {t.exact_ratio:.2f} times the 2-channel time, the "
+            f"preconditioned network {t.pnn_ratio:.2f} times, the paper's network "
+            f"{t.paper_ratio:.2f} times ([channel_timing.json](channel_timing.json)).",
+            "",
+        ]
     return doc
 
 
