@@ -1,0 +1,304 @@
+"""3-D desired paths p_d(s) by arc length s, and the along-, cross- and vertical-track errors.
+
+NED axes (x north, y east, z down). A path gives at s the point p_d, the unit tangent
+t = p_d'(s), its azimuth chi_p and elevation (flight-path) angle upsilon_p::
+
+    chi_p = atan2(t_y, t_x),  upsilon_p = atan2(-t_z, sqrt(t_x^2 + t_y^2))          (P1)
+
+(upsilon_p > 0 climbs, as MSS ``ALOS3D.m``'s ``pi_v``), so that t is the first column of
+``R_z(chi_p) R_y(upsilon_p)``, and their derivatives in s from t' = p_d''(s)::
+
+    chi_p' = (t_x t_y' - t_y t_x') / h^2,  upsilon_p' = (t_z h' - h t_z') / (h^2 + t_z^2),
+    h = sqrt(t_x^2 + t_y^2),  h' = (t_x t_x' + t_y t_y') / h                        (P2)
+
+The track errors (Breivik and Fossen 2005; Fossen 2021, Sec. 12.5; MSS ``ALOS3D.m``)::
+
+    [x_e, y_e, z_e] = R_y(upsilon_p)^T R_z(chi_p)^T (p - p_d)                        (P3)
+
+In the vertical plane (chi_p = 0, y = 0) (P3) is the 2-D errors (5) of
+:func:`study.control.guidance.path_errors` with theta_d = upsilon_p.
+
+Paths are frozen records in :data:`PATHS3D` (name to class, built from a TOML table by
+:func:`path3d_from_table`): :class:`Helix` and :class:`WaypointPath` (straight segments, corners
+optionally rounded by circular arcs).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from study.errors import StudyError
+
+__all__ = [
+    "PATHS3D",
+    "Helix",
+    "PathPoint3D",
+    "WaypointPath",
+    "path3d_from_table",
+    "path_point_from_tangent",
+    "path_rotation",
+    "track_errors",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class PathPoint3D:
+    """The path at one s: point, unit tangent, its angles (P1) and their s-derivatives (P2)."""
+
+    s: float
+    x_d: float
+    y_d: float
+    z_d: float
+    t_x: float
+    t_y: float
+    t_z: float
+    chi_p: float
+    upsilon_p: float
+    dchi_p: float  # d chi_p / ds (rad/m); 0 on straight pieces
+    dupsilon_p: float  # d upsilon_p / ds (rad/m)
+
+
+def path_point_from_tangent(s: float, p: np.ndarray, t: np.ndarray, dt: np.ndarray) -> PathPoint3D:
+    """A :class:`PathPoint3D` from the point, the unit tangent and its s-derivative."""
+    tx, ty, tz = float(t[0]), float(t[1]), float(t[2])
+    h2 = tx * tx + ty * ty
+    h = math.sqrt(h2)
+    chi = math.atan2(ty, tx)
+    ups = math.atan2(-tz, h)  # (P1)
+    if h2 > 1e-24:
+        dchi = (tx * dt[1] - ty * dt[0]) / h2  # (P2)
+        dh = (tx * dt[0] + ty * dt[1]) / h
+        dups = (tz * dh - h * dt[2]) / (h2 + tz * tz)
+    else:  # a vertical tangent: chi_p is undefined
+        dchi, dups = 0.0, 0.0
+    return PathPoint3D(
+        float(s), float(p[0]), float(p[1]), float(p[2]), tx, ty, tz, chi, ups, dchi, dups
+    )
+
+
+def path_rotation(chi: float, upsilon: float) -> np.ndarray:
+    """R_z(chi) R_y(upsilon): path frame to NED; its first column is the tangent (P1)."""
+    cc, sc, cu, su = math.cos(chi), math.sin(chi), math.cos(upsilon), math.sin(upsilon)
+    return np.array([[cc * cu, -sc, cc * su], [sc * cu, cc, sc * su], [-su, 0.0, cu]])
+
+
+def track_errors(pt: PathPoint3D, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """(x_e, y_e, z_e) of (P3): the position error in the path's frame."""
+    cc, sc = math.cos(pt.chi_p), math.sin(pt.chi_p)
+    cu, su = math.cos(pt.upsilon_p), math.sin(pt.upsilon_p)
+    dx, dy, dz = x - pt.x_d, y - pt.y_d, z - pt.z_d
+    a = cc * dx + sc * dy  # R_z^T
+    b = -sc * dx + cc * dy
+    return cu * a - su * dz, b, su * a + cu * dz  # R_y^T
+
+
+class PathError(StudyError):
+    """A 3-D path's data are unusable (one line naming the field)."""
+
+
+def _finite(name: str, value: float) -> None:
+    if not math.isfinite(value):
+        raise PathError(f"{name} must be finite, got {value}")
+
+
+@dataclass(frozen=True, slots=True)
+class Helix:
+    """A helix about a vertical axis, descending ``pitch`` metres per turn (z down).
+
+    At s = 0 the point is ``(x_c + R cos a0, y_c + R sin a0, z0)``; ``turn = +1`` turns
+    clockwise seen from above (psi increasing), ``-1`` anticlockwise. With
+    ``L = sqrt((2 pi R)^2 + pitch^2)`` and ``a = a0 + turn 2 pi s / L``::
+
+        p_d = (x_c + R cos a, y_c + R sin a, z0 + pitch s / L)                        (H1)
+
+    so chi_p = a + turn pi/2, upsilon_p = -atan(pitch / (2 pi R)), chi_p' = turn 2 pi / L,
+    upsilon_p' = 0.
+    """
+
+    radius: float
+    pitch: float
+    x_c: float = 0.0
+    y_c: float = 0.0
+    z0: float = 0.0
+    a0: float = 0.0
+    turn: int = 1
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _finite(f"helix.{f.name}", float(getattr(self, f.name)))
+        if self.radius <= 0:
+            raise PathError(f"helix.radius must be > 0 m, got {self.radius}")
+        if self.turn not in (1, -1):
+            raise PathError(f"helix.turn must be 1 or -1, got {self.turn}")
+
+    @property
+    def turn_length(self) -> float:
+        """Arc length of one turn, L of (H1)."""
+        return math.hypot(2.0 * math.pi * self.radius, self.pitch)
+
+    def point(self, s: float) -> PathPoint3D:
+        """The path at arc length s (H1)."""
+        L = self.turn_length
+        w = 2.0 * math.pi / L
+        a = self.a0 + self.turn * w * s
+        R = self.radius
+        ca, sa = math.cos(a), math.sin(a)
+        p = np.array([self.x_c + R * ca, self.y_c + R * sa, self.z0 + self.pitch * s / L])
+        t = np.array([-R * sa * self.turn * w, R * ca * self.turn * w, self.pitch / L])
+        dt = np.array([-R * ca * w * w, -R * sa * w * w, 0.0])
+        return path_point_from_tangent(s, p, t, dt)
+
+    def nearest_s(self, x: float, y: float, z: float) -> float:
+        """An s near the point nearest (x, y, z): the turn whose depth is nearest at its angle."""
+        L = self.turn_length
+        ang = math.atan2(y - self.y_c, x - self.x_c)
+        frac = self.turn * (ang - self.a0) / (2.0 * math.pi)
+        frac -= math.floor(frac)
+        if self.pitch == 0.0:
+            return frac * L
+        turns = (z - self.z0) / self.pitch - frac
+        return (frac + round(turns)) * L
+
+
+@dataclass(frozen=True, slots=True)
+class _Piece:
+    s0: float
+    length: float
+    p0: np.ndarray  # line: start; arc: centre
+    a: np.ndarray  # line: direction; arc: unit from centre to start
+    b: np.ndarray  # arc: unit tangent at start (unused for a line)
+    radius: float  # 0 for a line
+
+
+@dataclass(frozen=True, slots=True)
+class WaypointPath:
+    """Straight segments through waypoints (NED, m), corners rounded by arcs of ``turn_radius``.
+
+    ``turn_radius = 0`` keeps sharp corners (chi_p, upsilon_p jump there). Each arc lies in
+    the plane of the two segments it joins, tangent to both, of length ``R phi`` (phi the angle
+    between the segments); it needs ``R tan(phi / 2)`` of each segment, at most half of it.
+    Before the first and after the last waypoint the end segments go on straight.
+    """
+
+    waypoints: tuple[tuple[float, float, float], ...]
+    turn_radius: float = 0.0
+    pieces: tuple[_Piece, ...] = field(init=False, repr=False, compare=False)
+    starts: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        wp = [tuple(float(c) for c in w) for w in self.waypoints]
+        if len(wp) < 2 or any(len(w) != 3 for w in wp):
+            raise PathError("waypoints must be at least two [x, y, z] triples")
+        for i, w in enumerate(wp):
+            for c in w:
+                _finite(f"waypoints[{i}]", c)
+        _finite("turn_radius", self.turn_radius)
+        if self.turn_radius < 0:
+            raise PathError(f"turn_radius must be >= 0 m, got {self.turn_radius}")
+        P = np.array(wp)
+        seg = np.diff(P, axis=0)
+        lengths = np.linalg.norm(seg, axis=1)
+        if (lengths <= 0).any():
+            i = int(np.flatnonzero(lengths <= 0)[0])
+            raise PathError(f"waypoints[{i}] and waypoints[{i + 1}] coincide")
+        d = seg / lengths[:, None]
+        R = self.turn_radius
+        cut = np.zeros(len(wp))  # the length each corner takes from its segments
+        for k in range(1, len(wp) - 1):
+            phi = math.acos(min(1.0, max(-1.0, float(d[k - 1] @ d[k]))))
+            if phi > math.pi - 1e-9:
+                raise PathError(f"waypoints[{k}] turns the path back on itself")
+            cut[k] = R * math.tan(0.5 * phi)
+        for k in range(len(wp) - 1):
+            if cut[k] + cut[k + 1] > lengths[k] * (1.0 + 1e-12):
+                raise PathError(
+                    f"turn_radius {R} m needs {cut[k] + cut[k + 1]:.3g} m of segment {k}, "
+                    f"which is {lengths[k]:.3g} m long"
+                )
+        pieces: list[_Piece] = []
+        s = 0.0
+        nothing = np.zeros(3)
+        for k in range(len(wp) - 1):
+            start = P[k] + cut[k] * d[k]
+            length = lengths[k] - cut[k] - cut[k + 1]
+            if length > 0 or k == len(wp) - 2:
+                pieces.append(_Piece(s, length, start, d[k], nothing, 0.0))
+                s += length
+            if k + 1 < len(wp) - 1 and cut[k + 1] > 0:
+                d1, d2 = d[k], d[k + 1]
+                n1 = d2 - (d1 @ d2) * d1
+                n1 /= np.linalg.norm(n1)
+                p1 = P[k + 1] - cut[k + 1] * d1
+                phi = math.acos(min(1.0, max(-1.0, float(d1 @ d2))))
+                pieces.append(_Piece(s, R * phi, p1 + R * n1, -n1, d1, R))
+                s += R * phi
+        object.__setattr__(self, "waypoints", tuple(wp))
+        object.__setattr__(self, "pieces", tuple(pieces))
+        object.__setattr__(self, "starts", tuple(pc.s0 for pc in pieces))
+
+    @property
+    def length(self) -> float:
+        """Arc length from the first to the last waypoint."""
+        last = self.pieces[-1]
+        return last.s0 + last.length
+
+    def point(self, s: float) -> PathPoint3D:
+        """The path at arc length s (s < 0 and s > length extend the end segments)."""
+        i = max(0, bisect.bisect_right(self.starts, s) - 1)
+        pc = self.pieces[i]
+        sig = s - pc.s0
+        if pc.radius == 0.0:
+            return path_point_from_tangent(s, pc.p0 + sig * pc.a, pc.a, np.zeros(3))
+        R = pc.radius
+        if sig > pc.length:  # rounding at the very end of an arc
+            sig = pc.length
+        c, sn = math.cos(sig / R), math.sin(sig / R)
+        p = pc.p0 + R * (c * pc.a + sn * pc.b)
+        t = -sn * pc.a + c * pc.b
+        dt = -(c * pc.a + sn * pc.b) / R
+        return path_point_from_tangent(s, p, t, dt)
+
+    def nearest_s(self, x: float, y: float, z: float) -> float:
+        """The s of the nearest point of the straight segments' pieces (arcs by sampling)."""
+        q = np.array([x, y, z])
+        best, best_d = 0.0, math.inf
+        for pc in self.pieces:
+            if pc.radius == 0.0:
+                sig = float(np.clip((q - pc.p0) @ pc.a, 0.0, pc.length))
+                cands = [sig]
+            else:
+                cands = list(np.linspace(0.0, pc.length, 33))
+            for sig in cands:
+                pt = self.point(pc.s0 + sig)
+                dd = (x - pt.x_d) ** 2 + (y - pt.y_d) ** 2 + (z - pt.z_d) ** 2
+                if dd < best_d:
+                    best, best_d = pc.s0 + sig, dd
+        return best
+
+
+# name to class; a table's keys are the class's fields
+PATHS3D: dict[str, type] = {"helix": Helix, "waypoints": WaypointPath}
+
+
+def path3d_from_table(table: dict[str, Any]) -> Helix | WaypointPath:
+    """A path from a TOML table with ``kind`` and the class's fields (one-line errors)."""
+    table = dict(table)
+    kind = table.pop("kind", None)
+    if kind not in PATHS3D:
+        raise PathError(f"path.kind must be one of {', '.join(PATHS3D)}, got {kind!r}")
+    cls = PATHS3D[kind]
+    known = {f.name for f in fields(cls) if f.init}
+    unknown = sorted(set(table) - known)
+    if unknown:
+        raise PathError(f"unknown key path.{unknown[0]} for kind {kind!r}; known: {sorted(known)}")
+    if kind == "waypoints" and "waypoints" in table:
+        table["waypoints"] = tuple(tuple(w) for w in table["waypoints"])
+    try:
+        return cls(**table)
+    except TypeError as exc:
+        raise PathError(f"path ({kind}): {exc}") from None

@@ -1,0 +1,333 @@
+"""3-D scenarios: validated frozen tables loaded from TOML (``study/scenarios3d/*.toml``).
+
+:func:`load_scenario3d` reads a file (or a shipped name) and raises
+:class:`~study.model.scenario.ScenarioError` with every bad key or value in one line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from study.model.path3d import Helix, PathError, WaypointPath, path3d_from_table
+from study.model.scenario import ScenarioError
+from study.model.vehicle6 import Remus6Params
+from study.registry import did_you_mean
+
+__all__ = [
+    "Bounds3D",
+    "Current",
+    "Disturbance3D",
+    "Gains3D",
+    "Governor3D",
+    "Initial3D",
+    "Nominal3D",
+    "Scenario3D",
+    "Simulation3D",
+    "load_scenario3d",
+    "scenario3d_from_dict",
+    "scenario3d_names",
+]
+
+SHIPPED = Path(__file__).resolve().parents[1] / "scenarios3d"
+
+
+def _f(rule: str = "", default: Any = dataclasses.MISSING) -> Any:
+    return field(default=default, metadata={"rule": rule})
+
+
+@dataclass(frozen=True, slots=True)
+class Initial3D:
+    """The start: NED position (m), Euler angles (rad), body velocities (m/s, rad/s)."""
+
+    x: float = _f()
+    y: float = _f()
+    z: float = _f()
+    phi: float = _f(default=0.0)
+    theta: float = _f(default=0.0)
+    psi: float = _f(default=0.0)
+    u: float = _f(default=0.0)
+    v: float = _f(default=0.0)
+    w: float = _f(default=0.0)
+    p: float = _f(default=0.0)
+    q: float = _f(default=0.0)
+    r: float = _f(default=0.0)
+    s0: float = _f(default=math.nan)  # NaN: the path point nearest the start
+
+
+@dataclass(frozen=True, slots=True)
+class Current:
+    """NED current (m/s), constant, plus a step change at ``step_time``."""
+
+    north: float = _f(default=0.0)
+    east: float = _f(default=0.0)
+    down: float = _f(default=0.0)
+    step_time: float = _f(">=0", math.inf)
+    step_north: float = _f(default=0.0)
+    step_east: float = _f(default=0.0)
+    step_down: float = _f(default=0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Disturbance3D:
+    """Body forces on the surge, pitch and yaw channels (N, N m): constant, a step, noise."""
+
+    force_u: float = _f(default=0.0)
+    force_q: float = _f(default=0.0)
+    force_r: float = _f(default=0.0)
+    step_start: float = _f(">=0", math.inf)
+    step_end: float = _f(">=0", math.inf)
+    step_u: float = _f(default=0.0)
+    step_q: float = _f(default=0.0)
+    step_r: float = _f(default=0.0)
+    sigma_u: float = _f(">=0", 0.0)  # first-order Gauss-Markov, seeded by simulate3d's seed
+    sigma_q: float = _f(">=0", 0.0)
+    sigma_r: float = _f(">=0", 0.0)
+    tau_gm: float = _f(">0", 10.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Bounds3D:
+    """Input bounds (4) and speed bounds (20) per channel."""
+
+    tau_u_min: float = _f()
+    tau_u_max: float = _f()
+    fin_gain: float = _f(">0")  # |tau_q|, |tau_r| <= fin_gain max(|u|, speed_floor)^2
+    speed_floor: float = _f(">0")
+    u_lower: float = _f()
+    u_upper: float = _f()
+    q_max: float = _f(">0")
+    r_max: float = _f(">0")
+
+
+@dataclass(frozen=True, slots=True)
+class Gains3D:
+    """Guidance (G2)-(G10), law (17), ESO (13) and PI gains."""
+
+    k_x: float = _f(">0")
+    k_theta: float = _f(">0")
+    k_psi: float = _f(">0")
+    delta_v: float = _f(">0")
+    delta_h: float = _f(">0")
+    k_s: float = _f(">0")
+    mu: float = _f(">=0")
+    cruise: float = _f(">0")
+    flow_filter: float = _f(">0")  # s, the alpha' and beta_c' filters
+    k_u: float = _f(">0")
+    k_q: float = _f(">0")
+    k_r: float = _f(">0")
+    eso_u: float = _f(">0")  # rad/s, observer bandwidth: k1 = 2 w, k2 = w^2
+    eso_q: float = _f(">0")
+    eso_r: float = _f(">0")
+    kp_u: float = _f(">=0")
+    ki_u: float = _f(">=0")
+    kp_q: float = _f(">=0")
+    ki_q: float = _f(">=0")
+    kp_r: float = _f(">=0")
+    ki_r: float = _f(">=0")
+    gamma_v: float = _f(">=0")
+    gamma_h: float = _f(">=0")
+    M_theta: float = _f(">0")
+    alos_k_s: float = _f(">0")
+    c_v: float = _f(">0", 1.0)  # 1/m^2, the error weights of (G4)-(G5)
+    c_h: float = _f(">0", 1.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Governor3D:
+    """Weights of (22n) per channel (u, q, r) and the energy bound."""
+
+    lam1_u: float = _f(">=0")
+    lam2_u: float = _f(">=0")
+    lam1_q: float = _f(">=0")
+    lam2_q: float = _f(">=0")
+    lam1_r: float = _f(">=0")
+    lam2_r: float = _f(">=0")
+    e_max: float = _f(">0")
+
+
+@dataclass(frozen=True, slots=True)
+class Nominal3D:
+    """What the controllers know of the plant: the diagonal masses."""
+
+    m_u: float = _f(">0")
+    m_q: float = _f(">0")
+    m_r: float = _f(">0")
+
+
+@dataclass(frozen=True, slots=True)
+class Simulation3D:
+    duration: float = _f(">0")
+    dt: float = _f(">0")
+    substeps: int = _f(">0")
+    band: float = _f(">0")  # m, ||(x_e, y_e, z_e)|| band for "converged"
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario3D:
+    """A validated 3-D scenario; ``plant`` is the hidden vehicle (controllers never see it)."""
+
+    name: str
+    path: Helix | WaypointPath
+    initial: Initial3D
+    current: Current
+    disturbance: Disturbance3D
+    bounds: Bounds3D
+    gains: Gains3D
+    governor: Governor3D
+    nominal: Nominal3D
+    simulation: Simulation3D
+    plant: Remus6Params
+
+
+_TABLES = {
+    "initial": Initial3D,
+    "current": Current,
+    "disturbance": Disturbance3D,
+    "bounds": Bounds3D,
+    "gains": Gains3D,
+    "governor": Governor3D,
+    "nominal": Nominal3D,
+    "simulation": Simulation3D,
+}
+_ALL = ("path", "plant", *_TABLES)
+
+
+def _check_rule(rule: str, v: float) -> bool:
+    return {"": True, ">0": v > 0, ">=0": v >= 0}[rule]
+
+
+def _table(name: str, cls: type, data: Any, errors: list[str]) -> Any:
+    if not isinstance(data, dict):
+        errors.append(f"[{name}] must be a table")
+        return None
+    known = {f.name: f for f in fields(cls)}
+    n0 = len(errors)
+    kw: dict[str, Any] = {}
+    for key, value in data.items():
+        if key not in known:
+            errors.append(f"unknown key {name}.{key}{did_you_mean(key, list(known))}")
+            continue
+        f = known[key]
+        want_int = f.type == "int"
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            errors.append(f"{name}.{key} must be a number, got {value!r}")
+            continue
+        if want_int and not isinstance(value, int):
+            errors.append(f"{name}.{key} must be an integer, got {value!r}")
+            continue
+        v = value if want_int else float(value)
+        if math.isnan(v) or (math.isinf(v) and f.metadata.get("rule") != ">=0"):
+            errors.append(f"{name}.{key} must be finite, got {value!r}")
+            continue
+        rule = f.metadata.get("rule", "")
+        if not _check_rule(rule, v):
+            words = {">0": "> 0", ">=0": ">= 0"}[rule]
+            errors.append(f"{name}.{key} must be {words}, got {value!r}")
+            continue
+        kw[key] = v
+    for f in fields(cls):
+        if f.name not in data and f.default is dataclasses.MISSING:
+            errors.append(f"missing key {name}.{f.name}")
+    if len(errors) > n0:
+        return None
+    try:
+        return cls(**kw)
+    except (TypeError, ValueError) as exc:
+        errors.append(f"[{name}]: {exc}")
+        return None
+
+
+def _cross_checks(sc: dict[str, Any], errors: list[str]) -> None:
+    b, g, gov = sc.get("bounds"), sc.get("gains"), sc.get("governor")
+    if b is not None:
+        if b.tau_u_min >= b.tau_u_max:
+            errors.append(
+                f"bounds.tau_u_min {b.tau_u_min} must be < bounds.tau_u_max {b.tau_u_max}"
+            )
+        if b.u_lower >= b.u_upper:
+            errors.append(f"bounds.u_lower {b.u_lower} must be < bounds.u_upper {b.u_upper}")
+        if g is not None and not b.u_lower <= g.cruise <= b.u_upper:
+            errors.append(f"gains.cruise {g.cruise} must lie in [bounds.u_lower, bounds.u_upper]")
+    if gov is not None:
+        for ch in "uqr":
+            if getattr(gov, f"lam1_{ch}") + getattr(gov, f"lam2_{ch}") <= 0:
+                errors.append(f"governor.lam1_{ch} + governor.lam2_{ch} must be > 0")
+    d = sc.get("disturbance")
+    if d is not None and d.step_end < d.step_start:
+        errors.append("disturbance.step_end must be >= disturbance.step_start")
+
+
+def scenario3d_from_dict(name: str, data: dict[str, Any]) -> Scenario3D:
+    """A :class:`Scenario3D` from parsed TOML; every error in one line."""
+    errors: list[str] = []
+    for key in data:
+        if key not in _ALL:
+            errors.append(f"unknown table [{key}]{did_you_mean(key, list(_ALL))}")
+    built: dict[str, Any] = {}
+    for tname, cls in _TABLES.items():
+        if tname not in data:
+            if all(f.default is not dataclasses.MISSING for f in fields(cls)):
+                built[tname] = cls()
+            else:
+                errors.append(f"missing table [{tname}]")
+            continue
+        built[tname] = _table(tname, cls, data[tname], errors)
+    if "path" not in data:
+        errors.append("missing table [path]")
+    else:
+        try:
+            built["path"] = path3d_from_table(data["path"])
+        except PathError as exc:
+            errors.append(str(exc))
+    plant = data.get("plant", {})
+    plant_fields = {f.name for f in fields(Remus6Params)}
+    bad = [k for k in plant if k not in plant_fields]
+    for k in bad:
+        errors.append(f"unknown key plant.{k}{did_you_mean(k, sorted(plant_fields))}")
+    if not bad:
+        try:
+            built["plant"] = Remus6Params(**{k: float(v) for k, v in plant.items()})
+        except (TypeError, ValueError) as exc:
+            errors.append(str(exc))
+    _cross_checks(built, errors)
+    if errors:
+        head = f"{name}: {len(errors)} error{'s' if len(errors) > 1 else ''}: "
+        raise ScenarioError(head + "; ".join(errors))
+    return Scenario3D(name=name, **built)
+
+
+def scenario3d_names() -> list[str]:
+    """The shipped 3-D scenarios."""
+    return sorted(p.stem for p in SHIPPED.glob("*.toml"))
+
+
+def load_scenario3d(path: str | Path) -> Scenario3D:
+    """A scenario from a ``.toml`` file or a shipped name (``helix-3d``, ``survey-3d``).
+
+    Raises
+    ------
+    ScenarioError
+        One line: a missing or unreadable file, bad TOML, or every bad key and value.
+    """
+    p = Path(path)
+    if p.suffix != ".toml" and not p.exists():
+        if str(path) not in scenario3d_names():
+            raise ScenarioError(
+                f"unknown 3-D scenario {str(path)!r}{did_you_mean(str(path), scenario3d_names())}"
+                f"; one of {', '.join(scenario3d_names())}"
+            )
+        p = SHIPPED / f"{path}.toml"
+    if not p.is_file():
+        raise ScenarioError(f"{p}: not a regular file")
+    try:
+        data = tomllib.loads(p.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{p}: cannot read ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{p}: bad TOML ({exc})") from None
+    return scenario3d_from_dict(p.stem, data)

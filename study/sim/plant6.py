@@ -1,0 +1,137 @@
+"""The 6-DOF REMUS 100 plant (:mod:`study.model.vehicle6`) as a numba kernel, with a current.
+
+:func:`study.model.vehicle6.dynamics6` written out with cross products (S2, S4, S5), so one
+control period of RK4 substeps costs microseconds; ``tests/test_loop3d.py`` holds it to
+``dynamics6`` at random states. An ocean current V_c, constant and irrotational in NED, enters
+through the relative velocity nu_r = nu - (R^T V_c, 0): with C_RB in its
+linear-velocity-independent form (S4) the equations of motion hold in nu_r with the
+hydrodynamic terms of nu_r (Fossen 2021, Sec. 10.3), and the kinematics carry the current::
+
+    eta_dot = J(eta) nu_r + (V_c, 0, 0, 0)
+    M nu_r_dot + C(nu_r) nu_r + D(nu_r) nu_r + g(eta) = tau                                 (C1)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from study.model.vehicle6 import Remus6Params, mass_matrix
+
+__all__ = ["plant_params", "plant_period", "plant_rates"]
+
+# slots of the parameter vector
+_M, _W, _B, _XG, _YG, _ZG, _XB, _YB, _ZB, _IXX, _IYY, _IZZ = range(12)
+(_XUD, _YVD, _YRD, _ZWD, _ZQD, _KPD, _MWD, _MQD, _NVD, _NRD) = range(12, 22)
+(_XUU, _YVV, _YRR, _ZWW, _ZQQ, _MWW, _MQQ, _NVV, _NRR, _KPP) = range(22, 32)
+(_YUV, _ZUW, _MUW, _NUV, _YUR, _ZUQ, _MUQ, _NUR) = range(32, 40)
+_MINV = 40  # 36 entries of M^-1 by rows
+_NPARAM = _MINV + 36
+
+_NAMES = (
+    "m W B x_G y_G z_G x_B y_B z_B I_xx I_yy I_zz "
+    "X_udot Y_vdot Y_rdot Z_wdot Z_qdot K_pdot M_wdot M_qdot N_vdot N_rdot "
+    "X_uu Y_vv Y_rr Z_ww Z_qq M_ww M_qq N_vv N_rr K_pp "
+    "Y_uv Z_uw M_uw_lift N_uv_lift Y_ur_fin Z_uq_fin M_uq_fin N_ur_fin"
+).split()
+
+
+def plant_params(p: Remus6Params) -> np.ndarray:
+    """The kernel's parameter vector: the fields it uses, then M^-1 (S3) by rows."""
+    out = np.empty(_NPARAM)
+    out[:_MINV] = [getattr(p, n) for n in _NAMES]
+    out[_MINV:] = np.linalg.inv(mass_matrix(p)).ravel()
+    return out
+
+
+@numba.njit(cache=True)
+def _cross(a0, a1, a2, b0, b1, b2):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@numba.njit(cache=True)
+def plant_rates(P: np.ndarray, eta: np.ndarray, nu: np.ndarray, tau: np.ndarray, vc: np.ndarray):
+    """(eta_dot, nu_r_dot) of (C1); ``nu`` is nu_r, ``vc`` the NED current (north, east, down)."""
+    u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
+    ph, th, ps = eta[3], eta[4], eta[5]
+    cf, sf, ct, st = math.cos(ph), math.sin(ph), math.cos(th), math.sin(th)
+    cp, sp = math.cos(ps), math.sin(ps)
+    deta = np.empty(6)
+    deta[0] = cp * ct * u + (-sp * cf + cp * st * sf) * v + (sp * sf + cp * cf * st) * w + vc[0]
+    deta[1] = sp * ct * u + (cp * cf + sf * st * sp) * v + (-cp * sf + st * sp * cf) * w + vc[1]
+    deta[2] = -st * u + ct * sf * v + ct * cf * w + vc[2]
+    deta[3] = p + (sf * q + cf * r) * st / ct
+    deta[4] = cf * q - sf * r
+    deta[5] = (sf * q + cf * r) / ct
+    m = P[_M]
+    xg, yg, zg = P[_XG], P[_YG], P[_ZG]
+    # C_RB nu (S4): [m w x v1 - m w x (r_G x w), m r_G x (w x v1) + w x (I w)]
+    wv = _cross(p, q, r, u, v, w)
+    gw = _cross(xg, yg, zg, p, q, r)
+    wgw = _cross(p, q, r, gw[0], gw[1], gw[2])
+    gwv = _cross(xg, yg, zg, wv[0], wv[1], wv[2])
+    iw = _cross(p, q, r, P[_IXX] * p, P[_IYY] * q, P[_IZZ] * r)
+    c = np.empty(6)
+    for i in range(3):
+        c[i] = m * (wv[i] - wgw[i])
+        c[3 + i] = m * gwv[i] + iw[i]
+    # C_A nu (S5): [-a1 x w, -a1 x v1 - a2 x w]
+    a1 = (-P[_XUD] * u, -P[_YVD] * v - P[_YRD] * r, -P[_ZWD] * w - P[_ZQD] * q)
+    a2 = (-P[_KPD] * p, -P[_MWD] * w - P[_MQD] * q, -P[_NVD] * v - P[_NRD] * r)
+    t1 = _cross(a1[0], a1[1], a1[2], p, q, r)
+    t2 = _cross(a1[0], a1[1], a1[2], u, v, w)
+    t3 = _cross(a2[0], a2[1], a2[2], p, q, r)
+    for i in range(3):
+        c[i] -= t1[i]
+        c[3 + i] -= t2[i] + t3[i]
+    # -D nu (S6)
+    d = np.empty(6)
+    d[0] = P[_XUU] * u * abs(u)
+    d[1] = P[_YVV] * v * abs(v) + P[_YRR] * r * abs(r) + P[_YUV] * u * v + P[_YUR] * u * r
+    d[2] = P[_ZWW] * w * abs(w) + P[_ZQQ] * q * abs(q) + P[_ZUW] * u * w + P[_ZUQ] * u * q
+    d[3] = P[_KPP] * p * abs(p)
+    d[4] = P[_MWW] * w * abs(w) + P[_MQQ] * q * abs(q) + P[_MUW] * u * w + P[_MUQ] * u * q
+    d[5] = P[_NVV] * v * abs(v) + P[_NRR] * r * abs(r) + P[_NUV] * u * v + P[_NUR] * u * r
+    # g(eta) (S7)
+    W, B = P[_W], P[_B]
+    wb = W - B
+    gx = xg * W - P[_XB] * B
+    gy = yg * W - P[_YB] * B
+    gz = zg * W - P[_ZB] * B
+    g = np.empty(6)
+    g[0] = wb * st
+    g[1] = -wb * ct * sf
+    g[2] = -wb * ct * cf
+    g[3] = -gy * ct * cf + gz * ct * sf
+    g[4] = gz * st + gx * ct * cf
+    g[5] = -gx * ct * sf - gy * st
+    rhs = tau - c + d - g
+    dnu = np.zeros(6)
+    for i in range(6):
+        for j in range(6):
+            dnu[i] += P[_MINV + 6 * i + j] * rhs[j]  # (S2)
+    return deta, dnu
+
+
+@numba.njit(cache=True)
+def plant_period(
+    P: np.ndarray,
+    eta: np.ndarray,
+    nu: np.ndarray,
+    tau: np.ndarray,
+    vc: np.ndarray,
+    h: float,
+    n: int,
+):
+    """``n`` classical RK4 steps of length h of (C1), tau and the current held."""
+    e, v = eta.copy(), nu.copy()
+    for _ in range(n):
+        k1e, k1v = plant_rates(P, e, v, tau, vc)
+        k2e, k2v = plant_rates(P, e + 0.5 * h * k1e, v + 0.5 * h * k1v, tau, vc)
+        k3e, k3v = plant_rates(P, e + 0.5 * h * k2e, v + 0.5 * h * k2v, tau, vc)
+        k4e, k4v = plant_rates(P, e + h * k3e, v + h * k3v, tau, vc)
+        e = e + h / 6.0 * (k1e + 2.0 * k2e + 2.0 * k3e + k4e)
+        v = v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+    return e, v
