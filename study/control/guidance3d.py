@@ -20,8 +20,8 @@ the crab angle beta_c = atan2(v, u)::
 (MSS ``ALOS3D.m``'s signs; ALOS puts estimates alpha_hat, beta_hat in place of the measured
 angles). Backstepping per channel, as (9): with
 z_e' ~ -U_v sin(theta - alpha - upsilon_p), y_e' ~ U_h sin(psi + beta_c - chi_p)
-(U_v = |(u, w)|, U_h = |(u, v)|, the planar approximations of (G1)) and theta_e = theta -
-theta_c, psi_e = psi - psi_c, the desired Euler-angle rates::
+(U_v = sqrt(u^2 + w^2), U_h = sqrt(u^2 + v^2), the planar approximations of (G1)) and
+theta_e = theta - theta_c, psi_e = psi - psi_c, the desired Euler-angle rates::
 
     theta_dot* = -k_theta theta_e + theta_c' - c_v z_e U_v zeta_v / theta_e                 (G4)
     psi_dot*   = -k_psi psi_e + psi_c' + c_h y_e U_h zeta_h' / psi_e                         (G5)
@@ -57,7 +57,7 @@ so x_e' = -(k_x + mu) x_e once the filter settles (x_e' = t . p_dot - s_dot + ..
 path x_d = chi, s = u_d* chi on a line, and (G9) is (7) with s_s = u_d* chi_s, mu -> u_d* mu.
 
 ALOS (Fossen and Aguiar 2024, Automatica 163, 111556; MSS ``ALOS3D.m``): (G2)-(G3) with the
-estimates, adapted with projection onto |.| <= M_theta::
+estimates, adapted with a projection onto abs(estimate) <= M_theta::
 
     alpha_hat' = gamma_v Delta_v / sqrt(Delta_v^2 + z_e^2) Proj(alpha_hat, z_e)              (G10)
     beta_hat'  = gamma_h Delta_h / sqrt(Delta_h^2 + y_e^2) Proj(beta_hat, y_e)
