@@ -234,3 +234,23 @@ def test_alos_adaptation_one_step_and_projection():
     geo = geometry3d(g, pt, 0.0, m, st.alpha_hat, st.beta_hat)
     nxt = alos_update(g, st, geo, 0.1)
     assert (nxt.alpha_hat, nxt.beta_hat) == (-0.2, 0.3)
+
+
+def test_rate_commands_invert_the_euler_angle_kinematics():
+    # (G6)-(G7): at the (q, r) that make theta' = theta_dot*, psi' = psi_dot* through S1, the
+    # commands return that (q, r) (a fixed point, since each uses the other measured rate)
+    from study.control.guidance3d import _rate_commands
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        phi, theta = rng.uniform(-0.5, 0.5), rng.uniform(-0.6, 0.6)
+        th_dot, ps_dot = rng.normal(size=2) * 0.2
+        T = np.array(
+            [
+                [math.cos(phi), -math.sin(phi)],
+                [math.sin(phi) / math.cos(theta), math.cos(phi) / math.cos(theta)],
+            ]
+        )
+        q, r = np.linalg.solve(T, [th_dot, ps_dot])
+        got = _rate_commands(_m(phi=phi, theta=theta, q=q, r=r), th_dot, ps_dot, 0.0, 0.0)
+        assert got == pytest.approx((q, r), abs=ROUND)

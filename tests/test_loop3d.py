@@ -157,3 +157,25 @@ def test_the_eso_recovers_a_constant_disturbance():
     assert b.sigma_u_hat - a.sigma_u_hat == pytest.approx(X_d / m.m_u, rel=1e-3)
     assert b.sigma_q_hat - a.sigma_q_hat == pytest.approx(M_d / m.m_q, rel=1e-3)
     assert b.tau_u_applied - a.tau_u_applied == pytest.approx(-X_d, rel=1e-3)
+
+
+def test_a_vertical_plane_run_stays_in_the_plane():
+    # a descending line in the x-z plane, an offset in depth only, no current, no yaw or sway
+    # forces: nothing pushes the vehicle out of the plane, so y, v, phi, psi, p, r stay 0
+    # exactly (the plant's and the guidance's out-of-plane terms all vanish at 0)
+    from study.model.path3d import WaypointPath
+
+    sc = load_scenario3d("survey-3d")
+    sc = dc.replace(
+        sc,
+        path=WaypointPath(((0.0, 0.0, 5.0), (200.0, 0.0, 25.0))),
+        initial=dc.replace(sc.initial, x=0.0, y=0.0, z=8.0, psi=0.0),
+        current=dc.replace(sc.current, north=0.1, east=0.0, step_time=math.inf),
+        disturbance=dc.replace(sc.disturbance, force_r=0.0, step_r=0.0, sigma_r=0.0),
+        simulation=dc.replace(sc.simulation, duration=60.0),
+    )
+    for ctl in ("proposed", "alos"):
+        log = simulate3d(sc, ctl, seed=2).log
+        for col in ("y", "v", "phi", "psi", "p", "r", "y_e", "r_c", "tau_r"):
+            assert (log[col] == 0.0).all(), (ctl, col)
+        assert log.z.iloc[-1] == pytest.approx(5.0 + log.x.iloc[-1] / 10.0, abs=0.5)
