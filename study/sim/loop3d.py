@@ -22,6 +22,21 @@ and bounds (never :attr:`Scenario3D.plant`):
 The governor's infeasibility policy is the 2-D one (:mod:`study.control.governor`): a channel
 whose speed and actuator boxes miss keeps the actuator box (``relaxed_velocity``); a box that
 misses the ellipse gives its point nearest the origin (``relaxed_energy``).
+
+Choices where the paper (a vertical-plane design at 0.2 m/s) is silent:
+
+* the controllers measure eta and the body velocity over ground (a DVL's), nu = nu_r +
+  (R^T V_c, 0); the ESO per channel sees the measured u, q, r and the applied input;
+* the flow angles alpha = atan2(w, u), beta_c = atan2(v, u) enter (G2)-(G3) through a
+  first-order low-pass (time constant ``gains.flow_filter``), its rate in (G4)-(G5): with the
+  raw alpha in theta_c (the 2-D loop's way) REMUS's heave-pitch coupling at 1.5 m/s makes the
+  pitch loop unstable, a 5 s oscillation growing from round-off on a straight path;
+* the input bounds (4) at the measured surge speed: surge force in [tau_u_min, tau_u_max],
+  pitch and yaw moments within ``fin_gain max(|u|, speed_floor)^2``; every controller's
+  demand is clipped to them at the actuator, and the log keeps the demand (``tau_*``) and
+  what was applied (``tau_*_applied``): "kept" is about the demand;
+* the disturbance forces act on the surge, pitch and yaw channels (body frame) beside the
+  current; the Gauss-Markov part is drawn from ``seed``.
 """
 
 from __future__ import annotations
