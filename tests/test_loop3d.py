@@ -179,3 +179,12 @@ def test_a_vertical_plane_run_stays_in_the_plane():
         for col in ("y", "v", "phi", "psi", "p", "r", "y_e", "r_c", "tau_r"):
             assert (log[col] == 0.0).all(), (ctl, col)
         assert log.z.iloc[-1] == pytest.approx(5.0 + log.x.iloc[-1] / 10.0, abs=0.5)
+
+
+def test_the_3d_controllers_never_import_the_plant():
+    # tests/test_layering.py's prefix "study.model.vehicle" does not cover vehicle6
+    from tests.test_layering import STUDY, imports
+
+    for name in ("controllers3d.py", "guidance3d.py"):
+        bad = {m for m in imports(STUDY / "control" / name) if m.startswith("study.model.vehicle")}
+        assert not bad, (name, bad)

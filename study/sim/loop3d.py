@@ -8,20 +8,10 @@ One control period (dt, fixed) of :func:`simulate3d`::
     log:      one row
     advance:  ESO (13) per channel, filters, path update (G9), the plant (C1) by RK4 substeps
 
-Controllers (``CONTROLLERS3D``), each seeing only measurements, the scenario's nominal masses
-and bounds (never :attr:`Scenario3D.plant`):
-
-* ``proposed``: LOS 3-D (G4)-(G9) with the estimated inner-loop errors, the governor as the
-  3-channel problem (22n) solved by :func:`solvers.nchannel.solve_exact_n` over the box of each
-  channel (21): the speed bounds (20) cut by what law (17) can reach within the input bounds
-  (4), and the ellipse ``(m_u u^2 + m_q q^2 + m_r r^2)/2 <= E_max``; then (17) per channel;
-* ``eso``: LOS 3-D and (17) on the commands, no governor;
-* ``pi``: LOS 3-D and a PI per channel;
-* ``alos``: ALOS (G10) and (17).
-
-The governor's infeasibility policy is the 2-D one (:mod:`study.control.governor`): a channel
-whose speed and actuator boxes miss keeps the actuator box (``relaxed_velocity``); a box that
-misses the ellipse gives its point nearest the origin (``relaxed_energy``).
+The controllers (``CONTROLLERS3D``: ``proposed``, ``eso``, ``pi``, ``alos``) are
+:class:`~study.control.controllers3d.Controller3D` objects built from the scenario's gains,
+bounds, governor settings and nominal masses only, never :attr:`Scenario3D.plant`, which only
+the integrator (:mod:`study.sim.plant6`) sees.
 
 Choices where the paper (a vertical-plane design at 0.2 m/s) is silent:
 
@@ -48,31 +38,15 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from solvers.nchannel import ProblemN, solve_exact_n
-from solvers.problem import Status
+from study.control.controllers3d import CONTROLLERS3D, make_controller3d
 from study.control.governor import GovernorStatus
-from study.control.guidance import wrap
-from study.control.guidance3d import (
-    AlosState,
-    Commands3D,
-    LosGains3D,
-    Measured6,
-    alos_commands,
-    alos_s_dot,
-    alos_update,
-    geometry3d,
-    los3d_commands,
-    path_update3d,
-)
-from study.control.laws import eso_law, pi_law
-from study.control.observer import eso_channel_params, eso_update
+from study.control.guidance3d import Measured6
 from study.errors import StudyError
 from study.model.scenario3d import Scenario3D
 from study.sim.plant6 import plant_params, plant_period
 
 __all__ = ["CONTROLLERS3D", "LOG3D_COLUMNS", "Run3D", "Summary3D", "simulate3d", "summarise3d"]
 
-CONTROLLERS3D = ("proposed", "eso", "pi", "alos")
 DIVERGED_SPEED = 20.0  # m/s: past this the run has diverged (REMUS cruises at 1.5)
 
 LOG3D_COLUMNS = (
@@ -114,25 +88,6 @@ class Run3D:
     wall_time_s: float
 
 
-def _gains(sc: Scenario3D, alos: bool) -> LosGains3D:
-    g = sc.gains
-    return LosGains3D(
-        g.k_x,
-        g.k_theta,
-        g.k_psi,
-        g.delta_v,
-        g.delta_h,
-        g.alos_k_s if alos else g.k_s,
-        g.mu,
-        g.cruise,
-        g.gamma_v,
-        g.gamma_h,
-        g.M_theta,
-        g.c_v,
-        g.c_h,
-    )
-
-
 def _disturbance(sc: Scenario3D, n: int, dt: float, seed: int) -> np.ndarray:
     """Body forces (X, M, N) per period: constant + step + first-order Gauss-Markov."""
     d = sc.disturbance
@@ -167,18 +122,6 @@ def _rot_t(eta: np.ndarray) -> np.ndarray:
     return R.T
 
 
-class _Filter:
-    """A first-order filtered derivative at the control period (the 2-D ``filter_step``)."""
-
-    def __init__(self, T: float, dt: float) -> None:
-        self.T, self.a, self.xi = T, math.exp(-dt / T), math.nan
-
-    def rate(self, value: float) -> tuple[float, float]:
-        xi = value if math.isnan(self.xi) else self.xi
-        diff = wrap(value - xi)
-        return diff / self.T, xi + diff * (1.0 - self.a)
-
-
 def simulate3d(sc: Scenario3D, controller: str, seed: int = 0) -> Run3D:
     """Run ``controller`` (one of :data:`CONTROLLERS3D`) on scenario ``sc``.
 
@@ -190,10 +133,8 @@ def simulate3d(sc: Scenario3D, controller: str, seed: int = 0) -> Run3D:
             f"unknown 3-D controller {controller!r}; one of {', '.join(CONTROLLERS3D)}"
         )
     wall0 = time.perf_counter()
-    sim, b, gv, nom = sc.simulation, sc.bounds, sc.governor, sc.nominal
+    sim = sc.simulation
     dt, n = sim.dt, int(round(sim.duration / sim.dt))
-    alos = controller == "alos"
-    g = _gains(sc, alos)
     P = plant_params(sc.plant)  # the hidden plant: only the integrator sees it
     dist = _disturbance(sc, n, dt, seed)
     i0 = sc.initial
@@ -205,26 +146,18 @@ def simulate3d(sc: Scenario3D, controller: str, seed: int = 0) -> Run3D:
     stepped = False
     nu = nu_g.copy()
     nu[:3] -= _rot_t(eta) @ vc  # relative to the water
-    s = i0.s0 if math.isfinite(i0.s0) else sc.path.nearest_s(i0.x, i0.y, i0.z)
-    s_s = 0.0
-    alos_st = AlosState(s)
-    masses = np.array([nom.m_u, nom.m_q, nom.m_r])
-    ks = np.array([sc.gains.k_u, sc.gains.k_q, sc.gains.k_r])
-    eso = [
-        eso_channel_params(2.0 * w, w * w, float(m), dt)
-        for w, m in zip((sc.gains.eso_u, sc.gains.eso_q, sc.gains.eso_r), masses, strict=True)
-    ]
-    kp = (sc.gains.kp_u, sc.gains.kp_q, sc.gains.kp_r)
-    ki = (sc.gains.ki_u, sc.gains.ki_q, sc.gains.ki_r)
-    lam1 = np.array([gv.lam1_u, gv.lam1_q, gv.lam1_r])
-    lam2 = np.array([gv.lam2_u, gv.lam2_q, gv.lam2_r])
-    v_lo = np.array([b.u_lower, -b.q_max, -b.r_max])
-    v_hi = np.array([b.u_upper, b.q_max, b.r_max])
-    v_hat = np.array([nu_g[0], nu_g[4], nu_g[5]])
-    sig_hat = np.zeros(3)
-    v_o = v_hat.copy()
-    integ = np.zeros(3)
-    f_alpha, f_beta = _Filter(sc.gains.flow_filter, dt), _Filter(sc.gains.flow_filter, dt)
+    ctl = make_controller3d(
+        controller,
+        sc.gains,
+        sc.bounds,
+        sc.governor,
+        sc.nominal,
+        dt,
+        sc.path,
+        Measured6(*(float(c) for c in eta), *(float(c) for c in nu_g)),
+        i0.s0,
+    )  # what a controller may know: no sc.plant
+    masses = ctl.masses
     log = np.full((n, len(LOG3D_COLUMNS)), np.nan)
     diverged = False
     k_end = n
@@ -236,83 +169,24 @@ def simulate3d(sc: Scenario3D, controller: str, seed: int = 0) -> Run3D:
             nu[:3] -= _rot_t(eta) @ vc_step  # the ground velocity is continuous
         nu_g = nu.copy()
         nu_g[:3] += _rot_t(eta) @ vc
-        m = Measured6(*(float(c) for c in eta), *(float(c) for c in nu_g))
-        v = np.array([m.u, m.q, m.r])
-        # --- guidance
-        if alos:
-            pt = sc.path.point(alos_st.s)
-            geo0 = geometry3d(g, pt, 0.0, m, alos_st.alpha_hat, alos_st.beta_hat)
-            s_dot = alos_s_dot(g, geo0)
-            geo = geometry3d(g, pt, s_dot, m, alos_st.alpha_hat, alos_st.beta_hat)
-            cmd: Commands3D = alos_commands(g, alos_st, geo, m)
-            s = alos_st.s
-        else:
-            pt = sc.path.point(s)
-            # the flow angles through the filter: its state in (G2)-(G3), its rate in (G4)-(G5)
-            ra, a_next = f_alpha.rate(math.atan2(m.w, m.u))
-            rb, b_next = f_beta.rate(math.atan2(m.v, m.u))
-            alpha_f = math.atan2(m.w, m.u) if math.isnan(f_alpha.xi) else f_alpha.xi
-            beta_f = math.atan2(m.v, m.u) if math.isnan(f_beta.xi) else f_beta.xi
-            geo = geometry3d(g, pt, g.cruise - s_s, m, alpha_f, beta_f)
-            est = v_hat - v_o if controller == "proposed" else np.zeros(3)
-            cmd = los3d_commands(g, pt, geo, m, ra, rb, *(float(e) for e in est))
-        c = np.array([cmd.u_c, cmd.q_c, cmd.r_c])
-        # --- input bounds (4) at the measured speed
-        sp = max(abs(m.u), b.speed_floor)
-        fin = b.fin_gain * sp * sp
-        tau_lo = np.array([b.tau_u_min, -fin, -fin])
-        tau_hi = np.array([b.tau_u_max, fin, fin])
-        status = int(GovernorStatus.NONE)
-        # --- control
-        if controller == "proposed":
-            a_lo = v + sig_hat / ks + tau_lo / (masses * ks)  # (21)
-            a_hi = v + sig_hat / ks + tau_hi / (masses * ks)
-            lo, hi = np.maximum(v_lo, a_lo), np.minimum(v_hi, a_hi)
-            status = int(GovernorStatus.OPTIMAL)
-            empty = lo > hi
-            if empty.any():
-                lo, hi = np.where(empty, a_lo, lo), np.where(empty, a_hi, hi)
-                status = int(GovernorStatus.RELAXED_VELOCITY)
-            sol = solve_exact_n(ProblemN(lam1, lam2, c, v, lo, hi, masses, gv.e_max))  # (22n)
-            if sol.status is Status.INFEASIBLE:
-                rho = np.clip(0.0, lo, hi)
-                status = int(GovernorStatus.RELAXED_ENERGY)
-            else:
-                rho = sol.rho
-            tau = np.array([eso_law(masses[i], ks[i], v[i], rho[i], sig_hat[i]) for i in range(3)])
-            v_o = rho.copy()
-            ref = rho
-        elif controller == "pi":
-            tau = np.empty(3)
-            for i in range(3):
-                tau[i], integ[i] = pi_law(kp[i], ki[i], dt, integ[i], v[i], c[i])
-            ref = c
-        else:  # eso, alos: (17) on the commands
-            tau = np.array([eso_law(masses[i], ks[i], v[i], c[i], sig_hat[i]) for i in range(3)])
-            ref = c
-        applied = np.clip(tau, tau_lo, tau_hi)  # the actuators saturate
+        st = ctl.step(Measured6(*(float(c) for c in eta), *(float(c) for c in nu_g)))
+        applied = np.clip(st.tau, st.tau_lo, st.tau_hi)  # the actuators saturate
+        geo, cmd, ref = st.geometry, st.commands, st.reference
         row = log[k]
         row[:13] = (t, *eta, *nu_g)
-        row[_C["s"]] = s
+        row[_C["s"]] = st.s
         row[_C["x_e"] : _C["z_e"] + 1] = (geo.x_e, geo.y_e, geo.z_e)
         row[_C["theta_c"]], row[_C["psi_c"]] = cmd.theta_c, cmd.psi_c
-        row[_C["u_c"] : _C["r_c"] + 1] = c
+        row[_C["u_c"] : _C["r_c"] + 1] = (cmd.u_c, cmd.q_c, cmd.r_c)
         row[_C["u_o"] : _C["r_o"] + 1] = ref
-        row[_C["tau_u"] : _C["tau_r"] + 1] = tau
+        row[_C["tau_u"] : _C["tau_r"] + 1] = st.tau
         row[_C["tau_u_applied"] : _C["tau_r_applied"] + 1] = applied
-        row[_C["tau_u_min"]], row[_C["tau_u_max"]] = tau_lo[0], tau_hi[0]
-        row[_C["tau_q_max"]], row[_C["tau_r_max"]] = fin, fin
+        row[_C["tau_u_min"]], row[_C["tau_u_max"]] = st.tau_lo[0], st.tau_hi[0]
+        row[_C["tau_q_max"]], row[_C["tau_r_max"]] = st.tau_hi[1], st.tau_hi[2]
         row[_C["energy_o"]] = 0.5 * float(masses @ (ref * ref))
-        row[_C["sigma_u_hat"] : _C["sigma_r_hat"] + 1] = sig_hat
-        row[_C["governor_status"]] = status
-        # --- advance the controller
-        for i in range(3):
-            v_hat[i], sig_hat[i] = eso_update(eso[i], v_hat[i], sig_hat[i], v[i], applied[i])
-        if alos:
-            alos_st = alos_update(g, alos_st, geo, dt)
-        else:
-            f_alpha.xi, f_beta.xi = a_next, b_next
-            s, s_s = path_update3d(g, s, s_s, geo.x_e, dt)
+        row[_C["sigma_u_hat"] : _C["sigma_r_hat"] + 1] = st.sigma_hat
+        row[_C["governor_status"]] = st.status
+        ctl.advance(applied)
         # --- the plant
         tau6 = np.array(
             [
