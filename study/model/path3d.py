@@ -11,7 +11,7 @@ t = p_d'(s), its azimuth chi_p and elevation (flight-path) angle upsilon_p::
     chi_p' = (t_x t_y' - t_y t_x') / h^2,  upsilon_p' = (t_z h' - h t_z') / (h^2 + t_z^2),
     h = sqrt(t_x^2 + t_y^2),  h' = (t_x t_x' + t_y t_y') / h                        (P2)
 
-The track errors (Breivik and Fossen 2005; Fossen 2021, Sec. 12.5; MSS ``ALOS3D.m``)::
+The track errors (Breivik and Fossen 2005, CDC-ECC; Fossen 2021, Ch. 12; MSS ``ALOS3D.m``)::
 
     [x_e, y_e, z_e] = R_y(upsilon_p)^T R_z(chi_p)^T (p - p_d)                        (P3)
 

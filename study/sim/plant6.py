@@ -5,7 +5,8 @@ control period of RK4 substeps costs microseconds; ``tests/test_loop3d.py`` hold
 ``dynamics6`` at random states. An ocean current V_c, constant and irrotational in NED, enters
 through the relative velocity nu_r = nu - (R^T V_c, 0): with C_RB in its
 linear-velocity-independent form (S4) the equations of motion hold in nu_r with the
-hydrodynamic terms of nu_r (Fossen 2021, Sec. 10.3), and the kinematics carry the current::
+hydrodynamic terms of nu_r (Fossen 2021, Ch. 10, irrotational constant currents), and the
+kinematics carry the current::
 
     eta_dot = J(eta) nu_r + (V_c, 0, 0, 0)
     M nu_r_dot + C(nu_r) nu_r + D(nu_r) nu_r + g(eta) = tau                                 (C1)
