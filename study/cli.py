@@ -182,7 +182,10 @@ def _parser() -> argparse.ArgumentParser:
         "--scenario",
         required=True,
         metavar="NAME_OR_FILE",
-        help="shipped: " + ", ".join(_scenario_names()),
+        help="shipped: "
+        + ", ".join(_scenario_names())
+        + "; 6-DOF (3-D): "
+        + ", ".join(_scenario3d_names()),
     )
     _add_set(simulate)
     simulate.add_argument(
@@ -456,6 +459,11 @@ def _scenario_names() -> list[str]:
     return scenario_names()
 
 
+def _scenario3d_names() -> list[str]:
+    # study.model.scenario3d.SHIPPED, read without importing it (numpy) for the help
+    return sorted(p.stem for p in (Path(__file__).parent / "scenarios3d").glob("*.toml"))
+
+
 def _campaigns() -> list[str]:
     # the folder study.experiments.campaign.CAMPAIGN_DIR lists, read without importing it
     # (numpy, pandas): the parser's help is built on every call
@@ -559,7 +567,10 @@ def _figure_names(text: str | None):
 def _cmd_simulate(args) -> int:
     from study.files import claim_folder
     from study.model.scenario import parse_overrides, scenario_files
+    from study.sim.results3d import is_3d
 
+    if is_3d(args.scenario):
+        return _simulate3d(args)
     sets = list(args.set)
     if args.mpc_solver:
         sets.append(f"mpc.solver={args.mpc_solver}")
@@ -610,6 +621,55 @@ def _cmd_simulate(args) -> int:
             f"the finite range); written up to there -> {out}",
             file=sys.stderr,
         )
+        return EXIT_DIVERGED
+    return 0
+
+
+def _simulate3d(args) -> int:
+    """``simulate`` on a 3-D scenario: the 6-DOF loop (:mod:`study.sim.loop3d`)."""
+    from study.files import claim_folder
+    from study.model.scenario3d import load_scenario3d
+    from study.sim.loop3d import CONTROLLERS3D
+    from study.sim.results3d import RUN3D_OUTPUTS, scenario3d_file, write_run3d
+
+    unsupported = [
+        flag
+        for flag, given in (
+            ("--set", args.set),
+            ("--solver", args.solver),
+            ("--mpc-solver", args.mpc_solver),
+            ("--figures", args.figures),
+            ("--log-format csv", args.log_format == "csv"),
+            ("--loop", args.loop != "auto"),
+        )
+        if given
+    ]
+    if unsupported:
+        raise StudyError(
+            f"{args.scenario} is a 3-D scenario: {', '.join(unsupported)} apply to the vertical "
+            "plane only (3-D runs take --controller, --seed and --out)"
+        )
+    sc = load_scenario3d(args.scenario)
+    if args.controller not in CONTROLLERS3D:
+        raise StudyError(
+            f"unknown 3-D controller {args.controller!r}; one of {', '.join(CONTROLLERS3D)}"
+        )
+    src = scenario3d_file(args.scenario)
+    out = claim_folder(args.out, "simulate", list(RUN3D_OUTPUTS), [src])
+    from study.sim.loop3d import simulate3d
+
+    run = simulate3d(sc, args.controller, seed=args.seed or 0)
+    write_run3d(run, out, src)
+    s = run.summary
+    band = "never" if s.time_to_band != s.time_to_band else f"from {s.time_to_band:g} s"
+    print(
+        f"{sc.name}/{args.controller}: {len(run.log)} steps (6-DOF loop); final error "
+        f"{s.final_error:.3g} m, in the band {band}; inputs inside (4) in "
+        f"{s.inputs_kept:.1%} of the periods -> {out}"
+    )
+    if s.diverged:
+        print(f"auv-study simulate: the 3-D run diverged; written up to there -> {out}",
+              file=sys.stderr)  # fmt: skip
         return EXIT_DIVERGED
     return 0
 

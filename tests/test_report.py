@@ -24,8 +24,9 @@ SECTIONS = [
     "## 8. The governor problem across solvers",
     "## 9. Campaigns under uncertainty",
     "## 10. Which conclusions hinge on which choice",
-    "## 11. Every shipped scenario",
-    "## 12. Environment",
+    "## 11. Beyond the vertical plane: 6-DOF path following in 3-D",
+    "## 12. Every shipped scenario",
+    "## 13. Environment",
 ]
 
 
@@ -75,7 +76,7 @@ def test_the_first_screen_answers_the_question(report):
 
 def test_a_failing_shipped_scenario_shows_on_the_first_screen(report):
     """Every shipped scenario where the proposed controller ends outside the band is named
-    in the answer (section 11's table is the reference)."""
+    in the answer (section 12's table is the reference)."""
     import pandas as pd
 
     text = (report / "index.md").read_text()

@@ -40,6 +40,7 @@ from study.experiments.claims import RATE_RULE, Claim, Kind, evaluate_claims
 from study.experiments.compare import Comparison
 from study.experiments.headline import Headline, fastest_mpc
 from study.experiments.sensitivity import Sensitivity
+from study.experiments.study3d import Study3D
 from study.experiments.testset import TestSet, TestsetRun
 from study.files import replace_folder, write_csv, write_text
 from study.model.scenario import Scenario
@@ -54,6 +55,7 @@ from study.report.sensitivity import render_body as render_sensitivity_body
 from study.report.sensitivity import write_sensitivity
 from study.report.tables import fmt, interval_text, markdown_table
 from study.report.testset import render_export, render_run, write_testset
+from study.report.three_d import render_three_d
 from study.sim.metrics import error_norm, jsonable, summarise_run
 from study.sim.simulate import simulate
 
@@ -81,6 +83,7 @@ STAGES = (
     "cross-validation",
     "campaigns",
     "sensitivity",
+    "3-D",
     "test set",
     "scenarios",
     "document",
@@ -114,6 +117,7 @@ class Figures:
     analysis: tuple[tuple[str, str], ...]  # section 7: python-control's analyses
     mpc: tuple[tuple[str, str], ...]  # section 6: against MPC (empty without CasADi)
     links: tuple[tuple[str, str], ...] = ()  # section 10: the claims against the links
+    three_d: tuple[tuple[str, str], ...] = ()  # section 11: 6-DOF in 3-D
 
 
 @dataclass(frozen=True)
@@ -161,6 +165,8 @@ class ReportData:
         Every shipped scenario with the proposed and ESO-based controllers (scenarios.csv).
     environment : pandas.DataFrame
         ``item``, ``value``: Python, platform, CPU, load, date, command, package versions.
+    three_d : Study3D or None
+        :func:`study.experiments.study3d.run_study3d`: the 3-D claims over draws.
     verify3 : VerifyResult or None
         :func:`solvers.verify_n.run_verify_n` with three channels (surge, pitch, yaw).
     channel_timing : ChannelTiming or None
@@ -191,6 +197,7 @@ class ReportData:
     environment: pd.DataFrame
     mpc_ipopt: dict | None = None
     argv: Sequence[str] = field(default=())
+    three_d: Study3D | None = None  # section 11: the 3-D claims over draws
     verify3: VerifyResult | None = None  # verify with three channels
     channel_timing: ChannelTiming | None = None  # the kernels at n = 3 against n = 2
 
@@ -561,6 +568,8 @@ def compute(
     with prog.stage("sensitivity"):
         sens = _sensitivity(ref, sc, sets, work, quick)
         link_figs = _links(work, camps, sens)
+    with prog.stage("3-D"):
+        study3d, figs3d = _three_d(work, quick)
     with prog.stage("test set"):
         exported, solved = _testset(work, quick)
     with prog.stage("scenarios"):
@@ -574,7 +583,11 @@ def compute(
         claim_rates=rates,
         analysis=an,
         figures=Figures(
-            paper=tuple(figs), analysis=tuple(an_figs), mpc=tuple(mpc_fig), links=link_figs
+            paper=tuple(figs),
+            analysis=tuple(an_figs),
+            mpc=tuple(mpc_fig),
+            links=link_figs,
+            three_d=figs3d,
         ),
         headline=head,
         bench=bench,
@@ -589,6 +602,7 @@ def compute(
         environment=_env({"argv": list(argv)}),
         mpc_ipopt=ipopt,
         argv=argv,
+        three_d=study3d,
         verify3=ver3,
         channel_timing=channel_timing,
     )
@@ -605,6 +619,37 @@ def _links(work: Path, camps: dict, sens: Sensitivity) -> tuple[tuple[str, str],
         campaign_rates(camp.table) if camp is not None else None,
         work / "links",
     )
+
+
+# Draws of each 3-D scenario in the report (the four controllers each); --quick: 2 of 60 s
+REPORT_3D_DRAWS = 20
+
+
+def _three_d(work: Path, quick: bool) -> tuple[Study3D, tuple[tuple[str, str], ...]]:
+    """The 3-D claims over draws, and each scenario's shipped set-up drawn per controller."""
+
+    from study.experiments.study3d import CONTROLLERS, run_study3d
+    from study.model.scenario3d import load_scenario3d
+    from study.report.figures3d import plot_runs3d
+    from study.sim.loop3d import simulate3d
+
+    folder = work / "three_d"
+    folder.mkdir()
+    names = ("helix-3d", "survey-3d")
+    duration = 60.0 if quick else None
+    st = run_study3d(names, draws=2 if quick else REPORT_3D_DRAWS, duration=duration)
+    write_csv(folder / "runs.csv", st.runs)
+    write_csv(folder / "claims.csv", st.claims)
+    figs: list[tuple[str, str]] = []
+    for name in names:
+        sc = load_scenario3d(name)
+        if duration is not None:
+            sc = dataclasses.replace(
+                sc, simulation=dataclasses.replace(sc.simulation, duration=duration)
+            )
+        runs = {c: simulate3d(sc, c) for c in CONTROLLERS}
+        figs += plot_runs3d(sc, runs, folder, name)
+    return st, tuple(figs)
 
 
 def _controllers_table(summaries: dict) -> pd.DataFrame:
@@ -786,10 +831,10 @@ def _answer(d: ReportData, solve: dict, pnn_row) -> str:
         (
             "**Where the proposed controller fails** among the shipped scenarios: "
             + "; ".join(bad)
-            + " (section 11)."
+            + " (section 12)."
         )
         if bad
-        else "The proposed controller ends in the band on every shipped scenario (section 11)."
+        else "The proposed controller ends in the band on every shipped scenario (section 12)."
     )
     # the answer and the worth of the governor in one paragraph, the rest as a list
     return (
@@ -915,7 +960,7 @@ def _colophon(d: ReportData) -> list[str]:
         f"{sc.simulation.duration:g} s at {1 / sc.simulation.dt:g} Hz, disturbance seed "
         f"{sc.disturbance.seed}. Sections: 1 timing, 2 reproduction notes, 3 set-up and "
         "claims, 4 figures of Sec. IV, 5 controllers, 6 against MPC, 7 analyses, "
-        "8 solvers, 9 campaigns, 10 sensitivity, 11 scenarios, 12 environment.",
+        "8 solvers, 9 campaigns, 10 sensitivity, 11 6-DOF in 3-D, 12 scenarios, 13 environment.",
         "",
     ]
 
@@ -1400,11 +1445,16 @@ def _section_sensitivity(d: ReportData) -> list[str]:
     return doc
 
 
+def _section_three_d(d: ReportData) -> list[str]:
+    """Section 11. Beyond the vertical plane."""
+    return render_three_d(d.three_d, d.figures.three_d)
+
+
 def _section_scenarios(d: ReportData) -> list[str]:
-    """Section 11. Every shipped scenario."""
+    """Section 12. Every shipped scenario."""
     doc: list[str] = []
     doc += [
-        "## 11. Every shipped scenario",
+        "## 12. Every shipped scenario",
         "",
         markdown_table(d.scenarios),
         "",
@@ -1415,9 +1465,9 @@ def _section_scenarios(d: ReportData) -> list[str]:
 
 
 def _section_environment(d: ReportData) -> list[str]:
-    """Section 12. Environment."""
+    """Section 13. Environment."""
     doc: list[str] = []
-    doc += ["## 12. Environment", "", markdown_table(d.environment), ""]
+    doc += ["## 13. Environment", "", markdown_table(d.environment), ""]
     return doc
 
 
@@ -1435,6 +1485,7 @@ _PARTS = (
     _section_solvers,
     _section_campaigns,
     _section_sensitivity,
+    _section_three_d,
     _section_scenarios,
     _section_environment,
 )

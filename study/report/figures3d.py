@@ -1,0 +1,120 @@
+"""Figures of 3-D runs: the path in 3-D, plan and depth; the track errors; the inputs.
+
+:func:`plot_runs3d` draws the runs of one scenario (one per controller) into a folder and
+returns ``(file, caption)`` of each figure; the data come from the runs' logs and the
+scenario's path only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from study.model.scenario3d import Scenario3D
+from study.report.figures import CONTROLLER_NAMES, new_figure, save, style
+
+__all__ = ["plot_runs3d"]
+
+# the 3-D controllers' colours and lines (ALOS is the baseline guidance, not in the 2-D study)
+_STYLE3D = {
+    "proposed": {"color": "C0", "linestyle": "-", "linewidth": 1.6},
+    "eso": {"color": "C1", "linestyle": "--", "linewidth": 1.4},
+    "pi": {"color": "C2", "linestyle": ":", "linewidth": 1.8},
+    "alos": {"color": "C5", "linestyle": "-.", "linewidth": 1.4},
+}
+_NAMES = {**CONTROLLER_NAMES, "alos": "ALOS + ESO law"}
+
+
+def _desired(sc: Scenario3D, runs: Mapping) -> np.ndarray:
+    """The path from the smallest to the largest path parameter any run reached."""
+    s = np.concatenate([r.log["s"].to_numpy() for r in runs.values()])
+    s = s[np.isfinite(s)]
+    grid = np.linspace(float(s.min()), float(s.max()), 800)
+    pts = [sc.path.point(float(v)) for v in grid]
+    return np.array([(p.x_d, p.y_d, p.z_d) for p in pts])
+
+
+def plot_runs3d(
+    sc: Scenario3D, runs: Mapping, folder: Path, stem: str
+) -> tuple[tuple[str, str], ...]:
+    """``{stem}_path``, ``{stem}_errors`` and ``{stem}_inputs`` in ``folder`` (PNG and SVG).
+
+    ``runs`` maps controller names to :class:`~study.sim.loop3d.Run3D` of scenario ``sc``.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    d = _desired(sc, runs)
+    with style():
+        fig = new_figure(12.5, 3.8, 1, 1)[0]
+        fig.clear()
+        ax3 = fig.add_subplot(1, 3, 1, projection="3d")
+        plan = fig.add_subplot(1, 3, 2)
+        depth = fig.add_subplot(1, 3, 3)
+        # NED: east on the horizontal axis, north up, depth down
+        ax3.plot(d[:, 1], d[:, 0], -d[:, 2], color="k", linewidth=0.8, label="path")
+        plan.plot(d[:, 1], d[:, 0], color="k", linewidth=0.8, label="path")
+        for name, run in runs.items():
+            log, kw = run.log, _STYLE3D.get(name, {})
+            label = _NAMES.get(name, name)
+            ax3.plot(log["y"], log["x"], -log["z"], label=label, **kw)
+            plan.plot(log["y"], log["x"], label=label, **kw)
+            depth.plot(log["t"], log["z"], label=label, **kw)
+        ref = next(iter(runs.values())).log
+        pts = [sc.path.point(float(v)) for v in ref["s"]]
+        depth.plot(ref["t"], [p.z_d for p in pts], color="k", linewidth=0.8, label="path")
+        ax3.set_xlabel("east (m)")
+        ax3.set_ylabel("north (m)")
+        ax3.set_zlabel("-depth (m)")
+        plan.set_xlabel("east (m)")
+        plan.set_ylabel("north (m)")
+        plan.set_aspect("equal", adjustable="datalim")
+        depth.set_xlabel("t (s)")
+        depth.set_ylabel("depth (m)")
+        depth.invert_yaxis()
+        depth.legend(loc="best", fontsize=7)
+        cap = (
+            f"{sc.name}: the path and the vehicle under each controller, in 3-D, from above "
+            "(plan) and in depth against time."
+        )
+        save(fig, folder, f"{stem}_path", cap)
+    out.append((f"{folder.name}/{stem}_path.png", cap))
+    with style():
+        fig, axes = new_figure(10.0, 5.4, 3, 1, sharex=True)
+        for name, run in runs.items():
+            log, kw = run.log, _STYLE3D.get(name, {})
+            for ax, col in zip(axes, ("x_e", "y_e", "z_e"), strict=True):
+                ax.plot(log["t"], log[col], label=_NAMES.get(name, name), **kw)
+        for ax, what in zip(axes, ("along-track", "cross-track", "vertical-track"), strict=True):
+            ax.set_ylabel(f"{what} (m)")
+        axes[-1].set_xlabel("t (s)")
+        axes[0].legend(loc="best", fontsize=7)
+        cap = f"{sc.name}: the track errors of the path's frame against time, per controller."
+        save(fig, folder, f"{stem}_errors", cap)
+    out.append((f"{folder.name}/{stem}_errors.png", cap))
+    with style():
+        fig, axes = new_figure(10.0, 5.4, 3, 1, sharex=True)
+        for name, run in runs.items():
+            log, kw = run.log, _STYLE3D.get(name, {})
+            for ax, col in zip(axes, ("tau_u", "tau_q", "tau_r"), strict=True):
+                ax.plot(log["t"], log[col], label=_NAMES.get(name, name), **kw)
+        ref = next(iter(runs.values())).log
+        bound = {"color": "k", "linewidth": 0.8, "linestyle": (0, (2, 2))}
+        axes[0].plot(ref["t"], ref["tau_u_max"], **bound, label="bounds (4)")
+        axes[0].plot(ref["t"], ref["tau_u_min"], **bound)
+        for ax, col in ((axes[1], "tau_q_max"), (axes[2], "tau_r_max")):
+            ax.plot(ref["t"], ref[col], **bound)
+            ax.plot(ref["t"], -ref[col], **bound)
+        for ax, what in zip(axes, ("surge force (N)", "pitch moment (N m)", "yaw moment (N m)"),
+                            strict=True):  # fmt: skip
+            ax.set_ylabel(what)
+        axes[-1].set_xlabel("t (s)")
+        axes[0].legend(loc="best", fontsize=7)
+        cap = (
+            f"{sc.name}: the inputs each controller demands, with the bounds (4) at the proposed "
+            "run's speed (dashed)."
+        )
+        save(fig, folder, f"{stem}_inputs", cap)
+    out.append((f"{folder.name}/{stem}_inputs.png", cap))
+    return tuple(out)

@@ -1,0 +1,110 @@
+"""The report's 3-D section: the claims over draws, the runs per controller, the figures.
+
+:func:`claims3d_table` and :func:`controllers3d_table` are the section's tables from a
+:class:`~study.experiments.study3d.Study3D`; :func:`render_three_d` writes the section from
+them, the figures' ``(file, caption)`` pairs and the loop-speed record (if any).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pandas as pd
+
+from study.experiments.claims import RATE_RULE
+from study.experiments.study3d import (
+    CONTROLLERS,
+    CURRENT_MAX,
+    HEADING_SPREAD_RAD,
+    START_SPREAD_M,
+    Study3D,
+)
+from study.report.tables import fmt, interval_text, markdown_table
+
+__all__ = ["claims3d_table", "controllers3d_table", "render_three_d"]
+
+_NAMES = {"proposed": "proposed", "eso": "ESO-based", "pi": "PI", "alos": "ALOS + ESO law"}
+
+
+def claims3d_table(s: Study3D) -> pd.DataFrame:
+    """Per claim: its text and, per scenario, the verdict on the rate with the interval."""
+    rows = []
+    for cid, g in s.claims.groupby("claim", sort=False):
+        row: dict[str, Any] = {"claim": f"{cid}: {g['text'].iloc[0]}"}
+        for r in g.itertuples():
+            row[f"{r.scenario}: verdict, hold rate [95 %] (holds / partly / fails)"] = (
+                f"**{r.verdict}**, {interval_text(r.rate, r.ci_low, r.ci_high)} "
+                f"({r.holds} / {r.partly} / {r.fails})"
+            )
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def controllers3d_table(s: Study3D) -> pd.DataFrame:
+    """Per scenario and controller: medians over the draws and the shares that kept bounds."""
+    rows = []
+    for scen in dict.fromkeys(s.runs["scenario"]):
+        for ctrl in CONTROLLERS:
+            g = s.runs[(s.runs["scenario"] == scen) & (s.runs["controller"] == ctrl)]
+            if len(g):
+                rows.append(_controller_row(scen, ctrl, g))
+    return pd.DataFrame(rows)
+
+
+def _controller_row(scen: str, ctrl: str, g: pd.DataFrame) -> dict:
+    tb = g["time_to_band"]
+    return {
+        "scenario": scen,
+        "controller": _NAMES.get(ctrl, ctrl),
+        "draws": len(g),
+        "in the band by the end": f"{tb.notna().mean():.0%}",
+        "time to band p50 (s)": fmt(float(tb.median())) if tb.notna().any() else "never",
+        "final error p50 (m)": fmt(float(g["final_error"].median())),
+        "final error max (m)": fmt(float(g["final_error"].max())),
+        "periods inside (4), worst draw": f"{g['inputs_kept'].min():.2%}",
+        "periods inside the ellipse, worst draw": f"{g['energy_kept'].min():.2%}",
+        "diverged": int(g["diverged"].sum()),
+    }
+
+
+def render_three_d(
+    s: Study3D | None, figures: tuple[tuple[str, str], ...], speed: Any = None
+) -> list[str]:
+    """Section 11, from the study's data only."""
+    if s is None:
+        return []
+    n = int(s.claims["n"].max()) if len(s.claims) else 0
+    scen = ", ".join(dict.fromkeys(s.runs["scenario"]))
+    duration = fmt(float(s.runs["duration_s"].max())) if "duration_s" in s.runs else "?"
+    doc = [
+        "## 11. Beyond the vertical plane: 6-DOF path following in 3-D",
+        "",
+        "The paper's Remark 1 asks for a six-degree-of-freedom model. Here the vehicle is "
+        "REMUS 100 in 6 DOF with Prestero's (2001) coefficients (``study.model.vehicle6``), in "
+        "an ocean current; the guidance is the LOS law with the path-parameter update carried "
+        "to 3-D (heading and pitch, the along-, cross- and vertical-track errors of the path's "
+        "frame), an ESO and law (17) per actuated channel (surge, pitch, yaw), and the "
+        "governor solves the 3-channel problem (box per channel, one energy ellipse). The "
+        "baselines are the ESO-based and PI laws on the same guidance, and ALOS (Fossen and "
+        "Aguiar 2024) as the 3-D guidance baseline with the ESO law.",
+        "",
+        f"Each claim below is decided on each of {n} draws per scenario ({scen}; "
+        f"{duration} s each): a fresh disturbance seed, the start moved by a normal offset of "
+        f"{fmt(START_SPREAD_M)} m per axis and up to {fmt(HEADING_SPREAD_RAD)} rad of "
+        f"heading, and a current of random direction up to {fmt(CURRENT_MAX)} m/s; none of "
+        f"these set-ups is in a shipped file. The verdict on a rate: {RATE_RULE}.",
+        "",
+        markdown_table(claims3d_table(s)),
+        "",
+        "The runs per controller over the same draws (the band is the scenario's, 1 m):",
+        "",
+        markdown_table(controllers3d_table(s)),
+        "",
+        "([three_d/runs.csv](three_d/runs.csv), [three_d/claims.csv](three_d/claims.csv))",
+        "",
+    ]
+    if speed is not None:
+        doc += [*speed, ""]
+    for name, cap in figures:
+        doc += [f"![{cap}]({name})", "", f"*{cap}*", ""]
+    return doc

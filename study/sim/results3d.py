@@ -1,0 +1,62 @@
+"""A 3-D run's folder: its log (Parquet), its summary (JSON) and the scenario file it ran.
+
+:func:`is_3d` tells a 3-D scenario reference from a vertical-plane one (a shipped 3-D name, or
+a ``.toml`` file whose ``[path]`` is a helix or waypoints); :func:`write_run3d` writes a
+:class:`~study.sim.loop3d.Run3D` atomically, as ``simulate`` does for the vertical plane.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import tomllib
+from pathlib import Path
+
+from study.files import write_bytes, write_text
+
+__all__ = ["RUN3D_OUTPUTS", "is_3d", "scenario3d_file", "write_run3d"]
+
+RUN3D_OUTPUTS = ("timeseries.parquet", "summary.json", "scenario.toml")
+_KINDS_3D = ("helix", "waypoints")
+
+
+def is_3d(ref: str) -> bool:
+    """True for a shipped 3-D scenario name or a ``.toml`` file with a 3-D ``[path]``."""
+    from study.model.scenario3d import scenario3d_names
+
+    if ref in scenario3d_names():
+        return True
+    p = Path(ref)
+    if p.suffix != ".toml" or not p.is_file():
+        return False
+    try:
+        data = tomllib.loads(p.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False  # the vertical-plane loader reports it in its own words
+    path = data.get("path")
+    return isinstance(path, dict) and path.get("kind") in _KINDS_3D
+
+
+def scenario3d_file(ref: str) -> Path:
+    """The TOML file of a 3-D scenario reference (a shipped name or a path)."""
+    from study.model.scenario3d import SHIPPED, scenario3d_names
+
+    return SHIPPED / f"{ref}.toml" if ref in scenario3d_names() else Path(ref)
+
+
+def write_run3d(run, out: Path, scenario_file: Path) -> None:
+    """``timeseries.parquet``, ``summary.json`` and ``scenario.toml`` (the file that ran) of
+    ``run`` into ``out``, each written aside and renamed."""
+    buf = io.BytesIO()
+    run.log.to_parquet(buf, index=False)
+    write_bytes(out / "timeseries.parquet", buf.getvalue())
+    record = {
+        "scenario": run.scenario,
+        "controller": run.controller,
+        "seed": run.seed,
+        "wall_time_s": run.wall_time_s,
+        **dataclasses.asdict(run.summary),
+    }
+    write_text(out / "summary.json", json.dumps(record, indent=2, allow_nan=True) + "\n")
+    write_text(out / "scenario.toml", scenario_file.read_text())
