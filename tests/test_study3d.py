@@ -1,0 +1,133 @@
+"""The 3-D study's draws and rules, and ``simulate`` on a 3-D scenario.
+
+The rules are checked on hand-made rows whose verdicts follow from the rule texts; the draws
+on their stated distributions; the command on the files it writes (the summary against the
+log it summarises, recomputed here).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from study.cli import main
+from study.experiments.claims import FAILS, HOLDS, PARTLY
+from study.experiments.study3d import (
+    CLAIMS3D,
+    CURRENT_MAX,
+    HEADING_SPREAD_RAD,
+    START_SPREAD_M,
+    apply_draw,
+    decide_draw,
+    draw_setups,
+)
+from study.model.scenario3d import load_scenario3d
+
+
+def _row(**kw) -> dict:
+    base = {
+        "time_to_band": 10.0,
+        "final_error": 0.05,
+        "max_last20": 0.05,
+        "commands_excess": 0.0,
+        "iae": 5.0,
+        "rms_last20": 0.05,
+        "max_error": 5.0,
+        "inputs_kept": 1.0,
+        "energy_kept": 1.0,
+        "reference_excess": 0.0,
+    }
+    return base | kw
+
+
+def test_the_rules_decide_hand_made_draws_as_their_texts_say():
+    rows = {
+        "proposed": _row(time_to_band=12.0, commands_excess=0.3),
+        "eso": _row(time_to_band=9.0, iae=4.0, inputs_kept=0.97),
+        "pi": _row(time_to_band=11.0, iae=4.5, inputs_kept=0.9),
+        "alos": _row(final_error=0.5),
+    }
+    v = decide_draw(rows, band=1.0)
+    assert set(v) == set(CLAIMS3D)
+    assert v == {"C1": HOLDS, "C2": HOLDS, "C4": HOLDS, "C6": HOLDS, "C7": HOLDS,
+                 "C8": HOLDS, "C9": HOLDS, "K1": HOLDS, "K2": HOLDS, "E": HOLDS,
+                 "A1": HOLDS}  # fmt: skip
+    # now everything the other way: never in the band but within 2 bands, a large tail,
+    # commands inside (20), the proposed fastest, PI better, spread 10 % of 5 m, ...
+    rows = {
+        "proposed": _row(
+            time_to_band=math.nan,
+            final_error=1.5,
+            max_last20=0.6,
+            rms_last20=0.6,
+            inputs_kept=0.99,
+            energy_kept=0.98,
+            reference_excess=0.1,
+        ),  # fmt: skip
+        "eso": _row(time_to_band=math.nan, iae=6.0, rms_last20=0.1),
+        "pi": _row(time_to_band=20.0, iae=5.0),
+        "alos": _row(final_error=0.5),
+    }
+    v = decide_draw(rows, band=1.0)
+    assert v["C1"] == PARTLY and v["C2"] == PARTLY and v["C4"] == FAILS
+    assert v["C6"] == PARTLY  # PI enters (at 20 s), the proposed never does
+    assert v["C7"] == FAILS and v["C8"] == FAILS  # spread (0.6 - 0.05) / 5 = 11 %
+    assert v["C9"] == FAILS and v["K1"] == FAILS and v["K2"] == FAILS and v["E"] == FAILS
+    assert v["A1"] == FAILS  # 1.5 m against ALOS's 0.5 m
+
+
+def test_the_draws_are_seeded_and_keep_their_stated_ranges():
+    a, b = draw_setups("helix-3d", 200, seed=3), draw_setups("helix-3d", 200, seed=3)
+    assert a == b and a != draw_setups("helix-3d", 200, seed=4)
+    off = np.array([(d.dx, d.dy, d.dz) for d in a])
+    assert np.abs(off).max() <= 3 * START_SPREAD_M
+    # a normal of 3 m: its sample standard deviation over 600 values within 10 %
+    assert off.std() == pytest.approx(START_SPREAD_M, rel=0.1)
+    assert max(abs(d.dpsi) for d in a) <= HEADING_SPREAD_RAD
+    assert max(math.hypot(d.current_north, d.current_east) for d in a) <= CURRENT_MAX
+    assert 0 not in {d.seed for d in a}  # none is the shipped runs' seed
+
+
+def test_a_draw_moves_the_start_and_replaces_the_current():
+    sc = load_scenario3d("survey-3d")
+    d = draw_setups("survey-3d", 1, seed=0)[0]
+    moved = apply_draw(sc, d, duration=5.0)
+    assert moved.initial.x == sc.initial.x + d.dx and moved.initial.psi == sc.initial.psi + d.dpsi
+    assert (moved.current.north, moved.current.east) == (d.current_north, d.current_east)
+    assert moved.simulation.duration == 5.0 and sc.simulation.duration != 5.0
+    assert math.isnan(moved.initial.s0)  # the path point nearest the moved start
+
+
+def test_simulate_on_a_3d_scenario_writes_a_log_its_summary_describes(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["simulate", "--scenario", "survey-3d", "--controller", "eso", "--out",
+                 str(out)]) == 0  # fmt: skip
+    assert "survey-3d/eso" in capsys.readouterr().out
+    log = pd.read_parquet(out / "timeseries.parquet")
+    summary = json.loads((out / "summary.json").read_text())
+    last = log.iloc[-1]
+    final = math.sqrt(last.x_e**2 + last.y_e**2 + last.z_e**2)
+    assert summary["final_error"] == pytest.approx(final, rel=1e-12)  # the same float sum
+    kept = (log.tau_u >= log.tau_u_min - 1e-9) & (log.tau_u <= log.tau_u_max + 1e-9)
+    kept &= log.tau_q.abs() <= log.tau_q_max * (1 + 1e-9)
+    kept &= log.tau_r.abs() <= log.tau_r_max * (1 + 1e-9)
+    assert summary["inputs_kept"] == pytest.approx(kept.mean(), abs=1 / len(log))
+    assert (out / "scenario.toml").read_text().startswith("# A")  # the shipped file itself
+
+
+@pytest.mark.parametrize(
+    ("argv", "says"),
+    [
+        (["--set", "gains.k_x=1"], "--set apply to the vertical plane only"),
+        (["--controller", "mpc"], "unknown 3-D controller 'mpc'"),
+    ],
+)
+def test_simulate_refuses_what_a_3d_run_cannot_take_in_one_line(tmp_path, capsys, argv, says):
+    rc = main(["simulate", "--scenario", "helix-3d", *argv, "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and says in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "x").exists()  # before any work
