@@ -366,7 +366,10 @@ def _parser() -> argparse.ArgumentParser:
             "seed and the next N-1) with the proposed, ESO-based and PI controllers, on a Dask "
             "LocalCluster of N worker processes or an existing cluster at ADDRESS; resumable "
             "like a campaign. Writes DIR/claims.md, DIR/claims.json (one record per claim), "
-            "DIR/claims.csv (one row per draw and claim) and DIR/runs.parquet."
+            "DIR/claims.csv (one row per draw and claim) and DIR/runs.parquet. On a 3-D "
+            "scenario (helix-3d, survey-3d or a 3-D file): the 3-D claims over N draws (a seed, "
+            "a moved start and a random current each) with the proposed, ESO-based, PI and "
+            "ALOS controllers; writes DIR/claims.md, DIR/claims.csv and DIR/runs.csv."
         ),
     )
     claims.add_argument("--scenario", default="paper", metavar="NAME_OR_FILE")
@@ -1109,7 +1112,44 @@ def _cmd_campaign(args) -> int:
     return 0
 
 
+def _claims3d(args) -> int:
+    """``claims`` on a 3-D scenario: :func:`study.experiments.study3d.run_study3d`."""
+    from study.files import claim_folder, write_csv, write_text
+    from study.model.scenario3d import load_scenario3d
+    from study.sim.results3d import scenario3d_file
+
+    given = [f for f, v in (("--set", args.set), ("--scheduler", args.scheduler),
+                            ("--json", args.json)) if v]  # fmt: skip
+    if given:
+        raise StudyError(
+            f"{args.scenario} is a 3-D scenario: {', '.join(given)} apply to the vertical "
+            "plane only (3-D claims take --seeds, --workers and --out)"
+        )
+    load_scenario3d(args.scenario)  # one line naming a bad file or value
+    names = ["claims.md", "claims.csv", "runs.csv"]
+    out = claim_folder(args.out, "claims", names, [scenario3d_file(args.scenario)])
+    from study.experiments.study3d import run_study3d
+    from study.report.tables import markdown_table
+    from study.report.three_d import claims3d_table, controllers3d_table
+
+    print(f"claims: {args.seeds} draws x 4 controllers of {args.scenario}", file=sys.stderr)
+    st = run_study3d([args.scenario], draws=args.seeds, workers=args.workers,
+                     progress=_bar(f"claims {args.scenario}"))  # fmt: skip
+    write_csv(out / "runs.csv", st.runs)
+    write_csv(out / "claims.csv", st.claims)
+    text = "\n".join([f"# The 3-D claims on {args.scenario}, {args.seeds} draws", "",
+                      markdown_table(claims3d_table(st)), "",
+                      markdown_table(controllers3d_table(st)), ""])  # fmt: skip
+    write_text(out / "claims.md", text)
+    print(text)
+    return 0
+
+
 def _cmd_claims(args) -> int:
+    from study.sim.results3d import is_3d
+
+    if is_3d(args.scenario):
+        return _claims3d(args)
     _scenario(args.scenario, args.set)  # one line naming a bad scenario or key
     from study.experiments.campaign import MAX_RUNS, check_folder
     from study.experiments.claimrun import claims_spec, run_claims
@@ -1215,7 +1255,14 @@ def _cmd_testset(args) -> int:
 
 def _cmd_report(args) -> int:
     from study.files import folder_target
+    from study.sim.results3d import is_3d
 
+    if is_3d(args.scenario):
+        raise StudyError(
+            f"{args.scenario} is a 3-D scenario: the report runs the vertical-plane study on "
+            "--scenario and the shipped 3-D scenarios in its section 11; for a 3-D scenario of "
+            "your own run `auv-study claims --scenario FILE` (the 3-D claims over draws)"
+        )
     sets = list(args.set)
     sc = _scenario(args.scenario, sets)
     check_controllers(args.controllers, sc)

@@ -131,3 +131,17 @@ def test_simulate_refuses_what_a_3d_run_cannot_take_in_one_line(tmp_path, capsys
     err = capsys.readouterr().err.strip()
     assert rc == 2 and says in err and len(err.splitlines()) == 1
     assert not (tmp_path / "x").exists()  # before any work
+
+
+@pytest.mark.parametrize(
+    ("argv", "says"),
+    [
+        (["report", "--scenario", "helix-3d"], "the report runs the vertical-plane study"),
+        (["claims", "--scenario", "survey-3d", "--set", "a.b=1"], "--set apply to the vertical"),
+    ],
+)
+def test_commands_a_3d_scenario_cannot_feed_say_so_in_one_line(tmp_path, capsys, argv, says):
+    rc = main([*argv, "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and says in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "x").exists()
