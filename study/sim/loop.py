@@ -496,6 +496,8 @@ def write_log(
     c: Control,
     tau_u: float,
     tau_q: float,
+    sent_u: float,
+    sent_q: float,
     d: np.ndarray,
     control_time: float,
     f_u: float,
@@ -503,10 +505,11 @@ def write_log(
     m_u: float,
     m_q: float,
 ) -> None:
-    """One log row. ``sigma_u``, ``sigma_q`` are (12) with the nominal masses: what the ESO
-    estimates (``u' - tau_u / m_u_nominal``, from the plant's forces ``f`` and true masses
-    ``m``), so the ESO's error is measured against its own target even when the nominal
-    masses are wrong."""
+    """One log row: ``tau`` the inputs the plant got, ``sent`` those the ESO was fed (they
+    differ on a lost command). ``sigma_u``, ``sigma_q`` are (12) with the nominal masses: what
+    the ESO estimates (``u' - sent_u / m_u_nominal``, from the plant's forces ``f`` and true
+    masses ``m``), so the ESO's error is measured against its own target even when the nominal
+    masses are wrong or a command was lost."""
     b = P.bounds
     row[L.T] = k * P.dt
     for j in range(6):
@@ -521,8 +524,8 @@ def write_log(
     row[L.TAU_U_MIN], row[L.TAU_U_MAX] = b.tau_u_min, b.tau_u_max
     row[L.TAU_Q_MIN], row[L.TAU_Q_MAX] = sb.tau_q_min, sb.tau_q_max
     row[L.Q_LOWER], row[L.Q_UPPER] = sb.q_lower, sb.q_upper
-    row[L.SIGMA_U] = (f_u + d[0] + tau_u) / m_u - tau_u / P.m_u
-    row[L.SIGMA_Q] = (f_q + d[2] + tau_q) / m_q - tau_q / P.m_q
+    row[L.SIGMA_U] = (f_u + d[0] + tau_u) / m_u - sent_u / P.m_u
+    row[L.SIGMA_Q] = (f_q + d[2] + tau_q) / m_q - sent_q / P.m_q
     row[L.SIGMA_U_HAT], row[L.SIGMA_Q_HAT], row[L.U_HAT], row[L.Q_HAT] = (
         X[S.SIGMA_U_HAT],
         X[S.SIGMA_Q_HAT],
@@ -614,7 +617,7 @@ def finish_step(
     a_u, a_q = deliver(X, tau_u, tau_q, dist[k, 4] != 0.0)
     v = P.vehicle
     f_u, _, f_q = hydrodynamics(v, X[S.TRUE_THETA], X[S.TRUE_U], X[S.TRUE_W], X[S.TRUE_Q])
-    write_log(P, log[k], k, X, s, c, a_u, a_q, dist[k], ctime, f_u, f_q, v.m_u, v.m_q)
+    write_log(P, log[k], k, X, s, c, a_u, a_q, tau_u, tau_q, dist[k], ctime, f_u, f_q, v.m_u, v.m_q)
     return advance(P, X, s, tau_u, tau_q, a_u, a_q, dist[k], math.nan)
 
 

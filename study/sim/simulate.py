@@ -673,7 +673,9 @@ def _run_python(
         else:
             f_u, _, f_q = vehicle.hydrodynamics(*true[2:])
             masses = (vehicle.m_u, vehicle.m_q)
-        lp.write_log(P, log[k], k, X, s, c, a_u, a_q, dist[k], ctime, f_u, f_q, *masses)
+        lp.write_log(
+            P, log[k], k, X, s, c, a_u, a_q, tau_u, tau_q, dist[k], ctime, f_u, f_q, *masses
+        )
         if vehicle is None:
             ok = lp.advance(P, X, s, tau_u, tau_q, a_u, a_q, dist[k], chi_rate)
         else:
