@@ -13,16 +13,26 @@ filters and the path parameter on with the inputs the actuators applied.
 * ``eso``: LOS 3-D and (17) on the commands;
 * ``pi``: LOS 3-D and a PI per channel;
 * ``alos``: ALOS (G10) and (17).
+
+Every step is a numba kernel on :class:`Ctl3DParams` and the controller's state array (slots
+``CX_*``): :func:`guidance_step3d`, :func:`input_bounds3d`, :func:`governor_pose3d`,
+:func:`governor_finish3d`, :func:`laws3d`, :func:`advance3d`. :class:`Controller3D` calls them
+one by one from Python with :func:`solvers.nchannel.solve_exact_n` as the governor's solver
+(the reference); :func:`control_step3d` strings the same kernels together compiled, the
+governor on :func:`solvers.nchannel.exact_packed_n` over preallocated arrays (the same
+answers: ``solve_exact_n`` calls that kernel on the same packed array).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
+import numba
 import numpy as np
 
-from solvers.nchannel import ProblemN, solve_exact_n
+from solvers.nchannel import INFEASIBLE, ProblemN, exact_packed_n, exact_work_size, solve_exact_n
 from solvers.problem import Status
 from study.control.governor import GovernorStatus
 from study.control.guidance import wrap
@@ -40,13 +50,71 @@ from study.control.guidance3d import (
     path_update3d,
 )
 from study.control.laws import eso_law, pi_law
-from study.control.observer import eso_channel_params, eso_update
+from study.control.observer import EsoChannel, eso_channel_params, eso_update
 from study.errors import StudyError
+from study.model.path3d import path_point_table
 from study.model.scenario3d import Bounds3D, Gains3D, Governor3D, Nominal3D
 
-__all__ = ["CONTROLLERS3D", "ControlStep3D", "Controller3D", "make_controller3d"]
+__all__ = [
+    "CONTROLLERS3D",
+    "CX_WIDTH",
+    "ControlStep3D",
+    "Controller3D",
+    "Ctl3DParams",
+    "GovernorWork3D",
+    "advance3d",
+    "control_step3d",
+    "controller_params3d",
+    "governor_finish3d",
+    "governor_pose3d",
+    "guidance_step3d",
+    "initial_state3d",
+    "input_bounds3d",
+    "laws3d",
+    "make_controller3d",
+]
 
 CONTROLLERS3D = ("proposed", "eso", "pi", "alos")
+PROPOSED, ESO, PI, ALOS = range(4)  # Ctl3DParams.kind, in the order of CONTROLLERS3D
+N3 = 3  # channels: surge u, pitch q, yaw r
+# GovernorStatus as plain ints for the kernels
+_OPTIMAL = int(GovernorStatus.OPTIMAL)
+_RELAXED_VELOCITY = int(GovernorStatus.RELAXED_VELOCITY)
+_RELAXED_ENERGY = int(GovernorStatus.RELAXED_ENERGY)
+_NONE = int(GovernorStatus.NONE)
+
+# slots of the controller's state array
+CX_S, CX_S_S = 0, 1  # path parameter and (G9)'s filter state
+CX_XI_A, CX_XI_B = 2, 3  # the flow filters' states (NaN: not started)
+CX_NEXT_A, CX_NEXT_B = 4, 5  # their next states, committed in advance3d
+CX_ALOS = 6  # ALOS's s, alpha_hat, beta_hat (6:9)
+CX_V_HAT, CX_SIG, CX_V_O, CX_INT = 9, 12, 15, 18  # ESO (v_hat, sigma_hat), governed v_o, PI
+CX_WIDTH = 21
+
+
+class Ctl3DParams(NamedTuple):
+    """A 3-D controller's constants (what :func:`make_controller3d` derives from a scenario)."""
+
+    kind: int  # PROPOSED, ESO, PI or ALOS
+    g: LosGains3D
+    dt: float
+    path: np.ndarray  # the path's packed table (path3d.path_point_table)
+    masses: np.ndarray  # nominal m_u, m_q, m_r
+    ks: np.ndarray  # (17)'s gains
+    eso: tuple[EsoChannel, EsoChannel, EsoChannel]
+    kp: np.ndarray
+    ki: np.ndarray
+    lam1: np.ndarray
+    lam2: np.ndarray
+    e_max: float
+    v_lo: np.ndarray  # the speed box of (21)
+    v_hi: np.ndarray
+    tau_u_min: float  # (4)
+    tau_u_max: float
+    fin_gain: float
+    speed_floor: float
+    flow_T: float  # the flow angles' low-pass: time constant and exp(-dt / T)
+    flow_a: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,17 +132,22 @@ class ControlStep3D:
     status: int  # GovernorStatus (NONE without a governor)
 
 
-class _Filter:
-    """A first-order low-pass with its rate, exact at the control period (the 2-D filter)."""
+class GovernorWork3D(NamedTuple):
+    """Preallocated arrays of one period's control (the compiled loop allocates none)."""
 
-    def __init__(self, T: float, dt: float) -> None:
-        self.T, self.a, self.xi = T, math.exp(-dt / T), math.nan
+    d: np.ndarray  # the packed problem (22n), solvers.packed_n's layout
+    rho: np.ndarray
+    work: np.ndarray
+    ref: np.ndarray
+    tau: np.ndarray
+    tau_lo: np.ndarray
+    tau_hi: np.ndarray
 
-    def value_rate(self, value: float) -> tuple[float, float, float]:
-        """(filtered value, its rate, next state); the first call starts at the signal."""
-        xi = value if math.isnan(self.xi) else self.xi
-        diff = wrap(value - xi)
-        return xi, diff / self.T, xi + diff * (1.0 - self.a)
+
+def governor_work3d() -> GovernorWork3D:
+    """Fresh arrays for :func:`control_step3d`."""
+    e = np.empty
+    return GovernorWork3D(e(5 * N3 + 1), e(N3), e(exact_work_size(N3)), e(N3), e(N3), e(N3), e(N3))
 
 
 def los_gains3d(g: Gains3D, alos: bool) -> LosGains3D:
@@ -96,122 +169,253 @@ def los_gains3d(g: Gains3D, alos: bool) -> LosGains3D:
     )
 
 
+def controller_params3d(
+    name: str,
+    gains: Gains3D,
+    bounds: Bounds3D,
+    governor: Governor3D,
+    nominal: Nominal3D,
+    dt: float,
+    path,
+) -> Ctl3DParams:
+    """The constants of controller ``name`` (one of :data:`CONTROLLERS3D`)."""
+    if name not in CONTROLLERS3D:
+        raise StudyError(f"unknown 3-D controller {name!r}; one of {', '.join(CONTROLLERS3D)}")
+    masses = np.array([nominal.m_u, nominal.m_q, nominal.m_r], dtype=float)
+    bw = (gains.eso_u, gains.eso_q, gains.eso_r)
+    eso = tuple(
+        eso_channel_params(2.0 * w, w * w, float(m), dt) for w, m in zip(bw, masses, strict=True)
+    )
+    gv = governor
+    return Ctl3DParams(
+        CONTROLLERS3D.index(name),
+        los_gains3d(gains, name == "alos"),
+        float(dt),
+        np.asarray(path.table, dtype=float),
+        masses,
+        np.array([gains.k_u, gains.k_q, gains.k_r], dtype=float),
+        eso,
+        np.array([gains.kp_u, gains.kp_q, gains.kp_r], dtype=float),
+        np.array([gains.ki_u, gains.ki_q, gains.ki_r], dtype=float),
+        np.array([gv.lam1_u, gv.lam1_q, gv.lam1_r], dtype=float),
+        np.array([gv.lam2_u, gv.lam2_q, gv.lam2_r], dtype=float),
+        float(gv.e_max),
+        np.array([bounds.u_lower, -bounds.q_max, -bounds.r_max], dtype=float),
+        np.array([bounds.u_upper, bounds.q_max, bounds.r_max], dtype=float),
+        float(bounds.tau_u_min),
+        float(bounds.tau_u_max),
+        float(bounds.fin_gain),
+        float(bounds.speed_floor),
+        float(gains.flow_filter),
+        math.exp(-dt / gains.flow_filter),
+    )
+
+
+def initial_state3d(s0: float, m0: Measured6) -> np.ndarray:
+    """The controller's state at the start: path parameter s0, the ESO at the measured speeds."""
+    X = np.zeros(CX_WIDTH)
+    X[CX_S] = s0
+    X[CX_XI_A] = X[CX_XI_B] = math.nan
+    X[CX_ALOS] = s0
+    X[CX_V_HAT : CX_V_HAT + 3] = (m0.u, m0.q, m0.r)
+    X[CX_V_O : CX_V_O + 3] = (m0.u, m0.q, m0.r)
+    return X
+
+
+@numba.njit(cache=True)
+def flow_filter(T: float, a: float, xi: float, value: float) -> tuple[float, float, float]:
+    """A first-order low-pass exact at the period (the 2-D filter): (value, rate, next state);
+    the first call (xi NaN) starts at the signal."""
+    x = value if math.isnan(xi) else xi
+    diff = wrap(value - x)
+    return x, diff / T, x + diff * (1.0 - a)
+
+
+@numba.njit(cache=True)
+def guidance_step3d(C: Ctl3DParams, X: np.ndarray, m: Measured6):
+    """(s, geometry, commands): LOS 3-D (G1)-(G8) or ALOS (G10) at the measurement."""
+    g = C.g
+    if C.kind == ALOS:
+        st = AlosState(X[CX_ALOS], X[CX_ALOS + 1], X[CX_ALOS + 2])
+        pt = path_point_table(C.path, st.s)
+        geo0 = geometry3d(g, pt, 0.0, m, st.alpha_hat, st.beta_hat)
+        geo = geometry3d(g, pt, alos_s_dot(g, geo0), m, st.alpha_hat, st.beta_hat)
+        return st.s, geo, alos_commands(g, st, geo, m)
+    s = X[CX_S]
+    pt = path_point_table(C.path, s)
+    # the flow angles through the low-pass: its value in (G2)-(G3), its rate in (G4)-(G5)
+    alpha, ra, a_next = flow_filter(C.flow_T, C.flow_a, X[CX_XI_A], math.atan2(m.w, m.u))
+    beta, rb, b_next = flow_filter(C.flow_T, C.flow_a, X[CX_XI_B], math.atan2(m.v, m.u))
+    X[CX_NEXT_A], X[CX_NEXT_B] = a_next, b_next
+    geo = geometry3d(g, pt, g.cruise - X[CX_S_S], m, alpha, beta)
+    eu, eq, er = 0.0, 0.0, 0.0
+    if C.kind == PROPOSED:  # the estimated inner-loop errors of (7)
+        eu = X[CX_V_HAT] - X[CX_V_O]
+        eq = X[CX_V_HAT + 1] - X[CX_V_O + 1]
+        er = X[CX_V_HAT + 2] - X[CX_V_O + 2]
+    return s, geo, los3d_commands(g, pt, geo, m, ra, rb, eu, eq, er)
+
+
+@numba.njit(cache=True)
+def input_bounds3d(C: Ctl3DParams, m: Measured6, lo: np.ndarray, hi: np.ndarray) -> None:
+    """The input bounds (4) at the measured surge speed into ``lo``, ``hi``."""
+    sp = max(abs(m.u), C.speed_floor)
+    fin = C.fin_gain * sp * sp  # (4) at the measured speed
+    lo[0], lo[1], lo[2] = C.tau_u_min, -fin, -fin
+    hi[0], hi[1], hi[2] = C.tau_u_max, fin, fin
+
+
+@numba.njit(cache=True)
+def governor_pose3d(
+    C: Ctl3DParams,
+    X: np.ndarray,
+    m: Measured6,
+    cmd: Commands3D,
+    tau_lo: np.ndarray,
+    tau_hi: np.ndarray,
+    d: np.ndarray,
+) -> int:
+    """The 3-channel problem (22n) packed into ``d``: box (21) per channel, policy 1 when a
+    channel's box is empty (the actuator box alone). Returns the status so far."""
+    n = N3
+    v = (m.u, m.q, m.r)
+    c = (cmd.u_c, cmd.q_c, cmd.r_c)
+    empty = False
+    for i in range(n):
+        ms, ks, sig = C.masses[i], C.ks[i], X[CX_SIG + i]
+        a_lo = v[i] + sig / ks + tau_lo[i] / (ms * ks)  # (21)
+        a_hi = v[i] + sig / ks + tau_hi[i] / (ms * ks)
+        d[2 * n + i] = max(C.v_lo[i], a_lo)
+        d[3 * n + i] = min(C.v_hi[i], a_hi)
+        empty = empty or d[2 * n + i] > d[3 * n + i]
+    status = _OPTIMAL
+    if empty:  # policy 1: the actuator box alone, on the empty channels
+        status = _RELAXED_VELOCITY
+        for i in range(n):
+            if d[2 * n + i] > d[3 * n + i]:
+                ms, ks, sig = C.masses[i], C.ks[i], X[CX_SIG + i]
+                d[2 * n + i] = v[i] + sig / ks + tau_lo[i] / (ms * ks)
+                d[3 * n + i] = v[i] + sig / ks + tau_hi[i] / (ms * ks)
+    for i in range(n):  # ProblemN's curvature and linear term, solvers.packed_n's layout
+        d[i] = C.lam1[i] + C.lam2[i]
+        d[n + i] = C.lam1[i] * c[i] + C.lam2[i] * v[i]
+        d[4 * n + i] = C.masses[i]
+    d[5 * n] = C.e_max
+    return status
+
+
+@numba.njit(cache=True)
+def governor_finish3d(d: np.ndarray, rho: np.ndarray, code: int, status: int, ref: np.ndarray):
+    """The governed speeds into ``ref``: the solution (22n), or policy 2 (the least-energy
+    admissible point) when the problem is infeasible. Returns the status."""
+    n = N3
+    if code == INFEASIBLE:
+        for i in range(n):
+            ref[i] = min(max(0.0, d[2 * n + i]), d[3 * n + i])
+        return _RELAXED_ENERGY
+    for i in range(n):
+        ref[i] = rho[i]
+    return status
+
+
+@numba.njit(cache=True)
+def laws3d(C: Ctl3DParams, X: np.ndarray, m: Measured6, ref: np.ndarray, tau: np.ndarray) -> None:
+    """The demanded inputs into ``tau``: (17) per channel on ``ref``, or the PI (its integral
+    advanced in X); the proposed controller keeps ``ref`` as the governed v_o."""
+    v = (m.u, m.q, m.r)
+    for i in range(N3):
+        if C.kind == PI:
+            tau[i], X[CX_INT + i] = pi_law(C.kp[i], C.ki[i], C.dt, X[CX_INT + i], v[i], ref[i])
+        else:
+            tau[i] = eso_law(C.masses[i], C.ks[i], v[i], ref[i], X[CX_SIG + i])  # (17)
+        if C.kind == PROPOSED:
+            X[CX_V_O + i] = ref[i]
+
+
+@numba.njit(cache=True)
+def advance3d(
+    C: Ctl3DParams, X: np.ndarray, m: Measured6, geo: Geometry3D, applied: np.ndarray
+) -> None:
+    """ESO (13) per channel with the applied inputs, the filters, the path update (G9)."""
+    v = (m.u, m.q, m.r)
+    for i in range(N3):
+        X[CX_V_HAT + i], X[CX_SIG + i] = eso_update(
+            C.eso[i], X[CX_V_HAT + i], X[CX_SIG + i], v[i], applied[i]
+        )
+    if C.kind == ALOS:
+        st = alos_update(C.g, AlosState(X[CX_ALOS], X[CX_ALOS + 1], X[CX_ALOS + 2]), geo, C.dt)
+        X[CX_ALOS], X[CX_ALOS + 1], X[CX_ALOS + 2] = st.s, st.alpha_hat, st.beta_hat
+    else:
+        X[CX_XI_A], X[CX_XI_B] = X[CX_NEXT_A], X[CX_NEXT_B]
+        X[CX_S], X[CX_S_S] = path_update3d(C.g, X[CX_S], X[CX_S_S], geo.x_e, C.dt)
+
+
+@numba.njit(cache=True)
+def _commands_into(cmd: Commands3D, out: np.ndarray) -> None:
+    out[0], out[1], out[2] = cmd.u_c, cmd.q_c, cmd.r_c
+
+
+@numba.njit(cache=True)
+def control_step3d(C: Ctl3DParams, X: np.ndarray, m: Measured6, W: GovernorWork3D):
+    """One period's control, compiled: the kernels above with the governor on
+    :func:`~solvers.nchannel.exact_packed_n`; ``W.ref``, ``W.tau``, ``W.tau_lo``, ``W.tau_hi``
+    receive the reference, demand and bounds. Returns (s, geometry, commands, status)."""
+    s, geo, cmd = guidance_step3d(C, X, m)
+    input_bounds3d(C, m, W.tau_lo, W.tau_hi)
+    status = _NONE
+    if C.kind == PROPOSED:
+        status = governor_pose3d(C, X, m, cmd, W.tau_lo, W.tau_hi, W.d)
+        _, code, _ = exact_packed_n(W.d, W.rho, W.work)  # (22n)
+        status = governor_finish3d(W.d, W.rho, code, status, W.ref)
+    else:
+        _commands_into(cmd, W.ref)
+    laws3d(C, X, m, W.ref, W.tau)
+    return s, geo, cmd, status
+
+
 class Controller3D:
-    """One of :data:`CONTROLLERS3D` with its state (ESO, filters, path parameter, PI, ALOS)."""
+    """One of :data:`CONTROLLERS3D` with its state, stepped from Python: the reference path.
 
-    def __init__(
-        self,
-        name: str,
-        gains: Gains3D,
-        bounds: Bounds3D,
-        governor: Governor3D,
-        nominal: Nominal3D,
-        dt: float,
-        path,
-        s0: float,
-        m0: Measured6,
-    ) -> None:
-        if name not in CONTROLLERS3D:
-            raise StudyError(f"unknown 3-D controller {name!r}; one of {', '.join(CONTROLLERS3D)}")
-        self.name, self.dt, self.path, self.bounds = name, dt, path, bounds
-        self.alos = name == "alos"
-        self.g = los_gains3d(gains, self.alos)
-        self.masses = np.array([nominal.m_u, nominal.m_q, nominal.m_r])
-        self.ks = np.array([gains.k_u, gains.k_q, gains.k_r])
-        bw = (gains.eso_u, gains.eso_q, gains.eso_r)
-        self.eso = [
-            eso_channel_params(2.0 * w, w * w, float(m), dt)
-            for w, m in zip(bw, self.masses, strict=True)
-        ]
-        self.kp = (gains.kp_u, gains.kp_q, gains.kp_r)
-        self.ki = (gains.ki_u, gains.ki_q, gains.ki_r)
-        gv = governor
-        self.lam1 = np.array([gv.lam1_u, gv.lam1_q, gv.lam1_r])
-        self.lam2 = np.array([gv.lam2_u, gv.lam2_q, gv.lam2_r])
-        self.e_max = gv.e_max
-        self.v_lo = np.array([bounds.u_lower, -bounds.q_max, -bounds.r_max])
-        self.v_hi = np.array([bounds.u_upper, bounds.q_max, bounds.r_max])
-        self.s, self.s_s = s0, 0.0
-        self.alos_state = AlosState(s0)
-        self.v_hat = np.array([m0.u, m0.q, m0.r])
-        self.sig_hat = np.zeros(3)
-        self.v_o = self.v_hat.copy()
-        self.integral = np.zeros(3)
-        self.f_alpha = _Filter(gains.flow_filter, dt)
-        self.f_beta = _Filter(gains.flow_filter, dt)
-        self._pending: tuple = ()
+    The same kernels as :func:`control_step3d`, the governor's problem solved by
+    :func:`~solvers.nchannel.solve_exact_n` on a validated :class:`~solvers.nchannel.ProblemN`.
+    """
 
-    def _guidance(self, m: Measured6) -> tuple[float, Geometry3D, Commands3D]:
-        g = self.g
-        if self.alos:
-            st = self.alos_state
-            pt = self.path.point(st.s)
-            geo0 = geometry3d(g, pt, 0.0, m, st.alpha_hat, st.beta_hat)
-            geo = geometry3d(g, pt, alos_s_dot(g, geo0), m, st.alpha_hat, st.beta_hat)
-            return st.s, geo, alos_commands(g, st, geo, m)
-        pt = self.path.point(self.s)
-        # the flow angles through the low-pass: its value in (G2)-(G3), its rate in (G4)-(G5)
-        alpha, ra, a_next = self.f_alpha.value_rate(math.atan2(m.w, m.u))
-        beta, rb, b_next = self.f_beta.value_rate(math.atan2(m.v, m.u))
-        self._pending = (a_next, b_next)
-        geo = geometry3d(g, pt, g.cruise - self.s_s, m, alpha, beta)
-        est = self.v_hat - self.v_o if self.name == "proposed" else np.zeros(3)
-        return self.s, geo, los3d_commands(g, pt, geo, m, ra, rb, *(float(e) for e in est))
+    def __init__(self, params: Ctl3DParams, state: np.ndarray) -> None:
+        self.params, self.state = params, state
+        self.name = CONTROLLERS3D[params.kind]
+        self.masses = params.masses
+        self._last: tuple = ()
 
     def step(self, m: Measured6) -> ControlStep3D:
         """The period's control from the measurement (the state moves in :meth:`advance`)."""
-        s, geo, cmd = self._guidance(m)
-        c = np.array([cmd.u_c, cmd.q_c, cmd.r_c])
-        v = np.array([m.u, m.q, m.r])
-        b = self.bounds
-        sp = max(abs(m.u), b.speed_floor)
-        fin = b.fin_gain * sp * sp  # (4) at the measured speed
-        tau_lo = np.array([b.tau_u_min, -fin, -fin])
-        tau_hi = np.array([b.tau_u_max, fin, fin])
-        ms, ks, sig = self.masses, self.ks, self.sig_hat.copy()
-        status = int(GovernorStatus.NONE)
-        if self.name == "proposed":
-            a_lo = v + sig / ks + tau_lo / (ms * ks)  # (21)
-            a_hi = v + sig / ks + tau_hi / (ms * ks)
-            lo, hi = np.maximum(self.v_lo, a_lo), np.minimum(self.v_hi, a_hi)
-            status = int(GovernorStatus.OPTIMAL)
-            empty = lo > hi
-            if empty.any():  # policy 1: the actuator box alone
-                lo, hi = np.where(empty, a_lo, lo), np.where(empty, a_hi, hi)
-                status = int(GovernorStatus.RELAXED_VELOCITY)
-            sol = solve_exact_n(ProblemN(self.lam1, self.lam2, c, v, lo, hi, ms, self.e_max))
-            if sol.status is Status.INFEASIBLE:  # policy 2: the least-energy admissible point
-                ref = np.clip(0.0, lo, hi)
-                status = int(GovernorStatus.RELAXED_ENERGY)
-            else:
-                ref = sol.rho  # (22n)
-            tau = np.array([eso_law(ms[i], ks[i], v[i], ref[i], sig[i]) for i in range(3)])  # (17)
-            self.v_o = ref.copy()
-        elif self.name == "pi":
-            tau = np.empty(3)
-            for i in range(3):
-                tau[i], self.integral[i] = pi_law(
-                    self.kp[i], self.ki[i], self.dt, self.integral[i], v[i], c[i]
-                )
-            ref = c
-        else:  # eso, alos: (17) on the commands
-            tau = np.array([eso_law(ms[i], ks[i], v[i], c[i], sig[i]) for i in range(3)])
-            ref = c
-        self._last = (v, geo)
+        C, X = self.params, self.state
+        s, geo, cmd = guidance_step3d(C, X, m)
+        tau_lo, tau_hi = np.empty(N3), np.empty(N3)
+        input_bounds3d(C, m, tau_lo, tau_hi)
+        sig = X[CX_SIG : CX_SIG + 3].copy()
+        ref = np.array([cmd.u_c, cmd.q_c, cmd.r_c])
+        status = _NONE
+        if C.kind == PROPOSED:
+            d = np.empty(5 * N3 + 1)
+            status = governor_pose3d(C, X, m, cmd, tau_lo, tau_hi, d)
+            n = N3
+            v = np.array([m.u, m.q, m.r])
+            sol = solve_exact_n(
+                ProblemN(C.lam1, C.lam2, ref, v, d[2 * n : 3 * n], d[3 * n : 4 * n], C.masses,
+                         C.e_max)
+            )  # fmt: skip
+            code = INFEASIBLE if sol.status is Status.INFEASIBLE else 0
+            ref = np.empty(N3)
+            status = governor_finish3d(d, sol.rho, code, status, ref)
+        tau = np.empty(N3)
+        laws3d(C, X, m, ref, tau)
+        self._last = (m, geo)
         return ControlStep3D(s, geo, cmd, ref, tau, tau_lo, tau_hi, sig, status)
 
     def advance(self, applied: np.ndarray) -> None:
         """ESO (13) per channel with the applied inputs, the filters, the path update (G9)."""
-        v, geo = self._last
-        for i in range(3):
-            self.v_hat[i], self.sig_hat[i] = eso_update(
-                self.eso[i], self.v_hat[i], self.sig_hat[i], v[i], applied[i]
-            )
-        if self.alos:
-            self.alos_state = alos_update(self.g, self.alos_state, geo, self.dt)
-        else:
-            self.f_alpha.xi, self.f_beta.xi = self._pending
-            self.s, self.s_s = path_update3d(self.g, self.s, self.s_s, geo.x_e, self.dt)
+        m, geo = self._last
+        advance3d(self.params, self.state, m, geo, np.asarray(applied, dtype=float))
 
 
 def make_controller3d(
@@ -227,4 +431,5 @@ def make_controller3d(
 ) -> Controller3D:
     """A controller for ``path`` from its first measurement; ``s0`` NaN: the nearest point."""
     s = s0 if math.isfinite(s0) else path.nearest_s(m0.x, m0.y, m0.z)
-    return Controller3D(name, gains, bounds, governor, nominal, dt, path, s, m0)
+    C = controller_params3d(name, gains, bounds, governor, nominal, dt, path)
+    return Controller3D(C, initial_state3d(float(s), m0))

@@ -65,12 +65,17 @@ estimates, adapted with a projection onto abs(estimate) <= M_theta::
 (forward Euler at the control period, as ``ALOS3D.m``); the rate commands are (G6)-(G7) without
 the backstepping cross terms, u_c = U_d, and the path point follows the vehicle's projection
 (Breivik and Fossen 2005): s_dot = t . p_dot + k_s x_e, so x_e' = -k_s x_e.
+
+Every function here is a numba kernel on the NamedTuple records below (the compiled loop of
+:mod:`study.sim.loop3d` and its Python reference call the same ones).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
+
+import numba
 
 from study.control.guidance import wrap, zeta_over_theta_e
 from study.model.path3d import PathPoint3D, track_errors
@@ -92,8 +97,7 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True, slots=True)
-class LosGains3D:
+class LosGains3D(NamedTuple):
     """Gains of (G2)-(G10) (SI units)."""
 
     k_x: float  # 1/s, (G8)
@@ -111,8 +115,7 @@ class LosGains3D:
     c_h: float = 1.0  # 1/m^2, weight of y_e^2 in V
 
 
-@dataclass(frozen=True, slots=True)
-class Measured6:
+class Measured6(NamedTuple):
     """What the vehicle measures: NED position, Euler angles, body velocities over ground."""
 
     x: float
@@ -129,8 +132,7 @@ class Measured6:
     r: float
 
 
-@dataclass(frozen=True, slots=True)
-class Geometry3D:
+class Geometry3D(NamedTuple):
     """Track errors (P3), their rates (G1), the LOS angles (G2)-(G3) and their measured rates."""
 
     x_e: float
@@ -148,8 +150,7 @@ class Geometry3D:
     psi_c_dot_static: float  # psi_c' without -beta_c'
 
 
-@dataclass(frozen=True, slots=True)
-class Commands3D:
+class Commands3D(NamedTuple):
     """Speed and rate commands, and the angle references and errors behind them."""
 
     u_c: float
@@ -161,6 +162,7 @@ class Commands3D:
     psi_e: float
 
 
+@numba.njit(cache=True)
 def velocity_ned(m: Measured6) -> tuple[float, float, float]:
     """p_dot = R_zyx(phi, theta, psi) (u, v, w) (S1)."""
     cf, sf = math.cos(m.phi), math.sin(m.phi)
@@ -174,6 +176,7 @@ def velocity_ned(m: Measured6) -> tuple[float, float, float]:
     )
 
 
+@numba.njit(cache=True)
 def error_rates(
     pt: PathPoint3D, e: tuple[float, float, float], pdot: tuple[float, float, float], s_dot: float
 ) -> tuple[float, float, float]:
@@ -194,6 +197,7 @@ def error_rates(
     )  # (G1)
 
 
+@numba.njit(cache=True)
 def geometry3d(
     g: LosGains3D,
     pt: PathPoint3D,
@@ -219,6 +223,7 @@ def geometry3d(
     )
 
 
+@numba.njit(cache=True)
 def _rate_commands(
     m: Measured6, theta_dot: float, psi_dot: float, q_hat_e: float, r_hat_e: float
 ) -> tuple[float, float]:
@@ -228,6 +233,7 @@ def _rate_commands(
     return q_c, r_c
 
 
+@numba.njit(cache=True)
 def los3d_commands(
     g: LosGains3D,
     pt: PathPoint3D,
@@ -268,6 +274,7 @@ def los3d_commands(
     return Commands3D(u_c, q_c, r_c, geo.theta_c, geo.psi_c, theta_e, psi_e)
 
 
+@numba.njit(cache=True)
 def path_update3d(
     g: LosGains3D, s: float, s_s: float, x_e: float, dt: float
 ) -> tuple[float, float]:
@@ -275,8 +282,7 @@ def path_update3d(
     return s + dt * (g.cruise - s_s), s_s - dt * g.k_s * (s_s + g.mu * x_e)
 
 
-@dataclass(frozen=True, slots=True)
-class AlosState:
+class AlosState(NamedTuple):
     """ALOS's estimates (G10) and its path parameter."""
 
     s: float
@@ -284,11 +290,13 @@ class AlosState:
     beta_hat: float = 0.0
 
 
+@numba.njit(cache=True)
 def _proj(theta_hat: float, tau: float, bound: float) -> float:
     # ALOS3D.m's projection: no adaptation outward beyond the bound
     return 0.0 if abs(theta_hat) > bound and theta_hat * tau > 0 else tau
 
 
+@numba.njit(cache=True)
 def _alos_rates(g: LosGains3D, st: AlosState, geo: Geometry3D) -> tuple[float, float]:
     da = (
         g.gamma_v
@@ -305,6 +313,7 @@ def _alos_rates(g: LosGains3D, st: AlosState, geo: Geometry3D) -> tuple[float, f
     return da, db
 
 
+@numba.njit(cache=True)
 def alos_commands(g: LosGains3D, st: AlosState, geo: Geometry3D, m: Measured6) -> Commands3D:
     """ALOS's commands: (G2)-(G3) with the estimates (``geo`` made with them), (G6)-(G7)
     without the cross terms, u_c = U_d."""
@@ -317,11 +326,13 @@ def alos_commands(g: LosGains3D, st: AlosState, geo: Geometry3D, m: Measured6) -
     return Commands3D(g.cruise, q_c, r_c, geo.theta_c, geo.psi_c, theta_e, psi_e)
 
 
+@numba.njit(cache=True)
 def alos_s_dot(g: LosGains3D, geo: Geometry3D) -> float:
     """ALOS's path-parameter rate t . p_dot + k_s x_e (Breivik and Fossen 2005)."""
     return geo.along_speed + g.k_s * geo.x_e
 
 
+@numba.njit(cache=True)
 def alos_update(g: LosGains3D, st: AlosState, geo: Geometry3D, dt: float) -> AlosState:
     """One period of (G10) and of ALOS's path parameter (forward Euler)."""
     da, db = _alos_rates(g, st, geo)

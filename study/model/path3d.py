@@ -20,16 +20,18 @@ In the vertical plane (chi_p = 0, y = 0) (P3) is the 2-D errors (5) of
 
 Paths are frozen records in :data:`PATHS3D` (name to class, built from a TOML table by
 :func:`path3d_from_table`): :class:`Helix` and :class:`WaypointPath` (straight segments, corners
-optionally rounded by circular arcs).
+optionally rounded by circular arcs). Each path packs itself into a float array
+(``path.table``) and :func:`path_point_table`, a numba kernel, evaluates it: ``path.point(s)``
+and the compiled 3-D loop call that one kernel.
 """
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, NamedTuple
 
+import numba
 import numpy as np
 
 from study.errors import StudyError
@@ -41,13 +43,13 @@ __all__ = [
     "WaypointPath",
     "path3d_from_table",
     "path_point_from_tangent",
+    "path_point_table",
     "path_rotation",
     "track_errors",
 ]
 
 
-@dataclass(frozen=True, slots=True)
-class PathPoint3D:
+class PathPoint3D(NamedTuple):
     """The path at one s: point, unit tangent, its angles (P1) and their s-derivatives (P2)."""
 
     s: float
@@ -63,22 +65,75 @@ class PathPoint3D:
     dupsilon_p: float  # d upsilon_p / ds (rad/m)
 
 
-def path_point_from_tangent(s: float, p: np.ndarray, t: np.ndarray, dt: np.ndarray) -> PathPoint3D:
-    """A :class:`PathPoint3D` from the point, the unit tangent and its s-derivative."""
-    tx, ty, tz = float(t[0]), float(t[1]), float(t[2])
+@numba.njit(cache=True)
+def path_point_scalars(
+    s: float, px: float, py: float, pz: float, tx: float, ty: float, tz: float,
+    dtx: float, dty: float, dtz: float,
+) -> PathPoint3D:  # fmt: skip
+    """A :class:`PathPoint3D` from the point, the unit tangent and its s-derivative (P1)-(P2)."""
     h2 = tx * tx + ty * ty
     h = math.sqrt(h2)
     chi = math.atan2(ty, tx)
     ups = math.atan2(-tz, h)  # (P1)
     if h2 > 1e-24:
-        dchi = (tx * dt[1] - ty * dt[0]) / h2  # (P2)
-        dh = (tx * dt[0] + ty * dt[1]) / h
-        dups = (tz * dh - h * dt[2]) / (h2 + tz * tz)
+        dchi = (tx * dty - ty * dtx) / h2  # (P2)
+        dh = (tx * dtx + ty * dty) / h
+        dups = (tz * dh - h * dtz) / (h2 + tz * tz)
     else:  # a vertical tangent: chi_p is undefined
         dchi, dups = 0.0, 0.0
-    return PathPoint3D(
-        float(s), float(p[0]), float(p[1]), float(p[2]), tx, ty, tz, chi, ups, dchi, dups
+    return PathPoint3D(s, px, py, pz, tx, ty, tz, chi, ups, dchi, dups)
+
+
+def path_point_from_tangent(s: float, p: np.ndarray, t: np.ndarray, dt: np.ndarray) -> PathPoint3D:
+    """A :class:`PathPoint3D` from the point, the unit tangent and its s-derivative."""
+    return path_point_scalars(
+        float(s), *(float(c) for c in p), *(float(c) for c in t), *(float(c) for c in dt)
     )
+
+
+# the packed path of path_point_table: [kind, ...]; helix: radius pitch x_c y_c z0 a0 turn;
+# waypoints: the number of pieces, then per piece s0 length p0(3) a(3) b(3) radius
+HELIX_KIND, WAYPOINTS_KIND = 0.0, 1.0
+_PIECE = 12
+
+
+@numba.njit(cache=True)
+def path_point_table(T: np.ndarray, s: float) -> PathPoint3D:
+    """The path at arc length s from its packed table (``path.table``): (H1), or the pieces."""
+    if T[0] == HELIX_KIND:
+        R, pitch, x_c, y_c, z0, a0, turn = T[1], T[2], T[3], T[4], T[5], T[6], T[7]
+        L = math.hypot(2.0 * math.pi * R, pitch)
+        w = 2.0 * math.pi / L
+        a = a0 + turn * w * s
+        ca, sa = math.cos(a), math.sin(a)
+        return path_point_scalars(
+            s, x_c + R * ca, y_c + R * sa, z0 + pitch * s / L,
+            -R * sa * turn * w, R * ca * turn * w, pitch / L,
+            -R * ca * w * w, -R * sa * w * w, 0.0,
+        )  # fmt: skip
+    n = int(T[1])
+    i = 0
+    for j in range(1, n):  # the last piece starting at or before s (bisect_right - 1)
+        if T[2 + _PIECE * j] <= s:
+            i = j
+    b = 2 + _PIECE * i
+    s0, length, R = T[b], T[b + 1], T[b + 11]
+    sig = s - s0
+    if R == 0.0:
+        return path_point_scalars(
+            s, T[b + 2] + sig * T[b + 5], T[b + 3] + sig * T[b + 6], T[b + 4] + sig * T[b + 7],
+            T[b + 5], T[b + 6], T[b + 7], 0.0, 0.0, 0.0,
+        )  # fmt: skip
+    if sig > length:  # rounding at the very end of an arc
+        sig = length
+    c, sn = math.cos(sig / R), math.sin(sig / R)
+    p = np.empty(9)
+    for k in range(3):
+        ak, bk = T[b + 5 + k], T[b + 8 + k]
+        p[k] = T[b + 2 + k] + R * (c * ak + sn * bk)
+        p[3 + k] = -sn * ak + c * bk
+        p[6 + k] = -(c * ak + sn * bk) / R
+    return path_point_scalars(s, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8])
 
 
 def path_rotation(chi: float, upsilon: float) -> np.ndarray:
@@ -87,6 +142,7 @@ def path_rotation(chi: float, upsilon: float) -> np.ndarray:
     return np.array([[cc * cu, -sc, cc * su], [sc * cu, cc, sc * su], [-su, 0.0, cu]])
 
 
+@numba.njit(cache=True)
 def track_errors(pt: PathPoint3D, x: float, y: float, z: float) -> tuple[float, float, float]:
     """(x_e, y_e, z_e) of (P3): the position error in the path's frame."""
     cc, sc = math.cos(pt.chi_p), math.sin(pt.chi_p)
@@ -127,14 +183,18 @@ class Helix:
     z0: float = 0.0
     a0: float = 0.0
     turn: int = 1
+    table: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            _finite(f"helix.{f.name}", float(getattr(self, f.name)))
+            if f.init:
+                _finite(f"helix.{f.name}", float(getattr(self, f.name)))
         if self.radius <= 0:
             raise PathError(f"helix.radius must be > 0 m, got {self.radius}")
         if self.turn not in (1, -1):
             raise PathError(f"helix.turn must be 1 or -1, got {self.turn}")
+        head = [HELIX_KIND, self.radius, self.pitch, self.x_c, self.y_c, self.z0, self.a0]
+        object.__setattr__(self, "table", np.array([*head, float(self.turn)], dtype=float))
 
     @property
     def turn_length(self) -> float:
@@ -143,15 +203,7 @@ class Helix:
 
     def point(self, s: float) -> PathPoint3D:
         """The path at arc length s (H1)."""
-        L = self.turn_length
-        w = 2.0 * math.pi / L
-        a = self.a0 + self.turn * w * s
-        R = self.radius
-        ca, sa = math.cos(a), math.sin(a)
-        p = np.array([self.x_c + R * ca, self.y_c + R * sa, self.z0 + self.pitch * s / L])
-        t = np.array([-R * sa * self.turn * w, R * ca * self.turn * w, self.pitch / L])
-        dt = np.array([-R * ca * w * w, -R * sa * w * w, 0.0])
-        return path_point_from_tangent(s, p, t, dt)
+        return path_point_table(self.table, float(s))
 
     def nearest_s(self, x: float, y: float, z: float) -> float:
         """An s near the point nearest (x, y, z): the turn whose depth is nearest at its angle."""
@@ -189,6 +241,7 @@ class WaypointPath:
     turn_radius: float = 0.0
     pieces: tuple[_Piece, ...] = field(init=False, repr=False, compare=False)
     starts: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    table: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         wp = [tuple(float(c) for c in w) for w in self.waypoints]
@@ -240,6 +293,9 @@ class WaypointPath:
         object.__setattr__(self, "waypoints", tuple(wp))
         object.__setattr__(self, "pieces", tuple(pieces))
         object.__setattr__(self, "starts", tuple(pc.s0 for pc in pieces))
+        rows = [[pc.s0, pc.length, *pc.p0, *pc.a, *pc.b, pc.radius] for pc in pieces]
+        table = np.array([WAYPOINTS_KIND, float(len(pieces)), *np.ravel(rows)], dtype=float)
+        object.__setattr__(self, "table", table)
 
     @property
     def length(self) -> float:
@@ -249,19 +305,7 @@ class WaypointPath:
 
     def point(self, s: float) -> PathPoint3D:
         """The path at arc length s (s < 0 and s > length extend the end segments)."""
-        i = max(0, bisect.bisect_right(self.starts, s) - 1)
-        pc = self.pieces[i]
-        sig = s - pc.s0
-        if pc.radius == 0.0:
-            return path_point_from_tangent(s, pc.p0 + sig * pc.a, pc.a, np.zeros(3))
-        R = pc.radius
-        if sig > pc.length:  # rounding at the very end of an arc
-            sig = pc.length
-        c, sn = math.cos(sig / R), math.sin(sig / R)
-        p = pc.p0 + R * (c * pc.a + sn * pc.b)
-        t = -sn * pc.a + c * pc.b
-        dt = -(c * pc.a + sn * pc.b) / R
-        return path_point_from_tangent(s, p, t, dt)
+        return path_point_table(self.table, float(s))
 
     def nearest_s(self, x: float, y: float, z: float) -> float:
         """The s of the nearest point of the straight segments' pieces (arcs by sampling)."""

@@ -27,27 +27,60 @@ Choices where the paper (a vertical-plane design at 0.2 m/s) is silent:
   what was applied (``tau_*_applied``): "kept" is about the demand;
 * the disturbance forces act on the surge, pitch and yaw channels (body frame) beside the
   current; the Gauss-Markov part is drawn from ``seed``.
+
+Every step of a period is a numba kernel (:func:`current_step3d`, :func:`measure3d`, the
+controller's kernels of :mod:`study.control.controllers3d`, :func:`actuate3d`,
+:func:`write_row3d`, :func:`plant_step3d`) on the plant's state array (slots ``S_*``).
+:func:`run3d` strings them together compiled (``loop="compiled"``, the default: a run is one
+compiled call per chunk); ``loop="python"`` calls the same kernels one by one from Python
+with the governor on :func:`solvers.nchannel.solve_exact_n` (the reference).
 """
 
 from __future__ import annotations
 
 import math
+import statistics
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import pandas as pd
 
-from study.control.controllers3d import CONTROLLERS3D, make_controller3d
+from study.control.controllers3d import (
+    CONTROLLERS3D,
+    CX_SIG,
+    Controller3D,
+    Ctl3DParams,
+    GovernorWork3D,
+    advance3d,
+    control_step3d,
+    governor_work3d,
+    make_controller3d,
+)
 from study.control.governor import GovernorStatus
-from study.control.guidance3d import Measured6
+from study.control.guidance3d import Commands3D, Geometry3D, Measured6
 from study.errors import StudyError
 from study.model.scenario3d import Scenario3D
 from study.sim.plant6 import plant_params, plant_period
 
-__all__ = ["CONTROLLERS3D", "LOG3D_COLUMNS", "Run3D", "Summary3D", "simulate3d", "summarise3d"]
+__all__ = [
+    "CONTROLLERS3D",
+    "LOG3D_COLUMNS",
+    "LOOPS3D",
+    "LoopSpeed",
+    "Run3D",
+    "Summary3D",
+    "loop_speed",
+    "run3d",
+    "simulate3d",
+    "summarise3d",
+]
 
 DIVERGED_SPEED = 20.0  # m/s: past this the run has diverged (REMUS cruises at 1.5)
+LOOPS3D = ("compiled", "python")
+_CHUNK = 2000  # periods per compiled call when a progress callback is given
 
 LOG3D_COLUMNS = (
     "t x y z phi theta psi u v w p q r s x_e y_e z_e theta_c psi_c "
@@ -56,9 +89,20 @@ LOG3D_COLUMNS = (
     "governor_status"
 ).split()
 _C = {name: i for i, name in enumerate(LOG3D_COLUMNS)}
+# the columns write_row3d fills, as plain ints for the kernel
+_L_T, _L_X, _L_S, _L_XE = _C["t"], _C["x"], _C["s"], _C["x_e"]
+_L_THC, _L_PSC, _L_UC, _L_UO = _C["theta_c"], _C["psi_c"], _C["u_c"], _C["u_o"]
+_L_TAU, _L_APP = _C["tau_u"], _C["tau_u_applied"]
+_L_TMIN, _L_TMAX = _C["tau_u_min"], _C["tau_u_max"]
+_L_TQ, _L_TR, _L_EN, _L_SIG = _C["tau_q_max"], _C["tau_r_max"], _C["energy_o"], _C["sigma_u_hat"]
+_L_ST = _C["governor_status"]
 
 # relative slack of "kept": the bounds are floats computed the same way on both sides
 _KEPT_RTOL = 1e-9
+
+# slots of the plant's state array: eta, nu relative to the water, the current, its step
+S_ETA, S_NU, S_VC, S_STEPPED = 0, 6, 12, 15
+S_WIDTH = 16
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,6 +130,7 @@ class Run3D:
     log: pd.DataFrame
     summary: Summary3D
     wall_time_s: float
+    loop: str = "compiled"  # which loop ran it (LOOPS3D)
 
 
 def _disturbance(sc: Scenario3D, n: int, dt: float, seed: int) -> np.ndarray:
@@ -108,104 +153,233 @@ def _disturbance(sc: Scenario3D, n: int, dt: float, seed: int) -> np.ndarray:
     return out
 
 
-def _rot_t(eta: np.ndarray) -> np.ndarray:
-    """R_zyx(phi, theta, psi)^T: NED to body."""
-    cf, sf, ct, st = math.cos(eta[3]), math.sin(eta[3]), math.cos(eta[4]), math.sin(eta[4])
-    cp, sp = math.cos(eta[5]), math.sin(eta[5])
-    R = np.array(
-        [
-            [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
-            [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
-            [-st, ct * sf, ct * cf],
-        ]
+@numba.njit(cache=True)
+def to_body(S: np.ndarray, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """R_zyx(phi, theta, psi)^T (x, y, z): a NED vector in the body frame at the plant's eta."""
+    cf, sf = math.cos(S[S_ETA + 3]), math.sin(S[S_ETA + 3])
+    ct, st = math.cos(S[S_ETA + 4]), math.sin(S[S_ETA + 4])
+    cp, sp = math.cos(S[S_ETA + 5]), math.sin(S[S_ETA + 5])
+    return (
+        cp * ct * x + sp * ct * y - st * z,
+        (-sp * cf + cp * st * sf) * x + (cp * cf + sf * st * sp) * y + ct * sf * z,
+        (sp * sf + cp * cf * st) * x + (-cp * sf + st * sp * cf) * y + ct * cf * z,
     )
-    return R.T
 
 
-def simulate3d(sc: Scenario3D, controller: str, seed: int = 0) -> Run3D:
+@numba.njit(cache=True)
+def current_step3d(S: np.ndarray, step: np.ndarray, step_time: float, t: float) -> None:
+    """The current's step at ``step_time``: the ground velocity is continuous across it."""
+    if S[S_STEPPED] == 0.0 and t >= step_time:
+        S[S_STEPPED] = 1.0
+        b = to_body(S, step[0], step[1], step[2])
+        for i in range(3):
+            S[S_VC + i] += step[i]
+            S[S_NU + i] -= b[i]
+
+
+@numba.njit(cache=True)
+def measure3d(S: np.ndarray) -> Measured6:
+    """What the controllers see: eta and the body velocity over ground nu_r + (R^T V_c, 0)."""
+    b = to_body(S, S[S_VC], S[S_VC + 1], S[S_VC + 2])
+    e, v = S[S_ETA : S_ETA + 6], S[S_NU : S_NU + 6]
+    return Measured6(
+        e[0], e[1], e[2], e[3], e[4], e[5],
+        v[0] + b[0], v[1] + b[1], v[2] + b[2], v[3], v[4], v[5],
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def actuate3d(tau: np.ndarray, lo: np.ndarray, hi: np.ndarray, applied: np.ndarray) -> None:
+    """The actuators saturate: the demand clipped to the bounds (4) into ``applied``."""
+    for i in range(3):
+        applied[i] = min(max(tau[i], lo[i]), hi[i])
+
+
+@numba.njit(cache=True)
+def write_row3d(
+    row: np.ndarray,
+    t: float,
+    m: Measured6,
+    s: float,
+    geo: Geometry3D,
+    cmd: Commands3D,
+    ref: np.ndarray,
+    tau: np.ndarray,
+    applied: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    masses: np.ndarray,
+    sig: np.ndarray,
+    status: int,
+) -> None:
+    """One log row, by the columns of :data:`LOG3D_COLUMNS`."""
+    row[_L_T] = t
+    for i in range(12):
+        row[_L_X + i] = m[i]
+    row[_L_S] = s
+    row[_L_XE], row[_L_XE + 1], row[_L_XE + 2] = geo.x_e, geo.y_e, geo.z_e
+    row[_L_THC], row[_L_PSC] = cmd.theta_c, cmd.psi_c
+    row[_L_UC], row[_L_UC + 1], row[_L_UC + 2] = cmd.u_c, cmd.q_c, cmd.r_c
+    energy = 0.0
+    for i in range(3):
+        row[_L_UO + i] = ref[i]
+        row[_L_TAU + i] = tau[i]
+        row[_L_APP + i] = applied[i]
+        row[_L_SIG + i] = sig[i]
+        energy += masses[i] * ref[i] * ref[i]
+    row[_L_TMIN], row[_L_TMAX], row[_L_TQ], row[_L_TR] = lo[0], hi[0], hi[1], hi[2]
+    row[_L_EN] = 0.5 * energy
+    row[_L_ST] = status
+
+
+@numba.njit(cache=True)
+def plant_step3d(
+    P: np.ndarray, S: np.ndarray, applied: np.ndarray, dist: np.ndarray, h: float, n: int
+) -> bool:
+    """The plant (C1) over one period (n RK4 substeps of h, the input and the disturbance held);
+    True when the run has diverged (not finite, or faster than DIVERGED_SPEED)."""
+    tau6 = np.zeros(6)
+    tau6[0] = applied[0] + dist[0]
+    tau6[4] = applied[1] + dist[1]
+    tau6[5] = applied[2] + dist[2]
+    eta, nu = plant_period(
+        P, S[S_ETA : S_ETA + 6], S[S_NU : S_NU + 6], tau6, S[S_VC : S_VC + 3], h, n
+    )
+    S[S_ETA : S_ETA + 6] = eta
+    S[S_NU : S_NU + 6] = nu
+    ok = abs(nu[0]) <= DIVERGED_SPEED
+    for i in range(6):
+        ok = ok and math.isfinite(eta[i]) and math.isfinite(nu[i])
+    return not ok
+
+
+@numba.njit(cache=True)
+def run3d(
+    C: Ctl3DParams,
+    X: np.ndarray,
+    P: np.ndarray,
+    S: np.ndarray,
+    step: np.ndarray,
+    step_time: float,
+    dist: np.ndarray,
+    log: np.ndarray,
+    W: GovernorWork3D,
+    applied: np.ndarray,
+    dt: float,
+    substeps: int,
+    k0: int,
+    k1: int,
+) -> tuple[int, bool]:
+    """Periods k0..k1-1 of the closed loop, compiled; returns (periods done, diverged)."""
+    for k in range(k0, k1):
+        t = k * dt
+        current_step3d(S, step, step_time, t)
+        m = measure3d(S)
+        s, geo, cmd, status = control_step3d(C, X, m, W)
+        actuate3d(W.tau, W.tau_lo, W.tau_hi, applied)
+        sig = X[CX_SIG : CX_SIG + 3]  # the estimates the law used (advance3d moves them)
+        write_row3d(
+            log[k], t, m, s, geo, cmd, W.ref, W.tau, applied, W.tau_lo, W.tau_hi,
+            C.masses, sig, status,
+        )  # fmt: skip
+        advance3d(C, X, m, geo, applied)
+        if plant_step3d(P, S, applied, dist[k], dt / substeps, substeps):
+            return k + 1, True
+    return k1, False
+
+
+def _run_python(
+    ctl: Controller3D,
+    P: np.ndarray,
+    S: np.ndarray,
+    step: np.ndarray,
+    step_time: float,
+    dist: np.ndarray,
+    log: np.ndarray,
+    dt: float,
+    substeps: int,
+    progress: Callable[[float], None] | None,
+) -> tuple[int, bool]:
+    """The reference: :func:`run3d`'s kernels called one by one, the controller from Python."""
+    n = len(log)
+    applied = np.empty(3)
+    for k in range(n):
+        t = k * dt
+        current_step3d(S, step, step_time, t)
+        m = measure3d(S)
+        st = ctl.step(m)
+        actuate3d(st.tau, st.tau_lo, st.tau_hi, applied)
+        write_row3d(
+            log[k], t, m, st.s, st.geometry, st.commands, st.reference, st.tau, applied,
+            st.tau_lo, st.tau_hi, ctl.masses, st.sigma_hat, st.status,
+        )  # fmt: skip
+        ctl.advance(applied)
+        if plant_step3d(P, S, applied, dist[k], dt / substeps, substeps):
+            return k + 1, True
+        if progress is not None and (k + 1) % _CHUNK == 0:
+            progress((k + 1) / n)
+    return n, False
+
+
+def simulate3d(
+    sc: Scenario3D,
+    controller: str,
+    seed: int = 0,
+    *,
+    loop: str = "compiled",
+    progress: Callable[[float], None] | None = None,
+) -> Run3D:
     """Run ``controller`` (one of :data:`CONTROLLERS3D`) on scenario ``sc``.
 
     ``seed`` draws the Gauss-Markov disturbance. A run whose speed passes
     :data:`DIVERGED_SPEED` or stops being finite ends there (``summary.diverged``).
+    ``loop`` is ``"compiled"`` (one compiled call, :func:`run3d`) or ``"python"`` (the same
+    kernels called from Python, the governor on ``solve_exact_n``: the reference);
+    ``progress`` (optional) receives the share of periods done, after chunks of periods.
     """
     if controller not in CONTROLLERS3D:
         raise StudyError(
             f"unknown 3-D controller {controller!r}; one of {', '.join(CONTROLLERS3D)}"
         )
+    if loop not in LOOPS3D:
+        raise StudyError(f"unknown 3-D loop {loop!r}; one of {', '.join(LOOPS3D)}")
     wall0 = time.perf_counter()
     sim = sc.simulation
     dt, n = sim.dt, int(round(sim.duration / sim.dt))
     P = plant_params(sc.plant)  # the hidden plant: only the integrator sees it
     dist = _disturbance(sc, n, dt, seed)
     i0 = sc.initial
-    eta = np.array([i0.x, i0.y, i0.z, i0.phi, i0.theta, i0.psi])
-    nu_g = np.array([i0.u, i0.v, i0.w, i0.p, i0.q, i0.r])  # over ground
     cur = sc.current
-    vc = np.array([cur.north, cur.east, cur.down])
-    vc_step = np.array([cur.step_north, cur.step_east, cur.step_down])
-    stepped = False
-    nu = nu_g.copy()
-    nu[:3] -= _rot_t(eta) @ vc  # relative to the water
+    S = np.zeros(S_WIDTH)
+    S[S_ETA : S_ETA + 6] = (i0.x, i0.y, i0.z, i0.phi, i0.theta, i0.psi)
+    S[S_VC : S_VC + 3] = (cur.north, cur.east, cur.down)
+    b = to_body(S, cur.north, cur.east, cur.down)
+    S[S_NU : S_NU + 6] = (i0.u - b[0], i0.v - b[1], i0.w - b[2], i0.p, i0.q, i0.r)  # nu_r
+    step = np.array([cur.step_north, cur.step_east, cur.step_down], dtype=float)
+    m0 = Measured6(i0.x, i0.y, i0.z, i0.phi, i0.theta, i0.psi, i0.u, i0.v, i0.w, i0.p, i0.q, i0.r)
     ctl = make_controller3d(
-        controller,
-        sc.gains,
-        sc.bounds,
-        sc.governor,
-        sc.nominal,
-        dt,
-        sc.path,
-        Measured6(*(float(c) for c in eta), *(float(c) for c in nu_g)),
-        i0.s0,
+        controller, sc.gains, sc.bounds, sc.governor, sc.nominal, dt, sc.path, m0, i0.s0
     )  # what a controller may know: no sc.plant
-    masses = ctl.masses
     log = np.full((n, len(LOG3D_COLUMNS)), np.nan)
-    diverged = False
-    k_end = n
-    for k in range(n):
-        t = k * dt
-        if not stepped and t >= cur.step_time:
-            stepped = True
-            vc = vc + vc_step
-            nu[:3] -= _rot_t(eta) @ vc_step  # the ground velocity is continuous
-        nu_g = nu.copy()
-        nu_g[:3] += _rot_t(eta) @ vc
-        st = ctl.step(Measured6(*(float(c) for c in eta), *(float(c) for c in nu_g)))
-        applied = np.clip(st.tau, st.tau_lo, st.tau_hi)  # the actuators saturate
-        geo, cmd, ref = st.geometry, st.commands, st.reference
-        row = log[k]
-        row[:13] = (t, *eta, *nu_g)
-        row[_C["s"]] = st.s
-        row[_C["x_e"] : _C["z_e"] + 1] = (geo.x_e, geo.y_e, geo.z_e)
-        row[_C["theta_c"]], row[_C["psi_c"]] = cmd.theta_c, cmd.psi_c
-        row[_C["u_c"] : _C["r_c"] + 1] = (cmd.u_c, cmd.q_c, cmd.r_c)
-        row[_C["u_o"] : _C["r_o"] + 1] = ref
-        row[_C["tau_u"] : _C["tau_r"] + 1] = st.tau
-        row[_C["tau_u_applied"] : _C["tau_r_applied"] + 1] = applied
-        row[_C["tau_u_min"]], row[_C["tau_u_max"]] = st.tau_lo[0], st.tau_hi[0]
-        row[_C["tau_q_max"]], row[_C["tau_r_max"]] = st.tau_hi[1], st.tau_hi[2]
-        row[_C["energy_o"]] = 0.5 * float(masses @ (ref * ref))
-        row[_C["sigma_u_hat"] : _C["sigma_r_hat"] + 1] = st.sigma_hat
-        row[_C["governor_status"]] = st.status
-        ctl.advance(applied)
-        # --- the plant
-        tau6 = np.array(
-            [
-                applied[0] + dist[k, 0],
-                0.0,
-                0.0,
-                0.0,
-                applied[1] + dist[k, 1],
-                applied[2] + dist[k, 2],
-            ]
-        )
-        eta, nu = plant_period(P, eta, nu, tau6, vc, dt / sim.substeps, sim.substeps)
-        if not (np.isfinite(eta).all() and np.isfinite(nu).all()) or abs(nu[0]) > DIVERGED_SPEED:
-            diverged, k_end = True, k + 1
-            break
+    args = (P, S, step, float(cur.step_time), dist, log, dt, int(sim.substeps))
+    if loop == "python":
+        k_end, diverged = _run_python(ctl, *args, progress)
+    else:
+        W, applied = governor_work3d(), np.empty(3)
+        k_end, diverged, chunk = 0, False, n if progress is None else _CHUNK
+        while k_end < n and not diverged:
+            k1 = min(n, k_end + chunk)
+            k_end, diverged = run3d(
+                ctl.params, ctl.state, P, S, step, float(cur.step_time), dist, log, W,
+                applied, dt, int(sim.substeps), k_end, k1,
+            )  # fmt: skip
+            if progress is not None:
+                progress(k_end / n)
     frame = pd.DataFrame(log[:k_end], columns=list(LOG3D_COLUMNS))
     frame["governor_status"] = frame["governor_status"].astype(int)
     summary = summarise3d(frame, sc, diverged)
-    return Run3D(sc.name, controller, int(seed), frame, summary, time.perf_counter() - wall0)
+    wall = time.perf_counter() - wall0
+    return Run3D(sc.name, controller, int(seed), frame, summary, wall, loop)
 
 
 def summarise3d(log: pd.DataFrame, sc: Scenario3D, diverged: bool = False) -> Summary3D:
@@ -241,4 +415,70 @@ def summarise3d(log: pd.DataFrame, sc: Scenario3D, diverged: bool = False) -> Su
         float(active.mean()),
         relaxed,
         bool(diverged),
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class LoopSpeed:
+    """Simulated seconds per wall second of each loop (median of repeats), and their ratios."""
+
+    seconds: float  # simulated seconds per run
+    repeats: int
+    vertical_exact: float  # the vertical-plane loop, "paper", proposed with the exact governor
+    vertical_pnn: float  # the same with the PNN governor
+    loop3d_proposed: float  # the compiled 3-D loop on helix-3d, proposed (3-channel governor)
+    loop3d_eso: float  # the compiled 3-D loop on helix-3d, eso (no governor)
+    loop3d_python: float  # the 3-D Python reference loop on helix-3d, proposed
+    proposed_over_vertical_exact: float  # loop3d_proposed / vertical_exact
+    proposed_over_vertical_pnn: float  # loop3d_proposed / vertical_pnn
+    eso_over_vertical_exact: float  # loop3d_eso / vertical_exact
+    compiled_over_python: float  # loop3d_proposed / loop3d_python
+
+
+def loop_speed(seconds: float = 20.0, repeats: int = 3) -> LoopSpeed:
+    """Measure each loop's speed in this process, caches warmed by a first short run.
+
+    Each figure is ``seconds`` over the median wall time of ``repeats`` runs of ``seconds``
+    simulated seconds (the wall time of the whole call: set-up, loop and log frame).
+    """
+    import dataclasses as dc
+
+    from study.model.scenario import load_scenario
+    from study.model.scenario3d import load_scenario3d
+    from study.sim.simulate import simulate
+
+    if not (seconds > 0.0 and math.isfinite(seconds)) or repeats < 1:
+        raise StudyError(f"loop_speed needs seconds > 0 and repeats >= 1, got {seconds}, {repeats}")
+    vertical = load_scenario("paper", {"simulation.duration": float(seconds)})
+    helix = load_scenario3d("helix-3d")
+    helix = dc.replace(helix, simulation=dc.replace(helix.simulation, duration=float(seconds)))
+    runs: dict[str, Callable[[], object]] = {
+        "vertical_exact": lambda: simulate(vertical, "proposed", solver="exact"),
+        "vertical_pnn": lambda: simulate(vertical, "proposed", solver="pnn"),
+        "loop3d_proposed": lambda: simulate3d(helix, "proposed", seed=0),
+        "loop3d_eso": lambda: simulate3d(helix, "eso", seed=0),
+        "loop3d_python": lambda: simulate3d(helix, "proposed", seed=0, loop="python"),
+    }
+    speed: dict[str, float] = {}
+    for name, run in runs.items():
+        run()  # compile or load the caches, warm the imports
+        walls = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            run()
+            walls.append(time.perf_counter() - t0)
+        speed[name] = seconds / statistics.median(walls)
+    p = speed["loop3d_proposed"]
+    return LoopSpeed(
+        float(seconds),
+        int(repeats),
+        speed["vertical_exact"],
+        speed["vertical_pnn"],
+        p,
+        speed["loop3d_eso"],
+        speed["loop3d_python"],
+        p / speed["vertical_exact"],
+        p / speed["vertical_pnn"],
+        speed["loop3d_eso"] / speed["vertical_exact"],
+        p / speed["loop3d_python"],
     )
