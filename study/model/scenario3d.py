@@ -25,6 +25,8 @@ __all__ = [
     "Gains3D",
     "Governor3D",
     "Initial3D",
+    "LOSS_MODELS3D",
+    "Link3D",
     "Nominal3D",
     "Scenario3D",
     "Simulation3D",
@@ -159,6 +161,34 @@ class Nominal3D:
     m_r: float = _f(">0")
 
 
+LOSS_MODELS3D = ("bernoulli", "gilbert-elliott")
+
+
+@dataclass(frozen=True, slots=True)
+class Link3D:
+    """The sensor and actuator links (:mod:`study.model.link`; a perfect link by default).
+
+    Each period the sensor samples the plant (eta and the body velocity over ground), rounds
+    each signal to a multiple of its step (0: exact) and sends one packet, which reaches the
+    controller ``delay`` periods later unless it is lost (the controller then holds the last
+    measurement it received); the command reaches the actuator in the same period unless it
+    is lost (the actuator then holds the last input it applied, zero before the first). No
+    acknowledgements: the ESO is fed the command sent. Losses are Bernoulli or
+    Gilbert-Elliott bursts drawn from ``numpy.random.default_rng((run seed, seed, link))``.
+    """
+
+    seed: int = _f(">=0", 0)  # with the run's seed, the loss draws
+    quant_position: float = _f(">=0", 0.0)  # m, x, y, z
+    quant_angle: float = _f(">=0", 0.0)  # rad, phi, theta, psi
+    quant_velocity: float = _f(">=0", 0.0)  # m/s, u, v, w
+    quant_rate: float = _f(">=0", 0.0)  # rad/s, p, q, r
+    delay: int = _f(">=0", 0)  # periods, sensor to controller
+    sensor_loss: float = _f("[0,1)", 0.0)  # long-run share of measurements lost
+    actuator_loss: float = _f("[0,1)", 0.0)  # long-run share of commands lost
+    loss_model: str = _f("loss_model", "bernoulli")  # one of LOSS_MODELS3D
+    burst: float = _f(">=1", 1.0)  # periods, gilbert-elliott: the mean loss-burst length
+
+
 @dataclass(frozen=True, slots=True)
 class Simulation3D:
     duration: float = _f(">0")
@@ -182,6 +212,7 @@ class Scenario3D:
     nominal: Nominal3D
     simulation: Simulation3D
     plant: Remus6Params
+    link: Link3D = Link3D()
 
 
 _TABLES = {
@@ -193,12 +224,16 @@ _TABLES = {
     "governor": Governor3D,
     "nominal": Nominal3D,
     "simulation": Simulation3D,
+    "link": Link3D,
 }
 _ALL = ("path", "plant", *_TABLES)
 
 
 def _check_rule(rule: str, v: float) -> bool:
-    return {"": True, ">0": v > 0, ">=0": v >= 0}[rule]
+    return {"": True, ">0": v > 0, ">=0": v >= 0, "[0,1)": 0 <= v < 1, ">=1": v >= 1}[rule]
+
+
+_RULE_WORDS = {">0": "> 0", ">=0": ">= 0", "[0,1)": "a probability in [0, 1)", ">=1": ">= 1"}
 
 
 def _table(name: str, cls: type, data: Any, errors: list[str]) -> Any:
@@ -213,6 +248,14 @@ def _table(name: str, cls: type, data: Any, errors: list[str]) -> Any:
             errors.append(f"unknown key {name}.{key}{did_you_mean(key, list(known))}")
             continue
         f = known[key]
+        if f.metadata.get("rule") == "loss_model":
+            if value not in LOSS_MODELS3D:
+                errors.append(
+                    f"{name}.{key} must be one of {', '.join(LOSS_MODELS3D)}, got {value!r}"
+                )
+            else:
+                kw[key] = value
+            continue
         want_int = f.type == "int"
         if isinstance(value, bool) or not isinstance(value, int | float):
             errors.append(f"{name}.{key} must be a number, got {value!r}")
@@ -226,8 +269,7 @@ def _table(name: str, cls: type, data: Any, errors: list[str]) -> Any:
             continue
         rule = f.metadata.get("rule", "")
         if not _check_rule(rule, v):
-            words = {">0": "> 0", ">=0": ">= 0"}[rule]
-            errors.append(f"{name}.{key} must be {words}, got {value!r}")
+            errors.append(f"{name}.{key} must be {_RULE_WORDS[rule]}, got {value!r}")
             continue
         kw[key] = v
     for f in fields(cls):
@@ -260,6 +302,19 @@ def _cross_checks(sc: dict[str, Any], errors: list[str]) -> None:
     d = sc.get("disturbance")
     if d is not None and d.step_end < d.step_start:
         errors.append("disturbance.step_end must be >= disturbance.step_start")
+    lk, sim = sc.get("link"), sc.get("simulation")
+    if lk is not None:
+        if lk.loss_model == "bernoulli" and lk.burst != 1.0:
+            errors.append(f'link.burst = {lk.burst} needs link.loss_model = "gilbert-elliott"')
+        for side in ("sensor_loss", "actuator_loss"):
+            p = getattr(lk, side)
+            # Gilbert-Elliott (L1): P(good -> bad) = p / (burst (1 - p)) must be a probability
+            if lk.loss_model == "gilbert-elliott" and p > 0 and p / (lk.burst * (1 - p)) > 1:
+                errors.append(
+                    f"link.{side} = {p} with link.burst = {lk.burst} gives P(good -> bad) > 1"
+                )
+        if sim is not None and lk.delay >= sim.duration / sim.dt:
+            errors.append(f"link.delay = {lk.delay} periods must be shorter than the run")
 
 
 def scenario3d_from_dict(name: str, data: dict[str, Any]) -> Scenario3D:

@@ -2,11 +2,16 @@
 
 One control period (dt, fixed) of :func:`simulate3d`::
 
-    sense:    measured eta, nu (over ground); path point; track errors (P3), (G1)-(G3)
+    measure:  the sensor link (scenario ``[link]``, :class:`~study.model.scenario3d.Link3D`):
+              eta, nu over ground sampled, quantised, delayed, maybe lost (then held)
+    sense:    path point; track errors (P3), (G1)-(G3) of the measurement
     control:  guidance (LOS 3-D or ALOS) -> [governor (22n)] -> law (17) or PI, per channel
-    actuate:  the actuator's clip to the input bounds (4) (fins and propeller saturate)
-    log:      one row
-    advance:  ESO (13) per channel, filters, path update (G9), the plant (C1) by RK4 substeps
+    actuate:  the actuator's clip to the input bounds (4) (fins and propeller saturate);
+              the actuator link (a lost command: the last input is held)
+    log:      one row: the plant's state, the true track errors from the controller's path
+              point, the controller's figures, the links' flags, the measurement used
+    advance:  ESO (13) per channel (fed the command sent), filters, path update (G9), the
+              plant (C1) by RK4 substeps
 
 The controllers (``CONTROLLERS3D``: ``proposed``, ``eso``, ``pi``, ``alos``) are
 :class:`~study.control.controllers3d.Controller3D` objects built from the scenario's gains,
@@ -43,6 +48,7 @@ import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -60,9 +66,11 @@ from study.control.controllers3d import (
     make_controller3d,
 )
 from study.control.governor import GovernorStatus
-from study.control.guidance3d import Commands3D, Geometry3D, Measured6
+from study.control.guidance3d import Commands3D, Measured6
 from study.errors import StudyError
-from study.model.scenario3d import Scenario3D
+from study.model.link import ACTUATOR, SENSOR, loss_sequence, quantise
+from study.model.path3d import path_point_table, track_errors
+from study.model.scenario3d import Link3D, Scenario3D
 from study.sim.plant6 import plant_params, plant_period
 
 __all__ = [
@@ -86,7 +94,8 @@ LOG3D_COLUMNS = (
     "t x y z phi theta psi u v w p q r s x_e y_e z_e theta_c psi_c "
     "u_c q_c r_c u_o q_o r_o tau_u tau_q tau_r tau_u_applied tau_q_applied tau_r_applied "
     "tau_u_min tau_u_max tau_q_max tau_r_max energy_o sigma_u_hat sigma_q_hat sigma_r_hat "
-    "governor_status"
+    "governor_status sensor_lost actuator_lost "
+    "x_m y_m z_m phi_m theta_m psi_m u_m v_m w_m p_m q_m r_m"
 ).split()
 _C = {name: i for i, name in enumerate(LOG3D_COLUMNS)}
 # the columns write_row3d fills, as plain ints for the kernel
@@ -95,7 +104,7 @@ _L_THC, _L_PSC, _L_UC, _L_UO = _C["theta_c"], _C["psi_c"], _C["u_c"], _C["u_o"]
 _L_TAU, _L_APP = _C["tau_u"], _C["tau_u_applied"]
 _L_TMIN, _L_TMAX = _C["tau_u_min"], _C["tau_u_max"]
 _L_TQ, _L_TR, _L_EN, _L_SIG = _C["tau_q_max"], _C["tau_r_max"], _C["energy_o"], _C["sigma_u_hat"]
-_L_ST = _C["governor_status"]
+_L_ST, _L_LOST, _L_M = _C["governor_status"], _C["sensor_lost"], _C["x_m"]
 
 # relative slack of "kept": the bounds are floats computed the same way on both sides
 _KEPT_RTOL = 1e-9
@@ -103,6 +112,34 @@ _KEPT_RTOL = 1e-9
 # slots of the plant's state array: eta, nu relative to the water, the current, its step
 S_ETA, S_NU, S_VC, S_STEPPED = 0, 6, 12, 15
 S_WIDTH = 16
+# slots of the link's state array: the measurement the controller holds, the input the
+# actuator holds, then a ring buffer of the sensor's last delay + 1 packets (12 values each)
+LK_MEAS, LK_HELD, LK_BUF = 0, 12, 15
+
+
+class Link3DParams(NamedTuple):
+    """The link's constants the kernels read (:class:`~study.model.scenario3d.Link3D`)."""
+
+    q_position: float  # quantisation steps (0: exact)
+    q_angle: float
+    q_velocity: float
+    q_rate: float
+    delay: int  # periods
+
+
+def link_params3d(lk: Link3D) -> Link3DParams:
+    """:class:`Link3DParams` from a scenario's ``[link]``."""
+    q = (lk.quant_position, lk.quant_angle, lk.quant_velocity, lk.quant_rate)
+    return Link3DParams(*(float(v) for v in q), int(lk.delay))
+
+
+def link_losses3d(lk: Link3D, n: int, seed: int) -> np.ndarray:
+    """``(n, 2)``: per period, whether the measurement and the command were lost (1.0)."""
+    out = np.zeros((n, 2))
+    for col, (p, stream) in enumerate(((lk.sensor_loss, SENSOR), (lk.actuator_loss, ACTUATOR))):
+        rng = np.random.default_rng((int(seed), int(lk.seed), stream))
+        out[:, col] = loss_sequence(p, n, rng, lk.loss_model, lk.burst)
+    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,14 +215,52 @@ def current_step3d(S: np.ndarray, step: np.ndarray, step_time: float, t: float) 
 
 
 @numba.njit(cache=True)
-def measure3d(S: np.ndarray) -> Measured6:
-    """What the controllers see: eta and the body velocity over ground nu_r + (R^T V_c, 0)."""
+def sample3d(S: np.ndarray) -> Measured6:
+    """What a perfect sensor gives: eta and the body velocity over ground nu_r + (R^T V_c, 0)."""
     b = to_body(S, S[S_VC], S[S_VC + 1], S[S_VC + 2])
     e, v = S[S_ETA : S_ETA + 6], S[S_NU : S_NU + 6]
     return Measured6(
         e[0], e[1], e[2], e[3], e[4], e[5],
         v[0] + b[0], v[1] + b[1], v[2] + b[2], v[3], v[4], v[5],
     )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _step_of(lp: Link3DParams, j: int) -> float:
+    if j < 3:
+        return lp.q_position
+    if j < 6:
+        return lp.q_angle
+    if j < 9:
+        return lp.q_velocity
+    return lp.q_rate
+
+
+@numba.njit(cache=True)
+def measure3d(S: np.ndarray, Lk: np.ndarray, lp: Link3DParams, k: int, lost: bool) -> Measured6:
+    """The sensor link: sample and quantise the plant into the buffer, and deliver the packet
+    sent ``delay`` periods ago unless it is lost; the controller keeps the last one it got."""
+    true = sample3d(S)
+    width = lp.delay + 1
+    slot = LK_BUF + (k % width) * 12
+    for j in range(12):
+        Lk[slot + j] = quantise(true[j], _step_of(lp, j))
+    if not lost:
+        sent = LK_BUF + ((k + 1) % width) * 12  # the slot of period k - delay
+        for j in range(12):
+            Lk[LK_MEAS + j] = Lk[sent + j]
+    e = Lk[LK_MEAS : LK_MEAS + 12]
+    return Measured6(e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10], e[11])
+
+
+@numba.njit(cache=True)
+def deliver3d(Lk: np.ndarray, sent: np.ndarray, lost: bool, applied: np.ndarray) -> None:
+    """The actuator link: the input the plant gets into ``applied``; a lost command leaves the
+    last one applied."""
+    for i in range(3):
+        if not lost:
+            Lk[LK_HELD + i] = sent[i]
+        applied[i] = Lk[LK_HELD + i]
 
 
 @numba.njit(cache=True)
@@ -199,9 +274,10 @@ def actuate3d(tau: np.ndarray, lo: np.ndarray, hi: np.ndarray, applied: np.ndarr
 def write_row3d(
     row: np.ndarray,
     t: float,
+    true: Measured6,
     m: Measured6,
+    path: np.ndarray,
     s: float,
-    geo: Geometry3D,
     cmd: Commands3D,
     ref: np.ndarray,
     tau: np.ndarray,
@@ -211,13 +287,18 @@ def write_row3d(
     masses: np.ndarray,
     sig: np.ndarray,
     status: int,
+    lost: np.ndarray,
 ) -> None:
-    """One log row, by the columns of :data:`LOG3D_COLUMNS`."""
+    """One log row, by the columns of :data:`LOG3D_COLUMNS`: the plant's state (``true``),
+    the track errors (P3) of the true position from the controller's path point, the
+    controller's figures, the links' flags ``lost`` and the measurement ``m`` it used."""
     row[_L_T] = t
     for i in range(12):
-        row[_L_X + i] = m[i]
+        row[_L_X + i] = true[i]
+        row[_L_M + i] = m[i]
     row[_L_S] = s
-    row[_L_XE], row[_L_XE + 1], row[_L_XE + 2] = geo.x_e, geo.y_e, geo.z_e
+    e = track_errors(path_point_table(path, s), true.x, true.y, true.z)  # (P3)
+    row[_L_XE], row[_L_XE + 1], row[_L_XE + 2] = e[0], e[1], e[2]
     row[_L_THC], row[_L_PSC] = cmd.theta_c, cmd.psi_c
     row[_L_UC], row[_L_UC + 1], row[_L_UC + 2] = cmd.u_c, cmd.q_c, cmd.r_c
     energy = 0.0
@@ -230,6 +311,7 @@ def write_row3d(
     row[_L_TMIN], row[_L_TMAX], row[_L_TQ], row[_L_TR] = lo[0], hi[0], hi[1], hi[2]
     row[_L_EN] = 0.5 * energy
     row[_L_ST] = status
+    row[_L_LOST], row[_L_LOST + 1] = lost[0], lost[1]
 
 
 @numba.njit(cache=True)
@@ -259,11 +341,15 @@ def run3d(
     X: np.ndarray,
     P: np.ndarray,
     S: np.ndarray,
+    Lk: np.ndarray,
+    lp: Link3DParams,
     step: np.ndarray,
     step_time: float,
     dist: np.ndarray,
+    lost: np.ndarray,
     log: np.ndarray,
     W: GovernorWork3D,
+    sent: np.ndarray,
     applied: np.ndarray,
     dt: float,
     substeps: int,
@@ -274,15 +360,16 @@ def run3d(
     for k in range(k0, k1):
         t = k * dt
         current_step3d(S, step, step_time, t)
-        m = measure3d(S)
+        m = measure3d(S, Lk, lp, k, lost[k, 0] != 0.0)
         s, geo, cmd, status = control_step3d(C, X, m, W)
-        actuate3d(W.tau, W.tau_lo, W.tau_hi, applied)
+        actuate3d(W.tau, W.tau_lo, W.tau_hi, sent)
+        deliver3d(Lk, sent, lost[k, 1] != 0.0, applied)
         sig = X[CX_SIG : CX_SIG + 3]  # the estimates the law used (advance3d moves them)
         write_row3d(
-            log[k], t, m, s, geo, cmd, W.ref, W.tau, applied, W.tau_lo, W.tau_hi,
-            C.masses, sig, status,
+            log[k], t, sample3d(S), m, C.path, s, cmd, W.ref, W.tau, applied, W.tau_lo,
+            W.tau_hi, C.masses, sig, status, lost[k],
         )  # fmt: skip
-        advance3d(C, X, m, geo, applied)
+        advance3d(C, X, m, geo, sent)  # the ESO is fed the command sent
         if plant_step3d(P, S, applied, dist[k], dt / substeps, substeps):
             return k + 1, True
     return k1, False
@@ -292,9 +379,12 @@ def _run_python(
     ctl: Controller3D,
     P: np.ndarray,
     S: np.ndarray,
+    Lk: np.ndarray,
+    lp: Link3DParams,
     step: np.ndarray,
     step_time: float,
     dist: np.ndarray,
+    lost: np.ndarray,
     log: np.ndarray,
     dt: float,
     substeps: int,
@@ -302,18 +392,20 @@ def _run_python(
 ) -> tuple[int, bool]:
     """The reference: :func:`run3d`'s kernels called one by one, the controller from Python."""
     n = len(log)
-    applied = np.empty(3)
+    sent, applied = np.empty(3), np.empty(3)
+    path = ctl.params.path
     for k in range(n):
         t = k * dt
         current_step3d(S, step, step_time, t)
-        m = measure3d(S)
+        m = measure3d(S, Lk, lp, k, lost[k, 0] != 0.0)
         st = ctl.step(m)
-        actuate3d(st.tau, st.tau_lo, st.tau_hi, applied)
+        actuate3d(st.tau, st.tau_lo, st.tau_hi, sent)
+        deliver3d(Lk, sent, lost[k, 1] != 0.0, applied)
         write_row3d(
-            log[k], t, m, st.s, st.geometry, st.commands, st.reference, st.tau, applied,
-            st.tau_lo, st.tau_hi, ctl.masses, st.sigma_hat, st.status,
+            log[k], t, sample3d(S), m, path, st.s, st.commands, st.reference, st.tau, applied,
+            st.tau_lo, st.tau_hi, ctl.masses, st.sigma_hat, st.status, lost[k],
         )  # fmt: skip
-        ctl.advance(applied)
+        ctl.advance(sent)
         if plant_step3d(P, S, applied, dist[k], dt / substeps, substeps):
             return k + 1, True
         if progress is not None and (k + 1) % _CHUNK == 0:
@@ -356,27 +448,37 @@ def simulate3d(
     b = to_body(S, cur.north, cur.east, cur.down)
     S[S_NU : S_NU + 6] = (i0.u - b[0], i0.v - b[1], i0.w - b[2], i0.p, i0.q, i0.r)  # nu_r
     step = np.array([cur.step_north, cur.step_east, cur.step_down], dtype=float)
-    m0 = Measured6(i0.x, i0.y, i0.z, i0.phi, i0.theta, i0.psi, i0.u, i0.v, i0.w, i0.p, i0.q, i0.r)
+    lp = link_params3d(sc.link)
+    lost = link_losses3d(sc.link, n, seed)
+    # the link: every packet "sent" before t = 0 is the quantised initial state; the actuator
+    # holds zero input until its first command
+    Lk = np.zeros(LK_BUF + 12 * (lp.delay + 1))
+    first = (i0.x, i0.y, i0.z, i0.phi, i0.theta, i0.psi, i0.u, i0.v, i0.w, i0.p, i0.q, i0.r)
+    for j in range(12):
+        Lk[LK_MEAS + j] = quantise(float(first[j]), _step_of(lp, j))
+    Lk[LK_BUF:] = np.tile(Lk[LK_MEAS : LK_MEAS + 12], lp.delay + 1)
+    m0 = Measured6(*(float(v) for v in Lk[LK_MEAS : LK_MEAS + 12]))
     ctl = make_controller3d(
         controller, sc.gains, sc.bounds, sc.governor, sc.nominal, dt, sc.path, m0, i0.s0
-    )  # what a controller may know: no sc.plant
+    )  # what a controller may know: no sc.plant, the first measurement
     log = np.full((n, len(LOG3D_COLUMNS)), np.nan)
-    args = (P, S, step, float(cur.step_time), dist, log, dt, int(sim.substeps))
+    plant = (P, S, Lk, lp, step, float(cur.step_time), dist, lost, log)
     if loop == "python":
-        k_end, diverged = _run_python(ctl, *args, progress)
+        k_end, diverged = _run_python(ctl, *plant, dt, int(sim.substeps), progress)
     else:
-        W, applied = governor_work3d(), np.empty(3)
+        W, sent, applied = governor_work3d(), np.empty(3), np.empty(3)
         k_end, diverged, chunk = 0, False, n if progress is None else _CHUNK
         while k_end < n and not diverged:
             k1 = min(n, k_end + chunk)
             k_end, diverged = run3d(
-                ctl.params, ctl.state, P, S, step, float(cur.step_time), dist, log, W,
-                applied, dt, int(sim.substeps), k_end, k1,
+                ctl.params, ctl.state, P, S, Lk, lp, step, float(cur.step_time), dist, lost,
+                log, W, sent, applied, dt, int(sim.substeps), k_end, k1,
             )  # fmt: skip
             if progress is not None:
                 progress(k_end / n)
     frame = pd.DataFrame(log[:k_end], columns=list(LOG3D_COLUMNS))
-    frame["governor_status"] = frame["governor_status"].astype(int)
+    for col in ("governor_status", "sensor_lost", "actuator_lost"):
+        frame[col] = frame[col].astype(int)
     summary = summarise3d(frame, sc, diverged)
     wall = time.perf_counter() - wall0
     return Run3D(sc.name, controller, int(seed), frame, summary, wall, loop)

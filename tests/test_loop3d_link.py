@@ -1,0 +1,145 @@
+"""The sensor and actuator links in the 3-D loop, against hand-computed expectations."""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+
+from study.model.scenario import ScenarioError
+from study.model.scenario3d import SHIPPED, Link3D, scenario3d_from_dict
+from study.sim.loop3d import simulate3d
+
+TRUE = "x y z phi theta psi u v w p q r".split()
+MEAS = [c + "_m" for c in TRUE]
+
+
+def _scenario(link: dict | None = None, duration: float = 20.0, name: str = "helix-3d"):
+    data = tomllib.loads((SHIPPED / f"{name}.toml").read_text())
+    data["simulation"]["duration"] = duration
+    if link is not None:
+        data["link"] = link
+    return scenario3d_from_dict(name, data)
+
+
+def _by_hand(values: np.ndarray, steps: list[float]) -> np.ndarray:
+    # the mid-tread quantiser of study.model.link, written out: step * floor(v / step + 1/2)
+    out = values.copy()
+    for j, h in enumerate(steps):
+        if h > 0:
+            out[:, j] = h * np.floor(values[:, j] / h + 0.5)
+    return out
+
+
+STEPS = dict(quant_position=0.05, quant_angle=0.002, quant_velocity=0.01, quant_rate=0.001)
+STEP_PER_SIGNAL = [0.05] * 3 + [0.002] * 3 + [0.01] * 3 + [0.001] * 3
+
+
+def test_default_link_is_perfect_and_an_explicit_perfect_table_changes_nothing():
+    sc = _scenario()
+    assert sc.link == Link3D()
+    a = simulate3d(sc, "proposed", seed=2).log
+    b = simulate3d(_scenario({"delay": 0, "sensor_loss": 0.0}), "proposed", seed=2).log
+    np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
+    np.testing.assert_array_equal(a[MEAS].to_numpy(), a[TRUE].to_numpy())
+    assert (a.sensor_lost == 0).all() and (a.actuator_lost == 0).all()
+
+
+def test_a_recorded_measurement_is_the_true_state_it_was_sent_with_quantised():
+    delay = 3
+    log = simulate3d(_scenario({**STEPS, "delay": delay}), "eso", seed=1).log
+    true, meas = log[TRUE].to_numpy(), log[MEAS].to_numpy()
+    want = _by_hand(true, STEP_PER_SIGNAL)
+    np.testing.assert_array_equal(meas[delay:], want[:-delay])  # sent delay periods before
+    # before the first packet arrives: the quantised initial state (the true row 0)
+    np.testing.assert_array_equal(meas[:delay], np.repeat(want[:1], delay, axis=0))
+    assert np.abs(meas[delay:] - true[:-delay]).max(axis=0) == pytest.approx(
+        [h / 2 for h in STEP_PER_SIGNAL], rel=0.2
+    )  # the quantisers bite: their error reaches nearly half a step on every signal
+
+
+def test_a_lost_measurement_holds_the_last_one():
+    delay = 2
+    link = {**STEPS, "delay": delay, "sensor_loss": 0.3}
+    log = simulate3d(_scenario(link), "proposed", seed=4).log
+    lost = log.sensor_lost.to_numpy().astype(bool)
+    true, meas = log[TRUE].to_numpy(), log[MEAS].to_numpy()
+    want = _by_hand(true, STEP_PER_SIGNAL)
+    # 2000 Bernoulli draws at p = 0.3: standard deviation 0.01, 5 of them
+    assert lost.mean() == pytest.approx(0.3, abs=0.05)
+    expect = np.empty_like(meas)
+    held = want[0]
+    for k in range(len(log)):
+        if not lost[k]:
+            held = want[max(k - delay, 0)]
+        expect[k] = held
+    np.testing.assert_array_equal(meas, expect)
+
+
+def test_a_lost_command_leaves_the_last_applied_input():
+    log = simulate3d(_scenario({"actuator_loss": 0.25}), "pi", seed=5).log
+    lost = log.actuator_lost.to_numpy().astype(bool)
+    assert lost.mean() == pytest.approx(0.25, abs=0.05)
+    chans = ("u", "q", "r")
+    tau = log[[f"tau_{c}" for c in chans]].to_numpy()
+    lo = np.column_stack([log.tau_u_min, -log.tau_q_max, -log.tau_r_max])
+    hi = log[["tau_u_max", "tau_q_max", "tau_r_max"]].to_numpy()
+    applied = log[[f"tau_{c}_applied" for c in chans]].to_numpy()
+    held = np.zeros(3)  # zero input before the first command
+    for k in range(len(log)):
+        if not lost[k]:
+            held = np.minimum(np.maximum(tau[k], lo[k]), hi[k])  # the actuators' clip (4)
+        np.testing.assert_array_equal(applied[k], held)
+
+
+def test_gilbert_elliott_losses_come_in_bursts():
+    link = {"sensor_loss": 0.2, "loss_model": "gilbert-elliott", "burst": 8.0}
+    lost = simulate3d(_scenario(link, duration=100.0), "eso", seed=3).log.sensor_lost.to_numpy()
+    edges = np.flatnonzero(np.diff(np.r_[0, lost, 0]))
+    runs = edges[1::2] - edges[::2]
+    # 10000 packets, about 250 bursts of geometric length with mean 8: a wide margin
+    assert runs.mean() == pytest.approx(8.0, rel=0.3)
+    assert lost.mean() == pytest.approx(0.2, abs=0.07)
+
+
+def test_compiled_and_python_loops_agree_on_a_lossy_quantised_delayed_link():
+    # zero tolerance for the reason of tests/test_loop3d_compiled.py: the same kernels
+    link = {**STEPS, "delay": 2, "sensor_loss": 0.1, "actuator_loss": 0.1}
+    sc = _scenario(link, duration=10.0)
+    a = simulate3d(sc, "proposed", seed=6)
+    b = simulate3d(sc, "proposed", seed=6, loop="python")
+    np.testing.assert_array_equal(a.log.to_numpy(), b.log.to_numpy())
+
+
+@pytest.mark.parametrize(
+    ("link", "needle"),
+    [
+        ({"quant_angle": -0.1}, "link.quant_angle must be >= 0, got -0.1"),
+        ({"delay": 1.5}, "link.delay must be an integer, got 1.5"),
+        ({"sensor_loss": 1.0}, "link.sensor_loss must be a probability in [0, 1), got 1.0"),
+        ({"loss_model": "bursty"}, "link.loss_model must be one of bernoulli, gilbert-elliott"),
+        ({"burst": 0.5}, "link.burst must be >= 1, got 0.5"),
+        ({"burst": 4.0}, 'link.burst = 4.0 needs link.loss_model = "gilbert-elliott"'),
+        ({"delay": 2000}, "link.delay = 2000 periods must be shorter than the run"),
+        ({"quant_x": 0.1}, "unknown key link.quant_x"),
+        (
+            {"actuator_loss": 0.9, "loss_model": "gilbert-elliott", "burst": 1.0},
+            "link.actuator_loss = 0.9 with link.burst = 1.0 gives P(good -> bad) > 1",
+        ),
+    ],
+)
+def test_a_bad_link_value_is_named_in_one_line(link, needle):
+    with pytest.raises(ScenarioError) as err:
+        _scenario(link)
+    msg = str(err.value)
+    assert needle in msg and "\n" not in msg
+
+
+def test_every_bad_link_value_in_the_same_line():
+    with pytest.raises(ScenarioError, match="3 errors") as err:
+        _scenario({"quant_rate": -1.0, "sensor_loss": -0.1, "seed": -2})
+    msg = str(err.value)
+    for name in ("link.quant_rate", "link.sensor_loss", "link.seed"):
+        assert name in msg
+    assert "\n" not in msg
