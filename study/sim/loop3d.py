@@ -184,10 +184,18 @@ def _disturbance(sc: Scenario3D, n: int, dt: float, seed: int) -> np.ndarray:
         a = math.exp(-dt / d.tau_gm)
         noise = rng.standard_normal((n, 3)) * sig * math.sqrt(1.0 - a * a)
         x = rng.standard_normal(3) * sig  # stationary start
-        for k in range(n):
-            out[k] += x
-            x = a * x + noise[k]
+        _gauss_markov(out, x, a, noise)
     return out
+
+
+@numba.njit(cache=True)
+def _gauss_markov(out: np.ndarray, x: np.ndarray, a: float, noise: np.ndarray) -> None:
+    """Add the first-order Gauss-Markov sequence x_{k+1} = a x_k + noise_k to ``out``."""
+    x = x.copy()
+    for k in range(out.shape[0]):
+        for i in range(out.shape[1]):
+            out[k, i] += x[i]
+            x[i] = a * x[i] + noise[k, i]
 
 
 @numba.njit(cache=True)

@@ -21,7 +21,7 @@ import numpy as np
 
 from study.model.vehicle6 import Remus6Params, mass_matrix
 
-__all__ = ["plant_params", "plant_period", "plant_rates"]
+__all__ = ["plant_params", "plant_period", "plant_rates", "plant_rates_into"]
 
 # slots of the parameter vector
 _M, _W, _B, _XG, _YG, _ZG, _XB, _YB, _ZB, _IXX, _IYY, _IZZ = range(12)
@@ -53,13 +53,22 @@ def _cross(a0, a1, a2, b0, b1, b2):
 
 
 @numba.njit(cache=True)
-def plant_rates(P: np.ndarray, eta: np.ndarray, nu: np.ndarray, tau: np.ndarray, vc: np.ndarray):
-    """(eta_dot, nu_r_dot) of (C1); ``nu`` is nu_r, ``vc`` the NED current (north, east, down)."""
+def plant_rates_into(
+    P: np.ndarray,
+    eta: np.ndarray,
+    nu: np.ndarray,
+    tau: np.ndarray,
+    vc: np.ndarray,
+    deta: np.ndarray,
+    dnu: np.ndarray,
+    rhs: np.ndarray,
+) -> None:
+    """(C1) into ``deta``, ``dnu`` (``rhs``: scratch of 6), allocating nothing; ``nu`` is nu_r,
+    ``vc`` the NED current (north, east, down)."""
     u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
     ph, th, ps = eta[3], eta[4], eta[5]
     cf, sf, ct, st = math.cos(ph), math.sin(ph), math.cos(th), math.sin(th)
     cp, sp = math.cos(ps), math.sin(ps)
-    deta = np.empty(6)
     deta[0] = cp * ct * u + (-sp * cf + cp * st * sf) * v + (sp * sf + cp * cf * st) * w + vc[0]
     deta[1] = sp * ct * u + (cp * cf + sf * st * sp) * v + (-cp * sf + st * sp * cf) * w + vc[1]
     deta[2] = -st * u + ct * sf * v + ct * cf * w + vc[2]
@@ -74,45 +83,46 @@ def plant_rates(P: np.ndarray, eta: np.ndarray, nu: np.ndarray, tau: np.ndarray,
     wgw = _cross(p, q, r, gw[0], gw[1], gw[2])
     gwv = _cross(xg, yg, zg, wv[0], wv[1], wv[2])
     iw = _cross(p, q, r, P[_IXX] * p, P[_IYY] * q, P[_IZZ] * r)
-    c = np.empty(6)
-    for i in range(3):
-        c[i] = m * (wv[i] - wgw[i])
-        c[3 + i] = m * gwv[i] + iw[i]
     # C_A nu (S5): [-a1 x w, -a1 x v1 - a2 x w]
     a1 = (-P[_XUD] * u, -P[_YVD] * v - P[_YRD] * r, -P[_ZWD] * w - P[_ZQD] * q)
     a2 = (-P[_KPD] * p, -P[_MWD] * w - P[_MQD] * q, -P[_NVD] * v - P[_NRD] * r)
     t1 = _cross(a1[0], a1[1], a1[2], p, q, r)
     t2 = _cross(a1[0], a1[1], a1[2], u, v, w)
     t3 = _cross(a2[0], a2[1], a2[2], p, q, r)
-    for i in range(3):
-        c[i] -= t1[i]
-        c[3 + i] -= t2[i] + t3[i]
+    for i in range(3):  # rhs = tau - C nu first
+        rhs[i] = tau[i] - (m * (wv[i] - wgw[i]) - t1[i])
+        rhs[3 + i] = tau[3 + i] - ((m * gwv[i] + iw[i]) - (t2[i] + t3[i]))
     # -D nu (S6)
-    d = np.empty(6)
-    d[0] = P[_XUU] * u * abs(u)
-    d[1] = P[_YVV] * v * abs(v) + P[_YRR] * r * abs(r) + P[_YUV] * u * v + P[_YUR] * u * r
-    d[2] = P[_ZWW] * w * abs(w) + P[_ZQQ] * q * abs(q) + P[_ZUW] * u * w + P[_ZUQ] * u * q
-    d[3] = P[_KPP] * p * abs(p)
-    d[4] = P[_MWW] * w * abs(w) + P[_MQQ] * q * abs(q) + P[_MUW] * u * w + P[_MUQ] * u * q
-    d[5] = P[_NVV] * v * abs(v) + P[_NRR] * r * abs(r) + P[_NUV] * u * v + P[_NUR] * u * r
+    rhs[0] += P[_XUU] * u * abs(u)
+    rhs[1] += P[_YVV] * v * abs(v) + P[_YRR] * r * abs(r) + P[_YUV] * u * v + P[_YUR] * u * r
+    rhs[2] += P[_ZWW] * w * abs(w) + P[_ZQQ] * q * abs(q) + P[_ZUW] * u * w + P[_ZUQ] * u * q
+    rhs[3] += P[_KPP] * p * abs(p)
+    rhs[4] += P[_MWW] * w * abs(w) + P[_MQQ] * q * abs(q) + P[_MUW] * u * w + P[_MUQ] * u * q
+    rhs[5] += P[_NVV] * v * abs(v) + P[_NRR] * r * abs(r) + P[_NUV] * u * v + P[_NUR] * u * r
     # g(eta) (S7)
     W, B = P[_W], P[_B]
     wb = W - B
     gx = xg * W - P[_XB] * B
     gy = yg * W - P[_YB] * B
     gz = zg * W - P[_ZB] * B
-    g = np.empty(6)
-    g[0] = wb * st
-    g[1] = -wb * ct * sf
-    g[2] = -wb * ct * cf
-    g[3] = -gy * ct * cf + gz * ct * sf
-    g[4] = gz * st + gx * ct * cf
-    g[5] = -gx * ct * sf - gy * st
-    rhs = tau - c + d - g
-    dnu = np.zeros(6)
+    rhs[0] -= wb * st
+    rhs[1] -= -wb * ct * sf
+    rhs[2] -= -wb * ct * cf
+    rhs[3] -= -gy * ct * cf + gz * ct * sf
+    rhs[4] -= gz * st + gx * ct * cf
+    rhs[5] -= -gx * ct * sf - gy * st
     for i in range(6):
+        acc = 0.0
         for j in range(6):
-            dnu[i] += P[_MINV + 6 * i + j] * rhs[j]  # (S2)
+            acc += P[_MINV + 6 * i + j] * rhs[j]  # (S2)
+        dnu[i] = acc
+
+
+@numba.njit(cache=True)
+def plant_rates(P: np.ndarray, eta: np.ndarray, nu: np.ndarray, tau: np.ndarray, vc: np.ndarray):
+    """(eta_dot, nu_r_dot) of (C1) in new arrays (:func:`plant_rates_into`)."""
+    deta, dnu = np.empty(6), np.empty(6)
+    plant_rates_into(P, eta, nu, tau, vc, deta, dnu, np.empty(6))
     return deta, dnu
 
 
@@ -126,13 +136,26 @@ def plant_period(
     h: float,
     n: int,
 ):
-    """``n`` classical RK4 steps of length h of (C1), tau and the current held."""
+    """``n`` classical RK4 steps of length h of (C1), tau and the current held.
+
+    The stages in one scratch array (a single allocation besides the two results)."""
     e, v = eta.copy(), nu.copy()
+    w = np.empty(66)
+    ke, kv = w[0:24], w[24:48]  # the four stages' rates, 6 each
+    se, sv, rhs = w[48:54], w[54:60], w[60:66]  # a stage's state, the scratch
+    half = 0.5 * h
+    sixth = h / 6.0
     for _ in range(n):
-        k1e, k1v = plant_rates(P, e, v, tau, vc)
-        k2e, k2v = plant_rates(P, e + 0.5 * h * k1e, v + 0.5 * h * k1v, tau, vc)
-        k3e, k3v = plant_rates(P, e + 0.5 * h * k2e, v + 0.5 * h * k2v, tau, vc)
-        k4e, k4v = plant_rates(P, e + h * k3e, v + h * k3v, tau, vc)
-        e = e + h / 6.0 * (k1e + 2.0 * k2e + 2.0 * k3e + k4e)
-        v = v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+        plant_rates_into(P, e, v, tau, vc, ke[0:6], kv[0:6], rhs)
+        for st in range(1, 4):
+            f = half if st < 3 else h
+            for i in range(6):
+                se[i] = e[i] + f * ke[6 * (st - 1) + i]
+                sv[i] = v[i] + f * kv[6 * (st - 1) + i]
+            plant_rates_into(
+                P, se, sv, tau, vc, ke[6 * st : 6 * st + 6], kv[6 * st : 6 * st + 6], rhs
+            )
+        for i in range(6):
+            e[i] = e[i] + sixth * (ke[i] + 2.0 * ke[6 + i] + 2.0 * ke[12 + i] + ke[18 + i])
+            v[i] = v[i] + sixth * (kv[i] + 2.0 * kv[6 + i] + 2.0 * kv[12 + i] + kv[18 + i])
     return e, v
