@@ -52,6 +52,9 @@ def test_chunked_compiled_run_with_progress_is_the_same_run():
     b = simulate3d(sc, "proposed", seed=1)
     np.testing.assert_array_equal(a.log.to_numpy(), b.log.to_numpy())
     assert seen == pytest.approx([2000 / 4500, 4000 / 4500, 1.0], abs=0.0)
+    seen_py: list[float] = []
+    simulate3d(sc, "eso", seed=1, loop="python", progress=seen_py.append)
+    assert seen_py == seen
 
 
 def test_unknown_loop_is_one_line():

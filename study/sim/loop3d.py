@@ -416,7 +416,7 @@ def _run_python(
         ctl.advance(sent)
         if plant_step3d(P, S, applied, dist[k], dt / substeps, substeps):
             return k + 1, True
-        if progress is not None and (k + 1) % _CHUNK == 0:
+        if progress is not None and ((k + 1) % _CHUNK == 0 or k + 1 == n):
             progress((k + 1) / n)
     return n, False
 
