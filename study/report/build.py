@@ -56,6 +56,7 @@ from study.report.sensitivity import write_sensitivity
 from study.report.tables import fmt, interval_text, markdown_table
 from study.report.testset import render_export, render_run, write_testset
 from study.report.three_d import render_three_d
+from study.sim.loop3d import LoopSpeed
 from study.sim.metrics import error_norm, jsonable, summarise_run
 from study.sim.simulate import simulate
 
@@ -167,6 +168,8 @@ class ReportData:
         ``item``, ``value``: Python, platform, CPU, load, date, command, package versions.
     three_d : Study3D or None
         :func:`study.experiments.study3d.run_study3d`: the 3-D claims over draws.
+    loop_speed : LoopSpeed or None
+        :func:`study.sim.loop3d.loop_speed`: the vertical and 3-D loops' speeds, one process.
     verify3 : VerifyResult or None
         :func:`solvers.verify_n.run_verify_n` with three channels (surge, pitch, yaw).
     channel_timing : ChannelTiming or None
@@ -198,6 +201,7 @@ class ReportData:
     mpc_ipopt: dict | None = None
     argv: Sequence[str] = field(default=())
     three_d: Study3D | None = None  # section 11: the 3-D claims over draws
+    loop_speed: LoopSpeed | None = None  # section 11: simulated s per wall s of the loops
     verify3: VerifyResult | None = None  # verify with three channels
     channel_timing: ChannelTiming | None = None  # the kernels at n = 3 against n = 2
 
@@ -569,7 +573,7 @@ def compute(
         sens = _sensitivity(ref, sc, sets, work, quick)
         link_figs = _links(work, camps, sens)
     with prog.stage("3-D"):
-        study3d, figs3d = _three_d(work, quick)
+        study3d, figs3d, speed3d = _three_d(work, quick)
     with prog.stage("test set"):
         exported, solved = _testset(work, quick)
     with prog.stage("scenarios"):
@@ -603,6 +607,7 @@ def compute(
         mpc_ipopt=ipopt,
         argv=argv,
         three_d=study3d,
+        loop_speed=speed3d,
         verify3=ver3,
         channel_timing=channel_timing,
     )
@@ -625,13 +630,14 @@ def _links(work: Path, camps: dict, sens: Sensitivity) -> tuple[tuple[str, str],
 REPORT_3D_DRAWS = 20
 
 
-def _three_d(work: Path, quick: bool) -> tuple[Study3D, tuple[tuple[str, str], ...]]:
-    """The 3-D claims over draws, and each scenario's shipped set-up drawn per controller."""
+def _three_d(work: Path, quick: bool) -> tuple[Study3D, tuple[tuple[str, str], ...], LoopSpeed]:
+    """The 3-D claims over draws, each scenario's shipped set-up drawn per controller, and
+    the loops' speed (measured after the Dask cluster is gone)."""
 
     from study.experiments.study3d import CONTROLLERS, run_study3d
     from study.model.scenario3d import load_scenario3d
-    from study.report.figures3d import plot_runs3d
-    from study.sim.loop3d import simulate3d
+    from study.report.figures3d import plot_loop_speed, plot_runs3d
+    from study.sim.loop3d import loop_speed, simulate3d
 
     folder = work / "three_d"
     folder.mkdir()
@@ -649,7 +655,10 @@ def _three_d(work: Path, quick: bool) -> tuple[Study3D, tuple[tuple[str, str], .
             )
         runs = {c: simulate3d(sc, c) for c in CONTROLLERS}
         figs += plot_runs3d(sc, runs, folder, name)
-    return st, tuple(figs)
+    speed = loop_speed(seconds=20.0 if quick else 100.0, repeats=3 if quick else 5)
+    write_text(folder / "loop_speed.json", json.dumps(dataclasses.asdict(speed), indent=2) + "\n")
+    figs.append(plot_loop_speed(speed, folder))
+    return st, tuple(figs), speed
 
 
 def _controllers_table(summaries: dict) -> pd.DataFrame:
@@ -1447,7 +1456,22 @@ def _section_sensitivity(d: ReportData) -> list[str]:
 
 def _section_three_d(d: ReportData) -> list[str]:
     """Section 11. Beyond the vertical plane."""
-    return render_three_d(d.three_d, d.figures.three_d)
+    return render_three_d(d.three_d, d.figures.three_d, _speed_lines(d.loop_speed))
+
+
+def _speed_lines(s: LoopSpeed | None) -> list[str] | None:
+    if s is None:
+        return None
+    return [
+        f"Speed, measured in one process ({fmt(s.seconds)} s runs, median of {s.repeats}): the "
+        f"compiled 3-D loop with the proposed controller runs {fmt(s.loop3d_proposed)} "
+        f"simulated seconds per wall second, {fmt(s.proposed_over_vertical_exact)} times the "
+        f"vertical-plane loop's {fmt(s.vertical_exact)} (exact governor) and "
+        f"{fmt(s.proposed_over_vertical_pnn)} times its {fmt(s.vertical_pnn)} with the PNN; "
+        f"the ESO-based 3-D loop {fmt(s.loop3d_eso)}; the 3-D Python reference loop "
+        f"{fmt(s.loop3d_python)}: the compiled loop, on the same kernels, is "
+        f"{fmt(s.compiled_over_python)} times faster."
+    ]
 
 
 def _section_scenarios(d: ReportData) -> list[str]:

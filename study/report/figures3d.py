@@ -15,7 +15,7 @@ import numpy as np
 from study.model.scenario3d import Scenario3D
 from study.report.figures import CONTROLLER_NAMES, new_figure, save, style
 
-__all__ = ["plot_runs3d"]
+__all__ = ["plot_loop_speed", "plot_runs3d"]
 
 # the 3-D controllers' colours and lines (ALOS is the baseline guidance, not in the 2-D study)
 _STYLE3D = {
@@ -118,3 +118,32 @@ def plot_runs3d(
         save(fig, folder, f"{stem}_inputs", cap)
     out.append((f"{folder.name}/{stem}_inputs.png", cap))
     return tuple(out)
+
+
+def plot_loop_speed(speed, folder: Path) -> tuple[str, str]:
+    """``loop_speed`` (PNG and SVG): simulated seconds per wall second of each loop, from a
+    :class:`~study.sim.loop3d.LoopSpeed` measured in one process."""
+    bars = (
+        ("vertical plane, proposed\n(exact governor)", speed.vertical_exact, "C0"),
+        ("vertical plane, proposed\n(PNN governor)", speed.vertical_pnn, "C0"),
+        ("6-DOF 3-D, proposed\n(3-channel exact)", speed.loop3d_proposed, "C3"),
+        ("6-DOF 3-D, ESO-based", speed.loop3d_eso, "C3"),
+        ("6-DOF 3-D, proposed\n(Python reference loop)", speed.loop3d_python, "C7"),
+    )
+    cap = (
+        f"Simulated seconds per wall second of each closed loop, {speed.seconds:g} s runs, "
+        f"median of {speed.repeats}, measured in one process (log scale; 1 = real time)."
+    )
+    with style():
+        fig, ax = new_figure(7.5, 3.2)
+        y = np.arange(len(bars))
+        ax.barh(y, [b[1] for b in bars], color=[b[2] for b in bars])
+        ax.set_yticks(y, [b[0] for b in bars])
+        ax.invert_yaxis()
+        ax.set_xscale("log")
+        ax.axvline(1.0, color="k", linewidth=0.8)
+        for i, b in enumerate(bars):
+            ax.text(b[1], i, f" {b[1]:,.0f}", va="center", fontsize=8)
+        ax.set_xlabel("simulated s per wall s")
+        save(fig, folder, "loop_speed", cap)
+    return f"{folder.name}/loop_speed.png", cap
