@@ -145,3 +145,18 @@ def test_commands_a_3d_scenario_cannot_feed_say_so_in_one_line(tmp_path, capsys,
     err = capsys.readouterr().err.strip()
     assert rc == 2 and says in err and len(err.splitlines()) == 1
     assert not (tmp_path / "x").exists()
+
+
+def test_claims_on_a_3d_scenario_counts_c1_as_its_rule_reads_the_runs(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["claims", "--scenario", "survey-3d", "--seeds", "2", "--workers", "1",
+                 "--out", str(out)]) == 0  # fmt: skip
+    runs = pd.read_csv(out / "runs.csv")
+    claims = pd.read_csv(out / "claims.csv").set_index("claim")
+    prop = runs[runs.controller == "proposed"]
+    assert len(prop) == 2 and set(runs.controller) == {"proposed", "eso", "pi", "alos"}
+    # C1 holds on a draw whose proposed run enters the band and stays (a finite time to band)
+    assert claims.loc["C1", "holds"] == int(prop.time_to_band.notna().sum())
+    # K2 holds on a draw whose proposed run kept (4) in every period
+    assert claims.loc["K2", "holds"] == int((prop.inputs_kept == 1.0).sum())
+    assert "# The 3-D claims on survey-3d, 2 draws" in (out / "claims.md").read_text()
