@@ -192,7 +192,8 @@ def _parser() -> argparse.ArgumentParser:
         "--controller",
         default="proposed",
         metavar="NAME",
-        help="a registered controller: proposed, eso, pi, mpc, mpc-oracle or a plugin's",
+        help="a registered controller: proposed, eso, pi, mpc, mpc-oracle or a plugin's; on a "
+        "3-D scenario: proposed, eso, pi, alos",
     )
     simulate.add_argument(
         "--solver", metavar="NAME", help="governor solver (default: the scenario's)"
@@ -631,9 +632,12 @@ def _cmd_simulate(args) -> int:
 def _simulate3d(args) -> int:
     """``simulate`` on a 3-D scenario: the 6-DOF loop (:mod:`study.sim.loop3d`)."""
     from study.files import claim_folder
-    from study.model.scenario3d import load_scenario3d
-    from study.sim.loop3d import CONTROLLERS3D
-    from study.sim.results3d import RUN3D_OUTPUTS, scenario3d_file, write_run3d
+    from study.sim.results3d import (
+        CONTROLLER_NAMES_3D,
+        RUN3D_OUTPUTS,
+        scenario3d_file,
+        write_run3d,
+    )
 
     unsupported = [
         flag
@@ -649,14 +653,21 @@ def _simulate3d(args) -> int:
     ]
     if unsupported:
         raise StudyError(
-            f"{args.scenario} is a 3-D scenario: {', '.join(unsupported)} apply to the vertical "
-            "plane only (3-D runs take --controller, --seed and --out)"
+            f"{args.scenario} is a 3-D scenario: {', '.join(unsupported)} "
+            f"{'applies' if len(unsupported) == 1 else 'apply'} to the vertical plane only "
+            "(3-D runs take --controller, --seed and --out)"
         )
-    sc = load_scenario3d(args.scenario)
-    if args.controller not in CONTROLLERS3D:
+    if args.controller not in CONTROLLER_NAMES_3D:  # before the 3-D modules load numba
+        from study.registry import did_you_mean
+
+        hint = did_you_mean(args.controller, list(CONTROLLER_NAMES_3D))
         raise StudyError(
-            f"unknown 3-D controller {args.controller!r}; one of {', '.join(CONTROLLERS3D)}"
+            f"unknown 3-D controller {args.controller!r}{hint}; one of "
+            f"{', '.join(CONTROLLER_NAMES_3D)}"
         )
+    from study.model.scenario3d import load_scenario3d
+
+    sc = load_scenario3d(args.scenario)
     src = scenario3d_file(args.scenario)
     out = claim_folder(args.out, "simulate", list(RUN3D_OUTPUTS), [src])
     from study.sim.loop3d import simulate3d
@@ -1122,8 +1133,9 @@ def _claims3d(args) -> int:
                             ("--json", args.json)) if v]  # fmt: skip
     if given:
         raise StudyError(
-            f"{args.scenario} is a 3-D scenario: {', '.join(given)} apply to the vertical "
-            "plane only (3-D claims take --seeds, --workers and --out)"
+            f"{args.scenario} is a 3-D scenario: {', '.join(given)} "
+            f"{'applies' if len(given) == 1 else 'apply'} to the vertical plane only "
+            "(3-D claims take --seeds, --workers and --out)"
         )
     load_scenario3d(args.scenario)  # one line naming a bad file or value
     names = ["claims.md", "claims.csv", "runs.csv"]

@@ -122,7 +122,7 @@ def test_simulate_on_a_3d_scenario_writes_a_log_its_summary_describes(tmp_path, 
 @pytest.mark.parametrize(
     ("argv", "says"),
     [
-        (["--set", "gains.k_x=1"], "--set apply to the vertical plane only"),
+        (["--set", "gains.k_x=1"], "--set applies to the vertical plane only"),
         (["--controller", "mpc"], "unknown 3-D controller 'mpc'"),
     ],
 )
@@ -137,7 +137,7 @@ def test_simulate_refuses_what_a_3d_run_cannot_take_in_one_line(tmp_path, capsys
     ("argv", "says"),
     [
         (["report", "--scenario", "helix-3d"], "the report runs the vertical-plane study"),
-        (["claims", "--scenario", "survey-3d", "--set", "a.b=1"], "--set apply to the vertical"),
+        (["claims", "--scenario", "survey-3d", "--set", "a.b=1"], "--set applies to the vertical"),
     ],
 )
 def test_commands_a_3d_scenario_cannot_feed_say_so_in_one_line(tmp_path, capsys, argv, says):
@@ -160,3 +160,33 @@ def test_claims_on_a_3d_scenario_counts_c1_as_its_rule_reads_the_runs(tmp_path, 
     # K2 holds on a draw whose proposed run kept (4) in every period
     assert claims.loc["K2", "holds"] == int((prop.inputs_kept == 1.0).sum())
     assert "# The 3-D claims on survey-3d, 2 draws" in (out / "claims.md").read_text()
+
+
+def test_the_command_lines_3d_controller_names_are_the_loops():
+    from study.sim.loop3d import CONTROLLERS3D
+    from study.sim.results3d import CONTROLLER_NAMES_3D
+
+    assert tuple(CONTROLLER_NAMES_3D) == tuple(CONTROLLERS3D)
+
+
+@pytest.mark.parametrize(
+    ("extra", "says"),
+    [
+        ("[link]\ndelay = 500\n", "link.delay = 500 must be <= 100 periods"),
+        ('[link]\non_sensor_loss = "predict"\n', "predict is in the vertical-plane loop only"),
+        ('base = "helix-3d"\n', "3-D scenario files do not inherit"),
+    ],
+)
+def test_a_3d_file_is_refused_by_name_for_what_it_cannot_do(tmp_path, capsys, extra, says):
+    from study.model.scenario3d import SHIPPED
+
+    text = (SHIPPED / "helix-3d.toml").read_text()
+    if extra.startswith("base"):
+        text = extra + text  # a top-level key goes before the first table
+    else:
+        text += "\n" + extra
+    f = tmp_path / "mine.toml"
+    f.write_text(text)
+    rc = main(["simulate", "--scenario", str(f), "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and says in err and len(err.splitlines()) == 1

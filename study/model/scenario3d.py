@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from study.model.path3d import Helix, PathError, WaypointPath, path3d_from_table
-from study.model.scenario import ScenarioError
+from study.model.scenario import MAX_DELAY, ScenarioError
 from study.model.vehicle6 import Remus6Params
 from study.registry import did_you_mean
 
@@ -245,6 +245,12 @@ def _table(name: str, cls: type, data: Any, errors: list[str]) -> Any:
     kw: dict[str, Any] = {}
     for key, value in data.items():
         if key not in known:
+            if name == "link" and key == "on_sensor_loss":
+                errors.append(
+                    "link.on_sensor_loss: the 3-D loop holds the last measurement on a lost "
+                    "one (predict is in the vertical-plane loop only)"
+                )
+                continue
             errors.append(f"unknown key {name}.{key}{did_you_mean(key, list(known))}")
             continue
         f = known[key]
@@ -313,6 +319,8 @@ def _cross_checks(sc: dict[str, Any], errors: list[str]) -> None:
                 errors.append(
                     f"link.{side} = {p} with link.burst = {lk.burst} gives P(good -> bad) > 1"
                 )
+        if lk.delay > MAX_DELAY:
+            errors.append(f"link.delay = {lk.delay} must be <= {MAX_DELAY} periods")
         if sim is not None and lk.delay >= sim.duration / sim.dt:
             errors.append(f"link.delay = {lk.delay} periods must be shorter than the run")
 
@@ -321,7 +329,12 @@ def scenario3d_from_dict(name: str, data: dict[str, Any]) -> Scenario3D:
     """A :class:`Scenario3D` from parsed TOML; every error in one line."""
     errors: list[str] = []
     for key in data:
-        if key not in _ALL:
+        if key == "base":
+            errors.append(
+                "base: 3-D scenario files do not inherit; copy a shipped one "
+                f"(study/scenarios3d/: {', '.join(scenario3d_names())}) and change it"
+            )
+        elif key not in _ALL:
             errors.append(f"unknown table [{key}]{did_you_mean(key, list(_ALL))}")
     built: dict[str, Any] = {}
     for tname, cls in _TABLES.items():

@@ -47,11 +47,12 @@ def plot_runs3d(
     out = []
     d = _desired(sc, runs)
     with style():
-        fig = new_figure(12.5, 3.8, 1, 1)[0]
+        fig = new_figure(13.0, 4.2, 1, 1)[0]
         fig.clear()
-        ax3 = fig.add_subplot(1, 3, 1, projection="3d")
-        plan = fig.add_subplot(1, 3, 2)
-        depth = fig.add_subplot(1, 3, 3)
+        grid = fig.add_gridspec(1, 3, width_ratios=(1.25, 1.0, 1.0), wspace=0.35)
+        ax3 = fig.add_subplot(grid[0], projection="3d")
+        plan = fig.add_subplot(grid[1])
+        depth = fig.add_subplot(grid[2])
         # NED: east on the horizontal axis, north up, depth down
         ax3.plot(d[:, 1], d[:, 0], -d[:, 2], color="k", linewidth=0.8, label="path")
         plan.plot(d[:, 1], d[:, 0], color="k", linewidth=0.8, label="path")
@@ -66,7 +67,8 @@ def plot_runs3d(
         depth.plot(ref["t"], [p.z_d for p in pts], color="k", linewidth=0.8, label="path")
         ax3.set_xlabel("east (m)")
         ax3.set_ylabel("north (m)")
-        ax3.set_zlabel("-depth (m)")
+        ax3.set_zlabel("-depth (m)", labelpad=2)
+        ax3.tick_params(labelsize=7)
         plan.set_xlabel("east (m)")
         plan.set_ylabel("north (m)")
         plan.set_aspect("equal", adjustable="datalim")

@@ -15,17 +15,24 @@ from pathlib import Path
 
 from study.files import write_bytes, write_text
 
-__all__ = ["RUN3D_OUTPUTS", "is_3d", "scenario3d_file", "write_run3d"]
+__all__ = ["CONTROLLER_NAMES_3D", "RUN3D_OUTPUTS", "is_3d", "scenario3d_file", "write_run3d"]
 
 RUN3D_OUTPUTS = ("timeseries.parquet", "summary.json", "scenario.toml")
+# study.sim.loop3d.CONTROLLERS3D, here without importing numba (tests/test_study3d.py checks)
+CONTROLLER_NAMES_3D = ("proposed", "eso", "pi", "alos")
 _KINDS_3D = ("helix", "waypoints")
+# study.model.scenario3d.SHIPPED, here without importing numba: the refusals come first
+_SHIPPED_3D = Path(__file__).resolve().parents[1] / "scenarios3d"
+
+
+def _names_3d() -> list[str]:
+    return sorted(p.stem for p in _SHIPPED_3D.glob("*.toml"))
 
 
 def is_3d(ref: str) -> bool:
-    """True for a shipped 3-D scenario name or a ``.toml`` file with a 3-D ``[path]``."""
-    from study.model.scenario3d import scenario3d_names
-
-    if ref in scenario3d_names():
+    """True for a shipped 3-D scenario name or a ``.toml`` file with a 3-D ``[path]`` (or a
+    ``base`` that names a 3-D scenario, which the 3-D loader then refuses in its words)."""
+    if ref in _names_3d():
         return True
     p = Path(ref)
     if p.suffix != ".toml" or not p.is_file():
@@ -35,14 +42,14 @@ def is_3d(ref: str) -> bool:
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return False  # the vertical-plane loader reports it in its own words
     path = data.get("path")
+    if data.get("base") in _names_3d():
+        return True
     return isinstance(path, dict) and path.get("kind") in _KINDS_3D
 
 
 def scenario3d_file(ref: str) -> Path:
     """The TOML file of a 3-D scenario reference (a shipped name or a path)."""
-    from study.model.scenario3d import SHIPPED, scenario3d_names
-
-    return SHIPPED / f"{ref}.toml" if ref in scenario3d_names() else Path(ref)
+    return _SHIPPED_3D / f"{ref}.toml" if ref in _names_3d() else Path(ref)
 
 
 def write_run3d(run, out: Path, scenario_file: Path) -> None:
