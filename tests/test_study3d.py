@@ -190,3 +190,16 @@ def test_a_3d_file_is_refused_by_name_for_what_it_cannot_do(tmp_path, capsys, ex
     rc = main(["simulate", "--scenario", str(f), "--out", str(tmp_path / "x")])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and says in err and len(err.splitlines()) == 1
+
+
+def test_a_3d_run_folder_says_what_it_is_to_the_vertical_plane_reader(tmp_path, capsys):
+    import study
+    from study.sim.results import NotARunError
+
+    out = tmp_path / "run"
+    assert main(["simulate", "--scenario", "survey-3d", "--controller", "pi", "--out",
+                 str(out)]) == 0  # fmt: skip
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["provenance"]) == {"scenario_file", "version", "code"}
+    with pytest.raises(NotARunError, match="a 3-D run"):
+        study.load_run(out)

@@ -341,9 +341,16 @@ def load_run(folder: str | Path) -> RunResult:
         )
     try:
         data = json.loads(sj.read_text())
+        if isinstance(data, dict) and data.get("dimension") == 3:
+            raise NotARunError(
+                f"{folder}: a 3-D run (6-DOF loop): read its timeseries.parquet with pandas; "
+                "study.report.figures3d.plot_runs3d draws runs of study.sim.loop3d.simulate3d"
+            )
         prov_raw = data.pop("provenance", None) if isinstance(data, dict) else None
         summary = RunSummary.from_dict(data)
         prov = Provenance.from_dict(prov_raw) if prov_raw else None
+    except NotARunError:
+        raise
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, SummaryError) as exc:
         raise NotARunError(f"{sj}: not a run summary ({exc})") from None
     except (KeyError, TypeError, ValueError) as exc:

@@ -58,12 +58,22 @@ def write_run3d(run, out: Path, scenario_file: Path) -> None:
     buf = io.BytesIO()
     run.log.to_parquet(buf, index=False)
     write_bytes(out / "timeseries.parquet", buf.getvalue())
+    from solvers import __version__
+    from study.sim.results import code_identity
+
     record = {
+        "dimension": 3,  # study.load_run reads vertical-plane runs only and says so
         "scenario": run.scenario,
         "controller": run.controller,
         "seed": run.seed,
+        "loop": run.loop,
         "wall_time_s": run.wall_time_s,
         **dataclasses.asdict(run.summary),
+        "provenance": {
+            "scenario_file": str(scenario_file),
+            "version": __version__,
+            "code": dataclasses.asdict(code_identity()),
+        },
     }
     write_text(out / "summary.json", json.dumps(record, indent=2, allow_nan=True) + "\n")
     write_text(out / "scenario.toml", scenario_file.read_text())
