@@ -148,6 +148,26 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
             "left out; run the same command again to compute them.",
             "",
         ]
+    orows = [
+        {
+            "controller": c,
+            "runs": e["rows"],
+            **{f"status {k}": int(v) for k, v in sorted(e["status"].items())},
+            "failures": e["failures"],
+        }
+        for c, e in stats["controllers"].items()
+    ]
+    if orows:
+        lines += [
+            "## Run outcomes",
+            "",
+            "Per controller: how the runs ended (``diverged``: the state left the finite range; "
+            "its quantiles below are over the part before) and the failures (defined under "
+            "the parameters tied to them).",
+            "",
+            markdown_table(pd.DataFrame(orows).fillna(0)),
+            "",
+        ]
     lines += ["## Hold rates (Wilson 95 % intervals)", "", markdown_table(hold_rates(stats)), ""]
     ct = claims_table(stats)
     if ct is not None:
@@ -176,9 +196,18 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
                     **{k: v for k, v in a.items() if k != "strength"},
                 }
             )
-    if arows:
+    every = [c for c, e in stats["controllers"].items() if e["rows"] and e["failures"] == e["rows"]]
+    if every:
         lines += [
             "## Sampled parameters most associated with failures",
+            "",
+            f"Every run of {', '.join(every)} failed, so no parameter separates its failed runs "
+            "from the others (the association needs both).",
+            "",
+        ]
+    if arows:
+        lines += [
+            *([] if every else ["## Sampled parameters most associated with failures"]),
             "",
             "A failure: the run errored, diverged, never entered the band, or (proposed) "
             "broke an input bound on a solved step. For a number, the AUC of the "
