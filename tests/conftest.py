@@ -112,6 +112,9 @@ def problems(draw, spread: float = 6.0, tiny: bool = True) -> Problem:
     m = [draw(st.floats(0.5, 50.0)) * mag() for _ in range(2)]
     e = draw(st.one_of(st.just(0.0), st.just(small(-0.2, 5.0)))) * mag()
     vals = [snap(v) for v in (*lam, *c, lo[0], hi[0], lo[1], hi[1], *m, e)]
+    for ch in (0, 2):  # the snap can zero a tiny weight: each channel keeps an objective
+        if vals[ch] + vals[ch + 1] == 0.0:
+            vals[ch] = 1.0
     return Problem(*vals)
 
 
@@ -152,4 +155,7 @@ def wide_problems(draw, decades: float = 12.0) -> Problem:
     m = [mag() for _ in range(2)]
     e = draw(st.sampled_from([0.0, 1.0, 1.0, 1.0])) * mag()
     vals = [snap(v) for v in (*lam, *c, lo[0], hi[0], lo[1], hi[1], *m, e)]
+    for ch in (0, 2):  # the snap can zero a tiny weight: each channel keeps an objective
+        if vals[ch] + vals[ch + 1] == 0.0:
+            vals[ch] = 1.0
     return Problem(*vals)
