@@ -626,8 +626,9 @@ def _links(work: Path, camps: dict, sens: Sensitivity) -> tuple[tuple[str, str],
     )
 
 
-# Draws of each 3-D scenario in the report (the four controllers each); --quick: 2 of 60 s
-REPORT_3D_DRAWS = 20
+# Draws of each 3-D scenario in the report (the four controllers each): 50, since at 100 % a
+# rate needs 35 draws for its Wilson interval to start at 0.9 (a "holds"); --quick: 2 of 60 s
+REPORT_3D_DRAWS = 50
 
 
 def _three_d(work: Path, quick: bool) -> tuple[Study3D, tuple[tuple[str, str], ...], LoopSpeed]:
@@ -1340,19 +1341,7 @@ def _section_solvers(d: ReportData) -> list[str]:
         f"{int(v.instances.min())}. A wrong 'optimal' is an answer the independent judge "
         "finds infeasible or suboptimal beyond twice the check's tolerance.",
         "",
-        markdown_table(
-            v[
-                [
-                    "solver",
-                    "instances",
-                    "optimal",
-                    "wrong_optimal",
-                    "false_infeasible",
-                    "borderline",
-                    "crashes",
-                ]
-            ]
-        ),
+        markdown_table(v[_VERIFY_COLUMNS]),
         "",
         *_verify3_text(d),
         render_comparison(d.comparison, level=3),
@@ -1367,6 +1356,11 @@ def _section_solvers(d: ReportData) -> list[str]:
     return doc
 
 
+_VERIFY_COLUMNS = [
+    "solver", "instances", "optimal", "wrong_optimal", "false_infeasible", "borderline", "crashes"
+]  # fmt: skip
+
+
 def _verify3_text(d: ReportData) -> list[str]:
     """verify with three channels (the 3-D governor's problem) and the kernels' n = 3 timing."""
     if d.verify3 is None:
@@ -1378,19 +1372,7 @@ def _verify3_text(d: ReportData) -> list[str]:
         f"The same categories with a third channel, {d.verify3.instances} problems, every "
         f"n-channel solver; the slower ones get the first {int(v.instances.min())}.",
         "",
-        markdown_table(
-            v[
-                [
-                    "solver",
-                    "instances",
-                    "optimal",
-                    "wrong_optimal",
-                    "false_infeasible",
-                    "borderline",
-                    "crashes",
-                ]
-            ]  # fmt: skip
-        ),
+        markdown_table(v[_VERIFY_COLUMNS]),
         "",
     ]
     t = d.channel_timing
