@@ -148,7 +148,7 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
             "left out; run the same command again to compute them.",
             "",
         ]
-    orows = [
+    orows = [  # a record written before the outcomes were counted has no "status"
         {
             "controller": c,
             "runs": e["rows"],
@@ -156,6 +156,7 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
             "failures": e["failures"],
         }
         for c, e in stats["controllers"].items()
+        if "status" in e and "rows" in e
     ]
     if orows:
         lines += [
@@ -196,7 +197,11 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
                     **{k: v for k, v in a.items() if k != "strength"},
                 }
             )
-    every = [c for c, e in stats["controllers"].items() if e["rows"] and e["failures"] == e["rows"]]
+    every = [
+        c
+        for c, e in stats["controllers"].items()
+        if e.get("rows") and e.get("failures") == e.get("rows")
+    ]
     if every:
         lines += [
             "## Sampled parameters most associated with failures",
