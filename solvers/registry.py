@@ -183,15 +183,22 @@ def register_solver(name: str, factory: Callable[..., Solver], *, replace: bool 
     >>> s.raw_status, s.status.value  # its claim, and the project's verdict
     ('optimal', 'inaccurate')
     """
+    check_new_name(name, factory, _BUILTIN, _USER, replace)
+    _USER[name] = factory
+
+
+def check_new_name(name, factory, builtin, user, replace: bool) -> None:
+    """Refuse a registration (:class:`InvalidSettings`): an empty or padded name, a built-in,
+    a name taken without ``replace``, or a factory that cannot be called. Shared by the
+    2-channel and the n-channel registries."""
     if not isinstance(name, str) or not name or name != name.strip():
         raise InvalidSettings(f"solver name must be a non-empty string, got {name!r}")
-    if name in _BUILTIN:
+    if name in builtin:
         raise InvalidSettings(f"{name!r} is a built-in solver and cannot be replaced")
-    if name in _USER and not replace:
+    if name in user and not replace:
         raise InvalidSettings(f"solver {name!r} is already registered (pass replace=True)")
     if not callable(factory):
         raise InvalidSettings(f"factory for {name!r} is not callable")
-    _USER[name] = factory
 
 
 def unregister_solver(name: str) -> None:

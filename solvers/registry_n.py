@@ -35,7 +35,13 @@ from solvers.nchannel import (
     exact_work_size,
 )
 from solvers.problem import Status
-from solvers.registry import DEFAULT_SOLVE_TIMEOUT, CheckedSolver, SolveTimeout, _installed
+from solvers.registry import (
+    DEFAULT_SOLVE_TIMEOUT,
+    CheckedSolver,
+    SolveTimeout,
+    _installed,
+    check_new_name,
+)
 
 __all__ = [
     "SOLVER_NAMES_N",
@@ -132,14 +138,7 @@ def register_solver_n(name: str, factory: Callable, *, replace: bool = False) ->
         If ``name`` is empty, a built-in, or taken without ``replace``; or ``factory`` is not
         callable.
     """
-    if not isinstance(name, str) or not name or name != name.strip():
-        raise InvalidSettings(f"solver name must be a non-empty string, got {name!r}")
-    if name in _BUILTIN:
-        raise InvalidSettings(f"{name!r} is a built-in solver and cannot be replaced")
-    if name in _USER and not replace:
-        raise InvalidSettings(f"solver {name!r} is already registered (pass replace=True)")
-    if not callable(factory):
-        raise InvalidSettings(f"factory for {name!r} is not callable")
+    check_new_name(name, factory, _BUILTIN, _USER, replace)
     _USER[name] = factory
 
 
