@@ -193,7 +193,7 @@ def _parser() -> argparse.ArgumentParser:
         default="proposed",
         metavar="NAME",
         help="a registered controller: proposed, eso, pi, mpc, mpc-oracle or a plugin's; on a "
-        "3-D scenario: proposed, eso, pi, alos",
+        "3-D scenario: proposed, eso, pi, alos, mpc",
     )
     simulate.add_argument(
         "--solver", metavar="NAME", help="governor solver (default: the scenario's)"
@@ -370,7 +370,8 @@ def _parser() -> argparse.ArgumentParser:
             "DIR/claims.csv (one row per draw and claim) and DIR/runs.parquet. On a 3-D "
             "scenario (helix-3d, survey-3d or a 3-D file): the 3-D claims over N draws (a seed, "
             "a moved start and a random current each) with the proposed, ESO-based, PI and "
-            "ALOS controllers; writes DIR/claims.md, DIR/claims.csv and DIR/runs.csv."
+            "ALOS controllers, and the 3-D MPC on the first --mpc-draws of them; writes "
+            "DIR/claims.md, DIR/claims.csv and DIR/runs.csv."
         ),
     )
     claims.add_argument("--scenario", default="paper", metavar="NAME_OR_FILE")
@@ -382,6 +383,13 @@ def _parser() -> argparse.ArgumentParser:
     claims.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")
     claims.add_argument("--out", required=True, type=Path, metavar="DIR")
     claims.add_argument("--json", type=Path, metavar="FILE", help="also write the records")
+    claims.add_argument(
+        "--mpc-draws",
+        type=_nonneg_int,
+        metavar="N",
+        help="3-D scenarios: how many of the draws run the 3-D MPC too, for M1-M3 (default: "
+        "20, at most --seeds; 0: none; an MPC run takes about 20 s)",
+    )
 
     sens = sub.add_parser(
         "sensitivity",
@@ -668,6 +676,10 @@ def _simulate3d(args) -> int:
     from study.model.scenario3d import load_scenario3d
 
     sc = load_scenario3d(args.scenario)
+    if args.controller == "mpc":
+        from study.control.mpc3d import check_mpc3d_available
+
+        check_mpc3d_available(sc.mpc)  # one line where CasADi or HPIPM is missing
     src = scenario3d_file(args.scenario)
     out = claim_folder(args.out, "simulate", list(RUN3D_OUTPUTS), [src])
     from study.sim.loop3d import simulate3d
@@ -681,6 +693,14 @@ def _simulate3d(args) -> int:
         f"{s.final_error:.3g} m, in the band {band}; inputs inside (4) in "
         f"{s.inputs_kept:.1%} of the periods -> {out}"
     )
+    if "mpc_feedback_time_s" in run.log:
+        lg = run.log
+        print(
+            f"  MPC ({sc.mpc.solver}): per period feedback p50 "
+            f"{1e3 * lg.mpc_feedback_time_s.median():.3g} ms, preparation p50 "
+            f"{1e3 * lg.mpc_prep_time_s.median():.3g} ms; "
+            f"{int((lg.mpc_status == 200).sum())} of {len(lg)} periods solved"
+        )
     if s.diverged:
         print(f"auv-study simulate: the 3-D run diverged; written up to there -> {out}",
               file=sys.stderr)  # fmt: skip
@@ -1137,16 +1157,24 @@ def _claims3d(args) -> int:
             f"{'applies' if len(given) == 1 else 'apply'} to the vertical plane only "
             "(3-D claims take --seeds, --workers and --out)"
         )
-    load_scenario3d(args.scenario)  # one line naming a bad file or value
+    sc = load_scenario3d(args.scenario)  # one line naming a bad file or value
+    from study.experiments.study3d import MPC_DRAWS
+
+    mpc_draws = min(args.seeds, MPC_DRAWS if args.mpc_draws is None else args.mpc_draws)
+    if mpc_draws:
+        from study.control.mpc3d import check_mpc3d_available
+
+        check_mpc3d_available(sc.mpc)
     names = ["claims.md", "claims.csv", "runs.csv"]
     out = claim_folder(args.out, "claims", names, [scenario3d_file(args.scenario)])
     from study.experiments.study3d import run_study3d
     from study.report.tables import markdown_table
     from study.report.three_d import claims3d_table, controllers3d_table
 
-    print(f"claims: {args.seeds} draws x 4 controllers of {args.scenario}", file=sys.stderr)
+    print(f"claims: {args.seeds} draws x 4 controllers of {args.scenario}, and the MPC on "
+          f"{mpc_draws} of them", file=sys.stderr)  # fmt: skip
     st = run_study3d([args.scenario], draws=args.seeds, workers=args.workers,
-                     progress=_bar(f"claims {args.scenario}"))  # fmt: skip
+                     progress=_bar(f"claims {args.scenario}"), mpc_draws=mpc_draws)  # fmt: skip
     write_csv(out / "runs.csv", st.runs)
     write_csv(out / "claims.csv", st.claims)
     text = "\n".join([f"# The 3-D claims on {args.scenario}, {args.seeds} draws", "",
@@ -1162,6 +1190,11 @@ def _cmd_claims(args) -> int:
 
     if is_3d(args.scenario):
         return _claims3d(args)
+    if args.mpc_draws is not None:
+        raise StudyError(
+            "--mpc-draws applies to 3-D scenarios only (the vertical plane's MPC is compared "
+            "in the report and the mpc-paths campaign)"
+        )
     _scenario(args.scenario, args.set)  # one line naming a bad scenario or key
     from study.experiments.campaign import MAX_RUNS, check_folder
     from study.experiments.claimrun import claims_spec, run_claims

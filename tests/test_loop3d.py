@@ -77,8 +77,8 @@ def test_bad_scenarios_are_reported_in_one_line(tmp_path):
 
 
 def test_unknown_controller_is_refused():
-    with pytest.raises(ValueError, match="unknown 3-D controller 'mpc'"):
-        simulate3d(load_scenario3d("helix-3d"), "mpc")
+    with pytest.raises(ValueError, match="unknown 3-D controller 'lqr'"):
+        simulate3d(load_scenario3d("helix-3d"), "lqr")
 
 
 def _other_helix():

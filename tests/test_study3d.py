@@ -52,7 +52,7 @@ def test_the_rules_decide_hand_made_draws_as_their_texts_say():
         "alos": _row(final_error=0.5),
     }
     v = decide_draw(rows, band=1.0)
-    assert set(v) == set(CLAIMS3D)
+    assert set(v) == set(CLAIMS3D) - {"M1", "M2", "M3"}  # no MPC run: no M claims
     assert v == {"C1": HOLDS, "C2": HOLDS, "C4": HOLDS, "C6": HOLDS, "C7": HOLDS,
                  "C8": HOLDS, "C9": HOLDS, "K1": HOLDS, "K2": HOLDS, "E": HOLDS,
                  "A1": HOLDS}  # fmt: skip
@@ -123,7 +123,7 @@ def test_simulate_on_a_3d_scenario_writes_a_log_its_summary_describes(tmp_path, 
     ("argv", "says"),
     [
         (["--set", "gains.k_x=1"], "--set applies to the vertical plane only"),
-        (["--controller", "mpc"], "unknown 3-D controller 'mpc'"),
+        (["--controller", "lqr"], "unknown 3-D controller 'lqr'"),
     ],
 )
 def test_simulate_refuses_what_a_3d_run_cannot_take_in_one_line(tmp_path, capsys, argv, says):
@@ -150,7 +150,7 @@ def test_commands_a_3d_scenario_cannot_feed_say_so_in_one_line(tmp_path, capsys,
 def test_claims_on_a_3d_scenario_counts_c1_as_its_rule_reads_the_runs(tmp_path, capsys):
     out = tmp_path / "c"
     assert main(["claims", "--scenario", "survey-3d", "--seeds", "2", "--workers", "1",
-                 "--out", str(out)]) == 0  # fmt: skip
+                 "--mpc-draws", "0", "--out", str(out)]) == 0  # fmt: skip
     runs = pd.read_csv(out / "runs.csv")
     claims = pd.read_csv(out / "claims.csv").set_index("claim")
     prop = runs[runs.controller == "proposed"]
@@ -163,10 +163,10 @@ def test_claims_on_a_3d_scenario_counts_c1_as_its_rule_reads_the_runs(tmp_path, 
 
 
 def test_the_command_lines_3d_controller_names_are_the_loops():
-    from study.sim.loop3d import CONTROLLERS3D
+    from study.sim.loop3d import CONTROLLER_NAMES3D
     from study.sim.results3d import CONTROLLER_NAMES_3D
 
-    assert tuple(CONTROLLER_NAMES_3D) == tuple(CONTROLLERS3D)
+    assert tuple(CONTROLLER_NAMES_3D) == tuple(CONTROLLER_NAMES3D)
 
 
 @pytest.mark.parametrize(

@@ -76,6 +76,7 @@ import math
 from typing import NamedTuple
 
 import numba
+import numpy as np
 
 from study.control.guidance import wrap, zeta_over_theta_e
 from study.model.path3d import PathPoint3D, track_errors
@@ -90,6 +91,7 @@ __all__ = [
     "alos_s_dot",
     "alos_update",
     "error_rates",
+    "euler_rates",
     "geometry3d",
     "los3d_commands",
     "path_update3d",
@@ -164,16 +166,28 @@ class Commands3D(NamedTuple):
 
 @numba.njit(cache=True)
 def velocity_ned(m: Measured6) -> tuple[float, float, float]:
-    """p_dot = R_zyx(phi, theta, psi) (u, v, w) (S1)."""
-    cf, sf = math.cos(m.phi), math.sin(m.phi)
-    ct, st = math.cos(m.theta), math.sin(m.theta)
-    cp, sp = math.cos(m.psi), math.sin(m.psi)
+    """p_dot = R_zyx(phi, theta, psi) (u, v, w) (S1).
+
+    NumPy's functions: ``velocity_ned.py_func`` also runs on CasADi symbols (the 3-D MPC's
+    prediction model)."""
+    cf, sf = np.cos(m.phi), np.sin(m.phi)
+    ct, st = np.cos(m.theta), np.sin(m.theta)
+    cp, sp = np.cos(m.psi), np.sin(m.psi)
     u, v, w = m.u, m.v, m.w
     return (
         cp * ct * u + (-sp * cf + cp * st * sf) * v + (sp * sf + cp * cf * st) * w,
         sp * ct * u + (cp * cf + sf * st * sp) * v + (-cp * sf + st * sp * cf) * w,
         -st * u + ct * sf * v + ct * cf * w,
     )
+
+
+@numba.njit(cache=True)
+def euler_rates(phi: float, theta: float, q: float, r: float) -> tuple[float, float]:
+    """theta' = q cos(phi) - r sin(phi), psi' = (q sin(phi) + r cos(phi)) / cos(theta): the
+    pitch and yaw rows of (S1) (:func:`study.model.vehicle6.euler_rate_matrix`), which (G6)-(G7)
+    invert; on CasADi symbols through ``.py_func`` (the 3-D MPC's prediction model)."""
+    cf, sf = np.cos(phi), np.sin(phi)
+    return q * cf - r * sf, (q * sf + r * cf) / np.cos(theta)
 
 
 @numba.njit(cache=True)

@@ -132,7 +132,10 @@ __all__ = [
     "MpcController",
     "MpcOracle",
     "check_mpc_available",
+    "in_jit_cache",
+    "jit_options",
     "nearest_path_parameter",
+    "shift_plan",
 ]
 
 MPC_STATUSES = {200: "solved", 202: "not_converged", 203: "failed", 204: "fallback"}
@@ -185,6 +188,44 @@ def check_mpc_available(sc) -> None:
         raise StudyError("mpc.solver = rti needs CasADi's HPIPM plugin (casadi >= 3.6 wheels)")
     if kind == "fatrop" and not casadi.has_nlpsol("fatrop"):
         raise StudyError("mpc.solver = fatrop needs CasADi's FATROP plugin (casadi >= 3.7 wheels)")
+
+
+def jit_options(enabled: bool) -> dict:
+    """CasADi's JIT (the problem's functions compiled to C once, a few seconds), if on."""
+    if not (enabled and _compiler_available()):
+        return {}
+    return {
+        "jit": True,
+        "compiler": "shell",
+        "jit_name": f"mpc_{os.getpid()}_{uuid.uuid4().hex[:12]}",
+        "jit_temp_suffix": False,
+        "jit_cleanup": True,
+        "jit_options": {"flags": ["-O2"], "verbose": False},
+    }
+
+
+def in_jit_cache():
+    """CasADi writes the generated C into the working directory (whatever jit_name or the
+    compiler's directory say): build with the cache as the working directory, never the
+    user's (which may be read-only)."""
+    from solvers._version import cache_folder
+
+    return contextlib.chdir(cache_folder("casadi-jit"))
+
+
+def shift_plan(w: np.ndarray, N: int, nx: int, nu: int, a: float) -> np.ndarray:
+    """A plan [X0 U0 X1 ... X_N] a fraction a = dt / dt_pred of a stage later (linear
+    interpolation; the last stage's input held, the last state extrapolated)."""
+    stages = w[: N * (nx + nu)].reshape(N, nx + nu)
+    X = np.vstack([stages[:, :nx], w[N * (nx + nu) :]])
+    U = stages[:, nx:]
+    out = np.empty_like(w)
+    st = out[: N * (nx + nu)].reshape(N, nx + nu)  # a view: writes go to out
+    st[:, :nx] = X[:N] + a * (X[1:] - X[:N])
+    out[N * (nx + nu) :] = X[N] + a * (X[N] - X[N - 1])
+    st[: N - 1, nx:] = U[: N - 1] + a * (U[1:] - U[: N - 1])
+    st[N - 1, nx:] = U[N - 1]
+    return out
 
 
 def _acados_version() -> str:
@@ -599,25 +640,10 @@ class MpcController:
         return W, Gv, Rv, ca.sum1(ca.vertcat(*lin))
 
     def _jit_options(self) -> dict:
-        """CasADi's JIT (the problem's functions compiled to C once, a few seconds), if on."""
-        if not (self.setup.mpc.jit and _compiler_available()):
-            return {}
-        return {
-            "jit": True,
-            "compiler": "shell",
-            "jit_name": f"mpc_{os.getpid()}_{uuid.uuid4().hex[:12]}",
-            "jit_temp_suffix": False,
-            "jit_cleanup": True,
-            "jit_options": {"flags": ["-O2"], "verbose": False},
-        }
+        return jit_options(self.setup.mpc.jit)
 
     def _in_cache(self):
-        """CasADi writes the generated C into the working directory (whatever jit_name or
-        the compiler's directory say): build with the cache as the working directory, never
-        the user's (which may be read-only)."""
-        from solvers._version import cache_folder
-
-        return contextlib.chdir(cache_folder("casadi-jit"))
+        return in_jit_cache()
 
     def _build_nlp(self, ca) -> None:
         """ipopt (to convergence, the reference) and realtime (IPOPT with an iteration cap)."""
@@ -874,18 +900,7 @@ class MpcController:
         return sb.tau_q_min, sb.tau_q_max
 
     def _shift(self, w: np.ndarray, a: float) -> np.ndarray:
-        """The plan a fraction a = dt / dt_pred of a stage later (linear interpolation)."""
-        N = self.N
-        stages = w[: N * (NX + NU)].reshape(N, NX + NU)
-        X = np.vstack([stages[:, :NX], w[N * (NX + NU) :]])
-        U = stages[:, NX:]
-        out = np.empty_like(w)
-        st = out[: N * (NX + NU)].reshape(N, NX + NU)  # a view: writes go to out
-        st[:, :NX] = X[:N] + a * (X[1:] - X[:N])
-        out[N * (NX + NU) :] = X[N] + a * (X[N] - X[N - 1])
-        st[: N - 1, NX:] = U[: N - 1] + a * (U[1:] - U[: N - 1])
-        st[N - 1, NX:] = U[N - 1]
-        return out
+        return shift_plan(w, self.N, NX, NU, a)
 
     def _prepare(self, sig: np.ndarray) -> None:
         """RTI's preparation at the current plan self.w: rti evaluates the QP's data, acados

@@ -5,14 +5,16 @@ disturbance seed, the start moved from the scenario's by a normal offset in each
 deviation :data:`START_SPREAD_M`, clipped to three of them) and a heading offset uniform in
 +-:data:`HEADING_SPREAD_RAD`, and the current drawn anew, uniform in direction, its speed
 uniform up to :data:`CURRENT_MAX`. None of these starts or currents is in a shipped file. Every
-draw runs the four 3-D controllers (``proposed``, ``eso``, ``pi``, ``alos``) on Dask, and each
+draw runs the four 3-D controllers (``proposed``, ``eso``, ``pi``, ``alos``) on Dask, the first
+:data:`MPC_DRAWS` of each scenario the 3-D MPC (:mod:`study.control.mpc3d`) too, and each
 claim is decided per draw by the rule beside it in :data:`CLAIMS3D`; a claim's verdict is the
 verdict on its rate over the draws (:data:`study.experiments.claims.RATE_RULE`, Wilson 95 %
 intervals), as in the vertical plane.
 
 The claims are those of the vertical-plane study that have a 3-D meaning (C1, C2, C4, C6-C9,
 the checks K1, K2 and the energy bound), plus A1, the LOS guidance against ALOS (Fossen and
-Aguiar 2024), the 3-D baseline guidance. The band is the scenario's ``simulation.band``; the
+Aguiar 2024), the 3-D baseline guidance, and M1-M3, the proposed controller against the MPC
+(on the draws that ran it). The band is the scenario's ``simulation.band``; the
 tolerances are the vertical plane's (``EXCESS_TOL``).
 """
 
@@ -34,6 +36,8 @@ __all__ = [
     "CONTROLLERS",
     "CURRENT_MAX",
     "Draw3D",
+    "MPC",
+    "MPC_DRAWS",
     "Study3D",
     "decide_draw",
     "draw_setups",
@@ -60,7 +64,16 @@ CLAIMS3D: dict[str, str] = {
     "K2": "the proposed controller's inputs stay inside (4) in every period",
     "E": "the proposed controller's reference stays inside the energy ellipse in every period",
     "A1": "the proposed LOS controller ends closer to the path than ALOS",
+    # on the draws that run the MPC too (the first mpc_draws of each scenario)
+    "M1": "the MPC enters the band and stays (partly: ends within 2 bands)",
+    "M2": "the proposed controller enters the band no later than the MPC",
+    "M3": "the proposed controller's RMS error over the last 20 % is <= the MPC's (partly: "
+    "<= twice it)",
 }
+MPC = "mpc"  # the 3-D MPC (study.control.mpc3d), on the first mpc_draws draws
+# draws per scenario that run the MPC: its 200 s run takes about 20 s of wall time (the Python
+# loop, CasADi and HPIPM), a compiled run 0.1-0.3 s
+MPC_DRAWS = 20
 
 
 @dataclass(frozen=True)
@@ -173,6 +186,12 @@ def _run_row(sc: Scenario3D, d: Draw3D, controller: str) -> dict:
         "duration_s": sc.simulation.duration,
         "wall_s": run.wall_time_s,
     }
+    if "mpc_feedback_time_s" in log:  # the MPC's per-period figures (study.control.mpc3d)
+        row |= {
+            "mpc_feedback_p50_s": float(log["mpc_feedback_time_s"].median()),
+            "mpc_prep_p50_s": float(log["mpc_prep_time_s"].median()),
+            "mpc_solved": float((log["mpc_status"] == 200).mean()),
+        }
     return row
 
 
@@ -204,6 +223,18 @@ def decide_draw(rows: dict[str, dict], band: float) -> dict[str, str]:
     out["K2"] = HOLDS if p["inputs_kept"] == 1.0 else FAILS
     out["E"] = HOLDS if p["energy_kept"] == 1.0 else FAILS
     out["A1"] = HOLDS if p["final_error"] < a["final_error"] else FAILS
+    mp = rows.get(MPC)
+    if mp is not None:  # only on the draws that ran the MPC
+        out["M1"] = (
+            HOLDS
+            if math.isfinite(t_band(mp))
+            else PARTLY
+            if mp["final_error"] <= 2 * band
+            else FAILS
+        )
+        out["M2"] = HOLDS if t_band(p) <= t_band(mp) else FAILS
+        ratio = p["rms_last20"] / mp["rms_last20"] if mp["rms_last20"] > 0 else math.inf
+        out["M3"] = HOLDS if ratio <= 1.0 else PARTLY if ratio <= 2.0 else FAILS
     return out
 
 
@@ -216,7 +247,7 @@ def _claims_table(runs: pd.DataFrame, bands: dict[str, float]) -> pd.DataFrame:
             if set(dg["controller"]) >= set(CONTROLLERS)
         ]
         for cid in CLAIMS3D:
-            vs = [v[cid] for v in verdicts]
+            vs = [v[cid] for v in verdicts if cid in v]  # the M claims: MPC draws only
             h, pa, n = vs.count(HOLDS), vs.count(PARTLY), len(vs)
             lo, hi = wilson(h, n)
             rows.append(
@@ -244,8 +275,10 @@ def run_study3d(
     duration: float | None = None,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    mpc_draws: int = MPC_DRAWS,
 ) -> Study3D:
-    """Every draw of every scenario with the four controllers, on a Dask LocalCluster.
+    """Every draw of every scenario with the four controllers, on a Dask LocalCluster, and
+    the MPC on the first ``mpc_draws`` draws of each scenario (0: none).
 
     ``duration`` shortens every run (the quick report's 60 s); ``progress(done, total)`` is
     called as runs finish.
@@ -257,7 +290,10 @@ def run_study3d(
     base = {name: load_scenario3d(name) for name in scenarios}
     all_draws = tuple(d for name in scenarios for d in draw_setups(name, draws, seed))
     jobs = [
-        (apply_draw(base[d.scenario], d, duration), d, c) for d in all_draws for c in CONTROLLERS
+        (apply_draw(base[d.scenario], d, duration), d, c)
+        for d in all_draws
+        for c in (*CONTROLLERS, MPC)
+        if c != MPC or d.index < mpc_draws
     ]
     rows = []
     with _local_client(workers) as client:

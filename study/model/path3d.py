@@ -144,9 +144,12 @@ def path_rotation(chi: float, upsilon: float) -> np.ndarray:
 
 @numba.njit(cache=True)
 def track_errors(pt: PathPoint3D, x: float, y: float, z: float) -> tuple[float, float, float]:
-    """(x_e, y_e, z_e) of (P3): the position error in the path's frame."""
-    cc, sc = math.cos(pt.chi_p), math.sin(pt.chi_p)
-    cu, su = math.cos(pt.upsilon_p), math.sin(pt.upsilon_p)
+    """(x_e, y_e, z_e) of (P3): the position error in the path's frame.
+
+    NumPy's functions, not math's: ``track_errors.py_func`` evaluates (P3) on CasADi symbols
+    (the 3-D MPC's cost, :mod:`study.control.mpc3d`)."""
+    cc, sc = np.cos(pt.chi_p), np.sin(pt.chi_p)
+    cu, su = np.cos(pt.upsilon_p), np.sin(pt.upsilon_p)
     dx, dy, dz = x - pt.x_d, y - pt.y_d, z - pt.z_d
     a = cc * dx + sc * dy  # R_z^T
     b = -sc * dx + cc * dy

@@ -27,6 +27,8 @@ __all__ = [
     "Initial3D",
     "LOSS_MODELS3D",
     "Link3D",
+    "MPC3D_SOLVERS",
+    "Mpc3D",
     "Nominal3D",
     "Scenario3D",
     "Simulation3D",
@@ -185,8 +187,51 @@ class Link3D:
     delay: int = _f(">=0", 0)  # periods, sensor to controller
     sensor_loss: float = _f("[0,1)", 0.0)  # long-run share of measurements lost
     actuator_loss: float = _f("[0,1)", 0.0)  # long-run share of commands lost
-    loss_model: str = _f("loss_model", "bernoulli")  # one of LOSS_MODELS3D
+    loss_model: str = _f("choice", "bernoulli")  # one of LOSS_MODELS3D
     burst: float = _f(">=1", 1.0)  # periods, gilbert-elliott: the mean loss-burst length
+
+
+MPC3D_SOLVERS = ("rti", "ipopt")
+
+
+@dataclass(frozen=True, slots=True)
+class Mpc3D:
+    """The 3-D MPC (:mod:`study.control.mpc3d`): horizon, weights, back-end settings.
+
+    The paper has no MPC; the defaults are the shipped scenarios' values, whose reasons are
+    in their ``[mpc]`` tables (``study/scenarios3d/helix-3d.toml``).
+    """
+
+    horizon: int = _f(">0", 10)  # stages
+    dt_pred: float = _f(">0", 1.0)  # s, the prediction's step
+    w_x: float = _f(">=0", 1.0)  # 1/m^2, along-track error (P3)
+    w_y: float = _f(">=0", 10.0)  # 1/m^2, cross-track
+    w_z: float = _f(">=0", 10.0)  # 1/m^2, vertical-track
+    w_theta: float = _f(">=0", 10.0)  # 1/rad^2, pitch against the approach angle (G2)
+    w_psi: float = _f(">=0", 10.0)  # 1/rad^2, heading against the approach angle (G3)
+    w_speed: float = _f(">=0", 10.0)  # s^2/m^2, the speed along the path against s'
+    w_progress: float = _f(">=0", 10.0)  # s^2/m^2, s' against the cruise speed
+    w_tau_u: float = _f(">=0", 0.01)  # 1/N^2, against the steady input -m sigma_hat
+    w_tau_q: float = _f(">=0", 0.01)  # 1/(N m)^2
+    w_tau_r: float = _f(">=0", 0.01)  # 1/(N m)^2
+    beta_speed: float = _f(">0", 0.02)  # m/s, the flow angles' smoothing at rest
+    slack_weight: float = _f(">0", 100.0)  # the exact (L1) penalty of the softened rows
+    slack_quadratic: float = _f(">0", 1.0)
+    slack_scale: float = _f(">0", 100.0)
+    regularisation: float = _f(">=0", 1e-6)  # rti: Levenberg term of the Gauss-Newton Hessian
+    qp_max_iter: int = _f(">0", 50)  # rti: HPIPM's iteration cap
+    qp_inf: float = _f(">0", 1e3)  # rti: the finite stand-in for free bounds
+    hpipm_mode: str = _f("choice", "speed_abs")  # rti: HPIPM's preset
+    max_iter: int = _f(">0", 100)  # ipopt: IPOPT's cap
+    solver: str = _f("choice", "rti")  # one of MPC3D_SOLVERS
+    jit: bool = _f("bool", True)  # compile the problem's functions to C where a compiler exists
+
+
+_CHOICES = {
+    "mpc.solver": MPC3D_SOLVERS,
+    "mpc.hpipm_mode": ("speed_abs", "speed", "balance", "robust"),
+    "link.loss_model": LOSS_MODELS3D,
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,6 +258,7 @@ class Scenario3D:
     simulation: Simulation3D
     plant: Remus6Params
     link: Link3D = Link3D()
+    mpc: Mpc3D = Mpc3D()
 
 
 _TABLES = {
@@ -225,6 +271,7 @@ _TABLES = {
     "nominal": Nominal3D,
     "simulation": Simulation3D,
     "link": Link3D,
+    "mpc": Mpc3D,
 }
 _ALL = ("path", "plant", *_TABLES)
 
@@ -254,11 +301,16 @@ def _table(name: str, cls: type, data: Any, errors: list[str]) -> Any:
             errors.append(f"unknown key {name}.{key}{did_you_mean(key, list(known))}")
             continue
         f = known[key]
-        if f.metadata.get("rule") == "loss_model":
-            if value not in LOSS_MODELS3D:
-                errors.append(
-                    f"{name}.{key} must be one of {', '.join(LOSS_MODELS3D)}, got {value!r}"
-                )
+        if f.metadata.get("rule") in ("loss_model", "choice"):
+            choices = _CHOICES[f"{name}.{key}"]
+            if value not in choices:
+                errors.append(f"{name}.{key} must be one of {', '.join(choices)}, got {value!r}")
+            else:
+                kw[key] = value
+            continue
+        if f.metadata.get("rule") == "bool":
+            if not isinstance(value, bool):
+                errors.append(f"{name}.{key} must be true or false, got {value!r}")
             else:
                 kw[key] = value
             continue

@@ -635,7 +635,7 @@ def _three_d(work: Path, quick: bool) -> tuple[Study3D, tuple[tuple[str, str], .
     """The 3-D claims over draws, each scenario's shipped set-up drawn per controller, and
     the loops' speed (measured after the Dask cluster is gone)."""
 
-    from study.experiments.study3d import CONTROLLERS, run_study3d
+    from study.experiments.study3d import CONTROLLERS, MPC, MPC_DRAWS, run_study3d
     from study.model.scenario3d import load_scenario3d
     from study.report.figures3d import plot_loop_speed, plot_runs3d
     from study.sim.loop3d import loop_speed, simulate3d
@@ -644,7 +644,12 @@ def _three_d(work: Path, quick: bool) -> tuple[Study3D, tuple[tuple[str, str], .
     folder.mkdir()
     names = ("helix-3d", "survey-3d")
     duration = 60.0 if quick else None
-    st = run_study3d(names, draws=2 if quick else REPORT_3D_DRAWS, duration=duration)
+    st = run_study3d(
+        names,
+        draws=2 if quick else REPORT_3D_DRAWS,
+        duration=duration,
+        mpc_draws=(1 if quick else MPC_DRAWS) if _has_casadi() else 0,
+    )
     write_csv(folder / "runs.csv", st.runs)
     write_csv(folder / "claims.csv", st.claims)
     figs: list[tuple[str, str]] = []
@@ -654,7 +659,8 @@ def _three_d(work: Path, quick: bool) -> tuple[Study3D, tuple[tuple[str, str], .
             sc = dataclasses.replace(
                 sc, simulation=dataclasses.replace(sc.simulation, duration=duration)
             )
-        runs = {c: simulate3d(sc, c) for c in CONTROLLERS}
+        shown = (*CONTROLLERS, MPC) if _has_casadi() else CONTROLLERS
+        runs = {c: simulate3d(sc, c) for c in shown}
         figs += plot_runs3d(sc, runs, folder, name)
     speed = loop_speed(seconds=20.0 if quick else 100.0, repeats=3 if quick else 5)
     write_text(folder / "loop_speed.json", json.dumps(dataclasses.asdict(speed), indent=2) + "\n")
@@ -1453,6 +1459,14 @@ def _speed_lines(s: LoopSpeed | None) -> list[str] | None:
         f"the ESO-based 3-D loop {fmt(s.loop3d_eso)}; the 3-D Python reference loop "
         f"{fmt(s.loop3d_python)}: the compiled loop, on the same kernels, is "
         f"{fmt(s.compiled_over_python)} times faster."
+        + (
+            f" The 3-D MPC, in the same Python loop (it cannot run in the compiled one), "
+            f"runs {fmt(s.loop3d_mpc)} simulated seconds per wall second (median of "
+            f"{s.mpc_repeats}): {fmt(s.python_over_mpc)} times slower per period than the "
+            "proposed controller's Python loop."
+            if s.loop3d_mpc == s.loop3d_mpc
+            else " The 3-D MPC was not timed: CasADi's HPIPM is missing here."
+        )
     ]
 
 

@@ -23,6 +23,7 @@ _STYLE3D = {
     "eso": {"color": "C1", "linestyle": "--", "linewidth": 1.4},
     "pi": {"color": "C2", "linestyle": ":", "linewidth": 1.8},
     "alos": {"color": "C5", "linestyle": "-.", "linewidth": 1.4},
+    "mpc": {"color": "C4", "linestyle": (0, (5, 1, 1, 1)), "linewidth": 1.4},
 }
 _NAMES = {**CONTROLLER_NAMES, "alos": "ALOS + ESO law"}
 
@@ -131,10 +132,13 @@ def plot_loop_speed(speed, folder: Path) -> tuple[str, str]:
         ("6-DOF 3-D, proposed\n(3-channel exact)", speed.loop3d_proposed, "C3"),
         ("6-DOF 3-D, ESO-based", speed.loop3d_eso, "C3"),
         ("6-DOF 3-D, proposed\n(Python reference loop)", speed.loop3d_python, "C7"),
+        ("6-DOF 3-D, MPC\n(Python loop, RTI)", speed.loop3d_mpc, "C4"),
     )
+    bars = tuple(b for b in bars if b[1] == b[1])  # no MPC bar without CasADi (NaN)
     cap = (
         f"Simulated seconds per wall second of each closed loop, {speed.seconds:g} s runs, "
-        f"median of {speed.repeats}, measured in one process (log scale; 1 = real time)."
+        f"median of {speed.repeats} (the MPC's of {speed.mpc_repeats}), measured in one "
+        "process (log scale; 1 = real time)."
     )
     with style():
         fig, ax = new_figure(7.5, 3.2)

@@ -16,14 +16,21 @@ from study.experiments.study3d import (
     CONTROLLERS,
     CURRENT_MAX,
     HEADING_SPREAD_RAD,
+    MPC,
     START_SPREAD_M,
     Study3D,
 )
 from study.report.tables import fmt, interval_text, markdown_table
 
-__all__ = ["claims3d_table", "controllers3d_table", "render_three_d"]
+__all__ = ["claims3d_table", "controllers3d_table", "mpc3d_table", "render_three_d"]
 
-_NAMES = {"proposed": "proposed", "eso": "ESO-based", "pi": "PI", "alos": "ALOS + ESO law"}
+_NAMES = {
+    "proposed": "proposed",
+    "eso": "ESO-based",
+    "pi": "PI",
+    "alos": "ALOS + ESO law",
+    "mpc": "MPC (RTI)",
+}
 
 
 def claims3d_table(s: Study3D) -> pd.DataFrame:
@@ -44,7 +51,7 @@ def controllers3d_table(s: Study3D) -> pd.DataFrame:
     """Per scenario and controller: medians over the draws and the shares that kept bounds."""
     rows = []
     for scen in dict.fromkeys(s.runs["scenario"]):
-        for ctrl in CONTROLLERS:
+        for ctrl in (*CONTROLLERS, MPC):
             g = s.runs[(s.runs["scenario"] == scen) & (s.runs["controller"] == ctrl)]
             if len(g):
                 rows.append(_controller_row(scen, ctrl, g))
@@ -67,6 +74,40 @@ def _controller_row(scen: str, ctrl: str, g: pd.DataFrame) -> dict:
     }
 
 
+def mpc3d_table(s: Study3D) -> pd.DataFrame:
+    """Per scenario: the MPC's per-period figures against the proposed controller on the
+    draws that ran both (medians over the draws of each run's median)."""
+    rows = []
+    runs = s.runs
+    if "mpc_feedback_p50_s" not in runs:
+        return pd.DataFrame(rows)
+    for scen in dict.fromkeys(runs["scenario"]):
+        mp = runs[(runs["scenario"] == scen) & (runs["controller"] == MPC)]
+        if not len(mp):
+            continue
+        pr = runs[
+            (runs["scenario"] == scen)
+            & (runs["controller"] == "proposed")
+            & runs["index"].isin(mp["index"])
+        ]
+        rows.append(
+            {
+                "scenario": scen,
+                "draws": len(mp),
+                "MPC feedback p50 (ms)": fmt(1e3 * float(mp["mpc_feedback_p50_s"].median())),
+                "MPC preparation p50 (ms)": fmt(1e3 * float(mp["mpc_prep_p50_s"].median())),
+                "periods solved, worst draw": f"{mp['mpc_solved'].min():.2%}",
+                "MPC run wall time p50 (s)": fmt(float(mp["wall_s"].median())),
+                "proposed run wall time p50 (s)": fmt(float(pr["wall_s"].median())),
+                "MPC time to band p50 (s)": fmt(float(mp["time_to_band"].median())),
+                "proposed time to band p50 (s)": fmt(float(pr["time_to_band"].median())),
+                "MPC RMS last 20 % p50 (m)": fmt(float(mp["rms_last20"].median())),
+                "proposed RMS last 20 % p50 (m)": fmt(float(pr["rms_last20"].median())),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def render_three_d(
     s: Study3D | None, figures: tuple[tuple[str, str], ...], speed: Any = None
 ) -> list[str]:
@@ -74,6 +115,8 @@ def render_three_d(
     if s is None:
         return []
     n = int(s.claims["n"].max()) if len(s.claims) else 0
+    m_rows = s.claims[s.claims["claim"].str.startswith("M")]
+    n_mpc = int(m_rows["n"].max()) if len(m_rows) else 0
     scen = ", ".join(dict.fromkeys(s.runs["scenario"]))
     duration = fmt(float(s.runs["duration_s"].max())) if "duration_s" in s.runs else "?"
     doc = [
@@ -86,9 +129,13 @@ def render_three_d(
         "frame), an ESO and law (17) per actuated channel (surge, pitch, yaw), and the "
         "governor solves the 3-channel problem (box per channel, one energy ellipse). The "
         "baselines are the ESO-based and PI laws on the same guidance, and ALOS (Fossen and "
-        "Aguiar 2024) as the 3-D guidance baseline with the ESO law.",
+        "Aguiar 2024) as the 3-D guidance baseline with the ESO law; and a nonlinear MPC "
+        "(``study.control.mpc3d``: the vertical plane's real-time iteration carried to 3-D, "
+        "with the same information as the proposed controller: measurements, nominal masses, "
+        "an ESO per channel).",
         "",
-        f"Each claim below is decided on each of {n} draws per scenario ({scen}; "
+        f"Each claim below (M1-M3: see under the table) is decided on each of {n} draws per "
+        f"scenario ({scen}; "
         f"{duration} s each): a fresh disturbance seed, the start moved by a normal offset of "
         f"{fmt(START_SPREAD_M)} m per axis and up to {fmt(HEADING_SPREAD_RAD)} rad of "
         f"heading, and a current of random direction up to {fmt(CURRENT_MAX)} m/s; none of "
@@ -96,6 +143,20 @@ def render_three_d(
         "",
         markdown_table(claims3d_table(s)),
         "",
+    ]
+    mt = mpc3d_table(s)
+    if len(mt):
+        doc += [
+            f"M1-M3 are decided on the first {n_mpc} draws of each scenario, which run the "
+            "MPC too. Its cost and accuracy "
+            "there, against the proposed controller on the same draws (feedback: the "
+            "measurement to the input, one QP; preparation: the next QP's data, done after "
+            "the input is out):",
+            "",
+            markdown_table(mt),
+            "",
+        ]
+    doc += [
         "The runs per controller over the same draws (the band is the scenario's, 1 m):",
         "",
         markdown_table(controllers3d_table(s)),

@@ -13,10 +13,12 @@ One control period (dt, fixed) of :func:`simulate3d`::
     advance:  ESO (13) per channel (fed the command sent), filters, path update (G9), the
               plant (C1) by RK4 substeps
 
-The controllers (``CONTROLLERS3D``: ``proposed``, ``eso``, ``pi``, ``alos``) are
-:class:`~study.control.controllers3d.Controller3D` objects built from the scenario's gains,
-bounds, governor settings and nominal masses only, never :attr:`Scenario3D.plant`, which only
-the integrator (:mod:`study.sim.plant6`) sees.
+The controllers (``CONTROLLER_NAMES3D``: ``proposed``, ``eso``, ``pi``, ``alos``, ``mpc``) are
+:class:`~study.control.controllers3d.Controller3D` objects (and, for ``mpc``,
+:class:`~study.control.mpc3d.Mpc3DController`, which runs in the Python loop only and adds
+the columns :data:`~study.control.mpc3d.MPC3D_COLUMNS` to its log) built from the scenario's
+gains, bounds, governor settings, nominal masses (and ``[mpc]``) only, never
+:attr:`Scenario3D.plant`, which only the integrator (:mod:`study.sim.plant6`) sees.
 
 Choices where the paper (a vertical-plane design at 0.2 m/s) is silent:
 
@@ -48,7 +50,7 @@ import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
@@ -73,8 +75,13 @@ from study.model.path3d import path_point_table, track_errors
 from study.model.scenario3d import Link3D, Scenario3D
 from study.sim.plant6 import plant_params, plant_period
 
+if TYPE_CHECKING:
+    from study.control.mpc3d import Mpc3DController
+
 __all__ = [
     "CONTROLLERS3D",
+    "CONTROLLER_NAMES3D",
+    "MPC3D",
     "LOG3D_COLUMNS",
     "LOOPS3D",
     "LoopSpeed",
@@ -86,6 +93,8 @@ __all__ = [
     "summarise3d",
 ]
 
+MPC3D = "mpc"  # the 3-D MPC (study.control.mpc3d): the Python loop only
+CONTROLLER_NAMES3D = (*CONTROLLERS3D, MPC3D)
 DIVERGED_SPEED = 20.0  # m/s: past this the run has diverged (REMUS cruises at 1.5)
 LOOPS3D = ("compiled", "python")
 _CHUNK = 2000  # periods per compiled call when a progress callback is given
@@ -384,7 +393,7 @@ def run3d(
 
 
 def _run_python(
-    ctl: Controller3D,
+    ctl: Controller3D | Mpc3DController,
     P: np.ndarray,
     S: np.ndarray,
     Lk: np.ndarray,
@@ -429,7 +438,7 @@ def simulate3d(
     loop: str = "compiled",
     progress: Callable[[float], None] | None = None,
 ) -> Run3D:
-    """Run ``controller`` (one of :data:`CONTROLLERS3D`) on scenario ``sc``.
+    """Run ``controller`` (one of :data:`CONTROLLER_NAMES3D`) on scenario ``sc``.
 
     ``seed`` draws the Gauss-Markov disturbance. A run whose speed passes
     :data:`DIVERGED_SPEED` or stops being finite ends there (``summary.diverged``).
@@ -437,12 +446,17 @@ def simulate3d(
     kernels called from Python, the governor on ``solve_exact_n``: the reference);
     ``progress`` (optional) receives the share of periods done, after chunks of periods.
     """
-    if controller not in CONTROLLERS3D:
+    if controller not in CONTROLLER_NAMES3D:
         raise StudyError(
-            f"unknown 3-D controller {controller!r}; one of {', '.join(CONTROLLERS3D)}"
+            f"unknown 3-D controller {controller!r}; one of {', '.join(CONTROLLER_NAMES3D)}"
         )
     if loop not in LOOPS3D:
         raise StudyError(f"unknown 3-D loop {loop!r}; one of {', '.join(LOOPS3D)}")
+    if controller == MPC3D:
+        from study.control.mpc3d import check_mpc3d_available
+
+        check_mpc3d_available(sc.mpc)
+        loop = "python"  # the MPC is a Python controller (CasADi and HPIPM inside)
     wall0 = time.perf_counter()
     sim = sc.simulation
     dt, n = sim.dt, int(round(sim.duration / sim.dt))
@@ -466,9 +480,17 @@ def simulate3d(
         Lk[LK_MEAS + j] = quantise(float(first[j]), _step_of(lp, j))
     Lk[LK_BUF:] = np.tile(Lk[LK_MEAS : LK_MEAS + 12], lp.delay + 1)
     m0 = Measured6(*(float(v) for v in Lk[LK_MEAS : LK_MEAS + 12]))
-    ctl = make_controller3d(
-        controller, sc.gains, sc.bounds, sc.governor, sc.nominal, dt, sc.path, m0, i0.s0
-    )  # what a controller may know: no sc.plant, the first measurement
+    # what a controller may know: no sc.plant, the first measurement
+    if controller == MPC3D:
+        from study.control.mpc3d import Mpc3DController
+
+        ctl = Mpc3DController(
+            sc.gains, sc.bounds, sc.governor, sc.nominal, sc.mpc, dt, sc.path, m0, i0.s0
+        )
+    else:
+        ctl = make_controller3d(
+            controller, sc.gains, sc.bounds, sc.governor, sc.nominal, dt, sc.path, m0, i0.s0
+        )
     log = np.full((n, len(LOG3D_COLUMNS)), np.nan)
     plant = (P, S, Lk, lp, step, float(cur.step_time), dist, lost, log)
     if loop == "python":
@@ -487,6 +509,8 @@ def simulate3d(
     frame = pd.DataFrame(log[:k_end], columns=list(LOG3D_COLUMNS))
     for col in ("governor_status", "sensor_lost", "actuator_lost"):
         frame[col] = frame[col].astype(int)
+    for col, values in getattr(ctl, "extras", {}).items():  # the MPC's per-period figures
+        frame[col] = np.asarray(values[:k_end], dtype=float)
     summary = summarise3d(frame, sc, diverged)
     wall = time.perf_counter() - wall0
     return Run3D(sc.name, controller, int(seed), frame, summary, wall, loop)
@@ -539,10 +563,13 @@ class LoopSpeed:
     loop3d_proposed: float  # the compiled 3-D loop on helix-3d, proposed (3-channel governor)
     loop3d_eso: float  # the compiled 3-D loop on helix-3d, eso (no governor)
     loop3d_python: float  # the 3-D Python reference loop on helix-3d, proposed
+    loop3d_mpc: float  # the 3-D MPC on helix-3d (the Python loop; NaN without CasADi/HPIPM)
+    mpc_repeats: int  # the MPC's repeats (at most 2: a run costs ~100x a compiled one)
     proposed_over_vertical_exact: float  # loop3d_proposed / vertical_exact
     proposed_over_vertical_pnn: float  # loop3d_proposed / vertical_pnn
     eso_over_vertical_exact: float  # loop3d_eso / vertical_exact
     compiled_over_python: float  # loop3d_proposed / loop3d_python
+    python_over_mpc: float  # loop3d_python / loop3d_mpc: the same Python loop, per period
 
 
 def loop_speed(seconds: float = 20.0, repeats: int = 3) -> LoopSpeed:
@@ -569,11 +596,19 @@ def loop_speed(seconds: float = 20.0, repeats: int = 3) -> LoopSpeed:
         "loop3d_eso": lambda: simulate3d(helix, "eso", seed=0),
         "loop3d_python": lambda: simulate3d(helix, "proposed", seed=0, loop="python"),
     }
-    speed: dict[str, float] = {}
+    try:
+        from study.control.mpc3d import check_mpc3d_available
+
+        check_mpc3d_available(helix.mpc)
+        runs["loop3d_mpc"] = lambda: simulate3d(helix, MPC3D, seed=0)
+    except StudyError:
+        pass  # no CasADi or HPIPM here: the MPC's figure is NaN
+    mpc_repeats = min(repeats, 2)
+    speed: dict[str, float] = {"loop3d_mpc": math.nan}
     for name, run in runs.items():
         run()  # compile or load the caches, warm the imports
         walls = []
-        for _ in range(repeats):
+        for _ in range(mpc_repeats if name == "loop3d_mpc" else repeats):
             t0 = time.perf_counter()
             run()
             walls.append(time.perf_counter() - t0)
@@ -587,8 +622,11 @@ def loop_speed(seconds: float = 20.0, repeats: int = 3) -> LoopSpeed:
         p,
         speed["loop3d_eso"],
         speed["loop3d_python"],
+        speed["loop3d_mpc"],
+        int(mpc_repeats),
         p / speed["vertical_exact"],
         p / speed["vertical_pnn"],
         speed["loop3d_eso"] / speed["vertical_exact"],
         p / speed["loop3d_python"],
+        speed["loop3d_python"] / speed["loop3d_mpc"],
     )

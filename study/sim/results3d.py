@@ -18,8 +18,9 @@ from study.files import write_bytes, write_text
 __all__ = ["CONTROLLER_NAMES_3D", "RUN3D_OUTPUTS", "is_3d", "scenario3d_file", "write_run3d"]
 
 RUN3D_OUTPUTS = ("timeseries.parquet", "summary.json", "scenario.toml")
-# study.sim.loop3d.CONTROLLERS3D, here without importing numba (tests/test_study3d.py checks)
-CONTROLLER_NAMES_3D = ("proposed", "eso", "pi", "alos")
+# study.sim.loop3d.CONTROLLER_NAMES3D, here without importing numba (tests/test_study3d.py
+# checks)
+CONTROLLER_NAMES_3D = ("proposed", "eso", "pi", "alos", "mpc")
 _KINDS_3D = ("helix", "waypoints")
 # study.model.scenario3d.SHIPPED, here without importing numba: the refusals come first
 _SHIPPED_3D = Path(__file__).resolve().parents[1] / "scenarios3d"
