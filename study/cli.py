@@ -330,7 +330,9 @@ def _parser() -> argparse.ArgumentParser:
             "DIR/runs.parquet (one row per run and controller), DIR/summary.md, "
             "DIR/summary.json and figures; a rerun computes only missing runs and those that "
             "failed for reasons of the machine (exit 1 while any is left). DIR must be missing, "
-            "empty or an earlier campaign's (its .auv-study-campaign marker)."
+            "empty or an earlier campaign's (its .auv-study-campaign marker). A spec whose base "
+            "is a 3-D scenario (currents-3d) runs the 6-DOF loop with the 3-D controllers and "
+            "decides the 3-D claims per draw."
         ),
     )
     campaign.add_argument("spec", metavar="SPEC", help="shipped: " + ", ".join(_campaigns()))
@@ -642,7 +644,6 @@ def _simulate3d(args) -> int:
     unsupported = [
         flag
         for flag, given in (
-            ("--set", args.set),
             ("--solver", args.solver),
             ("--mpc-solver", args.mpc_solver),
             ("--figures", args.figures),
@@ -655,7 +656,7 @@ def _simulate3d(args) -> int:
         raise StudyError(
             f"{args.scenario} is a 3-D scenario: {', '.join(unsupported)} "
             f"{'applies' if len(unsupported) == 1 else 'apply'} to the vertical plane only "
-            "(3-D runs take --controller, --seed and --out)"
+            "(3-D runs take --controller, --seed, --set and --out)"
         )
     if args.controller not in CONTROLLER_NAMES_3D:  # before the 3-D modules load numba
         from study.registry import did_you_mean
@@ -665,15 +666,18 @@ def _simulate3d(args) -> int:
             f"unknown 3-D controller {args.controller!r}{hint}; one of "
             f"{', '.join(CONTROLLER_NAMES_3D)}"
         )
-    from study.model.scenario3d import load_scenario3d
+    from study.model.scenario import parse_overrides
+    from study.model.scenario3d import dump_toml3d, load_scenario3d
 
-    sc = load_scenario3d(args.scenario)
+    sets = parse_overrides(args.set)
+    sc = load_scenario3d(args.scenario, sets)  # one line naming a bad file, key or value
     src = scenario3d_file(args.scenario)
     out = claim_folder(args.out, "simulate", list(RUN3D_OUTPUTS), [src])
     from study.sim.loop3d import simulate3d
 
     run = simulate3d(sc, args.controller, seed=args.seed or 0)
-    write_run3d(run, out, src)
+    header = f"{src} with --set " + ", ".join(f"{k} = {v!r}" for k, v in sets.items())
+    write_run3d(run, out, src, sets, dump_toml3d(sc, header) if sets else "")
     s = run.summary
     band = "never" if s.time_to_band != s.time_to_band else f"from {s.time_to_band:g} s"
     print(
@@ -1094,7 +1098,8 @@ def _cmd_campaign(args) -> int:
 
     spec = load_spec(args.spec, runs=args.runs, say=say)
     check_folder(args.out, spec, args.keep_logs)  # before any work; run_campaign checks again
-    _compile_first()
+    if spec.dimension == 2:  # the 6-DOF loop compiles in each worker (study.sim.loop3d)
+        _compile_first()
     result = run_campaign(
         spec,
         args.out,
@@ -1126,30 +1131,33 @@ def _cmd_campaign(args) -> int:
 def _claims3d(args) -> int:
     """``claims`` on a 3-D scenario: :func:`study.experiments.study3d.run_study3d`."""
     from study.files import claim_folder, write_csv, write_text
+    from study.model.scenario import parse_overrides
     from study.model.scenario3d import load_scenario3d
     from study.sim.results3d import scenario3d_file
 
-    given = [f for f, v in (("--set", args.set), ("--scheduler", args.scheduler),
-                            ("--json", args.json)) if v]  # fmt: skip
+    given = [f for f, v in (("--scheduler", args.scheduler), ("--json", args.json)) if v]
     if given:
         raise StudyError(
             f"{args.scenario} is a 3-D scenario: {', '.join(given)} "
             f"{'applies' if len(given) == 1 else 'apply'} to the vertical plane only "
-            "(3-D claims take --seeds, --workers and --out)"
+            "(3-D claims take --seeds, --set, --workers and --out)"
         )
-    load_scenario3d(args.scenario)  # one line naming a bad file or value
+    sets = parse_overrides(args.set)
+    load_scenario3d(args.scenario, sets)  # one line naming a bad file, key or value
     names = ["claims.md", "claims.csv", "runs.csv"]
     out = claim_folder(args.out, "claims", names, [scenario3d_file(args.scenario)])
-    from study.experiments.study3d import run_study3d
+    from study.experiments.study3d import CONTROLLERS, run_study3d
     from study.report.tables import markdown_table
     from study.report.three_d import claims3d_table, controllers3d_table
 
-    print(f"claims: {args.seeds} draws x 4 controllers of {args.scenario}", file=sys.stderr)
+    print(f"claims: {args.seeds} draws x {len(CONTROLLERS)} controllers of {args.scenario}",
+          file=sys.stderr)  # fmt: skip
     st = run_study3d([args.scenario], draws=args.seeds, workers=args.workers,
-                     progress=_bar(f"claims {args.scenario}"))  # fmt: skip
+                     progress=_bar(f"claims {args.scenario}"), overrides=sets)  # fmt: skip
     write_csv(out / "runs.csv", st.runs)
     write_csv(out / "claims.csv", st.claims)
-    text = "\n".join([f"# The 3-D claims on {args.scenario}, {args.seeds} draws", "",
+    with_set = (" with --set " + ", ".join(f"{k} = {v!r}" for k, v in sets.items())) if sets else ""
+    text = "\n".join([f"# The 3-D claims on {args.scenario}{with_set}, {args.seeds} draws", "",
                       markdown_table(claims3d_table(st)), "",
                       markdown_table(controllers3d_table(st)), ""])  # fmt: skip
     write_text(out / "claims.md", text)

@@ -144,11 +144,13 @@ class CampaignSpec:
     controllers : tuple of str
         The controllers each run simulates.
     solver : str
-        The proposed controller's governor solver.
+        The proposed controller's governor solver (3-D: ``"exact"``, the 3-channel solve).
     fixed : dict
         Overrides applied to every run (``[set]``).
     sample : dict
         Dotted key -> distribution (``[sample]``).
+    dimension : int
+        2 for a vertical-plane base, 3 for a 3-D one (:func:`study.sim.results3d.is_3d`).
     """
 
     name: str
@@ -160,6 +162,7 @@ class CampaignSpec:
     solver: str
     fixed: dict = field(default_factory=dict)
     sample: dict = field(default_factory=dict)
+    dimension: int = 2
 
 
 @dataclass(frozen=True)
@@ -322,6 +325,13 @@ def load_spec(
 
     name = get("name", str, p.stem)
     base = get("base", str)
+    # a base file is relative to the spec's folder, like a scenario's base
+    base_ref = (
+        str(p.parent / base) if base.endswith(".toml") and not Path(base).is_absolute() else base
+    )
+    from study.sim.results3d import is_3d
+
+    dimension = 3 if is_3d(base_ref) else 2
     n = runs if runs is not None else get("runs", int)
     if n < 1:
         raise SpecError(f"{source}: runs must be >= 1")
@@ -330,36 +340,152 @@ def load_spec(
     seed = get("seed", int, 0)
     if seed < 0:
         raise SpecError(f"{source}: seed must be >= 0")
-    ctrls = data.get("controllers", ["proposed", "eso", "pi"])
-    from study.registry import CONTROLLERS
+    if dimension == 3:
+        from study.experiments.study3d import CONTROLLERS as CONTROLLERS3D
+
+        ctrls = data.get("controllers", list(CONTROLLERS3D))
+    else:
+        ctrls = data.get("controllers", ["proposed", "eso", "pi"])
+    from study.registry import CONTROLLERS, did_you_mean
 
     if not isinstance(ctrls, list) or not ctrls or any(not isinstance(c, str) for c in ctrls):
         raise SpecError(f"{source}: controllers must be a non-empty list of controller names")
+    if len(set(ctrls)) != len(ctrls):
+        raise SpecError(f"{source}: controllers: a controller is named twice")
     for c in ctrls:
+        if dimension == 3:
+            if c not in CONTROLLERS3D:
+                raise SpecError(
+                    f"{source}: controllers: unknown 3-D controller {c!r}"
+                    f"{did_you_mean(c, list(CONTROLLERS3D))}; the base {base} is a 3-D "
+                    f"scenario, one of {', '.join(CONTROLLERS3D)}"
+                )
+            continue
         try:
             CONTROLLERS.check(c)  # a plugin's controller counts once its module is loaded
         except StudyError as exc:
             raise SpecError(f"{source}: {exc}") from None
-    solver = get("solver", str, "pnn")
-    from solvers import SolverPackageError, make_solver
+    if dimension == 3:
+        if "solver" in data:  # refused, not ignored: a spec's key never goes unused
+            raise SpecError(
+                f"{source}: solver: the base {base} is a 3-D scenario, whose governor is the "
+                "exact 3-channel solve (no solver to choose); remove solver"
+            )
+        solver = SOLVER3D
+    else:
+        solver = get("solver", str, "pnn")
+        from solvers import SolverPackageError, make_solver
 
-    try:
-        make_solver(solver)
-    except SolverPackageError as exc:
-        raise SpecError(f"{source}: solver: {exc}") from None
+        try:
+            make_solver(solver)
+        except SolverPackageError as exc:
+            raise SpecError(f"{source}: solver: {exc}") from None
     fixed = data.get("set", {})
     sample = data.get("sample", {})
     if not isinstance(fixed, dict) or not isinstance(sample, dict):
         raise SpecError(f"{source}: [set] and [sample] must be tables")
     sample = {k: _distribution(source, k, v) for k, v in sample.items()}
-    # a base file is relative to the spec's folder, like a scenario's base
-    base_ref = (
-        str(p.parent / base) if base.endswith(".toml") and not Path(base).is_absolute() else base
-    )
     spec = CampaignSpec(
-        name, source, base_ref, int(n), int(seed), tuple(ctrls), solver, dict(fixed), sample
+        name,
+        source,
+        base_ref,
+        int(n),
+        int(seed),
+        tuple(ctrls),
+        solver,
+        dict(fixed),
+        sample,
+        dimension,
     )
+    if dimension == 3:
+        _check_keys3d(spec)
     return validate_draws(spec, say)
+
+
+# -- 3-D bases (study.model.scenario3d): keys, the run seed, the scenarios of the draws -----
+SOLVER3D = "exact"  # CampaignSpec.solver of a 3-D spec: the 3-channel governor's exact solve
+RUN_SEED = "run.seed"  # a 3-D spec's key for simulate3d's seed (the noise and link draws)
+
+
+def _check_keys3d(spec: CampaignSpec) -> None:
+    """Every ``[set]`` and ``[sample]`` key of a 3-D spec names a 3-D table (one line)."""
+    from study.model.scenario import _TABLES as TABLES2
+    from study.model.scenario3d import _ALL as TABLES3
+
+    for where, keys in (("set", spec.fixed), ("sample", spec.sample)):
+        for key in keys:
+            table = key.partition(".")[0]
+            if key == RUN_SEED or table in TABLES3:
+                if key == "disturbance.seed":
+                    raise SpecError(
+                        f"{spec.source}: {where}.{key}: a vertical-plane key; the 3-D "
+                        f"disturbance seed is {RUN_SEED} (the base {spec.base} is a 3-D scenario)"
+                    )
+                continue
+            if table in TABLES2:
+                raise SpecError(
+                    f"{spec.source}: {where}.{key}: a vertical-plane key; the base {spec.base} "
+                    f"is a 3-D scenario, whose tables are {', '.join(TABLES3)} (and {RUN_SEED})"
+                )
+            raise SpecError(
+                f"{spec.source}: {where}.{key}: no 3-D table {table!r}; the base {spec.base} "
+                f"is a 3-D scenario, whose tables are {', '.join(TABLES3)} (and {RUN_SEED})"
+            )
+
+
+@dataclass(frozen=True)
+class _Base3D:
+    """A 3-D base scenario as parsed TOML and the spec's ``[set]``: a draw's scenario is built
+    from both by :func:`study.model.scenario3d.scenario3d_from_dict`, validated as a file."""
+
+    name: str
+    data: dict
+    fixed: dict
+
+    def seed(self, values: dict[str, Any]) -> int:
+        """The run seed: the draw's, else ``[set]``'s, else 0 (``simulate``'s default)."""
+        seed = values.get(RUN_SEED, self.fixed.get(RUN_SEED, 0))
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= _INT64[1]:
+            raise ScenarioError(f"{RUN_SEED} must be an integer >= 0, got {seed!r}")
+        return seed
+
+    def with_overrides(self, values: dict[str, Any]):
+        """The :class:`~study.model.scenario3d.Scenario3D` of a draw (raises ScenarioError)."""
+        from study.model.scenario3d import scenario3d_from_dict
+
+        sets = {k: v for k, v in {**self.fixed, **values}.items() if k != RUN_SEED}
+        return scenario3d_from_dict(self.name, self.data, sets)
+
+
+def _base(spec: CampaignSpec):
+    """The base with ``[set]`` applied: a Scenario (2-D) or a :class:`_Base3D`, validated."""
+    if spec.dimension == 3:
+        from study.model.scenario3d import read_scenario3d
+
+        base = _Base3D(*read_scenario3d(spec.base), dict(spec.fixed))
+        base.seed({})
+        base.with_overrides({})
+        return base
+    return load_scenario(spec.base, spec.fixed)
+
+
+def _check_available3d(controllers: tuple[str, ...], sc) -> None:
+    """A 3-D controller that needs an optional capability says so before any run.
+
+    The counterpart of the vertical controllers' ``check_available`` (``study.cli``): a
+    controller ``NAME`` whose module ``study.control.NAME3d`` defines ``check_available(sc)``
+    is checked by it (it raises a :class:`~study.errors.StudyError` in one line).
+    """
+    import importlib
+    import importlib.util
+
+    for c in controllers:
+        mod = f"study.control.{c}3d"
+        if importlib.util.find_spec(mod) is None:
+            continue
+        check = getattr(importlib.import_module(mod), "check_available", None)
+        if check is not None:
+            check(sc)
 
 
 def validate_draws(spec: CampaignSpec, say: Callable[[str], None] | None = None) -> CampaignSpec:
@@ -370,17 +496,24 @@ def validate_draws(spec: CampaignSpec, say: Callable[[str], None] | None = None)
     SpecError
         Naming the key (and the run) that fails.
     """
-    source, base_ref, fixed = spec.source, spec.base, spec.fixed
+    source = spec.source
     try:
-        base_sc = load_scenario(base_ref, fixed)
+        base_sc = _base(spec)
     except ScenarioError as exc:
         raise SpecError(f"{source}: base/set: {exc}") from None
+    if spec.dimension == 3:
+        try:
+            _check_available3d(spec.controllers, base_sc.with_overrides({}))
+        except StudyError as exc:
+            raise SpecError(f"{source}: controllers: {exc}") from None
     tick = _Ticker(say, "validating draws", spec.runs)
     for i in range(spec.runs):  # every draw validated before any run
         tick(i)
         values = draw(spec, i)
         try:
             base_sc.with_overrides(values)
+            if spec.dimension == 3:
+                base_sc.seed(values)
         except ScenarioError as exc:
             raise SpecError(
                 f"{source}: run {i}: a sampled value fails validation: "
@@ -457,6 +590,8 @@ def _run_batch(
     from study.plugins import load_plugins
 
     load_plugins(plugins or [])
+    if spec.dimension == 3:
+        return _run_batch3d(spec, items, keep_logs)
     from study.experiments.claims import (
         ANALYSIS_COLUMN,
         SUMMARY_COLUMN,
@@ -512,6 +647,73 @@ def _run_batch(
     return pd.DataFrame(rows)
 
 
+def properties3d(fig: dict[str, Any], band: float) -> dict[str, bool]:
+    """Claim-type properties of one 3-D run from its figures
+    (:func:`study.experiments.study3d.run_figures3d`), for the hold rates: the counterparts
+    of :func:`study.experiments.claims.run_properties` (the band is the scenario's)."""
+    from study.experiments.study3d import EXCESS_TOL
+
+    return {
+        "tracked": math.isfinite(fig["time_to_band"]) and not fig["diverged"],
+        "settled_small": fig["max_last20"] <= band / 5,
+        "input_bounds_kept": fig["inputs_kept"] == 1.0,
+        "energy_kept": fig["energy_kept"] == 1.0,
+        "speed_bounds_kept": fig["reference_excess"] <= EXCESS_TOL,
+    }
+
+
+def _run_batch3d(
+    spec: CampaignSpec, items: list[tuple[int, str, str]], keep_logs: str | None
+) -> pd.DataFrame:
+    """:func:`_run_batch` on a 3-D base: ``m.FIELD`` per figure of
+    :func:`study.experiments.study3d.run_figures3d`, ``p.NAME`` per :func:`properties3d`."""
+    from study.experiments.study3d import run_figures3d
+    from study.sim.loop3d import simulate3d
+
+    rows = []
+    base = _base(spec)
+    for i, controller, key in items:
+        values = draw(spec, i)
+        row: dict[str, Any] = {
+            "run": i,
+            "key": key,
+            "controller": controller,
+            "solver": None,
+            **{f"sample.{k}": _label(v) for k, v in values.items()},
+        }
+        t0 = time.perf_counter()
+        try:
+            sc = base.with_overrides(values)
+            run = simulate3d(sc, controller, seed=base.seed(values))
+            fig = run_figures3d(sc, run)
+            row["status"] = "diverged" if run.summary.diverged else "ok"
+            row["message"] = ""
+            row["transient"] = False
+            row["band"] = sc.simulation.band
+            row.update({f"m.{k}": v for k, v in fig.items() if k != "wall_s"})
+            row.update({f"p.{k}": v for k, v in properties3d(fig, sc.simulation.band).items()})
+            if keep_logs:
+                try:
+                    _write_log(keep_logs, key, run.log)
+                except Exception as exc:  # noqa: BLE001 - a run without its log is redone
+                    row.update(
+                        status="error",
+                        transient=True,
+                        message=f"cannot write the log: {type(exc).__name__}: {exc}"[:500],
+                    )
+        except Exception as exc:  # noqa: BLE001 - a failed run is a row, never a dead campaign
+            row["status"] = "error"
+            row["message"] = f"{type(exc).__name__}: {exc}"[:500]
+            row["transient"] = _transient(exc)
+        row["wall_s"] = time.perf_counter() - t0
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _solver_cell(spec: CampaignSpec, controller: str) -> str | None:
+    return spec.solver if controller == "proposed" and spec.dimension == 2 else None
+
+
 def _lost_batch(spec: CampaignSpec, items: list[tuple[int, str, str]], why: str) -> pd.DataFrame:
     """Transient error rows for a batch whose worker died under it (a rerun redoes them)."""
     rows = []
@@ -521,7 +723,7 @@ def _lost_batch(spec: CampaignSpec, items: list[tuple[int, str, str]], why: str)
                 "run": i,
                 "key": key,
                 "controller": controller,
-                "solver": spec.solver if controller == "proposed" else None,
+                "solver": _solver_cell(spec, controller),
                 **{f"sample.{k}": _label(v) for k, v in draw(spec, i).items()},
                 "status": "error",
                 "message": why[:500],
@@ -539,8 +741,14 @@ def spec_key(spec: CampaignSpec) -> str:
     from solvers import code_version
     from study.model.scenario import dump_toml
 
-    base = dump_toml(load_scenario(spec.base, spec.fixed))
+    if spec.dimension == 3:
+        from study.model.scenario3d import dump_toml3d
+
+        base = dump_toml3d(_base(spec).with_overrides({}))
+    else:
+        base = dump_toml(load_scenario(spec.base, spec.fixed))
     record = {
+        "dimension": spec.dimension,
         "name": spec.name,
         "base": base,
         "seed": spec.seed,
@@ -691,11 +899,19 @@ def _plan(
     spec: CampaignSpec, say: Callable[[str], None] | None = None
 ) -> list[tuple[int, str, str]]:
     items = []
-    base = load_scenario(spec.base, spec.fixed)
+    base = _base(spec)
     tick = _Ticker(say, "planning runs", spec.runs)
     for i in range(spec.runs):
         tick(i)
-        sc = base.with_overrides(draw(spec, i))
+        values = draw(spec, i)
+        sc = base.with_overrides(values)
+        if spec.dimension == 3:
+            from study.model.scenario3d import scenario3d_key
+
+            seed = base.seed(values)
+            for c in spec.controllers:
+                items.append((i, c, scenario3d_key(sc, c, "seed", seed, "run", i)))
+            continue
         for c in spec.controllers:
             items.append(
                 (i, c, scenario_key(sc, c, spec.solver if c == "proposed" else None, "run", i))
@@ -944,6 +1160,64 @@ def _check_metric_names() -> None:
 
 _check_metric_names()
 
+# the 3-D runs' columns (study.experiments.study3d.run_figures3d; tests/test_campaign3d.py
+# checks that every one is a column of the rows)
+_QUANTILE_METRICS3D = {
+    "m.final_error": ("final error (m)", 1.0),
+    "m.max_last20": ("largest error, last 20 % (m)", 1.0),
+    "m.rms_last20": ("RMS error, last 20 % (m)", 1.0),
+    "m.time_to_band": ("time to band (s)", 1.0),
+    "m.iae": ("IAE of the error (m s)", 1.0),
+    "m.inputs_kept": ("share of periods with inputs inside (4)", 1.0),
+    "m.commands_excess": ("guidance commands beyond (20) (m/s, rad/s)", 1.0),
+    "m.energy_active": ("share of periods on the energy ellipse", 1.0),
+}
+
+
+_OUTCOMES = ("ok", "diverged", "error")  # a row's status
+
+
+def _claims3d(table: pd.DataFrame) -> tuple[list[dict], int]:
+    """The 3-D claims' rates over the draws whose deciding runs all finished, and how many
+    draws that leaves out: each draw decided by :func:`study.experiments.study3d.decide_draw`,
+    the rates as :func:`study.experiments.claims.claim_rates` records."""
+    from study.experiments.claims import HOLDS, PARTLY, rate_verdict
+    from study.experiments.study3d import CLAIMS3D, DECIDING, decide_draw
+
+    rows = table[table["controller"].isin(DECIDING) & table["status"].ne("error")]
+    verdicts = []
+    for _, g in rows.groupby("run", sort=True):
+        by = {
+            r["controller"]: {k[2:]: v for k, v in r.items() if k.startswith("m.")}
+            for r in g.to_dict("records")
+        }
+        if set(by) == set(DECIDING):
+            verdicts.append(decide_draw(by, float(g["band"].iloc[0])))
+    out = []
+    for cid, text in CLAIMS3D.items():
+        vs = [v[cid] for v in verdicts]
+        h, pa, n = vs.count(HOLDS), vs.count(PARTLY), len(vs)
+        lo, hi = wilson(h, n)
+        out.append(
+            {
+                "id": cid,
+                "kind": "check" if cid[0] in "KE" else "claim",
+                "text": text,
+                "rule": text,
+                "n": n,
+                "holds": h,
+                "partly": pa,
+                "fails": n - h - pa,
+                "rate": h / n if n else math.nan,
+                "ci_low": lo,
+                "ci_high": hi,
+                "verdict": rate_verdict(h, pa, n),
+                "seed_verdict": None,
+                "seed_figure": None,
+            }
+        )
+    return out, int(table["run"].nunique()) - len(verdicts)
+
 
 def _holds(g: pd.DataFrame, column: str) -> np.ndarray:
     """A property column as booleans; missing values and a missing column count as False."""
@@ -988,16 +1262,29 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
         "missing": expected - len(final) - retry,
         "controllers": {},
     }
+    if spec.dimension == 3:
+        out["dimension"] = 3
     table = final
     if table.empty:
         return out
-    if set(DRAW_CONTROLLERS) <= set(spec.controllers):
+    metrics = _QUANTILE_METRICS
+    if spec.dimension == 3:
+        from study.experiments.study3d import DECIDING
+
+        metrics = _QUANTILE_METRICS3D
+        if set(DECIDING) <= set(spec.controllers):
+            # every 3-D claim per draw, by the rules of study.experiments.study3d
+            out["claims"], out["claims_undecided"] = _claims3d(table)
+    elif set(DRAW_CONTROLLERS) <= set(spec.controllers):
         # every claim per draw, by the rules of study.experiments.claims
         out["claims"] = [r.record() for r in claim_rates(draw_claims(table))]
     props = [c for c in table.columns if c.startswith("p.")]
     samples = [c for c in table.columns if c.startswith("sample.")]
     for c, g in table.groupby("controller", sort=False):
         entry: dict[str, Any] = {"rows": len(g), "status": g["status"].value_counts().to_dict()}
+        if spec.dimension == 3:  # every outcome counted, 0 too; tracked: in the band, stayed
+            entry["status"] = {k: int(entry["status"].get(k, 0)) for k in _OUTCOMES}
+            entry["tracked"] = int(_holds(g, "p.tracked").sum())
         rates = {}
         for p in props:
             v = g[p].astype("boolean").fillna(False).to_numpy(dtype=bool)
@@ -1005,7 +1292,7 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
             rates[p[2:]] = {"share": float(v.mean()), "ci95": [lo, hi], "n": int(v.size)}
         entry["hold_rates"] = rates
         q = {}
-        for m, (label, factor) in _QUANTILE_METRICS.items():
+        for m, (label, factor) in metrics.items():
             if m in g:  # absent only when no run of this controller finished
                 x = factor * pd.to_numeric(g[m], errors="coerce").to_numpy(dtype=float)
                 x = x[np.isfinite(x)]
@@ -1018,11 +1305,10 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
                     }
         entry["quantiles"] = q
         # a run without the property (an error row) counts as failing it, never as holding
-        bad = (
-            (g["status"] != "ok").to_numpy(dtype=bool)
-            | ~_holds(g, "p.tracked")
-            | ~_holds(g, "p.input_bounds_kept")
-        )
+        bounds = _holds(g, "p.input_bounds_kept")
+        if spec.dimension == 3 and c != "proposed":
+            bounds[:] = True  # 3-D: only the governed controller is to keep (4) (C9 expects not)
+        bad = (g["status"] != "ok").to_numpy(dtype=bool) | ~_holds(g, "p.tracked") | ~bounds
         entry["failures"] = int(bad.sum())
         assoc = []
         for s in samples:

@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -34,9 +35,11 @@ __all__ = [
     "CONTROLLERS",
     "CURRENT_MAX",
     "Draw3D",
+    "DECIDING",
     "Study3D",
     "decide_draw",
     "draw_setups",
+    "run_figures3d",
     "run_study3d",
 ]
 
@@ -144,6 +147,14 @@ def _run_row(sc: Scenario3D, d: Draw3D, controller: str) -> dict:
     from study.sim.loop3d import simulate3d
 
     run = simulate3d(sc, controller, seed=d.seed)
+    return {**dataclasses.asdict(d), "controller": controller} | run_figures3d(sc, run)
+
+
+def run_figures3d(sc: Scenario3D, run) -> dict:
+    """The figures of one run (a :class:`~study.sim.loop3d.Run3D` of ``sc``) that
+    :func:`decide_draw` reads: its :class:`~study.sim.loop3d.Summary3D` fields, ``iae``,
+    ``rms_last20``, ``max_last20``, ``max_error``, ``commands_excess``, ``reference_excess``
+    (beyond (20)), ``duration_s`` and ``wall_s`` (the campaign's rows hold them too)."""
     log = run.log
     t = log["t"].to_numpy()
     err = np.sqrt(log["x_e"] ** 2 + log["y_e"] ** 2 + log["z_e"] ** 2).to_numpy()
@@ -161,8 +172,7 @@ def _run_row(sc: Scenario3D, d: Draw3D, controller: str) -> dict:
             )
         )
 
-    row = {**dataclasses.asdict(d), "controller": controller}
-    row |= dataclasses.asdict(run.summary)
+    row = dataclasses.asdict(run.summary)
     row |= {
         "iae": float(np.sum(err) * dt),
         "rms_last20": float(np.sqrt(np.mean(err[last] ** 2))) if last.any() else math.nan,
@@ -174,6 +184,10 @@ def _run_row(sc: Scenario3D, d: Draw3D, controller: str) -> dict:
         "wall_s": run.wall_time_s,
     }
     return row
+
+
+# the controllers whose runs decide_draw reads (a draw without one of them is not decided)
+DECIDING = ("proposed", "eso", "pi", "alos")
 
 
 def decide_draw(rows: dict[str, dict], band: float) -> dict[str, str]:
@@ -244,17 +258,19 @@ def run_study3d(
     duration: float | None = None,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    overrides: Mapping[str, Any] | None = None,
 ) -> Study3D:
-    """Every draw of every scenario with the four controllers, on a Dask LocalCluster.
+    """Every draw of every scenario with the controllers, on a Dask LocalCluster.
 
     ``duration`` shortens every run (the quick report's 60 s); ``progress(done, total)`` is
-    called as runs finish.
+    called as runs finish; ``overrides`` (dotted keys, ``claims --set``) change every
+    scenario before its draws move the start and replace the current.
     """
     from dask.distributed import as_completed
 
     from study.experiments.sensitivity import _local_client
 
-    base = {name: load_scenario3d(name) for name in scenarios}
+    base = {name: load_scenario3d(name, overrides) for name in scenarios}
     all_draws = tuple(d for name in scenarios for d in draw_setups(name, draws, seed))
     jobs = [
         (apply_draw(base[d.scenario], d, duration), d, c) for d in all_draws for c in CONTROLLERS

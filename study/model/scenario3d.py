@@ -6,9 +6,13 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import hashlib
+import json
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -30,8 +34,12 @@ __all__ = [
     "Nominal3D",
     "Scenario3D",
     "Simulation3D",
+    "apply_overrides3d",
+    "dump_toml3d",
     "load_scenario3d",
+    "read_scenario3d",
     "scenario3d_from_dict",
+    "scenario3d_key",
     "scenario3d_names",
 ]
 
@@ -325,9 +333,93 @@ def _cross_checks(sc: dict[str, Any], errors: list[str]) -> None:
             errors.append(f"link.delay = {lk.delay} periods must be shorter than the run")
 
 
-def scenario3d_from_dict(name: str, data: dict[str, Any]) -> Scenario3D:
-    """A :class:`Scenario3D` from parsed TOML; every error in one line."""
+# keys that exist only as overrides (module docstring): current.speed, current.direction
+_POLAR = ("current.speed", "current.direction")
+
+
+def _known_keys(table: str, data: dict[str, Any]) -> list[str] | None:
+    """The keys ``table`` takes (for a path: its kind's, from ``data``); None: any."""
+    if table in _TABLES:
+        return [f.name for f in fields(_TABLES[table])]
+    if table == "plant":
+        return [f.name for f in fields(Remus6Params)]
+    if table == "path":
+        from study.model.path3d import PATHS3D
+
+        cls = PATHS3D.get(data.get("path", {}).get("kind"))
+        return None if cls is None else ["kind", *(f.name for f in fields(cls) if f.init)]
+    return None
+
+
+def apply_overrides3d(
+    data: dict[str, Any], overrides: Mapping[str, Any], errors: list[str]
+) -> dict[str, Any]:
+    """A copy of parsed TOML ``data`` with dotted-key ``overrides`` applied (module docstring).
+
+    A key that names no table, or a key a table does not have (with the closest one), is
+    appended to ``errors`` as ``--set KEY: ...``; values are checked when the copy is built.
+    """
+    out = copy.deepcopy(data)
+    polar = {k: v for k, v in overrides.items() if k in _POLAR}
+    for key, value in overrides.items():
+        if key in _POLAR:
+            continue
+        table, _, name = key.partition(".")
+        if not name and table in _ALL and isinstance(value, dict):
+            out[table] = dict(value)  # a whole table
+            continue
+        if not name or table not in _ALL:
+            hint = did_you_mean(table, list(_ALL)) if name else ""
+            errors.append(
+                f"--set {key}: expected TABLE.KEY with TABLE one of {', '.join(_ALL)}"
+                + (f"; unknown table {table!r}{hint}" if name else "")
+            )
+            continue
+        known = _known_keys(table, out)
+        if known is not None and name not in known:
+            errors.append(f"--set {key}: unknown key {table}.{name}{did_you_mean(name, known)}")
+            continue
+        if not isinstance(out.setdefault(table, {}), dict):
+            errors.append(f"--set {key}: [{table}] must be a table")
+            continue
+        out[table][name] = value
+    if polar:
+        if len(polar) == 1:
+            (k,) = polar
+            other = _POLAR[1 - _POLAR.index(k)]
+            errors.append(f"--set {k}: needs {other} too (together they set the NED current)")
+        elif {"current.north", "current.east"} & set(overrides):
+            errors.append(
+                "--set current.speed/current.direction: they set current.north and "
+                "current.east; give one form, not both"
+            )
+        elif not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in polar.values()
+        ):
+            errors.append(
+                "--set current.speed/current.direction: must be finite numbers, got "
+                f"{polar['current.speed']!r}, {polar['current.direction']!r}"
+            )
+        elif polar["current.speed"] < 0:
+            errors.append(f"--set current.speed must be >= 0, got {polar['current.speed']!r}")
+        else:
+            speed, direction = polar["current.speed"], math.radians(polar["current.direction"])
+            cur = out.setdefault("current", {})
+            if isinstance(cur, dict):
+                cur["north"] = float(speed * math.cos(direction))
+                cur["east"] = float(speed * math.sin(direction))
+    return out
+
+
+def scenario3d_from_dict(
+    name: str, data: dict[str, Any], overrides: Mapping[str, Any] | None = None
+) -> Scenario3D:
+    """A :class:`Scenario3D` from parsed TOML with ``overrides`` applied
+    (:func:`apply_overrides3d`); every error, the overrides' too, in one line."""
     errors: list[str] = []
+    if overrides:
+        data = apply_overrides3d(data, overrides, errors)
     for key in data:
         if key == "base":
             errors.append(
@@ -364,7 +456,8 @@ def scenario3d_from_dict(name: str, data: dict[str, Any]) -> Scenario3D:
             errors.append(str(exc))
     _cross_checks(built, errors)
     if errors:
-        head = f"{name}: {len(errors)} error{'s' if len(errors) > 1 else ''}: "
+        where = f"{name} (with --set)" if overrides else name
+        head = f"{where}: {len(errors)} error{'s' if len(errors) > 1 else ''}: "
         raise ScenarioError(head + "; ".join(errors))
     return Scenario3D(name=name, **built)
 
@@ -374,13 +467,13 @@ def scenario3d_names() -> list[str]:
     return sorted(p.stem for p in SHIPPED.glob("*.toml"))
 
 
-def load_scenario3d(path: str | Path) -> Scenario3D:
-    """A scenario from a ``.toml`` file or a shipped name (``helix-3d``, ``survey-3d``).
+def read_scenario3d(path: str | Path) -> tuple[str, dict[str, Any]]:
+    """The name and parsed TOML of a ``.toml`` file or a shipped name (not yet validated).
 
     Raises
     ------
     ScenarioError
-        One line: a missing or unreadable file, bad TOML, or every bad key and value.
+        One line: an unknown name, a missing or unreadable file, or bad TOML.
     """
     p = Path(path)
     if p.suffix != ".toml" and not p.exists():
@@ -398,4 +491,72 @@ def load_scenario3d(path: str | Path) -> Scenario3D:
         raise ScenarioError(f"{p}: cannot read ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: bad TOML ({exc})") from None
-    return scenario3d_from_dict(p.stem, data)
+    return p.stem, data
+
+
+def load_scenario3d(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario3D:
+    """A scenario from a ``.toml`` file or a shipped name (``helix-3d``, ``survey-3d``).
+
+    Parameters
+    ----------
+    path : str or Path
+        A shipped name (:func:`scenario3d_names`) or a ``.toml`` file.
+    overrides : mapping, optional
+        Dotted keys and values applied to the file's tables before validation
+        (:func:`apply_overrides3d`; ``{"governor.e_max": 35.0, "initial.x": 20}``).
+
+    Raises
+    ------
+    ScenarioError
+        One line: a missing or unreadable file, bad TOML, or every bad key and value (the
+        overrides' included, each named).
+
+    Examples
+    --------
+    >>> load_scenario3d("helix-3d", {"governor.e_max": 35.0}).governor.e_max
+    35.0
+    """
+    name, data = read_scenario3d(path)
+    return scenario3d_from_dict(name, data, overrides)
+
+
+def _resolved(sc: Scenario3D) -> dict[str, Any]:
+    """Every value of ``sc`` as plain data (the path by its kind and its own fields)."""
+    path = {f.name: getattr(sc.path, f.name) for f in fields(sc.path) if f.init}
+    out: dict[str, Any] = {"name": sc.name, "path": [type(sc.path).__name__, path]}
+    for table in (*_TABLES, "plant"):
+        out[table] = dataclasses.asdict(getattr(sc, table))
+    return out
+
+
+def dump_toml3d(sc: Scenario3D, header: str = "") -> str:
+    """The resolved scenario as TOML, every value (:func:`load_scenario3d` reads it back equal).
+
+    ``header`` (lines without ``#``) heads the file as comments.
+    """
+    from study.model.path3d import PATHS3D
+    from study.model.scenario import _toml_value
+
+    kind = next(k for k, c in PATHS3D.items() if isinstance(sc.path, c))
+    res = _resolved(sc)
+    body = {"path": {"kind": kind, **res["path"][1]}}
+    body |= {t: res[t] for t in (*_TABLES, "plant")}
+    lines = [f"# {h}" for h in (header or f"resolved 3-D scenario {sc.name!r}").splitlines()]
+    for table, values in body.items():
+        lines += ["", f"[{table}]"] + [
+            f"{k} = {_toml_value(v)}"
+            for k, v in values.items()
+            if not (isinstance(v, float) and math.isnan(v))  # NaN: a default (initial.s0)
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def scenario3d_key(sc: Scenario3D, *extra: object) -> str:
+    """A hash of the resolved 3-D scenario, anything else that defines a run, and the code
+    version (the 3-D counterpart of :func:`study.model.scenario.scenario_key`)."""
+    from solvers import code_version
+
+    h = hashlib.sha256(json.dumps(_resolved(sc), sort_keys=True, default=repr).encode())
+    for x in (*extra, code_version()):
+        h.update(b"\0" + repr(x).encode())
+    return h.hexdigest()[:20]

@@ -3,7 +3,11 @@
 :func:`write_campaign` writes a :class:`~study.experiments.campaign.CampaignResult` into its
 folder: ``summary.json`` (the statistics), the figures (:func:`draw_figures`: ECDFs of the
 largest input excess and the final error, and the final error against each sampled number) and
-``summary.md`` (:func:`render_summary`). :func:`hold_rates` is the hold-rate table of both.
+``summary.md`` (:func:`render_summary`). :func:`hold_rates` is the hold-rate table of both. A
+campaign on a 3-D base (``spec.dimension == 3``) has the same files: its figures plot the
+6-DOF runs' columns (the share of periods with inputs outside (4) in place of the input
+excess, the final error), its summary the 3-D claims
+(:data:`study.experiments.study3d.CLAIMS3D`).
 Every file is written aside and renamed; a full disk is one line (:class:`OutputError`), the
 runs already in ``runs.parquet`` kept.
 """
@@ -36,6 +40,12 @@ from study.report.figures import (
 from study.report.tables import fmt, interval_text, markdown_table
 from study.sim.metrics import jsonable
 
+# the 3-D baseline guidance beside the vertical plane's controllers (study.report.figures3d's)
+COLOURS = {**COLOURS, "alos": "C5"}
+CONTROLLER_NAMES = {**CONTROLLER_NAMES, "alos": "ALOS + ESO law"}
+LINES = {**LINES, "alos": {"linestyle": "-.", "linewidth": 1.4}}
+MARKERS = {**MARKERS, "alos": "x"}
+
 __all__ = [
     "claims_table",
     "describe_sample",
@@ -64,6 +74,10 @@ def describe_sample(sample: dict) -> str:
             parts.append(f"{key} one of {len(vals)} ({', '.join(kinds)})")
         elif kind == "integers":
             parts.append(f"{key} integers in [{d['low']}, {d['high']})")
+        elif kind == "loguniform":
+            parts.append(f"{key} log-uniform in [{fmt(d['low'])}, {fmt(d['high'])}]")
+        elif kind == "index":
+            parts.append(f"{key} = {d['start']} + the run's index")
         else:
             parts.append(f"{key} ({kind})")
     return "; ".join(parts)
@@ -122,10 +136,12 @@ def claims_table(stats: dict) -> pd.DataFrame | None:
 def render_summary(result: CampaignResult, figures: list[str]) -> str:
     """``summary.md``: hold rates, quantiles, parameters tied to failures, ``figures`` linked."""
     spec, table, stats = result.spec, result.table, result.statistics
+    three = spec.dimension == 3
+    base = f"the 3-D scenario {spec.base} (the 6-DOF loop)" if three else spec.base
     lines = [
         f"# Campaign {spec.name}",
         "",
-        f"{spec.runs} runs of {spec.base} x {len(spec.controllers)} controllers "
+        f"{spec.runs} runs of {base} x {len(spec.controllers)} controllers "
         f"({', '.join(spec.controllers)}), master seed {spec.seed}; sampled: "
         f"{', '.join(spec.sample) or 'nothing'}. {stats.get('rows', len(table))} of "
         f"{stats.get('expected_rows', len(table))} rows (spec key {stats.get('spec_key', '?')}: "
@@ -134,6 +150,21 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
         f"{fmt(stats.get('wall_s_this_invocation', 0.0))} s.",
         "",
     ]
+    if three:
+        fixed = ", ".join(f"{k} = {fmt(v)}" for k, v in spec.fixed.items())
+        lines += [
+            "Each run is one draw: the base scenario with "
+            + (f"{fixed}; " if fixed else "")
+            + f"{describe_sample(spec.sample) or 'nothing sampled'}"
+            + (
+                " (`run.seed`: the seed of the disturbance noise)"
+                if "run.seed" in spec.sample
+                else ""
+            )
+            + ". The 3-D governor is the exact three-channel solve: a spec with a 3-D base "
+            "takes no `solver`.",
+            "",
+        ]
     retry, missing = stats.get("retryable", 0), stats.get("missing", 0)
     lines += [
         "A failed run is final when the model failed (a StudyError or ValueError from the "
@@ -152,6 +183,7 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
         {
             "controller": c,
             "runs": e["rows"],
+            **({"tracked": e["tracked"]} if "tracked" in e else {}),
             **{f"status {k}": int(v) for k, v in sorted(e["status"].items())},
             "failures": e["failures"],
         }
@@ -163,15 +195,41 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
             "## Run outcomes",
             "",
             "Per controller: how the runs ended (``diverged``: the state left the finite range; "
-            "its quantiles below are over the part before) and the failures (defined under "
-            "the parameters tied to them).",
+            "its quantiles below are over the part before"
+            + ("; ``tracked``: entered the band and stayed to the end" if three else "")
+            + ") and the failures (defined under the parameters tied to them).",
             "",
             markdown_table(pd.DataFrame(orows).fillna(0)),
             "",
         ]
-    lines += ["## Hold rates (Wilson 95 % intervals)", "", markdown_table(hold_rates(stats)), ""]
+    lines += ["## Hold rates (Wilson 95 % intervals)", ""]
+    if three:
+        lines += [
+            "Per run: ``tracked`` entered the band (``simulation.band``) and stayed; "
+            "``settled_small`` its largest error over the last 20 % is within a fifth of the "
+            "band; ``input_bounds_kept`` the demanded inputs lie inside (4) in every period; "
+            "``energy_kept`` the reference lies inside the energy ellipse in every period; "
+            "``speed_bounds_kept`` it keeps the speed bounds (20) in every period.",
+            "",
+        ]
+    lines += [markdown_table(hold_rates(stats)), ""]
     ct = claims_table(stats)
-    if ct is not None:
+    if ct is not None and three:
+        undecided = stats.get("claims_undecided", 0)
+        decided = max((r["n"] for r in stats["claims"]), default=0)
+        lines += [
+            "## The 3-D claims, decided per draw",
+            "",
+            "Each draw's proposed, ESO-based, PI and ALOS runs decide the claims by the rules "
+            "of `auv-study claims --scenario helix-3d` (study.experiments.study3d.decide_draw)"
+            + (f"; {undecided} draws with an errored run are left out" if undecided else "")
+            + f". The verdict on the rate: {RATE_RULE}."
+            + (_few_draws(decided) if decided else " No draw was decided."),
+            "",
+            markdown_table(ct),
+            "",
+        ]
+    elif ct is not None:
         lines += [
             "## The paper's claims, decided per draw",
             "",
@@ -214,9 +272,15 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
         lines += [
             *([] if every else ["## Sampled parameters most associated with failures"]),
             "",
-            "A failure: the run errored, diverged, never entered the band, or (proposed) "
-            "broke an input bound on a solved step. For a number, the AUC of the "
-            "parameter between failed and other runs (0.5: no association); for a "
+            (
+                "A failure: the run errored, diverged, never entered the band (or left it), or "
+                "(proposed) demanded inputs outside (4) in some period (the ungoverned "
+                "controllers are expected to: C9). For a number, the AUC of the "
+                if three
+                else "A failure: the run errored, diverged, never entered the band, or "
+                "(proposed) broke an input bound on a solved step. For a number, the AUC of the "
+            )
+            + "parameter between failed and other runs (0.5: no association); for a "
             "choice, the failure share at each value.",
             "",
             markdown_table(pd.DataFrame(arows)),
@@ -224,14 +288,24 @@ def render_summary(result: CampaignResult, figures: list[str]) -> str:
         ]
     if figures:
         lines += ["## Figures", ""]
+        captions = FIGURE_CAPTIONS3D if three else FIGURE_CAPTIONS
         for f in figures:
-            lines += [
-                f"![{FIGURE_CAPTIONS.get(f, f)}]({f}.png)",
-                "",
-                f"*{FIGURE_CAPTIONS.get(f, f)}*",
-                "",
-            ]
+            lines += [f"![{captions.get(f, f)}]({f}.png)", "", f"*{captions.get(f, f)}*", ""]
     return "\n".join(lines)
+
+
+def _few_draws(n: int) -> str:
+    """A sentence when ``n`` draws are too few for a rate to be judged ``holds``."""
+    from study.experiments.claims import RATE_HOLDS_LOW, wilson
+
+    if n == 0 or wilson(n, n)[0] >= RATE_HOLDS_LOW:
+        return ""
+    need = next(k for k in range(n, 10_000) if wilson(k, k)[0] >= RATE_HOLDS_LOW)
+    return (
+        f" With {n} draws even a claim that holds in every one has an interval starting at "
+        f"{wilson(n, n)[0]:.2f}, so no verdict is holds: that takes {need} draws or more "
+        "(`--runs`)."
+    )
 
 
 def write_campaign(out: Path, result: CampaignResult) -> str:
@@ -273,49 +347,78 @@ FIGURE_CAPTIONS = {
     "final_norm_vs_samples": "The final error norm of every run against each sampled number, "
     "per controller.",
 }
+FIGURE_CAPTIONS3D = {
+    "ecdf": "Share of runs (empirical CDF) of the share of periods whose demanded inputs lie "
+    "outside (4), and of the final error (m), per controller.",
+    "final_norm_vs_samples": "The final error (m) of every run against each sampled number, "
+    "per controller.",
+}
+# the columns the figures plot: (final error, input excesses, left panel's x label and scale)
+_FIGURE_COLUMNS = {
+    2: (
+        "m.tracking.final_norm",
+        ("m.input_violations.u.all.largest", "m.input_violations.q.all.largest"),
+        "largest input excess (N, N m)",
+        r"final $\|e\|$ (m, rad)",
+    ),
+    3: (
+        "m.final_error",
+        ("m.inputs_kept",),  # drawn as 1 - the share kept
+        "share of periods with inputs outside (4)",
+        r"final $\|(x_e, y_e, z_e)\|$ (m)",
+    ),
+}
 
 
 def draw_figures(out: Path, result: CampaignResult) -> list[str]:
     """``ecdf`` and ``final_norm_vs_samples`` (PNG and SVG) into ``out``; returns their names.
 
-    Nothing is drawn for an empty table or one without final errors.
+    Nothing is drawn for an empty table or one without final errors. A 3-D campaign's input
+    panel is the share of periods outside (4) on a linear axis (most runs keep them: 0).
     """
     table = result.table
-    if table.empty or "m.tracking.final_norm" not in table:
+    three = result.spec.dimension == 3
+    final, excess, xlabel, flabel = _FIGURE_COLUMNS[3 if three else 2]
+    if table.empty or final not in table:
         return []
     names = []
     with style():
         fig, axs = new_figure(7.0, 3.0, cols=2)
         for c, g in table.groupby("controller", sort=False):
-            exc = np.maximum(
-                pd.to_numeric(g.get("m.input_violations.u.all.largest"), errors="coerce")
-                .fillna(0)
-                .to_numpy(),
-                pd.to_numeric(g.get("m.input_violations.q.all.largest"), errors="coerce")
-                .fillna(0)
-                .to_numpy(),
-            )
-            fin = pd.to_numeric(g["m.tracking.final_norm"], errors="coerce").dropna().to_numpy()
+            if three:
+                kept = pd.to_numeric(g.get(excess[0]), errors="coerce").dropna().to_numpy()
+                exc = 1.0 - kept
+            else:
+                exc = np.maximum(
+                    *(
+                        pd.to_numeric(g.get(col), errors="coerce").fillna(0).to_numpy()
+                        for col in excess
+                    )
+                )
+            fin = pd.to_numeric(g[final], errors="coerce").dropna().to_numpy()
             for ax, x in ((axs[0], exc), (axs[1], fin)):
                 x = np.sort(x)
                 if x.size:
                     ax.step(
-                        np.maximum(x, 1e-16),
+                        x if three else np.maximum(x, 1e-16),
                         np.arange(1, x.size + 1) / x.size,
                         where="post",
                         color=COLOURS.get(c),
                         label=CONTROLLER_NAMES.get(c, c),
                         **LINES.get(c, {}),
                     )
-        axs[0].set(xscale="log", xlabel="largest input excess (N, N m)", ylabel="share of runs")
-        axs[1].set(xscale="log", xlabel=r"final $\|e\|$ (m, rad)")
+        axs[0].set(xscale="linear" if three else "log", xlabel=xlabel, ylabel="share of runs")
+        axs[1].set(xscale="log", xlabel=flabel)
         axs[0].legend()
         save(fig, out, "ecdf")
         names.append("ecdf")
         samples = [
             c
             for c in table.columns
-            if c.startswith("sample.") and pd.to_numeric(table[c], errors="coerce").notna().all()
+            if c.startswith("sample.")
+            and pd.to_numeric(table[c], errors="coerce").notna().all()
+            # a 3-D run seed (index: start + run) says nothing on an axis
+            and not (three and result.spec.sample.get(c[7:], {}).get("kind") == "index")
         ]
         if samples:
             k = len(samples)
@@ -327,7 +430,7 @@ def draw_figures(out: Path, result: CampaignResult) -> list[str]:
                 for c, g in table.groupby("controller", sort=False):
                     ax.plot(
                         pd.to_numeric(g[s]),
-                        pd.to_numeric(g["m.tracking.final_norm"], errors="coerce"),
+                        pd.to_numeric(g[final], errors="coerce"),
                         MARKERS.get(c, "."),
                         ms=3,
                         mfc="none",
@@ -335,7 +438,7 @@ def draw_figures(out: Path, result: CampaignResult) -> list[str]:
                         color=COLOURS.get(c),
                         label=CONTROLLER_NAMES.get(c, c),
                     )
-                ax.set(xlabel=s[7:], ylabel=r"final $\|e\|$", yscale="log")
+                ax.set(xlabel=s[7:], ylabel=flabel if three else r"final $\|e\|$", yscale="log")
             for ax in axs[k:]:  # the grid's unused panels
                 ax.set_visible(False)
             axs[0].legend()

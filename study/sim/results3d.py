@@ -52,9 +52,16 @@ def scenario3d_file(ref: str) -> Path:
     return _SHIPPED_3D / f"{ref}.toml" if ref in _names_3d() else Path(ref)
 
 
-def write_run3d(run, out: Path, scenario_file: Path) -> None:
-    """``timeseries.parquet``, ``summary.json`` and ``scenario.toml`` (the file that ran) of
-    ``run`` into ``out``, each written aside and renamed."""
+def write_run3d(
+    run, out: Path, scenario_file: Path, overrides: dict | None = None, resolved: str = ""
+) -> None:
+    """``timeseries.parquet``, ``summary.json`` and ``scenario.toml`` of ``run`` into ``out``,
+    each written aside and renamed.
+
+    ``scenario.toml`` is the file that ran; with ``overrides`` (``--set``) it is ``resolved``
+    (:func:`study.model.scenario3d.dump_toml3d` of the scenario run), and ``summary.json``
+    records the overrides beside the file.
+    """
     buf = io.BytesIO()
     run.log.to_parquet(buf, index=False)
     write_bytes(out / "timeseries.parquet", buf.getvalue())
@@ -71,9 +78,10 @@ def write_run3d(run, out: Path, scenario_file: Path) -> None:
         **dataclasses.asdict(run.summary),
         "provenance": {
             "scenario_file": str(scenario_file),
+            "overrides": dict(overrides or {}),
             "version": __version__,
             "code": dataclasses.asdict(code_identity()),
         },
     }
     write_text(out / "summary.json", json.dumps(record, indent=2, allow_nan=True) + "\n")
-    write_text(out / "scenario.toml", scenario_file.read_text())
+    write_text(out / "scenario.toml", resolved if overrides else scenario_file.read_text())
