@@ -247,7 +247,7 @@ def test_a_3d_spec_with_a_key_it_cannot_take_is_one_line_before_any_run(
     ],
 )
 def test_a_3d_spec_refuses_a_solver_and_a_vertical_controller(tmp_path, head, says):
-    body = TINY.replace('seed = 5', f"seed = 5\n    {head}")
+    body = TINY.replace("seed = 5", f"seed = 5\n    {head}")
     with pytest.raises(cp.SpecError, match=re.escape(says)):
         cp.load_spec(_spec(tmp_path, body))
 
