@@ -122,7 +122,8 @@ def test_simulate_on_a_3d_scenario_writes_a_log_its_summary_describes(tmp_path, 
 @pytest.mark.parametrize(
     ("argv", "says"),
     [
-        (["--set", "gains.k_x=1"], "--set applies to the vertical plane only"),
+        (["--solver", "pnn"], "--solver applies to the vertical plane only"),
+        (["--set", "vehicle.BG_W=1"], "--set vehicle.BG_W: expected TABLE.KEY"),  # a 2-D key
         (["--controller", "mpc"], "unknown 3-D controller 'mpc'"),
     ],
 )
@@ -137,7 +138,7 @@ def test_simulate_refuses_what_a_3d_run_cannot_take_in_one_line(tmp_path, capsys
     ("argv", "says"),
     [
         (["report", "--scenario", "helix-3d"], "the report runs the vertical-plane study"),
-        (["claims", "--scenario", "survey-3d", "--set", "a.b=1"], "--set applies to the vertical"),
+        (["claims", "--scenario", "survey-3d", "--set", "a.b=1"], "--set a.b: expected"),
     ],
 )
 def test_commands_a_3d_scenario_cannot_feed_say_so_in_one_line(tmp_path, capsys, argv, says):
@@ -200,6 +201,7 @@ def test_a_3d_run_folder_says_what_it_is_to_the_vertical_plane_reader(tmp_path, 
     assert main(["simulate", "--scenario", "survey-3d", "--controller", "pi", "--out",
                  str(out)]) == 0  # fmt: skip
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary["provenance"]) == {"scenario_file", "version", "code"}
+    assert set(summary["provenance"]) == {"scenario_file", "overrides", "version", "code"}
+    assert summary["provenance"]["overrides"] == {}  # no --set: scenario.toml is the file
     with pytest.raises(NotARunError, match="a 3-D run"):
         study.load_run(out)

@@ -7,8 +7,8 @@ does not depend on how many runs there are or which worker runs it. Every draw i
 a scenario file before any run; a bad spec is one line naming the key. At most
 :data:`MAX_RUNS` runs.
 
-**Whose rows.** A spec has a key (:func:`spec_key`): the hash of its resolved base scenario,
-name, seed, controllers, solver, ``[set]``, ``[sample]`` and the code version, but not
+**Whose rows.** A spec has a key (:func:`spec_key`): the hash of its dimension, resolved base
+scenario, name, seed, controllers, solver, ``[set]``, ``[sample]`` and the code version, but not
 ``runs``: runs 0..N-1 of a spec are the first N of the same sequence, so a 5-run campaign into
 the folder of a 200-run one reuses its first 5 runs. Each Parquet part of ``DIR/runs.parquet/``
 carries its spec's key in its metadata; the statistics are over exactly the rows of this spec
@@ -17,6 +17,21 @@ is not a readable keyed part, is refused in one line before any run, never delet
 deletes only this spec's own parts. Each (run, controller) has a key: the hash of its resolved
 scenario, controller, solver, run index and the code version, so each draw is one row even when
 two draws give the same scenario.
+
+**3-D bases.** A spec whose ``base`` is a 3-D scenario (a shipped one of
+``study/scenarios3d/`` or a 3-D file: :func:`study.sim.results3d.is_3d`) has ``dimension = 3``:
+its keys are the 3-D scenario's dotted keys (:func:`study.model.scenario3d.apply_overrides3d`,
+``current.speed`` and ``current.direction`` among them) plus :data:`RUN_SEED`, the seed
+``simulate3d`` draws the disturbance noise and link losses from (default 0, as
+``simulate --seed``); a vertical-plane key is refused naming it. Its controllers are
+:data:`study.experiments.study3d.CONTROLLERS` (the default: all of them); one whose module
+``study.control.NAME3d`` has ``check_available(scenario)`` is checked by it before any run. It
+takes no ``solver`` (the 3-D governor is the exact 3-channel solve; the key is refused rather
+than ignored). Each row holds the run's figures (``m.FIELD`` of
+:func:`study.experiments.study3d.run_figures3d`), properties (:func:`properties3d`) and the
+band; each draw's 3-D claims are decided by :func:`study.experiments.study3d.decide_draw` and
+counted as rates with Wilson intervals and verdicts (:func:`statistics`), beside the run
+outcomes (tracked, diverged, error). A run key also holds the run seed.
 
 **The folder.** ``DIR`` is used only if it is missing, empty, or carries :data:`MARKER`
 (written when a campaign first claims it); ``runs.parquet``, ``logs`` (with ``keep_logs``),
@@ -78,6 +93,8 @@ __all__ = [
     "MARKER",
     "MAX_RUNS",
     "NO_WORKER_TIMEOUT_S",
+    "RUN_SEED",
+    "SOLVER3D",
     "CampaignData",
     "CampaignResult",
     "CampaignSpec",
@@ -88,6 +105,7 @@ __all__ = [
     "draw",
     "load_campaign",
     "load_spec",
+    "properties3d",
     "run_campaign",
     "runs_table",
     "validate_draws",
@@ -179,6 +197,9 @@ class CampaignResult:
         ``error``), ``message``, ``m.PATH`` per scalar of the run's summary
         (:func:`study.sim.metrics.summarise_run`), ``p.NAME`` per property
         (:func:`study.experiments.claims.run_properties`), ``wall_s``.
+        A 3-D campaign's rows hold ``band`` and ``m.FIELD`` per figure of
+        :func:`study.experiments.study3d.run_figures3d` and ``p.NAME`` per
+        :func:`properties3d` instead.
     statistics : dict
         :func:`statistics` of the table, with ``wall_s_this_invocation`` and
         ``computed_this_invocation`` (runs computed by this call) at its end: the record of
@@ -1240,7 +1261,9 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
 
     Over the final rows of ``table`` (the rows of this spec with ``run < runs``:
     :func:`runs_table`); transient failures are counted (``retryable``) and left out, as are
-    rows never written (``missing``).
+    rows never written (``missing``). A 3-D spec's record also has ``dimension``, per
+    controller every outcome's count (``status``: ok, diverged, error) and ``tracked``, and the
+    3-D claims (``claims``, ``claims_undecided``: draws with an errored deciding run).
     """
     expected = spec.runs * len(spec.controllers)
     if table.empty:
@@ -1279,7 +1302,13 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
         # every claim per draw, by the rules of study.experiments.claims
         out["claims"] = [r.record() for r in claim_rates(draw_claims(table))]
     props = [c for c in table.columns if c.startswith("p.")]
-    samples = [c for c in table.columns if c.startswith("sample.")]
+    samples = [
+        c
+        for c in table.columns
+        if c.startswith("sample.")
+        # a 3-D run seed drawn as start + run says nothing about a failure
+        and not (spec.dimension == 3 and spec.sample.get(c[7:], {}).get("kind") == "index")
+    ]
     for c, g in table.groupby("controller", sort=False):
         entry: dict[str, Any] = {"rows": len(g), "status": g["status"].value_counts().to_dict()}
         if spec.dimension == 3:  # every outcome counted, 0 too; tracked: in the band, stayed
