@@ -89,8 +89,48 @@ def test_a_lost_command_leaves_the_last_applied_input():
     held = np.zeros(3)  # zero input before the first command
     for k in range(len(log)):
         if not lost[k]:
-            held = np.minimum(np.maximum(tau[k], lo[k]), hi[k])  # the actuators' clip (4)
-        np.testing.assert_array_equal(applied[k], held)
+            # the controller's clip to (4) at the measured speed, which the perfect sensor
+            # link makes the plant's (the logged bounds)
+            held = np.minimum(np.maximum(tau[k], lo[k]), hi[k])
+        # the actuators saturate the command they hold at (4) at the plant's speed now
+        np.testing.assert_array_equal(applied[k], np.minimum(np.maximum(held, lo[k]), hi[k]))
+
+
+def test_predict_moves_the_last_measurement_one_period_on_by_hand():
+    """measure3d with on_sensor_loss = predict on a lost packet: forward Euler of (S1) from
+    the last measurement (the rotation and Euler-rate matrices written out here), u, q, r
+    from the ESO's estimates, phi, v, w, p held."""
+    from study.control.controllers3d import CX_V_HAT, CX_WIDTH
+    from study.sim.loop3d import LK_BUF, LK_MEAS, S_WIDTH, link_params3d, measure3d
+
+    lp = link_params3d(Link3D(sensor_loss=0.5, on_sensor_loss="predict"))
+    last = np.array([10.0, -4.0, 6.0, 0.05, -0.1, 1.2, 1.4, 0.1, -0.05, 0.01, 0.02, 0.04])
+    Lk = np.zeros(LK_BUF + 12)
+    Lk[LK_MEAS : LK_MEAS + 12] = last
+    X = np.zeros(CX_WIDTH)
+    X[CX_V_HAT : CX_V_HAT + 3] = (1.45, 0.025, 0.035)
+    dt = 0.01
+    m = measure3d(np.zeros(S_WIDTH), Lk, lp, 5, True, X, dt)
+    phi, th, psi = last[3:6]
+    cf, sf, ct, st, cp, sp = (np.cos(phi), np.sin(phi), np.cos(th), np.sin(th), np.cos(psi),
+                              np.sin(psi))  # fmt: skip
+    R = np.array(
+        [
+            [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
+            [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
+            [-st, ct * sf, ct * cf],
+        ]
+    )  # fmt: skip  (Fossen 2021, (2.18))
+    q, r = last[10], last[11]
+    want = last.copy()
+    want[0:3] += dt * R @ last[6:9]
+    want[4] += dt * (q * cf - r * sf)  # (Fossen 2021, (2.28)): theta' and psi'
+    want[5] += dt * (q * sf + r * cf) / ct
+    want[6], want[10], want[11] = 1.45, 0.025, 0.035
+    np.testing.assert_allclose(np.array(m), want, rtol=0, atol=1e-15)
+    # at k = 0 (no earlier measurement to move on) the packet is held
+    m0 = measure3d(np.zeros(S_WIDTH), Lk.copy(), lp, 0, True, X, dt)
+    np.testing.assert_array_equal(np.array(m0), np.array(m))  # the held packet (now `want`)
 
 
 def test_gilbert_elliott_losses_come_in_bursts():
@@ -103,9 +143,11 @@ def test_gilbert_elliott_losses_come_in_bursts():
     assert lost.mean() == pytest.approx(0.2, abs=0.07)
 
 
-def test_compiled_and_python_loops_agree_on_a_lossy_quantised_delayed_link():
+@pytest.mark.parametrize("on_loss", ["hold", "predict"])
+def test_compiled_and_python_loops_agree_on_a_lossy_quantised_delayed_link(on_loss):
     # zero tolerance for the reason of tests/test_loop3d_compiled.py: the same kernels
-    link = {**STEPS, "delay": 2, "sensor_loss": 0.1, "actuator_loss": 0.1}
+    link = {**STEPS, "delay": 2, "sensor_loss": 0.1, "actuator_loss": 0.1,
+            "on_sensor_loss": on_loss}  # fmt: skip
     sc = _scenario(link, duration=10.0)
     a = simulate3d(sc, "proposed", seed=6)
     b = simulate3d(sc, "proposed", seed=6, loop="python")

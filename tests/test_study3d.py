@@ -174,7 +174,7 @@ def test_the_command_lines_3d_controller_names_are_the_loops():
     ("extra", "says"),
     [
         ("[link]\ndelay = 500\n", "link.delay = 500 must be <= 100 periods"),
-        ('[link]\non_sensor_loss = "predict"\n', "predict is in the vertical-plane loop only"),
+        ('[link]\non_sensor_loss = "guess"\n', "link.on_sensor_loss must be one of hold, predict"),
         ('base = "helix-3d"\n', "3-D scenario files do not inherit"),
     ],
 )

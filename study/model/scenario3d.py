@@ -181,8 +181,9 @@ class Link3D:
     Each period the sensor samples the plant (eta and the body velocity over ground), rounds
     each signal to a multiple of its step (0: exact) and sends one packet, which reaches the
     controller ``delay`` periods later unless it is lost (the controller then holds the last
-    measurement it received); the command reaches the actuator in the same period unless it
-    is lost (the actuator then holds the last input it applied, zero before the first). No
+    measurement it received, or with ``on_sensor_loss = "predict"`` moves it one period on);
+    the command reaches the actuator in the same period unless it is lost (the actuator then
+    holds the last command it received, zero before the first). No
     acknowledgements: the ESO is fed the command sent. Losses are Bernoulli or
     Gilbert-Elliott bursts drawn from ``numpy.random.default_rng((run seed, seed, link))``.
     """
@@ -197,6 +198,9 @@ class Link3D:
     actuator_loss: float = _f("[0,1)", 0.0)  # long-run share of commands lost
     loss_model: str = _f("choice", "bernoulli")  # one of LOSS_MODELS3D
     burst: float = _f(">=1", 1.0)  # periods, gilbert-elliott: the mean loss-burst length
+    # on a lost measurement: hold the last one, or predict it one period on by (S1) with the
+    # ESO's u, q, r (study.sim.loop3d.measure3d)
+    on_sensor_loss: str = _f("choice", "hold")
 
 
 MPC3D_SOLVERS = ("rti", "ipopt")
@@ -239,6 +243,7 @@ _CHOICES = {
     "mpc.solver": MPC3D_SOLVERS,
     "mpc.hpipm_mode": ("speed_abs", "speed", "balance", "robust"),
     "link.loss_model": LOSS_MODELS3D,
+    "link.on_sensor_loss": ("hold", "predict"),
 }
 
 
@@ -300,12 +305,6 @@ def _table(name: str, cls: type, data: Any, errors: list[str]) -> Any:
     kw: dict[str, Any] = {}
     for key, value in data.items():
         if key not in known:
-            if name == "link" and key == "on_sensor_loss":
-                errors.append(
-                    "link.on_sensor_loss: the 3-D loop holds the last measurement on a lost "
-                    "one (predict is in the vertical-plane loop only)"
-                )
-                continue
             errors.append(f"unknown key {name}.{key}{did_you_mean(key, list(known))}")
             continue
         f = known[key]

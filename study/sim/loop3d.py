@@ -3,11 +3,13 @@
 One control period (dt, fixed) of :func:`simulate3d`::
 
     measure:  the sensor link (scenario ``[link]``, :class:`~study.model.scenario3d.Link3D`):
-              eta, nu over ground sampled, quantised, delayed, maybe lost (then held)
+              eta, nu over ground sampled, quantised, delayed, maybe lost (then held, or
+              predicted one period on)
     sense:    path point; track errors (P3), (G1)-(G3) of the measurement
     control:  guidance (LOS 3-D or ALOS) -> [governor (22n)] -> law (17) or PI, per channel
-    actuate:  the actuator's clip to the input bounds (4) (fins and propeller saturate);
-              the actuator link (a lost command: the last input is held)
+    actuate:  the controller's clip to the input bounds (4) at the measured speed; the
+              actuator link (a lost command: the last one received is held); the actuators'
+              saturation at (4) at the plant's speed (fins and propeller saturate)
     log:      one row: the plant's state, the true track errors from the controller's path
               point, the controller's figures, the links' flags, the measurement used
     advance:  ESO (13) per channel (fed the command sent), filters, path update (G9), the
@@ -28,10 +30,13 @@ Choices where the paper (a vertical-plane design at 0.2 m/s) is silent:
   first-order low-pass (time constant ``gains.flow_filter``), its rate in (G4)-(G5): with the
   raw alpha in theta_c (the 2-D loop's way) REMUS's heave-pitch coupling at 1.5 m/s makes the
   pitch loop unstable, a 5 s oscillation growing from round-off on a straight path;
-* the input bounds (4) at the measured surge speed: surge force in [tau_u_min, tau_u_max],
-  pitch and yaw moments within ``fin_gain max(|u|, speed_floor)^2``; every controller's
-  demand is clipped to them at the actuator, and the log keeps the demand (``tau_*``) and
-  what was applied (``tau_*_applied``): "kept" is about the demand;
+* the input bounds (4): surge force in [tau_u_min, tau_u_max], pitch and yaw moments within
+  ``fin_gain max(|u|, speed_floor)^2``. A controller computes them at the measured surge
+  speed and clips its command there; the actuators saturate at the plant's own speed (over
+  ground, as measured); the log keeps the demand (``tau_*``), what was applied
+  (``tau_*_applied``) and the bounds at the plant's speed (``tau_*_max``, ``tau_u_min``):
+  "kept" is about the demand against those, as the vertical loop judges (4) at the true
+  speed. With a perfect link the two speeds are one;
 * the disturbance forces act on the surge, pitch and yaw channels (body frame) beside the
   current; the Gauss-Markov part is drawn from ``seed``.
 
@@ -59,16 +64,18 @@ import pandas as pd
 from study.control.controllers3d import (
     CONTROLLERS3D,
     CX_SIG,
+    CX_V_HAT,
     Controller3D,
     Ctl3DParams,
     GovernorWork3D,
     advance3d,
     control_step3d,
     governor_work3d,
+    input_bounds3d,
     make_controller3d,
 )
 from study.control.governor import GovernorStatus
-from study.control.guidance3d import Commands3D, Measured6
+from study.control.guidance3d import Commands3D, Measured6, euler_rates, velocity_ned
 from study.errors import StudyError
 from study.model.link import ACTUATOR, SENSOR, loss_sequence, quantise
 from study.model.path3d import path_point_table, track_errors
@@ -134,12 +141,13 @@ class Link3DParams(NamedTuple):
     q_velocity: float
     q_rate: float
     delay: int  # periods
+    predict: bool  # on a lost measurement: predict it (True) or hold the last one
 
 
 def link_params3d(lk: Link3D) -> Link3DParams:
     """:class:`Link3DParams` from a scenario's ``[link]``."""
     q = (lk.quant_position, lk.quant_angle, lk.quant_velocity, lk.quant_rate)
-    return Link3DParams(*(float(v) for v in q), int(lk.delay))
+    return Link3DParams(*(float(v) for v in q), int(lk.delay), lk.on_sensor_loss == "predict")
 
 
 def link_losses3d(lk: Link3D, n: int, seed: int) -> np.ndarray:
@@ -254,9 +262,21 @@ def _step_of(lp: Link3DParams, j: int) -> float:
 
 
 @numba.njit(cache=True)
-def measure3d(S: np.ndarray, Lk: np.ndarray, lp: Link3DParams, k: int, lost: bool) -> Measured6:
+def measure3d(
+    S: np.ndarray,
+    Lk: np.ndarray,
+    lp: Link3DParams,
+    k: int,
+    lost: bool,
+    X: np.ndarray,
+    dt: float,
+) -> Measured6:
     """The sensor link: sample and quantise the plant into the buffer, and deliver the packet
-    sent ``delay`` periods ago unless it is lost; the controller keeps the last one it got."""
+    sent ``delay`` periods ago unless it is lost. On a loss the controller keeps the last
+    one, or, with ``predict``, moves it one period on (forward Euler, as the vertical loop's
+    :func:`study.sim.loop.measure`): the kinematics (S1) (:func:`velocity_ned`,
+    :func:`euler_rates`) from the last measurement, u, q, r from the controller's ESO
+    estimates (13) in ``X``, roll, sway, heave and roll rate held."""
     true = sample3d(S)
     width = lp.delay + 1
     slot = LK_BUF + (k % width) * 12
@@ -266,6 +286,18 @@ def measure3d(S: np.ndarray, Lk: np.ndarray, lp: Link3DParams, k: int, lost: boo
         sent = LK_BUF + ((k + 1) % width) * 12  # the slot of period k - delay
         for j in range(12):
             Lk[LK_MEAS + j] = Lk[sent + j]
+    elif lp.predict and k > 0:
+        e = Lk[LK_MEAS : LK_MEAS + 12]
+        last = Measured6(e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10], e[11])
+        pdot = velocity_ned(last)  # (S1)
+        th_dot, ps_dot = euler_rates(last.phi, last.theta, last.q, last.r)  # (S1)
+        for i in range(3):
+            Lk[LK_MEAS + i] += dt * pdot[i]
+        Lk[LK_MEAS + 4] += dt * th_dot
+        Lk[LK_MEAS + 5] += dt * ps_dot
+        Lk[LK_MEAS + 6] = X[CX_V_HAT]  # u, q, r from the ESO
+        Lk[LK_MEAS + 10] = X[CX_V_HAT + 1]
+        Lk[LK_MEAS + 11] = X[CX_V_HAT + 2]
     e = Lk[LK_MEAS : LK_MEAS + 12]
     return Measured6(e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10], e[11])
 
@@ -282,9 +314,28 @@ def deliver3d(Lk: np.ndarray, sent: np.ndarray, lost: bool, applied: np.ndarray)
 
 @numba.njit(cache=True)
 def actuate3d(tau: np.ndarray, lo: np.ndarray, hi: np.ndarray, applied: np.ndarray) -> None:
-    """The actuators saturate: the demand clipped to the bounds (4) into ``applied``."""
+    """The demand clipped to the bounds (4) ``lo``, ``hi`` into ``applied``."""
     for i in range(3):
         applied[i] = min(max(tau[i], lo[i]), hi[i])
+
+
+@numba.njit(cache=True)
+def actuator3d(
+    C: Ctl3DParams,
+    Lk: np.ndarray,
+    true: Measured6,
+    sent: np.ndarray,
+    lost: bool,
+    A: np.ndarray,
+    applied: np.ndarray,
+) -> None:
+    """The actuator end of a period: the command over the link (:func:`deliver3d`: a lost one
+    leaves the last received) into ``A[0]``, the bounds (4) at the plant's surge speed into
+    ``A[1]``, ``A[2]``, and the actuators' saturation there into ``applied``. The controller
+    clipped its command at the measured speed; with a perfect link the two clips agree."""
+    deliver3d(Lk, sent, lost, A[0])
+    input_bounds3d(C, true, A[1], A[2])  # (4) at the plant's speed: what it must keep
+    actuate3d(A[0], A[1], A[2], applied)
 
 
 @numba.njit(cache=True)
@@ -368,23 +419,28 @@ def run3d(
     W: GovernorWork3D,
     sent: np.ndarray,
     applied: np.ndarray,
+    A: np.ndarray,
     dt: float,
     substeps: int,
     k0: int,
     k1: int,
 ) -> tuple[int, bool]:
-    """Periods k0..k1-1 of the closed loop, compiled; returns (periods done, diverged)."""
+    """Periods k0..k1-1 of the closed loop, compiled; returns (periods done, diverged).
+
+    ``A`` (3 x 3) holds the input the actuator received and the bounds (4) at the plant's
+    speed (:func:`actuator3d`)."""
     for k in range(k0, k1):
         t = k * dt
         current_step3d(S, step, step_time, t)
-        m = measure3d(S, Lk, lp, k, lost[k, 0] != 0.0)
+        true = sample3d(S)
+        m = measure3d(S, Lk, lp, k, lost[k, 0] != 0.0, X, dt)
         s, geo, cmd, status = control_step3d(C, X, m, W)
         actuate3d(W.tau, W.tau_lo, W.tau_hi, sent)
-        deliver3d(Lk, sent, lost[k, 1] != 0.0, applied)
+        actuator3d(C, Lk, true, sent, lost[k, 1] != 0.0, A, applied)
         sig = X[CX_SIG : CX_SIG + 3]  # the estimates the law used (advance3d moves them)
         write_row3d(
-            log[k], t, sample3d(S), m, C.path, s, cmd, W.ref, W.tau, applied, W.tau_lo,
-            W.tau_hi, C.masses, sig, status, lost[k],
+            log[k], t, true, m, C.path, s, cmd, W.ref, W.tau, applied, A[1], A[2],
+            C.masses, sig, status, lost[k],
         )  # fmt: skip
         advance3d(C, X, m, geo, sent)  # the ESO is fed the command sent
         if plant_step3d(P, S, applied, dist[k], dt / substeps, substeps):
@@ -409,18 +465,19 @@ def _run_python(
 ) -> tuple[int, bool]:
     """The reference: :func:`run3d`'s kernels called one by one, the controller from Python."""
     n = len(log)
-    sent, applied = np.empty(3), np.empty(3)
-    path = ctl.params.path
+    sent, applied, A = np.empty(3), np.empty(3), np.empty((3, 3))
+    C = ctl.params
     for k in range(n):
         t = k * dt
         current_step3d(S, step, step_time, t)
-        m = measure3d(S, Lk, lp, k, lost[k, 0] != 0.0)
+        true = sample3d(S)
+        m = measure3d(S, Lk, lp, k, lost[k, 0] != 0.0, ctl.state, dt)
         st = ctl.step(m)
         actuate3d(st.tau, st.tau_lo, st.tau_hi, sent)
-        deliver3d(Lk, sent, lost[k, 1] != 0.0, applied)
+        actuator3d(C, Lk, true, sent, lost[k, 1] != 0.0, A, applied)
         write_row3d(
-            log[k], t, sample3d(S), m, path, st.s, st.commands, st.reference, st.tau, applied,
-            st.tau_lo, st.tau_hi, ctl.masses, st.sigma_hat, st.status, lost[k],
+            log[k], t, true, m, C.path, st.s, st.commands, st.reference, st.tau, applied,
+            A[1], A[2], ctl.masses, st.sigma_hat, st.status, lost[k],
         )  # fmt: skip
         ctl.advance(sent)
         if plant_step3d(P, S, applied, dist[k], dt / substeps, substeps):
@@ -496,13 +553,13 @@ def simulate3d(
     if loop == "python":
         k_end, diverged = _run_python(ctl, *plant, dt, int(sim.substeps), progress)
     else:
-        W, sent, applied = governor_work3d(), np.empty(3), np.empty(3)
+        W, sent, applied, A = governor_work3d(), np.empty(3), np.empty(3), np.empty((3, 3))
         k_end, diverged, chunk = 0, False, n if progress is None else _CHUNK
         while k_end < n and not diverged:
             k1 = min(n, k_end + chunk)
             k_end, diverged = run3d(
                 ctl.params, ctl.state, P, S, Lk, lp, step, float(cur.step_time), dist, lost,
-                log, W, sent, applied, dt, int(sim.substeps), k_end, k1,
+                log, W, sent, applied, A, dt, int(sim.substeps), k_end, k1,
             )  # fmt: skip
             if progress is not None:
                 progress(k_end / n)
