@@ -235,3 +235,31 @@ def test_a_predicted_measurement_moves_the_last_one_by_1_and_takes_the_eso_speed
         assert (b.u, b.w, b.q) == (b.u_hat, a.w, b.q_hat)
         checked += 1
     assert checked > 50
+
+
+def test_the_3d_campaign_rates_bin_the_four_step_groups_and_the_moment_excess_by_hand():
+    import pandas as pd
+
+    from study.report.links import QUANT_BASE_3D, campaign_rates
+
+    n = 6
+    rows = {
+        "controller": ["pi"] * n,
+        "status": ["ok"] * n,
+        "sample.link.sensor_loss": np.zeros(n),
+        "sample.link.actuator_loss": np.arange(n) / 10.0,  # two bins: runs 0-2 and 3-5
+        "sample.link.delay": np.zeros(n),
+        "p.tracked": [True, False, True, True, True, False],
+        "p.input_bounds_kept": [True] * n,
+        "m.moment_excess": [0.0, 2.0, 4.0, np.nan, 1.0, 3.0],
+    }
+    # group steps of 1, 2, 3, 6 base resolutions: their mean is 3 in every run
+    for mult, k in zip((1, 2, 3, 6), QUANT_BASE_3D, strict=True):
+        rows[f"sample.link.quant_{k}"] = np.full(n, mult * QUANT_BASE_3D[k])
+    out = campaign_rates(pd.DataFrame(rows), bins=2, dimension=3)
+    got = out[(out.parameter == "command loss (share)") & (out.property == "tracked")]
+    assert list(got.holds) == [2, 2] and list(got.n) == [3, 3]
+    assert list(got.excess_median) == [2.0, 1.0]  # NaN counts as 0: [0, 2, 4], [0, 1, 3]
+    assert list(got.excess_max) == [4.0, 3.0]
+    quant = out[out.parameter == "quantisation (x base, mean)"]
+    assert quant.mid.iloc[0] == pytest.approx(3.0)

@@ -167,7 +167,8 @@ def run_figures3d(sc: Scenario3D, run) -> dict:
     """The figures of one run (a :class:`~study.sim.loop3d.Run3D` of ``sc``) that
     :func:`decide_draw` reads: its :class:`~study.sim.loop3d.Summary3D` fields, ``iae``,
     ``rms_last20``, ``max_last20``, ``max_error``, ``commands_excess``, ``reference_excess``
-    (beyond (20)), ``duration_s`` and ``wall_s`` (the campaign's rows hold them too)."""
+    (beyond (20)), ``moment_excess`` (beyond (4)), ``duration_s`` and ``wall_s`` (the
+    campaign's rows hold them too)."""
     log = run.log
     t = log["t"].to_numpy()
     err = np.sqrt(log["x_e"] ** 2 + log["y_e"] ** 2 + log["z_e"] ** 2).to_numpy()
@@ -193,6 +194,13 @@ def run_figures3d(sc: Scenario3D, run) -> dict:
         "max_error": float(err.max()) if err.size else math.nan,
         "commands_excess": beyond(log["u_c"], log["q_c"], log["r_c"]),
         "reference_excess": beyond(log["u_o"], log["q_o"], log["r_o"]),
+        # N m: the largest pitch or yaw demand beyond (4) at the plant's speed (0: none)
+        "moment_excess": float(
+            max(
+                np.max((log["tau_q"].abs() - log["tau_q_max"]).to_numpy(), initial=0.0),
+                np.max((log["tau_r"].abs() - log["tau_r_max"]).to_numpy(), initial=0.0),
+            )
+        ),
         "duration_s": sc.simulation.duration,
         "wall_s": run.wall_time_s,
     }

@@ -46,6 +46,7 @@ from study.files import replace_folder, write_csv, write_text
 from study.model.scenario import Scenario
 from study.report.analysis_figures import Analysis
 from study.report.campaign import claims_table, describe_sample, hold_rates, write_campaign
+from study.report.campaigns3d import render_campaigns3d
 from study.report.figures import COLOURS, CONTROLLER_NAMES, new_figure, save, style
 from study.report.harness import render_comparison, write_comparison
 from study.report.links import render_links
@@ -119,6 +120,7 @@ class Figures:
     mpc: tuple[tuple[str, str], ...]  # section 6: against MPC (empty without CasADi)
     links: tuple[tuple[str, str], ...] = ()  # section 10: the claims against the links
     three_d: tuple[tuple[str, str], ...] = ()  # section 11: 6-DOF in 3-D
+    campaigns3d: tuple[tuple[str, str], ...] = ()  # section 11: the 3-D campaigns
 
 
 @dataclass(frozen=True)
@@ -202,6 +204,7 @@ class ReportData:
     argv: Sequence[str] = field(default=())
     three_d: Study3D | None = None  # section 11: the 3-D claims over draws
     loop_speed: LoopSpeed | None = None  # section 11: simulated s per wall s of the loops
+    campaigns3d: dict[str, CampaignResult] = field(default_factory=dict)  # section 11
     verify3: VerifyResult | None = None  # verify with three channels
     channel_timing: ChannelTiming | None = None  # the kernels at n = 3 against n = 2
 
@@ -574,6 +577,8 @@ def compute(
         link_figs = _links(work, camps, sens)
     with prog.stage("3-D"):
         study3d, figs3d, speed3d = _three_d(work, quick)
+    with prog.stage("3-D campaigns"):
+        camps3d, camp3d_figs = _campaigns3d(work, quick)
     with prog.stage("test set"):
         exported, solved = _testset(work, quick)
     with prog.stage("scenarios"):
@@ -592,6 +597,7 @@ def compute(
             mpc=tuple(mpc_fig),
             links=link_figs,
             three_d=figs3d,
+            campaigns3d=camp3d_figs,
         ),
         headline=head,
         bench=bench,
@@ -608,6 +614,7 @@ def compute(
         argv=argv,
         three_d=study3d,
         loop_speed=speed3d,
+        campaigns3d=camps3d,
         verify3=ver3,
         channel_timing=channel_timing,
     )
@@ -624,6 +631,42 @@ def _links(work: Path, camps: dict, sens: Sensitivity) -> tuple[tuple[str, str],
         campaign_rates(camp.table) if camp is not None else None,
         work / "links",
     )
+
+
+# The report's 3-D campaigns (their bases are their own 3-D scenarios) and their runs (the
+# spec's own count in brackets): compiled runs, about 0.1-0.3 s each
+_CAMPAIGNS_3D = (
+    ("currents-3d", 100, 2),  # (100)
+    ("links-3d", 200, 4),  # (200)
+)
+
+
+def _campaigns3d(
+    work: Path, quick: bool
+) -> tuple[dict[str, CampaignResult], tuple[tuple[str, str], ...]]:
+    """The shipped 3-D campaigns, into ``three_d/campaigns/``, and the links-3d figure (the
+    claims against the links, as section 10's, binned)."""
+    from study.experiments.campaign import load_spec, run_campaign
+    from study.report.links import campaign_rates, draw_links
+
+    camps = {}
+    for name, runs_n, quick_n in _CAMPAIGNS_3D:
+        spec = load_spec(name, runs=quick_n if quick else runs_n)
+        if quick:
+            spec = dataclasses.replace(spec, fixed={**spec.fixed, "simulation.duration": 20.0})
+        folder = work / "three_d" / "campaigns" / name
+        folder.mkdir(parents=True)
+        camps[name] = run_campaign(spec, folder)
+        write_campaign(folder, camps[name])
+    links = camps.get("links-3d")
+    figs = draw_links(
+        None,
+        campaign_rates(links.table, dimension=3) if links is not None else None,
+        work / "three_d",
+        stem="links3d_campaign",
+        what="links-3d",
+    )
+    return camps, figs
 
 
 # Draws of each 3-D scenario in the report (the four controllers each): 50, since at 100 % a
@@ -1444,7 +1487,9 @@ def _section_sensitivity(d: ReportData) -> list[str]:
 
 def _section_three_d(d: ReportData) -> list[str]:
     """Section 11. Beyond the vertical plane."""
-    return render_three_d(d.three_d, d.figures.three_d, _speed_lines(d.loop_speed))
+    return render_three_d(d.three_d, d.figures.three_d, _speed_lines(d.loop_speed)) + (
+        render_campaigns3d(d.campaigns3d, d.figures.campaigns3d)
+    )
 
 
 def _speed_lines(s: LoopSpeed | None) -> list[str] | None:

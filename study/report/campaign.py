@@ -40,12 +40,6 @@ from study.report.figures import (
 from study.report.tables import fmt, interval_text, markdown_table
 from study.sim.metrics import jsonable
 
-# the 3-D baseline guidance beside the vertical plane's controllers (study.report.figures3d's)
-COLOURS = {**COLOURS, "alos": "C5"}
-CONTROLLER_NAMES = {**CONTROLLER_NAMES, "alos": "ALOS + ESO law"}
-LINES = {**LINES, "alos": {"linestyle": "-.", "linewidth": 1.4}}
-MARKERS = {**MARKERS, "alos": "x"}
-
 __all__ = [
     "claims_table",
     "describe_sample",

@@ -20,8 +20,9 @@ CONTROLLER_NAMES = {
     "pi": "PI",
     "mpc": "MPC",
     "mpc-oracle": "MPC (true model)",
+    "alos": "ALOS + ESO law",  # the 3-D baseline guidance
 }
-COLOURS = {"proposed": "C0", "eso": "C1", "pi": "C2", "mpc": "C3", "mpc-oracle": "C4"}
+COLOURS = {"proposed": "C0", "eso": "C1", "pi": "C2", "mpc": "C3", "mpc-oracle": "C4", "alos": "C5"}
 # line styles and markers per controller, so that no line hides another where two coincide
 LINES = {
     "proposed": {"linestyle": "-", "linewidth": 1.6},
@@ -29,8 +30,9 @@ LINES = {
     "pi": {"linestyle": ":", "linewidth": 1.8},
     "mpc": {"linestyle": "-.", "linewidth": 1.4},
     "mpc-oracle": {"linestyle": (0, (5, 1, 1, 1)), "linewidth": 1.2},
+    "alos": {"linestyle": "-.", "linewidth": 1.4},
 }
-MARKERS = {"proposed": "o", "eso": "s", "pi": "^", "mpc": "D", "mpc-oracle": "v"}
+MARKERS = {"proposed": "o", "eso": "s", "pi": "^", "mpc": "D", "mpc-oracle": "v", "alos": "x"}
 _STYLE = {
     "font.size": 9,
     "axes.labelsize": 9,

@@ -29,6 +29,8 @@ from study.report.tables import fmt, interval_text, markdown_table
 __all__ = [
     "LINK_CLAIMS",
     "LINK_PARAMETERS",
+    "LINK_PARAMETERS_3D",
+    "QUANT_BASE_3D",
     "campaign_rates",
     "draw_links",
     "render_links",
@@ -63,8 +65,23 @@ LINK_PARAMETERS = {
         [t[f"sample.link.quant_{k}"] / b for k, b in QUANT_BASE.items()], axis=1
     ).mean(axis=1),
 }
+# The same for the 3-D links campaign (links-3d): its four step groups in the same base
+# resolutions (position as x and z, angle as theta, velocity as u, rate as q)
+QUANT_BASE_3D = {
+    "position": QUANT_BASE["x"],
+    "angle": QUANT_BASE["theta"],
+    "velocity": QUANT_BASE["u"],
+    "rate": QUANT_BASE["q"],
+}
+LINK_PARAMETERS_3D = {
+    **{k: v for k, v in LINK_PARAMETERS.items() if not k.startswith("quantisation")},
+    "quantisation (x base, mean)": lambda t: pd.concat(
+        [t[f"sample.link.quant_{k}"] / b for k, b in QUANT_BASE_3D.items()], axis=1
+    ).mean(axis=1),
+}
 _PROPERTIES = {"p.tracked": "tracked", "p.input_bounds_kept": "kept (4)"}
-_EXCESS = "m.input_violations.q.all.largest"
+_EXCESS = "m.input_violations.q.all.largest"  # N m, the pitch input
+_EXCESS_3D = "m.moment_excess"  # N m, the pitch or yaw moment
 
 
 def sensitivity_rates(s: Sensitivity) -> pd.DataFrame:
@@ -81,15 +98,18 @@ def sensitivity_rates(s: Sensitivity) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
-def campaign_rates(table: pd.DataFrame, bins: int = 4) -> pd.DataFrame:
-    """The links campaign's runs binned by each parameter of :data:`LINK_PARAMETERS` into
-    ``bins`` equal-count bins: ``parameter``, ``bin`` (its range), ``mid`` (the bin's median),
-    ``controller``, ``property``, ``holds``, ``n``, ``rate``, ``ci_low``, ``ci_high``, and the
-    median and largest over the bin's runs of the largest pitch-input excess over (4) at the
-    true speed (N m; 0 for a run without one)."""
+def campaign_rates(table: pd.DataFrame, bins: int = 4, dimension: int = 2) -> pd.DataFrame:
+    """The links campaign's runs binned by each parameter of :data:`LINK_PARAMETERS` (3-D:
+    :data:`LINK_PARAMETERS_3D`, the links-3d campaign) into ``bins`` equal-count bins:
+    ``parameter``, ``bin`` (its range), ``mid`` (the bin's median), ``controller``,
+    ``property``, ``holds``, ``n``, ``rate``, ``ci_low``, ``ci_high``, and the median and
+    largest over the bin's runs of the largest pitch-input (3-D: pitch- or yaw-moment) excess
+    over (4) at the true speed (N m; 0 for a run without one)."""
     ok = table[table["status"] != "transient"] if "status" in table else table
+    params = LINK_PARAMETERS_3D if dimension == 3 else LINK_PARAMETERS
+    excess_col = _EXCESS_3D if dimension == 3 else _EXCESS
     rows = []
-    for name, value in LINK_PARAMETERS.items():
+    for name, value in params.items():
         x = value(ok).astype(float)
         edges = np.unique(np.quantile(x, np.linspace(0, 1, bins + 1)))
         if len(edges) < 2:  # a parameter the campaign held fixed: one bin
@@ -99,7 +119,7 @@ def campaign_rates(table: pd.DataFrame, bins: int = 4) -> pd.DataFrame:
             inside = ok[which == b]
             mid = float(np.median(x[which == b])) if len(inside) else np.nan
             for ctrl, g in inside.groupby("controller", sort=True):
-                excess = g[_EXCESS].astype(float).fillna(0.0)
+                excess = g[excess_col].astype(float).fillna(0.0)
                 for col, prop in _PROPERTIES.items():
                     k, n = int(g[col].fillna(False).astype(bool).sum()), len(g)
                     lo, hi = wilson(k, n)
@@ -123,10 +143,14 @@ def campaign_rates(table: pd.DataFrame, bins: int = 4) -> pd.DataFrame:
 
 
 def draw_links(
-    sens: pd.DataFrame | None, camp: pd.DataFrame | None, folder: Path
+    sens: pd.DataFrame | None,
+    camp: pd.DataFrame | None,
+    folder: Path,
+    stem: str = "links_campaign",
+    what: str = "links",
 ) -> tuple[tuple[str, str], ...]:
-    """``links_sensitivity`` and ``links_campaign`` (PNG and SVG) and their CSVs in ``folder``;
-    ``(file, caption)`` of each figure drawn."""
+    """``links_sensitivity`` and ``STEM`` (the campaign ``what``'s figure; PNG and SVG) and
+    their CSVs in ``folder``; ``(file, caption)`` of each figure drawn."""
     folder.mkdir(parents=True, exist_ok=True)
     out = []
     if sens is not None and len(sens):
@@ -150,14 +174,15 @@ def draw_links(
             axes[0].set_ylabel("hold rate")
             axes[-1].legend(loc="best")
             save(fig, folder, "links_sensitivity", cap)
-        out.append(("links/links_sensitivity.png", cap))
+        out.append((f"{folder.name}/links_sensitivity.png", cap))
     if camp is not None and len(camp):
-        write_csv(folder / "links_campaign.csv", camp)
+        write_csv(folder / f"{stem}.csv", camp)
         params = list(dict.fromkeys(camp["parameter"]))
+        moment = "pitch- or yaw-moment" if what.endswith("3d") else "pitch-input"
         cap = (
-            "The links campaign per controller, in bins of each link parameter (the others "
+            f"The {what} campaign per controller, in bins of each link parameter (the others "
             "drawn with it): top, the share of runs that tracked the path; bottom, the median "
-            "over the bin's runs of the largest pitch-input excess over (4) at the true speed "
+            f"over the bin's runs of the largest {moment} excess over (4) at the true speed "
             "(log scale; 1e-6 N m stands for none)."
         )
         n = len(params)
@@ -179,8 +204,8 @@ def draw_links(
             axes[0].set_ylabel("share tracked")
             axes[n].set_ylabel("pitch excess (N m)")
             axes[n - 1].legend(loc="best", fontsize=7)
-            save(fig, folder, "links_campaign", cap)
-        out.append(("links/links_campaign.png", cap))
+            save(fig, folder, stem, cap)
+        out.append((f"{folder.name}/{stem}.png", cap))
     return tuple(out)
 
 
