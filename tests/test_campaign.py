@@ -104,7 +104,8 @@ def test_cli_refuses_a_bad_spec_in_one_line_before_any_work(tmp_path, capsys):
     out = tmp_path / "c"
     assert main(["campaign", "no-such-campaign", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert "unknown campaign 'no-such-campaign'; shipped: currents-3d, links, links-3d, mpc-paths" in err
+    shipped = "shipped: currents-3d, links, links-3d, mpc-paths"
+    assert f"unknown campaign 'no-such-campaign'; {shipped}" in err
     assert len(err.splitlines()) == 1 and not out.exists()
 
 
