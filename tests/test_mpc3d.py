@@ -201,7 +201,8 @@ def test_the_mpc_claims_follow_their_rules():
     base = {
         "time_to_band": 10.0, "final_error": 0.1, "max_last20": 0.1, "commands_excess": 1.0,
         "iae": 5.0, "rms_last20": 0.1, "max_error": 5.0, "inputs_kept": 1.0,
-        "reference_excess": 0.0, "energy_kept": 1.0,
+        "reference_excess": 0.0, "energy_kept": 1.0, "eso_error_rel": 0.1,
+        "window_excess": 0.0, "window_moved": 0.0,
     }  # fmt: skip
     rows = {c: dict(base) for c in ("proposed", "eso", "pi", "alos")}
     assert "M1" not in decide_draw(rows, 1.0)  # no MPC run: no M claims

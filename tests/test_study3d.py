@@ -40,6 +40,9 @@ def _row(**kw) -> dict:
         "inputs_kept": 1.0,
         "energy_kept": 1.0,
         "reference_excess": 0.0,
+        "eso_error_rel": 0.1,
+        "window_excess": 0.5,
+        "window_moved": 0.01,
     }
     return base | kw
 
@@ -53,9 +56,9 @@ def test_the_rules_decide_hand_made_draws_as_their_texts_say():
     }
     v = decide_draw(rows, band=1.0)
     assert set(v) == set(CLAIMS3D) - {"M1", "M2", "M3"}  # no MPC run: no M claims
-    assert v == {"C1": HOLDS, "C2": HOLDS, "C4": HOLDS, "C6": HOLDS, "C7": HOLDS,
-                 "C8": HOLDS, "C9": HOLDS, "K1": HOLDS, "K2": HOLDS, "E": HOLDS,
-                 "A1": HOLDS}  # fmt: skip
+    assert v == {"C1": HOLDS, "C2": HOLDS, "C3": HOLDS, "C4": HOLDS, "C5": HOLDS,
+                 "C6": HOLDS, "C7": HOLDS, "C8": HOLDS, "C9": HOLDS, "K1": HOLDS, "K2": HOLDS,
+                 "E": HOLDS, "A1": HOLDS}  # fmt: skip
     # now everything the other way: never in the band but within 2 bands, a large tail,
     # commands inside (20), the proposed fastest, PI better, spread 10 % of 5 m, ...
     rows = {
@@ -67,13 +70,17 @@ def test_the_rules_decide_hand_made_draws_as_their_texts_say():
             inputs_kept=0.99,
             energy_kept=0.98,
             reference_excess=0.1,
+            eso_error_rel=0.3,
+            window_moved=0.0,
         ),  # fmt: skip
-        "eso": _row(time_to_band=math.nan, iae=6.0, rms_last20=0.1),
+        "eso": _row(time_to_band=math.nan, iae=6.0, rms_last20=0.1, window_excess=math.nan),
         "pi": _row(time_to_band=20.0, iae=5.0),
         "alos": _row(final_error=0.5),
     }
     v = decide_draw(rows, band=1.0)
     assert v["C1"] == PARTLY and v["C2"] == PARTLY and v["C4"] == FAILS
+    assert v["C3"] == PARTLY  # 0.3 of sigma's spread: within 0.5, not 0.2
+    assert v["C5"] == FAILS  # no window in the ESO run, the governor's answer not moved
     assert v["C6"] == PARTLY  # PI enters (at 20 s), the proposed never does
     assert v["C7"] == FAILS and v["C8"] == FAILS  # spread (0.6 - 0.05) / 5 = 11 %
     assert v["C9"] == FAILS and v["K1"] == FAILS and v["K2"] == FAILS and v["E"] == FAILS
@@ -205,3 +212,37 @@ def test_a_3d_run_folder_says_what_it_is_to_the_vertical_plane_reader(tmp_path, 
     assert summary["provenance"]["overrides"] == {}  # no --set: scenario.toml is the file
     with pytest.raises(NotARunError, match="a 3-D run"):
         study.load_run(out)
+
+
+def test_the_eso_figure_of_c3_against_an_analytic_derivative():
+    """eso_error_rel on a log whose speeds have a known derivative: an estimate equal to
+    sigma = v' - tau / m at the period's middle scores ~0 (the forward difference is the
+    period's mean of v', O(dt^2) from the midpoint), one off by a constant 0.2 std(sigma)
+    scores 0.2 (an RMS of a constant)."""
+    import dataclasses as dc
+
+    from study.experiments.study3d import run_figures3d
+    from study.sim.loop3d import simulate3d
+
+    sc = load_scenario3d("helix-3d")
+    sc = dc.replace(sc, simulation=dc.replace(sc.simulation, duration=12.0))
+    run = simulate3d(sc, "eso", seed=0)
+    log = run.log.copy()
+    t = log["t"].to_numpy()
+    dt = sc.simulation.dt
+    masses = {"u": sc.nominal.m_u, "q": sc.nominal.m_q, "r": sc.nominal.m_r}
+    spreads = {}
+    for i, (ch, m) in enumerate(masses.items()):
+        a, w = 0.05 * (i + 1), 1.0 + i
+        log[ch] = 1.0 + 0.1 * t + a * np.sin(w * t)
+        log[f"tau_{ch}_applied"] = 2.0
+        mid = t + dt / 2
+        sigma = 0.1 + a * w * np.cos(w * mid) - 2.0 / m  # v'(t + dt/2) - tau / m
+        log[f"sigma_{ch}_hat"] = sigma
+        spreads[ch] = float(np.std(sigma[:-1][t[:-1] >= 5.0]))
+    fig = run_figures3d(sc, dc.replace(run, log=log))
+    assert fig["eso_error_rel"] < 1e-3  # O((w dt)^2 / 24) relative to the spread
+    for ch in masses:
+        log[f"sigma_{ch}_hat"] = log[f"sigma_{ch}_hat"] + 0.2 * spreads[ch]
+    fig = run_figures3d(sc, dc.replace(run, log=log))
+    assert fig["eso_error_rel"] == pytest.approx(0.2, rel=1e-3)

@@ -11,8 +11,10 @@ claim is decided per draw by the rule beside it in :data:`CLAIMS3D`; a claim's v
 verdict on its rate over the draws (:data:`study.experiments.claims.RATE_RULE`, Wilson 95 %
 intervals), as in the vertical plane.
 
-The claims are those of the vertical-plane study that have a 3-D meaning (C1, C2, C4, C6-C9,
-the checks K1, K2 and the energy bound), plus A1, the LOS guidance against ALOS (Fossen and
+The claims are those of the vertical-plane study that have a 3-D meaning (C1-C9, the checks
+K1, K2 and the energy bound; not C10, which the loop-speed figure answers once rather than per
+draw, the compiled 3-D loop having no per-period clock, nor C11, whose Theorem 1 bound is the
+vertical plane's), plus A1, the LOS guidance against ALOS (Fossen and
 Aguiar 2024), the 3-D baseline guidance, and M1-M3, the proposed controller against the MPC
 (on the draws that ran it). The band is the scenario's ``simulation.band``; the
 tolerances are the vertical plane's (``EXCESS_TOL``).
@@ -57,7 +59,11 @@ LAST = 0.2  # the share of the run the steady figures are taken over
 CLAIMS3D: dict[str, str] = {
     "C1": "the proposed controller enters the band and stays (partly: ends within 2 bands)",
     "C2": "its largest error over the last 20 % is <= a fifth of the band (partly: <= the band)",
+    "C3": "the ESO estimates sigma accurately: RMS(sigma_hat - sigma) from 5 s is <= 0.2 of "
+    "sigma's standard deviation in every channel (partly: 0.5)",
     "C4": "without the governor the guidance commands break the speed bounds (20)",
+    "C5": "in the sudden-change window the ESO law breaks (4) and a constraint moves the "
+    "governor's answer (partly: one of the two)",
     "C6": "ESO-based and PI enter the band before the proposed (partly: one of them)",
     "C7": "ESO-based has a smaller IAE of the error than PI",
     "C8": "the three LOS controllers' RMS errors over the last 20 % differ by <= 1 % of the "
@@ -186,8 +192,50 @@ def run_figures3d(sc: Scenario3D, run) -> dict:
             )
         )
 
+    # C3: the ESO's estimates against what they estimate, sigma = v' - tau / m per channel
+    # (12) with the nominal masses, v' by forward differences of the plant's speeds over
+    # ground (the period's mean; the inputs applied, which are the ones sent under a perfect
+    # link), from 5 s (the vertical study's onset) to the end
+    masses = (sc.nominal.m_u, sc.nominal.m_q, sc.nominal.m_r)
+    after = t[:-1] >= 5.0
+    rel = []
+    for ch, m in zip("uqr", masses, strict=True):
+        v = log[ch].to_numpy()
+        sigma = np.diff(v) / dt - log[f"tau_{ch}_applied"].to_numpy()[:-1] / m
+        miss = log[f"sigma_{ch}_hat"].to_numpy()[:-1] - sigma
+        spread = float(np.std(sigma[after])) if after.any() else 0.0
+        rel.append(float(np.sqrt(np.mean(miss[after] ** 2))) / spread if spread > 0 else math.inf)
+    # C5: in the sudden-change window, the demand beyond (4) and how far a constraint moved
+    # the governor's answer from (22n)'s unconstrained minimiser (lam1 c + lam2 v) / (lam1 +
+    # lam2) per channel (v the measurement the governor used); NaN outside the run
+    d = sc.disturbance
+    win = ((t >= d.step_start) & (t < d.step_end)) if t.size else np.zeros(0, bool)
+    gv = sc.governor
+    moved = math.nan
+    if win.any() and run.controller == "proposed":
+        moved = 0.0
+        for ch, l1, l2 in (("u", gv.lam1_u, gv.lam2_u), ("q", gv.lam1_q, gv.lam2_q),
+                           ("r", gv.lam1_r, gv.lam2_r)):  # fmt: skip
+            free = (l1 * log[f"{ch}_c"] + l2 * log[f"{ch}_m"]) / (l1 + l2)
+            moved = max(moved, float((log[f"{ch}_o"] - free).abs()[win].max()))
+    w = log[win]
+    win_excess = (
+        float(
+            max(
+                np.max((w["tau_q"].abs() - w["tau_q_max"]).to_numpy(), initial=0.0),
+                np.max((w["tau_r"].abs() - w["tau_r_max"]).to_numpy(), initial=0.0),
+                np.max((w["tau_u"] - w["tau_u_max"]).to_numpy(), initial=0.0),
+                np.max((w["tau_u_min"] - w["tau_u"]).to_numpy(), initial=0.0),
+            )
+        )
+        if win.any()
+        else math.nan
+    )
     row = dataclasses.asdict(run.summary)
     row |= {
+        "eso_error_rel": max(rel) if rel else math.nan,
+        "window_excess": win_excess,
+        "window_moved": moved,
         "iae": float(np.sum(err) * dt),
         "rms_last20": float(np.sqrt(np.mean(err[last] ** 2))) if last.any() else math.nan,
         "max_last20": float(err[last].max()) if last.any() else math.nan,
@@ -231,7 +279,12 @@ def decide_draw(rows: dict[str, dict], band: float) -> dict[str, str]:
     out["C2"] = (
         HOLDS if p["max_last20"] <= band / 5 else PARTLY if p["max_last20"] <= band else FAILS
     )
+    rel = p["eso_error_rel"]
+    out["C3"] = HOLDS if rel <= 0.2 else PARTLY if rel <= 0.5 else FAILS
     out["C4"] = HOLDS if p["commands_excess"] > EXCESS_TOL else FAILS
+    need = e["window_excess"] > EXCESS_TOL  # NaN (no window in the run): False
+    moved = p["window_moved"] > 1e-6
+    out["C5"] = HOLDS if need and moved else PARTLY if need or moved else FAILS
     faster = [t_band(e) < t_band(p), t_band(pi) < t_band(p)]
     out["C6"] = HOLDS if all(faster) else PARTLY if any(faster) else FAILS
     out["C7"] = HOLDS if e["iae"] < pi["iae"] else FAILS
