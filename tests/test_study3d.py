@@ -137,7 +137,10 @@ def test_simulate_refuses_what_a_3d_run_cannot_take_in_one_line(tmp_path, capsys
 @pytest.mark.parametrize(
     ("argv", "says"),
     [
-        (["report", "--scenario", "helix-3d"], "the report runs the vertical-plane study"),
+        (
+            ["report", "--scenario", "helix-3d", "--controllers", "lqr"],
+            "--controllers applies to the vertical plane only",
+        ),  # fmt: skip
         (["claims", "--scenario", "survey-3d", "--set", "a.b=1"], "--set a.b: expected"),
     ],
 )

@@ -1,13 +1,16 @@
-"""The report's 3-D section: the claims over draws, the runs per controller, the figures.
+"""The 3-D study in Markdown: the claims over draws, the runs per controller, the figures.
 
-:func:`claims3d_table` and :func:`controllers3d_table` are the section's tables from a
-:class:`~study.experiments.study3d.Study3D`; :func:`render_three_d` writes the section from
-them, the figures' ``(file, caption)`` pairs and the loop-speed record (if any).
+:func:`claims3d_table`, :func:`controllers3d_table` and :func:`mpc3d_table` are the tables of
+a :class:`~study.experiments.study3d.Study3D`; :func:`vehicle3d_text`,
+:func:`claims3d_lines`, :func:`mpc3d_lines`, :func:`controllers3d_lines`,
+:func:`speed_lines` and :func:`figure_lines` are the paragraphs built from them, which both
+the vertical report's section 11 (:func:`render_three_d`) and the 3-D report
+(:mod:`study.report.build3d`) put together.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
@@ -22,7 +25,21 @@ from study.experiments.study3d import (
 )
 from study.report.tables import fmt, interval_text, markdown_table
 
-__all__ = ["claims3d_table", "controllers3d_table", "mpc3d_table", "render_three_d"]
+if TYPE_CHECKING:
+    from study.sim.loop3d import LoopSpeed
+
+__all__ = [
+    "claims3d_lines",
+    "claims3d_table",
+    "controllers3d_lines",
+    "controllers3d_table",
+    "figure_lines",
+    "mpc3d_lines",
+    "mpc3d_table",
+    "render_three_d",
+    "speed_lines",
+    "vehicle3d_text",
+]
 
 _NAMES = {
     "proposed": "proposed",
@@ -108,20 +125,9 @@ def mpc3d_table(s: Study3D) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def render_three_d(
-    s: Study3D | None, figures: tuple[tuple[str, str], ...], speed: Any = None
-) -> list[str]:
-    """Section 11, from the study's data only."""
-    if s is None:
-        return []
-    n = int(s.claims["n"].max()) if len(s.claims) else 0
-    m_rows = s.claims[s.claims["claim"].str.startswith("M")]
-    n_mpc = int(m_rows["n"].max()) if len(m_rows) else 0
-    scen = ", ".join(dict.fromkeys(s.runs["scenario"]))
-    duration = fmt(float(s.runs["duration_s"].max())) if "duration_s" in s.runs else "?"
-    doc = [
-        "## 11. Beyond the vertical plane: 6-DOF path following in 3-D",
-        "",
+def vehicle3d_text() -> str:
+    """What the 3-D study runs: the vehicle, the guidance, the controllers (one paragraph)."""
+    return (
         "The paper's Remark 1 asks for a six-degree-of-freedom model. Here the vehicle is "
         "REMUS 100 in 6 DOF with Prestero's (2001) coefficients (``study.model.vehicle6``), in "
         "an ocean current; the guidance is the LOS law with the path-parameter update carried "
@@ -132,8 +138,16 @@ def render_three_d(
         "Aguiar 2024) as the 3-D guidance baseline with the ESO law; and a nonlinear MPC "
         "(``study.control.mpc3d``: the vertical plane's real-time iteration carried to 3-D, "
         "with the same information as the proposed controller: measurements, nominal masses, "
-        "an ESO per channel).",
-        "",
+        "an ESO per channel)."
+    )
+
+
+def claims3d_lines(s: Study3D) -> list[str]:
+    """How a draw is made and the claims over the draws (the sentence and the table)."""
+    n = int(s.claims["n"].max()) if len(s.claims) else 0
+    scen = ", ".join(dict.fromkeys(s.runs["scenario"]))
+    duration = fmt(float(s.runs["duration_s"].max())) if "duration_s" in s.runs else "?"
+    return [
         f"Each claim below (M1-M3: see under the table) is decided on each of {n} draws per "
         f"scenario ({scen}; "
         f"{duration} s each): a fresh disturbance seed, the start moved by a normal offset of "
@@ -144,28 +158,87 @@ def render_three_d(
         markdown_table(claims3d_table(s)),
         "",
     ]
+
+
+def mpc3d_lines(s: Study3D) -> list[str]:
+    """The MPC's cost and accuracy on the draws that ran it (nothing if none did)."""
     mt = mpc3d_table(s)
-    if len(mt):
-        doc += [
-            f"M1-M3 are decided on the first {n_mpc} draws of each scenario, which run the "
-            "MPC too. Its cost and accuracy "
-            "there, against the proposed controller on the same draws (feedback: the "
-            "measurement to the input, one QP; preparation: the next QP's data, done after "
-            "the input is out):",
-            "",
-            markdown_table(mt),
-            "",
-        ]
-    doc += [
-        "The runs per controller over the same draws (the band is the scenario's, 1 m):",
+    if not len(mt):
+        return []
+    m_rows = s.claims[s.claims["claim"].str.startswith("M")]
+    n_mpc = int(m_rows["n"].max()) if len(m_rows) else 0
+    return [
+        f"M1-M3 are decided on the first {n_mpc} draws of each scenario, which run the "
+        "MPC too. Its cost and accuracy "
+        "there, against the proposed controller on the same draws (feedback: the "
+        "measurement to the input, one QP; preparation: the next QP's data, done after "
+        "the input is out):",
+        "",
+        markdown_table(mt),
+        "",
+    ]
+
+
+def controllers3d_lines(s: Study3D, folder: str, band: str = "the scenario's, 1 m") -> list[str]:
+    """The runs per controller over the draws, and links to ``folder``'s CSV files."""
+    return [
+        f"The runs per controller over the same draws (the band is {band}):",
         "",
         markdown_table(controllers3d_table(s)),
         "",
-        "([three_d/runs.csv](three_d/runs.csv), [three_d/claims.csv](three_d/claims.csv))",
+        f"([{folder}/runs.csv]({folder}/runs.csv), [{folder}/claims.csv]({folder}/claims.csv))",
         "",
     ]
-    if speed is not None:
-        doc += [*speed, ""]
+
+
+def figure_lines(figures: tuple[tuple[str, str], ...]) -> list[str]:
+    """Each ``(file, caption)`` as an image with its caption below."""
+    doc: list[str] = []
     for name, cap in figures:
         doc += [f"![{cap}]({name})", "", f"*{cap}*", ""]
     return doc
+
+
+def speed_lines(s: LoopSpeed | None) -> list[str] | None:
+    """The loops' speeds (:func:`study.sim.loop3d.loop_speed`) in one paragraph."""
+    if s is None:
+        return None
+    return [
+        f"Speed, measured in one process ({fmt(s.seconds)} s runs, median of {s.repeats}): the "
+        f"compiled 3-D loop with the proposed controller runs {fmt(s.loop3d_proposed)} "
+        f"simulated seconds per wall second, {fmt(s.proposed_over_vertical_exact)} times the "
+        f"vertical-plane loop's {fmt(s.vertical_exact)} (exact governor) and "
+        f"{fmt(s.proposed_over_vertical_pnn)} times its {fmt(s.vertical_pnn)} with the PNN; "
+        f"the ESO-based 3-D loop {fmt(s.loop3d_eso)}; the 3-D Python reference loop "
+        f"{fmt(s.loop3d_python)}: the compiled loop, on the same kernels, is "
+        f"{fmt(s.compiled_over_python)} times faster."
+        + (
+            f" The 3-D MPC, in the same Python loop (it cannot run in the compiled one), "
+            f"runs {fmt(s.loop3d_mpc)} simulated seconds per wall second (median of "
+            f"{s.mpc_repeats}): {fmt(s.python_over_mpc)} times slower per period than the "
+            "proposed controller's Python loop."
+            if s.loop3d_mpc == s.loop3d_mpc
+            else " The 3-D MPC was not timed: CasADi's HPIPM is missing here."
+        )
+    ]
+
+
+def render_three_d(
+    s: Study3D | None, figures: tuple[tuple[str, str], ...], speed: Any = None
+) -> list[str]:
+    """Section 11 of the vertical report, from the study's data only (``speed``: the lines
+    of :func:`speed_lines`, if any)."""
+    if s is None:
+        return []
+    doc = [
+        "## 11. Beyond the vertical plane: 6-DOF path following in 3-D",
+        "",
+        vehicle3d_text(),
+        "",
+        *claims3d_lines(s),
+        *mpc3d_lines(s),
+        *controllers3d_lines(s, "three_d"),
+    ]
+    if speed is not None:
+        doc += [*speed, ""]
+    return doc + figure_lines(figures)
