@@ -374,8 +374,9 @@ def _path_words(sc: Scenario3D) -> str:
     )
 
 
-def _record_table(obj: Any, units: Mapping[str, str] = {}) -> pd.DataFrame:  # noqa: B006
+def _record_table(obj: Any, units: Mapping[str, str] | None = None) -> pd.DataFrame:
     """One frozen record as a one-row table, a column per field (``units`` in headers)."""
+    units = units or {}
     row = {}
     for f in fields(obj):
         if not f.init:
