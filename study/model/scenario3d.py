@@ -217,10 +217,10 @@ class Mpc3D:
     horizon: int = _f(">0", 10)  # stages
     dt_pred: float = _f(">0", 1.0)  # s, the prediction's step
     w_x: float = _f(">=0", 1.0)  # 1/m^2, along-track error (P3)
-    w_y: float = _f(">=0", 10.0)  # 1/m^2, cross-track
-    w_z: float = _f(">=0", 10.0)  # 1/m^2, vertical-track
-    w_theta: float = _f(">=0", 10.0)  # 1/rad^2, pitch against the approach angle (G2)
-    w_psi: float = _f(">=0", 10.0)  # 1/rad^2, heading against the approach angle (G3)
+    w_y: float = _f(">=0", 3.0)  # 1/m^2, cross-track
+    w_z: float = _f(">=0", 3.0)  # 1/m^2, vertical-track
+    w_theta: float = _f(">=0", 30.0)  # 1/rad^2, pitch against the approach angle (G2)
+    w_psi: float = _f(">=0", 30.0)  # 1/rad^2, heading against the approach angle (G3)
     w_speed: float = _f(">=0", 10.0)  # s^2/m^2, the speed along the path against s'
     w_progress: float = _f(">=0", 10.0)  # s^2/m^2, s' against the cruise speed
     w_tau_u: float = _f(">=0", 0.01)  # 1/N^2, against the steady input -m sigma_hat
