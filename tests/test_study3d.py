@@ -80,7 +80,9 @@ def test_the_rules_decide_hand_made_draws_as_their_texts_say():
     v = decide_draw(rows, band=1.0)
     assert v["C1"] == PARTLY and v["C2"] == PARTLY and v["C4"] == FAILS
     assert v["C3"] == PARTLY  # 0.3 of sigma's spread: within 0.5, not 0.2
-    assert v["C5"] == FAILS  # no window in the ESO run, the governor's answer not moved
+    assert "C5" not in v  # the ESO run ends before the window: undecided
+    rows["eso"]["window_excess"] = 0.0
+    assert decide_draw(rows, band=1.0)["C5"] == FAILS  # nothing to correct, nothing moved
     assert v["C6"] == PARTLY  # PI enters (at 20 s), the proposed never does
     assert v["C7"] == FAILS and v["C8"] == FAILS  # spread (0.6 - 0.05) / 5 = 11 %
     assert v["C9"] == FAILS and v["K1"] == FAILS and v["K2"] == FAILS and v["E"] == FAILS

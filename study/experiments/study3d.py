@@ -282,9 +282,10 @@ def decide_draw(rows: dict[str, dict], band: float) -> dict[str, str]:
     rel = p["eso_error_rel"]
     out["C3"] = HOLDS if rel <= 0.2 else PARTLY if rel <= 0.5 else FAILS
     out["C4"] = HOLDS if p["commands_excess"] > EXCESS_TOL else FAILS
-    need = e["window_excess"] > EXCESS_TOL  # NaN (no window in the run): False
-    moved = p["window_moved"] > 1e-6
-    out["C5"] = HOLDS if need and moved else PARTLY if need or moved else FAILS
+    if not math.isnan(e["window_excess"]):  # undecided on a run that ends before the window
+        need = e["window_excess"] > EXCESS_TOL
+        moved = p["window_moved"] > 1e-6
+        out["C5"] = HOLDS if need and moved else PARTLY if need or moved else FAILS
     faster = [t_band(e) < t_band(p), t_band(pi) < t_band(p)]
     out["C6"] = HOLDS if all(faster) else PARTLY if any(faster) else FAILS
     out["C7"] = HOLDS if e["iae"] < pi["iae"] else FAILS

@@ -87,6 +87,7 @@ STAGES = (
     "campaigns",
     "sensitivity",
     "3-D",
+    "3-D campaigns",
     "test set",
     "scenarios",
     "document",

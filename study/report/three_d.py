@@ -167,12 +167,14 @@ def mpc3d_lines(s: Study3D) -> list[str]:
         return []
     m_rows = s.claims[s.claims["claim"].str.startswith("M")]
     n_mpc = int(m_rows["n"].max()) if len(m_rows) else 0
+    first = "the first draw" if n_mpc == 1 else f"the first {n_mpc} draws"
     return [
-        f"M1-M3 are decided on the first {n_mpc} draws of each scenario, which run the "
-        "MPC too. Its cost and accuracy "
-        "there, against the proposed controller on the same draws (feedback: the "
-        "measurement to the input, one QP; preparation: the next QP's data, done after "
-        "the input is out):",
+        f"M1-M3 are decided on {first} of each scenario, which run the MPC too. Its cost "
+        "and accuracy there, against the proposed controller on the same draws (feedback: "
+        "the measurement to the input, one QP; preparation: the next QP's data, done after "
+        "the input is out; these times and the wall times are taken while the draws run in "
+        "parallel on the machine's workers, the loop-speed figure below is measured in one "
+        "process):",
         "",
         markdown_table(mt),
         "",
