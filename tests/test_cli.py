@@ -248,11 +248,29 @@ def test_console_script_module_help_and_version():
 
 
 def test_an_unwritable_numba_cache_is_not_an_error(tmp_path):
-    # a read-only HOME: the kernels' cache moves to a temporary folder
+    # a read-only HOME: the kernels' cache moves to a temporary folder (TMPDIR, this test's)
+    import shutil
+
+    from solvers._version import kernel_version
+
     home = tmp_path / "home"
     home.mkdir()
     os.chmod(home, 0o500)
-    env = {**os.environ, "HOME": str(home), "XDG_CACHE_HOME": str(home / ".cache")}
+    # the cache's home under a regular file: unwritable for root too (a read-only folder is not)
+    (tmp_path / "a-file").write_text("")
+    tmp = tmp_path / "tmp"
+    # that folder starts with this process's compiled kernels: numba loads them (as it would
+    # compile them, a minute on a cold cache: what is tested is where the cache goes)
+    fallback = tmp / f"auv-governor-study-{os.getuid()}" / "numba" / kernel_version()
+    from study.sim.warmup import loop_cached
+
+    ours = os.environ.get("NUMBA_CACHE_DIR")
+    warm = bool(ours) and os.path.isdir(ours) and loop_cached()
+    if warm:
+        shutil.copytree(ours, fallback)
+    tmp.mkdir(exist_ok=True)
+    env = {**os.environ, "HOME": str(home), "XDG_CACHE_HOME": str(tmp_path / "a-file" / "c")}
+    env["TMPDIR"] = str(tmp)
     env.pop("NUMBA_CACHE_DIR", None)
     res = subprocess.run(
         [
@@ -277,6 +295,8 @@ def test_an_unwritable_numba_cache_is_not_an_error(tmp_path):
     os.chmod(home, 0o700)
     assert res.returncode == 0, res.stderr
     assert "Traceback" not in res.stderr
+    if warm:  # it found the copied kernels: its cache is the temporary folder
+        assert "compiling the closed loop" not in res.stderr, res.stderr
 
 
 def test_bench_small_run_writes_json(tmp_path, capsys):
