@@ -125,11 +125,26 @@ def test_a_failing_run_is_a_row_not_a_dead_campaign(tmp_path):
 
 @pytest.fixture(scope="module")
 def campaign_run(tmp_path_factory):
+    from dask.distributed import LocalCluster
+
     tmp = tmp_path_factory.mktemp("camp")
     spec = _spec(tmp, MINI)
     out = tmp / "out"
-    args = ["campaign", spec, "--workers", "2", "--out", str(out)]
-    with pytest.MonkeyPatch.context() as mp:
+    # two in-process workers: the three runs of the campaign go through Dask without
+    # starting worker processes three times (`--workers` is the command line's own in
+    # test_claims_rates, test_registry and test_campaign_trust)
+    with (
+        LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=False,
+            protocol="tcp",
+            dashboard_address=None,
+            silence_logs=50,
+        ) as cluster,
+        pytest.MonkeyPatch.context() as mp,
+    ):
+        args = ["campaign", spec, "--scheduler", cluster.scheduler_address, "--out", str(out)]
         mp.setattr(cp, "_BATCH", 2)  # three parts, so that losing one loses a third
         assert main(args) == 0
         yield spec, out, args
