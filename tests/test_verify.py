@@ -170,9 +170,17 @@ def test_a_malformed_plugin_answer_is_a_one_line_error(returned, why):
 MEMORYLESS = [s for s in available_solvers() if s not in ("pnn-reference", *HISTORY_DEPENDENT)]
 
 
+# through CVXPY each solve costs 5 to 30 ms: 80 instances (every category 16 times or more)
+# keep that family's three solvers at 1 s to 10 s (SCS the slowest), the others take 250
+VIA_CVXPY = 80
+
+
 @pytest.mark.parametrize("name", MEMORYLESS)
 def test_the_same_instance_gets_the_same_answer_whatever_was_solved_before(name):
-    problems = [p for _, p in generate(250, seed=11)]  # every category, infeasible ones too
+    n = VIA_CVXPY if name.startswith("cvxpy-") else 250
+    cases = generate(n, seed=11)
+    assert {c for c, _ in cases} == {c for c, _ in generate(250, seed=11)}  # every category
+    problems = [p for _, p in cases]  # infeasible ones too
     order = np.random.default_rng(4).permutation(len(problems))
     first = make_solver(name)
     a = [first.solve(p) for p in problems]
