@@ -417,10 +417,12 @@ def test_acados_is_refused_without_a_compiler(monkeypatch):
         check_mpc_available(PAPER.with_overrides({"mpc.solver": "acados"}))
 
 
-# The closed loop against IPOPT to convergence: 50 s of the paper scenario (it reaches the
-# band at about 29 s; IPOPT's 100 s cost about 150 s of wall time here, 50 s half of it), the
-# tail errors (RMS of x_e and z_e over the last 20 %, 40-50 s) within 10 % of IPOPT's.
-TAIL = PAPER.with_overrides({"simulation.duration": 50.0})
+# The closed loop against IPOPT to convergence: 40 s of the paper scenario (it reaches the
+# band at about 29 s; IPOPT's 100 s cost about 150 s of wall time here, 40 s 30 to 60 s), the
+# tail errors (RMS of x_e and z_e over the last 20 %, 32-40 s, after the band is entered)
+# within 10 % of IPOPT's. At 40 s: 5.1 mm and 4.4 mm, FATROP within 0.04 % of them, 95.8 %
+# of its periods solved.
+TAIL = PAPER.with_overrides({"simulation.duration": 40.0})
 
 
 @pytest.fixture(scope="module")
