@@ -250,7 +250,7 @@ def test_the_slacks_take_up_a_start_outside_the_velocity_bounds(short_run):
 
 def _cubic_far_start():
     """A cubic depth profile no scenario uses, the vehicle 5 m behind chi0 and 2 m above."""
-    over = {"path.coefficients": [4.0, 0.2, 0.004, -0.0002], "simulation.duration": 120.0}
+    over = {"path.coefficients": [4.0, 0.2, 0.004, -0.0002], "simulation.duration": 90.0}
     sc = PAPER.with_overrides(over)
     pt = path_point.py_func(path_params(sc.path), sc.path.chi0 - 5.0)
     return sc.with_overrides({"initial.x": sc.path.chi0 - 5.0, "initial.z": pt.z_d - 2.0})
@@ -268,7 +268,7 @@ def _line_other_start():
         "initial.theta": 0.2,
         "initial.u": 0.1,
         "initial.q": 0.0,
-        "simulation.duration": 120.0,
+        "simulation.duration": 90.0,
     }
     return load_scenario("paper", over)
 
@@ -280,7 +280,8 @@ def test_rti_reaches_paths_and_starts_it_has_not_seen(make):
     e = np.hypot(log.x_e, log.z_e)
     assert e.iloc[0] > 1.5  # it starts well off the path
     # ends near the path: within 5 cm for the last 10 s (the band of the paper scenario's
-    # tracking is 1-2 cm; these starts are 2 m off and the run is 120 s)
+    # tracking is 1-2 cm; these starts are 2 m off and the run is 90 s: the cubic's error
+    # stays under 5 cm from 62 s on, the line's from 75 s, in 120 s runs)
     assert e.iloc[-1000:].max() < 0.05
     # never moves away: the surge speed stays at or above the MPC's forward bound, less the
     # plant's own overshoot of a prediction 0.5 s coarse
