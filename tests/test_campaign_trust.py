@@ -353,18 +353,31 @@ def test_a_full_disk_for_the_logs_is_retried_by_the_rerun(tmp_path, capsys):
     logs = out / "logs"
     if not _mount_tmpfs(logs, "8k"):  # smaller than one run's log
         pytest.skip("needs root and tmpfs")
-    args = ["campaign", spec_file, "--out", str(out), "--runs", "2", "--workers", "1"]
-    try:
-        (out / cp.MARKER).write_text("")
-        assert main([*args, "--keep-logs"]) == 1
-        err = capsys.readouterr().err.strip().splitlines()[-1]
-        assert "2 runs failed for reasons of the machine" in err and "No space left" in err
-        assert list(logs.iterdir()) == []  # no truncated log
-    finally:
-        _umount(logs)
-    # space freed: the rerun computes exactly the two failed runs
-    assert main([*args, "--keep-logs"]) == 0
-    assert "; 2 computed in this invocation" in capsys.readouterr().out
+    from dask.distributed import LocalCluster
+
+    # one in-process worker for both invocations (the worker writes the logs either way;
+    # starting a worker process twice cost most of this test's 10 s)
+    with LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        protocol="tcp",
+        dashboard_address=None,
+        silence_logs=50,
+    ) as cluster:
+        args = ["campaign", spec_file, "--out", str(out), "--runs", "2"]
+        args += ["--scheduler", cluster.scheduler_address]
+        try:
+            (out / cp.MARKER).write_text("")
+            assert main([*args, "--keep-logs"]) == 1
+            err = capsys.readouterr().err.strip().splitlines()[-1]
+            assert "2 runs failed for reasons of the machine" in err and "No space left" in err
+            assert list(logs.iterdir()) == []  # no truncated log
+        finally:
+            _umount(logs)
+        # space freed: the rerun computes exactly the two failed runs
+        assert main([*args, "--keep-logs"]) == 0
+        assert "; 2 computed in this invocation" in capsys.readouterr().out
     table = cp.runs_table(out, cp.load_spec(spec_file, runs=2))
     assert list(table["status"]) == ["ok", "ok"]
     assert sorted(p.name for p in logs.iterdir()) == sorted(f"{k}.parquet" for k in table["key"])
