@@ -32,8 +32,12 @@ SECTIONS = [
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
+    """The quick report, the MPC's CasADi functions interpreted (``mpc.jit = false``): its
+    figures and tables are the same code's, and each of the report's MPC set-ups would
+    otherwise cost 2 to 12 s of C compilation (the JIT is tested in test_user_files and
+    test_mpc)."""
     out = tmp_path_factory.mktemp("rep") / "reports"
-    assert main(["report", "--quick", "--out", str(out)]) == 0
+    assert main(["report", "--quick", "--set", "mpc.jit=false", "--out", str(out)]) == 0
     return out
 
 
