@@ -215,7 +215,8 @@ def test_the_path_parameter_starts_at_the_nearest_path_point():
 
 @pytest.fixture(scope="module")
 def short_run():
-    return simulate(PAPER.with_overrides({"simulation.duration": 3.0}), "mpc")
+    # interpreted (NOJIT): a 3 s run gains nothing from 2 s or more of C compilation
+    return simulate(PAPER.with_overrides({"simulation.duration": 3.0, **NOJIT}), "mpc")
 
 
 def test_rti_keeps_the_input_bounds_and_logs_every_period(short_run):
@@ -302,7 +303,7 @@ def test_a_failing_qp_falls_back_to_the_shifted_plan_then_a_safe_input(monkeypat
         return orig(self, x0)
 
     monkeypatch.setattr(MpcController, "_solve_rti", flaky)
-    sc = PAPER.with_overrides({"simulation.duration": 6.0})
+    sc = PAPER.with_overrides({"simulation.duration": 6.0, **NOJIT})  # too short for the JIT
     log = simulate(sc, "mpc").log
     st = log.mpc_status.to_numpy()
     plan = int(sc.mpc.horizon * sc.mpc.dt_pred / sc.simulation.dt)  # periods the plan reaches

@@ -75,7 +75,9 @@ def _every_builtin_run():
         return out
     # mpc-oracle is the same controller class with the true model (its log the same columns;
     # 40 s of CasADi set-up more): the MPC stands for both
-    return out + [simulate(load_scenario("paper", {"simulation.duration": 0.3}), "mpc")]
+    # (interpreted: 0.3 s gain nothing from the JIT's seconds of C compilation)
+    short = load_scenario("paper", {"simulation.duration": 0.3, "mpc.jit": False})
+    return out + [simulate(short, "mpc")]
 
 
 def test_every_column_of_every_controllers_log_is_documented():
