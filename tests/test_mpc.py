@@ -277,7 +277,8 @@ def _line_other_start():
 @pytest.mark.parametrize("make", [_cubic_far_start, _line_other_start], ids=["cubic", "line"])
 def test_rti_reaches_paths_and_starts_it_has_not_seen(make):
     sc = make()
-    log = simulate(sc, "mpc").log
+    # interpreted: as fast as compiled over 90 s (8.6 s against 9.6 s), without its compilation
+    log = simulate(sc.with_overrides(NOJIT), "mpc").log
     e = np.hypot(log.x_e, log.z_e)
     assert e.iloc[0] > 1.5  # it starts well off the path
     # ends near the path: within 5 cm for the last 10 s (the band of the paper scenario's
