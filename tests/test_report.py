@@ -32,12 +32,17 @@ SECTIONS = [
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    """The quick report, the MPC's CasADi functions interpreted (``mpc.jit = false``): its
-    figures and tables are the same code's, and each of the report's MPC set-ups would
-    otherwise cost 2 to 12 s of C compilation (the JIT is tested in test_user_files and
+    """The quick report as on a machine without a C compiler: the 2-D and 3-D MPCs' CasADi
+    functions interpreted in this process (``jit_options`` gives none), the same figures and
+    tables from the same code. Each MPC set-up would otherwise cost 2 to 12 s of C
+    compilation, for runs of a few seconds (the JIT is tested in test_user_files and
     test_mpc)."""
+    import study.control.mpc as mpc
+
     out = tmp_path_factory.mktemp("rep") / "reports"
-    assert main(["report", "--quick", "--set", "mpc.jit=false", "--out", str(out)]) == 0
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(mpc, "_compiler_available", lambda: False)
+        assert main(["report", "--quick", "--out", str(out)]) == 0
     return out
 
 
