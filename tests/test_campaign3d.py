@@ -195,7 +195,9 @@ def test_a_3d_campaign_runs_every_3d_controller_per_draw_as_simulate3d_does(camp
     stats = json.loads((out / "summary.json").read_text())
     assert stats["dimension"] == 3 and stats["rows"] == len(table)
     by_id = {r["id"]: r for r in stats["claims"]}
-    assert set(by_id) == set(study3d.CLAIMS3D) - {"M1", "M2", "M3"}  # no MPC in the spec
+    # no MPC in the spec (M1-M3) and the 20 s runs end before the sudden-change window (C5)
+    assert set(by_id) == set(study3d.CLAIMS3D) - {"M1", "M2", "M3", "C5"}
+    assert all("C5" not in v for v in decided)
     for cid, r in by_id.items():
         verdicts = [v[cid] for v in decided]
         assert (r["holds"], r["partly"], r["n"]) == (

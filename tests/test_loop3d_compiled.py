@@ -95,7 +95,10 @@ def test_the_governor_kernel_poses_problemn_and_answers_as_solve_exact_n(seed):
     assert statuses == {0, 1}  # both the plain box and policy 1 were exercised
 
 
-def test_loop_speed_returns_finite_positive_figures():
+def test_loop_speed_returns_finite_positive_figures(monkeypatch):
+    import study.control.mpc as mpc
+
+    monkeypatch.setattr(mpc, "_compiler_available", lambda: False)  # the MPC interpreted
     sp = loop_speed(seconds=0.5, repeats=1)
     figures = [getattr(sp, f.name) for f in dc.fields(sp)]
     assert all(math.isfinite(v) and v > 0 for v in figures)

@@ -164,6 +164,7 @@ def test_the_mpc_tracks_from_starts_no_shipped_file_uses(name, move, current):
         ),
         current=dc.replace(sc.current, north=current[0], east=current[1]),
         simulation=dc.replace(sc.simulation, duration=60.0),
+        mpc=dc.replace(sc.mpc, jit=False),  # interpreted: the same numbers, no compilation
     )
     run = simulate3d(sc, "mpc", seed=17)
     s, L = run.summary, run.log
@@ -219,7 +220,9 @@ def test_the_mpc_claims_follow_their_rules():
 def test_simulate_runs_the_3d_mpc_from_the_command_line(tmp_path):
     text = (ROOT / "study" / "scenarios3d" / "helix-3d.toml").read_text()
     f = tmp_path / "short.toml"
-    f.write_text(text.replace("duration = 200.0", "duration = 3.0"))
+    f.write_text(
+        text.replace("duration = 200.0", "duration = 3.0").replace("jit = true", "jit = false")
+    )
     out = tmp_path / "run"
     p = subprocess.run(
         [sys.executable, "-m", "study", "simulate", "--scenario", str(f), "--controller", "mpc",

@@ -161,9 +161,14 @@ def test_a_report_folder_holding_its_own_scenario_file_is_refused(tmp_path, caps
 
 
 @pytest.mark.slow
-def test_a_users_3d_file_with_the_mpc_reports_its_timing_and_m_claims(tmp_path):
-    """The whole quick report with the MPC (about 70 s here): a 3-D file of one's own."""
+def test_a_users_3d_file_with_the_mpc_reports_its_timing_and_m_claims(tmp_path, monkeypatch):
+    """The whole quick report with the MPC (about 70 s here): a 3-D file of one's own. As on a
+    machine without a C compiler (the MPC's functions interpreted: the same numbers, no 2-8 s
+    of compilation per set-up; the JIT is tested in tests/test_user_files.py)."""
     pytest.importorskip("casadi")
+    import study.control.mpc as mpc
+
+    monkeypatch.setattr(mpc, "_compiler_available", lambda: False)
     from study.control.mpc3d import check_mpc3d_available
     from study.model.scenario3d import SHIPPED, load_scenario3d
 
