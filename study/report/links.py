@@ -202,7 +202,9 @@ def draw_links(
                 bottom.set_yscale("log")
                 bottom.set_xlabel(p)
             axes[0].set_ylabel("share tracked")
-            axes[n].set_ylabel("pitch excess (N m)")
+            axes[n].set_ylabel(
+                "moment excess (N m)" if what.endswith("3d") else "pitch excess (N m)"
+            )
             axes[n - 1].legend(loc="best", fontsize=7)
             save(fig, folder, stem, cap)
         out.append((f"{folder.name}/{stem}.png", cap))
