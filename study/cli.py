@@ -1337,14 +1337,18 @@ def _report3d(args) -> int:
     _compile_first()  # the loop-speed figure runs the vertical-plane loop too
     from study.report.build3d import build_report3d
 
+    return _built(args.out, lambda: build_report3d(args.out, args.scenario, sets, quick=args.quick))
+
+
+def _built(out: Path, build) -> int:
+    """Run a report's ``build()``; any failure but a StudyError is one line naming it."""
     try:
-        path = build_report3d(args.out, args.scenario, sets, quick=args.quick)
+        path = build()
     except StudyError:
         raise
     except Exception as exc:  # noqa: BLE001 - a failed stage is reported in one line
-        raise StudyError(
-            f"report failed, {args.out} left as it was: {type(exc).__name__}: {exc}"
-        ) from exc
+        why = f"{type(exc).__name__}: {exc}"
+        raise StudyError(f"report failed, {out} left as it was: {why}") from exc
     print(f"report written: {path / 'index.md'} and {path / 'index.html'}")
     return 0
 
@@ -1363,22 +1367,16 @@ def _cmd_report(args) -> int:
     folder_target(args.out, MARKER)  # refuse a folder we did not write, before any work
     campaign_specs(args.scenario, args.quick)  # the campaigns' draws fit the scenario
     _compile_first()
-    try:
-        path = build_report(
+    return _built(
+        args.out,
+        lambda: build_report(
             args.out,
             quick=args.quick,
             overrides=sets,
             controllers=args.controllers,
             scenario=args.scenario,
-        )
-    except StudyError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - a failed stage is reported in one line
-        raise StudyError(
-            f"report failed, {args.out} left as it was: {type(exc).__name__}: {exc}"
-        ) from exc
-    print(f"report written: {path / 'index.md'} and {path / 'index.html'}")
-    return 0
+        ),
+    )
 
 
 _COMMANDS = {

@@ -115,6 +115,7 @@ import subprocess
 import sys
 import time
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -131,10 +132,14 @@ __all__ = [
     "MPC_TIME_COLUMNS",
     "MpcController",
     "MpcOracle",
+    "PlanSolve",
+    "build_rti",
     "check_mpc_available",
     "in_jit_cache",
     "jit_options",
     "nearest_path_parameter",
+    "nlp_feedback",
+    "rti_feedback",
     "shift_plan",
 ]
 
@@ -226,6 +231,93 @@ def shift_plan(w: np.ndarray, N: int, nx: int, nu: int, a: float) -> np.ndarray:
     st[: N - 1, nx:] = U[: N - 1] + a * (U[1:] - U[: N - 1])
     st[N - 1, nx:] = U[N - 1]
     return out
+
+
+@dataclass(frozen=True)
+class PlanSolve:
+    """One feedback solve of an MPC's plan (:func:`rti_feedback`, :func:`nlp_feedback`)."""
+
+    plan: np.ndarray | None  # the new plan [X0 U0 ... X_N]; None when not finite
+    ok: bool  # finite
+    converged: bool  # the solver's own success flag
+    iterations: int
+    qp_time_s: float  # HPIPM's own time (NaN for an NLP)
+    multipliers: tuple[np.ndarray, np.ndarray] | None = None  # an NLP's (lam_x, lam_g)
+
+
+def rti_feedback(ca, qp, prep: tuple, w: np.ndarray, x0: np.ndarray, nx: int) -> PlanSolve:
+    """The RTI's feedback: the QP prepared at the plan ``w`` (``prep``: H, g, A and the step's
+    bounds) with the first state's step fixed to ``x0 - w[:nx]``, one HPIPM solve."""
+    H, g, A, lba, uba, lbx, ubx = prep
+    d0 = ca.DM(x0 - w[:nx])
+    lbx[:nx] = d0
+    ubx[:nx] = d0
+    sol = qp(h=H, g=g, a=A, lbx=lbx, ubx=ubx, lba=lba, uba=uba)
+    st = qp.stats()
+    dw = sol["x"].full().ravel()
+    ok = bool(np.all(np.isfinite(dw)))
+    return PlanSolve(
+        w + dw if ok else None,
+        ok,
+        bool(st.get("success", False)),
+        int(st.get("iter_count", 0)),
+        float(st.get("t_wall_solver", math.nan)),
+    )
+
+
+def nlp_feedback(solver, w: np.ndarray, p: np.ndarray, bounds: tuple, lam) -> PlanSolve:
+    """An NLP solve (IPOPT, FATROP) warm-started from the plan ``w`` and, when given, the
+    previous multipliers ``lam``; ``bounds`` = (lbx, ubx, lbg, ubg)."""
+    lbw, ubw, lbg, ubg = bounds
+    args = {"x0": w, "p": p, "lbx": lbw, "ubx": ubw, "lbg": lbg, "ubg": ubg}
+    if lam is not None:
+        args["lam_x0"], args["lam_g0"] = lam
+    sol = solver(**args)
+    st = solver.stats()
+    plan = np.asarray(sol["x"]).ravel()
+    ok = bool(np.all(np.isfinite(plan)))
+    mult = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()) if ok else None
+    return PlanSolve(
+        plan if ok else None,
+        ok,
+        bool(st.get("success", False)),
+        int(st.get("iter_count", 0)),
+        math.nan,
+        mult,
+    )
+
+
+def build_rti(ca, tag: str, W, P, Gv, Rv, lin, bounds: tuple, sizes: tuple, N: int, cfg, jit: bool):
+    """The real-time iteration's preparation Function and QP, for both MPCs.
+
+    ``lin(w, p) -> (H, g, A, lba, uba, lbx, ubx)`` is the preparation phase: at the plan ``w``
+    the Gauss-Newton Hessian H = J'J of the residuals ``Rv`` (+ ``cfg.regularisation``), the
+    gradient J'r + the slacks' L1 weights ``lin``, the constraints' Jacobian A and the QP's
+    bounds on the step (``bounds`` = lbg, ubg, lbw, ubw; the first state's are set in the
+    feedback). The QP is HPIPM on the stages (``sizes`` = nx, nu, ng per stage; the last
+    stage a state alone), with ``cfg``'s ``qp_inf``, ``hpipm_mode`` and ``qp_max_iter``.
+    """
+    lbg, ubg, lbw, ubw = bounds
+    nx, nu, ng = sizes
+    J = ca.jacobian(Rv, W)
+    H = ca.mtimes(J.T, J) + cfg.regularisation * ca.SX.eye(W.shape[0])  # block diagonal
+    grad = ca.mtimes(J.T, Rv) + ca.gradient(lin, W)
+    A = ca.jacobian(Gv, W)
+    with in_jit_cache():
+        outputs = [H, grad, A, lbg - Gv, ubg - Gv, lbw - W, ubw - W]
+        prep = ca.Function(f"lin{tag}", [W, P], outputs, jit_options(jit))
+    opts = {
+        "N": N,
+        "nx": [nx] * (N + 1),
+        "nu": [nu] * N + [0],
+        "ng": [ng] * N + [0],
+        "inf": cfg.qp_inf,
+        "error_on_fail": False,
+        "print_time": False,
+        "hpipm": {"mode": cfg.hpipm_mode, "iter_max": cfg.qp_max_iter, "warm_start": 0},
+    }
+    qp = ca.conic(f"rti{tag}_qp", "hpipm", {"h": H.sparsity(), "a": A.sparsity()}, opts)
+    return prep, qp
 
 
 def _acados_version() -> str:
@@ -826,43 +918,18 @@ class MpcController:
         return folder
 
     def _build_rti(self, ca) -> None:
-        """The real-time iteration: one Gauss-Newton QP per period, HPIPM on its stages.
-
-        ``self.lin(w, sigma) -> (H, g, A, lba, uba, lbx, ubx)`` is the preparation phase: at
-        the plan ``w`` the Gauss-Newton Hessian H = J'J of the residuals (+ a small
-        regularisation), the gradient J'r + the slacks' L1 weights, the constraints' Jacobian
-        A and the QP's bounds on the step (the first state's are set in the feedback).
-        """
-        m = self.setup.mpc
+        """The real-time iteration: one Gauss-Newton QP per period, HPIPM on its stages
+        (:func:`build_rti`)."""
         W, Gv, Rv, lin = self._stacked(ca)
-        J = ca.jacobian(Rv, W)
-        H = ca.mtimes(J.T, J) + m.regularisation * ca.SX.eye(self.n_w)  # block diagonal
-        grad = ca.mtimes(J.T, Rv) + ca.gradient(lin, W)
-        A = ca.jacobian(Gv, W)
-        with self._in_cache():
-            self.lin = ca.Function(
-                "lin",
-                [W, self._P],
-                [H, grad, A, self.lbg - Gv, self.ubg - Gv, self.lbw - W, self.ubw - W],
-                self._jit_options(),
-            )
-        N = self.N
-        opts = {
-            "N": N,
-            "nx": [NX] * (N + 1),
-            "nu": [NU] * N + [0],
-            "ng": [NG] * N + [0],
-            "inf": m.qp_inf,
-            "error_on_fail": False,
-            "print_time": False,
-            "hpipm": {
-                "mode": m.hpipm_mode,
-                "iter_max": m.qp_max_iter,
-                "warm_start": 0,
-            },
+        b = (self.lbg, self.ubg, self.lbw, self.ubw)
+        self.lin, self.qp = build_rti(ca, "", W, self._P, Gv, Rv, lin, b, (NX, NU, NG), self.N,
+                                      self.setup.mpc, self.setup.mpc.jit)  # fmt: skip
+        self.qp_structure = {
+            "N": self.N,
+            "nx": [NX] * (self.N + 1),
+            "nu": [NU] * self.N + [0],
+            "ng": [NG] * self.N + [0],
         }
-        self.qp = ca.conic("rti_qp", "hpipm", {"h": H.sparsity(), "a": A.sparsity()}, opts)
-        self.qp_structure = {"N": N, "nx": opts["nx"], "nu": opts["nu"], "ng": opts["ng"]}
 
     # -- one period -----------------------------------------------------------------------
     def _sigma(self, meas: Measurement) -> tuple[float, float]:
@@ -935,18 +1002,9 @@ class MpcController:
 
     def _solve_rti(self, x0: np.ndarray):
         """Feedback: the prepared QP with the measured initial state; returns (w, ok, conv)."""
-        H, g, A, lba, uba, lbx, ubx = self.prep
-        w = self.w
-        d0 = self._ca.DM(x0 - w[:NX])
-        lbx[:NX] = d0
-        ubx[:NX] = d0
-        sol = self.qp(h=H, g=g, a=A, lbx=lbx, ubx=ubx, lba=lba, uba=uba)
-        st = self.qp.stats()
-        dw = sol["x"].full().ravel()
-        self.last_iterations = int(st.get("iter_count", 0))
-        self.last_qp_time_s = float(st.get("t_wall_solver", math.nan))
-        ok = bool(np.all(np.isfinite(dw)))
-        return (w + dw if ok else None), ok, bool(st.get("success", False))
+        r = rti_feedback(self._ca, self.qp, self.prep, self.w, x0, NX)
+        self.last_iterations, self.last_qp_time_s = r.iterations, r.qp_time_s
+        return r.plan, r.ok, r.converged
 
     def _solve_nlp(self, x0: np.ndarray, sig: np.ndarray):
         """ipopt, realtime (X_0 fixed by its bounds) and fatrop (X_0 - x0 a constraint)."""
@@ -956,18 +1014,11 @@ class MpcController:
         else:
             lbw, ubw, p = lbw.copy(), ubw.copy(), sig
             lbw[:NX] = ubw[:NX] = x0
-        args = {"x0": self.w, "p": p, "lbx": lbw, "ubx": ubw, "lbg": self.lbg, "ubg": self.ubg}
-        if self.lam is not None:
-            args["lam_x0"], args["lam_g0"] = self.lam
-        sol = self.solver(**args)
-        st = self.solver.stats()
-        w = np.asarray(sol["x"]).ravel()
-        self.last_iterations = int(st.get("iter_count", 0))
-        self.last_qp_time_s = math.nan
-        ok = bool(np.all(np.isfinite(w)))
-        if ok:
-            self.lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
-        return (w if ok else None), ok, bool(st.get("success", False))
+        r = nlp_feedback(self.solver, self.w, p, (lbw, ubw, self.lbg, self.ubg), self.lam)
+        self.last_iterations, self.last_qp_time_s = r.iterations, r.qp_time_s
+        if r.ok:
+            self.lam = r.multipliers
+        return r.plan, r.ok, r.converged
 
     def step(self, meas: Measurement) -> ControlOutput:
         if not self.started:

@@ -83,7 +83,15 @@ from study.control.guidance3d import (
     geometry3d,
     velocity_ned,
 )
-from study.control.mpc import MPC_STATUSES, in_jit_cache, jit_options, shift_plan
+from study.control.mpc import (
+    MPC_STATUSES,
+    build_rti,
+    in_jit_cache,
+    jit_options,
+    nlp_feedback,
+    rti_feedback,
+    shift_plan,
+)
 from study.control.observer import eso_update
 from study.errors import StudyError
 from study.model.kinematics import rk4_step
@@ -304,32 +312,12 @@ class Mpc3DController:
         return W, Gv, Rv, ca.sum1(ca.vertcat(*lin))
 
     def _build_rti(self, ca) -> None:
-        """The real-time iteration's QP (as :meth:`study.control.mpc.MpcController._build_rti`)."""
-        c = self.cfg
+        """The real-time iteration's QP (:func:`study.control.mpc.build_rti`, as the vertical
+        MPC's)."""
         W, Gv, Rv, lin = self._stacked(ca)
-        J = ca.jacobian(Rv, W)
-        H = ca.mtimes(J.T, J) + c.regularisation * ca.SX.eye(self.n_w)
-        grad = ca.mtimes(J.T, Rv) + ca.gradient(lin, W)
-        A = ca.jacobian(Gv, W)
-        with in_jit_cache():
-            self.lin = ca.Function(
-                "lin3d",
-                [W, self._P],
-                [H, grad, A, self.lbg - Gv, self.ubg - Gv, self.lbw - W, self.ubw - W],
-                jit_options(c.jit),
-            )
-        N = self.N
-        opts = {
-            "N": N,
-            "nx": [NX] * (N + 1),
-            "nu": [NU] * N + [0],
-            "ng": [NG] * N + [0],
-            "inf": c.qp_inf,
-            "error_on_fail": False,
-            "print_time": False,
-            "hpipm": {"mode": c.hpipm_mode, "iter_max": c.qp_max_iter, "warm_start": 0},
-        }
-        self.qp = ca.conic("rti3d_qp", "hpipm", {"h": H.sparsity(), "a": A.sparsity()}, opts)
+        b = (self.lbg, self.ubg, self.lbw, self.ubw)
+        self.lin, self.qp = build_rti(ca, "3d", W, self._P, Gv, Rv, lin, b, (NX, NU, NG), self.N,
+                                      self.cfg, self.cfg.jit)  # fmt: skip
 
     def _build_nlp(self, ca) -> None:
         """ipopt: IPOPT to convergence on the same problem (the reference)."""
@@ -389,31 +377,15 @@ class Mpc3DController:
     def _solve(self, x0: np.ndarray, P: np.ndarray):
         """(plan, finite, converged): rti's prepared QP with X_0 = x0, or IPOPT."""
         if self.cfg.solver == "rti":
-            H, g, A, lba, uba, lbx, ubx = self.prep
-            d0 = self._ca.DM(x0 - self.w[:NX])
-            lbx[:NX] = d0
-            ubx[:NX] = d0
-            sol = self.qp(h=H, g=g, a=A, lbx=lbx, ubx=ubx, lba=lba, uba=uba)
-            st = self.qp.stats()
-            dw = sol["x"].full().ravel()
-            self.last_iterations = int(st.get("iter_count", 0))
-            self.last_qp_time_s = float(st.get("t_wall_solver", math.nan))
-            ok = bool(np.all(np.isfinite(dw)))
-            return (self.w + dw if ok else None), ok, bool(st.get("success", False))
-        lbw, ubw = self.lbw.copy(), self.ubw.copy()
-        lbw[:NX] = ubw[:NX] = x0
-        args = {"x0": self.w, "p": P, "lbx": lbw, "ubx": ubw, "lbg": self.lbg, "ubg": self.ubg}
-        if self.lam is not None:
-            args["lam_x0"], args["lam_g0"] = self.lam
-        sol = self.solver(**args)
-        st = self.solver.stats()
-        w = np.asarray(sol["x"]).ravel()
-        self.last_iterations = int(st.get("iter_count", 0))
-        self.last_qp_time_s = math.nan
-        ok = bool(np.all(np.isfinite(w)))
-        if ok:
-            self.lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
-        return (w if ok else None), ok, bool(st.get("success", False))
+            r = rti_feedback(self._ca, self.qp, self.prep, self.w, x0, NX)
+        else:
+            lbw, ubw = self.lbw.copy(), self.ubw.copy()
+            lbw[:NX] = ubw[:NX] = x0
+            r = nlp_feedback(self.solver, self.w, P, (lbw, ubw, self.lbg, self.ubg), self.lam)
+            if r.ok:
+                self.lam = r.multipliers
+        self.last_iterations, self.last_qp_time_s = r.iterations, r.qp_time_s
+        return r.plan, r.ok, r.converged
 
     def step(self, m: Measured6) -> ControlStep3D:
         """The period's control from the measurement (the ESO and s move in :meth:`advance`)."""

@@ -616,37 +616,55 @@ def _run_batch(
     from study.sim.metrics import jsonable, summarise_run
     from study.sim.simulate import simulate
 
-    rows = []
     base = load_scenario(spec.base, spec.fixed)
+
+    def one(values: dict, controller: str) -> tuple[bool, dict, pd.DataFrame]:
+        sc = base.with_overrides(values)
+        run = simulate(sc, controller, solver=spec.solver)
+        s = summarise_run(run)
+        flat = jsonable(s.flat())  # columns from RunSummary's fields
+        for k in ("scenario", "controller", "solver", "seed", "loop", "summary_version"):
+            flat.pop(k)  # the row's own columns say these
+        cols = {f"m.{k}": v for k, v in flat.items()}
+        cols |= {f"p.{k}": v for k, v in run_properties(s).items()}
+        # the whole summary (and the proposed run's analysis): every claim per draw
+        cols[SUMMARY_COLUMN] = json.dumps(jsonable(s))
+        if controller == "proposed":
+            cols[ANALYSIS_COLUMN] = json.dumps(claim_analysis(sc, run.log))
+        return run.diverged_at_s is not None, cols, run.log
+
+    return _rows(spec, items, keep_logs, one)
+
+
+def _rows(
+    spec: CampaignSpec,
+    items: list[tuple[int, str, str]],
+    keep_logs: str | None,
+    one: Callable[[dict, str], tuple[bool, dict, pd.DataFrame]],
+) -> pd.DataFrame:
+    """One row per item, in both dimensions: ``one(values, controller)`` gives (diverged, the
+    row's columns, the log); a failure is a row (``status = "error"``, the message, whether
+    it is transient), never a dead campaign; with ``keep_logs`` the log is written too."""
+    rows = []
     for i, controller, key in items:
         values = draw(spec, i)
         row: dict[str, Any] = {
             "run": i,
             "key": key,
             "controller": controller,
-            "solver": spec.solver if controller == "proposed" else None,
+            "solver": spec.solver if controller == "proposed" and spec.dimension == 2 else None,
             **{f"sample.{k}": _label(v) for k, v in values.items()},
         }
         t0 = time.perf_counter()
         try:
-            sc = base.with_overrides(values)
-            run = simulate(sc, controller, solver=spec.solver)
-            s = summarise_run(run)
-            row["status"] = "diverged" if run.diverged_at_s is not None else "ok"
+            diverged, cols, log = one(values, controller)
+            row["status"] = "diverged" if diverged else "ok"
             row["message"] = ""
             row["transient"] = False
-            flat = jsonable(s.flat())  # columns from RunSummary's fields
-            for k in ("scenario", "controller", "solver", "seed", "loop", "summary_version"):
-                flat.pop(k)  # the row's own columns say these
-            row.update({f"m.{k}": v for k, v in flat.items()})
-            row.update({f"p.{k}": v for k, v in run_properties(s).items()})
-            # the whole summary (and the proposed run's analysis): every claim per draw
-            row[SUMMARY_COLUMN] = json.dumps(jsonable(s))
-            if controller == "proposed":
-                row[ANALYSIS_COLUMN] = json.dumps(claim_analysis(sc, run.log))
+            row.update(cols)
             if keep_logs:
                 try:
-                    _write_log(keep_logs, key, run.log)
+                    _write_log(keep_logs, key, log)
                 except Exception as exc:  # noqa: BLE001 - a run without its log is redone
                     row.update(
                         status="error",
@@ -685,44 +703,18 @@ def _run_batch3d(
     from study.experiments.study3d import run_figures3d
     from study.sim.loop3d import simulate3d
 
-    rows = []
     base = _base(spec)
-    for i, controller, key in items:
-        values = draw(spec, i)
-        row: dict[str, Any] = {
-            "run": i,
-            "key": key,
-            "controller": controller,
-            "solver": None,
-            **{f"sample.{k}": _label(v) for k, v in values.items()},
-        }
-        t0 = time.perf_counter()
-        try:
-            sc = base.with_overrides(values)
-            run = simulate3d(sc, controller, seed=base.seed(values))
-            fig = run_figures3d(sc, run)
-            row["status"] = "diverged" if run.summary.diverged else "ok"
-            row["message"] = ""
-            row["transient"] = False
-            row["band"] = sc.simulation.band
-            row.update({f"m.{k}": v for k, v in fig.items() if k != "wall_s"})
-            row.update({f"p.{k}": v for k, v in properties3d(fig, sc.simulation.band).items()})
-            if keep_logs:
-                try:
-                    _write_log(keep_logs, key, run.log)
-                except Exception as exc:  # noqa: BLE001 - a run without its log is redone
-                    row.update(
-                        status="error",
-                        transient=True,
-                        message=f"cannot write the log: {type(exc).__name__}: {exc}"[:500],
-                    )
-        except Exception as exc:  # noqa: BLE001 - a failed run is a row, never a dead campaign
-            row["status"] = "error"
-            row["message"] = f"{type(exc).__name__}: {exc}"[:500]
-            row["transient"] = _transient(exc)
-        row["wall_s"] = time.perf_counter() - t0
-        rows.append(row)
-    return pd.DataFrame(rows)
+
+    def one(values: dict, controller: str) -> tuple[bool, dict, pd.DataFrame]:
+        sc = base.with_overrides(values)
+        run = simulate3d(sc, controller, seed=base.seed(values))
+        fig = run_figures3d(sc, run)
+        cols: dict[str, Any] = {"band": sc.simulation.band}
+        cols |= {f"m.{k}": v for k, v in fig.items() if k != "wall_s"}
+        cols |= {f"p.{k}": v for k, v in properties3d(fig, sc.simulation.band).items()}
+        return run.summary.diverged, cols, run.log
+
+    return _rows(spec, items, keep_logs, one)
 
 
 def _solver_cell(spec: CampaignSpec, controller: str) -> str | None:

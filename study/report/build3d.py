@@ -42,6 +42,7 @@ from study.report.build import MARKER, REPORT_3D_DRAWS, environment_table, publi
 from study.report.progress import Progress
 from study.report.tables import fmt, interval_text, markdown_table
 from study.report.three_d import (
+    CONTROLLER_LABELS_3D,
     claims3d_lines,
     controllers3d_lines,
     figure_lines,
@@ -64,13 +65,6 @@ __all__ = [
 
 STAGES3D = ("shipped set-up", "claims over draws", "loop speed", "document")
 QUICK_DURATION = 60.0  # s, every run of --quick (the vertical report's section 11 too)
-_NAMES = {
-    "proposed": "proposed",
-    "eso": "ESO-based",
-    "pi": "PI",
-    "alos": "ALOS + ESO law",
-    "mpc": "MPC (RTI)",
-}
 # raw per-run tables with timings: regenerated, not committed
 _IGNORED3D = ("claims/runs.csv",)
 
@@ -285,10 +279,10 @@ def _shipped_sentence(d: Report3D) -> str:
     )
     if best != "proposed":
         out += (
-            f"; the {_NAMES.get(best, best)} controller ends closest, "
+            f"; the {CONTROLLER_LABELS_3D.get(best, best)} controller ends closest, "
             f"{fmt(float(sh.loc[best, 'final_error']))} m"
         )
-    broke = [_NAMES.get(c, c) for c in sh.index if sh.loc[c, "inputs_kept"] < 1.0]
+    broke = [CONTROLLER_LABELS_3D.get(c, c) for c in sh.index if sh.loc[c, "inputs_kept"] < 1.0]
     if broke:
         out += f"; {', '.join(broke)} demand inputs outside (4) in some periods"
     return out + "."
@@ -303,11 +297,12 @@ def _first_screen(d: Report3D) -> list[str]:
     shown = list(d.shipped["controller"])
     decided = _decided(d)
     n = int(decided["n"].max()) if len(decided) else 0
+    labels = ", ".join(CONTROLLER_LABELS_3D.get(c, c) for c in shown)
     ran = (
         f"REMUS 100, an autonomous underwater vehicle, modelled in six degrees of freedom, "
         f"follows the path of the **{sc.name}** scenario ({_path_words(sc)}){_with_set(d)} "
         f"in an ocean current. Every 3-D controller "
-        f"({', '.join(_NAMES.get(c, c) for c in shown)}) ran the scenario's own set-up for "
+        f"({labels}) ran the scenario's own set-up for "
         f"{fmt(sc.simulation.duration)} s at {fmt(1 / sc.simulation.dt)} Hz (section 2); then "
         f"{n} draws of it, each with the start moved and a fresh current and disturbance, "
         f"decided the claims carried over from the paper (section 3)."
@@ -475,7 +470,7 @@ def _shipped_table(d: Report3D) -> pd.DataFrame:
     rows = []
     for r in d.shipped.to_dict("records"):
         row = {
-            "controller": _NAMES.get(r["controller"], r["controller"]),
+            "controller": CONTROLLER_LABELS_3D.get(r["controller"], r["controller"]),
             "final error (m)": fmt(r["final_error"]),
             "time to band": _time_to_band(r["time_to_band"]),
             "RMS error, last 20 % (m)": fmt(r["rms_last20"]),

@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from study.sim.loop3d import LoopSpeed
 
 __all__ = [
+    "CONTROLLER_LABELS_3D",
     "claims3d_lines",
     "claims3d_table",
     "controllers3d_lines",
@@ -41,7 +42,7 @@ __all__ = [
     "vehicle3d_text",
 ]
 
-_NAMES = {
+CONTROLLER_LABELS_3D = {
     "proposed": "proposed",
     "eso": "ESO-based",
     "pi": "PI",
@@ -79,7 +80,7 @@ def _controller_row(scen: str, ctrl: str, g: pd.DataFrame) -> dict:
     tb = g["time_to_band"]
     return {
         "scenario": scen,
-        "controller": _NAMES.get(ctrl, ctrl),
+        "controller": CONTROLLER_LABELS_3D.get(ctrl, ctrl),
         "draws": len(g),
         "in the band by the end": f"{tb.notna().mean():.0%}",
         "time to band p50 (s)": fmt(float(tb.median())) if tb.notna().any() else "never",
