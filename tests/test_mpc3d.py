@@ -144,28 +144,52 @@ def test_the_real_time_iteration_converges_to_ipopts_optimum(helix):
     np.testing.assert_allclose(rti.w[: NX * 3], w_ip[: NX * 3], atol=1e-4)
 
 
-@pytest.mark.parametrize(
-    ("name", "move", "current"),
-    [
-        ("helix-3d", (3.0, -2.5, 2.0, 0.3), (-0.1, 0.2)),
-        ("survey-3d", (-2.0, 3.0, -1.0, -0.4), (0.2, 0.05)),
-    ],
-)
-def test_the_mpc_tracks_from_starts_no_shipped_file_uses(name, move, current):
-    """Off the shipped set-ups: a moved start, a fresh current and seed. It enters the band,
-    its applied inputs keep (4) at the measured speed (checked by hand from the fin law), and
-    it never falls back."""
-    sc = load_scenario3d(name)
-    i0 = sc.initial
-    sc = dc.replace(
+def _off_paper(case: str):
+    """Set-ups no shipped file uses: the shipped paths from moved starts in fresh currents,
+    and two paths of their own (a wider helix climbing the other way round; a climbing
+    zig-zag of waypoints with 15 m corners), each started off the path."""
+    from study.model.path3d import path3d_from_table
+
+    if case in ("helix-3d", "survey-3d"):
+        move, current = {
+            "helix-3d": ((3.0, -2.5, 2.0, 0.3), (-0.1, 0.2)),
+            "survey-3d": ((-2.0, 3.0, -1.0, -0.4), (0.2, 0.05)),
+        }[case]
+        sc = load_scenario3d(case)
+        i0 = sc.initial
+        sc = dc.replace(
+            sc,
+            initial=dc.replace(
+                i0, x=i0.x + move[0], y=i0.y + move[1], z=i0.z + move[2], psi=i0.psi + move[3]
+            ),
+            current=dc.replace(sc.current, north=current[0], east=current[1]),
+        )
+    elif case == "other-helix":
+        sc = load_scenario3d("helix-3d")
+        path = dc.replace(sc.path, radius=45.0, pitch=-6.0, turn=-1, a0=1.0, z0=20.0)
+        psi = path.point(0.0).chi_p + 0.6  # 35 deg off its heading, 6 m outside, 4 m above
+        init = dc.replace(sc.initial, x=51 * math.cos(1.0), y=51 * math.sin(1.0), z=16.0, psi=psi)
+        sc = dc.replace(sc, path=path, initial=init)
+    else:
+        sc = load_scenario3d("survey-3d")
+        wp = [[0.0, 0.0, 20.0], [60.0, 25.0, 16.0], [120.0, -10.0, 12.0], [180.0, 30.0, 8.0]]
+        path = path3d_from_table({"kind": "waypoints", "waypoints": wp, "turn_radius": 15.0})
+        init = dc.replace(sc.initial, x=-4.0, y=5.0, z=23.0, psi=0.0)  # 6 m off, 23 deg
+        current = dc.replace(sc.current, north=-0.1, east=-0.15)
+        sc = dc.replace(sc, path=path, initial=init, current=current)
+    return dc.replace(
         sc,
-        initial=dc.replace(
-            i0, x=i0.x + move[0], y=i0.y + move[1], z=i0.z + move[2], psi=i0.psi + move[3]
-        ),
-        current=dc.replace(sc.current, north=current[0], east=current[1]),
         simulation=dc.replace(sc.simulation, duration=60.0),
         mpc=dc.replace(sc.mpc, jit=False),  # interpreted: the same numbers, no compilation
     )
+
+
+@pytest.mark.parametrize("case", ["helix-3d", "survey-3d", "other-helix", "zigzag"])
+def test_the_mpc_tracks_from_starts_no_shipped_file_uses(case):
+    """Off the shipped set-ups (:func:`_off_paper`), with a seed no file uses. It enters the
+    band, its applied inputs keep (4) at the measured speed (checked by hand from the fin
+    law), and it never falls back."""
+    sc = _off_paper(case)
     run = simulate3d(sc, "mpc", seed=17)
     s, L = run.summary, run.log
     assert not s.diverged

@@ -134,6 +134,8 @@ __all__ = [
     "MpcOracle",
     "PlanSolve",
     "build_rti",
+    "casadi_numpy",
+    "check_casadi",
     "check_mpc_available",
     "in_jit_cache",
     "jit_options",
@@ -176,12 +178,9 @@ def acados_installed() -> bool:
 
 def check_mpc_available(sc) -> None:
     """Raise a one-line error where the configured MPC cannot run here (before any work)."""
-    try:
-        import casadi
-    except ImportError:
-        raise StudyError("the MPC needs casadi (pip install casadi)") from None
     kind = sc.mpc.solver
     if kind == "acados":
+        check_casadi("the MPC")
         if not acados_installed():
             raise StudyError(
                 f"mpc.solver = acados needs the acados wheel in {ACADOS_HOME}: `make acados` "
@@ -189,10 +188,32 @@ def check_mpc_available(sc) -> None:
             )
         if not _compiler_available():
             raise StudyError("mpc.solver = acados needs a C compiler (gcc or cc) and make")
-    if kind == "rti" and not casadi.has_conic("hpipm"):
+    check_casadi("the MPC", kind)
+
+
+def check_casadi(what: str, solver: str = "") -> None:
+    """One line where CasADi, or the plugin a back-end ``solver`` needs, is missing (both
+    MPCs: the vertical one and :mod:`study.control.mpc3d`)."""
+    try:
+        import casadi
+    except ImportError:
+        raise StudyError(f"{what} needs casadi (pip install casadi)") from None
+    if solver == "rti" and not casadi.has_conic("hpipm"):
         raise StudyError("mpc.solver = rti needs CasADi's HPIPM plugin (casadi >= 3.6 wheels)")
-    if kind == "fatrop" and not casadi.has_nlpsol("fatrop"):
+    if solver == "fatrop" and not casadi.has_nlpsol("fatrop"):
         raise StudyError("mpc.solver = fatrop needs CasADi's FATROP plugin (casadi >= 3.7 wheels)")
+
+
+def casadi_numpy():
+    """CasADi, with NumPy's functions (np.cos, ...) applied to its symbols silently: the
+    project's kernels evaluate on them through ``.py_func``."""
+    import casadi as ca
+
+    try:
+        ca.GlobalOptions.setNumpyMode(-1)
+    except AttributeError:
+        pass
+    return ca
 
 
 def jit_options(enabled: bool) -> dict:
@@ -545,12 +566,7 @@ class MpcController:
     # -- set-up -----------------------------------------------------------------------
     def reset(self, setup: ControllerSetup) -> None:
         check_mpc_available(setup)
-        import casadi as ca
-
-        try:
-            ca.GlobalOptions.setNumpyMode(-1)  # numpy functions on casadi values, silently
-        except AttributeError:
-            pass
+        ca = casadi_numpy()
         self.setup = setup
         m = setup.mpc
         self.N, self.h = m.horizon, m.dt_pred

@@ -86,6 +86,8 @@ from study.control.guidance3d import (
 from study.control.mpc import (
     MPC_STATUSES,
     build_rti,
+    casadi_numpy,
+    check_casadi,
     in_jit_cache,
     jit_options,
     nlp_feedback,
@@ -93,7 +95,6 @@ from study.control.mpc import (
     shift_plan,
 )
 from study.control.observer import eso_update
-from study.errors import StudyError
 from study.model.kinematics import rk4_step
 from study.model.path3d import PathPoint3D, path_point_table, track_errors
 from study.model.scenario3d import Bounds3D, Gains3D, Governor3D, Mpc3D, Nominal3D
@@ -118,12 +119,7 @@ _STATUS_CODE = {v: k for k, v in MPC_STATUSES.items()}
 
 def check_mpc3d_available(mpc: Mpc3D) -> None:
     """Raise a one-line error where the configured 3-D MPC cannot run here (before any work)."""
-    try:
-        import casadi
-    except ImportError:
-        raise StudyError("the 3-D MPC needs casadi (pip install casadi)") from None
-    if mpc.solver == "rti" and not casadi.has_conic("hpipm"):
-        raise StudyError("mpc.solver = rti needs CasADi's HPIPM plugin (casadi >= 3.6 wheels)")
+    check_casadi("the 3-D MPC", mpc.solver)
 
 
 class Mpc3DController:
@@ -149,12 +145,7 @@ class Mpc3DController:
         s0: float = math.nan,
     ) -> None:
         check_mpc3d_available(mpc)
-        import casadi as ca
-
-        try:
-            ca.GlobalOptions.setNumpyMode(-1)  # numpy functions on casadi values, silently
-        except AttributeError:
-            pass
+        ca = casadi_numpy()
         self._ca = ca
         # the ESO (13) per channel and the LOS gains (for the logged angles) of the ESO-based
         # controller: the same observer the proposed controller has
