@@ -55,22 +55,28 @@ def test_c9_is_the_baselines_and_k2_the_proposed(base):
     assert verdicts(s)["K2"] == "fails"
 
 
-def test_c8_spread_against_the_figure_height(base):
-    # spread = (max - min of the steady RMS) / the largest ||e|| of the three runs
+def test_c8_relative_ratio_decides_and_the_figure_reading_is_reported(base):
+    # the verdict: largest / smallest steady RMS against 1.5 (holds) and 2.5 (partly)
     s = copy.deepcopy(base)
     for c in ("proposed", "eso", "pi"):
         s[c]["tracking"]["norm_max"] = 1.0
-    for c, r in zip(("proposed", "eso", "pi"), (0.001, 0.011, 0.005), strict=True):
-        s[c]["tracking"]["norm_rms_last20"] = r  # spread 0.010: on the holds edge
+    for c, r in zip(("proposed", "eso", "pi"), (0.002, 0.003, 0.0025), strict=True):
+        s[c]["tracking"]["norm_rms_last20"] = r  # ratio 1.5: on the holds edge
     assert verdicts(s)["C8"] == "holds"
-    s["eso"]["tracking"]["norm_rms_last20"] = 0.0111
+    s["eso"]["tracking"]["norm_rms_last20"] = 0.00301
     assert verdicts(s)["C8"] == "partly"
-    s["eso"]["tracking"]["norm_rms_last20"] = 0.051  # spread 0.050
+    s["eso"]["tracking"]["norm_rms_last20"] = 0.005  # ratio 2.5
     assert verdicts(s)["C8"] == "partly"
-    s["eso"]["tracking"]["norm_rms_last20"] = 0.0512
+    s["eso"]["tracking"]["norm_rms_last20"] = 0.00501
     assert verdicts(s)["C8"] == "fails"
-    s["pi"]["tracking"]["norm_max"] = 2.0  # a taller axis: the same spread is half as much
-    assert verdicts(s)["C8"] == "partly"
+    # a taller transient no longer helps: PI's 4.1x at spread 0.4 % of the axis still fails
+    s["eso"]["tracking"]["norm_rms_last20"] = 0.0082
+    s["pi"]["tracking"]["norm_max"] = 2.0
+    records = {c: RunSummary.from_dict(v) for c, v in s.items()}
+    (c8,) = [c for c in evaluate_claims(records) if c.id == "C8"]
+    # spread (0.0082 - 0.002) / 2.0 = 0.31 %: the figure-resolution reading says holds
+    assert c8.verdict == "fails" and "ratio 4.1" in c8.figure
+    assert "spread 0.31% of 2, holds" in c8.figure
 
 
 def test_c11_and_k3_come_from_the_analysis(base):
@@ -88,6 +94,11 @@ def test_c11_and_k3_come_from_the_analysis(base):
     an["theorem1"]["observed"] = {"E1": 0.01, "E2": 0.001}  # margins 5000, 2000: uninformative
     assert verdicts(base, an)["C11"] == "partly"
     assert "C11" not in verdicts(base)  # no analysis, no verdict
+    # an analysis without the interval (a run that ends before it): not applicable, with why
+    skipped = {"channels": an["channels"], "theorem1_skipped": "not checked: too short"}
+    records = {c: RunSummary.from_dict(v) for c, v in base.items()}
+    (na,) = [c for c in evaluate_claims(records, skipped) if c.id == "C11"]
+    assert na.verdict == "not applicable" and na.figure == "not checked: too short"
     # the rule names the interval, the figure the error with the smallest margin and sigma*
     an["theorem1"] |= {"after_s": 20.0, "sigma_star": 0.2, "observed": {"E1": 1.0, "E2": 1.0}}
     records = {c: RunSummary.from_dict(v) for c, v in base.items()}
@@ -118,12 +129,15 @@ def test_c2_band_fifth_thresholds(base):
     assert verdicts(s)["C2"] == "fails"
 
 
-def _eso(s, u, q):
-    s["proposed"]["eso"]["u"]["relative_to_variation"] = u
-    s["proposed"]["eso"]["q"]["relative_to_variation"] = q
+def _eso(s, u, q, win_u=0.0, win_q=0.0):
+    for ch, whole, win in (("u", u, win_u), ("q", q, win_q)):
+        e = s["proposed"]["eso"][ch]
+        e["relative_to_variation"] = whole
+        e["std_sigma"] = 2.0
+        e["window"]["rms_error"] = win * 2.0  # the window's error over the run's std(sigma)
 
 
-def test_c3_relative_to_the_variation_thresholds(base):
+def test_c3_over_the_run_and_inside_the_window(base):
     s = copy.deepcopy(base)
     _eso(s, 0.2, 0.1)  # on the holds edge
     assert verdicts(s)["C3"] == "holds"
@@ -135,7 +149,12 @@ def test_c3_relative_to_the_variation_thresholds(base):
     assert verdicts(s)["C3"] == "fails"
     _eso(s, None, 0.1)  # sigma never varies: no evidence of accuracy
     assert verdicts(s)["C3"] == "fails"
-    # the static part of sigma no longer counts: only relative_to_variation decides
+    # accurate over the run, not in the window: the window decides (0.32 of std: partly)
+    _eso(s, 0.1, 0.1, win_u=0.32)
+    assert verdicts(s)["C3"] == "partly"
+    _eso(s, 0.1, 0.1, win_q=0.51)
+    assert verdicts(s)["C3"] == "fails"
+    # the static part of sigma no longer counts: only the variation decides
     _eso(s, 0.1, 0.1)
     s["proposed"]["eso"]["q"]["relative"] = 0.9
     assert verdicts(s)["C3"] == "holds"
@@ -158,39 +177,61 @@ def test_c4_commands_and_k1_governor_output(base):
     assert verdicts(s)["K1"] == "fails"
 
 
-def test_c5_window_rule(base):
+def test_c5_on_the_proposed_runs_counterfactual(base):
     s = copy.deepcopy(base)
-    for c, x in (("eso", 2 * EXCESS_TOL), ("proposed", 0.0)):
-        for ch in ("u", "q"):
-            s[c]["input_violations"][ch]["window"]["largest"] = x
     g = s["proposed"]["governor"]
-    g["window_max_modification_u"], g["window_max_modification_q"] = 2e-6, 0.0
+    g["window_free_input_excess"], g["window_free_excess_steps"] = 0.1, 40
+    g["window_free_excess_moved_share"] = 1.0
     assert verdicts(s)["C5"] == "holds"
-    g["window_max_modification_u"] = 1e-6  # the governor changed nothing that counts
+    g["window_free_excess_moved_share"] = 0.5  # moved on half the periods that needed it
     assert verdicts(s)["C5"] == "partly"
-    for ch in ("u", "q"):
-        s["eso"]["input_violations"][ch]["window"]["largest"] = EXCESS_TOL  # nothing to correct
+    g["window_free_excess_moved_share"] = 0.0
     assert verdicts(s)["C5"] == "fails"
-    g["window_max_modification_q"] = 1e-3  # a correction without a need: partly
-    assert verdicts(s)["C5"] == "partly"
+    # nothing to correct: not applicable, never fails, whatever the separate ESO run did
+    g["window_free_input_excess"], g["window_free_excess_steps"] = 0.0, 0
+    g["window_free_excess_moved_share"] = None
+    for ch in ("u", "q"):
+        s["eso"]["input_violations"][ch]["window"]["largest"] = 1.0
+    assert verdicts(s)["C5"] == "not applicable"
+
+
+def test_c5_text_names_the_scenarios_window(base):
+    s = copy.deepcopy(base)
+    for c in s:
+        s[c]["windows"]["window_s"] = [35.0, 42.5]
+    records = {c: RunSummary.from_dict(v) for c, v in s.items()}
+    (c5,) = [c for c in evaluate_claims(records) if c.id == "C5"]
+    assert "(35-42.5 s)" in c5.text and "20-30" not in c5.text
+
+
+def _transient(s, iae, first):
+    for c, x, t in zip(("proposed", "eso", "pi"), iae, first, strict=True):
+        s[c]["tracking"]["transient_iae"] = x
+        s[c]["tracking"]["first_band_s"] = t
+        s[c]["tracking"]["settle_transient_s"] = 99.0  # the held settling no longer decides C6
+
+
+def test_c6_transient_iae_and_first_entry(base):
+    s = copy.deepcopy(base)
+    _transient(s, (8.0, 2.0, 3.0), (18.0, 10.0, 13.0))
+    assert verdicts(s)["C6"] == "holds"
+    _transient(s, (8.0, 2.0, 7.7), (18.0, 10.0, 13.0))  # PI within 5 % of the IAE: a tie
+    assert verdicts(s)["C6"] == "partly"
+    _transient(s, (8.0, 2.0, 3.0), (18.0, 10.0, 18.0))  # an entry at the same time is a tie
+    assert verdicts(s)["C6"] == "partly"
+    _transient(s, (8.0, 2.0, 3.0), (18.0, None, None))  # never in the band is never faster
+    assert verdicts(s)["C6"] == "fails"
+    # no cutoff: entries at 60 s and 70 s still count when the proposed enters at 80 s
+    _transient(s, (20.8, 19.6, 19.0), (80.0, 60.0, 70.0))
+    assert verdicts(s)["C6"] == "holds"
+    _transient(s, (8.0, 2.0, 3.0), (None, 30.0, 40.0))  # the proposed never enters
+    assert verdicts(s)["C6"] == "holds"
 
 
 def _bands(s, proposed, eso, pi):
     for c, t in (("proposed", proposed), ("eso", eso), ("pi", pi)):
         s[c]["tracking"]["settle_transient_s"] = t
-        s[c]["tracking"]["time_to_band_s"] = 99.0  # the last entry no longer decides C6, C7
-
-
-def test_c6_both_baselines_faster(base):
-    s = copy.deepcopy(base)
-    _bands(s, 18.0, 10.0, 13.0)
-    assert verdicts(s)["C6"] == "holds"
-    _bands(s, 18.0, 10.0, 18.0)  # a tie is not faster
-    assert verdicts(s)["C6"] == "partly"
-    _bands(s, 18.0, None, 19.0)  # never in the band is never faster
-    assert verdicts(s)["C6"] == "fails"
-    _bands(s, None, 30.0, None)  # the proposed never enters: any entry is earlier
-    assert verdicts(s)["C6"] == "partly"
+        s[c]["tracking"]["time_to_band_s"] = 99.0  # the last entry no longer decides C7
 
 
 def test_c7_iae_and_band(base):

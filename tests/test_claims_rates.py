@@ -4,7 +4,6 @@ campaign rebuilt from their stored summaries, the bisection of flip points, and 
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pandas as pd
@@ -78,23 +77,29 @@ def test_cell_verdict_on_the_rates_themselves():
 
 
 def test_rate_verdict_by_the_wilson_interval():
-    z = 1.959964
+    z = 1.959964  # a single 95 % interval, to check the rule's edges by hand
     # 100 of 100: lower end n / (n + z^2) = 0.9631 >= 0.9: holds
-    assert cl.wilson(100, 100)[0] == pytest.approx(100 / (100 + z * z), rel=1e-12)
-    assert cl.rate_verdict(100, 0, 100) == cl.HOLDS
-    # 20 of 20: lower end 0.839 < 0.9: not enough draws to say holds
-    assert cl.rate_verdict(20, 0, 20) == cl.DEPENDS
+    assert cl.wilson(100, 100, z)[0] == pytest.approx(100 / (100 + z * z), rel=1e-12)
+    assert cl.rate_verdict(100, 0, 100, z) == cl.HOLDS
+    # 20 of 20: lower end 0.839 < 0.9: not enough draws to say holds, nor anything else
+    assert cl.rate_verdict(20, 0, 20, z) == cl.UNDECIDED
     # 0 of 100 hold or partly: upper end z^2 / (n + z^2) = 0.037 <= 0.5: fails
-    assert cl.rate_verdict(0, 0, 100) == cl.FAILS
-    # 30 hold + 30 partly of 100: the holds-or-partly interval straddles 0.5: depends
-    assert cl.rate_verdict(30, 30, 100) == cl.DEPENDS
-    # 1 hold + 99 partly: at least in part on every seed, rarely whole: partly, not depends
-    assert cl.rate_verdict(1, 99, 100) == cl.PARTLY
-    # 93 hold + 7 partly: the hold interval [0.86, 0.97] is short of 0.9; partly
-    assert cl.wilson(93, 100)[0] < 0.9 and cl.rate_verdict(93, 7, 100) == cl.PARTLY
-    # 85 hold + 5 partly + 10 fail: neither interval reaches 0.9 nor falls to 0.5: depends
-    assert cl.rate_verdict(85, 5, 100) == cl.DEPENDS
-    assert cl.rate_verdict(0, 0, 0) == cl.DEPENDS
+    assert cl.rate_verdict(0, 0, 100, z) == cl.FAILS
+    # 25 hold + 25 partly of 100: the holds-or-partly interval [0.40, 0.60] straddles 0.5
+    assert cl.rate_verdict(25, 25, 100, z) == cl.UNDECIDED
+    # 30 + 30: [0.502, 0.69] starts above 0.5 and the hold rate's ends below 0.9: partly
+    assert cl.rate_verdict(30, 30, 100, z) == cl.PARTLY
+    # 1 hold + 99 partly: at least in part on every draw, rarely whole: partly
+    assert cl.rate_verdict(1, 99, 100, z) == cl.PARTLY
+    # 85 hold + 5 partly + 10 fail: the hold interval [0.77, 0.91] straddles 0.9: undecided
+    assert cl.rate_verdict(85, 5, 100, z) == cl.UNDECIDED
+    # 70 hold of 100: [0.60, 0.78], clear of both thresholds: partly (on some draws)
+    assert cl.rate_verdict(70, 0, 100, z) == cl.PARTLY
+    assert cl.rate_verdict(0, 0, 0, z) == cl.UNDECIDED
+    # the default quantile is the family-wise one of 14 intervals x 1 look (z = 2.91, z^2 =
+    # 8.49): 100 of 100 has the lower end 100 / 108.49 = 0.922 (holds), 70 of 70 0.892 (not)
+    assert cl.family_z() > z and cl.rate_verdict(100, 0, 100) == cl.HOLDS
+    assert cl.wilson(70, 70, cl.family_z())[0] < 0.9 and cl.rate_verdict(70, 0, 70) == cl.UNDECIDED
 
 
 def _claim(cid, verdict, figure=""):
@@ -112,7 +117,7 @@ def test_claim_rates_counts_and_own_seed():
     c1 = rates["C1"]
     assert (c1.n, c1.holds, c1.partly, c1.fails) == (3, 1, 1, 1)
     assert c1.rate == pytest.approx(1 / 3)
-    assert (c1.ci_low, c1.ci_high) == cl.wilson(1, 3)
+    assert (c1.ci_low, c1.ci_high) == cl.wilson(1, 3, cl.family_z())
     assert c1.seed_verdict == "holds" and c1.seed_figure == "mine"
     assert rates["K2"].kind is cl.Kind.CHECK
     assert [r.id for r in cl.claim_rates(draws)] == ["C1", "K2"]  # claims before checks
@@ -186,31 +191,7 @@ def test_log_factor_bisects_in_its_own_scale():
     assert f.from_unit(f.to_unit(3.3)) == pytest.approx(3.3)
 
 
-# -- the command -----------------------------------------------------------------------------
-def test_claims_command_end_to_end_and_resumes(tmp_path, capsys):
-    out = tmp_path / "c"
-    args = ["claims", "--seeds", "3", "--workers", "1", "--out", str(out)]
-    args += ["--set", "simulation.duration=40", "--json", str(tmp_path / "c.json")]
-    assert main(args) == 0
-    text = capsys.readouterr().out
-    assert "# Claims over 3 disturbance seeds" in text
-    records = json.loads((tmp_path / "c.json").read_text())
-    ids = [r["id"] for r in records]
-    assert ids[:3] == ["C1", "C2", "C3"] and "K1" in ids
-    for r in records:
-        assert r["n"] == 3 and r["holds"] + r["partly"] + r["fails"] == 3
-        assert r["verdict"] in ("holds", "depends", "fails")
-        assert math.isclose(r["rate"], r["holds"] / 3)
-    per_draw = pd.read_csv(out / "claims.csv")
-    assert sorted(set(per_draw["seed"])) == [2019, 2020, 2021]  # the own seed is run 0
-    # a rerun into the same folder computes nothing and gives the same records
-    assert main(args) == 0
-    capsys.readouterr()
-    assert json.loads((tmp_path / "c.json").read_text()) == records
-    s = json.loads((out / "claims.json").read_text())
-    assert s["seeds"] == 3 and s["own_seed"] == 2019
-
-
+# -- the command (tests/test_population.py runs it end to end) --------------------------------
 @pytest.mark.parametrize(
     ("extra", "needle"),
     [

@@ -23,6 +23,8 @@ COUNTS = [
     ("claims", "--seeds", _common.MAX_RUNS),
     ("claims", "--workers", _common.MAX_WORKERS),
     ("claims", "--mpc-draws", _common.MAX_RUNS),
+    ("claims", "--draws", _common.MAX_DRAWS),
+    ("claims", "--tune", _common.MAX_TUNE),
     ("sensitivity", "--seeds", _common.MAX_SENSITIVITY_SEEDS),
     ("sensitivity", "--workers", _common.MAX_WORKERS),
     ("verify", "--instances", _common.MAX_INSTANCES),

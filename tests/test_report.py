@@ -70,9 +70,10 @@ def test_the_first_screen_answers_the_question(report):
         assert cid in screen, cid
     verdicts = re.findall(r"\| C\d+: [^|]+\| (\w+)", screen)
     assert len(verdicts) == 11 and all(
-        v in ("holds", "partly", "depends", "fails") for v in verdicts
+        v in ("holds", "partly", "fails", "undecided", "not") for v in verdicts
     )
-    assert "disturbance seeds" in screen  # the verdicts are rates over seeds, and say so
+    # the verdicts are rates over set-ups, beside those over seeds alone, and say so
+    assert "set-ups drawn around this scenario" in screen and "seeds alone" in screen
     assert len(first) <= 3
     # one p99 figure on the first screen (C10's, of the compiled loop); microseconds as µs
     assert len(re.findall(r"p99 \d", screen)) == 1

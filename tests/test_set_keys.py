@@ -79,7 +79,7 @@ BAD_SETS = [
 ]
 COMMANDS = {
     "simulate": ["simulate", "--scenario", "paper"],
-    "claims": ["claims", "--seeds", "2"],
+    "claims": ["claims", "--seeds", "2", "--draws", "2", "--tune", "0"],
     "sensitivity": ["sensitivity", "--quick"],
     "report": ["report", "--quick"],
 }
@@ -238,12 +238,15 @@ def test_simulate_solver_option_is_the_solver_its_scenario_toml_names(tmp_path, 
 
 def test_claims_records_the_set_values_and_the_solver_that_ran(tmp_path, capsys):
     out = tmp_path / "claims"
-    argv = ["claims", "--seeds", "2", "--workers", "1", *SETS, "--set", "governor.solver=exact"]
+    argv = ["claims", "--seeds", "2", "--draws", "2", "--tune", "0", "--workers", "1", *SETS]
+    argv += ["--set", "governor.solver=exact"]
     assert main([*argv, "--out", str(out)]) == 0
     capsys.readouterr()
     resolved = tomllib.loads((out / "scenario.toml").read_text())
     assert resolved["governor"]["e_max"] == 0.7 and resolved["simulation"]["duration"] == 3.0
-    rows = cp.runs_table(out)
+    pop = cp.runs_table(out / "population")  # the set-ups ran the --set solver too
+    assert set(pop.loc[pop["controller"] == "proposed", "solver"]) == {"exact"}
+    rows = cp.runs_table(out / "noise")
     proposed = rows[rows["controller"] == "proposed"].sort_values("run")
     assert len(proposed) == 2 and set(proposed["solver"]) == {"exact"}
     sc = load_scenario("paper", {"simulation.duration": 3.0, "governor.e_max": 0.7})

@@ -57,6 +57,7 @@ CLAIMS: tuple[ClaimInfo, ...] = (
     ),
 )
 DECIDING = ("proposed", "pi")
+CLAIM_SEEDS = 100  # the claims' seeds when --seeds is not given
 
 
 def run_figures(sc: Any, run: Any) -> dict[str, Any]:
@@ -127,7 +128,7 @@ def _claims_spec(req: ClaimsRequest):
         name=f"claims-{sc.name}",
         source=f"claims of {req.scenario}",
         base=req.scenario,
-        runs=int(req.seeds),
+        runs=req.seeds_or(CLAIM_SEEDS),
         seed=0,
         controllers=DECIDING,
         solver=sc.governor.solver,
@@ -205,7 +206,7 @@ class _HorizontalStudy:
         from study.errors import StudyError
         from study.experiments.campaign import MAX_RUNS, check_folder
 
-        if req.seeds > MAX_RUNS:
+        if req.seeds_or(CLAIM_SEEDS) > MAX_RUNS:
             raise StudyError(f"--seeds {req.seeds} is over the limit of {MAX_RUNS:,}")
         check_folder(req.out, _claims_spec(req))  # the scenario and --set: one line
 
@@ -218,7 +219,7 @@ class _HorizontalStudy:
         from study.experiments.campaign import run_campaign
 
         spec = _claims_spec(req)
-        say(f"{req.seeds} seeds x {len(DECIDING)} controllers of {req.scenario}")
+        say(f"{req.seeds_or(CLAIM_SEEDS)} seeds x {len(DECIDING)} controllers of {req.scenario}")
         result = run_campaign(
             spec,
             req.out,

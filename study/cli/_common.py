@@ -20,6 +20,8 @@ EXIT_USAGE = 2
 # Campaign runs and claim seeds: study.experiments.campaign.MAX_RUNS (validating a draw takes
 # about 1.2 ms: a million is 20 minutes before the first run; a test holds the two equal).
 MAX_RUNS = 1_000_000
+MAX_TUNE = 1000  # claims --tune: trials per controller, each a run per tuning draw
+MAX_DRAWS = 4096  # claims --draws: study.experiments.population.MAX_DRAWS (a test checks)
 # Dask worker processes: each holds numba's compiled loop and the scientific stack (about
 # 0.3 GB): 64 are about 20 GB, and workers beyond the machine's cores only queue.
 MAX_WORKERS = 64

@@ -7,7 +7,9 @@ import sys
 from pathlib import Path
 
 from study.cli._common import (
+    MAX_DRAWS,
     MAX_RUNS,
+    MAX_TUNE,
     _add_call_timeout,
     _add_set,
     _add_workers,
@@ -24,14 +26,21 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """The ``claims`` command's arguments and help, added to ``sub``; returns its parser."""
     claims = sub.add_parser(
         "claims",
-        help="the paper's claims as rates over disturbance seeds",
+        help="the paper's claims over a designed population of set-ups and over seeds",
         description=(
-            "Decide C1-C11 and the checks K1-K3 on N disturbance seeds (the scenario's own "
-            "seed and the next N-1) with the proposed, ESO-based and PI controllers, on a Dask "
+            "Decide C1-C11 and the checks K1-K3 with the proposed, ESO-based and PI "
+            "controllers over a designed population of set-ups (quasi-random draws of the "
+            "start, path.chi0, the sudden changes, the trim, E_max, the disturbance intensity "
+            "and the nominal masses around the scenario, each with a fresh noise seed; the "
+            "default population or --population FILE) and, beside it, over disturbance seeds "
+            "alone (the scenario's own seed and the next ones). Each sample is drawn in looks "
+            "of 25, 50, 100, ... up to its cap (--draws, --seeds) until every claim's "
+            "family-wise interval decides; a claim still open is 'undecided at n'. On a Dask "
             "LocalCluster of N worker processes or an existing cluster at ADDRESS; resumable "
-            "like a campaign. Writes DIR/claims.md, DIR/claims.json (one record per claim), "
-            "DIR/claims.csv (one row per draw and claim), DIR/runs.parquet and "
-            "DIR/scenario.toml (every value of the scenario, --set applied). On a 3-D "
+            "(DIR/population/ and DIR/noise/ are the two campaigns). Writes DIR/claims.md, "
+            "DIR/claims.json (one record per claim), DIR/claims.csv (one row per sample, draw "
+            "and claim), DIR/population.csv (the draws' factor values) and DIR/scenario.toml "
+            "(every value of the scenario, --set applied). On a 3-D "
             "scenario (helix-3d, survey-3d or a 3-D file): the 3-D claims over N draws (a seed, "
             "a moved start and a random current each) with the proposed, ESO-based, PI and "
             "ALOS controllers, and the 3-D MPC on the first --mpc-draws of them; writes "
@@ -43,10 +52,27 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     claims.add_argument(
         "--seeds",
         type=_count(MAX_RUNS),
-        default=100,
         metavar="N",
-        help=f"disturbance seeds (100); at most {MAX_RUNS:,}, as a campaign's runs (each seed's "
-        "draw is validated before the first run)",
+        help="the noise sample's cap (200; 3-D: its draws, 100); at most "
+        f"{MAX_RUNS:,}, as a campaign's runs (each draw is validated before the first run)",
+    )
+    claims.add_argument(
+        "--draws",
+        type=_count(MAX_DRAWS),
+        metavar="N",
+        help=f"the population's cap (200); at most {MAX_DRAWS:,}; 'holds' needs 100 draws",
+    )
+    claims.add_argument(
+        "--tune",
+        type=_count(MAX_TUNE, minimum=0),
+        metavar="N",
+        help=f"tune each controller with N trials (30; at most {MAX_TUNE:,}; 0: no tuning) on "
+        "draws of their own, and decide the claims with the tuned controllers too",
+    )
+    claims.add_argument(
+        "--population",
+        metavar="FILE",
+        help="a population of set-ups (TOML, as study/populations/vertical.toml)",
     )
     _add_workers(claims, "LocalCluster workers")
     _add_call_timeout(claims)
@@ -63,7 +89,14 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return claims
 
 
-_OPTIONS = (("--scheduler", "scheduler"), ("--json", "json"), ("--mpc-draws", "mpc_draws"))
+_OPTIONS = (
+    ("--scheduler", "scheduler"),
+    ("--json", "json"),
+    ("--mpc-draws", "mpc_draws"),
+    ("--draws", "draws"),
+    ("--population", "population"),
+    ("--tune", "tune"),
+)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -91,6 +124,9 @@ def run(args: argparse.Namespace) -> int:
         plugins=tuple(args.plugins or ()),
         mpc_draws=args.mpc_draws,
         call_timeout=args.call_timeout,
+        draws=args.draws,
+        population=args.population,
+        tune=args.tune,
     )
     part.check_claims(req)  # the scenario, the seeds' cap, the folder: before any work
     report = fam.report_part()

@@ -69,7 +69,9 @@ figures.
 Distributions: ``integers`` (low, high: [low, high), both within int64), ``uniform`` (low,
 high), ``loguniform`` (low, high > 0), ``normal`` (mean, std, optional low/high: truncated by
 rejection), ``choice`` (values), ``index`` (start: run i takes start + i, not random; the
-claims command's seeds). Bounds are finite and their widths representable.
+claims command's seeds), ``design`` (values: run i takes values[i]; the claims command's
+designed population, :mod:`study.experiments.population`). Bounds are finite and their
+widths representable.
 """
 
 from __future__ import annotations
@@ -149,6 +151,7 @@ _KINDS = {
     "normal": {"mean", "std", "low", "high"},
     "choice": {"values"},
     "index": {"start"},
+    "design": {"values"},
 }
 _REQUIRED = {
     "integers": {"low", "high"},
@@ -157,6 +160,7 @@ _REQUIRED = {
     "normal": {"mean", "std"},
     "choice": {"values"},
     "index": {"start"},
+    "design": {"values"},
 }
 
 
@@ -188,6 +192,9 @@ class CampaignSpec:
         Dotted key -> distribution (``[sample]``).
     family : str
         The base's model family (:func:`study.family.family_of`).
+    per_controller : dict
+        Controller -> overrides applied to its runs only, after the draw's values (the claims'
+        tuned controllers, :mod:`study.experiments.tuning`); in the spec and row keys.
     """
 
     name: str
@@ -200,6 +207,7 @@ class CampaignSpec:
     fixed: dict = field(default_factory=dict)
     sample: dict = field(default_factory=dict)
     family: str = "vertical"
+    per_controller: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -274,6 +282,10 @@ def _distribution(source: str, key: str, spec: Any) -> dict:
     if kind == "choice":
         if not isinstance(spec["values"], list) or not spec["values"]:
             raise SpecError(f"{source}: sample.{key}: choice needs a non-empty list of values")
+        return dict(spec)
+    if kind == "design":
+        if not isinstance(spec["values"], list) or not spec["values"]:
+            raise SpecError(f"{source}: sample.{key}: design needs a non-empty list of values")
         return dict(spec)
     if kind == "index":
         v = spec["start"]
@@ -493,10 +505,22 @@ def validate_draws(spec: CampaignSpec, say: Callable[[str], None] | None = None)
         raise SpecError(f"{source}: base/set: {exc}") from None
     from study.sim.family import check_controllers
 
+    for c, own in spec.per_controller.items():
+        try:
+            base_sc.with_overrides(own)
+        except ScenarioError as exc:
+            raise SpecError(f"{source}: the overrides of {c}: {exc}") from None
     try:  # a controller that needs an optional capability (an MPC's solver plugin)
         check_controllers(spec.family, spec.controllers, base_sc)
     except StudyError as exc:
         raise SpecError(f"{source}: controllers: {exc}") from None
+    short = [
+        k for k, d in spec.sample.items() if d["kind"] == "design" and len(d["values"]) < spec.runs
+    ]
+    if short:
+        raise SpecError(
+            f"{source}: sample.{short[0]}: a design of fewer values than {spec.runs} runs"
+        )
     solvers = {_solver_of(base_sc)}
     tick = _Ticker(say, "validating draws", spec.runs)
     out = dataclasses.replace(spec, solver=_solver_of(base_sc))
@@ -544,6 +568,9 @@ def _draw_items(spec: CampaignSpec, i: int, values: dict, sc: Any) -> list[tuple
         h = h0.copy()
         for x in (c, _solver_cell(spec, c, values), "run", i, code_version()):
             h.update(b"\0" + repr(x).encode())
+        own = spec.per_controller.get(c)
+        if own:  # a controller's own overrides make its row another one
+            h.update(b"\0" + json.dumps(own, sort_keys=True).encode())
         out.append((i, c, h.hexdigest()[:20]))
     return out
 
@@ -560,6 +587,8 @@ def draw(spec: CampaignSpec, i: int) -> dict[str, Any]:
             out[key] = float(rng.uniform(d["low"], d["high"]))
         elif kind == "index":  # run i takes start + i: the scenario's own value at run 0
             out[key] = int(d["start"]) + i
+        elif kind == "design":  # run i takes the i-th value of a designed population
+            out[key] = d["values"][i]
         elif kind == "loguniform":
             out[key] = float(math.exp(rng.uniform(math.log(d["low"]), math.log(d["high"]))))
         elif kind == "normal":
@@ -634,7 +663,9 @@ def _run_batch(
     def one(values: dict, controller: str) -> tuple[bool, dict, pd.DataFrame]:
         if values is not last[0]:
             last[:] = [values, base.with_overrides(values)]
-        row = part.campaign_row(last[1], controller, _solver_cell(spec, controller, values))
+        own = spec.per_controller.get(controller)
+        sc = last[1].with_overrides(own) if own else last[1]
+        row = part.campaign_row(sc, controller, _solver_cell(spec, controller, values))
         return row.diverged, row.columns, row.log
 
     return _rows(spec, items, keep_logs, one)
@@ -775,6 +806,8 @@ def spec_key(spec: CampaignSpec) -> str:
         "rows": ROW_VERSION,
         "contracts": {c: k.value for c, k in _contracts(spec).items()},
     }
+    if spec.per_controller:  # absent when empty: the keys of earlier specs stay
+        record["per_controller"] = spec.per_controller
     text = json.dumps(record, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 

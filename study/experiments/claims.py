@@ -26,13 +26,14 @@ evaluate the same rules per draw.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import json
 import math
 from dataclasses import dataclass
 from typing import Any
 
-from study.sim.metrics import BAND, EXCESS_TOL, SETTLE_HOLD_S
+from study.sim.metrics import BAND, EXCESS_TOL
 from study.sim.summary import RunSummary
 
 __all__ = [
@@ -41,19 +42,27 @@ __all__ = [
     "CLAIMS",
     "CLAIM_TEXTS",
     "VERTICAL_CLAIMS",
+    "C6_TIE",
+    "C8_RATIO",
     "DEPENDS",
     "FAILS",
     "HOLDS",
+    "NOT_APPLICABLE",
     "PARTLY",
     "RATE_RULE",
+    "UNDECIDED",
+    "VERDICTS",
     "Claim",
     "ClaimInfo",
     "ClaimRate",
+    "Effect",
     "Kind",
     "claim_analysis",
     "cell_verdict",
     "claim_rates",
     "draw_claims",
+    "draws_to_hold",
+    "family_z",
     "evaluate_claims",
     "evaluate_draw",
     "rate_verdict",
@@ -62,12 +71,38 @@ __all__ = [
 ]
 
 HOLDS, PARTLY, FAILS, DEPENDS = "holds", "partly", "fails", "depends"
+# a draw without the claim's premise (C5 with nothing to correct, C11 with no interval), and a
+# rate whose interval has not decided by the last draw
+NOT_APPLICABLE, UNDECIDED = "not applicable", "undecided"
+VERDICTS = (HOLDS, PARTLY, FAILS, UNDECIDED, NOT_APPLICABLE)
+# C6: a transient IAE within 5 % of the proposed run's is a tie (about the spread of the
+# transient over disturbance seeds on the paper scenario: settling times within 0.4 s of 10-19 s)
+C6_TIE = 0.05
+# C8: "alike" as a ratio of the largest to the smallest steady RMS (the paper gives no number:
+# within half again holds, within 2.5x partly; chosen here, not tuned to a result)
+C8_RATIO = (1.5, 2.5)
 # The verdict on a rate (module docstring).
 RATE_HOLDS_LOW, RATE_FAILS_HIGH = 0.9, 0.5
+# Family-wise 95 %: Bonferroni over the intervals on the first screen (14: C1-C11, K1-K3) and
+# the looks of a sequential run (claimrun.LOOKS)
+FAMILY_ALPHA, FAMILY_INTERVALS = 0.05, 14
+
+
+def family_z(intervals: int = FAMILY_INTERVALS, looks: int = 1, alpha: float = FAMILY_ALPHA):
+    """The two-sided normal quantile of a Bonferroni family of ``intervals x looks``
+    intervals at family-wise level ``1 - alpha`` (2.91 for 14 x 1, 3.32 for 14 x 4)."""
+    from statistics import NormalDist
+
+    return NormalDist().inv_cdf(1.0 - alpha / (2.0 * intervals * looks))
+
+
+Z_95 = 1.959964  # a single 95 % interval (the sensitivity cells' and 3-D figures' own)
 RATE_RULE = (
-    f"holds if the Wilson 95 % interval of the hold rate starts at >= {RATE_HOLDS_LOW:g}; "
-    f"partly if that of the rate of holds or partly does; fails if the latter ends at <= "
-    f"{RATE_FAILS_HIGH:g}; otherwise depends"
+    f"holds if the interval of the hold rate starts at >= {RATE_HOLDS_LOW:g}; fails if that "
+    f"of the rate of holds or partly ends at <= {RATE_FAILS_HIGH:g}; partly if the hold "
+    f"rate's interval ends below {RATE_HOLDS_LOW:g} and that of holds or partly starts above "
+    f"{RATE_FAILS_HIGH:g} (it holds on some set-ups or in part); otherwise undecided at that "
+    "n. Draws where the claim's premise is absent count as not applicable, apart"
 )
 # A sensitivity cell has 10-20 seeds, too few for the interval rule to say "holds" (20 of 20
 # gives a lower end of 0.84; it takes 35 of 35): a cell is judged on its rates themselves.
@@ -96,6 +131,7 @@ class ClaimInfo:
     text: str
     short: str
     why: str = ""
+    favours: str = ""  # whose side the claim takes, when it holds
 
 
 # the vertical plane's claims: C1-C11 of the paper, the checks K1-K3
@@ -105,12 +141,14 @@ VERTICAL_CLAIMS: tuple[ClaimInfo, ...] = (
         Kind.CLAIM,
         "the AUV tracks the path despite the disturbances (Fig. 3)",
         "the proposed controller tracks the path",
+        favours="the proposed controller",
     ),
     ClaimInfo(
         "C2",
         Kind.CLAIM,
         "the errors converge to a small neighbourhood of the origin (Fig. 4)",
         "its errors settle in a small neighbourhood",
+        favours="the proposed controller",
     ),
     ClaimInfo(
         "C3",
@@ -118,36 +156,43 @@ VERTICAL_CLAIMS: tuple[ClaimInfo, ...] = (
         "the ESO estimates the total uncertainty accurately, also through the sudden changes "
         "(Fig. 5)",
         "the ESO tracks sigma, also in the window",
+        favours="the ESO (every ESO-based law)",
     ),
     ClaimInfo(
         "C4",
         Kind.CLAIM,
         "in the transient the guidance commands break the velocity bounds (Fig. 6)",
         "without the governor the commands break (20) in the transient",
+        favours="the governor (there is something to correct)",
     ),
     ClaimInfo(
         "C5",
         Kind.CLAIM,
-        "during 20-30 s the governor modifies the guidance to keep the input bounds (Fig. 6)",
+        "during the sudden changes ({window}) the governor modifies the guidance to keep the "
+        "input bounds (Fig. 6)",
         "the governor changes its answer in the window",
+        favours="the proposed controller",
     ),
     ClaimInfo(
         "C6",
         Kind.CLAIM,
         "PI and ESO-based control have faster transients (Fig. 7)",
         "PI and ESO-based settle sooner than the proposed controller",
+        favours="the baselines",
     ),
     ClaimInfo(
         "C7",
         Kind.CLAIM,
         "ESO-based control performs better than PI (Fig. 7)",
         "ESO-based tracks better than PI",
+        favours="the ESO-based baseline over PI",
     ),
     ClaimInfo(
         "C8",
         Kind.CLAIM,
         "in the steady phase the three methods track alike (Fig. 7)",
         "all three end with alike steady errors",
+        favours="none (a tie)",
     ),
     ClaimInfo(
         "C9",
@@ -155,18 +200,21 @@ VERTICAL_CLAIMS: tuple[ClaimInfo, ...] = (
         "PI and ESO-based control break the input bounds, in the transient and under the "
         "disturbances (Figs. 8, 9)",
         "PI and ESO-based break the input bounds (4)",
+        favours="the proposed controller (the baselines break the bounds)",
     ),
     ClaimInfo(
         "C10",
         Kind.CLAIM,
         "the proposed method costs more computation, affordable in real time (Sec. IV)",
         "the governor's computation fits the period",
+        favours="the proposed controller",
     ),
     ClaimInfo(
         "C11",
         Kind.CLAIM,
         "the tracking errors are ultimately bounded as Theorem 1 states",
         "Theorem 1's bounds hold",
+        favours="the proposed controller",
     ),
     ClaimInfo(
         "K1",
@@ -196,7 +244,7 @@ VERTICAL_CLAIMS: tuple[ClaimInfo, ...] = (
 )
 CLAIMS = {c.id: c for c in VERTICAL_CLAIMS}
 # the paper's words and the checks' reasons by id (views of VERTICAL_CLAIMS)
-CLAIM_TEXTS = {c.id: c.text for c in VERTICAL_CLAIMS}
+CLAIM_TEXTS = {c.id: c.text.format(window="its window") for c in VERTICAL_CLAIMS}
 CHECK_WHY = {c.id: c.why for c in VERTICAL_CLAIMS if c.kind is Kind.CHECK}
 
 
@@ -235,9 +283,12 @@ def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = No
     g = p.governor
     out = []
 
+    w0, w1 = p.windows.window_s
+
     def add(cid, rule, verdict, figure):
         info = CLAIMS[cid]
-        out.append(Claim(cid, info.text, rule, verdict, figure, info.kind))
+        text = info.text.format(window=f"{w0:g}-{w1:g} s")  # the scenario's own window
+        out.append(Claim(cid, text, rule, verdict, figure, info.kind))
 
     fin = p.tracking.final_norm
     tb = p.tracking.time_to_band_s
@@ -257,17 +308,25 @@ def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = No
     )
     eso = p.eso
     rel = max(eso.u.relative_to_variation or math.inf, eso.q.relative_to_variation or math.inf)
+
+    def in_window(ch) -> float | None:  # the window's RMS error over the run's std(sigma)
+        w = ch.window.rms_error
+        return None if w is None or not ch.std_sigma else w / ch.std_sigma
+
+    wins = [x for x in (in_window(eso.u), in_window(eso.q)) if x is not None]
+    rel_w = max(wins) if wins else None
+    worst = max(rel, rel_w if rel_w is not None else 0.0)
     lags = [x for x in (eso.u.step_lag_s, eso.q.step_lag_s) if x is not None]
-    near = [x for x in (eso.u.near_step_error_share, eso.q.near_step_error_share) if x is not None]
     add(
         "C3",
-        "holds if RMS(sigma_hat - sigma) after 5 s is <= 0.2 of sigma's standard deviation "
-        "(its variation, what an estimator has to follow) in both channels (partly if <= 0.5); "
-        "the lag through the sudden changes is reported",
-        HOLDS if rel <= 0.2 else PARTLY if rel <= 0.5 else FAILS,
-        f"error / std(sigma) {_fmt(rel)}; lag at the sudden changes "
-        f"{_fmt(max(lags)) + ' s' if lags else 'n/a (no step)'}"
-        + (f", {max(near):.0%} of the error energy within 1 s of them" if near else ""),
+        "holds if RMS(sigma_hat - sigma) is <= 0.2 of sigma's standard deviation (its "
+        "variation, what an estimator has to follow) in both channels, over the run after "
+        "5 s and inside the sudden-change window alone (partly if both are <= 0.5); the lag "
+        "through the sudden changes is reported",
+        HOLDS if worst <= 0.2 else PARTLY if worst <= 0.5 else FAILS,
+        f"error / std(sigma): {_fmt(rel)} over the run, "
+        + (f"{_fmt(rel_w)} in the window" if rel_w is not None else "no window in the run")
+        + f"; lag at the sudden changes {_fmt(max(lags)) + ' s' if lags else 'n/a (no step)'}",
     )
     v = p.velocity
     cmd_exc = max(v.u_c.transient.largest, v.q_c.transient.largest)
@@ -278,33 +337,45 @@ def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = No
         HOLDS if cmd_exc > EXCESS_TOL else FAILS,
         f"commands beyond (20) by up to {_fmt(cmd_exc)} in the transient",
     )
-    e_win = max(_excess(e, "u", "window"), _excess(e, "q", "window"))
-    mod = max(g.window_max_modification_u, g.window_max_modification_q)
-    need, moved = e_win > EXCESS_TOL, mod > 1e-6
+    need, share = g.window_free_excess_steps, g.window_free_excess_moved_share
     add(
         "C5",
-        "holds if the ESO law exceeds (4) in the sudden-change window (there is something to "
-        "correct) and a constraint moves the governor's answer from (22)'s unconstrained "
-        "minimiser there by > 1e-6 (partly if only one of the two; the proposed side is "
-        "check K2)",
-        HOLDS if need and moved else PARTLY if need or moved else FAILS,
-        f"ESO law beyond (4) by {_fmt(e_win)} in the window; constraints moved the answer by "
-        f"up to {_fmt(mod)} there",
+        "on the proposed run's own counterfactual: not applicable if the inputs law (17) would "
+        "command from (22)'s unconstrained minimiser stay inside (4) throughout the "
+        "sudden-change window (nothing to correct); otherwise holds if the governor's answer "
+        "moves from that minimiser (by > 1e-6) on every period that needs it, partly if on "
+        "some, fails if on none (the proposed inputs' side is check K2)",
+        NOT_APPLICABLE
+        if not need or share is None
+        else HOLDS
+        if share >= 1.0
+        else PARTLY
+        if share > 0.0
+        else FAILS,
+        f"the unconstrained minimiser would break (4) by up to "
+        f"{_fmt(g.window_free_input_excess)} in {need} periods of the window; the answer moved "
+        f"on {_fmt(100 * share) if share is not None else 0} % of them",
     )
 
-    def earlier(a, b):  # a settles strictly before b
+    def earlier(a, b):  # a enters strictly before b (never is after any time)
         return a is not None and (b is None or a < b)
 
-    ts = _settle(p)
-    faster = [earlier(_settle(e), ts), earlier(_settle(pi), ts)]
+    def faster(b: RunSummary) -> bool:  # both measures of the transient, ties not faster
+        lower = b.tracking.transient_iae < (1 - C6_TIE) * p.tracking.transient_iae
+        return lower and earlier(b.tracking.first_band_s, p.tracking.first_band_s)
+
+    quick = [faster(e), faster(pi)]
     add(
         "C6",
-        f"holds if the ESO-based and the PI run both settle (enter ||e|| <= {BAND} and stay "
-        f"{SETTLE_HOLD_S:g} s) before the proposed, on the transient before the sudden-change "
-        "window (partly if one does)",
-        HOLDS if all(faster) else PARTLY if any(faster) else FAILS,
-        f"settled at: proposed {_fmt(ts)} s, ESO-based {_fmt(_settle(e))} s, "
-        f"PI {_fmt(_settle(pi))} s",
+        f"holds if the ESO-based and the PI run both have a transient IAE of ||e|| (before "
+        f"the sudden-change window) more than {C6_TIE:.0%} below the proposed run's and enter "
+        f"||e|| <= {BAND} first before it, with no cutoff (partly if one of them does)",
+        HOLDS if all(quick) else PARTLY if any(quick) else FAILS,
+        f"transient IAE: proposed {_fmt(p.tracking.transient_iae)}, ESO-based "
+        f"{_fmt(e.tracking.transient_iae)}, PI {_fmt(pi.tracking.transient_iae)}; first in "
+        f"the band at: proposed {_fmt(p.tracking.first_band_s)} s, ESO-based "
+        f"{_fmt(e.tracking.first_band_s)} s, "
+        f"PI {_fmt(pi.tracking.first_band_s)} s",
     )
     ie, ip = e.tracking.norm_iae, pi.tracking.norm_iae
     better = [ie < ip, earlier(_settle(e), _settle(pi)) or _settle(e) == _settle(pi)]
@@ -318,14 +389,18 @@ def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = No
     rms = [s.tracking.norm_rms_last20 for s in (p, e, pi)]
     height = max(s.tracking.norm_max for s in (p, e, pi))
     spread = (max(rms) - min(rms)) / height if height > 0 else 0.0
+    ratio = max(rms) / max(min(rms), 1e-300)
+    seen = HOLDS if spread <= 0.01 else PARTLY if spread <= 0.05 else FAILS
     add(
         "C8",
-        "holds if the RMS of ||e|| over the last 20 % of the three runs differ by <= 1 % of "
-        "the largest ||e|| of the three runs (partly: 5 %): 'alike' as Fig. 7 shows them, on "
-        "an axis as tall as the largest error, where 1 % is about a line's width",
-        HOLDS if spread <= 0.01 else PARTLY if spread <= 0.05 else FAILS,
-        "RMS ||e|| last 20 %: " + ", ".join(_fmt(r) for r in rms) + f"; spread {spread:.2%} "
-        f"of {_fmt(height)} (ratio {_fmt(max(rms) / max(min(rms), 1e-300))})",
+        f"holds if the largest RMS of ||e|| over the last 20 % of the three runs is at most "
+        f"{C8_RATIO[0]:g} times the smallest (partly: {C8_RATIO[1]:g} times): 'alike' "
+        "relative to the errors themselves; the figure-resolution reading (the RMS differ by "
+        "<= 1 % of the largest ||e||, about a line's width on Fig. 7's axis; partly 5 %) is "
+        "reported beside it, not used: a larger transient would make it easier to pass",
+        HOLDS if ratio <= C8_RATIO[0] else PARTLY if ratio <= C8_RATIO[1] else FAILS,
+        "RMS ||e|| last 20 %: " + ", ".join(_fmt(r) for r in rms) + f" (ratio {_fmt(ratio)}); "
+        f"figure-resolution reading: spread {spread:.2%} of {_fmt(height)}, {seen}",
     )
     base_t = min(max(_excess(s, "u", "transient"), _excess(s, "q", "transient")) for s in (e, pi))
     base_w = min(max(_excess(s, "u", "window"), _excess(s, "q", "window")) for s in (e, pi))
@@ -354,6 +429,15 @@ def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = No
         f"p99 {_fmt(p99 * 1e6 if p99 else None)} µs of a {dt * 1e3:g} ms period; "
         f"{_fmt(ratio_ct)}x the ESO law's median (measured in the {ct.measured_in} loop)",
     )
+    if analysis is not None and "theorem1" not in analysis:
+        why = analysis.get("theorem1_skipped", "the run is too short for the interval")
+        add(
+            "C11",
+            "not applicable when the run has no interval after the onset of the sudden "
+            "changes to check Theorem 1's bounds on",
+            NOT_APPLICABLE,
+            why,
+        )
     if analysis is not None and "theorem1" in analysis:
         # theorem1_check: bounds at theta_bar -> 1 (the infimum over 0 < theta_bar < 1), the
         # inputs' sizes and the observed errors from one interval
@@ -437,8 +521,8 @@ def claim_analysis(sc, proposed_log) -> dict:
     out: dict[str, Any] = {"channels": channels}
     try:
         out["theorem1"] = an.theorem1_check(sc, proposed_log)
-    except (ValueError, FloatingPointError):
-        pass  # a run too short for the interval: C11 is not evaluated
+    except (ValueError, FloatingPointError) as exc:  # a run too short for the interval
+        out["theorem1_skipped"] = f"not checked: {exc}"
     return json.loads(json.dumps(jsonable(out)))
 
 
@@ -452,8 +536,9 @@ def evaluate_draw(sc) -> list[Claim]:
     return evaluate_claims(summaries, claim_analysis(sc, runs["proposed"].log))
 
 
-def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """The Wilson score 95 % interval of a proportion k/n (NaN for n = 0)."""
+def wilson(k: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """The Wilson score interval of a proportion k/n at the normal quantile ``z`` (95 %:
+    1.96; NaN for n = 0)."""
     if n == 0:
         return math.nan, math.nan
     p = k / n
@@ -463,18 +548,27 @@ def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     return max(0.0, c - h), min(1.0, c + h)
 
 
-def rate_verdict(holds: int, partly: int, n: int) -> str:
-    """The verdict on a rate by :data:`RATE_RULE` (``depends`` for n = 0)."""
+def rate_verdict(holds: int, partly: int, n: int, z: float | None = None) -> str:
+    """The verdict on a rate by :data:`RATE_RULE` at the quantile ``z`` (default
+    :func:`family_z` of one look); ``undecided`` for n = 0."""
     if n == 0:
-        return DEPENDS
-    if wilson(holds, n)[0] >= RATE_HOLDS_LOW:
+        return UNDECIDED
+    z = family_z() if z is None else z
+    h_lo, h_hi = wilson(holds, n, z)
+    a_lo, a_hi = wilson(holds + partly, n, z)
+    if h_lo >= RATE_HOLDS_LOW:
         return HOLDS
-    lo, hi = wilson(holds + partly, n)
-    if lo >= RATE_HOLDS_LOW:
-        return PARTLY
-    if hi <= RATE_FAILS_HIGH:
+    if a_hi <= RATE_FAILS_HIGH:
         return FAILS
-    return DEPENDS
+    if h_hi < RATE_HOLDS_LOW and a_lo > RATE_FAILS_HIGH:
+        return PARTLY
+    return UNDECIDED
+
+
+def draws_to_hold(z: float) -> int:
+    """The fewest draws at which a claim holding on every one is decided ``holds``: the Wilson
+    lower end n / (n + z^2) reaches :data:`RATE_HOLDS_LOW` (about 9 z^2)."""
+    return math.ceil(RATE_HOLDS_LOW * z * z / (1.0 - RATE_HOLDS_LOW) - 1e-9)
 
 
 def cell_verdict(holds: int, partly: int, n: int) -> str:
@@ -492,12 +586,34 @@ def cell_verdict(holds: int, partly: int, n: int) -> str:
 
 
 @dataclass(frozen=True)
-class ClaimRate:
-    """One claim's (or check's) verdicts over n draws.
+class Effect:
+    """A paired difference over the draws: the median of ``metric`` of the proposed run minus
+    that of ``versus`` on the same draw, with its bootstrap 95 % interval."""
 
-    ``rate`` is holds / n with its Wilson 95 % interval ``ci_low``-``ci_high``; ``verdict`` is
-    :func:`rate_verdict`; ``seed_verdict`` and ``seed_figure`` are those of the scenario's own
-    seed (None when it is not among the draws).
+    metric: str
+    versus: str
+    median: float
+    ci_low: float
+    ci_high: float
+    n: int
+
+    def record(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class ClaimRate:
+    """One claim's (or check's) verdicts over the draws.
+
+    ``n`` counts the draws where it applies (``not_applicable`` the others); ``rate`` is
+    holds / n with its Wilson interval ``ci_low``-``ci_high`` at the quantile ``z`` (a
+    family-wise one: :func:`family_z`); ``verdict`` is :func:`rate_verdict` (``not
+    applicable`` when no draw had the premise); ``seed_verdict`` and ``seed_figure`` are those
+    of the scenario's own seed (None when it is not among the draws). A population run adds
+    ``population`` (set-ups drawn), ``noise`` (the same claim's rate over disturbance seeds
+    alone: a record of this class's fields), ``tuned`` (the same over the set-ups with every
+    controller tuned, :mod:`study.experiments.tuning`), ``effects`` (:class:`Effect`) and
+    ``conditions`` (where the verdict flips, in words).
     """
 
     id: str
@@ -514,6 +630,13 @@ class ClaimRate:
     verdict: str
     seed_verdict: str | None
     seed_figure: str | None
+    not_applicable: int = 0
+    z: float = Z_95
+    population: int = 0
+    noise: dict | None = None
+    tuned: dict | None = None
+    effects: tuple[Effect, ...] = ()
+    conditions: tuple[str, ...] = ()
 
     def record(self) -> dict[str, Any]:
         """The JSON record (``kind`` as its value)."""
@@ -526,12 +649,19 @@ class ClaimRate:
             "holds": self.holds,
             "partly": self.partly,
             "fails": self.fails,
+            "not_applicable": self.not_applicable,
             "rate": self.rate,
             "ci_low": self.ci_low,
             "ci_high": self.ci_high,
+            "z": self.z,
             "verdict": self.verdict,
             "seed_verdict": self.seed_verdict,
             "seed_figure": self.seed_figure,
+            "population": self.population,
+            "noise_rate": self.noise,
+            "tuned_rate": self.tuned,
+            "effects": [e.record() for e in self.effects],
+            "conditions": list(self.conditions),
         }
 
 
@@ -539,9 +669,13 @@ def _order(cid: str) -> tuple[int, int]:
     return (cid[0] == "K", int(cid[1:]))
 
 
-def claim_rates(draws: dict[Any, list[Claim]], own: Any = None) -> list[ClaimRate]:
-    """Per claim, the counts and rates over ``draws`` (draw key -> its claims); ``own`` is the
-    key of the scenario's own seed (its verdict is reported beside the rate)."""
+def claim_rates(
+    draws: dict[Any, list[Claim]], own: Any = None, z: float | None = None
+) -> list[ClaimRate]:
+    """Per claim, the counts and rates over ``draws`` (draw key -> its claims) at the quantile
+    ``z`` (default :func:`family_z`); ``own`` is the key of the scenario's own seed (its
+    verdict is reported beside the rate)."""
+    z = family_z() if z is None else z
     by_id: dict[str, list[Claim]] = {}
     for claims in draws.values():
         for c in claims:
@@ -550,10 +684,11 @@ def claim_rates(draws: dict[Any, list[Claim]], own: Any = None) -> list[ClaimRat
     out = []
     for cid in sorted(by_id, key=_order):
         cs = by_id[cid]
-        n = len(cs)
+        na = sum(c.verdict == NOT_APPLICABLE for c in cs)
+        n = len(cs) - na
         h = sum(c.verdict == HOLDS for c in cs)
         pa = sum(c.verdict == PARTLY for c in cs)
-        lo, hi = wilson(h, n)
+        lo, hi = wilson(h, n, z)
         mine = own_claims.get(cid)
         out.append(
             ClaimRate(
@@ -565,12 +700,14 @@ def claim_rates(draws: dict[Any, list[Claim]], own: Any = None) -> list[ClaimRat
                 h,
                 pa,
                 n - h - pa,
-                h / n,
+                h / n if n else math.nan,
                 lo,
                 hi,
-                rate_verdict(h, pa, n),
+                NOT_APPLICABLE if n == 0 else rate_verdict(h, pa, n, z),
                 mine.verdict if mine else None,
                 mine.figure if mine else None,
+                not_applicable=na,
+                z=z,
             )
         )
     return out

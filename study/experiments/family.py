@@ -68,8 +68,15 @@ class ClaimsRequest:
         The scenario (a shipped name or a file).
     sets : tuple of str
         ``--set`` overrides as ``KEY=VALUE``.
-    seeds : int
-        How many draws (seeds or set-ups).
+    seeds : int or None
+        How many draws (seeds or set-ups; the vertical plane: the noise sample's cap); None:
+        the family's default.
+    draws : int or None
+        The vertical plane: the population sample's cap (None: its default).
+    population : str or None
+        The vertical plane: a population file (None: the default population).
+    tune : int or None
+        The vertical plane: each controller's tuning trials (None: the default; 0: none).
     out : Path
         The output folder.
     workers : int or None
@@ -87,8 +94,16 @@ class ClaimsRequest:
 
     scenario: str
     sets: tuple[str, ...] = ()
-    seeds: int = 100
+    seeds: int | None = None
     out: Path = Path("claims")
+    draws: int | None = None
+    population: str | None = None
+    tune: int | None = None
+
+    def seeds_or(self, default: int) -> int:
+        """``seeds`` as given, else the family's ``default``."""
+        return default if self.seeds is None else int(self.seeds)
+
     workers: int | None = None
     scheduler: str | None = None
     plugins: tuple[str, ...] = ()
@@ -278,7 +293,15 @@ class _VerticalStudy:
         undecided = int(table["run"].nunique()) - len(decided) if not table.empty else 0
         return [r.record() for r in claim_rates(decided)], undecided
 
-    claims_options: frozenset[str] = frozenset({"scheduler", "json"})
+    claims_options: frozenset[str] = frozenset({"scheduler", "json", "draws", "population", "tune"})
+
+    def _caps(self, req: ClaimsRequest) -> tuple[int, int]:
+        from study.experiments.claimrun import DEFAULT_DRAWS, DEFAULT_SEEDS
+
+        return (
+            req.draws if req.draws is not None else DEFAULT_DRAWS,
+            req.seeds_or(DEFAULT_SEEDS),
+        )
 
     def check_claims(self, req: ClaimsRequest) -> None:
         from study.model.scenario import load_scenario, parse_overrides
@@ -286,13 +309,23 @@ class _VerticalStudy:
         # one line naming a bad key, before the heavy imports below
         load_scenario(req.scenario, parse_overrides(req.sets))
         from study.errors import StudyError
-        from study.experiments.campaign import MAX_RUNS, check_folder
-        from study.experiments.claimrun import claims_spec
+        from study.experiments.campaign import MAX_RUNS
+        from study.experiments.claimrun import (
+            check_claims_folder,
+            claims_spec,
+            population_spec,
+        )
+        from study.experiments.population import MAX_DRAWS, load_population
 
-        if req.seeds > MAX_RUNS:
-            raise StudyError(f"--seeds {req.seeds} is over the limit of {MAX_RUNS:,}")
-        spec, _ = claims_spec(req.scenario, list(req.sets), req.seeds)
-        check_folder(req.out, spec)
+        draws, seeds = self._caps(req)
+        if seeds > MAX_RUNS:
+            raise StudyError(f"--seeds {seeds} is over the limit of {MAX_RUNS:,}")
+        if draws > MAX_DRAWS:
+            raise StudyError(f"--draws {draws} is over the limit of {MAX_DRAWS:,}")
+        load_population(req.population)  # the file's own errors first, in one line
+        pop_spec, _, _ = population_spec(req.scenario, list(req.sets), draws, req.population)
+        spec, _ = claims_spec(req.scenario, list(req.sets), seeds)
+        check_claims_folder(req.out, pop_spec, spec)
 
     def run_claims(
         self,
@@ -301,12 +334,17 @@ class _VerticalStudy:
         progress: Callable[[int, int], None] | None = None,
     ) -> ClaimsOutcome:
         from study.experiments.claimrun import run_claims
+        from study.experiments.tuning import DEFAULT_TRIALS
 
+        draws, seeds = self._caps(req)
         result = run_claims(
             req.scenario,
             req.out,
             list(req.sets),
-            req.seeds,
+            seeds,
+            draws=draws,
+            population=req.population,
+            tune=DEFAULT_TRIALS if req.tune is None else req.tune,
             workers=req.workers,
             scheduler=req.scheduler,
             plugins=list(req.plugins),
@@ -314,8 +352,11 @@ class _VerticalStudy:
             say=say,
             call_timeout=req.call_timeout,
         )
-        stats = result.campaign.statistics
-        retry = stats.get("retryable", 0) + stats.get("missing", 0)
+        retry = sum(
+            smp.campaign.statistics.get("retryable", 0) + smp.campaign.statistics.get("missing", 0)
+            for smp in (result.population, result.noise)
+            if smp is not None
+        )
         return ClaimsOutcome(result, [r.record() for r in result.rates], retry)
 
 
@@ -374,7 +415,7 @@ class _SixDofStudy:
     def draw_claims(self, table: pd.DataFrame) -> tuple[list[dict], int]:
         """The 6-DOF claims' rates over the draws whose deciding runs all finished: each draw
         decided by :func:`study.experiments.study3d.decide_draw`."""
-        from study.experiments.claims import HOLDS, PARTLY, rate_verdict, wilson
+        from study.experiments.claims import HOLDS, PARTLY, family_z, rate_verdict, wilson
         from study.experiments.study3d import CLAIMS3D, MPC, decide_draw
 
         # the MPC's run, where the spec names it, decides M1-M3 of its draw
@@ -393,7 +434,7 @@ class _SixDofStudy:
             if verdicts and not vs:
                 continue  # M1-M3 without the MPC among the spec's controllers
             h, pa, n = vs.count(HOLDS), vs.count(PARTLY), len(vs)
-            lo, hi = wilson(h, n)
+            lo, hi = wilson(h, n, family_z())  # the verdict's own family-wise interval
             out.append(
                 {
                     "id": cid,
@@ -419,7 +460,10 @@ class _SixDofStudy:
     def _mpc_draws(self, req: ClaimsRequest) -> int:
         from study.experiments.study3d import MPC_DRAWS
 
-        return min(req.seeds, MPC_DRAWS if req.mpc_draws is None else req.mpc_draws)
+        return min(self._draws(req), MPC_DRAWS if req.mpc_draws is None else req.mpc_draws)
+
+    def _draws(self, req: ClaimsRequest) -> int:
+        return req.seeds_or(SIXDOF_CLAIM_DRAWS)
 
     def check_claims(self, req: ClaimsRequest) -> None:
         from study.files import claim_folder
@@ -443,13 +487,14 @@ class _SixDofStudy:
 
         mpc_draws = self._mpc_draws(req)
         sets = parse_overrides(req.sets)
+        n = self._draws(req)
         say(
-            f"{req.seeds} draws x {len(CONTROLLERS)} controllers of {req.scenario}, and the "
+            f"{n} draws x {len(CONTROLLERS)} controllers of {req.scenario}, and the "
             f"MPC on {mpc_draws} of them"
         )
         st = run_study3d(
             [req.scenario],
-            draws=req.seeds,
+            draws=n,
             workers=req.workers,
             overrides=sets,
             mpc_draws=mpc_draws,
@@ -459,5 +504,6 @@ class _SixDofStudy:
         return ClaimsOutcome(st, st.claims.to_dict("records"), sets=sets, scenario=sc)
 
 
+SIXDOF_CLAIM_DRAWS = 100  # the 6-DOF claims' draws when --seeds is not given (as before)
 VERTICAL_STUDY = _VerticalStudy(quantile_metrics=_VERTICAL_METRICS)
 SIXDOF_STUDY = _SixDofStudy(quantile_metrics=_SIXDOF_METRICS)

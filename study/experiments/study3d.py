@@ -37,6 +37,7 @@ from study.experiments.claims import (
     PARTLY,
     ClaimInfo,
     Kind,
+    family_z,
     rate_verdict,
     wilson,
 )
@@ -377,7 +378,7 @@ def _claims_table(runs: pd.DataFrame, bands: dict[str, float]) -> pd.DataFrame:
         for cid in CLAIMS3D:
             vs = [v[cid] for v in verdicts if cid in v]  # the M claims: MPC draws only
             h, pa, n = vs.count(HOLDS), vs.count(PARTLY), len(vs)
-            lo, hi = wilson(h, n)
+            lo, hi = wilson(h, n, family_z())  # the verdict's own family-wise interval
             rows.append(
                 {
                     "scenario": scen,

@@ -41,7 +41,7 @@ class Analysis:
     eso: dict  # per channel: eso_channel() results (systems, poles)
     bandwidths: pd.DataFrame
     lyapunov: dict
-    theorem1: dict
+    theorem1: dict | None  # None when the run ends before its interval (record: why)
     vehicle: dict
     sweep: pd.DataFrame
     cross_check: pd.DataFrame
@@ -82,7 +82,11 @@ def analyse_scenario(
     veh = an.vehicle_at_cruise(sc)
     tell(STAGES[2])
     ly = an.lyapunov(g.k1_u, g.k2_u, g.k1_q, g.k2_q)
-    th1 = an.theorem1_check(sc, simulate(sc, "proposed").log)
+    try:  # a run that ends before the interval (a short --quick run, a late window)
+        th1: dict | None = an.theorem1_check(sc, simulate(sc, "proposed").log)
+        skipped = ""
+    except ValueError as exc:
+        th1, skipped = None, f"not checked: {exc}"
     tell(STAGES[3])
     sweep = an.gain_sweep(
         sc,
@@ -105,10 +109,11 @@ def analyse_scenario(
             "P_eigenvalues": [float(v) for v in ly["P_eigenvalues"]],
             "P_residual": ly["residual"],
             "PB_norm": ly["PB_norm"],
-            "theorem1_bound_E1": th1["bounds"]["E1"],
-            "theorem1_bound_E2": th1["bounds"]["E2"],
-            "theorem1_bound_E3": th1["bounds"]["E3"],
-            "theorem1": th1,
+            **(
+                {f"theorem1_bound_{k}": v for k, v in th1["bounds"].items()} | {"theorem1": th1}
+                if th1 is not None
+                else {"theorem1_skipped": skipped}
+            ),
             "gain_sweep": sweep.to_dict(orient="records"),
             "cross_check": cc.to_dict(orient="records"),
             "cross_check_order": order,
@@ -119,6 +124,70 @@ def analyse_scenario(
 
 def _h(level: int, text: str) -> str:
     return "#" * level + " " + text
+
+
+def _theorem1_lines(a: Analysis, ly: dict, th: dict | None, width: int | None) -> list[str]:
+    """The Lyapunov matrix and Theorem 1's bounds against the run (or why they were not
+    checked)."""
+    p_text = (
+        f"P of A'P + PA = -I: eigenvalues "
+        f"{', '.join(fmt(v) for v in ly['P_eigenvalues'])}; ||PB|| = "
+        f"{fmt(ly['PB_norm'])}; residual {fmt(ly['residual'])}."
+    )
+    if th is None:
+        why = a.record.get("theorem1_skipped", "not checked")
+        return [prose(f"{p_text} Theorem 1's bounds: {why}.", width)]
+    return [
+        prose(
+            f"{p_text} From the simulation, "
+            f"from {fmt(th['after_s'])} s (the onset of the sudden changes) to "
+            f"{fmt(th['until_s'])} s, the inputs' sizes and the errors alike: sigma* = "
+            f"{fmt(th['sigma_star'])}, l_o* = {fmt(th['lo_star'])}, l_b* = "
+            f"{fmt(th['lb_star'])}; lambda_min(K) = {fmt(th['lambda_min_K'])}. Every bound "
+            "decreases in theta_bar, and the lemmas hold for any 0 < theta_bar < 1, so the "
+            "bounds below are the infimum, the limit theta_bar -> 1.",
+            width,
+        ),
+        "",
+        markdown_table(
+            pd.DataFrame(
+                {
+                    "error": list(th["bounds"]),
+                    "bound": list(th["bounds"].values()),
+                    "observed max": list(th["observed"].values()),
+                    "at (s)": list(th["observed_at_s"].values()),
+                    "margin (bound / observed)": list(th["margin"].values()),
+                }
+            ),
+            max_width=width,
+        ),
+        "",
+        prose(
+            f"The bounds {'hold' if min(th['margin'].values()) >= 1 else 'do NOT hold'}, "
+            f"with margins from {fmt(min(th['margin'].values()))} to "
+            f"{fmt(max(th['margin'].values()))}."
+            + "".join(
+                f" {k} peaks at the interval's first sample: the tail of the initial "
+                "transient (a KL term of Lemmas 1-3), which the ultimate bound does not cover."
+                for k, at in th["observed_at_s"].items()
+                if at == th["first_sample_s"]
+            ),
+            width,
+        ),
+        "",
+        prose(
+            "The margins against theta_bar (the paper leaves it open; the lemmas need "
+            "0 < theta_bar < 1, and 1 is the limit):",
+            width,
+        ),
+        "",
+        markdown_table(
+            pd.DataFrame(th["by_theta_bar"])[
+                ["theta_bar"] + [f"margin_{k}" for k in th["bounds"]]
+            ].rename(columns={f"margin_{k}": f"margin {k}" for k in th["bounds"]}),
+            max_width=width,
+        ),
+    ]
 
 
 def format_analysis(a: Analysis, level: int = 2, wide: bool = False) -> str:
@@ -176,57 +245,7 @@ def format_analysis(a: Analysis, level: int = 2, wide: bool = False) -> str:
         ),
         "",
         _h(level, "Lyapunov matrix and Theorem 1"),
-        prose(
-            f"P of A'P + PA = -I: eigenvalues "
-            f"{', '.join(fmt(v) for v in ly['P_eigenvalues'])}; ||PB|| = "
-            f"{fmt(ly['PB_norm'])}; residual {fmt(ly['residual'])}. From the simulation, "
-            f"from {fmt(th['after_s'])} s (the onset of the sudden changes) to "
-            f"{fmt(th['until_s'])} s, the inputs' sizes and the errors alike: sigma* = "
-            f"{fmt(th['sigma_star'])}, l_o* = {fmt(th['lo_star'])}, l_b* = "
-            f"{fmt(th['lb_star'])}; lambda_min(K) = {fmt(th['lambda_min_K'])}. Every bound "
-            "decreases in theta_bar, and the lemmas hold for any 0 < theta_bar < 1, so the "
-            "bounds below are the infimum, the limit theta_bar -> 1.",
-            width,
-        ),
-        "",
-        markdown_table(
-            pd.DataFrame(
-                {
-                    "error": list(th["bounds"]),
-                    "bound": list(th["bounds"].values()),
-                    "observed max": list(th["observed"].values()),
-                    "at (s)": list(th["observed_at_s"].values()),
-                    "margin (bound / observed)": list(th["margin"].values()),
-                }
-            ),
-            max_width=width,
-        ),
-        "",
-        prose(
-            f"The bounds {'hold' if min(th['margin'].values()) >= 1 else 'do NOT hold'}, "
-            f"with margins from {fmt(min(th['margin'].values()))} to "
-            f"{fmt(max(th['margin'].values()))}."
-            + "".join(
-                f" {k} peaks at the interval's first sample: the tail of the initial "
-                "transient (a KL term of Lemmas 1-3), which the ultimate bound does not cover."
-                for k, at in th["observed_at_s"].items()
-                if at == th["first_sample_s"]
-            ),
-            width,
-        ),
-        "",
-        prose(
-            "The margins against theta_bar (the paper leaves it open; the lemmas need "
-            "0 < theta_bar < 1, and 1 is the limit):",
-            width,
-        ),
-        "",
-        markdown_table(
-            pd.DataFrame(th["by_theta_bar"])[
-                ["theta_bar"] + [f"margin_{k}" for k in th["bounds"]]
-            ].rename(columns={f"margin_{k}": f"margin {k}" for k in th["bounds"]}),
-            max_width=width,
-        ),
+        *_theorem1_lines(a, ly, th, width),
         "",
         _h(level, "Pitch-gain sweep (proposed controller)"),
         markdown_table(a.sweep, max_width=width, full="--wide"),

@@ -282,15 +282,16 @@ def _association_lines(stats: dict, failure: str) -> list[str]:
 
 def few_draws(n: int) -> str:
     """A sentence when ``n`` draws are too few for a rate to be judged ``holds``."""
-    from study.experiments.claims import RATE_HOLDS_LOW, wilson
+    from study.experiments.claims import draws_to_hold, family_z, wilson
 
-    if n == 0 or wilson(n, n)[0] >= RATE_HOLDS_LOW:
+    z = family_z()
+    need = draws_to_hold(z)
+    if n == 0 or n >= need:
         return ""
-    need = next(k for k in range(n, 10_000) if wilson(k, k)[0] >= RATE_HOLDS_LOW)
     return (
-        f" With {n} draws even a claim that holds in every one has an interval starting at "
-        f"{wilson(n, n)[0]:.2f}, so no verdict is holds: that takes {need} draws or more "
-        "(`--runs`)."
+        f" With {n} draws even a claim that holds in every one has a family-wise interval "
+        f"starting at {wilson(n, n, z)[0]:.2f}, so no verdict is holds: that takes {need} "
+        "draws or more (`--runs`)."
     )
 
 

@@ -225,7 +225,13 @@ class _VerticalReport:
             ],
         }
 
-    claims_files: tuple[str, ...] = ("claims.json", "claims.csv", "claims.md", "scenario.toml")
+    claims_files: tuple[str, ...] = (
+        "claims.json",
+        "claims.csv",
+        "claims.md",
+        "population.csv",
+        "scenario.toml",
+    )
 
     def write_claims(self, out: Path, outcome: Any) -> str:
         from study.report.claims import write_claims

@@ -137,6 +137,11 @@ def _tracking(t: np.ndarray, cols: dict, dt: float, before: float) -> dict:
         enter = float(t[outside[-1] + 1])
     out["band"] = BAND
     out["time_to_band_s"] = enter
+    # C6 reads the transient itself: the first entry into the band (no hold, no cutoff) and
+    # the IAE of ||e|| before the sudden-change window
+    first = np.nonzero(norm <= BAND)[0]
+    out["first_band_s"] = float(t[first[0]]) if first.size else None
+    out["transient_iae"] = float(norm[t < before].sum() * dt)
     out["settle_transient_s"] = settle_time(t, norm, before)
     return out
 
@@ -333,6 +338,23 @@ def _governor(sc, cols, exc, speed, masks) -> dict:
     free_q = (gv.lam1_q * cols["q_c"] + gv.lam2_q * cols["q"]) / (gv.lam1_q + gv.lam2_q)
     du = np.abs(cols["u_o"] - free_u)
     dq = np.abs(cols["q_o"] - free_q)
+    # C5's premise, on this run's own counterfactual: the inputs law (17) would command from
+    # the unconstrained minimiser instead of the answer (tau is affine in rho with slope m k,
+    # nominal m: the controller's), against (4). A period needs a move when that excess is
+    # beyond what a move of 1e-6 (the "moved" threshold) could take out, and EXCESS_TOL.
+    v, gn = sc.vehicle, sc.gains
+    mk_u, mk_q = v.nominal_m_u * gn.k_u, v.nominal_m_q * gn.k_q
+    fx_u = excess(
+        cols["tau_u_cmd"] + mk_u * (free_u - cols["u_o"]), cols["tau_u_min"], cols["tau_u_max"]
+    )
+    fx_q = excess(
+        cols["tau_q_cmd"] + mk_q * (free_q - cols["q_o"]), cols["tau_q_min"], cols["tau_q_max"]
+    )
+    need_u = win & (fx_u > max(EXCESS_TOL, 1e-6 * mk_u))
+    need_q = win & (fx_q > max(EXCESS_TOL, 1e-6 * mk_q))
+    need = need_u | need_q
+    moved = (need_u & (du > 1e-6)) | (need_q & (dq > 1e-6))
+    free_exc = np.maximum(fx_u, fx_q)
     shares = {k: v / st.size for k, v in _counts(st).items()}
     active = np.nonzero(cols["governor_energy_active"].astype(bool))[0]
     relaxed = st == GovernorStatus.RELAXED_VELOCITY.label
@@ -363,6 +385,9 @@ def _governor(sc, cols, exc, speed, masks) -> dict:
         if win.any()
         else 0.0,
         "constraint_active_share": float(((du > 1e-6) | (dq > 1e-6)).mean()),
+        "window_free_input_excess": float(free_exc[win].max(initial=0.0)),
+        "window_free_excess_steps": int(need.sum()),
+        "window_free_excess_moved_share": float(moved[need].mean()) if need.any() else None,
     }
 
 

@@ -45,7 +45,8 @@ __all__ = [
 ]
 
 # Bumped whenever a field is added, removed or changes meaning.
-SUMMARY_VERSION = 3  # 3: the MPC's iterations, phase times and energy bound
+SUMMARY_VERSION = 4  # 3: the MPC's iterations, phase times and energy bound; 4: C5's and C6's
+# figures (the first entry into the band, the transient IAE, the counterfactual inputs)
 
 
 class SummaryError(ValueError):
@@ -77,6 +78,8 @@ class Tracking:
     time_to_band_s: float | None  # last entry into the band; None if it ends outside
     # first entry before the sudden-change window after which it stays 2 s (metrics.settle_time)
     settle_transient_s: float | None
+    first_band_s: float | None  # the first time ||e|| <= band (no hold)
+    transient_iae: float  # IAE of ||e|| before the sudden-change window
 
 
 @dataclass(frozen=True)
@@ -223,6 +226,11 @@ class GovernorSummary:
     window_max_modification_q: float
     window_modified_share: float
     constraint_active_share: float
+    # law (17) applied to (22)'s unconstrained minimiser, against (4), in the window: the
+    # largest excess, the periods where it exceeds, and the share of those the answer moved
+    window_free_input_excess: float
+    window_free_excess_steps: int
+    window_free_excess_moved_share: float | None
 
 
 @dataclass(frozen=True)

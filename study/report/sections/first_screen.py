@@ -15,7 +15,7 @@ import pandas as pd
 
 from solvers.registry import HISTORY_DEPENDENT
 from study.experiments.claimrun import ClaimsResult
-from study.experiments.claims import CLAIMS, RATE_RULE, Kind
+from study.experiments.claims import CLAIMS, Kind
 from study.experiments.headline import Headline, fastest_mpc
 from study.report.figures import CONTROLLER_NAMES
 from study.report.section import Context, Section
@@ -193,15 +193,32 @@ def _answer(d: FirstScreen, ctx: Context) -> str:
             "slower than the proposed controller's with the PNN (both in the Python loop)."
         )
     scenarios = ctx.ref("scenarios")
-    parts.append(
-        (
-            "**Where the proposed controller fails** among the shipped scenarios: "
-            + "; ".join(d.failing)
-            + f" ({scenarios})."
+    if ctx.settings.quick:  # shortened runs: not ending in the band is not a failure
+        from study.report.sections.settings import QUICK_DURATION
+
+        parts.append(
+            f"This quick check shortens every shipped scenario to {fmt(QUICK_DURATION)} s, so "
+            "it does not say where the proposed controller fails"
+            + (
+                f" (in the shortened runs it is not yet in the band on {len(d.failing)}: "
+                + ", ".join(f.split(" (", 1)[0] for f in d.failing)
+                + ")"
+                if d.failing
+                else ""
+            )
+            + f"; the full report runs them whole ({scenarios})."
         )
-        if d.failing
-        else f"The proposed controller ends in the band on every shipped scenario ({scenarios})."
-    )
+    else:
+        parts.append(
+            (
+                "**Where the proposed controller fails** among the shipped scenarios: "
+                + "; ".join(d.failing)
+                + f" ({scenarios})."
+            )
+            if d.failing
+            else f"The proposed controller ends in the band on every shipped scenario "
+            f"({scenarios})."
+        )
     # the answer and the worth of the governor in one paragraph, the rest as a list
     return (
         " ".join(parts[:1] + parts[2:3])
@@ -211,45 +228,82 @@ def _answer(d: FirstScreen, ctx: Context) -> str:
 
 
 def _claims_sentence(rates: ClaimsResult, ctx: Context) -> str:
-    """How the paper's claims fare over the seeds, in one sentence from the rates."""
+    """How the paper's claims fare over the set-ups, in sentences from the rates."""
+    from study.report.claims import decidable_text
+
     claims = [r for r in rates.rates if r.kind is Kind.CLAIM]
-    n = {
-        v: [r.id for r in claims if r.verdict == v] for v in ("holds", "partly", "depends", "fails")
+    words = {
+        "holds": "hold",
+        "partly": "hold on some set-ups or in part",
+        "fails": "fail",
+        "undecided": "are undecided at the cap",
+        "not applicable": "never had their premise",
     }
-    parts = [
-        f"{len(n['holds'])} hold",
-        f"{len(n['partly'])} hold partly on nearly every seed"
-        + (f" ({', '.join(n['partly'])})" if n["partly"] else ""),
-        f"{len(n['depends'])} depend on the seed"
-        + (f" ({', '.join(n['depends'])})" if n["depends"] else ""),
-        f"{len(n['fails'])} fail" + (f" ({', '.join(n['fails'])})" if n["fails"] else ""),
-    ]
+    parts = []
+    for v, w in words.items():
+        ids = [r.id for r in claims if r.verdict == v]
+        if ids or v in ("holds", "fails"):
+            parts.append(f"{len(ids)} {w}" + (f" ({', '.join(ids)})" if ids else ""))
+    pop = rates.population
+    n = pop.n if pop else 0
+    z = pop.z if pop else math.nan
     rules = ctx.ref("claims")
-    return (
-        f"Of the paper's {len(claims)} claims, each decided on {rates.seeds} disturbance seeds "
-        f"by the rules of {rules} and judged on its hold rate ({RATE_RULE}): "
-        + ", ".join(parts)
+    flips = [f"{r.id} {r.conditions[0]}" for r in claims if r.conditions]
+    moved = [r.id for r in claims if r.noise and r.noise.get("verdict") != r.verdict]
+    sc = ctx.settings.scenario
+    d, b = sc.disturbance, sc.bounds
+    out = [
+        f"Of the paper's {len(claims)} claims, each decided on {n} set-ups drawn around this "
+        f"scenario (start, path.chi0, the sudden changes, trim, E_max, disturbance intensity, "
+        f"nominal masses; {rules}) by stated rules, with family-wise intervals (Bonferroni, "
+        f"z = {z:.2f}): " + ", ".join(parts) + f". {decidable_text(n, z)}.",
+        "The verdicts over seeds alone (the scenario as given) differ for "
+        + (", ".join(moved) if moved else "no claim")
+        + ": robustness to noise is not robustness to the set-up."
+        + (" Where a claim flips: " + "; ".join(flips) + "." if flips else ""),
+        f"What the scenario's own verdicts rest on: the trim B_G W = {fmt(sc.vehicle.BG_W)} "
+        f"N m, E_max = {fmt(sc.governor.e_max)} J (chosen to bind in the transient), sudden "
+        f"changes of {fmt(d.step_u)} N and {fmt(d.step_q)} N m "
+        f"({'nose-up' if d.step_q > 0 else 'nose-down' if d.step_q < 0 else 'no pitch step'}) "
+        f"over {fmt(d.step_start)}-{fmt(d.step_end)} s with a {fmt(d.step_ramp)} s ramp, and "
+        + (
+            "baselines that saturate at (4)"
+            if b.saturate
+            else "baselines applied unsaturated (bounds.saturate = false: their excess is the "
+            "paper's Figs. 8-9)"
+        )
         + ". A claim holds when what the paper says is borne out, whichever controller that "
-        "favours (C6 and C9 favour the baselines). What holds by construction is checked "
-        f"apart (K1-K3, {rules})."
-    )
+        f"favours (the table says whose side each takes). What holds by construction is "
+        f"checked apart (K1-K3, {rules}).",
+    ]
+    return "\n\n".join(out)
 
 
 def _claims_rows(rates: ClaimsResult) -> pd.DataFrame:
-    """The first screen's claims: the verdict over the seeds, the rate, the own seed."""
-    return pd.DataFrame(
-        [
+    """The first screen's claims: over the set-ups and over seeds, where it flips, whose side
+    it takes."""
+    from study.report.claims import verdict_text
+
+    rows = []
+    for r in rates.rates:
+        if r.kind is not Kind.CLAIM:
+            continue
+        nz = r.noise or {}
+        info = CLAIMS.get(r.id)
+        rows.append(
             {
-                "claim": f"{r.id}: {CLAIMS[r.id].short if r.id in CLAIMS else r.text}",
-                f"the paper's claim, over {r.n} seeds": r.verdict,
-                "hold rate [95 %]": interval_text(r.rate, r.ci_low, r.ci_high),
-                f"seed {rates.own_seed}": r.seed_verdict or "–",
-                "rests on (that seed)": r.seed_figure or "–",
+                "claim": f"{r.id}: {info.short if info else r.text}",
+                f"over {r.population or r.n} set-ups": verdict_text(r.verdict, r.n),
+                "hold rate [family-wise]": interval_text(r.rate, r.ci_low, r.ci_high)
+                if math.isfinite(r.rate)
+                else "–",
+                "over seeds alone": verdict_text(nz.get("verdict", "–"), nz.get("n", 0)),
+                "all tuned": verdict_text(r.tuned["verdict"], r.tuned["n"]) if r.tuned else "–",
+                "where it flips": "; ".join(r.conditions) or "–",
+                "favours": info.favours if info else "–",
             }
-            for r in rates.rates
-            if r.kind is Kind.CLAIM
-        ]
-    )
+        )
+    return pd.DataFrame(rows)
 
 
 def render(d: FirstScreen, ctx: Context) -> list[str]:

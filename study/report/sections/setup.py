@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from study.experiments.claimrun import ClaimsResult
-from study.experiments.claims import Claim, Kind, evaluate_claims
+from study.experiments.claims import RATE_RULE, Claim, Kind, evaluate_claims
 from study.files import write_csv
 from study.report.section import Context, Section
 from study.report.sections.settings import QUICK_DURATION
@@ -16,8 +16,12 @@ from study.report.tables import fmt, markdown_table
 
 __all__ = ["REPORT_CLAIM_SEEDS", "SECTION", "Claims"]
 
-# Seeds of the report's claims (auv-study claims defaults to 100 as well); --quick uses 5
-REPORT_CLAIM_SEEDS = 100
+# The caps of the report's two claim samples (as auv-study claims); --quick: 10 set-ups and
+# 5 seeds, which decide little (the claims section says what)
+REPORT_CLAIM_SEEDS = 200
+REPORT_CLAIM_DRAWS = 200
+QUICK_CLAIM_DRAWS, QUICK_CLAIM_SEEDS = 10, 5
+QUICK_TUNE = 2  # trials per controller in --quick (the study's: tuning.DEFAULT_TRIALS)
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,7 @@ class Claims:
 def compute(ctx: Context) -> Claims:
     """The verdicts of this run (``claims.csv``) and over the seeds (``claims/``)."""
     from study.experiments.claimrun import run_claims
+    from study.experiments.tuning import DEFAULT_TRIALS
     from study.report.claims import write_claims
     from study.report.sections.analyses import Analyses
     from study.report.sections.closed_loops import all_summaries
@@ -49,11 +54,17 @@ def compute(ctx: Context) -> Claims:
     own = evaluate_claims(all_summaries(ctx), record)
     write_csv(ctx.work / "claims.csv", pd.DataFrame([c.__dict__ for c in own]))
     folder = ctx.work / "claims"
-    folder.mkdir()
     over = list(s.overrides)
     if s.quick:  # settings_for refused a --set simulation.duration beside --quick
         over.append(f"simulation.duration={QUICK_DURATION!r}")
-    rates = run_claims(s.ref, folder, over, seeds=5 if s.quick else REPORT_CLAIM_SEEDS)
+    rates = run_claims(
+        s.ref,
+        folder,
+        over,
+        seeds=QUICK_CLAIM_SEEDS if s.quick else REPORT_CLAIM_SEEDS,
+        draws=QUICK_CLAIM_DRAWS if s.quick else REPORT_CLAIM_DRAWS,
+        tune=QUICK_TUNE if s.quick else DEFAULT_TRIALS,
+    )
     write_claims(folder, rates)
     return Claims(tuple(own), rates)
 
@@ -67,7 +78,8 @@ def _checks_rows(rates: ClaimsResult) -> pd.DataFrame:
                 "check": f"{r.id}: {r.text}",
                 "why by construction": CHECK_WHY.get(r.id, ""),
                 "rule": r.rule,
-                f"over {r.n} seeds": f"{r.holds} / {r.partly} / {r.fails} (holds / partly / fails)",
+                f"over {r.n} set-ups": f"{r.holds} / {r.partly} / {r.fails} (holds / partly / "
+                "fails)",
                 f"seed {rates.own_seed}": r.seed_figure or "–",
             }
             for r in rates.rates
@@ -108,14 +120,11 @@ def render(d: Claims, ctx: Context) -> list[str]:
         + ", ".join(f"{k} {v}" for k, v in g.status_counts.items())
         + ".",
         "",
-        f"**Claims.** Each claim is decided per disturbance seed by the rule beside it; "
-        f"below, the verdicts of this run (seed {sc.disturbance.seed}; "
-        "[claims.csv](claims.csv)). Over "
-        f"{d.rates.seeds} seeds ([claims/claims.md](claims/claims.md), "
-        "[claims/claims.json](claims/claims.json)) a claim holds if the Wilson 95 % interval "
-        "of its hold rate starts at 0.9 or above, holds partly if that of its rate of holds "
-        "or partly does, fails if the latter ends at 0.5 or below, and otherwise depends on "
-        "the seed.",
+        f"**Claims.** Each claim is decided per draw by the rule beside it; below, the "
+        f"verdicts of this run (seed {sc.disturbance.seed}; [claims.csv](claims.csv)). Over "
+        f"{d.rates.population.n if d.rates.population else 0} set-ups and {d.rates.seeds} "
+        "seeds ([claims/claims.md](claims/claims.md), [claims/claims.json](claims/claims.json))"
+        f" a claim's verdict is read from family-wise intervals: {RATE_RULE}.",
         "",
         markdown_table(
             pd.DataFrame(
@@ -141,6 +150,6 @@ SECTION = Section(
     short="set-up and claims",
     compute=compute,
     render=render,
-    stage="claims over seeds",
+    stage="claims over set-ups and seeds",
     needs=("closed-loops", "mpc", "analyses"),
 )

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from study.experiments.claims import RATE_HOLDS_LOW, RATE_RULE, wilson
+from study.experiments.claims import RATE_RULE, draws_to_hold, family_z
 from study.experiments.study3d import CLAIMS3D, Study3D
 from study.report.section import Context, Section
 from study.report.sections3d.claims import decided
@@ -19,16 +19,16 @@ __all__ = ["SECTION"]
 
 def _draws_for_holds() -> int:
     """The fewest draws, all holding, for which the rate rule can say holds."""
-    return next(n for n in range(1, 10_000) if wilson(n, n)[0] >= RATE_HOLDS_LOW)
+    return draws_to_hold(family_z())
 
 
 def _verdict_counts(c: pd.DataFrame) -> str:
-    by = {v: list(c.loc[c["verdict"] == v, "claim"]) for v in ("holds", "partly", "depends")}
+    by = {v: list(c.loc[c["verdict"] == v, "claim"]) for v in ("holds", "partly", "undecided")}
     by["fails"] = list(c.loc[c["verdict"] == "fails", "claim"])
     words = {
         "holds": "hold",
-        "partly": "hold partly",
-        "depends": "depend on the draw",
+        "partly": "hold on some draws or in part",
+        "undecided": "are undecided at this n",
         "fails": "fail",
     }
     return ", ".join(
