@@ -221,3 +221,15 @@ def test_vehicle_at_cruise_against_the_simulators_own_jacobian():
     # arm removed it is not held upright
     weak = an.vehicle_at_cruise(PAPER.with_overrides({"vehicle.BG_W": 0.0}))
     assert rec["pitch_stable"] and not weak["pitch_stable"]
+
+
+def test_analyse_a_run_that_ends_before_the_window_says_theorem1_was_not_checked(tmp_path, capsys):
+    """The interval of Theorem 1 starts at the window's onset (20 s): a 15 s run has none, and
+    the analysis says why instead of failing (it ended in exit 2 after the work)."""
+    js = tmp_path / "an.json"
+    argv = ["analyse", "--scenario", "paper", "--quick", "--set", "simulation.duration=15"]
+    assert main([*argv, "--json", str(js)]) == 0
+    out = capsys.readouterr().out
+    assert "Theorem 1's bounds: not checked" in out and "after 20.0 s" in out
+    rec = json.loads(js.read_text())
+    assert "theorem1" not in rec and "fewer than two samples" in rec["theorem1_skipped"]

@@ -252,6 +252,14 @@ def _claims_sentence(rates: ClaimsResult, ctx: Context) -> str:
     moved = [r.id for r in claims if r.noise and r.noise.get("verdict") != r.verdict]
     sc = ctx.settings.scenario
     d, b = sc.disturbance, sc.bounds
+    table = rates.campaign.table
+    diverged = (
+        {c: int(((table["controller"] == c) & (table["status"] == "diverged")).sum())
+         for c in ("proposed", "eso", "pi")}
+        if not table.empty
+        else {}
+    )  # fmt: skip
+    gone = [f"{CONTROLLER_NAMES.get(c, c)} on {k}" for c, k in diverged.items() if k]
     out = [
         f"Of the paper's {len(claims)} claims, each decided on {n} set-ups drawn around this "
         f"scenario (start, path.chi0, the sudden changes, trim, E_max, disturbance intensity, "
@@ -260,6 +268,12 @@ def _claims_sentence(rates: ClaimsResult, ctx: Context) -> str:
         "The verdicts over seeds alone (the scenario as given) differ for "
         + (", ".join(moved) if moved else "no claim")
         + ": robustness to noise is not robustness to the set-up."
+        + (
+            f" **Diverged** over the set-ups (a defect of the controller, not a data point): "
+            f"{', '.join(gone)} of the {n} draws."
+            if gone
+            else f" No controller diverged on any of the {n} set-ups."
+        )
         + (" Where a claim flips: " + "; ".join(flips) + "." if flips else ""),
         f"What the scenario's own verdicts rest on: the trim B_G W = {fmt(sc.vehicle.BG_W)} "
         f"N m, E_max = {fmt(sc.governor.e_max)} J (chosen to bind in the transient), sudden "
