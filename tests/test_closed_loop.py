@@ -256,14 +256,47 @@ def test_printed_bounds_relax_only_at_the_start():
 
 
 def test_saturating_actuators_keep_the_eso_law_inside_the_bounds():
-    s = summarise_run(simulate(load_scenario("saturating"), "eso"))
-    assert s.input_violations.u.all.largest == 0.0
-    assert s.input_violations.q.all.largest == 0.0
+    """The paper scenario saturates: the plant receives the ESO law's inputs clipped to (4)
+    (read from the log, against the bounds of each period), while the law's commands beyond
+    (4) are what the summary measures (C9), as in the paper's unsaturated reading."""
+    run = simulate(load_scenario("paper"), "eso")
+    log = run.log
+    for ch in ("u", "q"):
+        applied, cmd = log[f"tau_{ch}"].to_numpy(), log[f"tau_{ch}_cmd"].to_numpy()
+        lo, hi = log[f"tau_{ch}_min"].to_numpy(), log[f"tau_{ch}_max"].to_numpy()
+        assert ((applied >= lo) & (applied <= hi)).all()
+        assert np.array_equal(applied, np.clip(cmd, lo, hi))  # the clip itself, exactly
+    s = summarise_run(run)
+    beyond = max(
+        np.max(log["tau_q_cmd"] - log["tau_q_max"]), np.max(log["tau_u_cmd"] - log["tau_u_max"])
+    )
+    assert s.input_violations.q.all.largest > 1.0 and beyond > 1.0  # it asks for more
     assert s.tracking.time_to_band_s is not None
+    unsat = simulate(load_scenario("paper-unsaturated"), "eso").log
+    assert np.array_equal(unsat["tau_q"].to_numpy(), unsat["tau_q_cmd"].to_numpy())
+
+
+def test_pi_anti_windup_holds_the_integral_only_while_saturated_further():
+    """Conditional integration by hand: beyond the upper bound with a negative error (which
+    would raise tau further) the integral is held; otherwise it advances as pi_law's."""
+    from study.control.laws import pi_law, pi_law_clamped
+
+    kp, ki, dt = 2.0, 1.0, 0.1
+    # e = v - v_c = -1: pi_law gives tau = 2 + (0.5 + 0.1) = 2.6 > hi = 1: held at 0.5
+    assert pi_law(kp, ki, dt, -0.5, 0.0, 1.0) == (2.0 + 0.6, -0.6)
+    assert pi_law_clamped(kp, ki, dt, -0.5, 0.0, 1.0, -1.0, 1.0) == (2.0 + 0.5, -0.5)
+    # beyond the bound too (tau = -2 + 4.9 = 2.9) but e = +1 lowers tau: it integrates
+    tau, integ = pi_law_clamped(kp, ki, dt, -5.0, 1.0, 0.0, -1.0, 1.0)
+    assert tau > 1.0 and (tau, integ) == pi_law(kp, ki, dt, -5.0, 1.0, 0.0)
+    assert integ == pytest.approx(-4.9, abs=1e-15)
+    # inside the bounds: pi_law's answer exactly
+    assert pi_law_clamped(kp, ki, dt, 0.0, 0.1, 0.0, -10.0, 10.0) == pi_law(
+        kp, ki, dt, 0.0, 0.1, 0.0
+    )
 
 
 def test_sine_seabed_proposed_holds_where_unconstrained_eso_diverges():
-    sc = load_scenario("sine-seabed")
+    sc = load_scenario("sine-seabed", {"bounds.saturate": False})
     p, e = summarise_run(simulate(sc, "proposed")), summarise_run(simulate(sc, "eso"))
     assert p.diverged_at_s is None and p.tracking.final_norm < 0.05
     assert e.diverged_at_s is not None

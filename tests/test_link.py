@@ -141,11 +141,13 @@ def test_a_lost_command_leaves_the_last_applied_input():
     lost = log.actuator_lost.to_numpy().astype(bool)
     assert lost.any() and (~lost).any()
     tau, cmd = log.tau_u.to_numpy(), log.tau_u_cmd.to_numpy()
+    # paper.toml saturates: a delivered command arrives clipped to (4)
+    sent = np.clip(cmd, log.tau_u_min.to_numpy(), log.tau_u_max.to_numpy())
     for k in range(len(log)):
         if lost[k]:
             assert tau[k] == (tau[k - 1] if k > 0 else 0.0)  # held; zero before the first
         else:
-            assert tau[k] == cmd[k]  # delivered (paper.toml does not saturate)
+            assert tau[k] == sent[k]  # delivered
 
 
 @pytest.mark.parametrize(

@@ -237,6 +237,8 @@ def test_claims_over_a_population_end_to_end_and_resumes(tmp_path, capsys):
         assert r["verdict"] in cl.VERDICTS and r["noise_rate"]["n"] <= 3
         assert r["verdict"] != cl.HOLDS  # 4 draws cannot decide holds at any rate
         assert r["tuned_rate"]["n"] + r["tuned_rate"]["not_applicable"] == 4
+    # the claims' words carry the scenario's own window, not a draw's moved one
+    assert "(20-30 s)" in next(r["text"] for r in records if r["id"] == "C5")
     c1 = records[0]
     assert {e["versus"] for e in c1["effects"]} == {"eso", "pi"}
     assert set(c1["effects"][0]) == {"metric", "versus", "median", "ci_low", "ci_high", "n"}

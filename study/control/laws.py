@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numba
 
-__all__ = ["eso_law", "pi_law"]
+__all__ = ["eso_law", "pi_law", "pi_law_clamped"]
 
 
 @numba.njit(cache=True)
@@ -24,3 +24,22 @@ def pi_law(
     e = v - v_c
     integral += e * dt
     return -kp * e - ki * integral, integral
+
+
+@numba.njit(cache=True)
+def pi_law_clamped(
+    kp: float, ki: float, dt: float, integral: float, v: float, v_c: float, lo: float, hi: float
+) -> tuple[float, float]:
+    """:func:`pi_law` with conditional integration, the anti-windup a PI loop is deployed with
+    on saturating actuators: the integral is held in a period where the output lies beyond
+    ``[lo, hi]`` and the error would drive it further (tau = -K_P e - K_I int e: a negative e
+    raises tau).
+
+    Returns ``(tau, integral)``.
+    """
+    e = v - v_c
+    advanced = integral + e * dt
+    tau = -kp * e - ki * advanced
+    if (tau > hi and e < 0.0) or (tau < lo and e > 0.0):
+        return -kp * e - ki * integral, integral
+    return tau, advanced

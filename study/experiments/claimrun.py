@@ -299,9 +299,15 @@ def _sequential(
         if say is not None:
             say(
                 f"{name}: {n} draws, "
-                + (f"undecided: {', '.join(open_)}" if open_ else "every claim decided")
+                + (
+                    "no draw decided (every one has a failed run)"
+                    if not decided
+                    else f"undecided: {', '.join(open_)}"
+                    if open_
+                    else "every claim decided"
+                )
             )
-        if not open_:
+        if decided and not open_:
             break
     assert result is not None
     return Sample(name, tuple(rates), n, cap, tuple(steps[: steps.index(n) + 1]), z, result,
@@ -337,6 +343,8 @@ def _enrich(
     from study.experiments.population import flip_conditions, paired_effects
 
     by_noise = {r.id: r for r in noise.rates}
+    # the claims' words with the scenario's own values (a draw's window moves with it)
+    text = {r.id: r.text for r in noise.rates}
     by_tuned = {r.id: r for r in tuned.rates} if tuned is not None else {}
     figs = _figures(pop.campaign.table)
     runs = sorted(r for r in pop.decided if set(figs.get(r, {})) >= set(DRAW_CONTROLLERS))
@@ -365,6 +373,7 @@ def _enrich(
         out.append(
             dataclasses.replace(
                 r,
+                text=text.get(r.id, r.text),
                 population=pop.n,
                 noise=_noise_record(nr) if nr else None,
                 tuned=_noise_record(by_tuned[r.id]) if r.id in by_tuned else None,

@@ -54,7 +54,7 @@ from study.control.guidance import (
     path_errors,
     path_update,
 )
-from study.control.laws import eso_law, pi_law
+from study.control.laws import eso_law, pi_law, pi_law_clamped
 from study.control.observer import EsoChannel, eso_update
 from study.model.kinematics import kinetics
 from study.model.link import quantise
@@ -448,11 +448,11 @@ def _baseline_control(cmd, tau_u: float, tau_q: float) -> Control:
 @numba.njit(cache=True)
 def control_eso(P: LoopParams, X: np.ndarray, s: Sensed, capture: np.ndarray) -> Control:
     """The ESO-based baseline: law (17) with u_o = u_c, q_o = q_c."""
-    return eso_from_commands(P, X, baseline_commands(P, X, s))
+    return eso_from_commands(P, X, s, baseline_commands(P, X, s))
 
 
 @numba.njit(cache=True)
-def eso_from_commands(P: LoopParams, X: np.ndarray, cmd: Commands) -> Control:
+def eso_from_commands(P: LoopParams, X: np.ndarray, s: Sensed, cmd: Commands) -> Control:
     """Law (17) on commands ``cmd`` (the LOS of (9), or a registered guidance law's)."""
     gp = P.governor
     tau_u = eso_law(P.m_u, gp.k_u, X[S.U], cmd.u_c, X[S.SIGMA_U_HAT])
@@ -463,14 +463,24 @@ def eso_from_commands(P: LoopParams, X: np.ndarray, cmd: Commands) -> Control:
 @numba.njit(cache=True)
 def control_pi(P: LoopParams, X: np.ndarray, s: Sensed, capture: np.ndarray) -> Control:
     """The PI baseline of Sec. IV on the commands (9)."""
-    return pi_from_commands(P, X, baseline_commands(P, X, s))
+    return pi_from_commands(P, X, s, baseline_commands(P, X, s))
 
 
 @numba.njit(cache=True)
-def pi_from_commands(P: LoopParams, X: np.ndarray, cmd: Commands) -> Control:
-    """The PI law on commands ``cmd``; its integrators live in ``X``."""
-    tau_u, X[S.INT_U] = pi_law(P.kp_u, P.ki_u, P.dt, X[S.INT_U], X[S.U], cmd.u_c)
-    tau_q, X[S.INT_Q] = pi_law(P.kp_q, P.ki_q, P.dt, X[S.INT_Q], X[S.Q], cmd.q_c)
+def pi_from_commands(P: LoopParams, X: np.ndarray, s: Sensed, cmd: Commands) -> Control:
+    """The PI law on commands ``cmd``; its integrators live in ``X``. On saturating
+    actuators (``bounds.saturate``) with conditional integration at (4) (anti-windup)."""
+    b = P.bounds
+    if b.saturate:
+        tau_u, X[S.INT_U] = pi_law_clamped(
+            P.kp_u, P.ki_u, P.dt, X[S.INT_U], X[S.U], cmd.u_c, b.tau_u_min, b.tau_u_max
+        )
+        tau_q, X[S.INT_Q] = pi_law_clamped(
+            P.kp_q, P.ki_q, P.dt, X[S.INT_Q], X[S.Q], cmd.q_c, s.sb.tau_q_min, s.sb.tau_q_max
+        )
+    else:
+        tau_u, X[S.INT_U] = pi_law(P.kp_u, P.ki_u, P.dt, X[S.INT_U], X[S.U], cmd.u_c)
+        tau_q, X[S.INT_Q] = pi_law(P.kp_q, P.ki_q, P.dt, X[S.INT_Q], X[S.Q], cmd.q_c)
     return _baseline_control(cmd, tau_u, tau_q)
 
 

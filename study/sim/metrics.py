@@ -180,9 +180,12 @@ def summarise_run(run) -> RunSummary:
         "window": (t >= w0) & (t < w1),
     }
     b = sc.bounds
+    # (4) against what each controller commands: on saturating actuators the plant receives it
+    # clipped (tau_u, tau_q stay inside), so the applied inputs would hide a law that asks for
+    # more than the actuators have (C9); unsaturated, the two are the same
     exc = {
-        "u": excess(cols["tau_u"], cols["tau_u_min"], cols["tau_u_max"]),
-        "q": excess(cols["tau_q"], cols["tau_q_min"], cols["tau_q_max"]),
+        "u": excess(cols["tau_u_cmd"], cols["tau_u_min"], cols["tau_u_max"]),
+        "q": excess(cols["tau_q_cmd"], cols["tau_q_min"], cols["tau_q_max"]),
     }
     viol = {ch: {k: _violations(exc[ch], m, dt) for k, m in masks.items()} for ch in exc}
     u_lo, u_hi = np.full(t.size, b.u_lower), np.full(t.size, b.u_upper)

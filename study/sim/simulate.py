@@ -684,7 +684,7 @@ def _run_python(
                 if code == lp.PROPOSED:
                     return lp.control_proposed_with(P, X, s, guide.governor(s, k), row(k))
                 law = lp.eso_from_commands if code == lp.ESO else lp.pi_from_commands
-                return law(P, X, guide.baseline(s, k))
+                return law(P, X, s, guide.baseline(s, k))
         elif rc.compiled is not None:
             kernel = rc.compiled.kernel
 

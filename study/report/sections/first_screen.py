@@ -162,6 +162,11 @@ def _answer(d: FirstScreen, ctx: Context) -> str:
     base_u = max(sm[c].input_violations.u.all.largest for c in ("eso", "pi"))
     base_q = max(sm[c].input_violations.q.all.largest for c in ("eso", "pi"))
     settle = {c: sm[c].tracking.settle_transient_s for c in ("proposed", "eso", "pi")}
+    sooner = [
+        CONTROLLER_NAMES[c]
+        for c in ("eso", "pi")
+        if settle[c] is not None and (settle["proposed"] is None or settle[c] < settle["proposed"])
+    ]
     parts = [
         f"**Deploy {names[best]}** for the governor's problem: it takes {fmt(offline[best])} µs "
         "a problem (median over the test set), the fastest of the methods here"
@@ -179,8 +184,18 @@ def _answer(d: FirstScreen, ctx: Context) -> str:
         "**The governor is worth its cost in the bounds it keeps**: with it the inputs stay "
         f"within (4) (largest excess {fmt(pu.u.all.largest)} N, "
         f"{fmt(pu.q.all.largest)} N m), which the ESO-based and PI controllers "
-        f"break by up to {fmt(base_u)} N and {fmt(base_q)} N m; the price is a slower "
-        f"transient (it settles at {fmt(settle['proposed'])} s, the ESO-based at "
+        + (
+            f"command beyond by up to {fmt(base_u)} N and {fmt(base_q)} N m (their actuators "
+            "clip it: the baselines as deployed); "
+            if ctx.settings.scenario.bounds.saturate
+            else f"break by up to {fmt(base_u)} N and {fmt(base_q)} N m (applied unsaturated); "
+        )
+        + (
+            f"the price is a slower transient than {' and '.join(sooner)}'s"
+            if sooner
+            else "its transient is no slower"
+        )
+        + f" (it settles at {fmt(settle['proposed'])} s, the ESO-based at "
         f"{fmt(settle['eso'])} s, PI at {fmt(settle['pi'])} s).",
     ]
     mpc_best = fastest_mpc(h)
