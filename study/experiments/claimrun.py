@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,9 +39,11 @@ from typing import Any
 import pandas as pd
 
 from study.experiments.campaign import (
+    CONNECT_TIMEOUT_S,
     NO_WORKER_TIMEOUT_S,
     CampaignResult,
     CampaignSpec,
+    _connect,
     check_folder,
     run_campaign,
     validate_draws,
@@ -423,9 +424,9 @@ def _tuning(
 
 
 def _own_value(spec: CampaignSpec, key: str) -> Any:
-    from study.experiments.population import _value
+    from study.experiments.population import scenario_value
 
-    return _value(load_scenario(spec.base, spec.fixed), key)
+    return scenario_value(load_scenario(spec.base, spec.fixed), key)
 
 
 def _noise_record(r: ClaimRate) -> dict:
@@ -485,17 +486,9 @@ def run_claims(
         check_folder(out / "tuned", tuned_spec)
     n_looks = max(len(looks(draws)), len(looks(seeds)))
     z = family_z(FAMILY_INTERVALS, n_looks)
-    cluster = None
-    if scheduler is None:  # one local cluster for every look of both samples
-        from dask.distributed import LocalCluster
-
-        cluster = LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=40,
-        )
+    client = cluster = None
+    if scheduler is None:  # one local cluster for every look of every sample
+        client, cluster = _connect(None, workers, CONNECT_TIMEOUT_S)
         scheduler = cluster.scheduler_address
     try:
 
@@ -519,9 +512,10 @@ def run_claims(
         )
         nsample = _sequential("noise", noise_spec, out / "noise", seeds, z, run, say)
     finally:
-        if cluster is not None:
-            with contextlib.suppress(Exception):
-                cluster.close(timeout=10)
+        for c in (client, cluster):
+            if c is not None:
+                with contextlib.suppress(Exception):
+                    c.close(timeout=10)
     rates = _enrich(psample, nsample, factors.iloc[: psample.n], pop, tsample)
     rows = []
     for name, smp, seed_of in (

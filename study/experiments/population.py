@@ -45,6 +45,7 @@ __all__ = [
     "flip_conditions",
     "load_population",
     "paired_effects",
+    "scenario_value",
 ]
 
 POPULATION_DIR = Path(__file__).resolve().parent.parent / "populations"
@@ -215,7 +216,7 @@ def design(
     if not 0 < n <= MAX_DRAWS:
         raise PopulationError(f"a population has 1 to {MAX_DRAWS} draws, not {n}")
     pts = _unit_points(spec, n)
-    own = {k: _value(base, k) for f in spec.factors for k in f.keys}
+    own = {k: scenario_value(base, k) for f in spec.factors for k in f.keys}
     seeds = np.random.default_rng([spec.seed, 7]).integers(10**6, 2**31, MAX_DRAWS)[:n]
     rows, overrides = [], []
     for i in range(n):
@@ -230,7 +231,8 @@ def design(
     return pd.DataFrame(rows), overrides
 
 
-def _value(sc: Any, key: str) -> Any:
+def scenario_value(sc: Any, key: str) -> Any:
+    """The value of the dotted ``key`` in the scenario ``sc``."""
     obj = sc
     for part in key.split("."):
         obj = getattr(obj, part)

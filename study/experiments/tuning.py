@@ -146,6 +146,7 @@ def tune(
     :class:`Tuned` per controller."""
     import optuna
 
+    from study.experiments.population import scenario_value
     from study.model.scenario import load_scenario
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -153,7 +154,7 @@ def tune(
     ovs = tuning_draws(population, scenario, sets, draws)
     out = []
     for c in controllers:
-        own = {p.key: float(_value(sc, p.key)) for p in search_space(sc, c)}
+        own = {p.key: float(scenario_value(sc, p.key)) for p in search_space(sc, c)}
         # a space widened to the scenario's own value where it lies outside (the paper's
         # k_q = 4 against the guideline's [1, 2]): the untuned choice is a trial of its own
         space = tuple(
@@ -183,10 +184,3 @@ def tune(
                 f"tuned {c}: mean IAE {untuned:.3g} -> {study.best_value:.3g} m s ({trials} trials)"
             )
     return tuple(out)
-
-
-def _value(sc: Any, key: str) -> Any:
-    obj = sc
-    for part in key.split("."):
-        obj = getattr(obj, part)
-    return obj
