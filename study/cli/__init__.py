@@ -110,6 +110,9 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``auv-study``; returns the exit status."""
+    from study.cli import _common
+
+    _common.ARGV[:] = list(sys.argv[1:] if argv is None else argv)
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:

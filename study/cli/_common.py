@@ -44,10 +44,40 @@ MAX_SENSITIVITY_SEEDS = 1_000
 MAX_PLOT_RUNS = 8
 
 
+# the command line being parsed (main sets it): a missing argument's error first names a
+# mistyped --scenario, which would otherwise hide behind it
+ARGV: list[str] = []
+
+
+def _scenario_hint(argv: list[str]) -> str | None:
+    """The one-line error of an unknown ``--scenario`` in ``argv`` (None if it is known, not
+    given, or a ``--plugin`` may yet register it)."""
+    if any(a == "--plugin" or a.startswith("--plugin=") for a in argv):
+        return None
+    name = None
+    for i, a in enumerate(argv):
+        if a == "--scenario" and i + 1 < len(argv):
+            name = argv[i + 1]
+        elif a.startswith("--scenario="):
+            name = a.split("=", 1)[1]
+    if name is None:
+        return None
+    from study.errors import StudyError
+    from study.family import family_of
+
+    try:
+        family_of(name)
+    except StudyError as exc:
+        return str(exc)
+    return None
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (the usage goes to --help)."""
 
     def error(self, message: str):  # noqa: D401 - argparse's signature
+        if message.startswith("the following arguments are required"):
+            message = _scenario_hint(ARGV) or message
         print(f"{self.prog}: error: {message}", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
 

@@ -1042,7 +1042,7 @@ def _connect(scheduler: str | None, workers: int | None, timeout: float):
             n_workers=n,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address="127.0.0.1:0",  # a free port (None still takes 8787, warning)
             silence_logs=40,
         )
         return Client(cluster), cluster
@@ -1386,6 +1386,10 @@ def statistics(table: pd.DataFrame, spec: CampaignSpec) -> dict:
                 x = factor * pd.to_numeric(g[m], errors="coerce").to_numpy(dtype=float)
                 x = x[np.isfinite(x)]
                 if x.size:
+                    if m == "m.control_time.p99_s" and "m.control_time.measured_in" in g:
+                        # a time says which loop it was measured in (compiled or Python)
+                        loops = sorted(set(g["m.control_time.measured_in"].dropna().astype(str)))
+                        label = f"{label}, {' and '.join(loops)} loop"
                     q[label] = {
                         "p5": float(np.percentile(x, 5)),
                         "p50": float(np.percentile(x, 50)),

@@ -368,7 +368,7 @@ def _local_client(workers: int | None):
             n_workers=n,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address="127.0.0.1:0",  # a free port (None still takes 8787, warning)
             silence_logs=40,
         ) as cluster,  # fmt: skip
         Client(cluster) as client,

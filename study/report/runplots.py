@@ -376,9 +376,13 @@ def _fig_tau(es: list[_Entry], p: _Entry, no: int, ch: str, unit: str):
     return fig, (
         f"The {'surge' if ch == 'u' else 'pitch'} input of "
         f"{_several(es, 'controllers')} (Fig. {no}), with the bounds (4). The upper panel "
-        f"shows the whole excursion, the lower one the bounds: largest excess "
+        f"shows the whole excursion, the lower one the bounds: largest excess commanded "
         + ", ".join(f"{c} {fmt(x)} {unit}" for c, x in exc.items())
-        + "."
+        + (
+            " (the lines are the inputs applied: the actuators clip every command to (4))."
+            if p.scenario.bounds.saturate
+            else " (applied as commanded: the actuators do not saturate)."
+        )
     )
 
 

@@ -178,9 +178,15 @@ def _answer(d: FirstScreen, ctx: Context) -> str:
         )
         + f"; the PNN is {fmt(offline['pnn'] / offline[best])}x slower and within "
         f"{fmt(float(pnn_row.max_rel_gap))} of the optimum.",
-        f"{fits_loop} of the {len(gov)} governor solvers timed in the loop fit the paper's "
-        f"{fmt(budget)} Hz loop and {fits_khz} fit a 1 kHz one, by the p99 of a whole control "
-        "period" + ("." if reliable else " (on a loaded machine: the p99s are unreliable)."),
+        (
+            f"{fits_loop} of the {len(gov)} governor solvers timed in the loop fit the paper's "
+            f"{fmt(budget)} Hz loop and {fits_khz} fit a 1 kHz one, by the p99 of a whole "
+            "control period."
+            if reliable
+            else f"The machine was loaded while the {len(gov)} governor solvers were timed in "
+            "the loop, so their p99s are unreliable and no count of those that fit the "
+            f"{fmt(budget)} Hz loop is given (the medians stand)."
+        ),
         "**The governor is worth its cost in the bounds it keeps**: with it the inputs stay "
         f"within (4) (largest excess {fmt(pu.u.all.largest)} N, "
         f"{fmt(pu.q.all.largest)} N m), which the ESO-based and PI controllers "
