@@ -59,3 +59,43 @@ def test_the_campaign_timing_column_names_its_loop(tmp_path, capsys):
     stats = json.loads((out / "summary.json").read_text())
     labels = list(stats["controllers"]["eso"]["quantiles"])
     assert "control time p99 (µs), compiled loop" in labels
+
+
+def test_list_names_every_scenario_solver_and_controller(capsys):
+    from solvers.registry import SOLVER_NAMES, SOLVER_SUMMARIES
+    from study.model.scenario import scenario_names
+    from study.registry import CONTROLLERS
+
+    assert main(["list"]) == 0
+    text = capsys.readouterr().out
+    lines = text.splitlines()
+    for name in scenario_names():  # each shipped scenario on a line of its own, described
+        (row,) = [ln for ln in lines if ln.strip().split(" ")[0] == name]
+        assert len(row.split(None, 1)) == 2, row
+    assert "helix-3d" in text and "paper-mc" in text and "vertical.toml" in text
+    for name in SOLVER_NAMES:  # every built-in solver summarised in one line
+        assert SOLVER_SUMMARIES[name] and f"  {name} " in text
+    assert ", ".join(CONTROLLERS.names()) in text
+    assert main(["list", "paths"]) == 0
+    only = capsys.readouterr().out
+    assert "polynomial, line, sine" in only and "helix" in only and "solvers" not in only
+
+
+def test_list_shows_a_plugins_registrations(capsys):
+    assert main(["list", "--plugin", "examples.horizontal"]) == 0
+    text = capsys.readouterr().out
+    assert "examples.horizontal" in text.split("plug-ins loaded:")[1]
+    assert "horizontal-line" in text  # the plug-in family's scenarios are listed too
+
+
+def test_a_run_summary_reads_as_a_table():
+    from study.model.scenario import load_scenario
+    from study.sim.simulate import simulate
+
+    s = simulate(load_scenario("paper", {"simulation.duration": 5.0}), "eso").summary
+    frame = s.to_frame()
+    flat = s.flat()
+    assert list(frame.index) == list(flat) and frame.loc["tracking.final_norm", "value"] == (
+        s.tracking.final_norm
+    )
+    assert frame.index.name == "figure" and len(frame) > 50

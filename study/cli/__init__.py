@@ -23,6 +23,7 @@ from study.cli import (
     campaign,
     claims,
     compare,
+    listing,
     plot,
     report,
     sensitivity,
@@ -48,6 +49,7 @@ and sensitivity studies. `auv-study report` regenerates the whole study."""
 
 # The commands in the order of --help: each module's add_parser(sub) and run(args).
 COMMANDS = (
+    listing,
     solve,
     bench,
     simulate,

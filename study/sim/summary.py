@@ -319,6 +319,17 @@ class RunSummary:
             raise SummaryError(f"summary version {version}, this code reads {SUMMARY_VERSION}")
         return _build(cls, {**data, "version": version}, "summary")
 
+    def to_frame(self):
+        """The summary as a table: one row per scalar figure (:meth:`flat`), indexed by its
+        dotted name, with its ``value`` (a run read at a glance: ``print(run.summary.to_frame())``
+        or ``.loc["tracking.final_norm"]``)."""
+        import pandas as pd
+
+        flat = self.flat()
+        return pd.DataFrame(
+            {"value": list(flat.values())}, index=pd.Index(list(flat), name="figure")
+        )
+
     def flat(self) -> dict[str, Any]:
         """Dotted columns (``tracking.final_norm``, ...) of every scalar field; the dict-valued
         status counts become ``governor.status_counts.<label>``; ranges are left out."""
