@@ -370,7 +370,9 @@ def _fig_tau(es: list[_Entry], p: _Entry, no: int, ch: str, unit: str):
         axs[0].set_title(
             f"Fig. {no}: input " + rf"$\tau_{ch}$" + " (top: full range; bottom: near the bounds)"
         )
-        axs[0].legend(ncol=2, loc="upper right")
+        # below the panels, off every line (inside the upper panel it covered the upper bound)
+        handles, labels = axs[0].get_legend_handles_labels()
+        fig.legend(handles, labels, ncol=len(labels), loc="outside lower center")
         axs[-1].set(xlabel=r"$t$ (s)")
     exc = {e.name: getattr(e.summary.input_violations, ch).all.largest for e in es}
     return fig, (
@@ -382,6 +384,12 @@ def _fig_tau(es: list[_Entry], p: _Entry, no: int, ch: str, unit: str):
             " (the lines are the inputs applied: the actuators clip every command to (4))."
             if p.scenario.bounds.saturate
             else " (applied as commanded: the actuators do not saturate)."
+        )
+        + (
+            f" The bounds drawn are the {p.name} run's: the pitch bounds move with each run's "
+            "own speed."
+            if ch == "q" and len(es) > 1
+            else ""
         )
     )
 
