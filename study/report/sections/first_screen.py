@@ -214,20 +214,20 @@ def _answer(d: FirstScreen, ctx: Context) -> str:
             "slower than the proposed controller's with the PNN (both in the Python loop)."
         )
     scenarios = ctx.ref("scenarios")
-    if ctx.settings.quick:  # shortened runs: not ending in the band is not a failure
+    if ctx.settings.quick:  # shortened runs: not ending in the band is not yet a failure
         from study.report.sections.settings import QUICK_DURATION
 
         parts.append(
-            f"This quick check shortens every shipped scenario to {fmt(QUICK_DURATION)} s, so "
-            "it does not say where the proposed controller fails"
-            + (
-                f" (in the shortened runs it is not yet in the band on {len(d.failing)}: "
-                + ", ".join(f.split(" (", 1)[0] for f in d.failing)
-                + ")"
-                if d.failing
-                else ""
+            (
+                f"In the shortened runs of this quick check ({fmt(QUICK_DURATION)} s) the "
+                "proposed controller does not end in the band on: "
+                + "; ".join(d.failing)
+                + f"; a shortened run is not a failure, the full report runs them whole "
+                f"({scenarios})."
             )
-            + f"; the full report runs them whole ({scenarios})."
+            if d.failing
+            else f"In the shortened runs of this quick check the proposed controller ends in "
+            f"the band on every shipped scenario ({scenarios})."
         )
     else:
         parts.append(
@@ -311,7 +311,7 @@ def _claims_sentence(rates: ClaimsResult, ctx: Context) -> str:
         f"favours (the table says whose side each takes). What holds by construction is "
         f"checked apart (K1-K3, {rules}).",
     ]
-    return "\n\n".join(out)
+    return " ".join(out)  # one paragraph: the first screen is counted in lines
 
 
 def _claims_rows(rates: ClaimsResult) -> pd.DataFrame:
