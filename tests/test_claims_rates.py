@@ -233,9 +233,11 @@ def test_a_controller_returning_a_float_is_one_line(tmp_path, capsys):
 
 def test_a_diverged_simulate_exits_3(tmp_path, capsys):
     # a proportional pitch gain of 1e5 at 50 Hz: the sampled loop is unstable (its discrete
-    # pole lies far outside the unit circle), the state leaves the finite range in periods
+    # pole lies far outside the unit circle), the state leaves the finite range in periods;
+    # on unsaturated actuators (saturating ones clip it to a bounded chatter)
     out = tmp_path / "run"
-    args = ["simulate", "--scenario", "paper", "--controller", "pi", "--out", str(out)]
+    args = ["simulate", "--scenario", "paper-unsaturated", "--controller", "pi"]
+    args += ["--out", str(out)]
     args += ["--set", "simulation.duration=20", "--set", "simulation.dt=0.02"]
     assert main([*args, "--set", "gains.kp_q=1e5"]) == 3
     err = capsys.readouterr().err

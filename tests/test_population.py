@@ -31,7 +31,9 @@ def _write(tmp_path, text: str):
         ("[factors.a]\nkeys = ['initial.nosuch']\nshift = [0.0, 1.0]\n", "initial.nosuch"),
         ("[factors.a]\nkeys = ['initial.z']\n", "exactly one of"),
         ("[factors.a]\nkeys = ['initial.z']\nshift = [0, 1]\nscale = [1, 2]\n", "exactly one"),
-        ("[population]\ndesign = 'grid'\n[factors.a]\nkeys=['initial.z']\nshift=[0,1]\n", "grid"),
+        ("[population]\ndesign = 'lhs'\n[factors.a]\nkeys=['initial.z']\nshift=[0,1]\n", "lhs"),
+        ("[factors.seed]\nkeys = ['initial.z']\nshift = [0, 1]\n", "own columns"),
+        ("[factors.a]\nkeys = ['disturbance.seed']\nshift = [0, 1]\n", "design's own"),
         (
             "[factors.a]\nkeys = ['initial.z']\nshift = [0, 1]\n"
             "[factors.b]\nkeys = ['initial.z']\nscale = [1, 2]\n",
@@ -42,9 +44,7 @@ def _write(tmp_path, text: str):
     ],
 )
 def test_a_bad_population_is_one_line_naming_the_key(tmp_path, body, needle):
-    from study.experiments.claimrun import _keys
-
-    keys = _keys(load_scenario("paper"))
+    keys = pp.scenario_keys(load_scenario("paper"))
     with pytest.raises(pp.PopulationError) as info:
         pp.load_population(_write(tmp_path, body), keys)
     msg = str(info.value)
@@ -52,11 +52,10 @@ def test_a_bad_population_is_one_line_naming_the_key(tmp_path, body, needle):
 
 
 def test_the_default_population_moves_keys_of_every_shipped_vertical_scenario():
-    from study.experiments.claimrun import _keys
     from study.model.scenario import scenario_names
 
     for name in scenario_names():
-        pp.load_population(None, _keys(load_scenario(name)))  # raises on a missing key
+        pp.load_population(None, pp.scenario_keys(load_scenario(name)))  # a missing key raises
 
 
 # -- the design ------------------------------------------------------------------------------
@@ -72,7 +71,8 @@ def test_design_applies_shift_scale_and_range_by_hand(tmp_path):
         )
     )
     sc = load_scenario("paper")
-    table, overrides = pp.design(spec, sc, 8)
+    d = pp.design(spec, sc, 8)
+    table, overrides = d.factors, d.overrides
     for row, ov in zip(table.to_dict("records"), overrides, strict=True):
         # the paper's z = 0, sigma_u = 0.05, sigma_q = 0.02: by hand from the factor values
         assert ov["initial.z"] == pytest.approx(0.0 + row["depth"], abs=1e-15)
@@ -83,8 +83,10 @@ def test_design_applies_shift_scale_and_range_by_hand(tmp_path):
         # a fresh seed: outside the range of every shipped file's seeds
         assert ov["disturbance.seed"] == row["seed"] and row["seed"] >= 10**6
     # draw i does not depend on how many are asked for: a sequential run's sample grows
-    more, _ = pp.design(spec, sc, 32)
+    bigger = pp.design(spec, sc, 32)
+    more = bigger.factors
     pd.testing.assert_frame_equal(more.iloc[:8], table)
+    assert bigger.key == d.key  # the design's key does not depend on how many draws
     # quasi-random: 32 Sobol points fill each half of every factor's range evenly (16 each),
     # where independent uniform draws would miss that by about 3 (binomial sd sqrt(32)/2)
     for f in ("depth", "ramp"):
@@ -258,7 +260,7 @@ def test_claims_over_a_population_end_to_end_and_resumes(tmp_path, capsys):
     from study.experiments.claimrun import population_spec
     from study.sim.simulate import simulate
 
-    spec, _, _ = population_spec("paper", ["simulation.duration=40"], 4)
+    spec = population_spec("paper", ["simulation.duration=40"], 4).spec
     ov = {k: d["values"][0] for k, d in spec.sample.items()} | tuning["proposed"]["tuned"]
     sc = load_scenario("paper", {"simulation.duration": 40.0}).with_overrides(ov)
     rows = cp.runs_table(out / "tuned")
@@ -298,3 +300,43 @@ def test_claims_refuses_a_folder_of_the_users(tmp_path, capsys):
     code = main(["claims", "--draws", "2", "--seeds", "2", "--tune", "0", "--out", str(out)])
     assert code == 2 and "did not write" in capsys.readouterr().err
     assert (out / "notes.txt").read_text() == "keep me" and len(list(out.iterdir())) == 1
+
+
+def test_the_flip_search_keeps_its_family_wise_level_on_noise():
+    """Thirteen factors of pure noise and a coin for the outcome, 60 times: a flip is reported
+    at most as often as the 5 % level allows (with a margin for 60 trials: binomial, 3 sd is
+    about 8 of 60). The Fisher test of the searched threshold reported one in 40 % of such
+    trials."""
+    rng = np.random.default_rng(11)
+    names = [f"f{i}" for i in range(13)]
+    found = 0
+    for t in range(60):
+        table = pd.DataFrame({n: rng.uniform(0, 1, 100) for n in names})
+        coin = rng.uniform(0, 1, 100) < 0.5
+        found += bool(pp.flip_conditions(table, coin, names, seed=t))
+    assert found <= 8
+
+
+def test_a_diverged_run_is_left_out_of_the_effects():
+    from types import SimpleNamespace
+
+    def summary(first, diverged=None):
+        v = SimpleNamespace(largest=0.0)
+        ch = SimpleNamespace(all=v)
+        return SimpleNamespace(
+            diverged_at_s=diverged,
+            steps=500,
+            dt=0.01,
+            tracking=SimpleNamespace(first_band_s=first, transient_iae=1.0, norm_rms_last20=0.1),
+            input_violations=SimpleNamespace(u=ch, q=ch),
+        )
+
+    # a run that never enters counts as entering at the end of the run, not of its summary
+    assert pp.run_figures(summary(None), 100.0)["first_band"] == 100.0
+    # a diverged run's summary ends at 5 s: it would look fast; its figures are NaN
+    gone = pp.run_figures(summary(None, diverged=5.0), 100.0)
+    assert all(math.isnan(v) for v in gone.values())
+    per = {"proposed": [pp.run_figures(summary(30.0), 100.0)] * 2,
+           "pi": [pp.run_figures(summary(20.0), 100.0), gone]}  # fmt: skip
+    (e,) = [x for x in pp.paired_effects(per, ["pi"]) if x.metric.startswith("time")]
+    assert e.n == 1 and e.median == 10.0

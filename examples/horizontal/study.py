@@ -89,13 +89,14 @@ def decide_draw(by: dict[str, dict[str, Any]], band: float, settle: float) -> di
 def _rates(verdicts: list[dict[str, str]]) -> list[dict]:
     """Each claim's rate over the decided draws, with its Wilson interval and verdict (the
     record form of the 6-DOF family's)."""
-    from study.experiments.claims import rate_verdict, wilson
+    from study.experiments.claims import family_z, rate_verdict, wilson
 
+    z = family_z(len(CLAIMS))  # this family's own claims: the interval and the verdict alike
     out = []
     for info in CLAIMS:
         vs = [v[info.id] for v in verdicts]
         h, pa, n = vs.count(HOLDS), vs.count(PARTLY), len(vs)
-        lo, hi = wilson(h, n)
+        lo, hi = wilson(h, n, z)
         out.append(
             {
                 "id": info.id,
@@ -109,7 +110,8 @@ def _rates(verdicts: list[dict[str, str]]) -> list[dict]:
                 "rate": h / n if n else math.nan,
                 "ci_low": lo,
                 "ci_high": hi,
-                "verdict": rate_verdict(h, pa, n),
+                "verdict": rate_verdict(h, pa, n, z),
+                "z": z,
                 "seed_verdict": None,
                 "seed_figure": None,
             }

@@ -60,7 +60,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--draws",
         type=_count(MAX_DRAWS),
         metavar="N",
-        help=f"the population's cap (200); at most {MAX_DRAWS:,}; 'holds' needs 100 draws",
+        help=f"the population's cap (200); at most {MAX_DRAWS:,}; 'holds' needs about 9 z^2 "
+        "draws that all hold (100 at the four looks of a cap of 200)",
     )
     claims.add_argument(
         "--tune",

@@ -90,12 +90,7 @@ def listing(what: str | None = None, plugins: tuple[str, ...] = ()) -> str:
     section(
         "populations",
         "populations (auv-study claims --population FILE; the default of each family):",
-        _rows(
-            [
-                (f"{f.parent.parent.name}/{f.parent.name}/{f.name}", _first_comment(f))
-                for f in sorted(POPULATION_DIR.glob("*.toml"))
-            ]
-        ),
+        _rows([(str(f), _first_comment(f)) for f in sorted(POPULATION_DIR.glob("*.toml"))]),
     )
     installed = set(available_solvers())
     section(

@@ -151,7 +151,7 @@ _KINDS = {
     "normal": {"mean", "std", "low", "high"},
     "choice": {"values"},
     "index": {"start"},
-    "design": {"values"},
+    "design": {"values", "key"},
 }
 _REQUIRED = {
     "integers": {"low", "high"},
@@ -800,7 +800,11 @@ def spec_key(spec: CampaignSpec) -> str:
         "controllers": list(spec.controllers),
         "solver": spec.solver,
         "set": spec.fixed,
-        "sample": spec.sample,
+        # a design's values by its key: a larger sample of the same design is the same spec
+        "sample": {
+            k: {"kind": "design", "key": d["key"]} if d["kind"] == "design" and "key" in d else d
+            for k, d in spec.sample.items()
+        },
         "code": code_version(),
         # rows of another layout (before 2: no ``failed``) or contract are another spec's
         "rows": ROW_VERSION,

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -73,6 +74,7 @@ __all__ = [
     "check_claims_folder",
     "claims_spec",
     "looks",
+    "PopulationPlan",
     "population_spec",
     "run_claims",
 ]
@@ -219,23 +221,36 @@ def claims_spec(scenario: str, sets: list[str] | tuple[str, ...] = (), seeds: in
     return validate_draws(spec), sc
 
 
+@dataclass(frozen=True)
+class PopulationPlan:
+    """A population sample's campaign spec (its design values for ``draws`` draws), the
+    population and its factor table (:func:`population_spec`)."""
+
+    spec: CampaignSpec
+    population: PopulationSpec
+    factors: pd.DataFrame
+
+
 def population_spec(
     scenario: str,
     sets: list[str] | tuple[str, ...] = (),
     draws: int = DEFAULT_DRAWS,
     population: str | Path | None = None,
     validate: bool = True,
-) -> tuple[CampaignSpec, PopulationSpec, pd.DataFrame]:
-    """The campaign spec of the population sample (its design values for ``draws`` draws: the
-    spec does not change with the look), the population and its factor table."""
-    from study.experiments.population import design, load_population
+) -> PopulationPlan:
+    """The campaign spec of the population sample, the population and its factor table; the
+    spec's key is the design's (:class:`~study.experiments.population.Design`), so a larger
+    cap into the same folder reuses the draws already run."""
+    from study.experiments.population import design, load_population, scenario_keys
 
     fixed = _overrides(sets)
     sc = load_scenario(scenario, fixed)
-    pop = load_population(population, _keys(sc))
-    factors, overrides = design(pop, sc, draws)
-    keys = list(overrides[0])
-    sample = {k: {"kind": "design", "values": [ov[k] for ov in overrides]} for k in keys}
+    pop = load_population(population, scenario_keys(sc))
+    d = design(pop, sc, draws)
+    keys = list(d.overrides[0])
+    sample = {
+        k: {"kind": "design", "values": [ov[k] for ov in d.overrides], "key": d.key} for k in keys
+    }
     spec = CampaignSpec(
         name=f"claims-population-{sc.name}",
         source=f"the population {pop.source} of {scenario}",
@@ -247,16 +262,7 @@ def population_spec(
         fixed=fixed,
         sample=sample,
     )
-    return (validate_draws(spec) if validate else spec), pop, factors
-
-
-def _keys(sc: Any) -> list[str]:
-    out = []
-    for section in dataclasses.fields(sc):
-        v = getattr(sc, section.name)
-        if dataclasses.is_dataclass(v):
-            out += [f"{section.name}.{f.name}" for f in dataclasses.fields(v)]
-    return out
+    return PopulationPlan(validate_draws(spec) if validate else spec, pop, d.factors)
 
 
 def check_claims_folder(out: Path, pop_spec: CampaignSpec, noise_spec: CampaignSpec) -> None:
@@ -279,6 +285,9 @@ def check_claims_folder(out: Path, pop_spec: CampaignSpec, noise_spec: CampaignS
         check_output_file(out / name)
     check_folder(out / "population", pop_spec)
     check_folder(out / "noise", noise_spec)
+    tuned = out / "tuned"
+    if tuned.is_symlink() or (tuned.exists() and not tuned.is_dir()):
+        raise OutputError(f"{tuned}: exists and is not the claims' own folder")
 
 
 def _sequential(
@@ -315,7 +324,7 @@ def _sequential(
                   decided)  # fmt: skip
 
 
-def _figures(table: pd.DataFrame) -> dict[int, dict[str, dict[str, float]]]:
+def _figures(table: pd.DataFrame, duration: float) -> dict[int, dict[str, dict[str, float]]]:
     """Per draw and controller, the effect metrics of its stored summary."""
     import json as _json
 
@@ -323,12 +332,12 @@ def _figures(table: pd.DataFrame) -> dict[int, dict[str, dict[str, float]]]:
     from study.sim.summary import RunSummary
 
     out: dict[int, dict[str, dict[str, float]]] = {}
-    if table.empty:
+    if table.empty or SUMMARY_COLUMN not in table:  # no row finished
         return out
     rows = table[table["status"].ne("error")][["run", "controller", SUMMARY_COLUMN]]
     for run, c, raw in rows.itertuples(index=False, name=None):
         s = RunSummary.from_dict(_json.loads(raw))
-        out.setdefault(int(run), {})[c] = run_figures(s)
+        out.setdefault(int(run), {})[c] = run_figures(s, duration)
     return out
 
 
@@ -338,16 +347,17 @@ def _enrich(
     factors: pd.DataFrame,
     spec: PopulationSpec,
     tuned: Sample | None = None,
+    duration: float = math.nan,
 ) -> tuple[ClaimRate, ...]:
     """The population's rates with each claim's noise rate, tuned rate, effects and flip
     conditions."""
     from study.experiments.population import flip_conditions, paired_effects
 
+    # the claims' words and rules with the scenario's own values (a draw's window moves with
+    # it), and the scenario's own seed's verdict: from the noise sample, whose run 0 it is
     by_noise = {r.id: r for r in noise.rates}
-    # the claims' words with the scenario's own values (a draw's window moves with it)
-    text = {r.id: r.text for r in noise.rates}
     by_tuned = {r.id: r for r in tuned.rates} if tuned is not None else {}
-    figs = _figures(pop.campaign.table)
+    figs = _figures(pop.campaign.table, duration)
     runs = sorted(r for r in pop.decided if set(figs.get(r, {})) >= set(DRAW_CONTROLLERS))
     per = {c: [figs[r][c] for r in runs] for c in DRAW_CONTROLLERS}
     effects = tuple(paired_effects(per, ("eso", "pi"), seed=spec.seed))
@@ -356,8 +366,8 @@ def _enrich(
     names = []
     for f in spec.factors:
         if len(f.keys) == 1 and f.mode in ("shift", "scale"):
-            own = {f.keys[0]: _own_value(pop.campaign.spec, f.keys[0])}
-            tab[f.keys[0]] = [f.apply(v, own)[f.keys[0]] for v in tab[f.name]]
+            base = {f.keys[0]: _own_value(pop.campaign.spec, f.keys[0])}
+            tab[f.keys[0]] = [f.apply(v, base)[f.keys[0]] for v in tab[f.name]]
             names.append(f.keys[0])
         else:
             names.append(f.name)
@@ -374,7 +384,10 @@ def _enrich(
         out.append(
             dataclasses.replace(
                 r,
-                text=text.get(r.id, r.text),
+                text=nr.text if nr else r.text,
+                rule=nr.rule if nr else r.rule,
+                seed_verdict=nr.seed_verdict if nr else None,
+                seed_figure=nr.seed_figure if nr else None,
                 population=pop.n,
                 noise=_noise_record(nr) if nr else None,
                 tuned=_noise_record(by_tuned[r.id]) if r.id in by_tuned else None,
@@ -418,6 +431,14 @@ def _tuning(
             return tuple(Tuned(**{**t, "widened": tuple(t["widened"])}) for t in stored["tuned"])
     except (OSError, ValueError, KeyError, TypeError):
         pass  # missing or not ours: computed again, never trusted
+    from study.files import OutputError
+
+    parts = out / "tuned" / "runs.parquet"
+    if parts.is_dir() and any(parts.iterdir()):  # before the tuning's minutes, not after
+        raise OutputError(
+            f"{out / 'tuned'}: holds the runs of another tuning (other trials, population or "
+            "code); choose another --out or remove that folder"
+        )
     result = tune(scenario, fixed, trials=trials, population=population, say=say)
     write_text(path, json.dumps({"key": key, "tuned": [t.record() for t in result]}, indent=2))
     return result
@@ -468,7 +489,8 @@ def run_claims(
     each controller's tuning (0: none; :mod:`study.experiments.tuning`; the tuned controllers
     then decide the claims over the same set-ups, ``out/tuned``), ``call_timeout`` the
     workers' per-call limit of a plugin's code (:func:`study.sim.guard.set_call_timeout`)."""
-    pop_spec, pop, factors = population_spec(scenario, sets, draws, population)
+    plan = population_spec(scenario, sets, draws, population)
+    pop_spec, pop, factors = plan.spec, plan.population, plan.factors
     noise_spec, sc = claims_spec(scenario, sets, seeds)
     out = Path(out)
     check_claims_folder(out, pop_spec, noise_spec)
@@ -516,7 +538,9 @@ def run_claims(
             if c is not None:
                 with contextlib.suppress(Exception):
                     c.close(timeout=10)
-    rates = _enrich(psample, nsample, factors.iloc[: psample.n], pop, tsample)
+    rates = _enrich(
+        psample, nsample, factors.iloc[: psample.n], pop, tsample, sc.simulation.duration
+    )
     rows = []
     for name, smp, seed_of in (
         ("population", psample, lambda run: int(factors["seed"].iloc[run])),
@@ -536,21 +560,21 @@ def run_claims(
                     }
                 )
     cols = ["sample", "run", "seed", "id", "kind", "verdict", "figure"]
-    undecided = (psample.n - len(psample.decided)) + (nsample.n - len(nsample.decided))
+    undecided = sum(smp.n - len(smp.decided) for smp in (psample, tsample, nsample) if smp)
     return ClaimsResult(
-        sc.name,
-        tuple(sets),
-        nsample.n,
-        int(sc.disturbance.seed),
-        rates,
-        pd.DataFrame(rows, columns=cols),
-        undecided,
-        psample.campaign,
-        sc,
-        psample,
-        nsample,
-        factors.iloc[: psample.n].reset_index(drop=True),
-        pop,
-        tsample,
-        tuning,
+        scenario=sc.name,
+        overrides=tuple(sets),
+        seeds=nsample.n,
+        own_seed=int(sc.disturbance.seed),
+        rates=rates,
+        draws=pd.DataFrame(rows, columns=cols),
+        undecided=undecided,
+        campaign=psample.campaign,
+        resolved=sc,
+        population=psample,
+        noise=nsample,
+        factors=factors.iloc[: psample.n].reset_index(drop=True),
+        spec=pop,
+        tuned=tsample,
+        tuning=tuning,
     )

@@ -16,12 +16,15 @@ inside (4) (the box (21) is built from (17) with the same sigma_hat the law uses
 paper's gain guideline (constants of the scenario).
 
 **Rates.** :func:`claim_rates` turns the verdicts of many draws into a :class:`ClaimRate` per
-claim: the counts, the hold rate with its Wilson 95 % interval, the verdict of the scenario's
-own seed, and a verdict on the rate (:data:`RATE_RULE`): ``holds`` if the interval's lower
-end is >= 0.9, ``partly`` if that of (holds + partly) is, ``fails`` if the upper end of the
-interval of (holds + partly) is <= 0.5, and ``depends`` otherwise. ``auv-study claims``
-(:func:`study.experiments.claimrun.run_claims`) runs the draws as a campaign; campaigns
-evaluate the same rules per draw.
+claim: the counts (a draw without the claim's premise is ``not applicable``, counted apart),
+the hold rate with its Wilson interval at a family-wise quantile (:func:`family_z`:
+Bonferroni over the claims and checks and the looks of a sequential run), the verdict of the
+scenario's own seed, and a verdict on the rate (:data:`RATE_RULE`): ``holds`` if the hold
+rate's interval starts at >= 0.9, ``fails`` if that of (holds + partly) ends at <= 0.5,
+``partly`` if the hold rate's interval ends below 0.9 and that of (holds + partly) starts above
+0.5, otherwise ``undecided`` at that n. ``auv-study claims``
+(:func:`study.experiments.claimrun.run_claims`) runs the draws over a designed population and
+over seeds alone; campaigns evaluate the same rules per draw.
 """
 
 from __future__ import annotations
@@ -81,6 +84,9 @@ C6_TIE = 0.05
 # C8: "alike" as a ratio of the largest to the smallest steady RMS (the paper gives no number:
 # within half again holds, within 2.5x partly; chosen here, not tuned to a result)
 C8_RATIO = (1.5, 2.5)
+# ... unless all three are below a fiftieth of the band (1e-3): errors that small are alike
+# whatever their ratio (without disturbances 1e-5 against 3e-5 would "fail")
+C8_FLOOR = BAND / 50
 # The verdict on a rate (module docstring).
 RATE_HOLDS_LOW, RATE_FAILS_HIGH = 0.9, 0.5
 # Family-wise 95 %: Bonferroni over the intervals on the first screen (14: C1-C11, K1-K3) and
@@ -102,7 +108,7 @@ RATE_RULE = (
     f"of the rate of holds or partly ends at <= {RATE_FAILS_HIGH:g}; partly if the hold "
     f"rate's interval ends below {RATE_HOLDS_LOW:g} and that of holds or partly starts above "
     f"{RATE_FAILS_HIGH:g} (it holds on some set-ups or in part); otherwise undecided at that "
-    "n. Draws where the claim's premise is absent count as not applicable, apart"
+    "n. Draws without the claim's premise are not applicable and left out of the rate"
 )
 # A sensitivity cell has 10-20 seeds, too few for the interval rule to say "holds" (20 of 20
 # gives a lower end of 0.84; it takes 35 of 35): a cell is judged on its rates themselves.
@@ -360,17 +366,29 @@ def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = No
     def earlier(a, b):  # a enters strictly before b (never is after any time)
         return a is not None and (b is None or a < b)
 
-    def faster(b: RunSummary) -> bool:  # both measures of the transient, ties not faster
+    def faster(b: RunSummary) -> bool:  # both measures, ties and diverged runs not faster
         lower = b.tracking.transient_iae < (1 - C6_TIE) * p.tracking.transient_iae
-        return lower and earlier(b.tracking.first_band_s, p.tracking.first_band_s)
+        return (
+            b.diverged_at_s is None
+            and lower
+            and earlier(b.tracking.first_band_s, p.tracking.first_band_s)
+        )
 
     quick = [faster(e), faster(pi)]
     add(
         "C6",
         f"holds if the ESO-based and the PI run both have a transient IAE of ||e|| (before "
         f"the sudden-change window) more than {C6_TIE:.0%} below the proposed run's and enter "
-        f"||e|| <= {BAND} first before it, with no cutoff (partly if one of them does)",
-        HOLDS if all(quick) else PARTLY if any(quick) else FAILS,
+        f"||e|| <= {BAND} first before it, with no cutoff (partly if one of them does; a "
+        "diverged run is never faster; not applicable when the proposed run starts in the "
+        "band)",
+        NOT_APPLICABLE
+        if p.tracking.first_band_s == 0.0  # it starts in the band: there is no transient
+        else HOLDS
+        if all(quick)
+        else PARTLY
+        if any(quick)
+        else FAILS,
         f"transient IAE: proposed {_fmt(p.tracking.transient_iae)}, ESO-based "
         f"{_fmt(e.tracking.transient_iae)}, PI {_fmt(pi.tracking.transient_iae)}; first in "
         f"the band at: proposed {_fmt(p.tracking.first_band_s)} s, ESO-based "
@@ -394,11 +412,16 @@ def evaluate_claims(summaries: dict[str, RunSummary], analysis: dict | None = No
     add(
         "C8",
         f"holds if the largest RMS of ||e|| over the last 20 % of the three runs is at most "
-        f"{C8_RATIO[0]:g} times the smallest (partly: {C8_RATIO[1]:g} times): 'alike' "
+        f"{C8_RATIO[0]:g} times the smallest, or all are <= {C8_FLOOR:g} (partly: "
+        f"{C8_RATIO[1]:g} times): 'alike' "
         "relative to the errors themselves; the figure-resolution reading (the RMS differ by "
         "<= 1 % of the largest ||e||, about a line's width on Fig. 7's axis; partly 5 %) is "
         "reported beside it, not used: a larger transient would make it easier to pass",
-        HOLDS if ratio <= C8_RATIO[0] else PARTLY if ratio <= C8_RATIO[1] else FAILS,
+        HOLDS
+        if ratio <= C8_RATIO[0] or max(rms) <= C8_FLOOR
+        else PARTLY
+        if ratio <= C8_RATIO[1]
+        else FAILS,
         "RMS ||e|| last 20 %: " + ", ".join(_fmt(r) for r in rms) + f" (ratio {_fmt(ratio)}); "
         f"figure-resolution reading: spread {spread:.2%} of {_fmt(height)}, {seen}",
     )
@@ -690,12 +713,13 @@ def claim_rates(
         pa = sum(c.verdict == PARTLY for c in cs)
         lo, hi = wilson(h, n, z)
         mine = own_claims.get(cid)
+        first = next((c for c in cs if c.verdict != NOT_APPLICABLE), cs[0])  # its rule's words
         out.append(
             ClaimRate(
                 cid,
-                cs[0].kind,
-                cs[0].text,
-                cs[0].rule,
+                first.kind,
+                first.text,
+                first.rule,
                 n,
                 h,
                 pa,

@@ -323,9 +323,9 @@ class _VerticalStudy:
         if draws > MAX_DRAWS:
             raise StudyError(f"--draws {draws} is over the limit of {MAX_DRAWS:,}")
         load_population(req.population)  # the file's own errors first, in one line
-        pop_spec, _, _ = population_spec(req.scenario, list(req.sets), draws, req.population)
+        plan = population_spec(req.scenario, list(req.sets), draws, req.population)
         spec, _ = claims_spec(req.scenario, list(req.sets), seeds)
-        check_claims_folder(req.out, pop_spec, spec)
+        check_claims_folder(req.out, plan.spec, spec)
 
     def run_claims(
         self,
@@ -354,7 +354,7 @@ class _VerticalStudy:
         )
         retry = sum(
             smp.campaign.statistics.get("retryable", 0) + smp.campaign.statistics.get("missing", 0)
-            for smp in (result.population, result.noise)
+            for smp in (result.population, result.tuned, result.noise)
             if smp is not None
         )
         return ClaimsOutcome(result, [r.record() for r in result.rates], retry)
@@ -434,7 +434,8 @@ class _SixDofStudy:
             if verdicts and not vs:
                 continue  # M1-M3 without the MPC among the spec's controllers
             h, pa, n = vs.count(HOLDS), vs.count(PARTLY), len(vs)
-            lo, hi = wilson(h, n, family_z())  # the verdict's own family-wise interval
+            z = family_z(len(CLAIMS3D))  # the 3-D claims and checks: one family
+            lo, hi = wilson(h, n, z)  # the verdict's own interval
             out.append(
                 {
                     "id": cid,
@@ -448,7 +449,8 @@ class _SixDofStudy:
                     "rate": h / n if n else math.nan,
                     "ci_low": lo,
                     "ci_high": hi,
-                    "verdict": rate_verdict(h, pa, n),
+                    "verdict": rate_verdict(h, pa, n, z),
+                    "z": z,
                     "seed_verdict": None,
                     "seed_figure": None,
                 }

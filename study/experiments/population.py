@@ -5,17 +5,22 @@ A population (TOML; the default for every vertical-plane scenario is
 ``study/populations/vertical.toml``) names factors, each moving one or more dotted scenario
 keys: ``shift = [lo, hi]`` adds a uniformly drawn amount to the scenario's own value, ``scale =
 [lo, hi]`` multiplies it, ``range = [lo, hi]`` replaces it, ``choice = [...]`` picks one. The
-points are quasi-random (``design = "sobol"``: scrambled Sobol; ``"lhs"``: a Latin hypercube;
-:mod:`scipy.stats.qmc`) in the unit cube, seeded by ``seed``; each draw also takes a fresh
+points are quasi-random (``design = "sobol"``: scrambled Sobol; ``"halton"``: scrambled
+Halton; :mod:`scipy.stats.qmc`; both keep their balance in every prefix, which a Latin
+hypercube does not) in the unit cube, seeded by ``seed``; each draw also takes a fresh
 disturbance seed. Draw i is the i-th point of one sequence of :data:`MAX_DRAWS` points, so the
 first n draws do not depend on how many are asked for (a sequential run grows its sample).
 
 :func:`flip_conditions` finds where a claim's verdict flips: for each factor, the single
 threshold that best separates the draws where it holds from the others (a depth-one
-classification tree), kept when the two sides differ by Fisher's exact test at the family-wise
-level (Bonferroni over the factors) with at least :data:`MIN_SIDE` draws on each side; the
-threshold's 95 % interval is a seeded bootstrap. :func:`paired_effects` gives the medians of the
-per-draw differences (the proposed controller minus each baseline) with bootstrap intervals.
+classification tree, at least :data:`MIN_SIDE` draws a side), kept when a permutation test of
+the search itself passes at 0.05 family-wise: the outcome is shuffled :data:`PERMUTATIONS`
+times and the whole search (every factor, every threshold) redone, and a factor's p-value is
+the share of shuffles whose best split over all factors classifies at least as well as its own
+(Westfall-Young's max statistic: a threshold chosen by the search is not tested as if fixed in
+advance); the threshold's 95 % interval is a seeded bootstrap. :func:`paired_effects` gives
+the medians of the per-draw differences (the proposed controller minus each baseline) with
+bootstrap intervals.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from study.errors import StudyError
 
 __all__ = [
     "DEFAULT_POPULATION",
+    "Design",
     "MAX_DRAWS",
     "MIN_SIDE",
     "EFFECT_METRICS",
@@ -45,6 +51,7 @@ __all__ = [
     "flip_conditions",
     "load_population",
     "paired_effects",
+    "scenario_keys",
     "scenario_value",
 ]
 
@@ -53,6 +60,7 @@ DEFAULT_POPULATION = POPULATION_DIR / "vertical.toml"
 # the length of the one sequence every population draws from (a claims run's cap)
 MAX_DRAWS = 4096
 MIN_SIDE = 5  # draws on each side of a flip point, at the least
+PERMUTATIONS = 400  # shuffles of the outcome for a flip point's p-value (resolution 0.0025)
 _MODES = ("shift", "scale", "range", "choice")
 _BOOT = 400  # bootstrap resamples of a flip point and an effect (seeded)
 
@@ -144,8 +152,8 @@ def load_population(path: str | Path | None = None, keys: Sequence[str] = ()) ->
     if bad:
         raise PopulationError(f"{src}: population.{sorted(bad)[0]}: unknown key (design, seed)")
     design_ = head.get("design", "sobol")
-    if design_ not in ("sobol", "lhs"):
-        raise PopulationError(f"{src}: population.design: {design_!r} is not sobol or lhs")
+    if design_ not in ("sobol", "halton"):
+        raise PopulationError(f"{src}: population.design: {design_!r} is not sobol or halton")
     seed = head.get("seed", 0)
     if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**32:
         raise PopulationError(f"{src}: population.seed: expected an integer in [0, 2^32)")
@@ -160,9 +168,15 @@ def load_population(path: str | Path | None = None, keys: Sequence[str] = ()) ->
         unknown = set(f) - {"keys", "why", *_MODES}
         if unknown:
             raise PopulationError(f"{where}.{sorted(unknown)[0]}: unknown key")
+        if name in ("draw", "seed"):
+            raise PopulationError(f"{where}: 'draw' and 'seed' name the table's own columns")
         ks = f.get("keys")
         if not isinstance(ks, list) or not ks or not all(isinstance(k, str) for k in ks):
             raise PopulationError(f"{where}.keys: expected a list of dotted scenario keys")
+        if "disturbance.seed" in ks:
+            raise PopulationError(
+                f"{where}.keys: disturbance.seed is the design's own (a fresh one per draw)"
+            )
         for k in ks:
             if keys and k not in keys:
                 raise PopulationError(f"{where}.keys: {k!r} is not a key of the scenario")
@@ -200,15 +214,24 @@ def _unit_points(spec: PopulationSpec, n: int) -> np.ndarray:
     if spec.design == "sobol":
         pts = qmc.Sobol(d, scramble=True, seed=spec.seed).random_base2(int(math.log2(MAX_DRAWS)))
     else:
-        pts = qmc.LatinHypercube(d, seed=spec.seed).random(MAX_DRAWS)
+        pts = qmc.Halton(d, scramble=True, seed=spec.seed).random(MAX_DRAWS)
     return pts[:n]
 
 
-def design(
-    spec: PopulationSpec, base: Any, n: int, seed_key: str = "disturbance.seed"
-) -> tuple[pd.DataFrame, list[dict[str, Any]]]:
-    """The first ``n`` draws on the scenario ``base``: a table of the factors' values (one row
-    per draw, ``draw`` and ``seed`` first) and each draw's overrides (dotted key -> value).
+@dataclass(frozen=True)
+class Design:
+    """The first draws of a population on a scenario: ``factors`` (one row per draw: ``draw``,
+    ``seed`` and each factor's value), ``overrides`` (each draw's dotted key -> value) and
+    ``key`` (what the draws depend on: the population, the scenario's moved values; not how
+    many there are)."""
+
+    factors: pd.DataFrame
+    overrides: list[dict[str, Any]]
+    key: str
+
+
+def design(spec: PopulationSpec, base: Any, n: int, seed_key: str = "disturbance.seed") -> Design:
+    """The first ``n`` draws on the scenario ``base`` (:class:`Design`).
 
     The disturbance seed of draw i is drawn from the population's seed, in [10^6, 2^31): no
     shipped file uses such a seed.
@@ -217,6 +240,13 @@ def design(
         raise PopulationError(f"a population has 1 to {MAX_DRAWS} draws, not {n}")
     pts = _unit_points(spec, n)
     own = {k: scenario_value(base, k) for f in spec.factors for k in f.keys}
+    for f in spec.factors:
+        bad = [k for k in f.keys if f.mode in ("shift", "scale") and not _number(own[k])]
+        if bad:
+            raise PopulationError(
+                f"{spec.source}: factors.{f.name}: {f.mode} needs a number, and {bad[0]} is "
+                f"{own[bad[0]]!r}"
+            )
     seeds = np.random.default_rng([spec.seed, 7]).integers(10**6, 2**31, MAX_DRAWS)[:n]
     rows, overrides = [], []
     for i in range(n):
@@ -228,7 +258,39 @@ def design(
             ov |= f.apply(v, own)
         rows.append(row)
         overrides.append(ov)
-    return pd.DataFrame(rows), overrides
+    import hashlib
+    import json
+    from dataclasses import asdict as dataclasses_asdict
+
+    key = hashlib.sha256(
+        json.dumps(
+            [
+                spec.design,
+                spec.seed,
+                MAX_DRAWS,
+                [dataclasses_asdict(f) for f in spec.factors],
+                sorted(own.items()),
+            ],  # fmt: skip
+            default=repr,
+        ).encode()
+    ).hexdigest()[:20]
+    return Design(pd.DataFrame(rows), overrides, key)
+
+
+def scenario_keys(sc: Any) -> list[str]:
+    """Every dotted key of the scenario ``sc`` (``table.key``) a factor may move."""
+    import dataclasses
+
+    out = []
+    for section in dataclasses.fields(sc):
+        v = getattr(sc, section.name)
+        if dataclasses.is_dataclass(v):
+            out += [f"{section.name}.{f.name}" for f in dataclasses.fields(v)]
+    return out
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
 
 
 def scenario_value(sc: Any, key: str) -> Any:
@@ -244,7 +306,8 @@ def scenario_value(sc: Any, key: str) -> Any:
 class Flip:
     """A factor's flip point: the claim holds on ``rate_above`` of the ``n_above`` draws with
     the factor above ``threshold`` (95 % bootstrap interval ``ci_low``-``ci_high``) and on
-    ``rate_below`` of the ``n_below`` below it; ``p`` is Fisher's exact test of the split,
+    ``rate_below`` of the ``n_below`` below it; ``p`` is the permutation test's family-wise
+    p-value (:func:`flip_conditions`),
     ``gain`` the share of draws the split classifies better than no split."""
 
     factor: str
@@ -273,58 +336,71 @@ class Flip:
         )
 
 
+def _split_errors(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Misclassified draws of every admissible threshold of sorted ``xs`` (``ys`` in the same
+    order; several outcome rows at once: ``ys`` is (k, n)): each side predicts its majority;
+    +inf where the threshold would fall between equal values or leave a side short."""
+    ys = np.atleast_2d(ys).astype(float)
+    n = xs.size
+    c = np.concatenate((np.zeros((ys.shape[0], 1)), np.cumsum(ys, axis=1)), axis=1)
+    k = np.arange(n + 1)
+    left_h, right_h = c, c[:, -1:] - c
+    err = np.minimum(left_h, k - left_h) + np.minimum(right_h, (n - k) - right_h)
+    ok = np.zeros(n + 1, bool)
+    ok[MIN_SIDE : n - MIN_SIDE + 1] = True
+    ok[1:n] &= xs[:-1] != xs[1:]  # a threshold between two draws of different value
+    ok[[0, n]] = False
+    return np.where(ok, err, np.inf)
+
+
 def _best_split(x: np.ndarray, y: np.ndarray) -> tuple[float, float] | None:
     """The threshold (a midpoint between neighbouring values) with the fewest misclassified
     draws, at least :data:`MIN_SIDE` on each side; (threshold, errors) or None."""
-    order = np.argsort(x, kind="stable")
-    xs, ys = x[order], y[order].astype(float)
-    n = xs.size
-    if n < 2 * MIN_SIDE:
+    if x.size < 2 * MIN_SIDE:
         return None
-    c = np.concatenate(([0.0], np.cumsum(ys)))
-    best: tuple[float, float] | None = None
-    for k in range(MIN_SIDE, n - MIN_SIDE + 1):
-        if xs[k - 1] == xs[k]:
-            continue
-        left_h, right_h = c[k], c[n] - c[k]
-        # each side predicts its majority; errors are the minority counts
-        err = min(left_h, k - left_h) + min(right_h, (n - k) - right_h)
-        if best is None or err < best[1]:
-            best = (0.5 * (xs[k - 1] + xs[k]), err)
-    return best
+    order = np.argsort(x, kind="stable")
+    xs = x[order]
+    err = _split_errors(xs, y[order])[0]
+    k = int(np.argmin(err))
+    if not np.isfinite(err[k]):
+        return None
+    return 0.5 * (xs[k - 1] + xs[k]), float(err[k])
 
 
 def flip_conditions(
     factors: pd.DataFrame, holds: np.ndarray, names: Sequence[str], seed: int = 0, top: int = 2
 ) -> list[Flip]:
     """The flip points of the (at most) ``top`` factors whose one-threshold split best
-    separates ``holds`` (a boolean per draw) from the rest, each significant by Fisher's exact
-    test at 0.05 / len(names) (Bonferroni over the factors tried); sorted by importance."""
-    from scipy.stats import fisher_exact
-
+    separates ``holds`` (a boolean per draw) from the rest, each significant by the
+    permutation test of the module docstring at 0.05 family-wise over ``names``; sorted by
+    importance."""
     y = np.asarray(holds, bool)
     n = y.size
     if n < 2 * MIN_SIDE or y.all() or not y.any():
         return []
     base_err = min(y.sum(), n - y.sum())
-    found = []
+    rng = np.random.default_rng(seed)
+    shuffles = np.array([rng.permutation(y) for _ in range(PERMUTATIONS)])
+    cols, best_perm = {}, np.full(PERMUTATIONS, np.inf)
     for name in names:
         x = pd.to_numeric(factors[name], errors="coerce").to_numpy(float)
-        if not np.isfinite(x).all():
+        if not np.isfinite(x).all() or x.size < 2 * MIN_SIDE:
             continue
-        split = _best_split(x, y)
-        if split is None:
+        order = np.argsort(x, kind="stable")
+        err = _split_errors(x[order], y[order])[0]
+        k = int(np.argmin(err))
+        if not np.isfinite(err[k]):
             continue
-        t, err = split
-        below, above = x < t, x >= t
-        table = [[y[below].sum(), (~y[below]).sum()], [y[above].sum(), (~y[above]).sum()]]
-        p = float(fisher_exact(table)[1])
-        if p > 0.05 / max(len(names), 1) or err >= base_err:
-            continue
-        found.append((err, name, t, x, p))
+        cols[name] = (x, 0.5 * (x[order][k - 1] + x[order][k]), float(err[k]))
+        # the same search on every shuffle: its best error over all factors (max statistic)
+        best_perm = np.minimum(best_perm, _split_errors(x[order], shuffles[:, order]).min(axis=1))
+    found = []
+    for name, (x, t, err) in cols.items():
+        p = float((1 + np.sum(best_perm <= err)) / (1 + PERMUTATIONS))
+        if p <= 0.05 and err < base_err:
+            found.append((err, name, t, x, p))
     found.sort(key=lambda f: f[0])
     out = []
-    rng = np.random.default_rng(seed)
     for err, name, t, x, p in found[:top]:
         boots = []
         for _ in range(_BOOT):
@@ -336,16 +412,16 @@ def flip_conditions(
         below, above = x < t, x >= t
         out.append(
             Flip(
-                name,
-                float(t),
-                float(lo),
-                float(hi),
-                float(y[below].mean()),
-                float(y[above].mean()),
-                int(below.sum()),
-                int(above.sum()),
-                p,
-                float((base_err - err) / n),
+                factor=name,
+                threshold=float(t),
+                ci_low=float(lo),
+                ci_high=float(hi),
+                rate_below=float(y[below].mean()),
+                rate_above=float(y[above].mean()),
+                n_below=int(below.sum()),
+                n_above=int(above.sum()),
+                p=p,
+                gain=float((base_err - err) / n),
             )
         )
     return out
@@ -362,10 +438,15 @@ EFFECT_METRICS = {
 }
 
 
-def run_figures(s: Any) -> dict[str, float]:
-    """The four effect metrics of one run's summary (:class:`~study.sim.summary.RunSummary`)."""
+def run_figures(s: Any, duration: float) -> dict[str, float]:
+    """The four effect metrics of one run's summary (:class:`~study.sim.summary.RunSummary`)
+    of a ``duration`` s run: a run that never enters the band counts as entering at the end;
+    a diverged run's figures are NaN (its summary covers only the part before: it would look
+    fast), left out of the effects and counted (``Effect.n``)."""
     tr, iv = s.tracking, s.input_violations
-    end = s.steps * s.dt
+    if s.diverged_at_s is not None:
+        return dict.fromkeys(EFFECT_METRICS.values(), math.nan)
+    end = duration
     return {
         "first_band": float(tr.first_band_s if tr.first_band_s is not None else end),
         "transient_iae": float(tr.transient_iae),
@@ -396,5 +477,14 @@ def paired_effects(
                 continue
             meds = np.median(d[rng.integers(0, d.size, (_BOOT, d.size))], axis=1)
             lo, hi = np.percentile(meds, [2.5, 97.5])
-            out.append(Effect(metric, b, float(np.median(d)), float(lo), float(hi), int(d.size)))
+            out.append(
+                Effect(
+                    metric=metric,
+                    versus=b,
+                    median=float(np.median(d)),
+                    ci_low=float(lo),
+                    ci_high=float(hi),
+                    n=int(d.size),
+                )
+            )
     return out

@@ -378,7 +378,8 @@ def _claims_table(runs: pd.DataFrame, bands: dict[str, float]) -> pd.DataFrame:
         for cid in CLAIMS3D:
             vs = [v[cid] for v in verdicts if cid in v]  # the M claims: MPC draws only
             h, pa, n = vs.count(HOLDS), vs.count(PARTLY), len(vs)
-            lo, hi = wilson(h, n, family_z())  # the verdict's own family-wise interval
+            z = family_z(len(CLAIMS3D))  # the 3-D claims and checks: one family
+            lo, hi = wilson(h, n, z)  # the verdict's own interval
             rows.append(
                 {
                     "scenario": scen,
@@ -391,7 +392,8 @@ def _claims_table(runs: pd.DataFrame, bands: dict[str, float]) -> pd.DataFrame:
                     "rate": h / n if n else math.nan,
                     "ci_low": lo,
                     "ci_high": hi,
-                    "verdict": rate_verdict(h, pa, n),
+                    "verdict": rate_verdict(h, pa, n, z),
+                    "z": z,
                 }
             )
     return pd.DataFrame(rows)

@@ -103,14 +103,13 @@ class Tuned:
 def tuning_draws(population: str | Path | None, scenario: str, sets: dict, n: int = TUNING_DRAWS):
     """The tuning draws' overrides: the first ``n`` points of the population's design under
     the seed ``seed + 7919`` (another scrambled sequence, other disturbance seeds)."""
-    from study.experiments.claimrun import _keys
-    from study.experiments.population import design, load_population
+    from study.experiments.population import design, load_population, scenario_keys
     from study.model.scenario import load_scenario
 
     sc = load_scenario(scenario, sets)
-    pop = load_population(population, _keys(sc))
+    pop = load_population(population, scenario_keys(sc))
     pop = dataclasses.replace(pop, seed=(pop.seed + _SEED_OFFSET) % 2**32)
-    return design(pop, sc, n)[1]
+    return design(pop, sc, n).overrides
 
 
 def objective(scenario: Any, controller: str, draws: list[dict], params: dict) -> float:

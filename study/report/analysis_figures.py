@@ -85,7 +85,7 @@ def analyse_scenario(
     try:  # a run that ends before the interval (a short --quick run, a late window)
         th1: dict | None = an.theorem1_check(sc, simulate(sc, "proposed").log)
         skipped = ""
-    except ValueError as exc:
+    except (ValueError, FloatingPointError) as exc:
         th1, skipped = None, f"not checked: {exc}"
     tell(STAGES[3])
     sweep = an.gain_sweep(

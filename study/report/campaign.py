@@ -280,11 +280,12 @@ def _association_lines(stats: dict, failure: str) -> list[str]:
     return lines
 
 
-def few_draws(n: int) -> str:
-    """A sentence when ``n`` draws are too few for a rate to be judged ``holds``."""
+def few_draws(n: int, z: float | None = None) -> str:
+    """A sentence when ``n`` draws are too few for a rate to be judged ``holds`` at the
+    quantile ``z`` (default: the vertical claims' family-wise one)."""
     from study.experiments.claims import draws_to_hold, family_z, wilson
 
-    z = family_z()
+    z = family_z() if z is None else z
     need = draws_to_hold(z)
     if n == 0 or n >= need:
         return ""

@@ -180,7 +180,9 @@ def render_claims(result: ClaimsResult) -> str:
             "Per set-up, the proposed controller's figure minus the baseline's on the same "
             "draw; the median over the draws and its bootstrap 95 % interval (negative: the "
             "proposed controller is lower). A run that never enters the band counts as "
-            "entering at its end. The largest bound excess is of the inputs (4).",
+            "entering at its end; a draw where either run diverged is left out (the draws "
+            "column counts those kept). The largest bound excess is the larger of the surge "
+            "(N) and pitch (N m) inputs' excess over (4).",
             "",
             markdown_table(eff),
             "",
@@ -214,8 +216,10 @@ def render_claims(result: ClaimsResult) -> str:
             "## The population",
             "",
             f"From `{Path(spec.source).name}` (seed {spec.seed}); the draws' values are in "
-            "[population.csv](population.csv). A flip point above is in the factor's own "
-            "terms (a shift or a scale of the scenario's value).",
+            "[population.csv](population.csv). A flip point names the scenario key of a "
+            "one-key factor, in that key's own units (path.chi0 = -11.3); a factor that moves "
+            "several keys (the window's onset, the intensity) is named by the factor, in its "
+            "own terms (a shift or a scale of the scenario's values).",
             "",
             markdown_table(
                 pd.DataFrame([{"factor": f.describe(), "why": f.why or "–"} for f in spec.factors])

@@ -231,6 +231,7 @@ class _VerticalReport:
         "claims.md",
         "population.csv",
         "scenario.toml",
+        "tuning.json",
     )
 
     def write_claims(self, out: Path, outcome: Any) -> str:
@@ -379,7 +380,7 @@ class _SixDofReport:
                 )
                 + (f"; {undecided} draws with an errored run are left out" if undecided else "")
                 + f". The verdict on the rate: {RATE_RULE}."
-                + (few_draws(decided) if decided else " No draw was decided.")
+                + (few_draws(decided, claims[0].get("z")) if decided else " No draw was decided.")
             ],
         }
 

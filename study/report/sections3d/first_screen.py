@@ -19,7 +19,9 @@ __all__ = ["SECTION"]
 
 def _draws_for_holds() -> int:
     """The fewest draws, all holding, for which the rate rule can say holds."""
-    return draws_to_hold(family_z())
+    from study.experiments.study3d import CLAIMS3D
+
+    return draws_to_hold(family_z(len(CLAIMS3D)))
 
 
 def _verdict_counts(c: pd.DataFrame) -> str:
