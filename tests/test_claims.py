@@ -69,6 +69,14 @@ def test_c8_relative_ratio_decides_and_the_figure_reading_is_reported(base):
     assert verdicts(s)["C8"] == "partly"
     s["eso"]["tracking"]["norm_rms_last20"] = 0.00501
     assert verdicts(s)["C8"] == "fails"
+    # errors a fiftieth of the band or less are alike whatever their ratio (no disturbance)
+    for c, r in zip(("proposed", "eso", "pi"), (1e-5, 3e-5, 1e-3), strict=True):
+        s[c]["tracking"]["norm_rms_last20"] = r
+    assert verdicts(s)["C8"] == "holds"
+    s["pi"]["tracking"]["norm_rms_last20"] = 1.01e-3
+    assert verdicts(s)["C8"] == "fails"
+    for c, r in zip(("proposed", "eso", "pi"), (0.002, 0.00501, 0.0025), strict=True):
+        s[c]["tracking"]["norm_rms_last20"] = r  # back to the case above
     # a taller transient no longer helps: PI's 4.1x at spread 0.4 % of the axis still fails
     s["eso"]["tracking"]["norm_rms_last20"] = 0.0082
     s["pi"]["tracking"]["norm_max"] = 2.0
@@ -226,6 +234,11 @@ def test_c6_transient_iae_and_first_entry(base):
     assert verdicts(s)["C6"] == "holds"
     _transient(s, (8.0, 2.0, 3.0), (None, 30.0, 40.0))  # the proposed never enters
     assert verdicts(s)["C6"] == "holds"
+    s["eso"]["diverged_at_s"] = 45.0  # a diverged run is never faster, whatever came before
+    assert verdicts(s)["C6"] == "partly"
+    s["eso"]["diverged_at_s"] = None
+    _transient(s, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # all start in the band: no transient
+    assert verdicts(s)["C6"] == "not applicable"
 
 
 def _bands(s, proposed, eso, pi):

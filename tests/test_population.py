@@ -340,3 +340,17 @@ def test_a_diverged_run_is_left_out_of_the_effects():
            "pi": [pp.run_figures(summary(20.0), 100.0), gone]}  # fmt: skip
     (e,) = [x for x in pp.paired_effects(per, ["pi"]) if x.metric.startswith("time")]
     assert e.n == 1 and e.median == 10.0
+
+
+def test_a_larger_cap_is_the_same_campaign_spec():
+    """The spec key hashes the design's key, not its values: `claims --draws 400` into the
+    folder of a `--draws 200` run reuses the 200 rows (the first 200 draws are the same)."""
+    from study.experiments import campaign as cp
+    from study.experiments.claimrun import population_spec
+
+    small = population_spec("paper", [], 200, validate=False)
+    large = population_spec("paper", [], 400, validate=False)
+    assert cp.spec_key(small.spec) == cp.spec_key(large.spec)
+    pd.testing.assert_frame_equal(small.factors, large.factors.iloc[:200])
+    other = population_spec("paper", ["vehicle.BG_W=2.0"], 200, validate=False)
+    assert cp.spec_key(other.spec) != cp.spec_key(small.spec)  # another base: another design
