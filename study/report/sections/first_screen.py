@@ -336,6 +336,7 @@ def _claims_rows(rates: ClaimsResult) -> pd.DataFrame:
                 "all tuned": verdict_text(r.tuned["verdict"], r.tuned["n"]) if r.tuned else "–",
                 "where it flips": "; ".join(r.conditions) or "–",
                 "favours": info.favours if info else "–",
+                f"seed {rates.own_seed} rests on": r.seed_figure or "–",
             }
         )
     return pd.DataFrame(rows)
