@@ -38,7 +38,7 @@ lock: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest --durations=25  # CI's log names the 25 slowest tests and fixtures
 
 # The documentation site into docs/_build/html (warnings are errors; the gallery's examples run).
 docs: $(DOCS_STAMP)
