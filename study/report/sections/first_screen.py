@@ -270,7 +270,14 @@ def _claims_sentence(rates: ClaimsResult, ctx: Context) -> str:
     z = pop.z if pop else math.nan
     rules = ctx.ref("claims")
     flips = [f"{r.id} {r.conditions[0]}" for r in claims if r.conditions]
-    moved = [r.id for r in claims if r.noise and r.noise.get("verdict") != r.verdict]
+    # decided both ways and not alike (an undecided sample says nothing either way)
+    moved = [
+        r.id
+        for r in claims
+        if r.noise
+        and "undecided" not in (r.noise.get("verdict"), r.verdict)
+        and r.noise.get("verdict") != r.verdict
+    ]
     sc = ctx.settings.scenario
     d, b = sc.disturbance, sc.bounds
     table = rates.campaign.table
@@ -286,9 +293,9 @@ def _claims_sentence(rates: ClaimsResult, ctx: Context) -> str:
         f"scenario (start, path.chi0, the sudden changes, trim, E_max, disturbance intensity, "
         f"nominal masses; {rules}) by stated rules, with family-wise intervals (Bonferroni, "
         f"z = {z:.2f}): " + ", ".join(parts) + f". {decidable_text(n, z)}.",
-        "The verdicts over seeds alone (the scenario as given) differ for "
-        + (", ".join(moved) if moved else "no claim")
-        + ": robustness to noise is not robustness to the set-up."
+        "Where both samples decide, the verdicts over seeds alone (the scenario as given) "
+        + ("differ for " + ", ".join(moved) if moved else "agree with those over the set-ups")
+        + (": robustness to noise is not robustness to the set-up." if moved else ".")
         + (
             f" **Diverged** over the set-ups (a defect of the controller, not a data point): "
             f"{', '.join(gone)} of the {n} draws."
