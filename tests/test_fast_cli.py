@@ -62,7 +62,7 @@ def test_every_command_module_is_one_registered_command():
 
     files = {p.stem for p in (ROOT / "study" / "cli").glob("*.py")} - {"__init__", "_common"}
     names = [m.__name__.rpartition(".")[2] for m in cli.COMMANDS]
-    assert sorted(names) == sorted(files) and len(files) == 12
+    assert sorted(names) == sorted(files) and len(files) == 13
     sub = next(a for a in cli._parser()._actions if isinstance(a, argparse._SubParsersAction))
     assert list(sub.choices) == names
     for m in cli.COMMANDS:

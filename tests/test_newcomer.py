@@ -5,12 +5,28 @@ from __future__ import annotations
 
 import json
 import socket
+import sys
 import warnings
+
+import pytest
 
 from study.cli import main
 
 
-def test_a_mistyped_scenario_is_named_before_a_missing_argument(capsys):
+@pytest.fixture
+def unload_horizontal():
+    """A test that loads the horizontal plug-in (--plugin examples.horizontal) removes its
+    family afterwards, so later tests see the built-in families only."""
+    yield
+    from study.family import FAMILIES, unregister_family
+
+    if "horizontal" in FAMILIES:
+        unregister_family("horizontal")
+    for name in [m for m in sys.modules if m.startswith("examples.horizontal")]:
+        del sys.modules[name]
+
+
+def test_a_mistyped_scenario_is_named_before_a_missing_argument(capsys, unload_horizontal):
     # --out is missing too: the error names the typo, with its hint, not the missing --out
     assert main(["simulate", "--scenario", "papr"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -81,7 +97,7 @@ def test_list_names_every_scenario_solver_and_controller(capsys):
     assert "polynomial, line, sine" in only and "helix" in only and "solvers" not in only
 
 
-def test_list_shows_a_plugins_registrations(capsys):
+def test_list_shows_a_plugins_registrations(capsys, unload_horizontal):
     assert main(["list", "--plugin", "examples.horizontal"]) == 0
     text = capsys.readouterr().out
     assert "examples.horizontal" in text.split("plug-ins loaded:")[1]

@@ -23,7 +23,6 @@ from study.cli import (
     campaign,
     claims,
     compare,
-    listing,
     plot,
     report,
     sensitivity,
@@ -32,6 +31,7 @@ from study.cli import (
     testset,
     verify,
 )
+from study.cli import list as list_  # the module's name is its command's (not the builtin)
 from study.cli._common import EXIT_USAGE, _Parser, _pos_float
 from study.errors import StudyError
 from study.files import Terminated
@@ -49,7 +49,7 @@ and sensitivity studies. `auv-study report` regenerates the whole study."""
 
 # The commands in the order of --help: each module's add_parser(sub) and run(args).
 COMMANDS = (
-    listing,
+    list_,
     solve,
     bench,
     simulate,
@@ -114,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``auv-study``; returns the exit status."""
     from study.cli import _common
 
-    _common.ARGV[:] = list(sys.argv[1:] if argv is None else argv)
+    _common.ARGV[:] = [*(sys.argv[1:] if argv is None else argv)]  # `list` is a command here
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:

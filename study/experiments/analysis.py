@@ -419,7 +419,8 @@ def cross_check(
 ) -> tuple[pd.DataFrame, float]:
     """Largest deviation of the fixed-step simulator from python-control's, per period.
 
-    The ESO-based law on ``sc`` without disturbances, over ``duration`` seconds; the reference
+    The ESO-based law on ``sc`` without disturbances and unsaturated, over ``duration``
+    seconds; the reference
     is :func:`study.sim.interconnect.build_loop` integrated by ``control.input_output_response``
     (RK45 at ``rtol``). Returns the table and the fitted order (the slope of log(deviation)
     against log(period)).
@@ -434,6 +435,9 @@ def cross_check(
         "disturbance.step_u": 0.0,
         "disturbance.step_w": 0.0,
         "disturbance.step_q": 0.0,
+        # the python-control interconnect applies the inputs as commanded: the simulator is
+        # checked against it unsaturated (a clip is an event, not an O(dt) deviation)
+        "bounds.saturate": False,
     }
     sc = sc.with_overrides(quiet)
     loop = build_loop(sc, "eso")
