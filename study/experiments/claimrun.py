@@ -84,7 +84,7 @@ DEFAULT_SEEDS = 200  # the noise sample's cap
 FIRST_LOOK = 25
 # A run's seed is s0 + i with i < seeds; seeds are drawn by the numpy SeedSequence of the
 # disturbance module, so neighbouring integers give independent realisations.
-# the files a claims folder holds besides the two campaign folders
+# the files a claims folder holds besides its campaign folders (the report part names them too)
 CLAIMS_OUTPUTS = (
     "claims.json",
     "claims.csv",

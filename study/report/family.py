@@ -225,14 +225,13 @@ class _VerticalReport:
             ],
         }
 
-    claims_files: tuple[str, ...] = (
-        "claims.json",
-        "claims.csv",
-        "claims.md",
-        "population.csv",
-        "scenario.toml",
-        "tuning.json",
-    )
+    @property
+    def claims_files(self) -> tuple[str, ...]:
+        """The files of a claims folder (:data:`study.experiments.claimrun.CLAIMS_OUTPUTS`,
+        imported on use: this module stays light for the command line)."""
+        from study.experiments.claimrun import CLAIMS_OUTPUTS
+
+        return CLAIMS_OUTPUTS
 
     def write_claims(self, out: Path, outcome: Any) -> str:
         from study.report.claims import write_claims
