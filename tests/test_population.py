@@ -51,6 +51,13 @@ def test_a_bad_population_is_one_line_naming_the_key(tmp_path, body, needle):
     assert needle in msg and "\n" not in msg and "pop.toml" in msg
 
 
+def test_an_oversized_population_file_is_refused_before_it_is_read(tmp_path):
+    p = tmp_path / "big.toml"
+    p.write_bytes(b"#" * (pp.MAX_POPULATION_BYTES + 1))
+    with pytest.raises(pp.PopulationError, match="larger than"):
+        pp.load_population(p)
+
+
 def test_the_default_population_moves_keys_of_every_shipped_vertical_scenario():
     from study.model.scenario import scenario_names
 
@@ -75,6 +82,7 @@ def test_design_applies_shift_scale_and_range_by_hand(tmp_path):
     table, overrides = d.factors, d.overrides
     for row, ov in zip(table.to_dict("records"), overrides, strict=True):
         # the paper's z = 0, sigma_u = 0.05, sigma_q = 0.02: by hand from the factor values
+        # (one addition or multiplication each: equal to one rounding, hence 1e-15)
         assert ov["initial.z"] == pytest.approx(0.0 + row["depth"], abs=1e-15)
         assert ov["disturbance.sigma_u"] == pytest.approx(0.05 * row["noise"], rel=1e-15)
         assert ov["disturbance.sigma_q"] == pytest.approx(0.02 * row["noise"], rel=1e-15)
@@ -210,8 +218,9 @@ def test_c5_counterfactual_inputs_by_hand():
     out = metrics._governor(sc, cols, exc, speed, masks)
     # free minimiser (lam1 u_c + lam2 u) / (lam1 + lam2) = 0.15 with equal weights: its input
     # 3.9 + m_u k_u (0.15 - 0.1) = 3.9 + 31.4 * 2 * 0.05 = 7.04 N, 3.04 N beyond tau_u_max
-    want = 3.9 + v.nominal_m_u * g.k_u * (0.15 - 0.1) - 4.0
-    assert out["window_free_input_excess"] == pytest.approx(want, rel=1e-12)
+    assert (v.nominal_m_u, g.k_u) == (31.4, 2.0)  # the paper scenario's, as used by hand
+    # the hand value 3.04 N; a few roundings of O(1) terms: 1e-12 relative
+    assert out["window_free_input_excess"] == pytest.approx(3.04, rel=1e-12)
     assert out["window_free_excess_steps"] == 2  # the window's two periods only
     assert out["window_free_excess_moved_share"] == 1.0  # the answer is 0.05 from it
     cols["u_o"] = np.full(n, 0.15)  # the answer is the minimiser: nothing moved

@@ -59,6 +59,7 @@ POPULATION_DIR = Path(__file__).resolve().parent.parent / "populations"
 DEFAULT_POPULATION = POPULATION_DIR / "vertical.toml"
 # the length of the one sequence every population draws from (a claims run's cap)
 MAX_DRAWS = 4096
+MAX_POPULATION_BYTES = 1 << 20  # the shipped one is 3 kB; as a campaign spec's cap
 MIN_SIDE = 5  # draws on each side of a flip point, at the least
 PERMUTATIONS = 400  # shuffles of the outcome for a flip point's p-value (resolution 0.0025)
 _MODES = ("shift", "scale", "range", "choice")
@@ -137,6 +138,11 @@ def load_population(path: str | Path | None = None, keys: Sequence[str] = ()) ->
     p = Path(path) if path is not None else DEFAULT_POPULATION
     src = str(p)
     try:
+        if p.stat().st_size > MAX_POPULATION_BYTES:  # before reading it: a file, not a dump
+            raise PopulationError(
+                f"--population {src}: larger than {MAX_POPULATION_BYTES:,} bytes; not a "
+                "population file"
+            )
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise PopulationError(f"--population {src}: no such file") from None

@@ -113,7 +113,7 @@ def tuning_draws(population: str | Path | None, scenario: str, sets: dict, n: in
 
 
 def objective(scenario: Any, controller: str, draws: list[dict], params: dict) -> float:
-    """The mean IAE of ||e|` of ``controller`` with ``params`` over the ``draws`` (overrides
+    """The mean IAE of ||e|| of ``controller`` with ``params`` over the ``draws`` (overrides
     of ``scenario``); :data:`FAILED_SCORE` for a draw that diverges or fails."""
     from study.errors import StudyError
     from study.sim.simulate import simulate

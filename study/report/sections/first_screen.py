@@ -280,6 +280,10 @@ def _claims_sentence(rates: ClaimsResult, ctx: Context) -> str:
     ]
     sc = ctx.settings.scenario
     d, b = sc.disturbance, sc.bounds
+    from study.report.sections.closed_loops import ClosedLoops
+
+    gov = ctx.get("closed-loops", ClosedLoops).summaries["proposed"].governor
+    energy_share = gov.energy_active_share if gov is not None else 0.0
     table = rates.campaign.table
     diverged = (
         {c: int(((table["controller"] == c) & (table["status"] == "diverged")).sum())
@@ -304,7 +308,8 @@ def _claims_sentence(rates: ClaimsResult, ctx: Context) -> str:
         )
         + (" Where a claim flips: " + "; ".join(flips) + "." if flips else ""),
         f"What the scenario's own verdicts rest on: the trim B_G W = {fmt(sc.vehicle.BG_W)} "
-        f"N m, E_max = {fmt(sc.governor.e_max)} J (chosen to bind in the transient), sudden "
+        f"N m, E_max = {fmt(sc.governor.e_max)} J (binding in {fmt(100 * energy_share)} % of "
+        "this run's periods), sudden "
         f"changes of {fmt(d.step_u)} N and {fmt(d.step_q)} N m "
         f"({'nose-up' if d.step_q > 0 else 'nose-down' if d.step_q < 0 else 'no pitch step'}) "
         f"over {fmt(d.step_start)}-{fmt(d.step_end)} s with a {fmt(d.step_ramp)} s ramp, and "
